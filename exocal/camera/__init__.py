@@ -1,0 +1,1 @@
+"""Camera backends behind the :class:`~exocal.camera.base.Camera` Protocol."""

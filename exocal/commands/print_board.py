@@ -1,0 +1,12 @@
+"""`exocal print-board` (not built yet)."""
+
+from __future__ import annotations
+
+import typer
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("print-board", help="(not built yet)")
+    def _cmd() -> None:
+        typer.echo("exocal print-board is not built yet", err=True)
+        raise typer.Exit(2)

@@ -1,0 +1,12 @@
+"""`exocal solve` (not built yet)."""
+
+from __future__ import annotations
+
+import typer
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("solve", help="(not built yet)")
+    def _cmd() -> None:
+        typer.echo("exocal solve is not built yet", err=True)
+        raise typer.Exit(2)

@@ -1,0 +1,1 @@
+"""Robot links (rosbridge) behind the :class:`~exocal.robot.base.RobotLink` Protocol."""

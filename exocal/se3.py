@@ -1,0 +1,154 @@
+"""Rigid transforms as 4x4 float64 arrays named ``T_a_in_b``.
+
+``T_a_in_b`` is the pose of frame ``a`` in frame ``b``: ``p_b = T_a_in_b @ p_a``
+and ``T_c_in_a = T_b_in_a @ T_c_in_b``. Rotations are (3, 3) arrays, rotation
+vectors (3,) [rad], translations (3,) [m]. Quaternion names carry their order.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.spatial.transform import Rotation
+
+Array = NDArray[np.float64]
+
+
+def make_T(R: ArrayLike, t_m: ArrayLike) -> Array:
+    """4x4 pose from a (3, 3) rotation and a (3,) translation [m]."""
+    T = np.eye(4)
+    T[:3, :3] = np.asarray(R, dtype=np.float64)
+    T[:3, 3] = np.asarray(t_m, dtype=np.float64).reshape(3)
+    return T
+
+
+def invert(T_a_in_b: ArrayLike) -> Array:
+    """``T_b_in_a`` from ``T_a_in_b`` (exact rigid inverse)."""
+    T = np.asarray(T_a_in_b, dtype=np.float64)
+    R = T[:3, :3]
+    return make_T(R.T, -R.T @ T[:3, 3])
+
+
+def compose(*Ts: ArrayLike) -> Array:
+    """Product ``Ts[0] @ Ts[1] @ ...``."""
+    out = np.eye(4)
+    for T in Ts:
+        out = out @ np.asarray(T, dtype=np.float64)
+    return out
+
+
+def transform_points(T_a_in_b: ArrayLike, p_a: ArrayLike) -> Array:
+    """Map (N, 3) points [m] in ``a`` to (N, 3) points [m] in ``b``."""
+    T = np.asarray(T_a_in_b, dtype=np.float64)
+    p = np.asarray(p_a, dtype=np.float64).reshape(-1, 3)
+    return p @ T[:3, :3].T + T[:3, 3]
+
+
+def is_rigid(T: ArrayLike, tol: float = 1e-6) -> bool:
+    """True for a 4x4 with an orthonormal, right-handed rotation."""
+    T = np.asarray(T, dtype=np.float64)
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        return False
+    R = T[:3, :3]
+    return bool(
+        np.allclose(R @ R.T, np.eye(3), atol=tol)
+        and abs(np.linalg.det(R) - 1.0) < tol
+        and np.allclose(T[3], [0, 0, 0, 1], atol=tol)
+    )
+
+
+def rotvec_to_R(rotvec_rad: ArrayLike) -> Array:
+    return Rotation.from_rotvec(np.asarray(rotvec_rad, dtype=np.float64).reshape(3)).as_matrix()
+
+
+def R_to_rotvec(R: ArrayLike) -> Array:
+    return Rotation.from_matrix(np.asarray(R, dtype=np.float64)).as_rotvec()
+
+
+def T_from_rotvec_t(rotvec_rad: ArrayLike, t_m: ArrayLike) -> Array:
+    """4x4 pose from a rotation vector [rad] and translation [m] (OpenCV rvec/tvec)."""
+    return make_T(rotvec_to_R(rotvec_rad), t_m)
+
+
+def T_to_rotvec_t(T: ArrayLike) -> tuple[Array, Array]:
+    """(rotvec (3,) [rad], t (3,) [m]) of a 4x4 pose."""
+    T = np.asarray(T, dtype=np.float64)
+    return R_to_rotvec(T[:3, :3]), T[:3, 3].copy()
+
+
+def quat_wxyz_to_R(q_wxyz: ArrayLike) -> Array:
+    q = np.asarray(q_wxyz, dtype=np.float64).reshape(4)
+    return Rotation.from_quat(q[[1, 2, 3, 0]]).as_matrix()
+
+
+def R_to_quat_wxyz(R: ArrayLike) -> Array:
+    q_xyzw = Rotation.from_matrix(np.asarray(R, dtype=np.float64)).as_quat()
+    q = q_xyzw[[3, 0, 1, 2]]
+    return q if q[0] >= 0 else -q
+
+
+def quat_xyzw_to_R(q_xyzw: ArrayLike) -> Array:
+    return Rotation.from_quat(np.asarray(q_xyzw, dtype=np.float64).reshape(4)).as_matrix()
+
+
+def R_to_quat_xyzw(R: ArrayLike) -> Array:
+    q = Rotation.from_matrix(np.asarray(R, dtype=np.float64)).as_quat()
+    return q if q[3] >= 0 else -q
+
+
+def rpy_to_R(rpy_rad: ArrayLike) -> Array:
+    """Extrinsic x-y-z roll/pitch/yaw [rad]: ``R = Rz(yaw) @ Ry(pitch) @ Rx(roll)``."""
+    return Rotation.from_euler("xyz", np.asarray(rpy_rad, dtype=np.float64).reshape(3)).as_matrix()
+
+
+def R_to_rpy(R: ArrayLike) -> Array:
+    """Inverse of :func:`rpy_to_R` (extrinsic x-y-z) [rad]."""
+    return Rotation.from_matrix(np.asarray(R, dtype=np.float64)).as_euler("xyz")
+
+
+def rotation_angle_rad(R: ArrayLike) -> float:
+    """Angle [rad] of a rotation matrix, in [0, pi]."""
+    R = np.asarray(R, dtype=np.float64)
+    c = (np.trace(R) - 1.0) / 2.0
+    return float(np.arccos(np.clip(c, -1.0, 1.0)))
+
+
+def pose_error(T_est: ArrayLike, T_ref: ArrayLike) -> tuple[float, float]:
+    """(position error [mm], rotation error [deg]) between two poses of one frame."""
+    A = np.asarray(T_est, dtype=np.float64)
+    B = np.asarray(T_ref, dtype=np.float64)
+    pos_mm = float(np.linalg.norm(A[:3, 3] - B[:3, 3]) * 1000.0)
+    rot_deg = float(np.degrees(rotation_angle_rad(A[:3, :3].T @ B[:3, :3])))
+    return pos_mm, rot_deg
+
+
+def mean_rotation(Rs: ArrayLike, weights: ArrayLike | None = None) -> Array:
+    """Chordal L2 mean of (N, 3, 3) rotations (optionally weighted)."""
+    R = np.asarray(Rs, dtype=np.float64).reshape(-1, 3, 3)
+    w = np.ones(len(R)) if weights is None else np.asarray(weights, dtype=np.float64)
+    return Rotation.from_matrix(R).mean(weights=w).as_matrix()
+
+
+def mean_pose(Ts: ArrayLike) -> Array:
+    """Mean of (N, 4, 4) poses: chordal rotation mean and arithmetic translation mean."""
+    T = np.asarray(Ts, dtype=np.float64).reshape(-1, 4, 4)
+    return make_T(mean_rotation(T[:, :3, :3]), T[:, :3, 3].mean(axis=0))
+
+
+def exp6(xi: ArrayLike) -> Array:
+    """Pose from a 6-vector ``[rotvec (3) rad, t (3) m]`` (rotation and translation decoupled)."""
+    v = np.asarray(xi, dtype=np.float64).reshape(6)
+    return make_T(rotvec_to_R(v[:3]), v[3:])
+
+
+def log6(T: ArrayLike) -> Array:
+    """Inverse of :func:`exp6`: ``[rotvec (3) rad, t (3) m]``."""
+    r, t = T_to_rotvec_t(T)
+    return np.concatenate([r, t])
+
+
+def random_pose(rng: np.random.Generator, max_translation_m: float = 1.0) -> Array:
+    """A uniformly random rotation with a uniform translation in a cube [m]."""
+    R = Rotation.random(random_state=rng).as_matrix()
+    t = rng.uniform(-max_translation_m, max_translation_m, size=3)
+    return make_T(R, t)
