@@ -9,6 +9,7 @@ import cv2
 import numpy as np
 
 from exocal import boards
+from exocal import corners as edge_corners
 from exocal.schema import BoardSpec
 from exocal.se3 import Array
 
@@ -69,10 +70,23 @@ def to_gray(image: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
 
 
-def detect_markers(image: np.ndarray, dictionary: str, refine_boards: list[BoardSpec] | None = None) -> Detection:
-    """Detect markers of ``dictionary``; ``refine_boards`` recovers missed markers of known boards."""
+#: ``corner_refine`` choices: straight-edge fits (default, see exocal.corners) or OpenCV's cornerSubPix.
+CORNER_REFINE = ("edge", "subpix")
+
+
+def detect_markers(
+    image: np.ndarray, dictionary: str, refine_boards: list[BoardSpec] | None = None, corner_refine: str = "edge"
+) -> Detection:
+    """Detect markers of ``dictionary``; ``refine_boards`` recovers missed markers of known boards.
+
+    Corners are refined by ``cornerSubPix`` and then, with ``corner_refine="edge"``,
+    by straight-edge fits (markers whose edges are unclear keep the subpixel corners).
+    """
+    if corner_refine not in CORNER_REFINE:
+        raise ValueError(f"corner_refine must be one of {CORNER_REFINE}, got {corner_refine!r}")
     gray = to_gray(image)
-    detector = cv2.aruco.ArucoDetector(boards.get_dictionary(dictionary), _parameters(), cv2.aruco.RefineParameters())
+    dictionary_cv = boards.get_dictionary(dictionary)
+    detector = cv2.aruco.ArucoDetector(dictionary_cv, _parameters(), cv2.aruco.RefineParameters())
     corners, ids, rejected = detector.detectMarkers(gray)
     for spec in refine_boards or []:
         if ids is None or len(ids) == 0:
@@ -90,6 +104,11 @@ def detect_markers(image: np.ndarray, dictionary: str, refine_boards: list[Board
         _, first = np.unique(ids_arr, return_index=True)
         keep = np.sort(first)
         ids_arr, corners_arr = ids_arr[keep], corners_arr[keep]
+        if corner_refine == "edge":
+            gaps = [b.marker_separation_m / b.marker_length_m for b in refine_boards or []]
+            corners_arr, _ = edge_corners.refine_corners(
+                gray, corners_arr, dictionary_cv.markerSize + 2, min(gaps) if gaps else None
+            )
     h, w = gray.shape[:2]
     return Detection(dictionary, ids_arr, corners_arr, len(rejected), (w, h))
 
@@ -111,7 +130,9 @@ def observe(detection: Detection, spec: BoardSpec) -> BoardObservation:
     )
 
 
-def detect_boards(image: np.ndarray, specs: Mapping[str, BoardSpec]) -> dict[str, BoardObservation]:
+def detect_boards(
+    image: np.ndarray, specs: Mapping[str, BoardSpec], corner_refine: str = "edge"
+) -> dict[str, BoardObservation]:
     """One detection pass per dictionary, split between ``specs`` by marker id.
 
     Raises :class:`~exocal.errors.BoardError` when two boards share ids.
@@ -120,13 +141,13 @@ def detect_boards(image: np.ndarray, specs: Mapping[str, BoardSpec]) -> dict[str
     by_dict: dict[str, list[BoardSpec]] = {}
     for spec in specs.values():
         by_dict.setdefault(spec.dictionary, []).append(spec)
-    detections = {d: detect_markers(image, d, refine_boards=s) for d, s in by_dict.items()}
+    detections = {d: detect_markers(image, d, refine_boards=s, corner_refine=corner_refine) for d, s in by_dict.items()}
     return {name: observe(detections[spec.dictionary], spec) for name, spec in specs.items()}
 
 
-def detect_board(image: np.ndarray, spec: BoardSpec) -> tuple[BoardObservation, Detection]:
+def detect_board(image: np.ndarray, spec: BoardSpec, corner_refine: str = "edge") -> tuple[BoardObservation, Detection]:
     """Detect one board; also returns the raw detection (for diagnostics)."""
-    det = detect_markers(image, spec.dictionary, refine_boards=[spec])
+    det = detect_markers(image, spec.dictionary, refine_boards=[spec], corner_refine=corner_refine)
     return observe(det, spec), det
 
 

@@ -55,10 +55,21 @@ FR3_LIMITS_RAD = (
 class RobotModel(Protocol):
     """What exocal needs of a robot: joint names and limits, and FK to the hand."""
 
-    name: str
-    joint_names: tuple[str, ...]
-    lower_rad: Array  # (n,)
-    upper_rad: Array  # (n,)
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def joint_names(self) -> tuple[str, ...]: ...
+
+    @property
+    def lower_rad(self) -> Array:
+        """(n,) lower joint limits [rad]."""
+        ...
+
+    @property
+    def upper_rad(self) -> Array:
+        """(n,) upper joint limits [rad]."""
+        ...
 
     def T_hand_in_world(self, q_rad: ArrayLike) -> Array:
         """(4, 4) pose of the hand in the robot base (world) for (n,) joints [rad]."""

@@ -23,7 +23,7 @@ class PnPResult:
     rms_px: float
     residuals_px: Array  # (N, 2) [px] observed - projected
     alt_rms_px: float | None  # the other planar solution's RMS (ambiguity indicator)
-    cov6: Array  # (6, 6) covariance of T_board_in_cam, tangent [rot rad, pos m] (see uncertainty.pose_tangent)
+    cov6: Array | None  # (6, 6) covariance of T_board_in_cam, tangent [rot rad, pos m]; None if not asked for
 
     @property
     def n_points(self) -> int:
@@ -35,16 +35,22 @@ def project(points_m: ArrayLike, T_obj_in_cam: ArrayLike, K: ArrayLike, dist: Ar
     rvec, tvec = conventions.T_to_rvec_tvec(T_obj_in_cam)
     pts = np.asarray(points_m, dtype=np.float64).reshape(-1, 1, 3)
     img, _ = cv2.projectPoints(pts, rvec, tvec, np.asarray(K, dtype=np.float64), np.asarray(dist, dtype=np.float64))
-    return img.reshape(-1, 2)
+    return np.asarray(img, dtype=np.float64).reshape(-1, 2)
 
 
 def _faces_camera(T_board_in_cam: Array) -> bool:
-    # board +z points out of the print; facing the camera means it points towards -z_cam
-    return bool(T_board_in_cam[2, 2] < 0)
+    # board +z points out of the print; facing the camera means it points back along the viewing ray
+    # (towards the camera centre), not merely towards -z_cam: off-axis boards can face it with z_board . z_cam > 0
+    return bool(T_board_in_cam[:3, 2] @ T_board_in_cam[:3, 3] < 0)
 
 
 def solve_pnp(
-    object_points_m: ArrayLike, image_points_px: ArrayLike, K: ArrayLike, dist: ArrayLike, refine: bool = True
+    object_points_m: ArrayLike,
+    image_points_px: ArrayLike,
+    K: ArrayLike,
+    dist: ArrayLike,
+    refine: bool = True,
+    covariance: bool = True,
 ) -> PnPResult:
     """Pose of a planar board (z = 0 points) in the camera; needs >= 4 points."""
     obj = np.ascontiguousarray(np.asarray(object_points_m, dtype=np.float64).reshape(-1, 3))
@@ -68,7 +74,7 @@ def solve_pnp(
     candidates.sort(key=lambda c: (c[0], c[1]))
     _, rms, T, res = candidates[0]
     alt = candidates[1][1] if len(candidates) > 1 else None
-    return PnPResult(T, rms, res, alt, pnp_covariance(T, obj, K, dist, res))
+    return PnPResult(T, rms, res, alt, pnp_covariance(T, obj, K, dist, res) if covariance else None)
 
 
 def pnp_covariance(T_board_in_cam: Array, obj: Array, K: Array, dist: Array, residuals_px: Array) -> Array:

@@ -232,6 +232,14 @@ class PoolPnpResult(Strict):
     T_cam_in_base_pos_err_mm: float | None = None
     T_cam_in_base_rot_err_deg: float | None = None
     warnings: list[str] = Field(default_factory=list)
+    # additive (pool-pnp): inputs and diagnostics
+    board: str | None = None
+    T_board_in_base: Matrix4 | None = None
+    mirror_x: bool | None = None
+    T_board_in_cam: Matrix4 | None = None
+    median_marker_px: float | None = None
+    uncertainty_method: str | None = None
+    uncertainty_independent: PoseSigma | None = None
 
 
 class BimanualResult(Strict):

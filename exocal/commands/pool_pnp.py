@@ -1,12 +1,397 @@
-"""`exocal pool-pnp` (not built yet)."""
+"""`exocal pool-pnp`: the scene camera's pose in one arm base from PnP pooled over many frames.
+
+Also holds the helpers ``exocal bimanual`` shares: input preparation (station, intrinsics,
+frame source or simulator), the per-frame loop, result models, the table and the writes.
+"""
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
 import typer
+
+from exocal import __version__, se3
+from exocal.errors import InputFileError, SolveError
+from exocal.pool import ArmPooler, ArmPoolResult, draw_overlay
+from exocal.schema import CameraIntrinsics, PoolPnpResult, PoseSigma
+from exocal.station import Station, StationArm, load_station
+from exocal.ui import console, error_boundary, progress, warn
+
+UNCERTAINTY_METHOD = (
+    "cluster-robust sandwich covariance of the pooled PnP, one cluster per physical corner "
+    "(errors of a corner may repeat across frames of the static scene), floored by the independent-corner covariance, "
+    "plus a static floor of 0.05 px per corner that pooling cannot reduce"
+)
+
+
+@dataclass
+class Inputs:
+    station: Station
+    arms: list[StationArm]
+    intrinsics: CameraIntrinsics
+    source: Any  # exocal.sources.FrameSource
+    intrinsics_where: str
+    camera_name: str
+    scene: Any = None  # exocal.sim.yam.YamScene with --sim
+
+
+@dataclass
+class Tracker:
+    """Per-arm poolers plus the best frame image of each arm (for the overlay)."""
+
+    poolers: dict[str, ArmPooler]
+    best: dict[str, tuple[float, np.ndarray, Any]] = field(default_factory=dict)  # arm -> (rms, image, estimate)
+    n_frames: int = 0
+    edge_refine: bool = True
+
+    def add(self, label: str, image: np.ndarray, inputs: Inputs) -> dict[str, Any]:
+        from exocal.detect import detect_boards
+        from exocal.sources import check_image_size
+
+        check_image_size(image, inputs.intrinsics, label, inputs.intrinsics_where)
+        self.n_frames += 1
+        # with the edge refit the detector's own (slower, less accurate here) corner refinement is skipped
+        specs = {a.name: a.board for a in inputs.arms}
+        obs = detect_boards(image, specs, corner_refine="subpix") if self.edge_refine else detect_boards(image, specs)
+        if self.edge_refine:
+            from exocal.edge_refine import refine_observation
+
+            obs = {name: refine_observation(image, o) for name, o in obs.items()}
+        out = {}
+        for name, pooler in self.poolers.items():
+            est = pooler.add(label, obs[name])
+            out[name] = est
+            if est is not None and (name not in self.best or est.rms_px < self.best[name][0]):
+                self.best[name] = (est.rms_px, image, est)
+        return out
+
+
+def prepare(
+    source: str | None,
+    station_path: Path,
+    arm_names: list[str] | None,
+    intrinsics_path: Path | None,
+    camera_name: str,
+    sim: bool,
+    sim_frames: int,
+    seed: int,
+    robot_xml: Path | None,
+) -> Inputs:
+    """Validate every input (nothing is written here); ``arm_names`` None = the bimanual pair (left, right)."""
+    from exocal import sources
+
+    station = load_station(station_path)
+    arms = [station.arm(n) for n in arm_names] if arm_names is not None else list(station.left_right())
+    intr = sources.load_intrinsics(intrinsics_path) if intrinsics_path is not None else None
+    where = str(intrinsics_path) if intrinsics_path is not None else "<intrinsics>"
+    scene = None
+    if sim or source == "sim":
+        from exocal.sim.yam import YamScene, YamSimCamera, YamSimSource
+
+        if sim and source not in (None, "sim"):
+            raise InputFileError(source, "--sim renders its own frames: give no SOURCE (or 'sim' for the live panel)")
+        with console.status("building the YAM scene"):
+            scene = YamScene(station, robot_xml=robot_xml)
+        rng = np.random.default_rng(seed)
+        src: Any = (
+            YamSimSource(scene, sim_frames, rng) if source is None else sources.CameraSource(YamSimCamera(scene, rng))
+        )
+        if intr is None:
+            intr, where = scene.intrinsics, "<sim camera>"
+    elif source is None:
+        raise InputFileError("SOURCE", "missing: give a folder of images, a video file, a live camera or --sim")
+    else:
+        src = sources.open_source(source)
+    if intr is None:
+        hint = src.intrinsics_hint() if hasattr(src, "intrinsics_hint") else None
+        if hint is None:
+            src.close()
+            raise InputFileError("--intrinsics", "missing: this source has no intrinsics of its own; pass --intrinsics")
+        intr, where = hint, f"<{src.name} intrinsics>"
+    return Inputs(station, arms, intr, src, where, camera_name, scene)
+
+
+def run_batch(inputs: Inputs, history: int, edge_refine: bool = True) -> Tracker:
+    """Process every frame of a finite source."""
+    tracker = _new_tracker(inputs, history, edge_refine)
+    total = getattr(inputs.source, "n", None) or (len(inputs.source) if hasattr(inputs.source, "__len__") else None)
+    for label, image in progress(inputs.source.frames(), "detecting", total=total):
+        tracker.add(label, image, inputs)
+    return tracker
+
+
+def solve_arm(tracker: Tracker, arm: StationArm, top_k: int) -> ArmPoolResult:
+    pooler = tracker.poolers[arm.name]
+    if pooler.n_detected == 0:
+        raise SolveError(
+            f"board '{arm.board.name}' of arm '{arm.name}' (ids {arm.board.ids[0]}..{arm.board.ids[-1]}) "
+            f"was not found in any of the {tracker.n_frames} frames read"
+        )
+    return pooler.solve(top_k)
+
+
+def sigma_model(s: Any) -> PoseSigma:
+    return PoseSigma.model_validate(s.as_dict())
+
+
+def result_model(inputs: Inputs, tracker: Tracker, arm: StationArm, res: ArmPoolResult) -> PoolPnpResult:
+    pooler = tracker.poolers[arm.name]
+    intr = inputs.intrinsics
+    pos_err = rot_err = None
+    if inputs.scene is not None:
+        pos_err, rot_err = se3.pose_error(res.T_cam_in_base, inputs.scene.truth.T_cam_in_base(arm.name))
+    return PoolPnpResult(
+        exocal_version=__version__,
+        arm=arm.name,
+        camera=inputs.camera_name,
+        T_cam_in_base=res.T_cam_in_base.tolist(),
+        K=intr.K,
+        dist=list(intr.dist),
+        image_size=intr.image_size,
+        n_frames_seen=pooler.n_seen,
+        n_frames_detected=pooler.n_detected,
+        n_frames_used=res.pooled.n_frames,
+        pooled_rms_px=res.pooled.rms_px,
+        single_frame_pos_spread_mm=res.spread_mm,
+        uncertainty=sigma_model(res.sigma),
+        frames_used=res.pooled.labels,
+        T_cam_in_base_pos_err_mm=pos_err,
+        T_cam_in_base_rot_err_deg=rot_err,
+        warnings=pooler.warnings(res, intr.image_size[1]),
+        board=arm.board.name,
+        T_board_in_base=arm.T_board_in_base.tolist(),
+        mirror_x=arm.mirror_x,
+        T_board_in_cam=res.pooled.T_board_in_cam.tolist(),
+        median_marker_px=pooler.median_marker_px,
+        uncertainty_method=UNCERTAINTY_METHOD,
+        uncertainty_independent=sigma_model(res.sigma_independent),
+    )
+
+
+def overlay_writer(tracker: Tracker, inputs: Inputs, arm: StationArm, res: ArmPoolResult) -> Callable[[Path], None]:
+    import cv2
+
+    _, image, est = tracker.best[arm.name]
+    edge = max(arm.board.markers_x, arm.board.markers_y) * arm.board.marker_length_m
+    img = draw_overlay(
+        image,
+        inputs.intrinsics.K,
+        inputs.intrinsics.dist,
+        res.pooled.T_board_in_cam,
+        est.object_points_m,
+        est.image_points_px,
+        axis_length_m=0.5 * edge,
+    )
+
+    def write(tmp: Path) -> None:
+        cv2.imwrite(str(tmp), img)
+
+    return write
+
+
+def arm_table(results: dict[str, PoolPnpResult]) -> Any:
+    from rich.table import Table
+
+    t = Table(title="pooled PnP: camera pose in the arm base")
+    t.add_column("")
+    for name in results:
+        t.add_column(name, justify="right")
+
+    def row(label: str, fn: Callable[[PoolPnpResult], str]) -> None:
+        t.add_row(label, *(fn(r) for r in results.values()))
+
+    row("frames seen / detected / used", lambda r: f"{r.n_frames_seen} / {r.n_frames_detected} / {r.n_frames_used}")
+    row("pooled residual (px)", lambda r: f"{r.pooled_rms_px:.3f}")
+    row("median marker (px)", lambda r: "-" if r.median_marker_px is None else f"{r.median_marker_px:.0f}")
+    row("single-frame spread (mm)", lambda r: f"{r.single_frame_pos_spread_mm:.2f}")
+    row("1-sigma position (mm)", lambda r: f"{r.uncertainty.pos_mm:.2f}")
+    row("1-sigma rotation (deg)", lambda r: f"{r.uncertainty.rot_deg:.3f}")
+    row("camera xyz in base (mm)", lambda r: " ".join(f"{v * 1000:.1f}" for v in np.asarray(r.T_cam_in_base)[:3, 3]))
+    if any(r.T_cam_in_base_pos_err_mm is not None for r in results.values()):
+        row("sim error (mm)", lambda r: f"{r.T_cam_in_base_pos_err_mm or 0.0:.2f}")
+        row("sim error (deg)", lambda r: f"{r.T_cam_in_base_rot_err_deg or 0.0:.3f}")
+    return t
+
+
+def raiden_camera_for(r: PoolPnpResult, source: str) -> Any:
+    from exocal import raiden
+
+    return raiden.raiden_camera(r.T_cam_in_base, r.K, r.dist, r.image_size, r.arm, r.n_frames_used, source)
+
+
+def intrinsics_source(inputs: Inputs) -> str:
+    return (
+        "simulation"
+        if inputs.scene is not None and inputs.intrinsics_where == "<sim camera>"
+        else inputs.intrinsics_where
+    )
+
+
+def write_pool_outputs(
+    out: Path, inputs: Inputs, tracker: Tracker, arm: StationArm, res: ArmPoolResult
+) -> PoolPnpResult:
+    from exocal import raiden
+    from exocal.io import atomic_write_with, save_model
+
+    model = result_model(inputs, tracker, arm, res)
+    cam = raiden_camera_for(model, intrinsics_source(inputs))
+    quality = {
+        "pooled_rms_px": model.pooled_rms_px,
+        "n_frames_used": model.n_frames_used,
+        "sigma_pos_mm": model.uncertainty.pos_mm,
+        "sigma_rot_deg": model.uncertainty.rot_deg,
+        "single_frame_pos_spread_mm": model.single_frame_pos_spread_mm,
+    }
+    rr = raiden.results({inputs.camera_name: cam}, raiden.base_frame_name(arm.name), quality)
+    out.mkdir(parents=True, exist_ok=True)
+    save_model(model, out / "pool_pnp.json")
+    save_model(rr, out / "calibration_results.json")
+    atomic_write_with(out / f"overlay_{arm.name}.png", overlay_writer(tracker, inputs, arm, res))
+    return model
+
+
+def report(results: dict[str, PoolPnpResult], out: Path) -> None:
+    console.print(arm_table(results))
+    for r in results.values():
+        for w in r.warnings:
+            warn(f"{r.arm}: {w}")
+    console.print(f"wrote {out}")
+
+
+def _new_tracker(inputs: Inputs, history: int, edge_refine: bool = True) -> Tracker:
+    K, dist = np.asarray(inputs.intrinsics.K), np.asarray(inputs.intrinsics.dist)
+    poolers = {a.name: ArmPooler(a.T_board_in_base, K, dist, history) for a in inputs.arms}
+    return Tracker(poolers, edge_refine=edge_refine)
+
+
+def _live_panel(inputs: Inputs, state: dict[str, Any]) -> Any:
+    from rich.panel import Panel
+    from rich.table import Table
+
+    t = Table(box=None, padding=(0, 2), show_header=True, header_style="bold")
+    t.add_column("")
+    for a in inputs.arms:
+        t.add_column(a.name, justify="right")
+
+    def row(label: str, fn: Callable[[str], str]) -> None:
+        t.add_row(label, *(fn(a.name) for a in inputs.arms))
+
+    ests, results, stab = state["ests"], state["results"], state["stability"]
+    row("markers now", lambda n: str(0 if ests.get(n) is None else len(ests[n].corner_keys) // 4))
+    row("residual now (px)", lambda n: "-" if ests.get(n) is None else f"{ests[n].rms_px:.3f}")
+    row("pooled frames", lambda n: "-" if n not in results else str(results[n].pooled.n_frames))
+    row("pooled residual (px)", lambda n: "-" if n not in results else f"{results[n].pooled.rms_px:.3f}")
+    row(
+        "camera xyz (mm)",
+        lambda n: "-" if n not in results else " ".join(f"{v * 1000:.0f}" for v in results[n].T_cam_in_base[:3, 3]),
+    )
+    row("1-sigma (mm)", lambda n: "-" if n not in results else f"{results[n].sigma.pos_mm:.2f}")
+    row("stability (mm)", lambda n: "-" if n not in stab else f"{stab[n]:.2f}")
+    mode = "[green]pooling[/]" if state["pooling"] else "[yellow]preview[/] (press c to start pooling)"
+    title = f"exocal {inputs.source.name}: frame {state['frame']}  {mode}"
+    return Panel(t, title=title, subtitle=f"c pool  y save  q quit  {state['message']}")
+
+
+def run_live(
+    inputs: Inputs,
+    history: int,
+    top_k: int,
+    save: Callable[[Tracker, dict[str, ArmPoolResult]], Any],
+    keys: Callable[[], str | None] | None = None,
+    edge_refine: bool = True,
+) -> bool:
+    """Live panel: ``c`` starts pooling, ``y`` saves (all arms needed), ``q`` quits; True when saved.
+
+    ``keys`` is the injectable key reader (default: the terminal, or stdin one char per frame).
+    """
+    from collections import deque
+
+    from rich.live import Live
+
+    from exocal import sources
+    from exocal.pool import position_spread_mm
+
+    state: dict[str, Any] = {"ests": {}, "results": {}, "stability": {}, "pooling": False, "frame": 0, "message": ""}
+    tracker = _new_tracker(inputs, 1, edge_refine)
+    recent: dict[str, deque[np.ndarray]] = {a.name: deque(maxlen=10) for a in inputs.arms}
+    saved = False
+    with contextlib.ExitStack() as stack:
+        reader = keys if keys is not None else stack.enter_context(sources.key_reader())
+        live = stack.enter_context(Live(_live_panel(inputs, state), console=console, refresh_per_second=8))
+        for label, image in inputs.source.frames():
+            key = reader()
+            if key == "q":
+                break
+            if key == "c":
+                tracker, state["pooling"], state["results"], state["stability"] = (
+                    _new_tracker(inputs, history),
+                    True,
+                    {},
+                    {},
+                )
+                state["message"] = "pooling started"
+            state["ests"] = tracker.add(label, image, inputs)
+            state["frame"] += 1
+            if state["pooling"]:
+                for a in inputs.arms:
+                    if tracker.poolers[a.name].n_detected:
+                        state["results"][a.name] = res = tracker.poolers[a.name].solve(top_k)
+                        recent[a.name].append(res.T_cam_in_base)
+                        state["stability"][a.name] = position_spread_mm(list(recent[a.name]))
+            if key == "y":
+                missing = [a.name for a in inputs.arms if a.name not in state["results"]]
+                if missing:
+                    state["message"] = f"cannot save: no pooled pose yet for {', '.join(missing)}" + (
+                        "" if state["pooling"] else " (press c first)"
+                    )
+                else:
+                    save(tracker, dict(state["results"]))
+                    saved, state["message"] = True, "saved"
+            live.update(_live_panel(inputs, state))
+    if not saved:
+        warn("quit without saving: nothing written")
+    return saved
 
 
 def register(app: typer.Typer) -> None:
-    @app.command("pool-pnp", help="(not built yet)")
-    def _cmd() -> None:
-        typer.echo("exocal pool-pnp is not built yet", err=True)
-        raise typer.Exit(2)
+    @app.command("pool-pnp")
+    @error_boundary
+    def pool_pnp(
+        source: str | None = typer.Argument(
+            None, help="Folder of images, video file, live camera (opencv:0, realsense[:serial], sim)."
+        ),
+        station: Path = typer.Option(..., "--station", help="Station config JSON (SPEC section 6)."),
+        arm: str = typer.Option(..., "--arm", help="Arm name in the station."),
+        intrinsics: Path | None = typer.Option(None, "--intrinsics", help="CameraIntrinsics JSON or capture.json."),
+        out: Path = typer.Option(..., "--out", help="Output folder."),
+        history: int = typer.Option(30, "--history", min=1, help="Frames kept in the history."),
+        top_k: int = typer.Option(10, "--top-k", min=1, help="Lowest-residual frames pooled."),
+        camera_name: str = typer.Option("scene", "--camera-name", help="Camera name in calibration_results.json."),
+        sim: bool = typer.Option(False, "--sim", help="Render a YAM scene and compare with its ground truth."),
+        sim_frames: int = typer.Option(30, "--sim-frames", min=1, help="Frames rendered with --sim."),
+        seed: int = typer.Option(0, "--seed", help="Sensor-noise seed with --sim."),
+        robot_xml: Path | None = typer.Option(None, "--robot-xml", help="YAM MJCF (default: yam-common's)."),
+        edge_refine: bool = typer.Option(True, "--edge-refine/--no-edge-refine", help="Refit corners from edges."),
+    ) -> None:
+        """Camera pose in one arm base from PnP pooled over many frames of its base board."""
+        inputs = prepare(source, station, [arm], intrinsics, camera_name, sim, sim_frames, seed, robot_xml)
+        the_arm = inputs.arms[0]
+        try:
+            if inputs.source.live:
+
+                def save(tr: Tracker, res: dict[str, ArmPoolResult]) -> None:
+                    report({the_arm.name: write_pool_outputs(out, inputs, tr, the_arm, res[the_arm.name])}, out)
+
+                run_live(inputs, history, top_k, save, edge_refine=edge_refine)
+                return
+            tracker = run_batch(inputs, history, edge_refine)
+        finally:
+            inputs.source.close()
+        res = solve_arm(tracker, the_arm, top_k)
+        model = write_pool_outputs(out, inputs, tracker, the_arm, res)
+        report({the_arm.name: model}, out)

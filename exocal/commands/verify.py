@@ -1,12 +1,49 @@
-"""`exocal verify` (not built yet)."""
+"""`exocal verify`: held-out verification of a calibration (a gate for lab scripts)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import typer
+
+from exocal.ui import error_boundary
 
 
 def register(app: typer.Typer) -> None:
-    @app.command("verify", help="(not built yet)")
-    def _cmd() -> None:
-        typer.echo("exocal verify is not built yet", err=True)
-        raise typer.Exit(2)
+    @app.command("verify")
+    @error_boundary
+    def verify_cmd(
+        calibration: Path = typer.Argument(..., help="calibration.json written by `exocal solve`."),
+        held_out: Path = typer.Argument(..., help="Capture folder of frames the solve did not see."),
+        out: Path = typer.Option(..., "--out", help="Output folder for verify.json and the check images."),
+        max_rms_px: float = typer.Option(2.0, "--max-rms-px", help="Per-frame RMS threshold [px]."),
+        max_err_mm: float = typer.Option(3.0, "--max-err-mm", help="Per-frame 3D board position threshold [mm]."),
+        station: Path | None = typer.Option(
+            None, "--station", help="Wrist verify: station config giving the base board pose (with --arm)."
+        ),
+        arm: str | None = typer.Option(None, "--arm", help="Wrist verify: the station arm whose base board is seen."),
+    ) -> None:
+        """Predict held-out frames through the calibrated chain; exit 0 within thresholds, 1 otherwise."""
+        from exocal.capture_io import load_capture
+        from exocal.commands.solve_run import detect_all
+        from exocal.commands.verify_run import verify_frames
+        from exocal.io import load_model
+        from exocal.schema import CalibrationResult
+        from exocal.verify import check_compatible
+        from exocal.wrist import base_board_calibration
+
+        cal = load_model(CalibrationResult, calibration)
+        if (station is None) != (arm is None):
+            from exocal.errors import ExocalError
+
+            raise ExocalError("--station and --arm go together (wrist verify of the base board)")
+        if station is not None and arm is not None:
+            cal = base_board_calibration(cal, station, arm)
+        cap = load_capture(held_out)
+        m = cap.manifest
+        check_compatible(cal, m.camera.image_size, cap.board.name, cap.board.ids, m.mode, str(cap.manifest_path))
+        obs, _ = detect_all(cap, 0.0, __import__("numpy").random.default_rng(0))
+        code = verify_frames(
+            cal, cap, range(len(cap.image_paths)), out, obs, max_rms_px, max_err_mm, calibration_name=str(calibration)
+        )
+        raise typer.Exit(code)

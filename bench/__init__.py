@@ -1,0 +1,1 @@
+"""Accuracy and speed benchmarks (`make bench`); results go to docs/benchmarks.md."""

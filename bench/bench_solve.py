@@ -1,0 +1,167 @@
+"""Hand-eye benchmarks on the simulated Panda: accuracy vs OpenCV, honest sigma, speed, print scale.
+
+Run: ``MUJOCO_GL=egl python -m bench.bench_solve [--trials 30]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from exocal import detect, handeye, intrinsics, pnp, se3
+from exocal.solve import SolveOptions, solve_chain
+
+ROOT = Path(__file__).resolve().parents[1]
+POSES = ROOT / "examples" / "panda_calib_poses.json"
+
+
+def _scene(board_scale: float = 1.0):  # type: ignore[no-untyped-def]
+    from exocal.sim.capture import load_pose_list
+    from exocal.sim.scene import PandaScene
+
+    scene = PandaScene(board_scale=board_scale)
+    q = np.asarray(load_pose_list(POSES).poses)
+    return scene, q
+
+
+def _clean_renders(board_scale: float = 1.0):  # type: ignore[no-untyped-def]
+    scene, q = _scene(board_scale)
+    try:
+        imgs = [scene.render(qi) for qi in q]
+        Th = [scene.T_hand_in_world(qi) for qi in q]
+        truth = (scene.camera.T_cam_in_world.copy(), np.asarray(scene.T_board_in_hand).copy(), scene.camera.K.copy())
+        board = scene.board
+    finally:
+        scene.close()
+    return imgs, Th, truth, board
+
+
+def _detect(imgs, board, rng, sigma_dn=2.0, blur=0.5):  # type: ignore[no-untyped-def]
+    from exocal.sim.noise import add_sensor_noise
+
+    obs = []
+    for im in imgs:
+        o, _ = detect.detect_board(add_sensor_noise(im, rng, sigma_dn, blur), board)
+        obs.append(o if o.n_corners else None)
+    return obs
+
+
+def accuracy_vs_opencv(imgs, Th, truth, board, seed: int = 0) -> None:  # type: ignore[no-untyped-def]
+    T_cam, T_bh, K_true = truth
+    obs = _detect(imgs, board, np.random.default_rng(seed))
+    t0 = time.perf_counter()
+    out = solve_chain(obs, Th, (1920, 1080), SolveOptions())
+    t_solve = time.perf_counter() - t0
+    pos, rot = se3.pose_error(out.T_A, T_cam)
+    bpos, brot = se3.pose_error(out.T_C, T_bh)
+    print(f"\n## accuracy, default sim (seed {seed}, {len(out.used)} poses, sensor noise 2 DN + 0.5 px blur)")
+    print(f"exocal joint solve : camera {pos:.3f} mm / {rot:.4f} deg, board-in-hand {bpos:.3f} mm / {brot:.4f} deg, "
+          f"fx err {(out.K[0, 0] - K_true[0, 0]) / K_true[0, 0] * 100:+.4f} %, RMS {out.rms_px:.3f} px, "
+          f"reported 1-sigma {out.sigma_A.pos_mm:.3f} mm / {out.sigma_A.rot_deg:.4f} deg, solve {t_solve:.2f} s")
+    used = [i for i, o in enumerate(obs) if o is not None]
+    fit = intrinsics.calibrate([obs[i].object_points_m for i in used], [obs[i].image_points_px for i in used], (1920, 1080))
+    T_pnp = [pnp.solve_pnp(obs[i].object_points_m, obs[i].image_points_px, fit.K, fit.dist).T_board_in_cam for i in used]
+    B = [handeye.chain_motion(Th[i], "eye_to_hand") for i in used]
+    best = np.inf
+    print("OpenCV closed form on the same detections (calibrateCamera K, per-frame PnP):")
+    for m in handeye.ALL_METHODS:
+        est = handeye.closed_form(m, B, T_pnp)
+        p, r = se3.pose_error(est.T_A, T_cam)
+        best = min(best, p)
+        print(f"  {m:<11s}: camera {p:8.3f} mm / {r:.4f} deg")
+    print(f"best OpenCV / exocal camera position error: {best / pos:.1f}x")
+
+
+def honest_sigma(trials: int, jitter_rad: float = 0.03) -> None:
+    """Each trial re-renders the pose list with every joint jittered (N(0, jitter)) and new sensor noise,
+    so both the random and the view-dependent (texture sampling, blur) corner errors change between trials."""
+    from exocal import kinematics
+    from exocal.sim.noise import add_sensor_noise
+
+    scene, q = _scene()
+    T_cam = scene.camera.T_cam_in_world.copy()
+    errs, sig, rot_errs, rot_sig = [], [], [], []
+    try:
+        for k in range(trials):
+            rng = np.random.default_rng(2000 + k)
+            qk = np.clip(q + rng.normal(0, jitter_rad, q.shape), scene.lower_rad + 1e-3, scene.upper_rad - 1e-3)
+            for qi in qk:
+                kinematics.check_joint_limits(scene, qi)
+            obs = []
+            for qi in qk:
+                o, _ = detect.detect_board(add_sensor_noise(scene.render(qi), rng), scene.board)
+                obs.append(o if o.n_corners else None)
+            out = solve_chain(obs, [scene.T_hand_in_world(qi) for qi in qk], (1920, 1080), SolveOptions())
+            errs.append((out.T_A[:3, 3] - T_cam[:3, 3]) * 1000)
+            sig.append(out.sigma_A.pos_xyz_mm)
+            rot_errs.append(np.degrees(se3.R_to_rotvec(T_cam[:3, :3].T @ out.T_A[:3, :3])))
+            rot_sig.append(out.sigma_A.rot_xyz_deg)
+    finally:
+        scene.close()
+    e, s_ = np.array(errs), np.array(sig)
+    re, rs = np.array(rot_errs), np.array(rot_sig)
+    rms_e = np.sqrt((e**2).mean(0))
+    rms_r = np.sqrt((re**2).mean(0))
+    print(f"\n## honest uncertainty over {trials} trials (joints jittered {jitter_rad} rad, new renders and noise)")
+    print(f"camera position: RMS error xyz [mm] {np.round(rms_e, 4)}, mean reported 1-sigma {np.round(s_.mean(0), 4)}, "
+          f"ratio {np.round(rms_e / s_.mean(0), 2)}; |error| RMS {np.sqrt((e**2).sum(1).mean()):.4f} mm vs "
+          f"reported {np.sqrt((s_**2).sum(1).mean()):.4f} mm")
+    print(f"camera rotation: RMS error xyz [deg] {np.round(rms_r, 5)}, mean reported {np.round(rs.mean(0), 5)}, "
+          f"ratio {np.round(rms_r / rs.mean(0), 2)}")
+    print(f"mean error vector [mm] {np.round(e.mean(0), 4)} (bias), max |error| {np.linalg.norm(e, axis=1).max():.4f} mm")
+
+
+def speed() -> None:
+    sys.path.insert(0, str(ROOT / "tests"))
+    import synth  # type: ignore[import-not-found]
+
+    print("\n## speed of the solve step (after detection), synthetic projected corners, 0.2 px noise")
+    for n in (20, 100, 500):
+        rng = np.random.default_rng(n)
+        s = synth.make_scene(rng, n)
+        obs = synth.observations(s, rng, 0.2)
+        t0 = time.perf_counter()
+        out = solve_chain(obs, s.T_hand_in_world, synth.SIZE, SolveOptions())
+        dt = time.perf_counter() - t0
+        print(f"  {n:4d} frames: {dt:.2f} s (camera err {se3.pose_error(out.T_A, s.T_A)[0]:.3f} mm)")
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        r = subprocess.run([str(Path(sys.executable).parent / "exocal"), "solve", "--sim", "--out", tmp],
+                           capture_output=True, text=True)
+        print(f"  exocal solve --sim end to end: {time.perf_counter() - t0:.1f} s (exit {r.returncode})")
+
+
+def print_scale() -> None:
+    print("\n## board printed at 97 % (sim renders the board at 0.97 x spec)")
+    res = {}
+    for scale in (1.0, 0.97):
+        imgs, Th, truth, board = _clean_renders(scale)
+        obs = _detect(imgs, board, np.random.default_rng(7))
+        out = solve_chain(obs, Th, (1920, 1080), SolveOptions())
+        pos, rot = se3.pose_error(out.T_A, truth[0])
+        res[scale] = pos
+        print(f"  print {scale * 100:.0f} %: estimated scale {out.board_scale * 100:.3f} % +/- "
+              f"{(out.board_scale_sigma or 0) * 100:.3f} %, camera {pos:.3f} mm / {rot:.4f} deg; "
+              f"warnings: {[w for w in out.warnings if 'printed' in w]}")
+    print(f"  camera error ratio (97 % / 100 %): {res[0.97] / max(res[1.0], 1e-9):.2f}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--trials", type=int, default=30)
+    args = ap.parse_args()
+    imgs, Th, truth, board = _clean_renders()
+    accuracy_vs_opencv(imgs, Th, truth, board)
+    honest_sigma(args.trials)
+    speed()
+    print_scale()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,251 @@
+"""Drive an arm through a list of joint poses over any RobotLink, safely.
+
+* The first segment starts from the MEASURED joints; later ones from the last command
+  (or from the measured joints when the arm is no longer there, so no command ever
+  pulls the arm towards a stale target).
+* Each segment is a velocity-limited minimum-jerk profile (exocal.trajectory) published
+  at a fixed rate; consecutive commands differ by at most ``max_velocity / rate``.
+* Before every command the link must be connected and its state fresh; otherwise
+  publishing stops at once and RobotLinkError names the pose.
+* After a segment the driver holds the target until the measured joints are within
+  ``settle_tol`` and still, and reports the settle error.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from exocal import kinematics, trajectory
+from exocal.errors import ExocalError, RobotLinkError
+from exocal.robot.base import JointState, RobotLink, fresh_state
+from exocal.se3 import Array
+
+Prompt = Callable[[str], str]
+
+
+@dataclass(frozen=True)
+class DriveSettings:
+    max_velocity_rad_s: float = trajectory.DEFAULT_MAX_VELOCITY_RAD_S
+    min_duration_s: float = trajectory.DEFAULT_MIN_DURATION_S
+    rate_hz: float = trajectory.DEFAULT_RATE_HZ
+    state_timeout_s: float = 5.0
+    settle_tol_rad: float = 0.01
+    settle_timeout_s: float = 10.0
+    still_tol_rad: float = 0.002  # max joint motion [rad] over still_window_s to count as still
+    still_window_s: float = 0.2
+
+    def check(self) -> None:
+        trajectory.check_settings(self.max_velocity_rad_s, self.min_duration_s, self.rate_hz)
+        for name, v in (
+            ("--state-timeout", self.state_timeout_s),
+            ("--settle-tol", self.settle_tol_rad),
+            ("--settle-timeout", self.settle_timeout_s),
+        ):
+            if not v > 0:
+                raise ExocalError(f"{name}: expected a positive number, got {v}")
+
+
+@dataclass(frozen=True)
+class SettleReport:
+    """How well pose ``index`` was reached: max |measured - target| [rad] and at which joint."""
+
+    index: int
+    target_rad: Array  # (n,) [rad]
+    state: JointState  # measured when settled
+    error_rad: float
+    worst_joint: str
+    segment_s: float
+    settle_s: float
+
+
+@dataclass
+class DriveOutcome:
+    status: Literal["done", "quit"]
+    reports: list[SettleReport] = field(default_factory=list)
+    n_commands: int = 0
+
+
+def check_poses(model: kinematics.RobotModel, poses: Sequence[Sequence[float]], where: str) -> Array:
+    """(m, n) [rad]: every pose has the model's joint count and lies inside its limits (names pose and joint)."""
+    if len(poses) == 0:
+        raise ExocalError(f"{where}: the pose list is empty; expected at least one pose")
+    return np.stack([kinematics.check_joint_limits(model, q, f"{where}: pose {i}") for i, q in enumerate(poses)])
+
+
+class PoseDriver:
+    """Moves ``link`` to targets; ``notify`` gets one-line progress messages (no printing here)."""
+
+    def __init__(
+        self,
+        link: RobotLink,
+        model: kinematics.RobotModel,
+        settings: DriveSettings,
+        notify: Callable[[str], None] | None = None,
+        clock: Callable[[], float] = time.monotonic,
+        sleep: Callable[[float], None] = time.sleep,
+    ) -> None:
+        settings.check()
+        self.link, self.model, self.s = link, model, settings
+        self.notify = notify or (lambda _m: None)
+        self.clock, self.sleep = clock, sleep
+        self.last_command: Array | None = None
+        self.n_commands = 0
+
+    def wait_first_state(self) -> JointState:
+        st = self.link.wait_for_state(self.s.state_timeout_s)
+        kinematics.check_joint_count(self.model, st.positions_rad, "measured joint state")
+        return st
+
+    def _send(self, q: Array, label: int) -> None:
+        try:
+            self.link.send_positions(q)
+        except RobotLinkError as exc:
+            raise RobotLinkError(f"pose {label}: {exc}") from None
+        self.last_command = q
+        self.n_commands += 1
+
+    def _fresh(self, label: int, doing: str) -> JointState:
+        try:
+            return fresh_state(self.link, f"while {doing}", now_s=self.clock())
+        except RobotLinkError as exc:
+            raise RobotLinkError(f"pose {label}: {exc}") from None
+
+    def move_to(self, label: int, q_target: ArrayLike) -> SettleReport:
+        """Drive to ``q_target`` (n,) [rad] and wait until settled; ``label`` names the pose in messages."""
+        target = kinematics.check_joint_limits(self.model, q_target, f"pose {label}")
+        measured = self._fresh(label, "starting the move").positions_rad
+        start = measured
+        if self.last_command is not None and np.max(np.abs(measured - self.last_command)) <= self.s.settle_tol_rad:
+            start = self.last_command
+        seg = trajectory.plan_segment(start, target, self.s.max_velocity_rad_s, self.s.min_duration_s, self.s.rate_hz)
+        self.notify(
+            f"pose {label}: moving {np.degrees(np.abs(target - start).max()):.1f} deg in {seg.duration_s:.1f} s"
+        )
+        dt = 1.0 / self.s.rate_hz
+        t0 = self.clock()
+        for k, q in enumerate(seg.positions_rad):
+            self._wait_until(t0 + k * dt)
+            self._fresh(label, "driving to it")
+            self._send(q, label)
+        t_seg = self.clock() - t0
+        return self._settle(label, target, t_seg)
+
+    def _wait_until(self, t: float) -> None:
+        delay = t - self.clock()
+        if delay > 0:
+            self.sleep(delay)
+
+    def _settle(self, label: int, target: Array, t_seg: float) -> SettleReport:
+        dt = 1.0 / self.s.rate_hz
+        t0 = self.clock()
+        history: list[JointState] = []
+        k = 0
+        while True:
+            self._wait_until(t0 + k * dt)
+            k += 1
+            st = self._fresh(label, "settling")
+            self._send(target, label)  # keep the follower's command stream fresh while holding
+            if not history or st.stamp_s > history[-1].stamp_s:
+                history.append(st)
+            history = [h for h in history if h.stamp_s >= st.stamp_s - self.s.still_window_s - dt]
+            err = np.abs(st.positions_rad - target)
+            span = history[-1].stamp_s - history[0].stamp_s
+            motion = np.ptp(np.stack([h.positions_rad for h in history]), axis=0).max()
+            if err.max() <= self.s.settle_tol_rad and span >= self.s.still_window_s and motion <= self.s.still_tol_rad:
+                j = int(np.argmax(err))
+                return SettleReport(
+                    label, target, st, float(err[j]), self.model.joint_names[j], t_seg, self.clock() - t0
+                )
+            if self.clock() - t0 > self.s.settle_timeout_s:
+                j = int(np.argmax(err))
+                raise RobotLinkError(
+                    f"pose {label}: the arm did not settle within {self.s.settle_timeout_s:.1f} s: "
+                    f"{self.model.joint_names[j]} is {np.degrees(err[j]):.2f} deg from the target "
+                    f"(--settle-tol {np.degrees(self.s.settle_tol_rad):.2f} deg); stopped publishing"
+                )
+
+    def wait_still(self, label: int) -> JointState:
+        """Watch (no commands) until the measured joints are still over ``still_window_s`` (manual mode)."""
+        dt = 1.0 / self.s.rate_hz
+        t0 = self.clock()
+        history: list[JointState] = []
+        while True:
+            st = self._fresh(label, "waiting for the arm to stop")
+            if not history or st.stamp_s > history[-1].stamp_s:
+                history.append(st)
+            history = [h for h in history if h.stamp_s >= st.stamp_s - self.s.still_window_s - dt]
+            motion = np.ptp(np.stack([h.positions_rad for h in history]), axis=0).max()
+            if history[-1].stamp_s - history[0].stamp_s >= self.s.still_window_s and motion <= self.s.still_tol_rad:
+                return st
+            if self.clock() - t0 > self.s.settle_timeout_s:
+                raise RobotLinkError(
+                    f"pose {label}: the arm did not hold still within {self.s.settle_timeout_s:.1f} s "
+                    f"(moved {np.degrees(motion):.2f} deg in {self.s.still_window_s:.1f} s)"
+                )
+            self.sleep(dt)
+
+    def run(
+        self,
+        poses: Sequence[tuple[int, ArrayLike]],
+        auto: bool,
+        prompt: Prompt | None = None,
+        on_settled: Callable[[SettleReport], None] | None = None,
+    ) -> DriveOutcome:
+        """Visit ``poses`` ((label, q (n,) [rad]) pairs) in order; interactive keys: Enter / b / q."""
+        out = DriveOutcome("done")
+        if not poses:
+            return out
+        if not auto and prompt is None:
+            raise ExocalError("interactive driving needs a prompt (or use --auto)")
+        cur = -1
+        while True:
+            if auto:
+                if cur + 1 >= len(poses):
+                    break
+                key = ""
+            else:
+                assert prompt is not None
+                try:
+                    key = prompt(self._prompt_text(cur, poses)).strip().lower()
+                except EOFError:
+                    key = "q"
+            if key in ("", "n"):
+                if cur + 1 >= len(poses):
+                    break
+                nxt = cur + 1
+            elif key == "b":
+                if cur <= 0:
+                    self.notify("no earlier pose to go back to")
+                    continue
+                nxt = cur - 1
+            elif key == "q":
+                out.status = "quit"
+                self.notify(
+                    f"quit: stopped publishing; the arm stays where it is"
+                    f"{f' (at pose {poses[cur][0]})' if cur >= 0 else ''}"
+                )
+                break
+            else:
+                self.notify(f"unknown key '{key}': Enter = next pose, b = back, q = quit")
+                continue
+            label, q = poses[nxt]
+            report = self.move_to(label, q)
+            cur = nxt
+            out.reports.append(report)
+            if on_settled is not None:
+                on_settled(report)
+        out.n_commands = self.n_commands
+        return out
+
+    @staticmethod
+    def _prompt_text(cur: int, poses: Sequence[tuple[int, ArrayLike]]) -> str:
+        if cur + 1 >= len(poses):
+            return f"[last pose {poses[cur][0]} reached] Enter = finish, b = back, q = quit"
+        where = "start" if cur < 0 else f"pose {poses[cur][0]}"
+        return f"[{where}] Enter = go to pose {poses[cur + 1][0]} ({cur + 2}/{len(poses)}), b = back, q = quit"

@@ -1,0 +1,238 @@
+"""A simulated robot behind a loopback rosbridge-protocol server (``websockets``).
+
+It speaks the part of the rosbridge v2 JSON protocol exocal uses (``advertise``,
+``unadvertise``, ``publish``, ``subscribe``, ``unsubscribe``; ``status`` and anything
+else is ignored) on 127.0.0.1 and behaves like the Franka/GELLO follower: it copies
+``position[0:7]`` of each command in order (names ignored), drops commands whose header
+stamp is older than 0.5 s (a missing stamp is filled with "now", as rosbridge does), and
+its joints follow the commanded positions with a first-order lag. The measured state is
+published as ``sensor_msgs/JointState`` at ``state_rate_hz`` (>= 100 Hz) with the model's
+joint names. Runs on its own asyncio loop in a background thread.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import math
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from exocal import kinematics
+from exocal.errors import RobotLinkError
+from exocal.robot.config import DEFAULT_COMMAND_TOPIC, DEFAULT_STATE_TOPIC, JOINT_STATE_TYPE
+from exocal.se3 import Array
+
+#: The "ready" pose of a Panda (n,) [rad]: a safe, non-singular start.
+READY_Q_RAD = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
+#: The follower drops commands older than this [s].
+FOLLOWER_MAX_AGE_S = 0.5
+
+
+@dataclass(frozen=True)
+class ReceivedCommand:
+    """One command as the simulated follower saw it: receive time [s, time.monotonic] and (n,) [rad]."""
+
+    recv_s: float
+    positions_rad: Array
+    dropped: str | None = None  # why the follower ignored it, or None when applied
+
+
+class SimBridge:
+    """Start with :meth:`start` (returns the port), stop with :meth:`stop`; thread-safe accessors."""
+
+    def __init__(
+        self,
+        model: kinematics.DHArm | None = None,
+        q0_rad: ArrayLike | None = None,
+        tau_s: float = 0.05,
+        state_rate_hz: float = 125.0,
+        state_topic: str = DEFAULT_STATE_TOPIC,
+        command_topic: str = DEFAULT_COMMAND_TOPIC,
+    ) -> None:
+        self.model = model or kinematics.panda()
+        self.n = len(self.model.joint_names)
+        q0 = np.asarray(READY_Q_RAD if q0_rad is None else q0_rad, dtype=np.float64).reshape(-1)
+        kinematics.check_joint_limits(self.model, q0, "simulated robot start")
+        if state_rate_hz < 100:
+            raise ValueError(f"state_rate_hz: expected >= 100 Hz, got {state_rate_hz}")
+        self.tau_s = float(tau_s)
+        self.state_rate_hz = float(state_rate_hz)
+        self.state_topic = state_topic
+        self.command_topic = command_topic
+        self.port = 0
+        self.commands: list[ReceivedCommand] = []
+        self.publish_state = True  # False: stop publishing state (stale-state tests)
+        self._q = q0.copy()
+        self._target = q0.copy()
+        self._lock = threading.Lock()
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._thread: threading.Thread | None = None
+        self._ready = threading.Event()
+        self._stop_evt: asyncio.Event | None = None
+        self._subs: dict[Any, set[str]] = {}  # connection -> subscribed topics
+        self._error: BaseException | None = None
+        self._t_last = time.monotonic()
+
+    # --- accessors -------------------------------------------------------------------
+
+    def measured_q(self) -> Array:
+        """(n,) [rad] current simulated joints."""
+        with self._lock:
+            return self._q.copy()
+
+    def received(self) -> list[ReceivedCommand]:
+        with self._lock:
+            return list(self.commands)
+
+    @property
+    def n_connections(self) -> int:
+        return len(self._subs)
+
+    # --- lifecycle -------------------------------------------------------------------
+
+    def start(self, timeout_s: float = 5.0) -> int:
+        self._thread = threading.Thread(target=self._run, name="exocal-sim-bridge", daemon=True)
+        self._thread.start()
+        if not self._ready.wait(timeout_s) or self._error is not None:
+            raise RobotLinkError(f"the simulated robot bridge did not start: {self._error or 'timeout'}")
+        return self.port
+
+    def stop(self) -> None:
+        loop = self._loop
+        if loop is not None and self._stop_evt is not None and not loop.is_closed():
+            with contextlib.suppress(RuntimeError):
+                loop.call_soon_threadsafe(self._stop_evt.set)
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+
+    def __enter__(self) -> SimBridge:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def drop_connections(self) -> None:
+        """Close every client connection now (simulates a lost link); the server keeps listening."""
+        loop = self._loop
+        if loop is None:
+            return
+        fut = asyncio.run_coroutine_threadsafe(self._close_all(), loop)
+        fut.result(timeout=5.0)
+
+    # --- server ----------------------------------------------------------------------
+
+    def _run(self) -> None:
+        try:
+            asyncio.run(self._main())
+        except BaseException as exc:
+            self._error = exc
+            self._ready.set()
+
+    async def _main(self) -> None:
+        from websockets.asyncio.server import serve
+
+        self._loop = asyncio.get_running_loop()
+        self._stop_evt = asyncio.Event()
+        async with serve(self._handle, "127.0.0.1", 0, compression=None) as server:
+            self.port = int(next(iter(server.sockets)).getsockname()[1])
+            ticker = asyncio.create_task(self._tick())
+            self._ready.set()
+            await self._stop_evt.wait()
+            ticker.cancel()
+            await self._close_all()
+
+    async def _close_all(self) -> None:
+        conns = list(self._subs)
+        self._subs.clear()
+        for ws in conns:
+            with contextlib.suppress(Exception):
+                await ws.close()
+
+    async def _handle(self, ws: Any) -> None:
+        self._subs[ws] = set()
+        try:
+            async for raw in ws:
+                try:
+                    msg = json.loads(raw)
+                except (ValueError, TypeError):
+                    continue
+                self._on_message(ws, msg)
+        except Exception:
+            pass
+        finally:
+            self._subs.pop(ws, None)
+
+    def _on_message(self, ws: Any, msg: dict[str, Any]) -> None:
+        op, topic = msg.get("op"), msg.get("topic")
+        subs = self._subs.get(ws)
+        if subs is None:  # connection already dropped by drop_connections
+            return
+        if op == "subscribe" and isinstance(topic, str):
+            subs.add(topic)
+        elif op == "unsubscribe" and isinstance(topic, str):
+            subs.discard(topic)
+        elif op == "publish" and topic == self.command_topic:
+            self._on_command(msg.get("msg") or {})
+        # advertise / unadvertise / status / anything else: nothing to do
+
+    def _on_command(self, body: dict[str, Any]) -> None:
+        now = time.monotonic()
+        positions = np.asarray(body.get("position") or [], dtype=np.float64).reshape(-1)
+        dropped = None
+        stamp = (body.get("header") or {}).get("stamp")
+        if stamp is not None:  # a client-set stamp is kept by rosbridge; the follower checks its age
+            secs = float(stamp.get("secs", stamp.get("sec", 0))) + 1e-9 * float(
+                stamp.get("nsecs", stamp.get("nanosec", 0))
+            )
+            if time.time() - secs > FOLLOWER_MAX_AGE_S:
+                dropped = f"header stamp {secs:.3f} is older than {FOLLOWER_MAX_AGE_S} s"
+        if positions.size < self.n:
+            dropped = f"{positions.size} positions, the follower copies position[0:{self.n}]"
+        q = positions[: self.n].copy()
+        with self._lock:
+            self._advance(now)
+            self.commands.append(ReceivedCommand(now, q, dropped))
+            if dropped is None:
+                self._target = q
+
+    def _advance(self, now: float) -> None:
+        dt = max(0.0, now - self._t_last)
+        a = 1.0 - math.exp(-dt / self.tau_s) if self.tau_s > 0 else 1.0
+        self._q = self._q + a * (self._target - self._q)
+        self._t_last = now
+
+    async def _tick(self) -> None:
+        period = 1.0 / self.state_rate_hz
+        self._t_last = time.monotonic()
+        names = list(self.model.joint_names)
+        while True:
+            now = time.monotonic()
+            with self._lock:
+                self._advance(now)
+                q = self._q.copy()
+            if self.publish_state:
+                wall = time.time()
+                state = {
+                    "header": {"stamp": {"secs": int(wall), "nsecs": int((wall % 1) * 1e9)}, "frame_id": ""},
+                    "name": names,
+                    "position": q.tolist(),
+                    "velocity": [],
+                    "effort": [],
+                }
+                text = json.dumps({"op": "publish", "topic": self.state_topic, "msg": state})
+                for ws, topics in list(self._subs.items()):
+                    if self.state_topic in topics:
+                        with contextlib.suppress(Exception):
+                            await ws.send(text)
+            await asyncio.sleep(max(0.0, period - (time.monotonic() - now)))
+
+
+__all__ = ["JOINT_STATE_TYPE", "READY_Q_RAD", "ReceivedCommand", "SimBridge"]

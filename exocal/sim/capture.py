@@ -1,0 +1,116 @@
+"""Simulated capture folders (SPEC section 4) with their ground truth, and pose lists."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from datetime import datetime, timedelta, timezone
+from pathlib import Path
+from typing import cast
+
+import cv2
+import numpy as np
+
+from exocal import boards, io, kinematics
+from exocal.errors import InputFileError
+from exocal.schema import BoardSpec, CameraInfo, CaptureManifest, FrameRecord, GroundTruth, PoseList, RobotInfo
+from exocal.sim.noise import add_sensor_noise
+from exocal.sim.scene import PandaScene
+
+
+def load_pose_list(path: Path | str, robot: kinematics.RobotModel | None = None) -> PoseList:
+    """Load a pose list; checks its robot, joint names, joint count and limits (against ``robot`` when
+    given, e.g. a PandaScene built from --robot-xml, else the list's named robot model)."""
+    poses = io.load_model(PoseList, path)
+    # DHArm is a frozen dataclass (read-only fields): structurally a RobotModel for reading
+    model = robot if robot is not None else cast(kinematics.RobotModel, kinematics.get_robot_model(poses.robot))
+    if robot is None and list(poses.joint_names) != list(model.joint_names):
+        raise InputFileError(
+            path, f"joint_names {poses.joint_names} do not match robot '{poses.robot}': {list(model.joint_names)}"
+        )
+    if not poses.poses:
+        raise InputFileError(path, "field 'poses': expected at least one joint configuration, got none")
+    for i, q in enumerate(poses.poses):
+        kinematics.check_joint_limits(model, q, where=f"{path}: poses[{i}]")
+    return poses
+
+
+def board_field(spec: BoardSpec) -> str | BoardSpec:
+    """The manifest's ``board``: the preset name when ``spec`` is exactly a preset, else the spec."""
+    if spec.name in boards.preset_names() and boards.load_board(spec.name) == spec:
+        return spec.name
+    return spec
+
+
+def ground_truth(scene: PandaScene) -> GroundTruth:
+    K = np.asarray(scene.camera.K, dtype=np.float64).tolist()
+    if scene.mode == "eye_to_hand":
+        return GroundTruth(
+            mode="eye_to_hand",
+            T_cam_in_world=scene.camera.T_cam_in_world.tolist(),
+            T_board_in_hand=scene.T_board_in_hand.tolist(),
+            K=K,
+            dist=[0.0] * 5,
+            board_scale=scene.board_scale,
+        )
+    return GroundTruth(
+        mode="eye_in_hand",
+        T_cam_in_hand=scene.T_cam_in_hand.tolist(),
+        T_board_in_world=scene.T_board_in_world.tolist(),
+        K=K,
+        dist=[0.0] * 5,
+        board_scale=scene.board_scale,
+    )
+
+
+def write_sim_capture(
+    out_dir: Path,
+    scene: PandaScene,
+    poses_rad: np.ndarray,
+    rng: np.random.Generator,
+    sigma_dn: float = 2.0,
+    blur_sigma_px: float = 0.5,
+    progress: Callable[[int], object] | None = None,
+) -> tuple[CaptureManifest, GroundTruth]:
+    """Render (N, n_joints) poses [rad] into ``out_dir`` (capture.json, frames/NNN.png, ground_truth.json).
+
+    All poses are checked (count, limits) before anything is written. ``progress(i)`` is called after
+    frame i. Images get :func:`add_sensor_noise` (sigma_dn = blur = 0 gives clean renders).
+    """
+    q_all = np.asarray(poses_rad, dtype=np.float64)
+    if q_all.ndim != 2 or len(q_all) == 0:
+        raise ValueError(f"poses_rad: expected an (N, {len(scene.joint_names)}) array, got shape {q_all.shape}")
+    for i, q in enumerate(q_all):
+        kinematics.check_joint_limits(scene, q, where=f"pose {i}")
+    out = Path(out_dir)
+    width = max(3, len(str(len(q_all) - 1)))
+    t0 = datetime.now(timezone.utc).replace(microsecond=0)
+    frames = []
+    for i, q in enumerate(q_all):
+        T_hand = scene.T_hand_in_world(q)
+        image = add_sensor_noise(scene.render(q), rng, sigma_dn=sigma_dn, blur_sigma_px=blur_sigma_px)
+        rel = f"frames/{i:0{width}d}.png"
+        io.atomic_write_with(out / rel, _png_writer(image))
+        stamp = (t0 + timedelta(seconds=i)).isoformat().replace("+00:00", "Z")
+        frames.append(FrameRecord(image=rel, T_hand_in_world=T_hand.tolist(), joint_positions=q.tolist(), stamp=stamp))
+        if progress is not None:
+            progress(i)
+    manifest = CaptureManifest(
+        format="exocal.capture/1",
+        mode=scene.mode,
+        board=board_field(scene.board),
+        camera=CameraInfo(name="scene", image_size=scene.camera.image_size, K=None, dist=None),
+        robot=RobotInfo(model=scene.name, joint_names=list(scene.joint_names)),
+        frames=frames,
+    )
+    gt = ground_truth(scene)
+    io.save_model(gt, out / "ground_truth.json")
+    io.save_model(manifest, out / "capture.json")
+    return manifest, gt
+
+
+def _png_writer(image: np.ndarray) -> Callable[[Path], None]:
+    def write(path: Path) -> None:
+        if not cv2.imwrite(str(path), image):
+            raise InputFileError(path, "cv2.imwrite failed")
+
+    return write

@@ -1,0 +1,22 @@
+"""Camera-like degradation of clean renders: optical blur then additive sensor noise."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+
+def add_sensor_noise(
+    image_bgr: np.ndarray, rng: np.random.Generator, sigma_dn: float = 2.0, blur_sigma_px: float = 0.5
+) -> np.ndarray:
+    """(H, W, 3) uint8 image blurred by a Gaussian of ``blur_sigma_px`` [px], plus Gaussian noise of
+    ``sigma_dn`` [digital numbers, 0-255], clipped to uint8. Zero for either skips that step."""
+    if sigma_dn < 0 or blur_sigma_px < 0:
+        raise ValueError(f"sigma_dn and blur_sigma_px must be >= 0, got {sigma_dn}, {blur_sigma_px}")
+    out = np.asarray(image_bgr)
+    if blur_sigma_px > 0:
+        out = cv2.GaussianBlur(out, (0, 0), sigmaX=blur_sigma_px, sigmaY=blur_sigma_px)
+    if sigma_dn > 0:
+        noisy = out.astype(np.float32) + rng.normal(0.0, sigma_dn, size=out.shape).astype(np.float32)
+        out = np.clip(np.rint(noisy), 0, 255)
+    return np.asarray(out, dtype=np.uint8)
