@@ -61,12 +61,18 @@ def accuracy_vs_opencv(imgs, Th, truth, board, seed: int = 0) -> None:  # type: 
     pos, rot = se3.pose_error(out.T_A, T_cam)
     bpos, brot = se3.pose_error(out.T_C, T_bh)
     print(f"\n## accuracy, default sim (seed {seed}, {len(out.used)} poses, sensor noise 2 DN + 0.5 px blur)")
-    print(f"exocal joint solve : camera {pos:.3f} mm / {rot:.4f} deg, board-in-hand {bpos:.3f} mm / {brot:.4f} deg, "
-          f"fx err {(out.K[0, 0] - K_true[0, 0]) / K_true[0, 0] * 100:+.4f} %, RMS {out.rms_px:.3f} px, "
-          f"reported 1-sigma {out.sigma_A.pos_mm:.3f} mm / {out.sigma_A.rot_deg:.4f} deg, solve {t_solve:.2f} s")
+    print(
+        f"exocal joint solve : camera {pos:.3f} mm / {rot:.4f} deg, board-in-hand {bpos:.3f} mm / {brot:.4f} deg, "
+        f"fx err {(out.K[0, 0] - K_true[0, 0]) / K_true[0, 0] * 100:+.4f} %, RMS {out.rms_px:.3f} px, "
+        f"reported 1-sigma {out.sigma_A.pos_mm:.3f} mm / {out.sigma_A.rot_deg:.4f} deg, solve {t_solve:.2f} s"
+    )
     used = [i for i, o in enumerate(obs) if o is not None]
-    fit = intrinsics.calibrate([obs[i].object_points_m for i in used], [obs[i].image_points_px for i in used], (1920, 1080))
-    T_pnp = [pnp.solve_pnp(obs[i].object_points_m, obs[i].image_points_px, fit.K, fit.dist).T_board_in_cam for i in used]
+    fit = intrinsics.calibrate(
+        [obs[i].object_points_m for i in used], [obs[i].image_points_px for i in used], (1920, 1080)
+    )
+    T_pnp = [
+        pnp.solve_pnp(obs[i].object_points_m, obs[i].image_points_px, fit.K, fit.dist).T_board_in_cam for i in used
+    ]
     B = [handeye.chain_motion(Th[i], "eye_to_hand") for i in used]
     best = np.inf
     print("OpenCV closed form on the same detections (calibrateCamera K, per-frame PnP):")
@@ -109,12 +115,18 @@ def honest_sigma(trials: int, jitter_rad: float = 0.03) -> None:
     rms_e = np.sqrt((e**2).mean(0))
     rms_r = np.sqrt((re**2).mean(0))
     print(f"\n## honest uncertainty over {trials} trials (joints jittered {jitter_rad} rad, new renders and noise)")
-    print(f"camera position: RMS error xyz [mm] {np.round(rms_e, 4)}, mean reported 1-sigma {np.round(s_.mean(0), 4)}, "
-          f"ratio {np.round(rms_e / s_.mean(0), 2)}; |error| RMS {np.sqrt((e**2).sum(1).mean()):.4f} mm vs "
-          f"reported {np.sqrt((s_**2).sum(1).mean()):.4f} mm")
-    print(f"camera rotation: RMS error xyz [deg] {np.round(rms_r, 5)}, mean reported {np.round(rs.mean(0), 5)}, "
-          f"ratio {np.round(rms_r / rs.mean(0), 2)}")
-    print(f"mean error vector [mm] {np.round(e.mean(0), 4)} (bias), max |error| {np.linalg.norm(e, axis=1).max():.4f} mm")
+    print(
+        f"camera position: RMS error xyz [mm] {np.round(rms_e, 4)}, mean reported 1-sigma {np.round(s_.mean(0), 4)}, "
+        f"ratio {np.round(rms_e / s_.mean(0), 2)}; |error| RMS {np.sqrt((e**2).sum(1).mean()):.4f} mm vs "
+        f"reported {np.sqrt((s_**2).sum(1).mean()):.4f} mm"
+    )
+    print(
+        f"camera rotation: RMS error xyz [deg] {np.round(rms_r, 5)}, mean reported {np.round(rs.mean(0), 5)}, "
+        f"ratio {np.round(rms_r / rs.mean(0), 2)}"
+    )
+    print(
+        f"mean error vector [mm] {np.round(e.mean(0), 4)} (bias), max |error| {np.linalg.norm(e, axis=1).max():.4f} mm"
+    )
 
 
 def speed() -> None:
@@ -132,8 +144,11 @@ def speed() -> None:
         print(f"  {n:4d} frames: {dt:.2f} s (camera err {se3.pose_error(out.T_A, s.T_A)[0]:.3f} mm)")
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        r = subprocess.run([str(Path(sys.executable).parent / "exocal"), "solve", "--sim", "--out", tmp],
-                           capture_output=True, text=True)
+        r = subprocess.run(
+            [str(Path(sys.executable).parent / "exocal"), "solve", "--sim", "--out", tmp],
+            capture_output=True,
+            text=True,
+        )
         print(f"  exocal solve --sim end to end: {time.perf_counter() - t0:.1f} s (exit {r.returncode})")
 
 
@@ -146,9 +161,11 @@ def print_scale() -> None:
         out = solve_chain(obs, Th, (1920, 1080), SolveOptions())
         pos, rot = se3.pose_error(out.T_A, truth[0])
         res[scale] = pos
-        print(f"  print {scale * 100:.0f} %: estimated scale {out.board_scale * 100:.3f} % +/- "
-              f"{(out.board_scale_sigma or 0) * 100:.3f} %, camera {pos:.3f} mm / {rot:.4f} deg; "
-              f"warnings: {[w for w in out.warnings if 'printed' in w]}")
+        print(
+            f"  print {scale * 100:.0f} %: estimated scale {out.board_scale * 100:.3f} % +/- "
+            f"{(out.board_scale_sigma or 0) * 100:.3f} %, camera {pos:.3f} mm / {rot:.4f} deg; "
+            f"warnings: {[w for w in out.warnings if 'printed' in w]}"
+        )
     print(f"  camera error ratio (97 % / 100 %): {res[0.97] / max(res[1.0], 1e-9):.2f}")
 
 

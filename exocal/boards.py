@@ -155,7 +155,7 @@ def board_image(spec: BoardSpec, px_per_m: float) -> np.ndarray:
     The image's top-left pixel is the board's (-x, +y) corner.
     """
     width, height = extent_m(spec)
-    size = (int(round(width * px_per_m)), int(round(height * px_per_m)))
+    size = (round(width * px_per_m), round(height * px_per_m))
     return cv_grid_board(spec).generateImage(size, marginSize=0, borderBits=1)
 
 

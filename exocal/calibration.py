@@ -40,7 +40,11 @@ def build_result(
         fields["fx_err_pct"] = (float(out.K[0, 0]) - fx_true) / fx_true * 100.0
     frames = [
         FrameResult(
-            image=image_names[f.index], used=f.used, rms_px=f.rms_px, n_corners=f.n_corners, reject_reason=f.reject_reason
+            image=image_names[f.index],
+            used=f.used,
+            rms_px=f.rms_px,
+            n_corners=f.n_corners,
+            reject_reason=f.reject_reason,
         )
         for f in out.frames
     ]

@@ -40,13 +40,10 @@ def load_capture(folder: Path | str, robot: RobotModel | None = None) -> Capture
         raise InputFileError(folder, "capture folder not found (expected a folder holding capture.json and frames/)")
     mpath = folder / "capture.json"
     manifest = load_model(CaptureManifest, mpath)
-    if isinstance(manifest.board, BoardSpec):
+    try:  # a preset name, a BoardSpec path, or an inline BoardSpec (whose ids are checked here too)
         board = boards.load_board(manifest.board)
-    else:
-        try:
-            board = boards.load_board(manifest.board)
-        except Exception as exc:
-            raise InputFileError(mpath, f"field 'board': {exc}") from exc
+    except Exception as exc:
+        raise InputFileError(mpath, f"field 'board': {exc}") from exc
     if not manifest.frames:
         raise InputFileError(mpath, "field 'frames': expected at least 3 frames, got none")
     Ts: list[Array] = []

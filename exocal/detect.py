@@ -41,7 +41,7 @@ class BoardObservation:
 
     @property
     def n_corners(self) -> int:
-        return int(len(self.image_points_px))
+        return len(self.image_points_px)
 
 
 def median_marker_px(corners_px: Array) -> float | None:

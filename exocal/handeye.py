@@ -59,9 +59,7 @@ def board_from_camera(T_A: Array, B: Sequence[Array], T_board_in_cam: Sequence[A
     return se3.mean_pose(np.stack(Cs))
 
 
-def closed_form(
-    method: str, B: Sequence[Array], T_board_in_cam: Sequence[Array]
-) -> ChainEstimate:
+def closed_form(method: str, B: Sequence[Array], T_board_in_cam: Sequence[Array]) -> ChainEstimate:
     """One of OpenCV's closed-form solvers for ``T_board_in_cam_i = inv(A) B_i C``.
 
     ``B`` and ``T_board_in_cam``: sequences of (4, 4), at least 3 frames.

@@ -72,4 +72,6 @@ def calibrate(
     except cv2.error as exc:
         raise SolveError(f"cv2.calibrateCamera failed: {exc.err}") from exc
     Ts = [conventions.rvec_tvec_to_T(r, t) for r, t in zip(rvecs, tvecs, strict=True)]
-    return IntrinsicsFit(np.asarray(K, dtype=np.float64), np.asarray(dist, dtype=np.float64).reshape(-1)[:5], float(rms), Ts)
+    return IntrinsicsFit(
+        np.asarray(K, dtype=np.float64), np.asarray(dist, dtype=np.float64).reshape(-1)[:5], float(rms), Ts
+    )

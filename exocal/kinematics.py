@@ -150,7 +150,9 @@ def check_joint_count(model: RobotModel, q_rad: ArrayLike, where: str = "joint p
     q = np.asarray(q_rad, dtype=np.float64).reshape(-1)
     n = len(model.joint_names)
     if len(q) != n:
-        raise ExocalError(f"{where}: expected {n} joints for {model.name} ({', '.join(model.joint_names)}), got {len(q)}")
+        raise ExocalError(
+            f"{where}: expected {n} joints for {model.name} ({', '.join(model.joint_names)}), got {len(q)}"
+        )
     return q
 
 

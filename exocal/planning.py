@@ -47,7 +47,8 @@ class PosePlan:
         if not ok and self.motion is not None and not msgs:
             msgs.append(
                 f"predicted camera 1-sigma {s.pos_mm:.2f} mm / {s.rot_deg:.3f} deg exceeds {GOOD_POS_MM} mm / "
-                f"{GOOD_ROT_DEG} deg: add poses rotating the hand about {diagnostics.axis_name(self.motion.weakest_axis_world)}"
+                f"{GOOD_ROT_DEG} deg: add poses rotating the hand about "
+                f"{diagnostics.axis_name(self.motion.weakest_axis_world)}"
             )
         return ok, msgs
 
@@ -86,7 +87,9 @@ def plan(
         Bs.append(B)
     if len(visible) < 3:
         return PosePlan(visible, hidden, None, None, None)
-    data = ChainData(np.tile(X, (len(Bs), 1)), np.zeros((len(X) * len(Bs), 2)), np.repeat(np.arange(len(Bs)), len(X)), np.stack(Bs))
+    data = ChainData(
+        np.tile(X, (len(Bs), 1)), np.zeros((len(X) * len(Bs), 2)), np.repeat(np.arange(len(Bs)), len(X)), np.stack(Bs)
+    )
     model = ChainModel(data, Unknowns(T_A, T_C, intr, 1.0), (0, 1, 2, 3, 4, 5, 6, 7, 8), True)
     J = model.jacobian(model.x0())
     try:

@@ -27,7 +27,7 @@ class PnPResult:
 
     @property
     def n_points(self) -> int:
-        return int(len(self.residuals_px))
+        return len(self.residuals_px)
 
 
 def project(points_m: ArrayLike, T_obj_in_cam: ArrayLike, K: ArrayLike, dist: ArrayLike) -> Array:

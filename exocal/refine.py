@@ -38,7 +38,7 @@ class ChainData:
 
     @property
     def n_frames(self) -> int:
-        return int(len(self.B))
+        return len(self.B)
 
     def subset(self, frames: np.ndarray) -> ChainData:
         """Only the given frame numbers (renumbered 0..len(frames)-1)."""
@@ -101,9 +101,7 @@ MAX_CONDITION = 1e12
 class ChainModel:
     """Residuals and Jacobian of the chain for a choice of free parameters."""
 
-    def __init__(
-        self, data: ChainData, init: Unknowns, free_intrinsics: tuple[int, ...], free_scale: bool
-    ) -> None:
+    def __init__(self, data: ChainData, init: Unknowns, free_intrinsics: tuple[int, ...], free_scale: bool) -> None:
         self.data = data
         self.init = init
         self.free_intrinsics = tuple(free_intrinsics)
@@ -206,7 +204,7 @@ def refine(
     if not np.all(d > 0) or np.linalg.cond(JtJ / np.outer(d, d)) > MAX_CONDITION:
         raise SolveError(singular)
     try:
-        cov = s2 * np.linalg.inv(JtJ)
+        cov = np.asarray(s2 * np.linalg.inv(JtJ), dtype=np.float64)
     except np.linalg.LinAlgError as exc:
         raise SolveError(singular) from exc
     G_A = np.eye(6)
@@ -215,7 +213,10 @@ def refine(
     G_C[3:, 3:] = u.T_C[:3, :3]
     res = r.reshape(-1, 2)
     sq = np.sum(res**2, axis=1)
-    frame_rms = np.sqrt(np.bincount(data.frame_index, sq, data.n_frames) / np.maximum(np.bincount(data.frame_index, minlength=data.n_frames), 1))
+    frame_rms = np.sqrt(
+        np.bincount(data.frame_index, sq, data.n_frames)
+        / np.maximum(np.bincount(data.frame_index, minlength=data.n_frames), 1)
+    )
     return RefineResult(
         unknowns=u,
         residuals_px=res,

@@ -28,8 +28,19 @@ def _imwrite(path: Path, image: np.ndarray) -> None:
 def _label(img: np.ndarray, text: str, row: int = 0) -> None:
     scale = max(img.shape[1] / 1600.0, 0.5)
     y = int((40 + 45 * row) * scale)
-    cv2.putText(img, text, (int(20 * scale), y), cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), int(5 * scale) + 1, cv2.LINE_AA)
-    cv2.putText(img, text, (int(20 * scale), y), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), int(2 * scale) + 1, cv2.LINE_AA)
+    cv2.putText(
+        img, text, (int(20 * scale), y), cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), int(5 * scale) + 1, cv2.LINE_AA
+    )
+    cv2.putText(
+        img,
+        text,
+        (int(20 * scale), y),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        scale,
+        (255, 255, 255),
+        int(2 * scale) + 1,
+        cv2.LINE_AA,
+    )
 
 
 def reprojection_image(
@@ -59,11 +70,15 @@ def reprojection_image(
     err = np.linalg.norm(obs - pred, axis=1) if len(obs) == len(pred) and len(obs) else np.zeros(0)
     _label(img, title)
     if len(err):
-        _label(img, f"green o detected, red + predicted; RMS {np.sqrt(np.mean(err**2)):.2f} px, max {err.max():.2f} px", 1)
+        _label(
+            img, f"green o detected, red + predicted; RMS {np.sqrt(np.mean(err**2)):.2f} px, max {err.max():.2f} px", 1
+        )
     return img
 
 
-def overlay_image(captured_bgr: np.ndarray, rendered_bgr: np.ndarray, robot_mask: np.ndarray | None, title: str) -> np.ndarray:
+def overlay_image(
+    captured_bgr: np.ndarray, rendered_bgr: np.ndarray, robot_mask: np.ndarray | None, title: str
+) -> np.ndarray:
     """Render blended over the captured frame, the rendered robot's outline in yellow."""
     out = cv2.addWeighted(captured_bgr, 0.5, rendered_bgr, 0.5, 0.0)
     if robot_mask is not None and robot_mask.any():

@@ -104,7 +104,7 @@ def spread(indices: Sequence[int], k: int = MAX_INIT_FRAMES) -> list[int]:
     """At most ``k`` of ``indices``, evenly spread."""
     if len(indices) <= k:
         return list(indices)
-    return [indices[int(round(j))] for j in np.linspace(0, len(indices) - 1, k)]
+    return [indices[round(j)] for j in np.linspace(0, len(indices) - 1, k)]
 
 
 def solve_chain(
@@ -166,7 +166,9 @@ def solve_chain(
     init = handeye.best_closed_form([B[i] for i in init_frames], [T_pnp[i] for i in init_frames])
     free_scale = options.board_scale is None and not options.assume_exact_board
     scale0 = 1.0 if options.board_scale is None else float(options.board_scale)
-    free_intr: tuple[int, ...] = () if fix else (0, 1, 2, 3, *(4 + k for k in intrinsics.DIST_MODELS[options.dist_model]))
+    free_intr: tuple[int, ...] = (
+        () if fix else (0, 1, 2, 3, *(4 + k for k in intrinsics.DIST_MODELS[options.dist_model]))
+    )
 
     u = Unknowns(init.T_A, init.T_C, intrinsics_vector(K, dist), scale0)
     try:
@@ -232,7 +234,13 @@ def _fit_with_outliers(
         u = refine(data, u, (), free_scale, loss="cauchy", f_scale_px=1.0).unknowns
         if not reject:
             break
-        rms_all = dict(zip(candidates, frames_rms(u, [obs[i] for i in candidates], [B[i] for i in candidates]).tolist(), strict=True))
+        rms_all = dict(
+            zip(
+                candidates,
+                frames_rms(u, [obs[i] for i in candidates], [B[i] for i in candidates]).tolist(),
+                strict=True,
+            )
+        )
         thr = diagnostics.outlier_threshold_px(np.array([rms_all[i] for i in used]))
         new_out = {i: r for i, r in rms_all.items() if r > thr}
         if set(new_out) == set(outliers):
@@ -255,7 +263,9 @@ def _check_camera_moved(candidates: list[int], B: dict[int, Array], T_pnp: dict[
 
     def score(idx: list[int]) -> float:
         return handeye.chain_consistency_mm(
-            handeye.best_closed_form([B[i] for i in idx], [T_pnp[i] for i in idx]), [B[i] for i in idx], [T_pnp[i] for i in idx]
+            handeye.best_closed_form([B[i] for i in idx], [T_pnp[i] for i in idx]),
+            [B[i] for i in idx],
+            [T_pnp[i] for i in idx],
         )
 
     whole = score(candidates)
@@ -295,7 +305,8 @@ def _warnings(out: SolveOutcome, obs: dict, B: dict, T_used: list[Array]) -> lis
             shift = _pairing_shift(out, obs, B, list(range(a, b + 1)))
             what = f"frames {a}..{b} are consecutive outliers"
             if shift:
-                what += f": they match the robot pose {abs(shift)} frame(s) {'earlier' if shift < 0 else 'later'} (off-by-one pairing)"
+                side = "earlier" if shift < 0 else "later"
+                what += f": they match the robot pose {abs(shift)} frame(s) {side} (off-by-one pairing)"
             w.append(what + "; check the image / joint-state pairing")
     return w
 

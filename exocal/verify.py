@@ -28,7 +28,14 @@ class FrameCheck:
     observed_px: Array | None  # (N, 2)
 
 
-def check_compatible(cal: CalibrationResult, image_size: Sequence[int], board_name: str | None, board_ids: Sequence[int], mode: str, where: str) -> None:
+def check_compatible(
+    cal: CalibrationResult,
+    image_size: Sequence[int],
+    board_name: str | None,
+    board_ids: Sequence[int],
+    mode: str,
+    where: str,
+) -> None:
     """Refuse a capture that cannot be checked with this calibration."""
     if tuple(image_size) != tuple(cal.image_size):
         raise ExocalError(
@@ -54,8 +61,15 @@ def check_frame(
 ) -> FrameCheck:
     if obs is None or obs.n_corners < 4:
         vf = VerifyFrame(
-            image=name, rms_px=None, err_mm=None, along_ray_mm=None, across_ray_mm=None, rot_err_deg=None,
-            n_corners=0 if obs is None else obs.n_corners, passed=False, reason="board not detected",
+            image=name,
+            rms_px=None,
+            err_mm=None,
+            along_ray_mm=None,
+            across_ray_mm=None,
+            rot_err_deg=None,
+            n_corners=0 if obs is None else obs.n_corners,
+            passed=False,
+            reason="board not detected",
         )
         return FrameCheck(vf, None, None)
     pred = calibration.predict_pixels(cal, T_hand_in_world, obs.object_points_m)
@@ -75,8 +89,15 @@ def check_frame(
     if err_mm > max_err_mm:
         reasons.append(f"3D error {err_mm:.2f} mm > {max_err_mm} mm")
     vf = VerifyFrame(
-        image=name, rms_px=rms, err_mm=err_mm, along_ray_mm=along * 1000.0, across_ray_mm=across * 1000.0,
-        rot_err_deg=rot_deg, n_corners=obs.n_corners, passed=not reasons, reason="; ".join(reasons) or None,
+        image=name,
+        rms_px=rms,
+        err_mm=err_mm,
+        along_ray_mm=along * 1000.0,
+        across_ray_mm=across * 1000.0,
+        rot_err_deg=rot_deg,
+        n_corners=obs.n_corners,
+        passed=not reasons,
+        reason="; ".join(reasons) or None,
     )
     return FrameCheck(vf, pred, obs.image_points_px)
 

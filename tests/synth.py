@@ -87,13 +87,15 @@ def observations(scene: Scene, rng: np.random.Generator, noise_px: float = 0.15)
     return out
 
 
-def board_image_in_camera(spec: BoardSpec, T_board_in_cam: np.ndarray, K: np.ndarray, size=SIZE, scale: float = 1.0) -> np.ndarray:
+def board_image_in_camera(
+    spec: BoardSpec, T_board_in_cam: np.ndarray, K: np.ndarray, size=SIZE, scale: float = 1.0
+) -> np.ndarray:
     """BGR image of the board (white quiet zone, grey background) seen by a pinhole camera: a homography warp."""
     px_per_m = 200.0 / spec.marker_length_m  # 200 px markers: whole cells (8) and whole separation px
     ss = 4  # supersampling factor: warp at 4x, then box-filter down
     quiet = 0.2  # quiet zone: fraction of the marker length on every side
     core = boards.board_image(spec, px_per_m)
-    pad = int(round(quiet * spec.marker_length_m * px_per_m))
+    pad = round(quiet * spec.marker_length_m * px_per_m)
     img = cv2.copyMakeBorder(core, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=255)
     w_m, h_m = boards.extent_m(spec)
     # board-image pixel (u, v) -> board frame (x, y): x = (u + 0.5 - pad) / ppm - w/2, y = h/2 - (v + 0.5 - pad) / ppm
@@ -104,7 +106,12 @@ def board_image_in_camera(spec: BoardSpec, T_board_in_cam: np.ndarray, K: np.nda
     # hi-res pixel centres: x_hi = ss * x + (ss - 1) / 2 for a low-res pixel centre x
     S = np.array([[ss, 0, (ss - 1) / 2], [0, ss, (ss - 1) / 2], [0, 0, 1]])
     big = cv2.warpPerspective(
-        img, S @ H, (size[0] * ss, size[1] * ss), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=110
+        img,
+        S @ H,
+        (size[0] * ss, size[1] * ss),
+        flags=cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_CONSTANT,
+        borderValue=110,
     )
     out = cv2.resize(big, size, interpolation=cv2.INTER_AREA)
     return cv2.cvtColor(out, cv2.COLOR_GRAY2BGR)
@@ -116,8 +123,12 @@ def write_capture(folder: Path, scene: Scene, with_K: bool = False, frames: list
     recs = []
     for k in frames if frames is not None else range(len(scene.T_hand_in_world)):
         name = f"frames/{k:03d}.png"
-        cv2.imwrite(str(folder / name), board_image_in_camera(scene.board, scene.T_board_in_cam[k], scene.K, scale=scene.scale))
-        recs.append({"image": name, "T_hand_in_world": scene.T_hand_in_world[k].tolist(), "stamp": "2026-12-12T10:00:00Z"})
+        cv2.imwrite(
+            str(folder / name), board_image_in_camera(scene.board, scene.T_board_in_cam[k], scene.K, scale=scene.scale)
+        )
+        recs.append(
+            {"image": name, "T_hand_in_world": scene.T_hand_in_world[k].tolist(), "stamp": "2026-12-12T10:00:00Z"}
+        )
     manifest = {
         "format": "exocal.capture/1",
         "mode": scene.mode,

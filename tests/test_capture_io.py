@@ -105,6 +105,16 @@ def test_unknown_board(cap: Path) -> None:
     assert "field 'board'" in msg and "unknown board 'no-such-board'" in msg and "even-larger-4x4" in msg
 
 
+def test_inline_board_spec(cap: Path) -> None:
+    spec = {"dictionary": "DICT_6X6_250", "markers_x": 2, "markers_y": 2, "marker_length_m": 0.03,
+            "marker_separation_m": 0.003, "ids": [0, 1, 2, 3]}  # fmt: skip
+    _edit(cap, lambda m: m.update(board=spec))
+    assert load_capture(cap).board.ids == [0, 1, 2, 3]
+    _edit(cap, lambda m: m.update(board={**spec, "ids": [0, 1, 2]}))  # valid JSON schema, inconsistent board
+    msg = _error(cap)
+    assert msg.startswith(f"{cap / 'capture.json'}: field 'board': ") and "2x2 grid needs 4 ids, got 3" in msg
+
+
 def test_no_frames(cap: Path) -> None:
     _edit(cap, lambda m: m.update(frames=[]))
     assert "field 'frames': expected at least 3 frames, got none" in _error(cap)

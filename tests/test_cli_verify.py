@@ -13,7 +13,7 @@ from typer.testing import CliRunner
 from exocal import calibration
 from exocal.cli import app
 from exocal.io import load_model, save_model
-from exocal.schema import VerifyResult
+from exocal.schema import CalibrationResult, VerifyResult
 from exocal.solve import SolveOptions, solve_chain
 
 N_FIT, HELD = 12, [12, 13, 14, 15]
@@ -124,3 +124,56 @@ def test_bad_calibration_file_and_station_args(files: tuple[Path, Path], tmp_pat
     res = runner.invoke(app, ["verify", str(cal), str(held), "--out", str(out), "--arm", "arm1"])
     assert res.exit_code == 1 and "--station and --arm go together" in res.output
     assert not out.exists()
+    (tmp_path / "file").write_text("x")
+    res = runner.invoke(app, ["verify", str(cal), str(held), "--out", str(tmp_path / "file")])
+    err = [ln for ln in res.output.splitlines() if ln.startswith("error:")]
+    assert res.exit_code == 1 and len(err) == 1 and "exists and is not a folder" in err[0], res.output
+
+
+@pytest.fixture(scope="module")
+def wrist_files(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """(eye-in-hand calibration.json with the true T_cam_in_hand, capture of the arm1 base board)."""
+    from exocal import boards, se3
+
+    root = tmp_path_factory.mktemp("cli_wrist")
+    spec = boards.load_board("coarse-3x3-arm1")
+    T_board_in_base = se3.make_T(np.eye(3), [0.17523, -0.0196, -0.0041])  # examples/station_single.json
+    T_cam_in_hand = se3.make_T(se3.rpy_to_R([0.05, -0.1, 1.5]), [0.06, 0.02, 0.04])
+    rng = np.random.default_rng(61)
+    Th, Tbc = [], []
+    for _ in range(3):
+        eye = T_board_in_base[:3, 3] + np.array([0.08, 0.03, 0.35]) + rng.uniform(-0.04, 0.04, 3)
+        T_cam_in_base = synth.look_at(eye, T_board_in_base[:3, 3])
+        Th.append(T_cam_in_base @ se3.invert(T_cam_in_hand))
+        Tbc.append(se3.invert(T_cam_in_base) @ T_board_in_base)
+    scene = synth.Scene("eye_in_hand", spec, T_cam_in_hand, T_board_in_base, Th, Tbc, synth.K_TRUE, np.zeros(5), 1.0)
+    synth.write_capture(root / "wrist", scene, with_K=True)
+    hand_board = boards.load_board("even-larger-4x4")
+    cal = CalibrationResult(
+        exocal_version="test", mode="eye_in_hand", T_cam_hand=T_cam_in_hand.tolist(), T_world_board=np.eye(4).tolist(),
+        K=synth.K_TRUE.tolist(), dist=[0.0] * 5, image_size=synth.SIZE, captured_at=None, n_poses_used=12,
+        rms_reprojection_px=0.2, board=hand_board, uncertainty={}, frames=[],
+    )  # fmt: skip
+    save_model(cal, root / "calibration.json")
+    return root / "calibration.json", root / "wrist"
+
+
+def test_wrist_verify_with_station(wrist_files: tuple[Path, Path], tmp_path: Path) -> None:
+    cal, cap = wrist_files
+    station = Path(__file__).resolve().parents[1] / "examples" / "station_single.json"
+    args = ["--station", str(station), "--arm", "arm1"]
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["verify", str(cal), str(cap), "--out", str(out), *args])
+    assert res.exit_code == 0, res.output
+    v = load_model(VerifyResult, out / "verify.json")
+    assert v.passed and v.n_frames == 3 and v.max_frame_err_mm is not None and v.max_frame_err_mm < 0.5
+    # the same capture without the station is the wrong board for this calibration
+    res = runner.invoke(app, ["verify", str(cal), str(cap), "--out", str(tmp_path / "o2")])
+    assert res.exit_code == 1 and "is not the calibrated board 'even-larger-4x4'" in res.output
+    # a camera-in-hand result 5 mm off fails against the base board
+    data = json.loads(cal.read_text())
+    data["T_cam_hand"][1][3] += SHIFT_M
+    (tmp_path / "off.json").write_text(json.dumps(data))
+    res = runner.invoke(app, ["verify", str(tmp_path / "off.json"), str(cap), "--out", str(tmp_path / "o3"), *args])
+    assert res.exit_code == 1, res.output
+    assert load_model(VerifyResult, tmp_path / "o3" / "verify.json").n_failed == 3

@@ -77,8 +77,11 @@ def test_unclear_edge_keeps_input_corners(view: tuple) -> None:
 
 
 def test_profile_half_length_limits() -> None:
-    # inside the border cell and the gap, clipped to [MIN_HALF_PX, MAX_HALF_PX]
-    assert corners.profile_half_px(30.0, 8, 0.1) == pytest.approx(0.45 * 3.0)  # gap (3 px) < cell (3.75 px)
-    assert corners.profile_half_px(400.0, 8, 0.1) == corners.MAX_HALF_PX
-    assert corners.profile_half_px(10.0, 8, 0.1) == corners.MIN_HALF_PX
-    assert corners.profile_half_px(40.0, 8, None) == pytest.approx(0.45 * 5.0)
+    # a fraction of the smaller of border cell and gap, clipped to [MIN_HALF_PX, MAX_HALF_PX]
+    f = corners.HALF_FRACTION
+    marker = 25.0  # [px]: cell 3.125 px, gap 2.5 px -> the gap decides
+    assert corners.profile_half_px(marker, 8, 0.1) == pytest.approx(f * 0.1 * marker)
+    assert corners.MIN_HALF_PX < f * 0.1 * marker < corners.MAX_HALF_PX
+    assert corners.profile_half_px(marker, 8, None) == pytest.approx(min(f * marker / 8, corners.MAX_HALF_PX))
+    assert corners.profile_half_px(1000.0, 8, 0.1) == corners.MAX_HALF_PX
+    assert corners.profile_half_px(5.0, 8, 0.1) == corners.MIN_HALF_PX

@@ -8,7 +8,7 @@ import numpy as np
 from exocal import planning, se3
 
 sys.path.insert(0, str(Path(__file__).parent))
-import synth  # noqa: E402
+import synth
 
 
 def _scene(n=20, rot=0.35, seed=3):
@@ -23,7 +23,9 @@ def test_good_pose_list_predicts_small_sigma_matching_monte_carlo():
     # the prediction is the covariance the solver reports for the same noise
     from exocal.solve import SolveOptions, solve_chain
 
-    out = solve_chain(synth.observations(s, np.random.default_rng(9), 0.15), s.T_hand_in_world, synth.SIZE, SolveOptions())
+    out = solve_chain(
+        synth.observations(s, np.random.default_rng(9), 0.15), s.T_hand_in_world, synth.SIZE, SolveOptions()
+    )
     ratio = out.sigma_A.pos_mm / p.sigma_camera.pos_mm
     assert 0.6 < ratio < 1.6
 

@@ -177,11 +177,21 @@ def register(app: typer.Typer) -> None:
         joint_names: JointNames = None,
         robot: Robot = None,
         stale_s: StaleS = 0.5,
+        check: Annotated[
+            bool, typer.Option("--check", help="Only predict the calibration quality of POSES; exit 1 if poor.")
+        ] = False,
+        calibration: Annotated[
+            Path | None, typer.Option("--calibration", help="[--check] Use this station's calibration.json setup.")
+        ] = None,
     ) -> None:
         """Drive the arm through POSES with smooth, velocity-limited moves, starting from the measured joints."""
         from exocal.robot.driver import PoseDriver
 
         model, q_poses = load_poses(poses, robot)
+        if check:
+            from exocal.commands.pose_check import check_pose_list
+
+            raise typer.Exit(0 if check_pose_list(model, q_poses, str(poses), calibration) else 1)
         settings = drive_settings(duration, max_velocity, rate, state_timeout, settle_tol, settle_timeout)
         opts = LinkOptions(
             host, port, timeout, state_topic, command_topic, namespace, joint_names, stale_s, sim, sim_lag

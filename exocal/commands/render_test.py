@@ -39,11 +39,16 @@ def register(app: typer.Typer) -> None:
     def render_test(
         joints: str | None = typer.Option(None, "--joints", help="Joint positions q1,...,q7 in radians."),
         pose_index: int | None = typer.Option(None, "--pose-index", help="Index into the pose list (default 0)."),
-        poses: Path = typer.Option(EXAMPLE_POSES, "--poses", help="Pose list (exocal.poses/1) for --pose-index."),
+        poses: Path | None = typer.Option(
+            None, "--poses", help="Pose list (exocal.poses/1) for --pose-index; also predicts its calibration quality."
+        ),
         board: str = typer.Option("even-larger-4x4", "--board", help="Board preset or BoardSpec JSON."),
         robot_xml: Path | None = typer.Option(None, "--robot-xml", help="Render this MJCF instead of the Panda."),
         hand_body: str | None = typer.Option(None, "--hand-body", help="Body of --robot-xml carrying the board."),
         out: Path = typer.Option(Path("render_test.png"), "--out", help="Output PNG with the detection overlay."),
+        viewer: bool = typer.Option(
+            False, "--viewer", help="Open MuJoCo's interactive viewer to pose the arm by hand."
+        ),
     ) -> None:
         """Render the robot with its hand board from the default camera and overlay the detected markers."""
         from exocal import boards, kinematics
@@ -53,7 +58,20 @@ def register(app: typer.Typer) -> None:
             raise ExocalError("give either --joints or --pose-index, not both")
         spec = boards.load_board(board)
         q_given = parse_joints(joints) if joints is not None else None
+        check_list = poses is not None
+        poses = poses or EXAMPLE_POSES
+        if viewer:
+            from exocal.sim.viewer import run_viewer
 
+            q_final = run_viewer(spec, str(robot_xml) if robot_xml else None, hand_body, q_given)
+            console.print(
+                f"joint vector for a pose list [rad]: {[round(float(v), 4) for v in q_final]}", highlight=False
+            )
+            return
+
+        import numpy as np
+
+        from exocal.sim.capture import load_pose_list
         from exocal.sim.render_check import annotate, check_render
         from exocal.sim.scene import PandaScene
 
@@ -62,8 +80,6 @@ def register(app: typer.Typer) -> None:
                 q = kinematics.check_joint_limits(scene, q_given, where="--joints")
                 label = "--joints"
             else:
-                from exocal.sim.capture import load_pose_list
-
                 plist = load_pose_list(poses, robot=scene)
                 idx = 0 if pose_index is None else pose_index
                 if not 0 <= idx < len(plist.poses):
@@ -85,6 +101,10 @@ def register(app: typer.Typer) -> None:
                 raise ExocalError(f"{out}: cv2.imwrite failed")
 
         atomic_write_with(out, _write)
+        if check_list:
+            from exocal.commands.pose_check import check_pose_list
+
+            check_pose_list(scene, np.asarray(load_pose_list(poses, robot=scene).poses), str(poses))
         n_all = len(spec.ids)
         size = "n/a" if result.marker_px is None else f"{result.marker_px:.1f} px"
         console.print(

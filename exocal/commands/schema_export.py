@@ -13,7 +13,9 @@ from exocal.ui import console, error_boundary
 def register(app: typer.Typer) -> None:
     @app.command("schema")
     @error_boundary
-    def schema(out: Path = typer.Option(Path("docs/schema"), "--out", help="Folder for the *.schema.json files.")) -> None:
+    def schema(
+        out: Path = typer.Option(Path("docs/schema"), "--out", help="Folder for the *.schema.json files."),
+    ) -> None:
         """Export JSON Schemas of every exocal file format to OUT."""
         from exocal.io import atomic_write_text
         from exocal.schema import FILE_MODELS

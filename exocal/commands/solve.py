@@ -47,9 +47,9 @@ def register(app: typer.Typer) -> None:
         min_corners: int = typer.Option(8, "--min-corners", help="Frames with fewer corners are rejected."),
     ) -> None:
         """Solve camera and board poses (and intrinsics) from a capture folder."""
+        from exocal.commands.solve_run import run_solve, simulate_capture
         from exocal.errors import ExocalError
         from exocal.solve import SolveOptions
-        from exocal.commands.solve_run import run_solve, simulate_capture
 
         if (capture is None) == (not sim):
             raise ExocalError("give either a CAPTURE_DIR or --sim (not both, not neither)")
@@ -70,5 +70,5 @@ def register(app: typer.Typer) -> None:
             capture = simulate_capture(out / "sim_capture", poses, seed, sensor_noise_dn)
         if capture is None:  # unreachable: checked above; keeps the type checker informed
             raise ExocalError("no capture folder")
-        code = run_solve(capture, out, options, noise_px=noise_px, seed=seed, holdout=holdout)
+        code = run_solve(capture, out, options, noise_px=noise_px, seed=seed, holdout=holdout, sim_gate=sim)
         raise typer.Exit(code)

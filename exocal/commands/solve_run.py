@@ -41,12 +41,12 @@ def simulate_capture(folder: Path, poses: Path | None, seed: int, sensor_noise_d
 
 def holdout_indices(n: int, holdout: float) -> list[int]:
     """Evenly spread frames to keep out of the fit: N frames, or a fraction when < 1."""
-    k = int(round(holdout * n)) if 0 < holdout < 1 else int(holdout)
+    k = round(holdout * n) if 0 < holdout < 1 else int(holdout)
     if k < 0 or k > n - 3:
         raise ExocalError(f"--holdout {holdout}: expected 0..{n - 3} frames (the fit needs >= 3 of {n})")
     if k == 0:
         return []
-    return sorted({int(round(x)) for x in np.linspace(0, n - 1, k + 2)[1:-1]})
+    return sorted({round(x) for x in np.linspace(0, n - 1, k + 2)[1:-1]})
 
 
 def detect_all(
@@ -61,7 +61,9 @@ def detect_all(
         o, det = detect.detect_board(img, cap.board)
         first = first or det
         if o.n_corners and noise_px > 0:
-            o = dataclasses.replace(o, image_points_px=o.image_points_px + rng.normal(0, noise_px, o.image_points_px.shape))
+            o = dataclasses.replace(
+                o, image_points_px=o.image_points_px + rng.normal(0, noise_px, o.image_points_px.shape)
+            )
         obs.append(o if o.n_corners else None)
     if all(o is None for o in obs) and first is not None:
         raise DetectionError(f"{cap.folder}: in all {len(obs)} frames: " + detect.describe_miss(first, cap.board))
@@ -69,8 +71,16 @@ def detect_all(
 
 
 def run_solve(
-    capture_dir: Path, out: Path, options: SolveOptions, noise_px: float = 0.0, seed: int = 0, holdout: float = 0
+    capture_dir: Path,
+    out: Path,
+    options: SolveOptions,
+    noise_px: float = 0.0,
+    seed: int = 0,
+    holdout: float = 0,
+    sim_gate: bool = False,
 ) -> int:
+    """Solve a capture folder into ``out``; exit code (1: held-out verify failed, or with ``sim_gate``
+    the error against the simulator's truth exceeds SIM_GATE_MM / SIM_GATE_DEG)."""
     cap = load_capture(capture_dir)
     cam = cap.manifest.camera
     n = len(cap.image_paths)
@@ -92,7 +102,12 @@ def run_solve(
         outcome.frames[i].reject_reason = "held out for verification"
     stamps = [f.stamp for f in cap.manifest.frames if f.stamp]
     result = calibration.build_result(
-        outcome, cap.board, cap.image_names(), tuple(cam.image_size), stamps[0] if stamps else None, cap.ground_truth  # type: ignore[arg-type]
+        outcome,
+        cap.board,
+        cap.image_names(),
+        (int(cam.image_size[0]), int(cam.image_size[1])),
+        stamps[0] if stamps else None,
+        cap.ground_truth,
     )
     verify_code = 0
     out.mkdir(parents=True, exist_ok=True)
@@ -103,7 +118,7 @@ def run_solve(
     _write_pictures(cap, outcome, result, obs, out)
     save_model(result, out / "calibration.json")
     _print(result, outcome, out)
-    return max(verify_code, _sim_gate(result))
+    return max(verify_code, _sim_gate(result) if sim_gate else 0)
 
 
 def _sim_gate(result: CalibrationResult) -> int:
@@ -111,7 +126,10 @@ def _sim_gate(result: CalibrationResult) -> int:
     if pos is None or rot is None:
         return 0
     if pos > SIM_GATE_MM or rot > SIM_GATE_DEG:
-        warn(f"sim check failed: camera pose error {pos:.3f} mm / {rot:.4f} deg exceeds {SIM_GATE_MM} mm / {SIM_GATE_DEG} deg")
+        warn(
+            f"sim check failed: camera pose error {pos:.3f} mm / {rot:.4f} deg "
+            f"exceeds {SIM_GATE_MM} mm / {SIM_GATE_DEG} deg"
+        )
         return 1
     return 0
 
@@ -129,17 +147,21 @@ def _write_pictures(
         pred = calibration.predict_pixels(result, cap.T_hand_in_world[k], o.object_points_m)
         T_bc = calibration.T_board_in_cam(result, cap.T_hand_in_world[k])
         pic = report.reprojection_image(
-            img, o.image_points_px, pred, f"{cap.image_paths[k].name}: corners through the solved chain",
-            T_bc, outcome.K, outcome.dist, axis_length_m=0.5 * boards.extent_m(cap.board)[0],
+            img,
+            o.image_points_px,
+            pred,
+            f"{cap.image_paths[k].name}: corners through the solved chain",
+            T_bc,
+            outcome.K,
+            outcome.dist,
+            axis_length_m=0.5 * boards.extent_m(cap.board)[0],
         )
         report.write_png(out / "aruco_reproject_check.png", pic)
     else:
         pic = img
     T_A, T_C = outcome.T_A, outcome.T_C
     e2h = outcome.mode == "eye_to_hand"
-    boards_world = [
-        (cap.T_hand_in_world[i] @ T_C) if e2h else T_C for i in outcome.used
-    ]
+    boards_world = [(cap.T_hand_in_world[i] @ T_C) if e2h else T_C for i in outcome.used]
     report.summary_figure(
         out / "calibrate_output.png",
         pic,
@@ -205,7 +227,10 @@ def _print(result: CalibrationResult, outcome: SolveOutcome, out: Path) -> None:
     if result.board_scale_sigma is not None:
         t.add_row("board scale", f"{result.board_scale * 100:.2f} % +/- {result.board_scale_sigma * 100:.2f} %")
     if result.T_cam_world_pos_err_mm is not None:
-        t.add_row("\\[sim] camera error vs truth", f"{result.T_cam_world_pos_err_mm:.3f} mm / {_fmt(result.T_cam_world_rot_err_deg, '.4f')} deg")
+        t.add_row(
+            "\\[sim] camera error vs truth",
+            f"{result.T_cam_world_pos_err_mm:.3f} mm / {_fmt(result.T_cam_world_rot_err_deg, '.4f')} deg",
+        )
         t.add_row("\\[sim] board-in-hand error", f"{_fmt(result.T_hand_board_pos_err_mm, '.3f')} mm")
         t.add_row("\\[sim] fx error", f"{_fmt(result.fx_err_pct, '.4f')} %")
     console.print(t)

@@ -32,6 +32,10 @@ def register(app: typer.Typer) -> None:
         from exocal.verify import check_compatible
         from exocal.wrist import base_board_calibration
 
+        if out.exists() and not out.is_dir():
+            from exocal.errors import ExocalError
+
+            raise ExocalError(f"--out {out}: exists and is not a folder")
         cal = load_model(CalibrationResult, calibration)
         if (station is None) != (arm is None):
             from exocal.errors import ExocalError

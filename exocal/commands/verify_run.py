@@ -52,7 +52,9 @@ def verify_frames(
     return 0 if result.passed else 1
 
 
-def _pictures(cal: CalibrationResult, cap: Capture, indices: list[int], checks: list[verify.FrameCheck], out: Path) -> None:
+def _pictures(
+    cal: CalibrationResult, cap: Capture, indices: list[int], checks: list[verify.FrameCheck], out: Path
+) -> None:
     from exocal.commands.solve_run import write_overlay
 
     scored = [(c.frame.rms_px, i, c) for i, c in zip(indices, checks, strict=True) if c.frame.rms_px is not None]
@@ -65,7 +67,11 @@ def _pictures(cal: CalibrationResult, cap: Capture, indices: list[int], checks: 
     for label, (_, i, c) in (("worst", scored[-1]), ("typical", scored[len(scored) // 2])):
         img = read_image(cap.image_paths[i], size)  # type: ignore[arg-type]
         assert c.observed_px is not None and c.predicted_px is not None
-        pics.append(report.reprojection_image(img, c.observed_px, c.predicted_px, f"{label} held-out frame {cap.image_paths[i].name}"))
+        pics.append(
+            report.reprojection_image(
+                img, c.observed_px, c.predicted_px, f"{label} held-out frame {cap.image_paths[i].name}"
+            )
+        )
     report.write_png(out / "aruco_reproject_check.png", report.side_by_side(pics[0], pics[1]))
     i = scored[-1][1]
     write_overlay(cap, cal, i, read_image(cap.image_paths[i], size), out / "mujoco_overlay_check.png")  # type: ignore[arg-type]
@@ -78,7 +84,10 @@ def _print(result: VerifyResult, out: Path) -> None:
     for f in result.frames:
         t.add_row(
             f.image,
-            *(("-" if v is None else f"{v:.2f}") for v in (f.rms_px, f.err_mm, f.along_ray_mm, f.across_ray_mm, f.rot_err_deg)),
+            *(
+                ("-" if v is None else f"{v:.2f}")
+                for v in (f.rms_px, f.err_mm, f.along_ray_mm, f.across_ray_mm, f.rot_err_deg)
+            ),
             "ok" if f.passed else f"[red]FAIL[/] {f.reason or ''}",
         )
     console.print(t)
@@ -86,7 +95,8 @@ def _print(result: VerifyResult, out: Path) -> None:
     if failed:  # the table may truncate long names: list the failing frames in full
         console.print(
             "failed frames: " + "; ".join(f"{f.image} ({f.reason or 'failed'})" for f in failed),
-            highlight=False, soft_wrap=True,
+            highlight=False,
+            soft_wrap=True,
         )
     summary = "-" if result.rms_px is None else f"{result.rms_px:.3f} px"
     console.print(

@@ -132,6 +132,10 @@ class PandaScene:
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_camlight(self.model, self.data)
 
+    def current_joints(self) -> Array:
+        """(n,) joint positions [rad] now in ``data`` (e.g. after dragging in the viewer)."""
+        return np.array(self.data.qpos[self._qpos_adr], dtype=np.float64)
+
     def _body_T(self, body_id: int) -> Array:
         return se3.make_T(self.data.xmat[body_id].reshape(3, 3), self.data.xpos[body_id])
 

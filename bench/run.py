@@ -1,0 +1,20 @@
+"""`make bench`: every benchmark, printed as one report (copy the numbers into docs/benchmarks.md)."""
+
+from __future__ import annotations
+
+import sys
+
+from bench import bench_pool, bench_solve
+
+
+def main() -> None:
+    argv = sys.argv[1:]
+    sys.argv = [sys.argv[0], *argv]
+    print("# exocal benchmarks")
+    bench_solve.main()
+    sys.argv = [sys.argv[0]]
+    bench_pool.main()
+
+
+if __name__ == "__main__":
+    main()
