@@ -13,16 +13,23 @@ $(BIN)/.installed: pyproject.toml
 	$(BIN)/python -m pip install -q -e '.[dev]'
 	@touch $@
 
-# Mesa's EGL for offscreen MuJoCo rendering on the CPU (Debian); installed only when missing.
+# Debian packages, installed only when missing: Mesa's EGL for offscreen MuJoCo rendering on the CPU
+# (required), poppler's pdftoppm to rasterise the printed boards in a test (optional: skipped without it).
+REQUIRED_DEBS := libegl1 libegl-mesa0 libgl1-mesa-dri
+OPTIONAL_DEBS := poppler-utils
+
 sysdeps:
 	@if command -v dpkg >/dev/null 2>&1; then \
-	  missing=""; for p in libegl1 libegl-mesa0 libgl1-mesa-dri; do \
+	  SUDO=""; [ "$$(id -u)" = 0 ] || SUDO=sudo; \
+	  missing=""; for p in $(REQUIRED_DEBS) $(OPTIONAL_DEBS); do \
 	    dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
 	  if [ -n "$$missing" ]; then \
 	    echo "installing$$missing"; \
-	    SUDO=""; [ "$$(id -u)" = 0 ] || SUDO=sudo; \
-	    $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq $$missing; \
+	    $$SUDO apt-get update -qq || true; \
+	    DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq $$missing || \
+	      DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq $(REQUIRED_DEBS); \
 	  fi; \
+	  for p in $(REQUIRED_DEBS); do dpkg -s $$p >/dev/null 2>&1 || { echo "missing Debian package $$p"; exit 1; }; done; \
 	fi
 
 demo: sysdeps $(BIN)/.installed
@@ -40,7 +47,7 @@ bench: sysdeps $(BIN)/.installed
 	$(BIN)/python -m bench.run
 
 boards: $(BIN)/.installed
-	for b in large-6x6 coarse-3x3-arm1 coarse-3x3-arm2 even-larger-4x4 hand-4x2; do \
+	export SOURCE_DATE_EPOCH=1797033600; for b in large-6x6 coarse-3x3-arm1 coarse-3x3-arm2 even-larger-4x4 hand-4x2; do \
 	  $(BIN)/exocal print-board $$b --out boards/$$b.pdf || exit 1; done
 
 schema: $(BIN)/.installed

@@ -23,22 +23,17 @@ from rich.table import Table
 
 from exocal import se3
 from exocal.detect import detect_boards
-from exocal.edge_refine import refine_observation
 from exocal.pool import ArmPooler
 from exocal.station import Station, StationArm, load_station
 
 STATION = os.path.join(os.path.dirname(__file__), "..", "examples", "station_bimanual.json")
 
 
-def run_variant(
-    scene, station: Station, seeds: int, frames: int, noise_dn: float, corners: str, edge: bool
-) -> list[dict]:
+def run_variant(scene, station: Station, seeds: int, frames: int, noise_dn: float, corners: str) -> list[dict]:
     K, dist = np.asarray(scene.intrinsics.K), np.zeros(5)
     # the noise-free render's estimate: what every frame shares (the static part of the error)
     clean_img = scene.render_clean()
     clean_obs = detect_boards(clean_img, station.boards, corner_refine=corners)
-    if edge:
-        clean_obs = {n: refine_observation(clean_img, o) for n, o in clean_obs.items()}
     clean = {}
     for n, o in clean_obs.items():
         pc = ArmPooler(station.arms[n].T_board_in_base, K, dist, 1)
@@ -52,8 +47,6 @@ def run_variant(
         for label, img in scene.frames(frames, rng, noise_dn=noise_dn):
             t0 = time.perf_counter()
             obs = detect_boards(img, station.boards, corner_refine=corners)
-            if edge:
-                obs = {n: refine_observation(img, o) for n, o in obs.items()}
             det_times.append(time.perf_counter() - t0)
             for n, o in obs.items():
                 poolers[n].add(label, o)
@@ -125,13 +118,12 @@ def main() -> None:
     ):  # fmt: skip
         t.add_column(c, justify="right")
     variants = (
-        (f"pool-pnp corners (subpix + edge refit), {NOISE_DN:g} DN", NOISE_DN, "subpix", True),
-        (f"detect.py default corners ('edge'), {NOISE_DN:g} DN", NOISE_DN, "edge", False),
-        (f"cornerSubPix only, {NOISE_DN:g} DN", NOISE_DN, "subpix", False),
-        ("pool-pnp corners, 12 DN", 12.0, "subpix", True),
+        (f"exocal corners (edge fits), {NOISE_DN:g} DN", NOISE_DN, "edge"),
+        (f"cornerSubPix only, {NOISE_DN:g} DN", NOISE_DN, "subpix"),
+        ("exocal corners (edge fits), 12 DN", 12.0, "edge"),
     )
-    for name, noise, corners, edge in variants:
-        rows = run_variant(scene, station, args.seeds, args.frames, noise, corners, edge)
+    for name, noise, corners in variants:
+        rows = run_variant(scene, station, args.seeds, args.frames, noise, corners)
         for arm in station.arms:
             r = [x for x in rows if x["arm"] == arm]
             pooled = np.array([x["pooled_mm"] for x in r])

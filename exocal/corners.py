@@ -9,12 +9,18 @@ neighbouring edge lines. With a symmetric blur the mid-level crossing of a
 straight edge is the true edge. Profiles are kept shorter than the marker's
 border cell and the gap to the next marker, so neighbours never enter them.
 
-Measured corner errors (median / RMS / max, px) against the true projection:
-MuJoCo renders of the example pose list at 1080p (markers 36-57 px): cornerSubPix
-0.33 / 0.50 / 2.09, edge lines 0.044 / 0.073 / 0.52; homography-rendered boards
-with 2 DN noise and 0.5 px blur: cornerSubPix 0.32 / 0.56 / 1.75, edge lines
-0.034 / 0.055 / 0.17. (An area-under-profile variant was tried and was worse on
-the MuJoCo renders.)
+A second stage starts from those corners and locates each edge by the
+centroid of the positive intensity gradient across it (a +-2 px band), refits
+the lines and intersects them again; it is more precise, but needs the good
+start of the first stage (from cornerSubPix corners it sometimes rejects a
+marker).
+
+Measured corner errors (median / RMS / max, px) against the true projection,
+MuJoCo renders of the example Panda pose list at 1080p (markers 36-57 px):
+cornerSubPix 0.33 / 0.50 / 2.09; edge lines 0.044 / 0.070 / 0.44; both stages
+0.023 / 0.033 / 0.10. YAM base boards at 1.2 m (markers ~31 px): cornerSubPix
+0.55 / 0.62, edge lines 0.070 / 0.082, gradient stage 0.017 / 0.026 (median / RMS).
+(An area-under-profile variant was tried and was worse on the MuJoCo renders.)
 """
 
 from __future__ import annotations
@@ -34,6 +40,12 @@ MAX_HALF_PX = 3.0
 HALF_FRACTION = 0.8
 MIN_HALF_PX = 1.0
 MIN_CONTRAST_DN = 20.0
+#: Second stage: half-width [px] of the band searched across each edge, samples along it,
+#: and the largest move [px] from the first stage's corners that is accepted.
+GRADIENT_HALF_PX = 2.0
+GRADIENT_SAMPLES = 24
+GRADIENT_MAX_SHIFT_PX = 1.5
+GRADIENT_ITERATIONS = 2
 
 
 def _mid_crossings(profiles: Array, s: Array) -> Array:
@@ -104,7 +116,81 @@ def profile_half_px(marker_px: float, cells: int, gap_fraction: float | None) ->
 def refine_corners(
     gray: np.ndarray, corners_px: Array, cells: int, gap_fraction: float | None = None
 ) -> tuple[Array, np.ndarray]:
-    """Refine (M, 4, 2) [px] marker corners; returns (corners (M, 4, 2) [px], refined (M,) bool).
+    """Both stages: edge lines (:func:`refine_edge_lines`), then gradient centroids (:func:`refine_gradient`).
+
+    Returns (corners (M, 4, 2) [px], refined (M,) bool); markers whose edges
+    are unclear keep their input corners.
+    """
+    lines, ok = refine_edge_lines(gray, corners_px, cells, gap_fraction)
+    if ok.any():
+        grad, ok2 = refine_gradient(gray, lines[ok])
+        lines[ok] = np.where(ok2[:, None, None], grad, lines[ok])
+    return lines, ok
+
+
+def refine_gradient(gray: np.ndarray, corners_px: Array) -> tuple[Array, np.ndarray]:
+    """Second stage on (M, 4, 2) [px] corners; returns the corners and a (M,) mask of refined markers."""
+    img = np.asarray(gray).astype(np.float32)
+    orig = np.array(corners_px, dtype=np.float64).reshape(-1, 4, 2)
+    if len(orig) == 0:
+        return orig, np.zeros(0, dtype=bool)
+    quads, ok = orig.copy(), np.ones(len(orig), dtype=bool)
+    for _ in range(GRADIENT_ITERATIONS):
+        quads, ok_i = _fit_edges(img, np.where(ok[:, None, None], quads, orig))
+        ok &= ok_i
+    ok &= np.max(np.linalg.norm(quads - orig, axis=2), axis=1) <= GRADIENT_MAX_SHIFT_PX
+    return np.where(ok[:, None, None], quads, orig), ok
+
+
+def _fit_edges(gray: np.ndarray, quads: Array) -> tuple[Array, np.ndarray]:
+    """(M, 4, 2) corners from the border edges of (M, 4, 2) [px] quads, and a (M,) bool mask of clean fits."""
+    m = len(quads)
+    a = quads
+    b = np.roll(quads, -1, axis=1)  # edge i runs from corner i to corner i + 1
+    vec = b - a  # (M, 4, 2)
+    length = np.linalg.norm(vec, axis=2)
+    ok = np.all(length >= 4.0, axis=1)
+    d = vec / np.maximum(length, 1e-9)[..., None]
+    n = np.stack([-d[..., 1], d[..., 0]], axis=-1)
+    center = quads.mean(axis=1, keepdims=True)
+    flip = np.sum(n * ((a + b) / 2.0 - center), axis=2) < 0
+    n[flip] *= -1.0  # outward normal: dark marker border inside, white outside
+    s = np.linspace(-GRADIENT_HALF_PX, GRADIENT_HALF_PX, 17)
+    s_mid = (s[:-1] + s[1:]) / 2.0
+    t = np.linspace(0.12, 0.88, GRADIENT_SAMPLES)
+    base = a[:, :, None, :] + t[None, None, :, None] * vec[:, :, None, :]  # (M, 4, T, 2)
+    pts = base[..., None, :] + s[None, None, None, :, None] * n[:, :, None, None, :]  # (M, 4, T, S, 2)
+    flat = pts.reshape(-1, len(s), 2).astype(np.float32)
+    prof = cv2.remap(gray, flat[..., 0], flat[..., 1], cv2.INTER_LINEAR).astype(np.float64)
+    prof = prof.reshape(m, 4, GRADIENT_SAMPLES, len(s))
+    grad = np.clip(np.diff(prof, axis=3), 0.0, None)
+    w = grad.sum(axis=3)
+    contrast = prof.max(axis=3) - prof.min(axis=3)
+    good = (w > 1e-6) & (contrast > 20.0)  # (M, 4, T)
+    ok &= np.all(good.sum(axis=2) >= GRADIENT_SAMPLES // 2, axis=1)
+    offset = (grad * s_mid).sum(axis=3) / np.maximum(w, 1e-9)
+    e = base + offset[..., None] * n[:, :, None, :]  # (M, 4, T, 2) edge points
+    wt = good.astype(np.float64)
+    cnt = np.maximum(wt.sum(axis=2), 1.0)
+    mu = (e * wt[..., None]).sum(axis=2) / cnt[..., None]  # (M, 4, 2)
+    r = (e - mu[:, :, None, :]) * wt[..., None]
+    cov = np.einsum("mktj,mktl->mkjl", r, r)  # (M, 4, 2, 2)
+    _, vecs = np.linalg.eigh(cov)
+    direction = vecs[..., :, 1]  # principal axis (largest eigenvalue)
+    p1, d1 = np.roll(mu, 1, axis=1), np.roll(direction, 1, axis=1)  # edge i - 1 ends at corner i
+    p2, d2 = mu, direction
+    A = np.stack([d1, -d2], axis=-1)  # (M, 4, 2, 2)
+    det = np.linalg.det(A)
+    ok &= np.all(np.abs(det) > 1e-6, axis=1)
+    A[np.abs(det) <= 1e-6] = np.eye(2)
+    k = np.linalg.solve(A, (p2 - p1)[..., None])[..., 0]
+    return p1 + k[..., :1] * d1, ok
+
+
+def refine_edge_lines(
+    gray: np.ndarray, corners_px: Array, cells: int, gap_fraction: float | None = None
+) -> tuple[Array, np.ndarray]:
+    """First stage on (M, 4, 2) [px] corners; returns (corners (M, 4, 2) [px], refined (M,) bool).
 
     ``cells``: marker side in bits including the border (6x6 dictionary: 8);
     ``gap_fraction``: separation / marker length of the board (None if unknown).

@@ -10,6 +10,7 @@ import numpy as np
 
 from exocal import boards
 from exocal import corners as edge_corners
+from exocal.errors import ExocalError
 from exocal.schema import BoardSpec
 from exocal.se3 import Array
 
@@ -83,7 +84,7 @@ def detect_markers(
     by straight-edge fits (markers whose edges are unclear keep the subpixel corners).
     """
     if corner_refine not in CORNER_REFINE:
-        raise ValueError(f"corner_refine must be one of {CORNER_REFINE}, got {corner_refine!r}")
+        raise ExocalError(f"unknown corner refinement '{corner_refine}': expected one of {', '.join(CORNER_REFINE)}")
     gray = to_gray(image)
     dictionary_cv = boards.get_dictionary(dictionary)
     detector = cv2.aruco.ArucoDetector(dictionary_cv, _parameters(), cv2.aruco.RefineParameters())

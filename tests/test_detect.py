@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from exocal import boards, detect
-from exocal.errors import BoardError
+from exocal.errors import BoardError, ExocalError
 from exocal.schema import BoardSpec
 
 PX_PER_M = 25_000.0  # hand-4x2 (40 mm / 4 mm) and the test board below land on whole pixels at this scale
@@ -162,5 +162,5 @@ def test_edge_refinement_beats_cornersubpix() -> None:
         err = [np.linalg.norm(det.corners_px[k] - truth[int(i)], axis=1) for k, i in enumerate(det.ids)]
         mean_err[mode] = float(np.mean(err))
     assert mean_err["edge"] < 0.5 * mean_err["subpix"], mean_err
-    with pytest.raises(ValueError, match="corner_refine"):
+    with pytest.raises(ExocalError, match=r"corner refinement .magic.: expected one of edge, subpix"):
         detect.detect_markers(image, spec.dictionary, corner_refine="magic")

@@ -1,4 +1,4 @@
-"""Corners refit from marker border edges vs the detector's, on synthetic views with known truth."""
+"""The gradient stage of exocal.corners on synthetic views with known truth (small base-board markers)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 from test_sources import K, board_pose, synthetic_image
 
 from exocal import boards, detect
-from exocal.edge_refine import MAX_SHIFT_PX, refine_corners, refine_observation
+from exocal.corners import refine_gradient
 from exocal.pnp import project
 
 
@@ -20,7 +20,7 @@ def test_edge_refit_is_closer_to_truth_than_subpix() -> None:
     T = board_pose(0.0, tilt_rad=0.7)
     img = synthetic_image([(spec, T)], np.random.default_rng(0), noise_dn=1.0)
     obs = detect.detect_boards(img, {"a": spec}, corner_refine="subpix")["a"]
-    refined = refine_observation(img, obs)
+    refined = detect.detect_boards(img, {"a": spec})["a"]  # default: edge lines + gradient stage
     assert len(obs.ids) == 9 and np.array_equal(refined.ids, obs.ids)
     assert _rms(refined, T) < 0.1 and _rms(refined, T) < 0.5 * _rms(obs, T), (_rms(refined, T), _rms(obs, T))
 
@@ -28,8 +28,7 @@ def test_edge_refit_is_closer_to_truth_than_subpix() -> None:
 def test_unclear_marker_keeps_its_corners() -> None:
     flat = np.full((100, 100, 3), 128, np.uint8)  # no edges at all
     quad = np.array([[[20.0, 20.0], [60.0, 20.0], [60.0, 60.0], [20.0, 60.0]]])
-    out, ok = refine_corners(flat, quad)
+    out, ok = refine_gradient(flat[..., 0], quad)
     assert not ok[0] and np.array_equal(out, quad)
-    empty, ok0 = refine_corners(flat, np.zeros((0, 4, 2)))
+    empty, ok0 = refine_gradient(flat[..., 0], np.zeros((0, 4, 2)))
     assert empty.shape == (0, 4, 2) and ok0.shape == (0,)
-    assert MAX_SHIFT_PX > 0

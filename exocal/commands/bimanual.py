@@ -133,7 +133,7 @@ def register(app: typer.Typer) -> None:
         sim_frames: int = typer.Option(30, "--sim-frames", min=1, help="Frames rendered with --sim."),
         seed: int = typer.Option(0, "--seed", help="Sensor-noise seed with --sim."),
         robot_xml: Path | None = typer.Option(None, "--robot-xml", help="YAM MJCF (default: yam-common's)."),
-        edge_refine: bool = typer.Option(True, "--edge-refine/--no-edge-refine", help="Refit corners from edges."),
+        corner_refine: str = typer.Option("edge", "--corner-refine", help="edge (edge fits, default) | subpix"),
     ) -> None:
         """Place both arm bases in the left base's frame (world) from one scene camera."""
         inputs = prepare(source, station, None, intrinsics, camera_name, sim, sim_frames, seed, robot_xml)
@@ -143,9 +143,9 @@ def register(app: typer.Typer) -> None:
                 def save(tr: Tracker, res: dict[str, ArmPoolResult]) -> None:
                     report(write_bimanual(out, inputs, tr, res, []), out)
 
-                run_live(inputs, history, top_k, save, edge_refine=edge_refine)
+                run_live(inputs, history, top_k, save, corner_refine=corner_refine)
                 return
-            tracker = run_batch(inputs, history, edge_refine)
+            tracker = run_batch(inputs, history, corner_refine)
         finally:
             inputs.source.close()
         results, missing = solve_all(inputs, tracker, top_k, allow_partial)

@@ -47,7 +47,7 @@ class Tracker:
     poolers: dict[str, ArmPooler]
     best: dict[str, tuple[float, np.ndarray, Any]] = field(default_factory=dict)  # arm -> (rms, image, estimate)
     n_frames: int = 0
-    edge_refine: bool = True
+    corner_refine: str = "edge"
 
     def add(self, label: str, image: np.ndarray, inputs: Inputs) -> dict[str, Any]:
         from exocal.detect import detect_boards
@@ -55,13 +55,8 @@ class Tracker:
 
         check_image_size(image, inputs.intrinsics, label, inputs.intrinsics_where)
         self.n_frames += 1
-        # with the edge refit the detector's own (slower, less accurate here) corner refinement is skipped
         specs = {a.name: a.board for a in inputs.arms}
-        obs = detect_boards(image, specs, corner_refine="subpix") if self.edge_refine else detect_boards(image, specs)
-        if self.edge_refine:
-            from exocal.edge_refine import refine_observation
-
-            obs = {name: refine_observation(image, o) for name, o in obs.items()}
+        obs = detect_boards(image, specs, corner_refine=self.corner_refine)
         out = {}
         for name, pooler in self.poolers.items():
             est = pooler.add(label, obs[name])
@@ -116,9 +111,9 @@ def prepare(
     return Inputs(station, arms, intr, src, where, camera_name, scene)
 
 
-def run_batch(inputs: Inputs, history: int, edge_refine: bool = True) -> Tracker:
+def run_batch(inputs: Inputs, history: int, corner_refine: str = "edge") -> Tracker:
     """Process every frame of a finite source."""
-    tracker = _new_tracker(inputs, history, edge_refine)
+    tracker = _new_tracker(inputs, history, corner_refine)
     total = getattr(inputs.source, "n", None) or (len(inputs.source) if hasattr(inputs.source, "__len__") else None)
     for label, image in progress(inputs.source.frames(), "detecting", total=total):
         tracker.add(label, image, inputs)
@@ -263,10 +258,10 @@ def report(results: dict[str, PoolPnpResult], out: Path) -> None:
     console.print(f"wrote {out}")
 
 
-def _new_tracker(inputs: Inputs, history: int, edge_refine: bool = True) -> Tracker:
+def _new_tracker(inputs: Inputs, history: int, corner_refine: str = "edge") -> Tracker:
     K, dist = np.asarray(inputs.intrinsics.K), np.asarray(inputs.intrinsics.dist)
     poolers = {a.name: ArmPooler(a.T_board_in_base, K, dist, history) for a in inputs.arms}
-    return Tracker(poolers, edge_refine=edge_refine)
+    return Tracker(poolers, corner_refine=corner_refine)
 
 
 def _live_panel(inputs: Inputs, state: dict[str, Any]) -> Any:
@@ -303,7 +298,7 @@ def run_live(
     top_k: int,
     save: Callable[[Tracker, dict[str, ArmPoolResult]], Any],
     keys: Callable[[], str | None] | None = None,
-    edge_refine: bool = True,
+    corner_refine: str = "edge",
 ) -> bool:
     """Live panel: ``c`` starts pooling, ``y`` saves (all arms needed), ``q`` quits; True when saved.
 
@@ -317,7 +312,7 @@ def run_live(
     from exocal.pool import position_spread_mm
 
     state: dict[str, Any] = {"ests": {}, "results": {}, "stability": {}, "pooling": False, "frame": 0, "message": ""}
-    tracker = _new_tracker(inputs, 1, edge_refine)
+    tracker = _new_tracker(inputs, 1, corner_refine)
     recent: dict[str, deque[np.ndarray]] = {a.name: deque(maxlen=10) for a in inputs.arms}
     saved = False
     with contextlib.ExitStack() as stack:
@@ -376,7 +371,7 @@ def register(app: typer.Typer) -> None:
         sim_frames: int = typer.Option(30, "--sim-frames", min=1, help="Frames rendered with --sim."),
         seed: int = typer.Option(0, "--seed", help="Sensor-noise seed with --sim."),
         robot_xml: Path | None = typer.Option(None, "--robot-xml", help="YAM MJCF (default: yam-common's)."),
-        edge_refine: bool = typer.Option(True, "--edge-refine/--no-edge-refine", help="Refit corners from edges."),
+        corner_refine: str = typer.Option("edge", "--corner-refine", help="edge (edge fits, default) | subpix"),
     ) -> None:
         """Camera pose in one arm base from PnP pooled over many frames of its base board."""
         inputs = prepare(source, station, [arm], intrinsics, camera_name, sim, sim_frames, seed, robot_xml)
@@ -387,9 +382,9 @@ def register(app: typer.Typer) -> None:
                 def save(tr: Tracker, res: dict[str, ArmPoolResult]) -> None:
                     report({the_arm.name: write_pool_outputs(out, inputs, tr, the_arm, res[the_arm.name])}, out)
 
-                run_live(inputs, history, top_k, save, edge_refine=edge_refine)
+                run_live(inputs, history, top_k, save, corner_refine=corner_refine)
                 return
-            tracker = run_batch(inputs, history, edge_refine)
+            tracker = run_batch(inputs, history, corner_refine)
         finally:
             inputs.source.close()
         res = solve_arm(tracker, the_arm, top_k)

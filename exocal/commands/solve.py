@@ -45,6 +45,7 @@ def register(app: typer.Typer) -> None:
         use_frames: str | None = typer.Option(None, "--use-frames", help="Only these frames, e.g. '0-9,12'."),
         holdout: float = typer.Option(0, "--holdout", help="Keep N frames (or a fraction < 1) out; verify on them."),
         min_corners: int = typer.Option(8, "--min-corners", help="Frames with fewer corners are rejected."),
+        corner_refine: str = typer.Option("edge", "--corner-refine", help="edge (edge fits, default) | subpix"),
     ) -> None:
         """Solve camera and board poses (and intrinsics) from a capture folder."""
         from exocal.commands.solve_run import run_solve, simulate_capture
@@ -70,5 +71,14 @@ def register(app: typer.Typer) -> None:
             capture = simulate_capture(out / "sim_capture", poses, seed, sensor_noise_dn)
         if capture is None:  # unreachable: checked above; keeps the type checker informed
             raise ExocalError("no capture folder")
-        code = run_solve(capture, out, options, noise_px=noise_px, seed=seed, holdout=holdout, sim_gate=sim)
+        code = run_solve(
+            capture,
+            out,
+            options,
+            noise_px=noise_px,
+            seed=seed,
+            holdout=holdout,
+            sim_gate=sim,
+            corner_refine=corner_refine,
+        )
         raise typer.Exit(code)

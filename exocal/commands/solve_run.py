@@ -50,7 +50,7 @@ def holdout_indices(n: int, holdout: float) -> list[int]:
 
 
 def detect_all(
-    cap: Capture, noise_px: float, rng: np.random.Generator
+    cap: Capture, noise_px: float, rng: np.random.Generator, corner_refine: str = "edge"
 ) -> tuple[list[BoardObservation | None], detect.Detection | None]:
     """Board observations per frame (None where not found) and the first raw detection."""
     obs: list[BoardObservation | None] = []
@@ -58,7 +58,7 @@ def detect_all(
     size = tuple(cap.manifest.camera.image_size)
     for path in progress(cap.image_paths, "detecting board", total=len(cap.image_paths)):
         img = read_image(path, size)  # type: ignore[arg-type]
-        o, det = detect.detect_board(img, cap.board)
+        o, det = detect.detect_board(img, cap.board, corner_refine)
         first = first or det
         if o.n_corners and noise_px > 0:
             o = dataclasses.replace(
@@ -78,6 +78,7 @@ def run_solve(
     seed: int = 0,
     holdout: float = 0,
     sim_gate: bool = False,
+    corner_refine: str = "edge",
 ) -> int:
     """Solve a capture folder into ``out``; exit code (1: held-out verify failed, or with ``sim_gate``
     the error against the simulator's truth exceeds SIM_GATE_MM / SIM_GATE_DEG)."""
@@ -96,7 +97,9 @@ def run_solve(
         dist_hint=None if cam.dist is None else np.asarray(cam.dist),
         use_frames=sorted(allowed - set(held)),
     )
-    obs, _ = detect_all(cap, noise_px, np.random.default_rng(seed + 7919))
+    if corner_refine not in detect.CORNER_REFINE:
+        raise ExocalError(f"--corner-refine '{corner_refine}': expected one of {', '.join(detect.CORNER_REFINE)}")
+    obs, _ = detect_all(cap, noise_px, np.random.default_rng(seed + 7919), corner_refine)
     outcome = solve_chain(obs, cap.T_hand_in_world, tuple(cam.image_size), options)  # type: ignore[arg-type]
     for i in held:
         outcome.frames[i].reject_reason = "held out for verification"

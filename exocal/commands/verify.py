@@ -24,6 +24,8 @@ def register(app: typer.Typer) -> None:
         arm: str | None = typer.Option(None, "--arm", help="Wrist verify: the station arm whose base board is seen."),
     ) -> None:
         """Predict held-out frames through the calibrated chain; exit 0 within thresholds, 1 otherwise."""
+        import numpy as np
+
         from exocal.capture_io import load_capture
         from exocal.commands.solve_run import detect_all
         from exocal.commands.verify_run import verify_frames
@@ -36,18 +38,60 @@ def register(app: typer.Typer) -> None:
             from exocal.errors import ExocalError
 
             raise ExocalError(f"--out {out}: exists and is not a folder")
-        cal = load_model(CalibrationResult, calibration)
         if (station is None) != (arm is None):
             from exocal.errors import ExocalError
 
             raise ExocalError("--station and --arm go together (wrist verify of the base board)")
+        fmt = _format_of(calibration)
+        if fmt in ("exocal.pool_pnp/1", "exocal.bimanual/1"):
+            code = _verify_base_boards(calibration, fmt, held_out, out, max_rms_px, max_err_mm)
+            raise typer.Exit(code)
+        cal = load_model(CalibrationResult, calibration)
         if station is not None and arm is not None:
             cal = base_board_calibration(cal, station, arm)
         cap = load_capture(held_out)
         m = cap.manifest
         check_compatible(cal, m.camera.image_size, cap.board.name, cap.board.ids, m.mode, str(cap.manifest_path))
-        obs, _ = detect_all(cap, 0.0, __import__("numpy").random.default_rng(0))
+        obs, _ = detect_all(cap, 0.0, np.random.default_rng(0))
         code = verify_frames(
             cal, cap, range(len(cap.image_paths)), out, obs, max_rms_px, max_err_mm, calibration_name=str(calibration)
         )
         raise typer.Exit(code)
+
+
+def _format_of(path: Path) -> str | None:
+    from exocal.io import load_json
+
+    data = load_json(path)
+    if isinstance(data, dict):
+        return data.get("format") or data.get("schema_version")
+    return None
+
+
+def _verify_base_boards(path: Path, fmt: str, held_out: Path, out: Path, max_rms_px: float, max_err_mm: float) -> int:
+    """Scene camera from pool_pnp.json (one arm) or bimanual.json (each arm, in OUT/<arm>/)."""
+    import numpy as np
+
+    from exocal.commands.solve_run import detect_all
+    from exocal.commands.verify_run import verify_frames
+    from exocal.io import load_model
+    from exocal.schema import BimanualResult, PoolPnpResult
+    from exocal.wrist import image_folder_capture, pool_calibration
+
+    if fmt == "exocal.pool_pnp/1":
+        pools = {"": load_model(PoolPnpResult, path)}
+    else:
+        pools = {f"{name}": p for name, p in load_model(BimanualResult, path).arms.items()}
+    cals = {arm: pool_calibration(p, str(path)) for arm, p in pools.items()}
+    caps = {arm: image_folder_capture(held_out, cal) for arm, cal in cals.items()}
+    for cap in caps.values():  # read every image and check sizes before anything is written
+        detect_all(cap, 0.0, np.random.default_rng(0))
+    code = 0
+    for arm, cal in cals.items():
+        cap = caps[arm]
+        obs, _ = detect_all(cap, 0.0, np.random.default_rng(0))
+        where = out / arm if arm else out
+        code = max(
+            code, verify_frames(cal, cap, range(len(cap.image_paths)), where, obs, max_rms_px, max_err_mm, str(path))
+        )
+    return code
