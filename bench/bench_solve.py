@@ -22,12 +22,18 @@ POSES = ROOT / "examples" / "panda_calib_poses.json"
 
 
 def _scene(board_scale: float = 1.0):  # type: ignore[no-untyped-def]
-    from exocal.sim.capture import load_pose_list
     from exocal.sim.scene import PandaScene
 
-    scene = PandaScene(board_scale=board_scale)
-    q = np.asarray(load_pose_list(POSES).poses)
-    return scene, q
+    return PandaScene(board_scale=board_scale), _POSES_Q
+
+
+def _load_poses() -> np.ndarray:
+    from exocal.sim.capture import load_pose_list
+
+    return np.asarray(load_pose_list(POSES).poses)
+
+
+_POSES_Q = _load_poses()
 
 
 def _clean_renders(board_scale: float = 1.0):  # type: ignore[no-untyped-def]
@@ -52,15 +58,26 @@ def _detect(imgs, board, rng, sigma_dn=2.0, blur=0.5):  # type: ignore[no-untype
     return obs
 
 
-def accuracy_vs_opencv(imgs, Th, truth, board, seed: int = 0) -> None:  # type: ignore[no-untyped-def]
+def accuracy_vs_opencv(  # type: ignore[no-untyped-def]
+    imgs, Th, truth, board, seed: int = 0, sigma_dn: float = 2.0, blur: float = 0.5, joint_noise_rad: float = 0.0
+) -> None:
     T_cam, T_bh, K_true = truth
-    obs = _detect(imgs, board, np.random.default_rng(seed))
+    rng = np.random.default_rng(seed)
+    obs = _detect(imgs, board, rng, sigma_dn, blur)
+    if joint_noise_rad > 0:  # robot FK errors: the recorded joints differ from the rendered ones
+        from exocal.kinematics import panda
+
+        arm = panda()
+        Th = [arm.T_hand_in_world(q + rng.normal(0, joint_noise_rad, 7)) for q in _POSES_Q]
     t0 = time.perf_counter()
     out = solve_chain(obs, Th, (1920, 1080), SolveOptions())
     t_solve = time.perf_counter() - t0
     pos, rot = se3.pose_error(out.T_A, T_cam)
     bpos, brot = se3.pose_error(out.T_C, T_bh)
-    print(f"\n## accuracy, default sim (seed {seed}, {len(out.used)} poses, sensor noise 2 DN + 0.5 px blur)")
+    print(
+        f"\n## accuracy, sim (seed {seed}, {len(out.used)} poses, sensor noise {sigma_dn} DN + {blur} px blur, "
+        f"joint noise {joint_noise_rad} rad)"
+    )
     print(
         f"exocal joint solve : camera {pos:.3f} mm / {rot:.4f} deg, board-in-hand {bpos:.3f} mm / {brot:.4f} deg, "
         f"fx err {(out.K[0, 0] - K_true[0, 0]) / K_true[0, 0] * 100:+.4f} %, RMS {out.rms_px:.3f} px, "
@@ -84,7 +101,7 @@ def accuracy_vs_opencv(imgs, Th, truth, board, seed: int = 0) -> None:  # type: 
     print(f"best OpenCV / exocal camera position error: {best / pos:.1f}x")
 
 
-def honest_sigma(trials: int, jitter_rad: float = 0.03) -> None:
+def honest_sigma(trials: int, jitter_rad: float = 0.03, joint_noise_rad: float = 0.0) -> None:
     """Each trial re-renders the pose list with every joint jittered (N(0, jitter)) and new sensor noise,
     so both the random and the view-dependent (texture sampling, blur) corner errors change between trials."""
     from exocal import kinematics
@@ -103,7 +120,8 @@ def honest_sigma(trials: int, jitter_rad: float = 0.03) -> None:
             for qi in qk:
                 o, _ = detect.detect_board(add_sensor_noise(scene.render(qi), rng), scene.board)
                 obs.append(o if o.n_corners else None)
-            out = solve_chain(obs, [scene.T_hand_in_world(qi) for qi in qk], (1920, 1080), SolveOptions())
+            Th = [scene.T_hand_in_world(qi + rng.normal(0, joint_noise_rad, len(qi))) for qi in qk]
+            out = solve_chain(obs, Th, (1920, 1080), SolveOptions())
             errs.append((out.T_A[:3, 3] - T_cam[:3, 3]) * 1000)
             sig.append(out.sigma_A.pos_xyz_mm)
             rot_errs.append(np.degrees(se3.R_to_rotvec(T_cam[:3, :3].T @ out.T_A[:3, :3])))
@@ -114,7 +132,10 @@ def honest_sigma(trials: int, jitter_rad: float = 0.03) -> None:
     re, rs = np.array(rot_errs), np.array(rot_sig)
     rms_e = np.sqrt((e**2).mean(0))
     rms_r = np.sqrt((re**2).mean(0))
-    print(f"\n## honest uncertainty over {trials} trials (joints jittered {jitter_rad} rad, new renders and noise)")
+    print(
+        f"\n## honest uncertainty over {trials} trials (joints jittered {jitter_rad} rad, new renders and noise; "
+        f"FK error: recorded joints off by N(0, {joint_noise_rad}) rad)"
+    )
     print(
         f"camera position: RMS error xyz [mm] {np.round(rms_e, 4)}, mean reported 1-sigma {np.round(s_.mean(0), 4)}, "
         f"ratio {np.round(rms_e / s_.mean(0), 2)}; |error| RMS {np.sqrt((e**2).sum(1).mean()):.4f} mm vs "
@@ -175,7 +196,9 @@ def main() -> None:
     args = ap.parse_args()
     imgs, Th, truth, board = _clean_renders()
     accuracy_vs_opencv(imgs, Th, truth, board)
+    accuracy_vs_opencv(imgs, Th, truth, board, sigma_dn=6.0, blur=1.0, joint_noise_rad=2e-4)
     honest_sigma(args.trials)
+    honest_sigma(args.trials, joint_noise_rad=2e-4)
     speed()
     print_scale()
 

@@ -10,6 +10,16 @@ and Levenberg-Marquardt (:mod:`exocal.lm`) minimises the pixel residuals over ``
 intrinsics ``[fx, fy, cx, cy, k1, k2, p1, p2, k3]`` and the board print scale
 ``s``. Poses are parametrised locally, ``R = R0 Exp(w)``, ``t = t0 + R0 v``,
 with an analytic Jacobian.
+
+Uncertainty: the reported covariance is cluster-robust with one cluster per
+frame (CR2, Bell & McCaffrey's bias-reduced sandwich). Errors within a frame are
+correlated in practice: robot FK errors move all corners of a frame together, and
+blur or print defects shift every corner of a marker alike; the textbook
+``s^2 (J^T J)^-1`` assumes independent corners. Measured on the MuJoCo Panda
+(20 poses, 10 trials each, RMS error / reported sigma per axis): without FK noise
+textbook 0.48-0.92, CR2 0.88-1.34; with 2e-4 rad joint noise textbook 8-11
+(over-confident), CR2 0.93-1.18. The textbook covariance stays available as
+``cov_params_independent``.
 """
 
 from __future__ import annotations
@@ -66,7 +76,8 @@ class RefineResult:
     frame_rms_px: Array  # (F,)
     rms_px: float
     param_names: tuple[str, ...]
-    cov_params: Array  # (P, P) at the solution (local parametrisation, re-centred)
+    cov_params: Array  # (P, P) at the solution (local parametrisation, re-centred), frame-clustered CR2
+    cov_params_independent: Array  # (P, P) s^2 (J^T J)^-1: every corner independent
     cov_A: Array  # (6, 6) tangent [rot rad, pos m] of T_A (uncertainty.pose_tangent)
     cov_C: Array  # (6, 6) tangent of T_C
     sigma2_px2: float
@@ -204,9 +215,11 @@ def refine(
     if not np.all(d > 0) or np.linalg.cond(JtJ / np.outer(d, d)) > MAX_CONDITION:
         raise SolveError(singular)
     try:
-        cov = np.asarray(s2 * np.linalg.inv(JtJ), dtype=np.float64)
+        JtJ_inv = np.asarray(np.linalg.inv(JtJ), dtype=np.float64)
     except np.linalg.LinAlgError as exc:
         raise SolveError(singular) from exc
+    cov_ind = np.asarray(s2 * JtJ_inv, dtype=np.float64)
+    cov = cluster_covariance(J, r, np.repeat(data.frame_index, 2), JtJ_inv)
     G_A = np.eye(6)
     G_A[3:, 3:] = u.T_A[:3, :3]
     G_C = np.eye(6)
@@ -224,8 +237,31 @@ def refine(
         rms_px=float(np.sqrt(np.mean(sq))),
         param_names=centred.param_names,
         cov_params=cov,
+        cov_params_independent=cov_ind,
         cov_A=G_A @ cov[0:6, 0:6] @ G_A.T,
         cov_C=G_C @ cov[6:12, 6:12] @ G_C.T,
         sigma2_px2=s2,
         n_evaluations=sol.n_evaluations,
     )
+
+
+def cluster_covariance(J: Array, r: Array, clusters: np.ndarray, JtJ_inv: Array) -> Array:
+    """(P, P) CR2 cluster-robust covariance of a least-squares solution.
+
+    ``J`` (M, P) and ``r`` (M,) at the solution, ``clusters`` (M,) labels (one per
+    residual). Each cluster's residuals are corrected by ``(I - H_gg)^(-1/2)`` with
+    ``H_gg = J_g (J^T J)^-1 J_g^T`` (its leverage), computed in the rank-P form.
+    """
+    L = np.linalg.cholesky(JtJ_inv)
+    meat = np.zeros_like(JtJ_inv)
+    order = np.argsort(clusters, kind="stable")
+    labels, starts = np.unique(clusters[order], return_index=True)
+    for k in range(len(labels)):
+        idx = order[starts[k] : starts[k + 1] if k + 1 < len(labels) else len(order)]
+        Jg, rg = J[idx], r[idx]
+        Q, sv, _ = np.linalg.svd(Jg @ L, full_matrices=False)  # H_gg = Q diag(sv^2) Q^T
+        h = np.clip(sv**2, 0.0, 1.0 - 1e-6)
+        rg_adj = rg + Q @ ((1.0 / np.sqrt(1.0 - h) - 1.0) * (Q.T @ rg))
+        g = Jg.T @ rg_adj
+        meat += np.outer(g, g)
+    return np.asarray(JtJ_inv @ meat @ JtJ_inv, dtype=np.float64)

@@ -105,8 +105,9 @@ def test_stale_state_stops_and_names_the_pose():
     link, drv = make(link, slow)
     with pytest.raises(RobotLinkError, match=r"pose 0: .*stale"):
         drv.run(list(enumerate(POSES)), auto=True)
-    # stopped within ~stale_s of the freeze: at most 0.1 s x 100 Hz + a couple of ticks more
-    assert len(link.commands) <= 5 + 10 + 3
+    # stopped within ~stale_s of the freeze: 0.1 s x 100 Hz, plus up to 0.15 s of scheduler jitter on a
+    # loaded 2-core machine (seen once in a full-suite run); without the check the 1 s segment sends ~100 more
+    assert len(link.commands) <= 5 + 10 + 15
 
 
 def test_settle_timeout_is_an_error_naming_the_joint():

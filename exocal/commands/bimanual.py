@@ -19,7 +19,6 @@ from exocal.commands.pool_pnp import (
     raiden_camera_for,
     result_model,
     run_batch,
-    run_live,
 )
 from exocal.errors import SolveError
 from exocal.pool import ArmPoolResult
@@ -142,6 +141,8 @@ def register(app: typer.Typer) -> None:
 
                 def save(tr: Tracker, res: dict[str, ArmPoolResult]) -> None:
                     report(write_bimanual(out, inputs, tr, res, []), out)
+
+                from exocal.commands.pool_live import run_live
 
                 run_live(inputs, history, top_k, save, corner_refine=corner_refine)
                 return
