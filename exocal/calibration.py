@@ -65,6 +65,8 @@ def build_result(
             C: PoseSigma.model_validate(out.sigma_C.as_dict()),
         },
         intrinsics_sigma_px=out.intrinsics_sigma or None,
+        robot_fk_sigma_mm=out.fk_sigma_pos_mm,
+        robot_fk_sigma_deg=out.fk_sigma_rot_deg,
         frames=frames,
         warnings=list(out.warnings),
         **fields,  # type: ignore[arg-type]

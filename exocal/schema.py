@@ -184,6 +184,8 @@ class CalibrationResult(Strict):
     board_scale_sigma: float | None = None
     uncertainty: dict[str, PoseSigma]
     intrinsics_sigma_px: dict[str, float] | None = None
+    robot_fk_sigma_mm: float | None = None  # estimated FK error per pose, 1 sigma per axis (None: rigid model)
+    robot_fk_sigma_deg: float | None = None
     frames: list[FrameResult]
     warnings: list[str] = Field(default_factory=list)
 

@@ -10,10 +10,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy import stats
 
 from exocal import diagnostics, handeye, intrinsics, pnp, se3
 from exocal.detect import BoardObservation
 from exocal.errors import SolveError
+from exocal.fk_refine import refine_with_fk_errors
 from exocal.projection import INTRINSIC_NAMES, K_dist_from_vector, intrinsics_vector
 from exocal.refine import ChainData, ChainModel, RefineResult, Unknowns, refine
 from exocal.se3 import Array
@@ -22,6 +24,11 @@ from exocal.uncertainty import Sigma, sigma_from_cov
 MIN_POSES = 3
 #: Frames used for the closed-form initial guess and the initial intrinsics (evenly spread).
 MAX_INIT_FRAMES = 40
+#: Warn when the estimated per-pose FK error exceeds these (1 sigma per axis).
+FK_WARN_MM = 0.5
+FK_WARN_DEG = 0.05
+#: Significance level of the test for robot FK errors (rigid chain vs free per-frame board poses).
+FK_TEST_ALPHA = 1e-3
 
 
 class CameraMovedError(SolveError):
@@ -40,6 +47,7 @@ class SolveOptions:
     min_corners: int = 8
     use_frames: Sequence[int] | None = None
     reject_outliers: bool = True
+    model_fk_errors: bool = True  # per-frame robot FK deviations with estimated sigmas (exocal.fk_refine)
 
 
 @dataclass
@@ -70,6 +78,9 @@ class SolveOutcome:
     closed_form: handeye.ChainEstimate
     T_board_in_cam_pnp: dict[int, Array]
     intrinsics_rms_px: float | None
+    fk_test_F: float | None = None  # F statistic of the per-frame excess of the rigid chain over free PnP
+    fk_sigma_pos_mm: float | None = None  # estimated robot FK error per pose (1 sigma per axis)
+    fk_sigma_rot_deg: float | None = None
     warnings: list[str] = field(default_factory=list)
 
     @property
@@ -180,6 +191,11 @@ def solve_chain(
         _check_camera_moved(candidates, B, T_pnp)
     data = chain_data([obs[i] for i in used], [B[i] for i in used])
     final = refine(data, u, free_intr, free_scale, loss="linear")
+    fk = None
+    fk_F = fk_excess_statistic(final, [obs[i] for i in used])
+    if options.model_fk_errors and fk_F > stats.f.ppf(1.0 - FK_TEST_ALPHA, *fk_F_dofs(final, len(used))):
+        fk = refine_with_fk_errors(data, final.unknowns, free_intr, free_scale)
+        final = fk.refined
     u = final.unknowns
     for k, i in enumerate(used):
         frames[i].used = True
@@ -213,9 +229,34 @@ def solve_chain(
         closed_form=init,
         T_board_in_cam_pnp=T_pnp,
         intrinsics_rms_px=intr_rms,
+        fk_test_F=fk_F,
+        fk_sigma_pos_mm=None if fk is None else fk.sigma_fk_pos_mm,
+        fk_sigma_rot_deg=None if fk is None else fk.sigma_fk_rot_deg,
     )
     out.warnings.extend(_warnings(out, obs, B, [np.asarray(T_hand_in_world[i]) for i in used]))
     return out
+
+
+def fk_F_dofs(final: RefineResult, n_frames: int) -> tuple[int, int]:
+    n_res = 2 * len(final.residuals_px)
+    return max(6 * n_frames - 12, 1), max(n_res - 6 * n_frames - len(final.param_names) + 12, 1)
+
+
+def fk_excess_statistic(final: RefineResult, obs: Sequence[BoardObservation]) -> float:
+    """F statistic: does the rigid chain fit worse than free per-frame board poses (PnP)?
+
+    Under accurate FK and independent corner noise it follows F(6F - 12, 2N - 6F - P + 12);
+    robot FK errors make it large. Each frame's PnP uses the solved intrinsics and print scale.
+    """
+    u = final.unknowns
+    K, dist = K_dist_from_vector(u.intrinsics)
+    ssr_pnp = 0.0
+    for o in obs:
+        r = pnp.solve_pnp(u.board_scale * o.object_points_m, o.image_points_px, K, dist, covariance=False)
+        ssr_pnp += float(np.sum(r.residuals_px**2))
+    ssr_rigid = float(np.sum(final.residuals_px**2))
+    d1, d2 = fk_F_dofs(final, len(obs))
+    return max(ssr_rigid - ssr_pnp, 0.0) / d1 / max(ssr_pnp / d2, 1e-30)
 
 
 def _fit_with_outliers(
@@ -291,6 +332,13 @@ def _check_camera_moved(candidates: list[int], B: dict[int, Array], T_pnp: dict[
 def _warnings(out: SolveOutcome, obs: dict, B: dict, T_used: list[Array]) -> list[str]:
     w = diagnostics.motion_report(T_used).warnings()
     spec = next(iter(obs.values())).board
+    fk_pos, fk_rot = out.fk_sigma_pos_mm, out.fk_sigma_rot_deg
+    if fk_pos is not None and fk_rot is not None and (fk_pos > FK_WARN_MM or fk_rot > FK_WARN_DEG):
+        w.append(
+            f"the robot's forward kinematics disagree with the images by ~{fk_pos:.2f} mm / "
+            f"{fk_rot:.3f} deg per pose (1 sigma per axis): check the robot model, the flange/hand "
+            "offset and that each image is taken after the arm settled; the solve models these errors"
+        )
     scale_msg = diagnostics.board_scale_warning(out.board_scale, out.board_scale_sigma, spec.marker_length_m)
     if scale_msg:
         w.append(scale_msg)

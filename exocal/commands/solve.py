@@ -46,6 +46,9 @@ def register(app: typer.Typer) -> None:
         holdout: float = typer.Option(0, "--holdout", help="Keep N frames (or a fraction < 1) out; verify on them."),
         min_corners: int = typer.Option(8, "--min-corners", help="Frames with fewer corners are rejected."),
         corner_refine: str = typer.Option("edge", "--corner-refine", help="edge (edge fits, default) | subpix"),
+        rigid_robot: bool = typer.Option(
+            False, "--rigid-robot", help="Trust the robot's FK exactly (default: model per-pose FK errors)."
+        ),
     ) -> None:
         """Solve camera and board poses (and intrinsics) from a capture folder."""
         from exocal.commands.solve_run import run_solve, simulate_capture
@@ -66,6 +69,7 @@ def register(app: typer.Typer) -> None:
             assume_exact_board=assume_exact_board,
             min_corners=min_corners,
             use_frames=parse_frames(use_frames),
+            model_fk_errors=not rigid_robot,
         )
         if sim:
             capture = simulate_capture(out / "sim_capture", poses, seed, sensor_noise_dn)

@@ -227,6 +227,12 @@ def _print(result: CalibrationResult, outcome: SolveOutcome, out: Path) -> None:
     for name, s in result.uncertainty.items():
         t.add_row(f"{name} 1-sigma", f"{s.pos_mm:.3f} mm / {s.rot_deg:.4f} deg")
     t.add_row("fx, fy", f"{result.K[0][0]:.2f}, {result.K[1][1]:.2f} px")
+    if result.robot_fk_sigma_mm is not None and result.robot_fk_sigma_deg is not None:
+        t.add_row(
+            "robot FK error per pose (est.)", f"{result.robot_fk_sigma_mm:.3f} mm / {result.robot_fk_sigma_deg:.4f} deg"
+        )
+    elif outcome.fk_test_F is not None:
+        t.add_row("robot FK errors", f"not significant (F = {outcome.fk_test_F:.2f}): rigid chain")
     if result.board_scale_sigma is not None:
         t.add_row("board scale", f"{result.board_scale * 100:.2f} % +/- {result.board_scale_sigma * 100:.2f} %")
     if result.T_cam_world_pos_err_mm is not None:

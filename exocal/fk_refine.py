@@ -1,0 +1,206 @@
+"""Joint refinement that models robot FK errors: each frame's hand pose may deviate a little.
+
+The rigid chain (:mod:`exocal.refine`) treats the robot's forward kinematics as
+exact, so FK errors (encoder offsets, elasticity, model errors) leak into the
+intrinsics and the camera pose. Here frame i's robot motion is ``B_i Exp(d_i)``
+with a per-frame deviation ``d_i = [rot (3) rad, pos (3) m]`` and a Gaussian
+prior ``d_i ~ N(0, diag(sigma_rot^2, sigma_pos^2))``. The prior's sigmas are
+estimated from the data (EM on the variance components), so with an accurate
+robot the deviations shrink to nothing and the result equals the rigid chain,
+while with FK errors the per-frame board poses are freed as much as the data
+says. The 6F deviations are eliminated per frame (Schur complement), so the
+cost grows linearly with the number of frames.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from exocal import se3
+from exocal.errors import SolveError
+from exocal.projection import project_camera_points
+from exocal.refine import ChainData, ChainModel, RefineResult, Unknowns, _hat
+from exocal.se3 import Array
+
+#: Floors of the estimated FK deviation sigmas: position [m], rotation [rad].
+MIN_SIGMA_POS_M = 2e-6
+MIN_SIGMA_ROT_RAD = 2e-6
+#: Starting guesses: 0.2 mm, 0.02 deg.
+START_SIGMA_POS_M = 2e-4
+START_SIGMA_ROT_RAD = np.radians(0.02)
+
+
+@dataclass(frozen=True)
+class FKRefineResult:
+    refined: RefineResult  # rigid-chain residuals under the solution; covariance of the FK-aware solve
+    sigma_fk_pos_mm: float  # estimated per-frame FK deviation, 1 sigma per axis
+    sigma_fk_rot_deg: float
+    deviation_pos_mm: Array  # (F,) |position deviation| of each frame
+    deviation_rot_deg: Array  # (F,)
+
+
+def _exp6(d: Array) -> Array:
+    """(F, 6) [rot, pos] -> (F, 4, 4) with R = Exp(rot), t = pos."""
+    out = np.tile(np.eye(4), (len(d), 1, 1))
+    out[:, :3, :3] = Rotation.from_rotvec(d[:, :3]).as_matrix()
+    out[:, :3, 3] = d[:, 3:]
+    return out
+
+
+def _log6(T: Array) -> Array:
+    """(F, 4, 4) -> (F, 6) [rotvec, t]."""
+    return np.concatenate([Rotation.from_matrix(T[:, :3, :3]).as_rotvec(), T[:, :3, 3]], axis=1)
+
+
+class _Problem:
+    def __init__(self, data: ChainData, init: Unknowns, free_intr: tuple[int, ...], free_scale: bool) -> None:
+        self.data = data
+        self.init = init
+        self.free_intr = free_intr
+        self.free_scale = free_scale
+        self.frame_index = data.frame_index
+        if np.any(np.diff(data.frame_index) < 0):
+            raise SolveError("internal: observations must be grouped by frame")
+        self.starts = np.flatnonzero(np.r_[True, np.diff(data.frame_index) != 0])
+        self.B0_inv = np.stack([se3.invert(b) for b in data.B])
+
+    def model(self, D: Array) -> ChainModel:
+        """Chain model with the per-frame deviations (F, 4, 4) folded into B."""
+        return ChainModel(dataclasses.replace(self.data, B=self.data.B @ D), self.init, self.free_intr, self.free_scale)
+
+    def cost(self, x: Array, D: Array, w: Array) -> tuple[float, Array, Array]:
+        r = self.model(D).residuals(x)
+        rp = _log6(D) * w
+        return float(r @ r + np.sum(rp**2)), r, rp
+
+    def linearise(self, x: Array, D: Array) -> tuple[Array, Array, Array]:
+        """Global Jacobian (2N, P), deviation Jacobian (N, 2, 6) at x, D."""
+        m = self.model(D)
+        Jg = m.jacobian(x)
+        u = m.unknowns(x)
+        Xs, RB, P = m._points(u)
+        X_link = Xs @ u.T_C[:3, :3].T + u.T_C[:3, 3]
+        M = np.einsum("ji,njk->nik", u.T_A[:3, :3], RB)  # R_A^T R_B'
+        dP = np.concatenate([-(M @ _hat(X_link)), M], axis=2)  # (N, 3, 6): right perturbation of B'
+        Jd = project_camera_points(P, u.intrinsics).d_uv_d_P @ dP
+        return Jg, Jd, P
+
+    def sums(self, per_point: Array) -> Array:
+        """Sum (N, ...) per-point arrays over each frame -> (F, ...)."""
+        return np.add.reduceat(per_point, self.starts, axis=0)
+
+
+def refine_with_fk_errors(
+    data: ChainData,
+    init: Unknowns,
+    free_intrinsics: tuple[int, ...] = (),
+    free_scale: bool = False,
+    em_rounds: int = 8,
+    max_iterations: int = 30,
+    later_iterations: int = 2,
+) -> FKRefineResult:
+    """Solve globals and per-frame FK deviations; the deviation sigmas by EM. See the module doc.
+
+    The first EM round iterates to convergence; later rounds (generalised EM) take
+    ``later_iterations`` damped Gauss-Newton steps each, which keeps 500 frames fast.
+    """
+    pb = _Problem(data, init, free_intrinsics, free_scale)
+    F = data.n_frames
+    x = ChainModel(data, init, free_intrinsics, free_scale).x0()
+    D = np.tile(np.eye(4), (F, 1, 1))
+    s_pos, s_rot = START_SIGMA_POS_M, START_SIGMA_ROT_RAD
+    r0 = pb.model(D).residuals(x)
+    s_px = max(float(np.sqrt(r0 @ r0 / max(len(r0) - len(x), 1))), 1e-3)
+    n_eval = 1
+    S = np.eye(len(x))
+    U = np.tile(np.eye(6), (F, 1, 1))
+    for round_ in range(em_rounds):
+        w = np.array([s_px / s_rot] * 3 + [s_px / s_pos] * 3)
+        lam = 1e-3
+        cost, r, rp = pb.cost(x, D, w)
+        for _ in range(max_iterations if round_ == 0 else later_iterations):
+            Jg, Jd, _ = pb.linearise(x, D)
+            N = len(Jd)
+            Jg3 = Jg.reshape(N, 2, -1)
+            r2 = r.reshape(N, 2)
+            Hgg = Jg.T @ Jg
+            bg = Jg.T @ r
+            U = pb.sums(np.einsum("nki,nkj->nij", Jd, Jd)) + np.diag(w**2)[None]
+            W = pb.sums(np.einsum("nkp,nkj->npj", Jg3, Jd))  # (F, P, 6)
+            bd = pb.sums(np.einsum("nki,nk->ni", Jd, r2)) + w * rp  # (F, 6)
+            improved = False
+            for _ in range(12):
+                Ud = U + lam * np.einsum("fii->fi", U)[:, :, None] * np.eye(6)[None]
+                Ui = np.linalg.inv(Ud)
+                WUi = np.einsum("fpj,fjk->fpk", W, Ui)
+                S = Hgg - np.einsum("fpk,fqk->pq", WUi, W)
+                rhs = bg - np.einsum("fpk,fk->p", WUi, bd)
+                Sd = S + lam * np.diag(np.maximum(np.diag(Hgg), 1e-12))
+                try:
+                    dg = -np.linalg.solve(Sd, rhs)
+                except np.linalg.LinAlgError:
+                    lam *= 10
+                    continue
+                dd = -np.einsum("fij,fj->fi", Ui, bd + np.einsum("fpj,p->fj", W, dg))
+                D_new = D @ _exp6(dd)
+                x_new = x + dg
+                c_new, r_new, rp_new = pb.cost(x_new, D_new, w)
+                n_eval += 1
+                if np.isfinite(c_new) and c_new <= cost:
+                    small = cost - c_new <= 1e-10 * max(cost, 1e-300)
+                    x, D, cost, r, rp = x_new, D_new, c_new, r_new, rp_new
+                    lam = max(lam / 10, 1e-12)
+                    improved = True
+                    break
+                lam *= 10
+            if not improved or small:
+                break
+        # EM update of the variance components (deviation estimates plus their posterior variance)
+        d = _log6(D)
+        cov_d = s_px**2 * np.linalg.inv(U)  # (F, 6, 6), undamped at the last linearisation
+        s_px = max(float(np.sqrt(r @ r / max(len(r) - len(x), 1))), 1e-3)
+        s_rot = max(
+            float(np.sqrt((np.sum(d[:, :3] ** 2) + np.trace(cov_d[:, :3, :3], axis1=1, axis2=2).sum()) / (3 * F))),
+            MIN_SIGMA_ROT_RAD,
+        )
+        s_pos = max(
+            float(np.sqrt((np.sum(d[:, 3:] ** 2) + np.trace(cov_d[:, 3:, 3:], axis1=1, axis2=2).sum()) / (3 * F))),
+            MIN_SIGMA_POS_M,
+        )
+    rigid = ChainModel(data, init, free_intrinsics, free_scale)
+    u = rigid.unknowns(x)
+    res = rigid.residuals(x).reshape(-1, 2)
+    sq = np.sum(res**2, axis=1)
+    frame_rms = np.sqrt(pb.sums(sq) / np.diff(np.r_[pb.starts, len(sq)]))
+    try:
+        cov = np.asarray(s_px**2 * np.linalg.inv(S), dtype=np.float64)
+    except np.linalg.LinAlgError as exc:
+        raise SolveError("the joint solve is singular: the poses do not constrain every unknown") from exc
+    G_A, G_C = np.eye(6), np.eye(6)
+    G_A[3:, 3:] = u.T_A[:3, :3]
+    G_C[3:, 3:] = u.T_C[:3, :3]
+    d = _log6(D)
+    refined = RefineResult(
+        unknowns=u,
+        residuals_px=res,
+        frame_rms_px=frame_rms,
+        rms_px=float(np.sqrt(np.mean(sq))),
+        param_names=rigid.param_names,
+        cov_params=cov,
+        cov_params_independent=cov,
+        cov_A=G_A @ cov[0:6, 0:6] @ G_A.T,
+        cov_C=G_C @ cov[6:12, 6:12] @ G_C.T,
+        sigma2_px2=s_px**2,
+        n_evaluations=n_eval,
+    )
+    return FKRefineResult(
+        refined,
+        s_pos * 1000.0,
+        float(np.degrees(s_rot)),
+        np.linalg.norm(d[:, 3:], axis=1) * 1000.0,
+        np.degrees(np.linalg.norm(d[:, :3], axis=1)),
+    )
