@@ -1,6 +1,6 @@
 """Hand-eye benchmarks on the simulated Panda: accuracy vs OpenCV, honest sigma, speed, print scale.
 
-Run: ``MUJOCO_GL=egl python -m bench.bench_solve [--trials 30]``.
+Run: ``MUJOCO_GL=egl python -m bench.bench_solve [--trials 30]`` (part of ``make bench``).
 """
 
 from __future__ import annotations
@@ -59,46 +59,55 @@ def _detect(imgs, board, rng, sigma_dn=2.0, blur=0.5):  # type: ignore[no-untype
 
 
 def accuracy_vs_opencv(  # type: ignore[no-untyped-def]
-    imgs, Th, truth, board, seed: int = 0, sigma_dn: float = 2.0, blur: float = 0.5, joint_noise_rad: float = 0.0
+    imgs, Th, truth, board, seeds: int = 5, sigma_dn: float = 2.0, blur: float = 0.5, joint_noise_rad: float = 0.0
 ) -> None:
-    T_cam, T_bh, K_true = truth
-    rng = np.random.default_rng(seed)
-    obs = _detect(imgs, board, rng, sigma_dn, blur)
-    if joint_noise_rad > 0:  # robot FK errors: the recorded joints differ from the rendered ones
-        from exocal.kinematics import panda
+    """exocal vs OpenCV's 7 closed forms on the same detections, mean over ``seeds`` noise draws."""
+    from exocal.kinematics import panda
 
-        arm = panda()
-        Th = [arm.T_hand_in_world(q + rng.normal(0, joint_noise_rad, 7)) for q in _POSES_Q]
-    t0 = time.perf_counter()
-    out = solve_chain(obs, Th, (1920, 1080), SolveOptions())
-    t_solve = time.perf_counter() - t0
-    pos, rot = se3.pose_error(out.T_A, T_cam)
-    bpos, brot = se3.pose_error(out.T_C, T_bh)
+    T_cam, T_bh, K_true = truth
+    arm = panda()
+    rows: dict[str, list[tuple[float, float]]] = {m: [] for m in ("exocal", *handeye.ALL_METHODS)}
+    extra = []
+    for seed in range(seeds):
+        rng = np.random.default_rng(seed)
+        obs = _detect(imgs, board, rng, sigma_dn, blur)
+        # robot FK errors: the recorded joints differ from the rendered ones
+        Th_k = [arm.T_hand_in_world(q + rng.normal(0, joint_noise_rad, 7)) for q in _POSES_Q] if joint_noise_rad else Th
+        t0 = time.perf_counter()
+        out = solve_chain(obs, Th_k, (1920, 1080), SolveOptions())
+        t_solve = time.perf_counter() - t0
+        rows["exocal"].append(se3.pose_error(out.T_A, T_cam))
+        extra.append(
+            (se3.pose_error(out.T_C, T_bh)[0], (out.K[0, 0] - K_true[0, 0]) / K_true[0, 0] * 100, out.rms_px,
+             out.sigma_A.pos_mm, out.sigma_A.rot_deg, t_solve, out.fk_sigma_pos_mm or 0.0)
+        )  # fmt: skip
+        used = [i for i, o in enumerate(obs) if o is not None]
+        fit = intrinsics.calibrate(
+            [obs[i].object_points_m for i in used], [obs[i].image_points_px for i in used], (1920, 1080)
+        )
+        T_pnp = [
+            pnp.solve_pnp(obs[i].object_points_m, obs[i].image_points_px, fit.K, fit.dist).T_board_in_cam for i in used
+        ]
+        B = [handeye.chain_motion(Th_k[i], "eye_to_hand") for i in used]
+        for m in handeye.ALL_METHODS:
+            rows[m].append(se3.pose_error(handeye.closed_form(m, B, T_pnp).T_A, T_cam))
+    e = np.mean(extra, axis=0)
     print(
-        f"\n## accuracy, sim (seed {seed}, {len(out.used)} poses, sensor noise {sigma_dn} DN + {blur} px blur, "
-        f"joint noise {joint_noise_rad} rad)"
+        f"\n## accuracy, sim ({len(Th)} poses, sensor noise {sigma_dn} DN + {blur} px blur, "
+        f"joint noise {joint_noise_rad} rad), mean over {seeds} noise seeds"
     )
     print(
-        f"exocal joint solve : camera {pos:.3f} mm / {rot:.4f} deg, board-in-hand {bpos:.3f} mm / {brot:.4f} deg, "
-        f"fx err {(out.K[0, 0] - K_true[0, 0]) / K_true[0, 0] * 100:+.4f} %, RMS {out.rms_px:.3f} px, "
-        f"reported 1-sigma {out.sigma_A.pos_mm:.3f} mm / {out.sigma_A.rot_deg:.4f} deg, solve {t_solve:.2f} s"
+        f"exocal: board-in-hand {e[0]:.3f} mm, fx err {e[1]:+.4f} %, RMS {e[2]:.3f} px, reported camera 1-sigma "
+        f"{e[3]:.3f} mm / {e[4]:.4f} deg, estimated FK error {e[6]:.3f} mm, solve {e[5]:.2f} s"
     )
-    used = [i for i, o in enumerate(obs) if o is not None]
-    fit = intrinsics.calibrate(
-        [obs[i].object_points_m for i in used], [obs[i].image_points_px for i in used], (1920, 1080)
-    )
-    T_pnp = [
-        pnp.solve_pnp(obs[i].object_points_m, obs[i].image_points_px, fit.K, fit.dist).T_board_in_cam for i in used
-    ]
-    B = [handeye.chain_motion(Th[i], "eye_to_hand") for i in used]
-    best = np.inf
-    print("OpenCV closed form on the same detections (calibrateCamera K, per-frame PnP):")
-    for m in handeye.ALL_METHODS:
-        est = handeye.closed_form(m, B, T_pnp)
-        p, r = se3.pose_error(est.T_A, T_cam)
-        best = min(best, p)
-        print(f"  {m:<11s}: camera {p:8.3f} mm / {r:.4f} deg")
-    print(f"best OpenCV / exocal camera position error: {best / pos:.1f}x")
+    print("camera pose error vs truth (mean over seeds), OpenCV closed forms use calibrateCamera K + per-frame PnP:")
+    for m, v in rows.items():
+        p, r = np.mean(v, axis=0)
+        print(f"  {m:<11s}: {p:8.3f} mm / {r:.4f} deg")
+    best = min(float(np.mean([p for p, _ in rows[m]])) for m in handeye.ALL_METHODS)
+    best_rot = min(float(np.mean([r for _, r in rows[m]])) for m in handeye.ALL_METHODS)
+    ours = np.mean(rows["exocal"], axis=0)
+    print(f"best OpenCV / exocal: position {best / ours[0]:.1f}x, rotation {best_rot / ours[1]:.1f}x")
 
 
 def honest_sigma(trials: int, jitter_rad: float = 0.03, joint_noise_rad: float = 0.0) -> None:
@@ -197,6 +206,7 @@ def main() -> None:
     imgs, Th, truth, board = _clean_renders()
     accuracy_vs_opencv(imgs, Th, truth, board)
     accuracy_vs_opencv(imgs, Th, truth, board, sigma_dn=6.0, blur=1.0, joint_noise_rad=2e-4)
+    accuracy_vs_opencv(imgs, Th, truth, board, sigma_dn=2.0, blur=0.5, joint_noise_rad=2e-4)
     honest_sigma(args.trials)
     honest_sigma(args.trials, joint_noise_rad=2e-4)
     speed()
