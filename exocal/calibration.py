@@ -67,6 +67,7 @@ def build_result(
         intrinsics_sigma_px=out.intrinsics_sigma or None,
         robot_fk_sigma_mm=out.fk_sigma_pos_mm,
         robot_fk_sigma_deg=out.fk_sigma_rot_deg,
+        robot_fk_sigma_joint_rad=out.fk_sigma_joint_rad,
         frames=frames,
         warnings=list(out.warnings),
         **fields,  # type: ignore[arg-type]

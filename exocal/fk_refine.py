@@ -15,6 +15,7 @@ cost grows linearly with the number of frames.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,6 +23,7 @@ from scipy.spatial.transform import Rotation
 
 from exocal import se3
 from exocal.errors import SolveError
+from exocal.kinematics import RobotModel
 from exocal.projection import project_camera_points
 from exocal.refine import ChainData, ChainModel, RefineResult, Unknowns, _hat
 from exocal.se3 import Array
@@ -29,6 +31,10 @@ from exocal.se3 import Array
 #: Floors of the estimated FK deviation sigmas: position [m], rotation [rad].
 MIN_SIGMA_POS_M = 2e-6
 MIN_SIGMA_ROT_RAD = 2e-6
+#: Joint-space prior: starting joint sigma [rad], its floor, and a regulariser of J J^T [m^2 or rad^2].
+START_SIGMA_JOINT_RAD = 1e-4
+MIN_SIGMA_JOINT_RAD = 1e-7
+JOINT_PRIOR_EPS = 1e-12
 #: Starting guesses: 0.2 mm, 0.02 deg.
 START_SIGMA_POS_M = 2e-4
 START_SIGMA_ROT_RAD = np.radians(0.02)
@@ -41,6 +47,7 @@ class FKRefineResult:
     sigma_fk_rot_deg: float
     deviation_pos_mm: Array  # (F,) |position deviation| of each frame
     deviation_rot_deg: Array  # (F,)
+    sigma_fk_joint_rad: float | None = None  # with a joint-space prior: the estimated joint sigma
 
 
 def _exp6(d: Array) -> Array:
@@ -72,10 +79,11 @@ class _Problem:
         """Chain model with the per-frame deviations (F, 4, 4) folded into B."""
         return ChainModel(dataclasses.replace(self.data, B=self.data.B @ D), self.init, self.free_intr, self.free_scale)
 
-    def cost(self, x: Array, D: Array, w: Array) -> tuple[float, Array, Array]:
+    def cost(self, x: Array, D: Array, info: Array) -> tuple[float, Array, Array]:
+        """Pixel SSR plus the prior ``sum_i d_i^T info_i d_i`` (info (F, 6, 6) in px^2 per unit^2)."""
         r = self.model(D).residuals(x)
-        rp = _log6(D) * w
-        return float(r @ r + np.sum(rp**2)), r, rp
+        d = _log6(D)
+        return float(r @ r + np.einsum("fi,fij,fj->", d, info, d)), r, d
 
     def linearise(self, x: Array, D: Array) -> tuple[Array, Array, Array]:
         """Global Jacobian (2N, P), deviation Jacobian (N, 2, 6) at x, D."""
@@ -102,11 +110,17 @@ def refine_with_fk_errors(
     em_rounds: int = 8,
     max_iterations: int = 30,
     later_iterations: int = 2,
+    motion_jacobians: Array | None = None,
 ) -> FKRefineResult:
     """Solve globals and per-frame FK deviations; the deviation sigmas by EM. See the module doc.
 
     The first EM round iterates to convergence; later rounds (generalised EM) take
     ``later_iterations`` damped Gauss-Newton steps each, which keeps 500 frames fast.
+
+    ``motion_jacobians`` (F, 6, n_joints): d(deviation)/d(joints) of each frame's robot
+    motion. When given, the prior is joint-space, ``d_i ~ N(0, sigma_q^2 J_i J_i^T)``
+    with one estimated joint sigma [rad] (errors of the joint readings and of the model
+    seen as joint offsets); else per-axis ``diag(sigma_rot^2, sigma_pos^2)``.
     """
     pb = _Problem(data, init, free_intrinsics, free_scale)
     F = data.n_frames
@@ -118,10 +132,18 @@ def refine_with_fk_errors(
     n_eval = 1
     S = np.eye(len(x))
     U = np.tile(np.eye(6), (F, 1, 1))
+    G_inv = None
+    s_q = START_SIGMA_JOINT_RAD
+    if motion_jacobians is not None:
+        G = np.einsum("fik,fjk->fij", motion_jacobians, motion_jacobians) + JOINT_PRIOR_EPS * np.eye(6)[None]
+        G_inv = np.linalg.inv(G)
     for round_ in range(em_rounds):
-        w = np.array([s_px / s_rot] * 3 + [s_px / s_pos] * 3)
+        if G_inv is None:
+            info = np.tile(np.diag([s_px**2 / s_rot**2] * 3 + [s_px**2 / s_pos**2] * 3), (F, 1, 1))
+        else:
+            info = G_inv * (s_px**2 / s_q**2)
         lam = 1e-3
-        cost, r, rp = pb.cost(x, D, w)
+        cost, r, dcur = pb.cost(x, D, info)
         for _ in range(max_iterations if round_ == 0 else later_iterations):
             Jg, Jd, _ = pb.linearise(x, D)
             N = len(Jd)
@@ -129,9 +151,9 @@ def refine_with_fk_errors(
             r2 = r.reshape(N, 2)
             Hgg = Jg.T @ Jg
             bg = Jg.T @ r
-            U = pb.sums(np.einsum("nki,nkj->nij", Jd, Jd)) + np.diag(w**2)[None]
+            U = pb.sums(np.einsum("nki,nkj->nij", Jd, Jd)) + info
             W = pb.sums(np.einsum("nkp,nkj->npj", Jg3, Jd))  # (F, P, 6)
-            bd = pb.sums(np.einsum("nki,nk->ni", Jd, r2)) + w * rp  # (F, 6)
+            bd = pb.sums(np.einsum("nki,nk->ni", Jd, r2)) + np.einsum("fij,fj->fi", info, dcur)  # (F, 6)
             improved = False
             for _ in range(12):
                 Ud = U + lam * np.einsum("fii->fi", U)[:, :, None] * np.eye(6)[None]
@@ -148,11 +170,11 @@ def refine_with_fk_errors(
                 dd = -np.einsum("fij,fj->fi", Ui, bd + np.einsum("fpj,p->fj", W, dg))
                 D_new = D @ _exp6(dd)
                 x_new = x + dg
-                c_new, r_new, rp_new = pb.cost(x_new, D_new, w)
+                c_new, r_new, d_new = pb.cost(x_new, D_new, info)
                 n_eval += 1
                 if np.isfinite(c_new) and c_new <= cost:
                     small = cost - c_new <= 1e-10 * max(cost, 1e-300)
-                    x, D, cost, r, rp = x_new, D_new, c_new, r_new, rp_new
+                    x, D, cost, r, dcur = x_new, D_new, c_new, r_new, d_new
                     lam = max(lam / 10, 1e-12)
                     improved = True
                     break
@@ -163,6 +185,10 @@ def refine_with_fk_errors(
         d = _log6(D)
         cov_d = s_px**2 * np.linalg.inv(U)  # (F, 6, 6), undamped at the last linearisation
         s_px = max(float(np.sqrt(r @ r / max(len(r) - len(x), 1))), 1e-3)
+        if G_inv is not None:
+            quad = np.einsum("fi,fij,fj->", d, G_inv, d) + np.einsum("fij,fji->", G_inv, cov_d)
+            s_q = max(float(np.sqrt(quad / (6 * F))), MIN_SIGMA_JOINT_RAD)
+            continue
         s_rot = max(
             float(np.sqrt((np.sum(d[:, :3] ** 2) + np.trace(cov_d[:, :3, :3], axis1=1, axis2=2).sum()) / (3 * F))),
             MIN_SIGMA_ROT_RAD,
@@ -184,6 +210,9 @@ def refine_with_fk_errors(
     G_A[3:, 3:] = u.T_A[:3, :3]
     G_C[3:, 3:] = u.T_C[:3, :3]
     d = _log6(D)
+    if G_inv is not None and motion_jacobians is not None:  # per-axis equivalent of sigma_q^2 J J^T
+        diag = np.einsum("fik,fik->fi", motion_jacobians, motion_jacobians).mean(axis=0) * s_q**2
+        s_rot, s_pos = float(np.sqrt(diag[:3].mean())), float(np.sqrt(diag[3:].mean()))
     refined = RefineResult(
         unknowns=u,
         residuals_px=res,
@@ -203,4 +232,18 @@ def refine_with_fk_errors(
         float(np.degrees(s_rot)),
         np.linalg.norm(d[:, 3:], axis=1) * 1000.0,
         np.degrees(np.linalg.norm(d[:, :3], axis=1)),
+        s_q if G_inv is not None else None,
     )
+
+
+def motion_jacobians(robot: RobotModel, joints_rad: Sequence[Array], mode: str, eps_rad: float = 1e-6) -> Array:
+    """(F, 6, n) derivative of each frame's motion deviation ``log(B^-1 B(q + dq))`` w.r.t. the joints."""
+    from exocal.handeye import chain_motion
+
+    out = []
+    for q in joints_rad:
+        q = np.asarray(q, dtype=np.float64)
+        B_inv = se3.invert(chain_motion(robot.T_hand_in_world(q), mode))
+        steps = np.stack([B_inv @ chain_motion(robot.T_hand_in_world(q + eps_rad * e), mode) for e in np.eye(len(q))])
+        out.append((_log6(steps) / eps_rad).T)
+    return np.stack(out)

@@ -186,6 +186,7 @@ class CalibrationResult(Strict):
     intrinsics_sigma_px: dict[str, float] | None = None
     robot_fk_sigma_mm: float | None = None  # estimated FK error per pose, 1 sigma per axis (None: rigid model)
     robot_fk_sigma_deg: float | None = None
+    robot_fk_sigma_joint_rad: float | None = None  # FK errors seen as joint errors, 1 sigma (needs joints)
     frames: list[FrameResult]
     warnings: list[str] = Field(default_factory=list)
 

@@ -15,7 +15,8 @@ from scipy import stats
 from exocal import diagnostics, handeye, intrinsics, pnp, se3
 from exocal.detect import BoardObservation
 from exocal.errors import SolveError
-from exocal.fk_refine import refine_with_fk_errors
+from exocal.fk_refine import motion_jacobians, refine_with_fk_errors
+from exocal.kinematics import RobotModel
 from exocal.projection import INTRINSIC_NAMES, K_dist_from_vector, intrinsics_vector
 from exocal.refine import ChainData, ChainModel, RefineResult, Unknowns, refine
 from exocal.se3 import Array
@@ -81,6 +82,7 @@ class SolveOutcome:
     fk_test_F: float | None = None  # F statistic of the per-frame excess of the rigid chain over free PnP
     fk_sigma_pos_mm: float | None = None  # estimated robot FK error per pose (1 sigma per axis)
     fk_sigma_rot_deg: float | None = None
+    fk_sigma_joint_rad: float | None = None  # with joint positions: the estimated joint-space sigma
     warnings: list[str] = field(default_factory=list)
 
     @property
@@ -123,8 +125,14 @@ def solve_chain(
     T_hand_in_world: Sequence[Array],
     image_size: tuple[int, int],
     options: SolveOptions,
+    joint_positions: Sequence[Array | None] | None = None,
+    robot: RobotModel | None = None,
 ) -> SolveOutcome:
-    """Everything after detection. ``observations[i]`` is None where the board was not found."""
+    """Everything after detection. ``observations[i]`` is None where the board was not found.
+
+    ``joint_positions`` (per frame, [rad]) and ``robot``, when given, shape the prior of
+    the robot FK errors in joint space (see :func:`exocal.fk_refine.refine_with_fk_errors`).
+    """
     n = len(observations)
     frames = [FrameOutcome(i, 0 if o is None else o.n_corners, False) for i, o in enumerate(observations)]
     allowed = set(range(n)) if options.use_frames is None else set(options.use_frames)
@@ -194,7 +202,10 @@ def solve_chain(
     fk = None
     fk_F = fk_excess_statistic(final, [obs[i] for i in used])
     if options.model_fk_errors and fk_F > stats.f.ppf(1.0 - FK_TEST_ALPHA, *fk_F_dofs(final, len(used))):
-        fk = refine_with_fk_errors(data, final.unknowns, free_intr, free_scale)
+        jac = None
+        if robot is not None and joint_positions is not None and all(joint_positions[i] is not None for i in used):
+            jac = motion_jacobians(robot, [np.asarray(joint_positions[i]) for i in used], options.mode)
+        fk = refine_with_fk_errors(data, final.unknowns, free_intr, free_scale, motion_jacobians=jac)
         final = fk.refined
     u = final.unknowns
     for k, i in enumerate(used):
@@ -232,6 +243,7 @@ def solve_chain(
         fk_test_F=fk_F,
         fk_sigma_pos_mm=None if fk is None else fk.sigma_fk_pos_mm,
         fk_sigma_rot_deg=None if fk is None else fk.sigma_fk_rot_deg,
+        fk_sigma_joint_rad=None if fk is None else fk.sigma_fk_joint_rad,
     )
     out.warnings.extend(_warnings(out, obs, B, [np.asarray(T_hand_in_world[i]) for i in used]))
     return out

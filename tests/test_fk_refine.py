@@ -94,3 +94,52 @@ def test_fk_model_on_an_accurate_robot_finds_little_error():
     assert se3.pose_error(fk.refined.unknowns.T_A, s.T_A)[0] < 3.0 * rigid.sigma_A.pos_mm
     assert fk.sigma_fk_pos_mm < 0.05 and fk.sigma_fk_rot_deg < 0.02  # vs 0.5 mm / 0.03 deg injected above
     assert fk.deviation_pos_mm.shape == (15,)
+
+
+def test_motion_jacobians_match_small_joint_steps():
+    from exocal.fk_refine import _log6, motion_jacobians
+    from exocal.kinematics import panda
+
+    arm = panda()
+    rng = np.random.default_rng(3)
+    q = [rng.uniform(arm.lower_rad + 0.3, arm.upper_rad - 0.3) for _ in range(3)]
+    for mode in ("eye_to_hand", "eye_in_hand"):
+        J = motion_jacobians(arm, q, mode)
+        assert J.shape == (3, 6, 7)
+        dq = rng.normal(0, 1e-5, 7)
+        B = chain_motion(arm.T_hand_in_world(q[0]), mode)
+        B2 = chain_motion(arm.T_hand_in_world(q[0] + dq), mode)
+        np.testing.assert_allclose(_log6((se3.invert(B) @ B2)[None])[0], J[0] @ dq, atol=1e-9)
+
+
+def test_joint_space_prior_recovers_the_joint_noise_level():
+    """Robot poses from joints (Panda FK), recorded joints off by 2e-4 rad: the joint sigma is estimated."""
+    import json
+
+    from exocal import boards, pnp
+    from exocal.detect import BoardObservation
+    from exocal.kinematics import panda
+
+    arm = panda()
+    poses = np.array(
+        json.loads((Path(__file__).parents[1] / "examples" / "panda_calib_poses.json").read_text())["poses"]
+    )
+    T_A = synth.look_at(np.array([1.31, 0.74, 0.83]), np.array([0.45, 0.2, 0.45]))
+    T_C = se3.make_T(se3.rpy_to_R([1.6, 0.0, 1.6]), [0.071, 0.012, 0.083])
+    spec = boards.load_board("even-larger-4x4")
+    X = boards.geometry(spec).all_corners
+    rng = np.random.default_rng(0)
+    obs, q_rec = [], []
+    for q in poses:
+        T = se3.invert(T_A) @ arm.T_hand_in_world(q) @ T_C
+        uv = pnp.project(X, T, synth.K_TRUE, np.zeros(5))
+        if T[2, 2] > -0.2 or (uv < 0).any() or (uv[:, 0] > 1920).any() or (uv[:, 1] > 1080).any():
+            continue
+        obs.append(BoardObservation(spec, np.array(spec.ids), X, uv + rng.normal(0, 0.05, uv.shape)))
+        q_rec.append(q + rng.normal(0, 2e-4, 7))
+    assert len(obs) >= 10
+    Th = [arm.T_hand_in_world(q) for q in q_rec]
+    out = solve_chain(obs, Th, synth.SIZE, SolveOptions(), joint_positions=q_rec, robot=arm)
+    assert out.fk_sigma_joint_rad is not None and 1e-4 < out.fk_sigma_joint_rad < 3e-4
+    rigid = solve_chain(obs, Th, synth.SIZE, SolveOptions(model_fk_errors=False))
+    assert se3.pose_error(out.T_A, T_A)[0] < se3.pose_error(rigid.T_A, T_A)[0]

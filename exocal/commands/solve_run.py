@@ -6,9 +6,10 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
+from rich.markup import escape
 from rich.table import Table
 
-from exocal import boards, calibration, detect, report
+from exocal import boards, calibration, detect, kinematics, report
 from exocal.capture_io import Capture, load_capture, read_image
 from exocal.detect import BoardObservation
 from exocal.errors import DetectionError, ExocalError
@@ -47,6 +48,13 @@ def holdout_indices(n: int, holdout: float) -> list[int]:
     if k == 0:
         return []
     return sorted({round(x) for x in np.linspace(0, n - 1, k + 2)[1:-1]})
+
+
+def robot_model(cap: Capture) -> kinematics.DHArm | None:
+    """The built-in model named by capture.json's robot.model, or None (no joint-space FK prior then)."""
+    if cap.manifest.robot is None or cap.manifest.robot.model not in kinematics.ROBOT_MODELS:
+        return None
+    return kinematics.get_robot_model(cap.manifest.robot.model)
 
 
 def detect_all(
@@ -100,7 +108,15 @@ def run_solve(
     if corner_refine not in detect.CORNER_REFINE:
         raise ExocalError(f"--corner-refine '{corner_refine}': expected one of {', '.join(detect.CORNER_REFINE)}")
     obs, _ = detect_all(cap, noise_px, np.random.default_rng(seed + 7919), corner_refine)
-    outcome = solve_chain(obs, cap.T_hand_in_world, tuple(cam.image_size), options)  # type: ignore[arg-type]
+    joints = [None if f.joint_positions is None else np.asarray(f.joint_positions) for f in cap.manifest.frames]
+    outcome = solve_chain(
+        obs,
+        cap.T_hand_in_world,
+        (int(cam.image_size[0]), int(cam.image_size[1])),
+        options,
+        joints,
+        robot_model(cap),  # type: ignore[arg-type]
+    )
     for i in held:
         outcome.frames[i].reject_reason = "held out for verification"
     stamps = [f.stamp for f in cap.manifest.frames if f.stamp]
@@ -231,6 +247,8 @@ def _print(result: CalibrationResult, outcome: SolveOutcome, out: Path) -> None:
         t.add_row(
             "robot FK error per pose (est.)", f"{result.robot_fk_sigma_mm:.3f} mm / {result.robot_fk_sigma_deg:.4f} deg"
         )
+        if result.robot_fk_sigma_joint_rad is not None:
+            t.add_row("  as joint error (est.)", f"{np.degrees(result.robot_fk_sigma_joint_rad):.4f} deg per joint")
     elif outcome.fk_test_F is not None:
         t.add_row("robot FK errors", f"not significant (F = {outcome.fk_test_F:.2f}): rigid chain")
     if result.board_scale_sigma is not None:
@@ -245,7 +263,7 @@ def _print(result: CalibrationResult, outcome: SolveOutcome, out: Path) -> None:
     console.print(t)
     for f in result.frames:
         if not f.used:
-            console.print(f"  frame {f.image}: {f.reject_reason}", highlight=False)
+            console.print(f"  frame {escape(f.image)}: {escape(f.reject_reason or '')}", highlight=False)
     for w in result.warnings:
         warn(w)
     console.print(f"wrote {out / 'calibration.json'}")
