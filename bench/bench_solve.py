@@ -72,9 +72,10 @@ def accuracy_vs_opencv(  # type: ignore[no-untyped-def]
         rng = np.random.default_rng(seed)
         obs = _detect(imgs, board, rng, sigma_dn, blur)
         # robot FK errors: the recorded joints differ from the rendered ones
-        Th_k = [arm.T_hand_in_world(q + rng.normal(0, joint_noise_rad, 7)) for q in _POSES_Q] if joint_noise_rad else Th
+        q_rec = [q + rng.normal(0, joint_noise_rad, 7) for q in _POSES_Q] if joint_noise_rad else list(_POSES_Q)
+        Th_k = [arm.T_hand_in_world(q) for q in q_rec]
         t0 = time.perf_counter()
-        out = solve_chain(obs, Th_k, (1920, 1080), SolveOptions())
+        out = solve_chain(obs, Th_k, (1920, 1080), SolveOptions(), joint_positions=q_rec, robot=arm)
         t_solve = time.perf_counter() - t0
         rows["exocal"].append(se3.pose_error(out.T_A, T_cam))
         extra.append(
@@ -129,8 +130,9 @@ def honest_sigma(trials: int, jitter_rad: float = 0.03, joint_noise_rad: float =
             for qi in qk:
                 o, _ = detect.detect_board(add_sensor_noise(scene.render(qi), rng), scene.board)
                 obs.append(o if o.n_corners else None)
-            Th = [scene.T_hand_in_world(qi + rng.normal(0, joint_noise_rad, len(qi))) for qi in qk]
-            out = solve_chain(obs, Th, (1920, 1080), SolveOptions())
+            q_rec = [qi + rng.normal(0, joint_noise_rad, len(qi)) for qi in qk]
+            Th = [scene.T_hand_in_world(qi) for qi in q_rec]
+            out = solve_chain(obs, Th, (1920, 1080), SolveOptions(), joint_positions=q_rec, robot=scene)
             errs.append((out.T_A[:3, 3] - T_cam[:3, 3]) * 1000)
             sig.append(out.sigma_A.pos_xyz_mm)
             rot_errs.append(np.degrees(se3.R_to_rotvec(T_cam[:3, :3].T @ out.T_A[:3, :3])))

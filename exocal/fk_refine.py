@@ -25,7 +25,7 @@ from exocal import se3
 from exocal.errors import SolveError
 from exocal.kinematics import RobotModel
 from exocal.projection import project_camera_points
-from exocal.refine import ChainData, ChainModel, RefineResult, Unknowns, _hat
+from exocal.refine import ChainData, ChainModel, RefineResult, Unknowns, _hat, make_result
 from exocal.se3 import Array
 
 #: Floors of the estimated FK deviation sigmas: position [m], rotation [rad].
@@ -198,34 +198,17 @@ def refine_with_fk_errors(
             MIN_SIGMA_POS_M,
         )
     rigid = ChainModel(data, init, free_intrinsics, free_scale)
-    u = rigid.unknowns(x)
-    res = rigid.residuals(x).reshape(-1, 2)
-    sq = np.sum(res**2, axis=1)
-    frame_rms = np.sqrt(pb.sums(sq) / np.diff(np.r_[pb.starts, len(sq)]))
     try:
         cov = np.asarray(s_px**2 * np.linalg.inv(S), dtype=np.float64)
     except np.linalg.LinAlgError as exc:
         raise SolveError("the joint solve is singular: the poses do not constrain every unknown") from exc
-    G_A, G_C = np.eye(6), np.eye(6)
-    G_A[3:, 3:] = u.T_A[:3, :3]
-    G_C[3:, 3:] = u.T_C[:3, :3]
+    refined = make_result(
+        data, rigid.unknowns(x), rigid.residuals(x), rigid.param_names, cov, cov, s_px**2, n_eval
+    )  # rigid-chain residuals: what a user predicts with FK at run time
     d = _log6(D)
     if G_inv is not None and motion_jacobians is not None:  # per-axis equivalent of sigma_q^2 J J^T
         diag = np.einsum("fik,fik->fi", motion_jacobians, motion_jacobians).mean(axis=0) * s_q**2
         s_rot, s_pos = float(np.sqrt(diag[:3].mean())), float(np.sqrt(diag[3:].mean()))
-    refined = RefineResult(
-        unknowns=u,
-        residuals_px=res,
-        frame_rms_px=frame_rms,
-        rms_px=float(np.sqrt(np.mean(sq))),
-        param_names=rigid.param_names,
-        cov_params=cov,
-        cov_params_independent=cov,
-        cov_A=G_A @ cov[0:6, 0:6] @ G_A.T,
-        cov_C=G_C @ cov[6:12, 6:12] @ G_C.T,
-        sigma2_px2=s_px**2,
-        n_evaluations=n_eval,
-    )
     return FKRefineResult(
         refined,
         s_pos * 1000.0,

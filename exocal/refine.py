@@ -220,9 +220,26 @@ def refine(
         raise SolveError(singular) from exc
     cov_ind = np.asarray(s2 * JtJ_inv, dtype=np.float64)
     cov = cluster_covariance(J, r, np.repeat(data.frame_index, 2), JtJ_inv)
-    G_A = np.eye(6)
+    return make_result(data, u, r, centred.param_names, cov, cov_ind, s2, sol.n_evaluations)
+
+
+def make_result(
+    data: ChainData,
+    u: Unknowns,
+    r: Array,
+    param_names: tuple[str, ...],
+    cov: Array,
+    cov_ind: Array,
+    sigma2_px2: float,
+    n_evaluations: int,
+) -> RefineResult:
+    """A :class:`RefineResult` from residuals (2N,) [px] and the parameter covariance at ``u``.
+
+    The pose covariances are expressed in :func:`exocal.uncertainty.pose_tangent` form:
+    ``t = t0 + R0 v`` makes the position block ``R0 cov_v R0^T``.
+    """
+    G_A, G_C = np.eye(6), np.eye(6)
     G_A[3:, 3:] = u.T_A[:3, :3]
-    G_C = np.eye(6)
     G_C[3:, 3:] = u.T_C[:3, :3]
     res = r.reshape(-1, 2)
     sq = np.sum(res**2, axis=1)
@@ -235,13 +252,13 @@ def refine(
         residuals_px=res,
         frame_rms_px=frame_rms,
         rms_px=float(np.sqrt(np.mean(sq))),
-        param_names=centred.param_names,
+        param_names=param_names,
         cov_params=cov,
         cov_params_independent=cov_ind,
         cov_A=G_A @ cov[0:6, 0:6] @ G_A.T,
         cov_C=G_C @ cov[6:12, 6:12] @ G_C.T,
-        sigma2_px2=s2,
-        n_evaluations=sol.n_evaluations,
+        sigma2_px2=sigma2_px2,
+        n_evaluations=n_evaluations,
     )
 
 

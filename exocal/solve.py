@@ -25,6 +25,11 @@ from exocal.uncertainty import Sigma, sigma_from_cov
 MIN_POSES = 3
 #: Frames used for the closed-form initial guess and the initial intrinsics (evenly spread).
 MAX_INIT_FRAMES = 40
+#: A marker is dropped when a corner is this many times the median PnP corner residual away from
+#: its own frame's PnP (and more than MARKER_OUTLIER_MIN_PX): a detection glitch, not robot error.
+MARKER_OUTLIER_FACTOR = 8.0
+MARKER_OUTLIER_MIN_PX = 0.2
+MIN_MARKERS_KEPT = 2
 #: Warn when the estimated per-pose FK error exceeds these (1 sigma per axis).
 FK_WARN_MM = 0.5
 FK_WARN_DEG = 0.05
@@ -79,6 +84,7 @@ class SolveOutcome:
     closed_form: handeye.ChainEstimate
     T_board_in_cam_pnp: dict[int, Array]
     intrinsics_rms_px: float | None
+    n_markers_dropped: int = 0  # markers inconsistent with their own frame's PnP (detection glitches)
     fk_test_F: float | None = None  # F statistic of the per-frame excess of the rigid chain over free PnP
     fk_sigma_pos_mm: float | None = None  # estimated robot FK error per pose (1 sigma per axis)
     fk_sigma_rot_deg: float | None = None
@@ -172,11 +178,26 @@ def solve_chain(
         )
         K, dist, intr_rms = fit.K, fit.dist, fit.rms_px
 
-    # per-frame PnP
+    # per-frame PnP; markers whose corners disagree with their own frame's PnP are dropped
+    pnp_res = {
+        i: pnp.solve_pnp(obs[i].object_points_m, obs[i].image_points_px, K, dist, covariance=False) for i in candidates
+    }
+    norms = np.concatenate([np.linalg.norm(r.residuals_px, axis=1) for r in pnp_res.values()])
+    thr = max(MARKER_OUTLIER_FACTOR * float(np.median(norms)), MARKER_OUTLIER_MIN_PX)
+    n_dropped = 0
     T_pnp: dict[int, Array] = {}
     for i in candidates:
-        o = obs[i]
-        r = pnp.solve_pnp(o.object_points_m, o.image_points_px, K, dist, covariance=False)
+        r = pnp_res[i]
+        bad = np.linalg.norm(r.residuals_px, axis=1).reshape(-1, 4).max(axis=1) > thr
+        if bad.any() and (~bad).sum() >= MIN_MARKERS_KEPT:
+            keep = np.repeat(~bad, 4)
+            o = obs[i]
+            obs[i] = BoardObservation(
+                o.board, o.ids[~bad], o.object_points_m[keep], o.image_points_px[keep], o.marker_px
+            )
+            frames[i].n_corners = obs[i].n_corners
+            n_dropped += int(bad.sum())
+            r = pnp.solve_pnp(obs[i].object_points_m, obs[i].image_points_px, K, dist, covariance=False)
         T_pnp[i] = r.T_board_in_cam
         frames[i].pnp_rms_px = r.rms_px
     B = {i: handeye.chain_motion(np.asarray(T_hand_in_world[i]), options.mode) for i in candidates}
@@ -240,6 +261,7 @@ def solve_chain(
         closed_form=init,
         T_board_in_cam_pnp=T_pnp,
         intrinsics_rms_px=intr_rms,
+        n_markers_dropped=n_dropped,
         fk_test_F=fk_F,
         fk_sigma_pos_mm=None if fk is None else fk.sigma_fk_pos_mm,
         fk_sigma_rot_deg=None if fk is None else fk.sigma_fk_rot_deg,
@@ -350,6 +372,11 @@ def _warnings(out: SolveOutcome, obs: dict, B: dict, T_used: list[Array]) -> lis
             f"the robot's forward kinematics disagree with the images by ~{fk_pos:.2f} mm / "
             f"{fk_rot:.3f} deg per pose (1 sigma per axis): check the robot model, the flange/hand "
             "offset and that each image is taken after the arm settled; the solve models these errors"
+        )
+    if out.n_markers_dropped:
+        w.append(
+            f"dropped {out.n_markers_dropped} markers whose corners disagree with their own frame's PnP "
+            "(a detection glitch: glare, blur or occlusion at a marker edge)"
         )
     scale_msg = diagnostics.board_scale_warning(out.board_scale, out.board_scale_sigma, spec.marker_length_m)
     if scale_msg:

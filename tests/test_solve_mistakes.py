@@ -68,3 +68,20 @@ def test_no_marker_found_lists_what_was_tried(tmp_path):
     for needle in ("in all 4 frames", "DICT_6X6_250", "1920x1080", "wrong dictionary", "mirrored", "too far"):
         assert needle in msg
     assert not out.exists()
+
+
+def test_a_glitched_marker_is_dropped_not_the_whole_frame():
+    rng = np.random.default_rng(8)
+    s = synth.make_scene(rng, 15)
+    obs = synth.observations(s, rng, 0.05)
+    o = obs[4]
+    pts = o.image_points_px.copy()
+    pts[8:12] += np.array([[1.5, 0.0], [0.0, 0.0], [1.5, -1.0], [0.0, 0.8]])  # marker 3: bad edge fit
+    import dataclasses
+
+    obs[4] = dataclasses.replace(o, image_points_px=pts)
+    out = solve_chain(obs, s.T_hand_in_world, synth.SIZE, SolveOptions())
+    assert out.n_markers_dropped == 1
+    assert out.frames[4].used and out.frames[4].n_corners == o.n_corners - 4
+    assert any("dropped 1 markers" in w for w in out.warnings)
+    assert se3.pose_error(out.T_A, s.T_A)[0] < 3.0 * out.sigma_A.pos_mm
