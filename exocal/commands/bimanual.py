@@ -3,14 +3,23 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 import typer
 
 from exocal import __version__, se3
 from exocal.commands.pool_pnp import (
+    CameraName,
+    CornerRefine,
+    History,
     Inputs,
+    Intrinsics,
+    Out,
+    RobotXml,
+    Seed,
+    SimFrames,
+    Source,
     Tracker,
     arm_table,
     intrinsics_source,
@@ -118,21 +127,23 @@ def register(app: typer.Typer) -> None:
     @app.command("bimanual")
     @error_boundary
     def bimanual(
-        source: str | None = typer.Argument(
-            None, help="Folder of images, video file, live camera (opencv:0, realsense[:serial], sim)."
-        ),
-        station: Path = typer.Option(..., "--station", help="Station config JSON with a left and a right arm."),
-        intrinsics: Path | None = typer.Option(None, "--intrinsics", help="CameraIntrinsics JSON or capture.json."),
-        out: Path = typer.Option(..., "--out", help="Output folder."),
-        allow_partial: bool = typer.Option(False, "--allow-partial", help="Write one arm when the other is unseen."),
-        history: int = typer.Option(30, "--history", min=1, help="Frames kept in the history."),
-        top_k: int = typer.Option(10, "--top-k", min=1, help="Lowest-residual frames pooled per arm."),
-        camera_name: str = typer.Option("scene", "--camera-name", help="Camera name in calibration_results.json."),
-        sim: bool = typer.Option(False, "--sim", help="Render the YAM bimanual scene and compare with its truth."),
-        sim_frames: int = typer.Option(30, "--sim-frames", min=1, help="Frames rendered with --sim."),
-        seed: int = typer.Option(0, "--seed", help="Sensor-noise seed with --sim."),
-        robot_xml: Path | None = typer.Option(None, "--robot-xml", help="YAM MJCF (default: yam-common's)."),
-        corner_refine: str = typer.Option("edge", "--corner-refine", help="edge (edge fits, default) | subpix"),
+        out: Out,
+        station: Annotated[Path, typer.Option("--station", help="Station config JSON with a left and a right arm.")],
+        source: Source = None,
+        intrinsics: Intrinsics = None,
+        allow_partial: Annotated[
+            bool, typer.Option("--allow-partial", help="Write one arm when the other is unseen.")
+        ] = False,
+        history: History = 30,
+        top_k: Annotated[int, typer.Option("--top-k", min=1, help="Lowest-residual frames pooled per arm.")] = 10,
+        camera_name: CameraName = "scene",
+        sim: Annotated[
+            bool, typer.Option("--sim", help="Render the YAM bimanual scene and compare with its truth.")
+        ] = False,
+        sim_frames: SimFrames = 30,
+        seed: Seed = 0,
+        robot_xml: RobotXml = None,
+        corner_refine: CornerRefine = "edge",
     ) -> None:
         """Place both arm bases in the left base's frame (world) from one scene camera."""
         inputs = prepare(source, station, None, intrinsics, camera_name, sim, sim_frames, seed, robot_xml)

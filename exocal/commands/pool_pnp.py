@@ -9,7 +9,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 import typer
@@ -263,25 +263,40 @@ def _new_tracker(inputs: Inputs, history: int, corner_refine: str = "edge") -> T
     return Tracker(poolers, corner_refine=corner_refine)
 
 
+# --- options shared with `exocal bimanual` -----------------------------------------------------------
+Source = Annotated[
+    str | None,
+    typer.Argument(help="Folder of images, video file, live camera (opencv:0, realsense[:serial], sim)."),
+]
+Intrinsics = Annotated[Path | None, typer.Option("--intrinsics", help="CameraIntrinsics JSON or capture.json.")]
+Out = Annotated[Path, typer.Option("--out", help="Output folder.")]
+History = Annotated[int, typer.Option("--history", min=1, help="Frames kept in the history.")]
+CameraName = Annotated[str, typer.Option("--camera-name", help="Camera name in calibration_results.json.")]
+SimFrames = Annotated[int, typer.Option("--sim-frames", min=1, help="Frames rendered with --sim.")]
+Seed = Annotated[int, typer.Option("--seed", help="Sensor-noise seed with --sim.")]
+RobotXml = Annotated[Path | None, typer.Option("--robot-xml", help="YAM MJCF (default: yam-common's).")]
+CornerRefine = Annotated[str, typer.Option("--corner-refine", help="edge (edge fits, default) | subpix")]
+
+
 def register(app: typer.Typer) -> None:
     @app.command("pool-pnp")
     @error_boundary
     def pool_pnp(
-        source: str | None = typer.Argument(
-            None, help="Folder of images, video file, live camera (opencv:0, realsense[:serial], sim)."
-        ),
-        station: Path = typer.Option(..., "--station", help="Station config JSON (SPEC section 6)."),
-        arm: str = typer.Option(..., "--arm", help="Arm name in the station."),
-        intrinsics: Path | None = typer.Option(None, "--intrinsics", help="CameraIntrinsics JSON or capture.json."),
-        out: Path = typer.Option(..., "--out", help="Output folder."),
-        history: int = typer.Option(30, "--history", min=1, help="Frames kept in the history."),
-        top_k: int = typer.Option(10, "--top-k", min=1, help="Lowest-residual frames pooled."),
-        camera_name: str = typer.Option("scene", "--camera-name", help="Camera name in calibration_results.json."),
-        sim: bool = typer.Option(False, "--sim", help="Render a YAM scene and compare with its ground truth."),
-        sim_frames: int = typer.Option(30, "--sim-frames", min=1, help="Frames rendered with --sim."),
-        seed: int = typer.Option(0, "--seed", help="Sensor-noise seed with --sim."),
-        robot_xml: Path | None = typer.Option(None, "--robot-xml", help="YAM MJCF (default: yam-common's)."),
-        corner_refine: str = typer.Option("edge", "--corner-refine", help="edge (edge fits, default) | subpix"),
+        out: Out,
+        station: Annotated[Path, typer.Option("--station", help="Station config JSON (SPEC section 6).")],
+        arm: Annotated[str, typer.Option("--arm", help="Arm name in the station.")],
+        source: Source = None,
+        intrinsics: Intrinsics = None,
+        history: History = 30,
+        top_k: Annotated[int, typer.Option("--top-k", min=1, help="Lowest-residual frames pooled.")] = 10,
+        camera_name: CameraName = "scene",
+        sim: Annotated[
+            bool, typer.Option("--sim", help="Render a YAM scene and compare with its ground truth.")
+        ] = False,
+        sim_frames: SimFrames = 30,
+        seed: Seed = 0,
+        robot_xml: RobotXml = None,
+        corner_refine: CornerRefine = "edge",
     ) -> None:
         """Camera pose in one arm base from PnP pooled over many frames of its base board."""
         inputs = prepare(source, station, [arm], intrinsics, camera_name, sim, sim_frames, seed, robot_xml)
