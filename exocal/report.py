@@ -68,12 +68,40 @@ def reprojection_image(
         rvec, tvec = conventions.T_to_rvec_tvec(T_board_in_cam)
         cv2.drawFrameAxes(img, K, np.zeros(5) if dist is None else dist, rvec, tvec, axis_length_m, 2)
     err = np.linalg.norm(obs - pred, axis=1) if len(obs) == len(pred) and len(obs) else np.zeros(0)
+    _zoom_inset(img, np.vstack([obs, pred]) if len(obs) else pred)
     _label(img, title)
     if len(err):
         _label(
             img, f"green o detected, red + predicted; RMS {np.sqrt(np.mean(err**2)):.2f} px, max {err.max():.2f} px", 1
         )
     return img
+
+
+def _zoom_inset(img: np.ndarray, points_px: Array, fraction: float = 0.45) -> None:
+    """Paste an enlarged crop around ``points_px`` (N, 2) into the image corner farthest from it, framed."""
+    if len(points_px) == 0:
+        return
+    h, w = img.shape[:2]
+    lo = np.floor(points_px.min(axis=0)).astype(int)
+    hi = np.ceil(points_px.max(axis=0)).astype(int)
+    pad = max(int(0.1 * (hi - lo).max()), 10)
+    x0, y0 = max(lo[0] - pad, 0), max(lo[1] - pad, 0)
+    x1, y1 = min(hi[0] + pad, w), min(hi[1] + pad, h)
+    if x1 - x0 < 4 or y1 - y0 < 4:
+        return
+    crop = img[y0:y1, x0:x1].copy()
+    zoom = min(fraction * h / crop.shape[0], fraction * w / crop.shape[1])
+    if zoom <= 1.2:
+        return  # the board already fills the picture
+    big = cv2.resize(crop, None, fx=zoom, fy=zoom, interpolation=cv2.INTER_NEAREST)
+    bh, bw = big.shape[:2]
+    cx, cy = (x0 + x1) / 2.0, (y0 + y1) / 2.0
+    left = 10 if cx > w / 2 else w - bw - 10  # opposite side from the board
+    top = h - bh - 10 if cy < h / 2 else 10 + int(0.12 * h)  # below the title lines when at the top
+    top = min(max(top, 0), h - bh)
+    img[top : top + bh, left : left + bw] = big
+    cv2.rectangle(img, (left - 1, top - 1), (left + bw, top + bh), (255, 255, 255), 2)
+    cv2.rectangle(img, (x0, y0), (x1, y1), (255, 255, 255), 1)
 
 
 def overlay_image(
