@@ -22,9 +22,11 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from exocal import se3
+from exocal.detect import BoardObservation
 from exocal.errors import SolveError
 from exocal.kinematics import RobotModel
-from exocal.projection import project_camera_points
+from exocal.pnp import solve_pnp
+from exocal.projection import K_dist_from_vector, project_camera_points
 from exocal.refine import ChainData, ChainModel, RefineResult, Unknowns, _hat, make_result
 from exocal.se3 import Array
 
@@ -230,3 +232,25 @@ def motion_jacobians(robot: RobotModel, joints_rad: Sequence[Array], mode: str, 
         steps = np.stack([B_inv @ chain_motion(robot.T_hand_in_world(q + eps_rad * e), mode) for e in np.eye(len(q))])
         out.append((_log6(steps) / eps_rad).T)
     return np.stack(out)
+
+
+def fk_F_dofs(final: RefineResult, n_frames: int) -> tuple[int, int]:
+    n_res = 2 * len(final.residuals_px)
+    return max(6 * n_frames - 12, 1), max(n_res - 6 * n_frames - len(final.param_names) + 12, 1)
+
+
+def fk_excess_statistic(final: RefineResult, obs: Sequence[BoardObservation]) -> float:
+    """F statistic: does the rigid chain fit worse than free per-frame board poses (PnP)?
+
+    Under accurate FK and independent corner noise it follows F(6F - 12, 2N - 6F - P + 12);
+    robot FK errors make it large. Each frame's PnP uses the solved intrinsics and print scale.
+    """
+    u = final.unknowns
+    K, dist = K_dist_from_vector(u.intrinsics)
+    ssr_pnp = 0.0
+    for o in obs:
+        r = solve_pnp(u.board_scale * o.object_points_m, o.image_points_px, K, dist, covariance=False)
+        ssr_pnp += float(np.sum(r.residuals_px**2))
+    ssr_rigid = float(np.sum(final.residuals_px**2))
+    d1, d2 = fk_F_dofs(final, len(obs))
+    return max(ssr_rigid - ssr_pnp, 0.0) / d1 / max(ssr_pnp / d2, 1e-30)

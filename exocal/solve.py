@@ -12,10 +12,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import stats
 
-from exocal import diagnostics, handeye, intrinsics, pnp, se3
+from exocal import diagnostics, handeye, intrinsics, pnp
 from exocal.detect import BoardObservation
 from exocal.errors import SolveError
-from exocal.fk_refine import motion_jacobians, refine_with_fk_errors
+from exocal.fk_refine import fk_excess_statistic, fk_F_dofs, motion_jacobians, refine_with_fk_errors
 from exocal.kinematics import RobotModel
 from exocal.projection import INTRINSIC_NAMES, K_dist_from_vector, intrinsics_vector
 from exocal.refine import ChainData, ChainModel, RefineResult, Unknowns, refine
@@ -232,8 +232,11 @@ def solve_chain(
     for k, i in enumerate(used):
         frames[i].used = True
         frames[i].rms_px = float(final.frame_rms_px[k])
-    for i in outliers:
-        frames[i].rms_px = frame_rms(u, obs[i], B[i])
+    out_rms: list[float] = (
+        frames_rms(u, [obs[i] for i in outliers], [B[i] for i in outliers]).tolist() if outliers else []
+    )
+    for i, rms in zip(outliers, out_rms, strict=True):
+        frames[i].rms_px = rms
         frames[i].reject_reason = (
             f"outlier: chain residual {frames[i].rms_px:.1f} px vs median "
             f"{float(np.median(final.frame_rms_px)):.2f} px (image paired with the wrong robot pose?)"
@@ -269,28 +272,6 @@ def solve_chain(
     )
     out.warnings.extend(_warnings(out, obs, B, [np.asarray(T_hand_in_world[i]) for i in used]))
     return out
-
-
-def fk_F_dofs(final: RefineResult, n_frames: int) -> tuple[int, int]:
-    n_res = 2 * len(final.residuals_px)
-    return max(6 * n_frames - 12, 1), max(n_res - 6 * n_frames - len(final.param_names) + 12, 1)
-
-
-def fk_excess_statistic(final: RefineResult, obs: Sequence[BoardObservation]) -> float:
-    """F statistic: does the rigid chain fit worse than free per-frame board poses (PnP)?
-
-    Under accurate FK and independent corner noise it follows F(6F - 12, 2N - 6F - P + 12);
-    robot FK errors make it large. Each frame's PnP uses the solved intrinsics and print scale.
-    """
-    u = final.unknowns
-    K, dist = K_dist_from_vector(u.intrinsics)
-    ssr_pnp = 0.0
-    for o in obs:
-        r = pnp.solve_pnp(u.board_scale * o.object_points_m, o.image_points_px, K, dist, covariance=False)
-        ssr_pnp += float(np.sum(r.residuals_px**2))
-    ssr_rigid = float(np.sum(final.residuals_px**2))
-    d1, d2 = fk_F_dofs(final, len(obs))
-    return max(ssr_rigid - ssr_pnp, 0.0) / d1 / max(ssr_pnp / d2, 1e-30)
 
 
 def _fit_with_outliers(
@@ -406,8 +387,3 @@ def _pairing_shift(out: SolveOutcome, obs: dict, B: dict, run: list[int]) -> int
         if rms and len(rms) >= len(run) - 1 and np.median(rms) < 3.0 * max(out.rms_px, 0.1):
             return s
     return None
-
-
-def compare_truth(T_est: Array, T_true: Array) -> tuple[float, float]:
-    """(position error [mm], rotation error [deg])."""
-    return se3.pose_error(T_est, T_true)

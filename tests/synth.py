@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -163,3 +165,11 @@ def scene_from_board_poses(
         Th = [se3.invert(ref.T_A @ T @ se3.invert(ref.T_C)) for T in T_board_in_cam]
     views = [np.asarray(T) for T in T_board_in_cam]
     return Scene(mode, ref.board, ref.T_A, ref.T_C, Th, views, K_TRUE.copy(), np.zeros(5), scale)
+
+
+def edit_manifest(folder: Path, fn: Callable[[dict], object]) -> None:
+    """Apply ``fn`` to the parsed capture.json of ``folder`` and write it back (for bad-input tests)."""
+    p = folder / "capture.json"
+    m = json.loads(p.read_text())
+    fn(m)
+    p.write_text(json.dumps(m))

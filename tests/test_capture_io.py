@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import shutil
 from pathlib import Path
 
@@ -33,13 +32,6 @@ def cap(base: Path, tmp_path: Path) -> Path:
     dst = tmp_path / "capture"
     shutil.copytree(base, dst)
     return dst
-
-
-def _edit(folder: Path, fn) -> None:  # type: ignore[no-untyped-def]
-    p = folder / "capture.json"
-    m = json.loads(p.read_text())
-    fn(m)
-    p.write_text(json.dumps(m))
 
 
 def _error(folder: Path) -> str:
@@ -78,7 +70,7 @@ def test_invalid_json(cap: Path) -> None:
 
 
 def test_schema_error_names_the_field(cap: Path) -> None:
-    _edit(cap, lambda m: m.update(mode="sideways"))
+    synth.edit_manifest(cap, lambda m: m.update(mode="sideways"))
     msg = _error(cap)
     assert "capture.json" in msg and "not a valid CaptureManifest" in msg and "field 'mode'" in msg
 
@@ -87,7 +79,7 @@ def test_schema_error_nested_field_path(cap: Path) -> None:
     def bad(m: dict) -> None:
         m["frames"][1]["T_hand_in_world"][0][0] = 2.0  # not a rotation
 
-    _edit(cap, bad)
+    synth.edit_manifest(cap, bad)
     msg = _error(cap)
     assert "field 'frames.1.T_hand_in_world'" in msg and "rigid transform" in msg
 
@@ -100,7 +92,7 @@ def test_missing_image_file(cap: Path) -> None:
 
 
 def test_unknown_board(cap: Path) -> None:
-    _edit(cap, lambda m: m.update(board="no-such-board"))
+    synth.edit_manifest(cap, lambda m: m.update(board="no-such-board"))
     msg = _error(cap)
     assert "field 'board'" in msg and "unknown board 'no-such-board'" in msg and "even-larger-4x4" in msg
 
@@ -108,20 +100,22 @@ def test_unknown_board(cap: Path) -> None:
 def test_inline_board_spec(cap: Path) -> None:
     spec = {"dictionary": "DICT_6X6_250", "markers_x": 2, "markers_y": 2, "marker_length_m": 0.03,
             "marker_separation_m": 0.003, "ids": [0, 1, 2, 3]}  # fmt: skip
-    _edit(cap, lambda m: m.update(board=spec))
+    synth.edit_manifest(cap, lambda m: m.update(board=spec))
     assert load_capture(cap).board.ids == [0, 1, 2, 3]
-    _edit(cap, lambda m: m.update(board={**spec, "ids": [0, 1, 2]}))  # valid JSON schema, inconsistent board
+    synth.edit_manifest(
+        cap, lambda m: m.update(board={**spec, "ids": [0, 1, 2]})
+    )  # valid JSON schema, inconsistent board
     msg = _error(cap)
     assert msg.startswith(f"{cap / 'capture.json'}: field 'board': ") and "2x2 grid needs 4 ids, got 3" in msg
 
 
 def test_no_frames(cap: Path) -> None:
-    _edit(cap, lambda m: m.update(frames=[]))
+    synth.edit_manifest(cap, lambda m: m.update(frames=[]))
     assert "field 'frames': expected at least 3 frames, got none" in _error(cap)
 
 
 def test_frame_with_neither_pose_nor_joints(cap: Path) -> None:
-    _edit(cap, lambda m: m["frames"][1].pop("T_hand_in_world"))
+    synth.edit_manifest(cap, lambda m: m["frames"][1].pop("T_hand_in_world"))
     assert _error(cap) == (
         f"{cap / 'capture.json'}: field 'frames.1': expected T_hand_in_world or joint_positions, got neither"
     )
@@ -136,7 +130,7 @@ def _joints_only(m: dict, robot: str | None) -> None:
 
 
 def test_joint_only_frames_use_forward_kinematics(cap: Path) -> None:
-    _edit(cap, lambda m: _joints_only(m, "panda"))
+    synth.edit_manifest(cap, lambda m: _joints_only(m, "panda"))
     c = load_capture(cap)
     fk = kinematics.get_robot_model("panda")
     for T, q in zip(c.T_hand_in_world, Q_PANDA, strict=True):
@@ -144,17 +138,17 @@ def test_joint_only_frames_use_forward_kinematics(cap: Path) -> None:
     # a frame that has both keeps its measured T_hand_in_world
     T_meas = np.eye(4)
     T_meas[:3, 3] = [0.4, 0.1, 0.5]
-    _edit(cap, lambda m: m["frames"][0].update(T_hand_in_world=T_meas.tolist()))
+    synth.edit_manifest(cap, lambda m: m["frames"][0].update(T_hand_in_world=T_meas.tolist()))
     np.testing.assert_array_equal(load_capture(cap).T_hand_in_world[0], T_meas)
 
 
 def test_joint_only_frames_need_a_robot(cap: Path) -> None:
-    _edit(cap, lambda m: _joints_only(m, None))
+    synth.edit_manifest(cap, lambda m: _joints_only(m, None))
     assert "field 'robot': frames give only joint_positions" in _error(cap)
 
 
 def test_unknown_robot_model(cap: Path) -> None:
-    _edit(cap, lambda m: _joints_only(m, "ur5"))
+    synth.edit_manifest(cap, lambda m: _joints_only(m, "ur5"))
     msg = _error(cap)
     assert "field 'robot.model': unknown robot model 'ur5'" in msg and "panda" in msg and "fr3" in msg
 
@@ -164,7 +158,7 @@ def test_wrong_joint_count(cap: Path) -> None:
         _joints_only(m, "panda")
         m["frames"][2]["joint_positions"] = [0.0] * 6
 
-    _edit(cap, bad)
+    synth.edit_manifest(cap, bad)
     msg = _error(cap)
     assert "field 'frames.2.joint_positions'" in msg and "expected 7 joints" in msg and "got 6" in msg
 

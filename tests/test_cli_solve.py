@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import shutil
 from pathlib import Path
 
@@ -85,13 +84,6 @@ def _copy(capture: Path, tmp_path: Path) -> Path:
     return dst
 
 
-def _edit(folder: Path, fn) -> None:  # type: ignore[no-untyped-def]
-    p = folder / "capture.json"
-    m = json.loads(p.read_text())
-    fn(m)
-    p.write_text(json.dumps(m))
-
-
 def test_missing_folder(tmp_path: Path) -> None:
     out = tmp_path / "out"
     res = runner.invoke(app, ["solve", str(tmp_path / "nope"), "--out", str(out)])
@@ -101,7 +93,7 @@ def test_missing_folder(tmp_path: Path) -> None:
 
 def test_invalid_manifest(capture: Path, tmp_path: Path) -> None:
     cap = _copy(capture, tmp_path)
-    _edit(cap, lambda m: m["camera"].update(image_size=[1920]))
+    synth.edit_manifest(cap, lambda m: m["camera"].update(image_size=[1920]))
     out = tmp_path / "out"
     res = runner.invoke(app, ["solve", str(cap), "--out", str(out)])
     _one_line_error(res, "capture.json", "field 'camera.image_size")

@@ -84,14 +84,14 @@ def _verify_base_boards(path: Path, fmt: str, held_out: Path, out: Path, max_rms
         pools = {f"{name}": p for name, p in load_model(BimanualResult, path).arms.items()}
     cals = {arm: pool_calibration(p, str(path)) for arm, p in pools.items()}
     caps = {arm: image_folder_capture(held_out, cal) for arm, cal in cals.items()}
-    for cap in caps.values():  # read every image and check sizes before anything is written
-        detect_all(cap, 0.0, np.random.default_rng(0))
+    # every image is read (and its size checked) before anything is written
+    obs = {arm: detect_all(cap, 0.0, np.random.default_rng(0))[0] for arm, cap in caps.items()}
     code = 0
     for arm, cal in cals.items():
         cap = caps[arm]
-        obs, _ = detect_all(cap, 0.0, np.random.default_rng(0))
         where = out / arm if arm else out
         code = max(
-            code, verify_frames(cal, cap, range(len(cap.image_paths)), where, obs, max_rms_px, max_err_mm, str(path))
+            code,
+            verify_frames(cal, cap, range(len(cap.image_paths)), where, obs[arm], max_rms_px, max_err_mm, str(path)),
         )
     return code
