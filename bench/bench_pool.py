@@ -4,8 +4,11 @@ Run: ``python -m bench.bench_pool [--seeds 5] [--frames 30]``. For each seed, 30
 static scene with independent sensor noise; per arm: camera-in-base error of the pooled solve
 (top-10 of a 30-frame history) vs the best and the median single frame, the reported 1-sigma
 vs the measured error, pooled-solve time and detection time per frame (one core).
-Variants: corners refit from edges (exocal default), detector corners only, and a noisier
-sensor (more per-frame noise, where pooling has something to average).
+Variants: pooling on the frames' mean image (exocal default) vs on the union of their corners;
+corners refit from edges (exocal default) vs detector corners only; a noisier sensor (12 DN); and
+a 0.5 px Gaussian lens blur on the render (edge-fit corners of these small, tightly spaced markers
+are then biased by the neighbouring edges: a static error no pooling removes).
+"best single" is picked with the ground truth; "lowest-rms single" is the frame a user would pick.
 """
 
 from __future__ import annotations
@@ -22,14 +25,18 @@ from rich.console import Console
 from rich.table import Table
 
 from exocal import se3
-from exocal.detect import detect_boards
-from exocal.pool import ArmPooler
+from exocal.detect import detect_boards, to_gray
+from exocal.pool import POOLINGS, ArmPooler
+from exocal.pool_covariance import cam_in_base_cov
 from exocal.station import Station, StationArm, load_station
+from exocal.uncertainty import sigma_from_cov
 
 STATION = os.path.join(os.path.dirname(__file__), "..", "examples", "station_bimanual.json")
 
 
-def run_variant(scene, station: Station, seeds: int, frames: int, noise_dn: float, corners: str) -> list[dict]:
+def run_variant(
+    scene, station: Station, seeds: int, frames: int, noise_dn: float, corners: str, pooling: str = "photometric"
+) -> list[dict]:
     K, dist = np.asarray(scene.intrinsics.K), np.zeros(5)
     # the noise-free render's estimate: what every frame shares (the static part of the error)
     clean_img = scene.render_clean()
@@ -42,14 +49,15 @@ def run_variant(scene, station: Station, seeds: int, frames: int, noise_dn: floa
     rows = []
     for seed in range(seeds):
         rng = np.random.default_rng(seed)
-        poolers = {n: ArmPooler(a.T_board_in_base, K, dist, 30) for n, a in station.arms.items()}
+        poolers = {n: ArmPooler(a.T_board_in_base, K, dist, 30, pooling=pooling) for n, a in station.arms.items()}
         det_times = []
         for label, img in scene.frames(frames, rng, noise_dn=noise_dn):
             t0 = time.perf_counter()
             obs = detect_boards(img, station.boards, corner_refine=corners)
             det_times.append(time.perf_counter() - t0)
+            gray = to_gray(img) if corners == "edge" else None
             for n, o in obs.items():
-                poolers[n].add(label, o)
+                poolers[n].add(label, o, gray)
         for n, p in poolers.items():
             arm: StationArm = station.arms[n]
             truth = scene.truth.T_cam_in_base(n)
@@ -57,11 +65,12 @@ def run_variant(scene, station: Station, seeds: int, frames: int, noise_dn: floa
             res = p.solve(10)
             t_pool = time.perf_counter() - t0
             t0 = time.perf_counter()
-            p30 = ArmPooler(arm.T_board_in_base, K, dist, 30)
+            p30 = ArmPooler(arm.T_board_in_base, K, dist, 30, pooling=pooling)
             for f in p.history.frames:
                 p30.history.add(f)
             p30.solve(30)
             t_pool30 = time.perf_counter() - t0
+            lowest_rms = min(p.history.frames, key=lambda f: f.rms_px)
             singles = [
                 se3.pose_error(se3.compose(arm.T_board_in_base, se3.invert(f.T_board_in_cam)), truth)[0]
                 for f in p.history.frames
@@ -72,9 +81,19 @@ def run_variant(scene, station: Station, seeds: int, frames: int, noise_dn: floa
                     "arm": n,
                     "pooled_mm": se3.pose_error(res.T_cam_in_base, truth)[0],
                     "best_mm": float(np.min(singles)),
+                    "lowest_rms_mm": se3.pose_error(
+                        se3.compose(arm.T_board_in_base, se3.invert(lowest_rms.T_board_in_cam)), truth
+                    )[0],
                     "median_mm": float(np.median(singles)),
                     "sigma_mm": res.sigma.pos_mm,
                     "sigma_ind_mm": res.sigma_independent.pos_mm,
+                    "sigma_noise_mm": sigma_from_cov(
+                        cam_in_base_cov(
+                            arm.T_board_in_base, res.pooled.T_board_in_cam, res.pooled.cov6 - res.pooled.cov6_static
+                        )
+                    ).pos_mm,
+                    "method": res.pooled.method,
+                    "blur_px": res.pooled.photometric.blur_px if res.pooled.photometric is not None else float("nan"),
                     "t_pool_ms": t_pool * 1000,
                     "t_pool30_ms": t_pool30 * 1000,
                     "t_det_ms": float(np.median(det_times)) * 1000,
@@ -105,25 +124,29 @@ def main() -> None:
     from exocal.sim.yam import NOISE_DN, YamScene
 
     station = load_station(STATION)
-    scene = YamScene(station)
+    scene = YamScene(station, lens_blur_px=0.0)
     scene.render_clean()
-    console = Console(width=260)
+    blurred = YamScene(station, lens_blur_px=0.5)  # the YAM sim's default (exocal.sim.yam.LENS_BLUR_PX)
+    blurred.render_clean()
+    console = Console(width=320)
     t = Table(
         title=f"pooled PnP, YAM sim 1920x1080, 3x3 coarse boards ~1.2 m, {args.seeds} seeds x {args.frames} frames"
     )
     for c in (
-        "variant", "arm", "pooled mm", "best single", "median single", "median/pooled",
-        "sigma mm", "err/sigma", "indep. sigma", "noise-free mm", "pooled-nf", "median-nf",
+        "variant", "arm", "pooled mm", "best single", "lowest-rms single", "median single", "median/pooled",
+        "sigma mm", "err/sigma", "noise sigma", "indep. sigma", "ran", "blur px",
+        "noise-free mm", "pooled-nf", "median-nf",
         "pool top-10 ms", "pool 30 ms", "detect ms/frame",
     ):  # fmt: skip
         t.add_column(c, justify="right")
-    variants = (
-        (f"exocal corners (edge fits), {NOISE_DN:g} DN", NOISE_DN, "edge"),
-        (f"cornerSubPix only, {NOISE_DN:g} DN", NOISE_DN, "subpix"),
-        ("exocal corners (edge fits), 12 DN", 12.0, "edge"),
-    )
-    for name, noise, corners in variants:
-        rows = run_variant(scene, station, args.seeds, args.frames, noise, corners)
+    variants = []
+    for label, sc in (("sharp", scene), ("0.5 px lens blur", blurred)):
+        for noise in (NOISE_DN, 12.0):
+            for pooling in POOLINGS:
+                variants.append((f"{label}, {noise:g} DN, {pooling}", sc, noise, "edge", pooling))
+    variants.append((f"sharp, {NOISE_DN:g} DN, cornerSubPix, corner_union", scene, NOISE_DN, "subpix", "corner_union"))
+    for name, sc, noise, corners, pooling in variants:
+        rows = run_variant(sc, station, args.seeds, args.frames, noise, corners, pooling)
         for arm in station.arms:
             r = [x for x in rows if x["arm"] == arm]
             pooled = np.array([x["pooled_mm"] for x in r])
@@ -134,11 +157,15 @@ def main() -> None:
                 arm,
                 f"{np.mean(pooled):.2f}",
                 f"{np.mean([x['best_mm'] for x in r]):.2f}",
+                f"{np.mean([x['lowest_rms_mm'] for x in r]):.2f}",
                 f"{np.mean(med):.2f}",
                 f"{np.mean(med) / np.mean(pooled):.2f}",
                 f"{np.mean(sig):.2f}",
                 f"{np.sqrt(np.mean(pooled**2)) / np.mean(sig):.2f}",
+                f"{np.mean([x['sigma_noise_mm'] for x in r]):.3f}",
                 f"{np.mean([x['sigma_ind_mm'] for x in r]):.2f}",
+                "/".join(sorted({x["method"] for x in r})),
+                f"{np.nanmean([x['blur_px'] for x in r]):.2f}" if any(np.isfinite(x["blur_px"]) for x in r) else "-",
                 f"{np.mean([x['clean_mm'] for x in r]):.2f}",
                 f"{np.mean([x['pooled_vs_clean_mm'] for x in r]):.3f}",
                 f"{np.mean([x['median_vs_clean_mm'] for x in r]):.3f}",

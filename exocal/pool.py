@@ -4,23 +4,15 @@ Each frame gets its own PnP (residual in px). A bounded :class:`PoseHistory` kee
 latest frames; the ``top_k`` lowest-residual ones are pooled into ONE PnP on the union of
 their corners (IPPE + LM, :func:`exocal.pnp.solve_pnp`).
 
-Honest uncertainty: corners of the same static scene share most of their error across
-frames (same board, same camera, same rendering/print defects; only sensor noise is new
-each frame). A covariance that treats the ``n_frames x n_corners`` points as independent is
-over-confident by up to ``sqrt(n_frames)``. :func:`pooled_solve` therefore uses a
-cluster-robust (sandwich) covariance with one cluster per physical corner (marker id and
-corner index): errors of one corner may be correlated arbitrarily across frames, corners
-are independent of each other. With independent per-frame noise it reduces to the usual
-estimate; with fully repeated errors it is ``n_frames`` times larger in variance.
+How frames are pooled (``pooling``, :func:`pooled_solve`), best first:
 
-Errors shared by all frames that look like a small change of the board pose (rendering,
-print, detector) leave little trace in the residuals. A floor covers them: a static corner
-error of :data:`STATIC_CORNER_PX` per corner, independent between corners and identical in
-every frame, i.e. the covariance of ONE frame's corners at that sigma, added to the above.
-The value is calibrated, not derived: the noise-free YAM render has 0.026 px RMS corner error
-vs truth (0.022 px of it visible as residual) yet ~0.9 mm camera error, and 0.05 px makes the
-reported sigma match the measured error there (bench/bench_pool.py: err/sigma ~1). Real rigs
-add print and mount tolerances that no image can show.
+* ``photometric`` (default): the frames' images are averaged (:mod:`exocal.mean_image`), the
+  corners re-fitted on the mean image give a PnP pose, and that pose is refined by fitting the
+  rendered board to the mean image's pixels (:mod:`exocal.photometric`);
+* ``mean_image``: the PnP on the mean image's corners;
+* ``corner_union``: ONE PnP on the union of the frames' corners (IPPE + LM).
+
+Each falls back to the next when it cannot run. The covariance is :mod:`exocal.pool_covariance`'s.
 """
 
 from __future__ import annotations
@@ -33,20 +25,32 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike
 
-from exocal import conventions, se3
+from exocal import boards, conventions
 from exocal.detect import BoardObservation
 from exocal.errors import SolveError
-from exocal.pnp import PnPResult, project, solve_pnp
+from exocal.mean_image import MeanImageCorners, Patch, crop_patch, mean_image_corners
+from exocal.photometric import PhotometricFit, fit_board_pose
+from exocal.pnp import PnPResult, pnp_covariance, project, solve_pnp
+from exocal.pool_covariance import cam_in_base_cov, cluster_covariance, static_covariance, tangent_cov
+from exocal.schema import BoardSpec
 from exocal.se3 import Array
 from exocal.station import T_cam_in_base
-from exocal.uncertainty import Sigma, propagate_pose, sigma_from_cov
+from exocal.uncertainty import Sigma, sigma_from_cov
 
 #: Markers smaller than this [px] decode unreliably (720p scene cameras fail on the 3x3 board).
 MIN_MARKER_PX = 20.0
 #: A pooled 1-sigma camera position above this [mm] earns a warning.
 WARN_SIGMA_MM = 3.0
-#: Static per-corner localisation error [px, 1 sigma] that pooling frames cannot reduce.
-STATIC_CORNER_PX = 0.05
+#: How frames are pooled (see :func:`pooled_solve`), best first.
+POOLINGS = ("photometric", "mean_image", "corner_union")
+#: Static per-corner localisation error [px, 1 sigma] that pooling frames cannot reduce, by pooling
+#: method (calibrated on the YAM sim, see the module docstring).
+STATIC_CORNER_PX = {"corner_union": 0.05, "mean_image": 0.05, "photometric": 0.005, "sharp": 0.0}
+#: A photometric pose that moves a corner further than this [px] from the corner PnP is not trusted.
+MAX_PHOTOMETRIC_SHIFT_PX = 1.0
+#: Below this fitted blur [px] edge corners are unbiased (no neighbouring edge reaches their profiles) and the
+#: mean image's corners are kept: on the sharp sim renders they are closer than the photometric fit.
+PHOTOMETRIC_MIN_BLUR_PX = 0.15
 
 
 @dataclass(frozen=True)
@@ -59,6 +63,7 @@ class FrameEstimate:
     image_points_px: Array  # (N, 2) [px]
     pnp: PnPResult
     marker_px: float | None
+    patch: Patch | None = None  # grey crop around the board (mean-image pooling), when kept
 
     @property
     def rms_px(self) -> float:
@@ -70,9 +75,17 @@ class FrameEstimate:
 
 
 def estimate_frame(
-    label: str, obs: BoardObservation, K: ArrayLike, dist: ArrayLike, min_markers: int = 2
+    label: str,
+    obs: BoardObservation,
+    K: ArrayLike,
+    dist: ArrayLike,
+    min_markers: int = 2,
+    gray: np.ndarray | None = None,
 ) -> FrameEstimate | None:
-    """Single-frame PnP of an observation; None when fewer than ``min_markers`` markers were seen."""
+    """Single-frame PnP of an observation; None when fewer than ``min_markers`` markers were seen.
+
+    With the frame's (H, W) ``gray`` image a patch around the board is kept for mean-image pooling.
+    """
     if len(obs.ids) < min_markers:
         return None
     keys = (np.repeat(np.asarray(obs.ids, dtype=np.int64) * 4, 4) + np.tile(np.arange(4), len(obs.ids))).astype(
@@ -82,7 +95,8 @@ def estimate_frame(
         res = solve_pnp(obs.object_points_m, obs.image_points_px, K, dist, covariance=False)
     except SolveError:
         return None
-    return FrameEstimate(label, keys, obs.object_points_m, obs.image_points_px, res, obs.marker_px)
+    patch = crop_patch(gray, obs.image_points_px, obs.board) if gray is not None else None
+    return FrameEstimate(label, keys, obs.object_points_m, obs.image_points_px, res, obs.marker_px, patch)
 
 
 class PoseHistory:
@@ -125,45 +139,55 @@ class PooledPose:
     n_points: int
     n_clusters: int
     labels: list[str]
+    method: str = "corner_union"  # which pooling ran (see pooled_solve)
+    photometric: PhotometricFit | None = None  # the photometric fit, when method == "photometric"
 
 
-def cluster_covariance(
-    T_board_in_cam: Array, obj: Array, K: Array, dist: Array, residuals_px: Array, clusters: np.ndarray
-) -> Array:
-    """(6, 6) cluster-robust covariance of ``[rvec, tvec]`` (sandwich, small-sample corrected)."""
-    rvec, tvec = conventions.T_to_rvec_tvec(T_board_in_cam)
-    _, jac = cv2.projectPoints(obj.reshape(-1, 1, 3), rvec, tvec, K, dist)
-    J = jac[:, :6].reshape(-1, 2, 6)  # (N, 2, 6)
-    r = np.asarray(residuals_px, dtype=np.float64).reshape(-1, 2)
-    bread = np.linalg.inv(np.einsum("nij,nik->jk", J, J))
-    score = np.einsum("nij,ni->nj", J, r)  # (N, 6): J_i^T r_i
-    uniq, inv = np.unique(clusters, return_inverse=True)
-    per_cluster = np.zeros((len(uniq), 6))
-    np.add.at(per_cluster, inv, score)
-    meat = per_cluster.T @ per_cluster
-    g = len(uniq)
-    correction = g / max(g - 6, 1)
-    return correction * bread @ meat @ bread
+def _mean_image_points(
+    frames: Sequence[FrameEstimate], obj: Array, keys: np.ndarray
+) -> tuple[MeanImageCorners, Array] | None:
+    """The frames' mean-image corners and their (N, 3) [m] object points, or None without patches."""
+    patches = [f.patch for f in frames if f.patch is not None]
+    if len(frames) < 2 or len(patches) != len(frames):
+        return None
+    labels = [f.label for f in frames]
+    mi = mean_image_corners(labels, [f.corner_keys for f in frames], [f.image_points_px for f in frames], patches)
+    if mi is None:
+        return None
+    by_key = dict(zip(keys.tolist(), obj, strict=True))
+    return mi, np.array([by_key[k] for k in mi.corner_keys.tolist()])
 
 
-def static_covariance(T_board_in_cam: Array, obj: Array, K: Array, dist: Array, sigma_px: float) -> Array:
-    """(6, 6) covariance of ``[rvec, tvec]`` from a ``sigma_px`` error on each of the (N, 3) [m] corners once."""
-    rvec, tvec = conventions.T_to_rvec_tvec(T_board_in_cam)
-    _, jac = cv2.projectPoints(obj.reshape(-1, 1, 3), rvec, tvec, K, dist)
-    J = jac[:, :6]
-    return sigma_px**2 * np.linalg.inv(J.T @ J)
-
-
-def _tangent_cov(T: Array, cov_rt: Array) -> Array:
-    rvec, tvec = conventions.T_to_rvec_tvec(T)
-    params = np.concatenate([rvec.ravel(), tvec.ravel()])
-    return propagate_pose(lambda p: se3.T_from_rotvec_t(p[:3], p[3:]), params, cov_rt)
+def _photometric(mi: MeanImageCorners, board: BoardSpec, res: PnPResult, K: Array, d: Array) -> PhotometricFit | None:
+    """The photometric pose on the mean image, or None when it did not converge or strayed from the corners."""
+    fit = fit_board_pose(mi.mean_gray, mi.origin_px, res.T_board_in_cam, K, d, board)
+    if not fit.converged or not np.all(np.isfinite(fit.T_board_in_cam)):
+        return None
+    obj = np.asarray(boards.geometry(board).all_corners)
+    shift = project(obj, fit.T_board_in_cam, K, d) - project(obj, res.T_board_in_cam, K, d)
+    if np.max(np.linalg.norm(shift, axis=1)) > MAX_PHOTOMETRIC_SHIFT_PX:
+        return None
+    return fit
 
 
 def pooled_solve(
-    frames: Sequence[FrameEstimate], K: ArrayLike, dist: ArrayLike, static_corner_px: float = STATIC_CORNER_PX
+    frames: Sequence[FrameEstimate],
+    K: ArrayLike,
+    dist: ArrayLike,
+    pooling: str = "photometric",
+    static_corner_px: float | None = None,
 ) -> PooledPose:
-    """ONE PnP (IPPE + LM) on the union of the frames' corners, with an honest covariance."""
+    """ONE pooled board pose in the camera, with an honest covariance.
+
+    ``pooling`` (see :data:`POOLINGS`): ``corner_union`` is one PnP (IPPE + LM) on the union of the
+    frames' corners; ``mean_image`` one PnP on the corners re-fitted on the frames' mean image
+    (:mod:`exocal.mean_image`); ``photometric`` refines that pose by fitting the rendered board to
+    the mean image (:mod:`exocal.photometric`). Each falls back to the one before it when it cannot
+    run (no image patches kept, frames that disagree, a photometric fit that did not converge):
+    :attr:`PooledPose.method` says which ran.
+    """
+    if pooling not in POOLINGS:
+        raise SolveError(f"unknown pooling '{pooling}': expected one of {', '.join(POOLINGS)}")
     if not frames:
         raise SolveError("pooled PnP needs at least one frame with the board")
     Km = np.asarray(K, dtype=np.float64)
@@ -171,41 +195,43 @@ def pooled_solve(
     obj = np.concatenate([f.object_points_m for f in frames])
     img = np.concatenate([f.image_points_px for f in frames])
     keys = np.concatenate([f.corner_keys for f in frames])
-    res = solve_pnp(obj, img, Km, d, covariance=True)
-    if res.cov6 is None:  # pragma: no cover - asked for above
-        raise SolveError("pooled PnP returned no covariance")
-    cov_ind: Array = res.cov6
-    cov_rt = cluster_covariance(res.T_board_in_cam, obj, Km, d, res.residuals_px, keys)
-    cov_robust = _tangent_cov(res.T_board_in_cam, cov_rt)
-    # never report less than the independent-corner covariance (the robust one is noisier with few clusters)
-    cov_noise = cov_robust if np.trace(cov_robust[3:, 3:]) >= np.trace(cov_ind[3:, 3:]) else cov_ind
+    labels, n_frames, method = [f.label for f in frames], len(frames), "corner_union"
+    mean = _mean_image_points(frames, obj, keys) if pooling != "corner_union" else None
+    if mean is not None:
+        mi, obj = mean
+        img, keys, labels, n_frames, method = mi.image_points_px, mi.corner_keys, mi.labels, mi.n_frames, "mean_image"
+    res = solve_pnp(obj, img, Km, d, covariance=False)
+    T, residuals, fit = res.T_board_in_cam, res.residuals_px, None
+    if mean is not None and pooling == "photometric":
+        board = next(f.patch.board for f in frames if f.patch is not None)
+        fit = _photometric(mean[0], board, res, Km, d)
+        if fit is not None and fit.blur_px >= PHOTOMETRIC_MIN_BLUR_PX:
+            T, method = fit.T_board_in_cam, "photometric"
+            residuals = img - project(obj, T, Km, d)
+    if method == "photometric" and fit is not None:
+        cov_ind = cov_noise = fit.cov6
+    else:
+        cov_ind = pnp_covariance(T, obj, Km, d, residuals)
+        cov_robust = tangent_cov(T, cluster_covariance(T, obj, Km, d, residuals, keys))
+        # never report less than the independent-corner covariance (the robust one is noisier with few clusters)
+        cov_noise = cov_robust if np.trace(cov_robust[3:, 3:]) >= np.trace(cov_ind[3:, 3:]) else cov_ind
     _, first = np.unique(keys, return_index=True)
-    cov_static = _tangent_cov(
-        res.T_board_in_cam, static_covariance(res.T_board_in_cam, obj[first], Km, d, static_corner_px)
-    )
-    cov = cov_noise + cov_static
+    sharp = method == "mean_image" and fit is not None  # the fit found too little blur to bias edge corners
+    floor = STATIC_CORNER_PX["sharp" if sharp else method] if static_corner_px is None else static_corner_px
+    cov_static = tangent_cov(T, static_covariance(T, obj[first], Km, d, floor))
     return PooledPose(
-        T_board_in_cam=res.T_board_in_cam,
-        rms_px=res.rms_px,
-        cov6=cov,
+        T_board_in_cam=T,
+        rms_px=float(np.sqrt(np.mean(np.sum(residuals**2, axis=1)))),
+        cov6=cov_noise + cov_static,
         cov6_independent=cov_ind,
         cov6_static=cov_static,
-        n_frames=len(frames),
+        n_frames=n_frames,
         n_points=len(obj),
         n_clusters=len(np.unique(keys)),
-        labels=[f.label for f in frames],
+        labels=labels,
+        method=method,
+        photometric=fit,
     )
-
-
-def cam_in_base_cov(T_board_in_base: Array, T_board_in_cam: Array, cov6_board_in_cam: Array) -> Array:
-    """(6, 6) covariance of ``T_cam_in_base`` (its own tangent) from that of ``T_board_in_cam``."""
-    T0 = np.asarray(T_board_in_cam, dtype=np.float64)
-
-    def f(xi: Array) -> Array:
-        T = se3.make_T(T0[:3, :3] @ se3.rotvec_to_R(xi[:3]), T0[:3, 3] + xi[3:])
-        return T_cam_in_base(T_board_in_base, T)
-
-    return propagate_pose(f, np.zeros(6), cov6_board_in_cam)
 
 
 def position_spread_mm(Ts: Sequence[Array]) -> float:
@@ -237,6 +263,7 @@ class ArmPooler:
     dist: Array  # (n,)
     history_size: int = 30
     min_markers: int = 2
+    pooling: str = "photometric"  # see pooled_solve; all but corner_union keep image patches
     n_seen: int = 0
     n_detected: int = 0
     marker_px: list[float] = field(default_factory=list)
@@ -245,9 +272,11 @@ class ArmPooler:
     def __post_init__(self) -> None:
         self.history = PoseHistory(self.history_size)
 
-    def add(self, label: str, obs: BoardObservation) -> FrameEstimate | None:
+    def add(self, label: str, obs: BoardObservation, gray: np.ndarray | None = None) -> FrameEstimate | None:
+        """Account for one frame's observation; ``gray`` (H, W) keeps a patch for mean-image pooling."""
         self.n_seen += 1
-        est = estimate_frame(label, obs, self.K, self.dist, self.min_markers)
+        keep = gray if self.pooling != "corner_union" else None
+        est = estimate_frame(label, obs, self.K, self.dist, self.min_markers, keep)
         if obs.marker_px is not None:
             self.marker_px.append(obs.marker_px)
         if est is not None:
@@ -255,15 +284,17 @@ class ArmPooler:
             self.history.add(est)
         return est
 
-    def solve(self, top_k: int = 10) -> ArmPoolResult:
+    def solve(self, top_k: int = 10, pooling: str | None = None) -> ArmPoolResult:
+        """The pooled result of the ``top_k`` lowest-residual frames (``pooling`` overrides the pooler's)."""
         if len(self.history) == 0:
             raise SolveError(f"no frame with the board among {self.n_seen} frames read")
         used = self.history.top_k(top_k)
-        pooled = pooled_solve(used, self.K, self.dist)
+        pooled = pooled_solve(used, self.K, self.dist, pooling or self.pooling)
         T = T_cam_in_base(self.T_board_in_base, pooled.T_board_in_cam)
         cov = cam_in_base_cov(self.T_board_in_base, pooled.T_board_in_cam, pooled.cov6)
         cov_ind = cam_in_base_cov(self.T_board_in_base, pooled.T_board_in_cam, pooled.cov6_independent)
-        singles = [T_cam_in_base(self.T_board_in_base, f.T_board_in_cam) for f in used]
+        pooled_labels = set(pooled.labels)
+        singles = [T_cam_in_base(self.T_board_in_base, f.T_board_in_cam) for f in used if f.label in pooled_labels]
         return ArmPoolResult(
             T, pooled, sigma_from_cov(cov), sigma_from_cov(cov_ind), singles, position_spread_mm(singles)
         )

@@ -243,6 +243,8 @@ class PoolPnpResult(Strict):
     median_marker_px: float | None = None
     uncertainty_method: str | None = None
     uncertainty_independent: PoseSigma | None = None
+    #: "mean_image" (corners re-fitted on the pooled frames' mean image) or "corner_union"
+    pooling_method: str | None = None
 
 
 class BimanualResult(Strict):

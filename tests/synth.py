@@ -90,11 +90,11 @@ def observations(scene: Scene, rng: np.random.Generator, noise_px: float = 0.15)
 
 
 def board_image_in_camera(
-    spec: BoardSpec, T_board_in_cam: np.ndarray, K: np.ndarray, size=SIZE, scale: float = 1.0
+    spec: BoardSpec, T_board_in_cam: np.ndarray, K: np.ndarray, size=SIZE, scale: float = 1.0, ss: int = 4
 ) -> np.ndarray:
-    """BGR image of the board (white quiet zone, grey background) seen by a pinhole camera: a homography warp."""
+    """BGR image of the board (white quiet zone, grey background) seen by a pinhole camera: a homography warp,
+    ``ss`` x supersampled then box-filtered down (each pixel integrates the print over its area)."""
     px_per_m = 200.0 / spec.marker_length_m  # 200 px markers: whole cells (8) and whole separation px
-    ss = 4  # supersampling factor: warp at 4x, then box-filter down
     quiet = 0.2  # quiet zone: fraction of the marker length on every side
     core = boards.board_image(spec, px_per_m)
     pad = round(quiet * spec.marker_length_m * px_per_m)

@@ -65,6 +65,8 @@ def test_pool_pnp_on_a_folder_writes_all_outputs(frames_dir: Path, tmp_path: Pat
     assert res["mirror_x"] is True and res["T_board_in_base"][0][3] == pytest.approx(-0.17523)
     assert res["n_frames_used"] == 3 and len(res["frames_used"]) == 3 and res["arm"] == "arm2"
     assert res["uncertainty"]["pos_mm"] > 0 and res["T_cam_in_base_pos_err_mm"] is None
+    # these synthetic frames are sharp: the photometric fit finds no blur to undo and the mean image's corners stay
+    assert res["pooling_method"] == "mean_image" and "corners of the mean image" in r.output
     rr = json.loads((out / "calibration_results.json").read_text())
     cam = rr["cameras"]["cam0"]
     assert cam["extrinsics"]["reference_frame"] == "arm2_arm_base" and cam["num_poses_used"] == 3
@@ -74,6 +76,23 @@ def test_pool_pnp_on_a_folder_writes_all_outputs(frames_dir: Path, tmp_path: Pat
     overlay = cv2.imread(str(out / "overlay_arm2.png"))
     assert overlay is not None and overlay.shape == (SIZE[1], SIZE[0], 3)
     assert sorted(p.name for p in out.iterdir()) == ["calibration_results.json", "overlay_arm2.png", "pool_pnp.json"]
+
+
+def test_pooling_choice_is_honoured_and_checked(frames_dir: Path, tmp_path: Path) -> None:
+    intr = write_intrinsics(tmp_path / "intr.json")
+    out = tmp_path / "union"
+    r = run("pool-pnp", frames_dir, "--station", STATION, "--arm", "arm1", "--intrinsics", intr, "--out", out,
+            "--pooling", "corner_union")  # fmt: skip
+    assert r.exit_code == 0, r.output
+    res = json.loads((out / "pool_pnp.json").read_text())
+    assert res["pooling_method"] == "corner_union" and "corner union" in r.output
+    pos_mm, _ = se3.pose_error(np.array(res["T_cam_in_base"]), truth_cam_in_base("arm1"))
+    assert pos_mm < POS_TOL_MM
+    bad = tmp_path / "bad"
+    r = run("pool-pnp", frames_dir, "--station", STATION, "--arm", "arm1", "--intrinsics", intr, "--out", bad,
+            "--pooling", "magic")  # fmt: skip
+    assert r.exit_code == 1 and "--pooling" in r.output and "photometric, mean_image, corner_union" in r.output
+    assert not bad.exists()
 
 
 def test_unknown_arm_lists_valid_ones(frames_dir: Path, tmp_path: Path) -> None:

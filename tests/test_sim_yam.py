@@ -14,10 +14,11 @@ from exocal.cli import app
 from exocal.station import load_station
 
 STATION = Path(__file__).resolve().parent.parent / "examples" / "station_bimanual.json"
-#: Measured in this scene: ~1 mm / 0.05 deg per arm (a static error of the render), ~0.3 mm between the bases.
-ARM_POS_TOL_MM = 3.0
-ARM_ROT_TOL_DEG = 0.2
-BASES_POS_TOL_MM = 2.0
+#: Measured in this scene (3 frames, photometric pooling): 0.08-0.12 mm / 0.005 deg per arm, 0.03 mm between
+#: the bases (edge-fit corners alone: ~0.9 mm, biased by the 0.5 px lens blur).
+ARM_POS_TOL_MM = 0.4
+ARM_ROT_TOL_DEG = 0.02
+BASES_POS_TOL_MM = 0.3
 
 pytestmark = pytest.mark.slow
 
@@ -34,6 +35,7 @@ def test_bimanual_sim_matches_ground_truth(tmp_path: Path) -> None:
     for arm in ("arm1", "arm2"):
         a = res["arms"][arm]
         assert a["n_frames_detected"] == 3 and a["median_marker_px"] > 25  # 1080p, ~1.2 m: ~30 px markers
+        assert a["pooling_method"] == "photometric"
         assert a["T_cam_in_base_pos_err_mm"] < ARM_POS_TOL_MM and a["T_cam_in_base_rot_err_deg"] < ARM_ROT_TOL_DEG
         # the reported 1-sigma is of the size of the actual error (not sqrt(n) over-confident)
         assert 0.25 < a["T_cam_in_base_pos_err_mm"] / a["uncertainty"]["pos_mm"] < 4.0

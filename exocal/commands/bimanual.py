@@ -16,6 +16,8 @@ from exocal.commands.pool_pnp import (
     Inputs,
     Intrinsics,
     Out,
+    Pooling,
+    PoolOptions,
     RobotXml,
     Seed,
     SimFrames,
@@ -144,8 +146,10 @@ def register(app: typer.Typer) -> None:
         seed: Seed = 0,
         robot_xml: RobotXml = None,
         corner_refine: CornerRefine = "edge",
+        pooling: Pooling = "photometric",
     ) -> None:
         """Place both arm bases in the left base's frame (world) from one scene camera."""
+        options = PoolOptions(corner_refine, pooling)
         inputs = prepare(source, station, None, intrinsics, camera_name, sim, sim_frames, seed, robot_xml)
         try:
             if inputs.source.live:
@@ -155,9 +159,9 @@ def register(app: typer.Typer) -> None:
 
                 from exocal.commands.pool_live import run_live
 
-                run_live(inputs, history, top_k, save, corner_refine=corner_refine)
+                run_live(inputs, history, top_k, save, options=options)
                 return
-            tracker = run_batch(inputs, history, corner_refine)
+            tracker = run_batch(inputs, history, options)
         finally:
             inputs.source.close()
         results, missing = solve_all(inputs, tracker, top_k, allow_partial)

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from exocal.commands.pool_pnp import Inputs, Tracker, _new_tracker
+from exocal.commands.pool_pnp import Inputs, PoolOptions, Tracker, new_tracker
 from exocal.pool import ArmPoolResult
 from exocal.ui import console, warn
 
@@ -47,12 +47,14 @@ def run_live(
     top_k: int,
     save: Callable[[Tracker, dict[str, ArmPoolResult]], Any],
     keys: Callable[[], str | None] | None = None,
-    corner_refine: str = "edge",
+    options: PoolOptions | None = None,
 ) -> bool:
     """Live panel: ``c`` starts pooling, ``y`` saves (all arms needed), ``q`` quits; True when saved.
 
     ``keys`` is the injectable key reader (default: the terminal, or stdin one char per frame).
+    The panel's running estimate pools on the mean image (fast); ``y`` saves the pooling of ``options``.
     """
+    options = options or PoolOptions()
     from collections import deque
 
     from rich.live import Live
@@ -61,7 +63,8 @@ def run_live(
     from exocal.pool import position_spread_mm
 
     state: dict[str, Any] = {"ests": {}, "results": {}, "stability": {}, "pooling": False, "frame": 0, "message": ""}
-    tracker = _new_tracker(inputs, 1, corner_refine)
+    tracker = new_tracker(inputs, 1, options)
+    preview = "corner_union" if options.pooling == "corner_union" else "mean_image"
     recent: dict[str, deque[np.ndarray]] = {a.name: deque(maxlen=10) for a in inputs.arms}
     saved = False
     with contextlib.ExitStack() as stack:
@@ -73,7 +76,7 @@ def run_live(
                 break
             if key == "c":
                 tracker, state["pooling"], state["results"], state["stability"] = (
-                    _new_tracker(inputs, history),
+                    new_tracker(inputs, history, options),
                     True,
                     {},
                     {},
@@ -84,7 +87,7 @@ def run_live(
             if state["pooling"]:
                 for a in inputs.arms:
                     if tracker.poolers[a.name].n_detected:
-                        state["results"][a.name] = res = tracker.poolers[a.name].solve(top_k)
+                        state["results"][a.name] = res = tracker.poolers[a.name].solve(top_k, preview)
                         recent[a.name].append(res.T_cam_in_base)
                         state["stability"][a.name] = position_spread_mm(list(recent[a.name]))
             if key == "y":
@@ -94,7 +97,7 @@ def run_live(
                         "" if state["pooling"] else " (press c first)"
                     )
                 else:
-                    save(tracker, dict(state["results"]))
+                    save(tracker, {a.name: tracker.poolers[a.name].solve(top_k) for a in inputs.arms})
                     saved, state["message"] = True, "saved"
             live.update(_live_panel(inputs, state))
     if not saved:

@@ -21,11 +21,21 @@ from exocal.schema import CameraIntrinsics, PoolPnpResult, PoseSigma
 from exocal.station import Station, StationArm, load_station
 from exocal.ui import console, error_boundary, progress, warn
 
-UNCERTAINTY_METHOD = (
-    "cluster-robust sandwich covariance of the pooled PnP, one cluster per physical corner "
-    "(errors of a corner may repeat across frames of the static scene), floored by the independent-corner covariance, "
-    "plus a static floor of 0.05 px per corner that pooling cannot reduce"
-)
+POOLING_LABELS = {
+    "photometric": "photometric fit to the mean image",
+    "mean_image": "corners of the mean image",
+    "corner_union": "corner union",
+}
+
+
+def uncertainty_method(pooling: str) -> str:
+    from exocal.pool import STATIC_CORNER_PX
+
+    return (
+        "cluster-robust sandwich covariance of the pooled corners at the pooled pose, one cluster per physical "
+        "corner (errors of a corner may repeat across frames of the static scene), floored by the independent-corner "
+        f"covariance, plus a static floor of {STATIC_CORNER_PX[pooling]:g} px per corner that pooling cannot reduce"
+    )
 
 
 @dataclass
@@ -39,6 +49,30 @@ class Inputs:
     scene: Any = None  # exocal.sim.yam.YamScene with --sim
 
 
+@dataclass(frozen=True)
+class PoolOptions:
+    """How corners are refined and frames pooled (``--corner-refine``, ``--pooling``)."""
+
+    corner_refine: str = "edge"
+    pooling: str = "photometric"
+
+    def __post_init__(self) -> None:
+        from exocal.detect import CORNER_REFINE
+        from exocal.pool import POOLINGS
+
+        if self.corner_refine not in CORNER_REFINE:
+            raise InputFileError(
+                "--corner-refine", f"'{self.corner_refine}': expected one of {', '.join(CORNER_REFINE)}"
+            )
+        if self.pooling not in POOLINGS:
+            raise InputFileError("--pooling", f"'{self.pooling}': expected one of {', '.join(POOLINGS)}")
+
+    @property
+    def keeps_patches(self) -> bool:
+        """Mean-image pooling re-fits edge corners: patches are kept only with edge corners."""
+        return self.corner_refine == "edge" and self.pooling != "corner_union"
+
+
 @dataclass
 class Tracker:
     """Per-arm poolers plus the best frame image of each arm (for the overlay)."""
@@ -46,19 +80,20 @@ class Tracker:
     poolers: dict[str, ArmPooler]
     best: dict[str, tuple[float, np.ndarray, Any]] = field(default_factory=dict)  # arm -> (rms, image, estimate)
     n_frames: int = 0
-    corner_refine: str = "edge"
+    options: PoolOptions = field(default_factory=PoolOptions)
 
     def add(self, label: str, image: np.ndarray, inputs: Inputs) -> dict[str, Any]:
-        from exocal.detect import detect_boards
+        from exocal.detect import detect_boards, to_gray
         from exocal.sources import check_image_size
 
         check_image_size(image, inputs.intrinsics, label, inputs.intrinsics_where)
         self.n_frames += 1
         specs = {a.name: a.board for a in inputs.arms}
-        obs = detect_boards(image, specs, corner_refine=self.corner_refine)
+        obs = detect_boards(image, specs, corner_refine=self.options.corner_refine)
+        gray = to_gray(image) if self.options.keeps_patches else None
         out = {}
         for name, pooler in self.poolers.items():
-            est = pooler.add(label, obs[name])
+            est = pooler.add(label, obs[name], gray)
             out[name] = est
             if est is not None and (name not in self.best or est.rms_px < self.best[name][0]):
                 self.best[name] = (est.rms_px, image, est)
@@ -110,9 +145,9 @@ def prepare(
     return Inputs(station, arms, intr, src, where, camera_name, scene)
 
 
-def run_batch(inputs: Inputs, history: int, corner_refine: str = "edge") -> Tracker:
+def run_batch(inputs: Inputs, history: int, options: PoolOptions) -> Tracker:
     """Process every frame of a finite source."""
-    tracker = _new_tracker(inputs, history, corner_refine)
+    tracker = new_tracker(inputs, history, options)
     total = getattr(inputs.source, "n", None) or (len(inputs.source) if hasattr(inputs.source, "__len__") else None)
     for label, image in progress(inputs.source.frames(), "detecting", total=total):
         tracker.add(label, image, inputs)
@@ -151,6 +186,7 @@ def result_model(inputs: Inputs, tracker: Tracker, arm: StationArm, res: ArmPool
         n_frames_detected=pooler.n_detected,
         n_frames_used=res.pooled.n_frames,
         pooled_rms_px=res.pooled.rms_px,
+        pooling_method=res.pooled.method,
         single_frame_pos_spread_mm=res.spread_mm,
         uncertainty=sigma_model(res.sigma),
         frames_used=res.pooled.labels,
@@ -162,7 +198,7 @@ def result_model(inputs: Inputs, tracker: Tracker, arm: StationArm, res: ArmPool
         mirror_x=arm.mirror_x,
         T_board_in_cam=res.pooled.T_board_in_cam.tolist(),
         median_marker_px=pooler.median_marker_px,
-        uncertainty_method=UNCERTAINTY_METHOD,
+        uncertainty_method=uncertainty_method(res.pooled.method),
         uncertainty_independent=sigma_model(res.sigma_independent),
     )
 
@@ -201,6 +237,7 @@ def arm_table(results: dict[str, PoolPnpResult]) -> Any:
 
     row("frames seen / detected / used", lambda r: f"{r.n_frames_seen} / {r.n_frames_detected} / {r.n_frames_used}")
     row("pooled residual (px)", lambda r: f"{r.pooled_rms_px:.3f}")
+    row("pooled on", lambda r: POOLING_LABELS.get(r.pooling_method or "", "-"))
     row("median marker (px)", lambda r: "-" if r.median_marker_px is None else f"{r.median_marker_px:.0f}")
     row("single-frame spread (mm)", lambda r: f"{r.single_frame_pos_spread_mm:.2f}")
     row("1-sigma position (mm)", lambda r: f"{r.uncertainty.pos_mm:.2f}")
@@ -257,10 +294,10 @@ def report(results: dict[str, PoolPnpResult], out: Path) -> None:
     console.print(f"wrote {out}")
 
 
-def _new_tracker(inputs: Inputs, history: int, corner_refine: str = "edge") -> Tracker:
+def new_tracker(inputs: Inputs, history: int, options: PoolOptions) -> Tracker:
     K, dist = np.asarray(inputs.intrinsics.K), np.asarray(inputs.intrinsics.dist)
-    poolers = {a.name: ArmPooler(a.T_board_in_base, K, dist, history) for a in inputs.arms}
-    return Tracker(poolers, corner_refine=corner_refine)
+    poolers = {a.name: ArmPooler(a.T_board_in_base, K, dist, history, pooling=options.pooling) for a in inputs.arms}
+    return Tracker(poolers, options=options)
 
 
 # --- options shared with `exocal bimanual` -----------------------------------------------------------
@@ -276,6 +313,14 @@ SimFrames = Annotated[int, typer.Option("--sim-frames", min=1, help="Frames rend
 Seed = Annotated[int, typer.Option("--seed", help="Sensor-noise seed with --sim.")]
 RobotXml = Annotated[Path | None, typer.Option("--robot-xml", help="YAM MJCF (default: yam-common's).")]
 CornerRefine = Annotated[str, typer.Option("--corner-refine", help="edge (edge fits, default) | subpix")]
+Pooling = Annotated[
+    str,
+    typer.Option(
+        "--pooling",
+        help="photometric (fit the rendered board to the frames' mean image, default) | mean_image "
+        "(edge corners re-fitted on the mean image) | corner_union (one PnP on all frames' corners)",
+    ),
+]
 
 
 def register(app: typer.Typer) -> None:
@@ -297,8 +342,10 @@ def register(app: typer.Typer) -> None:
         seed: Seed = 0,
         robot_xml: RobotXml = None,
         corner_refine: CornerRefine = "edge",
+        pooling: Pooling = "photometric",
     ) -> None:
         """Camera pose in one arm base from PnP pooled over many frames of its base board."""
+        options = PoolOptions(corner_refine, pooling)
         inputs = prepare(source, station, [arm], intrinsics, camera_name, sim, sim_frames, seed, robot_xml)
         the_arm = inputs.arms[0]
         try:
@@ -309,9 +356,9 @@ def register(app: typer.Typer) -> None:
 
                 from exocal.commands.pool_live import run_live
 
-                run_live(inputs, history, top_k, save, corner_refine=corner_refine)
+                run_live(inputs, history, top_k, save, options=options)
                 return
-            tracker = run_batch(inputs, history, corner_refine)
+            tracker = run_batch(inputs, history, options)
         finally:
             inputs.source.close()
         res = solve_arm(tracker, the_arm, top_k)

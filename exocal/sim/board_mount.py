@@ -75,12 +75,16 @@ def add_board(
     scale: float = 1.0,
     name: str = "board",
     plate: bool = True,
+    ink_reflectance: float = 0.0,
 ) -> Any:
     """Add the board body ``name`` (frame = exocal board frame) under ``parent``; returns the body.
 
     ``scale`` prints the board at ``scale`` x its spec size. ``plate`` adds a grey backing plate.
+    ``ink_reflectance`` is the black ink's albedo relative to the paper (printed black is not 0).
     """
     img, px_per_m, _ = texture_image(board)
+    if ink_reflectance > 0.0:
+        img = np.rint(ink_reflectance * 255.0 + img * (1.0 - ink_reflectance)).astype(np.uint8)
     h_px, w_px = img.shape
     rgb = np.ascontiguousarray(np.repeat(img[:, :, None], 3, axis=2))
     tex = spec.add_texture()

@@ -7,6 +7,10 @@ is mounted at the station's ``T_board_in_base`` (mirror_x already applied by
 yawed by 180 deg to face its board towards the camera. The scene is static: the clean
 image is rendered once and each frame adds its own sensor noise (independent per frame).
 
+The clean image is rendered at SUPERSAMPLE x the resolution and area-averaged down (sensor
+pixels integrate light), then blurred by a Gaussian lens (LENS_BLUR_PX); the print's black ink
+reflects INK_REFLECTANCE of the paper.
+
 Board texture and camera come from :mod:`exocal.sim.board_mount` and :mod:`exocal.sim.camera`.
 """
 
@@ -17,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import cv2
 import mujoco
 import numpy as np
 
@@ -41,6 +46,16 @@ CAMERA_TARGET_M = np.array([0.175, 0.0, 0.02])
 #: Per-pixel sensor noise [DN, 1 sigma] and per-frame exposure jitter (relative, 1 sigma).
 NOISE_DN = 2.5
 GAIN_JITTER = 0.01
+#: The scene camera is rendered at this many times its resolution and area-averaged down, like a
+#: sensor's pixels integrate light (MuJoCo alone point-samples a mip-filtered texture at each pixel
+#: centre, a blur that a real lens and sensor do not have).
+SUPERSAMPLE = 3
+#: Black ink's albedo relative to the paper: printed black reflects a few percent, so the board's
+#: black is not clipped at 0 DN (where sensor noise would be rectified and bias every edge).
+INK_REFLECTANCE = 0.08
+#: Gaussian lens blur [px, sigma] of the scene camera: a real lens and demosaicing blur at least this much,
+#: and it is what biases corner fits on these small, tightly spaced markers (see exocal.photometric).
+LENS_BLUR_PX = 0.5
 #: Arm pose while calibrating [rad]: each arm swung out sideways (joint1) so it never hides its board.
 REST_QPOS = (-1.57, 0.0, 0.0, 0.0, 0.0, 0.0)
 
@@ -94,6 +109,8 @@ class YamScene:
         camera: SimCamera | None = None,
         robot_xml: Path | str | None = None,
         base_poses: dict[str, Array] | None = None,
+        supersample: int = SUPERSAMPLE,
+        lens_blur_px: float = LENS_BLUR_PX,
     ) -> None:
         self.station = station
         self.camera = camera or default_camera()
@@ -112,9 +129,13 @@ class YamScene:
             except Exception as exc:
                 raise ExocalError(f"{xml}: not a loadable MJCF: {exc}") from exc
             spec.attach(child, frame=base.add_frame(), prefix=f"{arm.name}_")
-            add_board(spec, base, arm.board, arm.T_board_in_base, name=f"{arm.name}_board")
-        add_camera(spec, CAMERA_NAME, self.camera)
-        w, h = self.camera.image_size
+            add_board(
+                spec, base, arm.board, arm.T_board_in_base, name=f"{arm.name}_board", ink_reflectance=INK_REFLECTANCE
+            )
+        self.supersample = supersample
+        self.lens_blur_px = lens_blur_px
+        add_camera(spec, CAMERA_NAME, self.camera.scaled(supersample))
+        w, h = self.camera.scaled(supersample).image_size
         spec.visual.global_.offwidth = max(w, 640)
         spec.visual.global_.offheight = max(h, 480)
         spec.visual.quality.offsamples = 4
@@ -137,10 +158,14 @@ class YamScene:
     def render_clean(self) -> np.ndarray:
         """(H, W, 3) uint8 BGR noise-free render (cached: the scene is static)."""
         if self._clean is None:
-            w, h = self.camera.image_size
+            w, h = self.camera.scaled(self.supersample).image_size
             self._renderer = mujoco.Renderer(self.model, height=h, width=w)
             self._renderer.update_scene(self.data, camera=CAMERA_NAME)
             rgb = self._renderer.render()
+            if self.supersample > 1:
+                rgb = cv2.resize(rgb, self.camera.image_size, interpolation=cv2.INTER_AREA)
+            if self.lens_blur_px > 0.0:
+                rgb = cv2.GaussianBlur(rgb, (0, 0), self.lens_blur_px)
             self._clean = np.ascontiguousarray(rgb[:, :, ::-1])
             self._renderer.close()
             self._renderer = None

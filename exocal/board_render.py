@@ -1,0 +1,190 @@
+"""The printed board rendered into an image patch, as a camera would see it.
+
+Each pixel integrates the print over its area: ``SUPERSAMPLE``^2 samples per pixel of a
+texture area-filtered to the sample spacing (bilinear between texels). The samples' rays
+are undistorted once (lens distortion is exact) and meet the board plane through the pose's
+homography. :func:`blur` stands in for the lens. :meth:`BoardRenderer.sharp_gradient` is the
+image gradient of the pixel-integrated print (chained through the texture's own slopes), for
+Jacobians. Used by :mod:`exocal.photometric`.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import cv2
+import numpy as np
+
+from exocal import boards
+from exocal.schema import BoardSpec
+from exocal.se3 import Array
+
+#: Samples per pixel along each axis (area integration of the print).
+SUPERSAMPLE = 3
+#: Print resolution of the reference texture [px per marker] before pre-filtering.
+HI_MARKER_PX = 400
+
+
+@lru_cache(maxsize=8)
+def _hi_texture(spec_json: str) -> tuple[np.ndarray, float, int]:
+    spec = BoardSpec.model_validate_json(spec_json)
+    ppm = HI_MARKER_PX / spec.marker_length_m
+    core = boards.board_image(spec, ppm)
+    pad = round(0.5 * spec.marker_length_m * ppm)
+    img = cv2.copyMakeBorder(core, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=255)
+    return img.astype(np.float32) / 255.0, ppm, pad
+
+
+def board_texture(spec: BoardSpec, texel_m: float) -> tuple[np.ndarray, Array]:
+    """The board print area-filtered to ``texel_m`` texels and the (3, 3) map board (x, y) [m] -> texel (u, v)."""
+    hi, ppm, pad = _hi_texture(spec.model_dump_json())
+    f = min(1.0, 1.0 / (texel_m * ppm))
+    size = (max(round(hi.shape[1] * f), 8), max(round(hi.shape[0] * f), 8))
+    tex = cv2.resize(hi, size, interpolation=cv2.INTER_AREA) if f < 1.0 else hi
+    sx, sy = size[0] / hi.shape[1], size[1] / hi.shape[0]
+    w_m, h_m = boards.extent_m(spec)
+    # board x -> hi-res edge coordinate (x + w/2) ppm + pad; texel centres sit at integers
+    A = np.array(
+        [
+            [ppm * sx, 0.0, (w_m / 2 * ppm + pad) * sx - 0.5],
+            [0.0, -ppm * sy, (h_m / 2 * ppm + pad) * sy - 0.5],
+            [0.0, 0.0, 1.0],
+        ]
+    )
+    return tex, A
+
+
+def homography(T_board_in_cam: Array) -> Array:
+    """(3, 3) board plane (x, y, 1) -> normalised camera coordinates (up to scale)."""
+    return np.column_stack([T_board_in_cam[:3, 0], T_board_in_cam[:3, 1], T_board_in_cam[:3, 3]])
+
+
+class BoardRenderer:
+    """Renders the board into a patch for a pose and blur; the sample grid is fixed."""
+
+    def __init__(self, spec: BoardSpec, origin_px: tuple[int, int], shape: tuple[int, int], K: Array, dist: Array):
+        h, w = shape
+        s = SUPERSAMPLE
+        o = (np.arange(s) + 0.5) / s - 0.5
+        xs = origin_px[0] + np.arange(w)[:, None] + o[None, :]
+        ys = origin_px[1] + np.arange(h)[:, None] + o[None, :]
+        X, Y = np.meshgrid(xs.reshape(-1), ys.reshape(-1))  # (h s, w s)
+        self.shape, self.spec = shape, spec
+        px = np.stack([X, Y], -1).reshape(-1, 2)
+        norm = self._undistort(px, K, dist).reshape(h * s, w * s, 2)
+        self.nx, self.ny = np.ascontiguousarray(norm[..., 0]), np.ascontiguousarray(norm[..., 1])
+        # d norm / d pixel at every sample (for the model's image gradient), by central differences
+        ex, ey = np.array([0.25, 0.0]), np.array([0.0, 0.25])
+        dx = (self._undistort(px + ex, K, dist) - self._undistort(px - ex, K, dist)) / 0.5
+        dy = (self._undistort(px + ey, K, dist) - self._undistort(px - ey, K, dist)) / 0.5
+        self.dn_dx = dx.reshape(h * s, w * s, 2).astype(np.float32)
+        self.dn_dy = dy.reshape(h * s, w * s, 2).astype(np.float32)
+        self.nx32, self.ny32 = self.nx.astype(np.float32), self.ny.astype(np.float32)
+        self.pinhole = not np.any(dist)
+        cx, cy = np.meshgrid(
+            origin_px[0] + np.arange(w, dtype=np.float64), origin_px[1] + np.arange(h, dtype=np.float64)
+        )
+        centre = self._undistort(np.stack([cx, cy], -1).reshape(-1, 2), K, dist).reshape(h, w, 2)
+        self.cx, self.cy = centre[..., 0], centre[..., 1]
+        self.fx, self.fy = float(K[0, 0]), float(K[1, 1])
+        self.tex: np.ndarray | None = None
+        self.tex_du = self.tex_dv = np.zeros((1, 1), dtype=np.float32)
+        self.A = np.eye(3)
+
+    @staticmethod
+    def _undistort(px: Array, K: Array, dist: Array) -> Array:
+        if not np.any(dist):
+            return (px - K[:2, 2]) / np.array([K[0, 0], K[1, 1]])
+        out = cv2.undistortPoints(px.reshape(-1, 1, 2).astype(np.float64), K, dist)
+        return np.asarray(out, dtype=np.float64).reshape(-1, 2)
+
+    @staticmethod
+    def board_xy(T_board_in_cam: Array, nx: Array, ny: Array) -> tuple[Array, Array]:
+        """Board-plane (x, y) [m] seen along normalised camera coordinates ``(nx, ny)``."""
+        H = np.linalg.inv(homography(T_board_in_cam))
+        w = H[2, 0] * nx + H[2, 1] * ny + H[2, 2]
+        return (H[0, 0] * nx + H[0, 1] * ny + H[0, 2]) / w, (H[1, 0] * nx + H[1, 1] * ny + H[1, 2]) / w
+
+    def _texture(self, T_board_in_cam: Array) -> np.ndarray:
+        """The pre-filtered print (made on first use: texels one sample apart at the board's distance)."""
+        if self.tex is None:
+            px_per_m = self._px_per_m(T_board_in_cam)
+            self.tex, self.A = board_texture(self.spec, 1.0 / (px_per_m * SUPERSAMPLE))
+            # bilinear interpolation's own slopes: constant between texel centres, so centred half a texel over
+            self.tex_du = np.ascontiguousarray(np.diff(self.tex, axis=1))
+            self.tex_dv = np.ascontiguousarray(np.diff(self.tex, axis=0))
+        return self.tex
+
+    def _texel(self, bx: Array, by: Array) -> tuple[np.ndarray, np.ndarray]:
+        u = (self.A[0, 0] * bx + self.A[0, 2]).astype(np.float32)
+        v = (self.A[1, 1] * by + self.A[1, 2]).astype(np.float32)
+        return u, v
+
+    def _area(self, samples: np.ndarray) -> np.ndarray:
+        """(h, w) pixel means of the (h s, w s) samples (INTER_AREA by an integer factor is the block mean)."""
+        h, w = self.shape
+        out = cv2.resize(np.asarray(samples, dtype=np.float32), (w, h), interpolation=cv2.INTER_AREA)
+        return out.astype(np.float64)
+
+    def sharp(self, T_board_in_cam: Array) -> np.ndarray:
+        """(h, w) area-sampled print (0 black .. 1 white), no blur."""
+        tex = self._texture(T_board_in_cam)
+        H = np.linalg.inv(homography(T_board_in_cam)).astype(np.float32)
+        nx, ny = self.nx32, self.ny32
+        iw = 1.0 / (H[2, 0] * nx + H[2, 1] * ny + H[2, 2])
+        u, v = self._texel((H[0, 0] * nx + H[0, 1] * ny + H[0, 2]) * iw, (H[1, 0] * nx + H[1, 1] * ny + H[1, 2]) * iw)
+        return self._area(cv2.remap(tex, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE))
+
+    def sharp_gradient(self, T_board_in_cam: Array) -> tuple[np.ndarray, np.ndarray]:
+        """(h, w) x and y derivatives [1/px] of the area-sampled print: the texture's gradient at every
+        sample, chained through sample -> normalised ray -> board plane -> texel, then area-averaged
+        (the gradient of the pixel-integrated image, not a difference of its pixels)."""
+        self._texture(T_board_in_cam)
+        H = np.linalg.inv(homography(T_board_in_cam)).astype(np.float32)
+        nx, ny = self.nx32, self.ny32
+        iw = 1.0 / (H[2, 0] * nx + H[2, 1] * ny + H[2, 2])
+        bx = (H[0, 0] * nx + H[0, 1] * ny + H[0, 2]) * iw
+        by = (H[1, 0] * nx + H[1, 1] * ny + H[1, 2]) * iw
+        u, v = self._texel(bx, by)
+        a, b = np.float32(self.A[0, 0]), np.float32(self.A[1, 1])
+        gu = cv2.remap(self.tex_du, u - 0.5, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE) * a  # d tex / d bx
+        gv = cv2.remap(self.tex_dv, u, v - 0.5, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE) * b  # d tex / d by
+        # d tex / d n through the homography: d b / d n = (H[:2, :2] - b H[2, :2]) / w
+        g_nx = (gu * (H[0, 0] - bx * H[2, 0]) + gv * (H[1, 0] - by * H[2, 0])) * iw
+        g_ny = (gu * (H[0, 1] - bx * H[2, 1]) + gv * (H[1, 1] - by * H[2, 1])) * iw
+        if self.pinhole:  # d n / d pixel = diag(1 / fx, 1 / fy)
+            return self._area(g_nx / self.fx), self._area(g_ny / self.fy)
+        dx, dy = self.dn_dx, self.dn_dy
+        return (
+            self._area(g_nx * dx[..., 0] + g_ny * dx[..., 1]),
+            self._area(g_nx * dy[..., 0] + g_ny * dy[..., 1]),
+        )
+
+    def _px_per_m(self, T_board_in_cam: Array) -> float:
+        z = float(T_board_in_cam[2, 3])
+        return max(0.5 * (self.fx + self.fy) / max(z, 1e-3), 1.0)
+
+    def motion(self, T_board_in_cam: Array, cx: Array, cy: Array) -> tuple[Array, Array]:
+        """(N, 6) d u / d [rot local (rad), pos (m)] and the same for v, of the board points seen at the
+        pixel centres with normalised coordinates ``(cx, cy)`` (N,) (lens distortion's own slope ignored)."""
+        bx, by = self.board_xy(T_board_in_cam, cx, cy)
+        R, t = T_board_in_cam[:3, :3], T_board_in_cam[:3, 3]
+        P = bx[:, None] * R[:, 0] + by[:, None] * R[:, 1] + t  # (N, 3)
+        iz = 1.0 / P[:, 2]
+        out = []
+        for f, c in ((self.fx, 0), (self.fy, 1)):
+            dq = np.zeros((len(bx), 3))  # d pixel / d P
+            dq[:, c] = f * iz
+            dq[:, 2] = -f * P[:, c] * iz**2
+            M = dq @ R  # d pixel / d (board-frame displacement)
+            # R (w x Xb) with Xb = (bx, by, 0): d/dwx = R (0, 0, by), d/dwy = R (0, 0, -bx), d/dwz = R (-by, bx, 0)
+            rot = np.column_stack([M[:, 2] * by, -M[:, 2] * bx, -M[:, 0] * by + M[:, 1] * bx])
+            out.append(np.column_stack([rot, dq]))
+        return out[0], out[1]
+
+
+def blur(img: np.ndarray, sigma: float) -> np.ndarray:
+    if sigma < 1e-3:
+        return img
+    k = 2 * int(np.ceil(3.0 * max(sigma, 0.3))) + 1
+    return cv2.GaussianBlur(img, (k, k), sigma, borderType=cv2.BORDER_REPLICATE)
