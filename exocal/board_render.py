@@ -3,9 +3,12 @@
 Each pixel integrates the print over its area: ``SUPERSAMPLE``^2 samples per pixel of a
 texture area-filtered to the sample spacing (bilinear between texels). The samples' rays
 are undistorted once (lens distortion is exact) and meet the board plane through the pose's
-homography. :func:`blur` stands in for the lens. :meth:`BoardRenderer.sharp_gradient` is the
-image gradient of the pixel-integrated print (chained through the texture's own slopes), for
-Jacobians. Used by :mod:`exocal.photometric`.
+homography. A Gaussian lens blur acts on the finely sampled image before each pixel's area
+average (:meth:`BoardRenderer.pixels`): a discrete Gaussian whose variance is exactly the one
+asked for, so the fitted blur means what it says even well below a pixel, and the model changes
+smoothly with it down to none. :meth:`BoardRenderer.gradient_samples` is the image gradient of
+the print (chained through the texture's own slopes), for Jacobians. Used by
+:mod:`exocal.photometric`.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ from functools import lru_cache
 
 import cv2
 import numpy as np
+from scipy import special
 
 from exocal import boards
 from exocal.schema import BoardSpec
@@ -70,17 +74,10 @@ class BoardRenderer:
         ys = origin_px[1] + np.arange(h)[:, None] + o[None, :]
         X, Y = np.meshgrid(xs.reshape(-1), ys.reshape(-1))  # (h s, w s)
         self.shape, self.spec = shape, spec
-        px = np.stack([X, Y], -1).reshape(-1, 2)
-        norm = self._undistort(px, K, dist).reshape(h * s, w * s, 2)
-        self.nx, self.ny = np.ascontiguousarray(norm[..., 0]), np.ascontiguousarray(norm[..., 1])
-        # d norm / d pixel at every sample (for the model's image gradient), by central differences
-        ex, ey = np.array([0.25, 0.0]), np.array([0.0, 0.25])
-        dx = (self._undistort(px + ex, K, dist) - self._undistort(px - ex, K, dist)) / 0.5
-        dy = (self._undistort(px + ey, K, dist) - self._undistort(px - ey, K, dist)) / 0.5
-        self.dn_dx = dx.reshape(h * s, w * s, 2).astype(np.float32)
-        self.dn_dy = dy.reshape(h * s, w * s, 2).astype(np.float32)
-        self.nx32, self.ny32 = self.nx.astype(np.float32), self.ny.astype(np.float32)
-        self.pinhole = not np.any(dist)
+        norm = self._undistort(np.stack([X, Y], -1).reshape(-1, 2), K, dist).reshape(h * s, w * s, 2)
+        # (h s, w s) normalised ray of every sample; float32 is ~1e-7 of the ray, far below a texel
+        self.nx32 = np.ascontiguousarray(norm[..., 0], dtype=np.float32)
+        self.ny32 = np.ascontiguousarray(norm[..., 1], dtype=np.float32)
         cx, cy = np.meshgrid(
             origin_px[0] + np.arange(w, dtype=np.float64), origin_px[1] + np.arange(h, dtype=np.float64)
         )
@@ -126,19 +123,25 @@ class BoardRenderer:
         out = cv2.resize(np.asarray(samples, dtype=np.float32), (w, h), interpolation=cv2.INTER_AREA)
         return out.astype(np.float64)
 
-    def sharp(self, T_board_in_cam: Array) -> np.ndarray:
-        """(h, w) area-sampled print (0 black .. 1 white), no blur."""
+    def pixels(self, samples: np.ndarray, blur_px: float) -> np.ndarray:
+        """(h, w) what the camera records of (h s, w s) samples: a Gaussian lens blur of ``blur_px`` [px]
+        on the (finely sampled) image, then each pixel's area average."""
+        return self._area(blur_samples(samples, blur_px * SUPERSAMPLE))
+
+    def samples(self, T_board_in_cam: Array) -> np.ndarray:
+        """(h s, w s) float32 print (0 black .. 1 white) at every sample."""
         tex = self._texture(T_board_in_cam)
         H = np.linalg.inv(homography(T_board_in_cam)).astype(np.float32)
         nx, ny = self.nx32, self.ny32
         iw = 1.0 / (H[2, 0] * nx + H[2, 1] * ny + H[2, 2])
         u, v = self._texel((H[0, 0] * nx + H[0, 1] * ny + H[0, 2]) * iw, (H[1, 0] * nx + H[1, 1] * ny + H[1, 2]) * iw)
-        return self._area(cv2.remap(tex, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE))
+        return np.asarray(cv2.remap(tex, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE))
 
-    def sharp_gradient(self, T_board_in_cam: Array) -> tuple[np.ndarray, np.ndarray]:
-        """(h, w) x and y derivatives [1/px] of the area-sampled print: the texture's gradient at every
-        sample, chained through sample -> normalised ray -> board plane -> texel, then area-averaged
-        (the gradient of the pixel-integrated image, not a difference of its pixels)."""
+    def gradient_samples(self, T_board_in_cam: Array) -> tuple[np.ndarray, np.ndarray]:
+        """(h s, w s) derivatives of the print at every sample with respect to the normalised image
+        coordinates (nx, ny) of the content: the texture's own slopes chained through normalised ray ->
+        board plane -> texel. Through :meth:`pixels` (blur and derivative commute) and with :meth:`motion`
+        they give the model's pose derivative, lens distortion included."""
         self._texture(T_board_in_cam)
         H = np.linalg.inv(homography(T_board_in_cam)).astype(np.float32)
         nx, ny = self.nx32, self.ny32
@@ -152,39 +155,52 @@ class BoardRenderer:
         # d tex / d n through the homography: d b / d n = (H[:2, :2] - b H[2, :2]) / w
         g_nx = (gu * (H[0, 0] - bx * H[2, 0]) + gv * (H[1, 0] - by * H[2, 0])) * iw
         g_ny = (gu * (H[0, 1] - bx * H[2, 1]) + gv * (H[1, 1] - by * H[2, 1])) * iw
-        if self.pinhole:  # d n / d pixel = diag(1 / fx, 1 / fy)
-            return self._area(g_nx / self.fx), self._area(g_ny / self.fy)
-        dx, dy = self.dn_dx, self.dn_dy
-        return (
-            self._area(g_nx * dx[..., 0] + g_ny * dx[..., 1]),
-            self._area(g_nx * dy[..., 0] + g_ny * dy[..., 1]),
-        )
+        return g_nx, g_ny
+
+    def render(self, T_board_in_cam: Array, blur_px: float = 0.0) -> np.ndarray:
+        """(h, w) the board as the camera records it (0 black .. 1 white)."""
+        return self.pixels(self.samples(T_board_in_cam), blur_px)
+
+    def render_gradient(self, T_board_in_cam: Array, blur_px: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """(h, w) x2: derivatives of :meth:`render` with respect to the content's normalised coordinates."""
+        gx, gy = self.gradient_samples(T_board_in_cam)
+        return self.pixels(gx, blur_px), self.pixels(gy, blur_px)
 
     def _px_per_m(self, T_board_in_cam: Array) -> float:
         z = float(T_board_in_cam[2, 3])
         return max(0.5 * (self.fx + self.fy) / max(z, 1e-3), 1.0)
 
     def motion(self, T_board_in_cam: Array, cx: Array, cy: Array) -> tuple[Array, Array]:
-        """(N, 6) d u / d [rot local (rad), pos (m)] and the same for v, of the board points seen at the
-        pixel centres with normalised coordinates ``(cx, cy)`` (N,) (lens distortion's own slope ignored)."""
+        """(N, 6) d nx / d [rot local (rad), pos (m)] and the same for ny: how the normalised image
+        coordinates of the board points seen along the rays ``(cx, cy)`` (N,) move with the pose."""
         bx, by = self.board_xy(T_board_in_cam, cx, cy)
         R, t = T_board_in_cam[:3, :3], T_board_in_cam[:3, 3]
         P = bx[:, None] * R[:, 0] + by[:, None] * R[:, 1] + t  # (N, 3)
         iz = 1.0 / P[:, 2]
         out = []
-        for f, c in ((self.fx, 0), (self.fy, 1)):
-            dq = np.zeros((len(bx), 3))  # d pixel / d P
-            dq[:, c] = f * iz
-            dq[:, 2] = -f * P[:, c] * iz**2
-            M = dq @ R  # d pixel / d (board-frame displacement)
+        for c in (0, 1):
+            dq = np.zeros((len(bx), 3))  # d n / d P
+            dq[:, c] = iz
+            dq[:, 2] = -P[:, c] * iz**2
+            M = dq @ R  # d n / d (board-frame displacement)
             # R (w x Xb) with Xb = (bx, by, 0): d/dwx = R (0, 0, by), d/dwy = R (0, 0, -bx), d/dwz = R (-by, bx, 0)
             rot = np.column_stack([M[:, 2] * by, -M[:, 2] * bx, -M[:, 0] * by + M[:, 1] * bx])
             out.append(np.column_stack([rot, dq]))
         return out[0], out[1]
 
 
-def blur(img: np.ndarray, sigma: float) -> np.ndarray:
-    if sigma < 1e-3:
-        return img
-    k = 2 * int(np.ceil(3.0 * max(sigma, 0.3))) + 1
-    return cv2.GaussianBlur(img, (k, k), sigma, borderType=cv2.BORDER_REPLICATE)
+@lru_cache(maxsize=256)
+def _discrete_gaussian(variance_px2: float) -> np.ndarray:
+    """1D kernel with exactly ``variance_px2`` (Lindeberg's discrete Gaussian, e^-t I_n(t)): smooth in the
+    variance down to 0 (a sampled Gaussian has much less variance than asked below ~0.5 px, none below ~0.2)."""
+    radius = int(np.ceil(4.0 * np.sqrt(variance_px2))) + 1
+    k = special.ive(np.arange(-radius, radius + 1), variance_px2)
+    return np.asarray(k / k.sum(), dtype=np.float32)
+
+
+def blur_samples(samples: np.ndarray, sigma_samples: float) -> np.ndarray:
+    """(n, m) samples blurred by a Gaussian of ``sigma_samples`` sample spacings (variance exactly sigma^2)."""
+    if sigma_samples <= 0.0:
+        return samples
+    k = _discrete_gaussian(round(float(sigma_samples) ** 2, 12))
+    return cv2.sepFilter2D(np.asarray(samples, dtype=np.float32), -1, k, k, borderType=cv2.BORDER_REPLICATE)

@@ -3,8 +3,10 @@
 Pooling corners (one PnP on the union of many frames' corners) averages the sensor noise
 of the corners, but not the corner detector's response to that noise: edge-fit corners are
 biased by noise itself (the flat parts of a noisy edge profile are not flat), by the same
-amount in every frame. That bias does not shrink with more frames. Averaging the frames'
-pixels first divides the noise, and so that bias, by ``sqrt(n)`` before any corner is fitted.
+amount in every frame. That bias does not shrink with more frames; in the YAM sim it grew in
+proportion to the noise (0.14 mm of camera position at 2.5 DN, 0.68 mm at 12 DN). Averaging
+the frames' pixels first divides the noise, and so that bias, by ``sqrt(n)`` before any corner
+is fitted.
 In the YAM sim (bench/bench_pool.py) this is the difference between pooling not helping at
 all and pooling beating the median single frame by ~2x.
 
@@ -28,8 +30,10 @@ from exocal.se3 import Array
 
 #: Margin [px] kept around a board's corners in each frame's patch (profiles reach ~3 px out).
 PATCH_MARGIN_PX = 12
-#: A frame joins the mean only when its corners are within this [px] (median) of the reference's.
+#: A frame joins the mean only when its corners are within this [px] (median) of the reference's,
+#: over at least MIN_COMMON_FRACTION of the reference's corners.
 MAX_CORNER_MOVE_PX = 0.5
+MIN_COMMON_FRACTION = 0.5
 
 
 @dataclass(frozen=True)
@@ -73,8 +77,9 @@ class MeanImageCorners:
 
 
 def _median_move_px(keys_a: np.ndarray, pts_a: Array, keys_b: np.ndarray, pts_b: Array) -> float:
+    """Median distance [px] of the corners ``b`` shares with ``a``; inf when it shares too few."""
     common, ia, ib = np.intersect1d(keys_a, keys_b, return_indices=True)
-    if len(common) == 0:
+    if len(common) == 0 or len(common) < MIN_COMMON_FRACTION * len(keys_a):
         return float("inf")
     return float(np.median(np.linalg.norm(pts_a[ia] - pts_b[ib], axis=1)))
 

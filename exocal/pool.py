@@ -44,7 +44,8 @@ WARN_SIGMA_MM = 3.0
 #: How frames are pooled (see :func:`pooled_solve`), best first.
 POOLINGS = ("photometric", "mean_image", "corner_union")
 #: Static per-corner localisation error [px, 1 sigma] that pooling frames cannot reduce, by pooling
-#: method (calibrated on the YAM sim, see the module docstring).
+#: method; "sharp": the mean image's corners when the photometric fit found the image sharp
+#: (calibrated on the YAM sim, see :mod:`exocal.pool_covariance`).
 STATIC_CORNER_PX = {"corner_union": 0.05, "mean_image": 0.05, "photometric": 0.005, "sharp": 0.0}
 #: A photometric pose that moves a corner further than this [px] from the corner PnP is not trusted.
 MAX_PHOTOMETRIC_SHIFT_PX = 1.0
@@ -140,7 +141,9 @@ class PooledPose:
     n_clusters: int
     labels: list[str]
     method: str = "corner_union"  # which pooling ran (see pooled_solve)
-    photometric: PhotometricFit | None = None  # the photometric fit, when method == "photometric"
+    photometric: PhotometricFit | None = None  # the photometric fit, when one ran (also when its blur was too small)
+    noise_model: str = "corners"  # the noise part of cov6: "corners" (cluster-robust) or "pixels" (photometric fit)
+    static_corner_px: float = 0.0  # the static floor used [px per corner]
 
 
 def _mean_image_points(
@@ -208,7 +211,7 @@ def pooled_solve(
         if fit is not None and fit.blur_px >= PHOTOMETRIC_MIN_BLUR_PX:
             T, method = fit.T_board_in_cam, "photometric"
             residuals = img - project(obj, T, Km, d)
-    if method == "photometric" and fit is not None:
+    if method == "photometric" and fit is not None:  # (fit is not None: for the type checker)
         cov_ind = cov_noise = fit.cov6
     else:
         cov_ind = pnp_covariance(T, obj, Km, d, residuals)
@@ -231,6 +234,8 @@ def pooled_solve(
         labels=labels,
         method=method,
         photometric=fit,
+        noise_model="pixels" if method == "photometric" else "corners",
+        static_corner_px=floor,
     )
 
 

@@ -243,8 +243,9 @@ class PoolPnpResult(Strict):
     median_marker_px: float | None = None
     uncertainty_method: str | None = None
     uncertainty_independent: PoseSigma | None = None
-    #: "mean_image" (corners re-fitted on the pooled frames' mean image) or "corner_union"
-    pooling_method: str | None = None
+    #: which pooling ran: "photometric" (the rendered board fitted to the pooled frames' mean image),
+    #: "mean_image" (corners re-fitted on that mean image) or "corner_union" (one PnP on all frames' corners)
+    pooling_method: Literal["photometric", "mean_image", "corner_union"] | None = None
 
 
 class BimanualResult(Strict):

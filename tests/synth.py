@@ -90,10 +90,17 @@ def observations(scene: Scene, rng: np.random.Generator, noise_px: float = 0.15)
 
 
 def board_image_in_camera(
-    spec: BoardSpec, T_board_in_cam: np.ndarray, K: np.ndarray, size=SIZE, scale: float = 1.0, ss: int = 4
+    spec: BoardSpec,
+    T_board_in_cam: np.ndarray,
+    K: np.ndarray,
+    size=SIZE,
+    scale: float = 1.0,
+    ss: int = 4,
+    lens_blur_px: float = 0.0,
 ) -> np.ndarray:
     """BGR image of the board (white quiet zone, grey background) seen by a pinhole camera: a homography warp,
-    ``ss`` x supersampled then box-filtered down (each pixel integrates the print over its area)."""
+    ``ss`` x supersampled, blurred by a Gaussian lens of ``lens_blur_px`` [px] at that resolution, then
+    box-filtered down (each pixel integrates the light over its area)."""
     px_per_m = 200.0 / spec.marker_length_m  # 200 px markers: whole cells (8) and whole separation px
     quiet = 0.2  # quiet zone: fraction of the marker length on every side
     core = boards.board_image(spec, px_per_m)
@@ -115,7 +122,9 @@ def board_image_in_camera(
         borderMode=cv2.BORDER_CONSTANT,
         borderValue=110,
     )
-    out = cv2.resize(big, size, interpolation=cv2.INTER_AREA)
+    if lens_blur_px > 0:
+        big = cv2.GaussianBlur(big.astype(np.float32), (0, 0), lens_blur_px * ss)
+    out = np.clip(np.rint(cv2.resize(big, size, interpolation=cv2.INTER_AREA)), 0, 255).astype(np.uint8)
     return cv2.cvtColor(out, cv2.COLOR_GRAY2BGR)
 
 

@@ -7,7 +7,7 @@ import pytest
 from synth import K_TRUE, board_image_in_camera
 
 from exocal import boards, se3
-from exocal.board_render import BoardRenderer, board_texture
+from exocal.board_render import SUPERSAMPLE, BoardRenderer, blur_samples, board_texture
 
 SPEC = boards.load_board("coarse-3x3-arm1")
 T_BOARD_IN_CAM = se3.make_T(se3.rpy_to_R([np.pi - 0.55, 0.05, 0.2]), [0.05, -0.02, 1.2])
@@ -36,7 +36,7 @@ def test_render_agrees_with_an_independent_warp_render() -> None:
     y0, x0 = ORIGIN[1], ORIGIN[0]
     crop = ref[y0 : y0 + SHAPE[0], x0 : x0 + SHAPE[1]]
     r = BoardRenderer(SPEC, ORIGIN, SHAPE, K_TRUE, np.zeros(5))
-    model = r.sharp(T_BOARD_IN_CAM) * 255.0
+    model = r.render(T_BOARD_IN_CAM) * 255.0
     # compare over the marker area and a separation's width around it (the warp render's white margin is narrower)
     bx, by = r.board_xy(T_BOARD_IN_CAM, r.cx, r.cy)
     w_m, h_m = boards.extent_m(SPEC)
@@ -45,14 +45,28 @@ def test_render_agrees_with_an_independent_warp_render() -> None:
     assert np.sqrt(np.mean((model - crop)[on_board] ** 2)) < RENDER_RMS_TOL_DN
 
 
-def test_sharp_gradient_matches_shifted_renders() -> None:
-    gx, gy = BoardRenderer(SPEC, ORIGIN, SHAPE, K_TRUE, np.zeros(5)).sharp_gradient(T_BOARD_IN_CAM)
-    e = 0.05  # [px]: moving the principal point by +e moves the image content by +e
-    for g, axis in ((gx, 0), (gy, 1)):
-        Kp, Km = K_TRUE.copy(), K_TRUE.copy()
-        Kp[axis, 2] += e
-        Km[axis, 2] -= e
-        plus = BoardRenderer(SPEC, ORIGIN, SHAPE, Kp, np.zeros(5)).sharp(T_BOARD_IN_CAM)
-        minus = BoardRenderer(SPEC, ORIGIN, SHAPE, Km, np.zeros(5)).sharp(T_BOARD_IN_CAM)
-        numeric = (minus - plus) / (2 * e)  # content at x comes from x - e: d/dx = -d/de
-        assert np.linalg.norm(g - numeric) < GRADIENT_REL_TOL * np.linalg.norm(numeric), axis
+def test_gradient_matches_shifted_renders() -> None:
+    # d model / d (normalised content position): moving the principal point by +e px moves the content by
+    # +e px, i.e. by e / f in normalised coordinates
+    for blur_px in (0.0, 0.5):
+        gx, gy = BoardRenderer(SPEC, ORIGIN, SHAPE, K_TRUE, np.zeros(5)).render_gradient(T_BOARD_IN_CAM, blur_px)
+        e = 0.05
+        for g, axis in ((gx, 0), (gy, 1)):
+            Kp, Km = K_TRUE.copy(), K_TRUE.copy()
+            Kp[axis, 2] += e
+            Km[axis, 2] -= e
+            plus = BoardRenderer(SPEC, ORIGIN, SHAPE, Kp, np.zeros(5)).render(T_BOARD_IN_CAM, blur_px)
+            minus = BoardRenderer(SPEC, ORIGIN, SHAPE, Km, np.zeros(5)).render(T_BOARD_IN_CAM, blur_px)
+            numeric = (minus - plus) / (2 * e / K_TRUE[axis, axis])  # content at n came from n - e / f
+            assert np.linalg.norm(g - numeric) < GRADIENT_REL_TOL * np.linalg.norm(numeric), (blur_px, axis)
+
+
+def test_blur_has_the_variance_asked_for_even_below_a_pixel() -> None:
+    r = BoardRenderer(SPEC, ORIGIN, SHAPE, K_TRUE, np.zeros(5))
+    impulse = np.zeros((SHAPE[0] * SUPERSAMPLE, SHAPE[1] * SUPERSAMPLE), dtype=np.float32)
+    impulse[impulse.shape[0] // 2, impulse.shape[1] // 2] = 1.0
+    x = (np.arange(impulse.shape[1]) - impulse.shape[1] // 2) / SUPERSAMPLE  # [px]
+    for sigma in (0.1, 0.3, 0.7):
+        row = blur_samples(impulse, sigma * SUPERSAMPLE).sum(axis=0)
+        assert np.sum(row * x**2) / np.sum(row) == pytest.approx(sigma**2, rel=1e-3)
+    assert r.pixels(impulse, 0.0).sum() == pytest.approx(1.0 / SUPERSAMPLE**2, rel=1e-5)  # area mean keeps energy

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 import pytest
 from synth import K_TRUE, board_image_in_camera
 
-from exocal import boards, pool, se3
+from exocal import boards, photometric, pool, se3
 from exocal.detect import detect_boards, to_gray
 from exocal.mean_image import PATCH_MARGIN_PX, crop_patch, mean_image_corners
 from exocal.pool import FrameEstimate, estimate_frame, pooled_solve
@@ -25,8 +24,8 @@ N_FRAMES = 10
 MIN_GAIN = 1.3
 
 
-def clean_image(T_board_in_cam: np.ndarray = T_BOARD_IN_CAM) -> np.ndarray:
-    img = board_image_in_camera(SPEC, T_board_in_cam, K_TRUE).astype(np.float32)
+def clean_image(T_board_in_cam: np.ndarray = T_BOARD_IN_CAM, lens_blur_px: float = 0.0) -> np.ndarray:
+    img = board_image_in_camera(SPEC, T_board_in_cam, K_TRUE, lens_blur_px=lens_blur_px).astype(np.float32)
     return BLACK_DN + img * (1.0 - BLACK_DN / 255.0)
 
 
@@ -101,23 +100,33 @@ def test_no_mean_without_two_agreeing_frames_or_patches(frames: list[FrameEstima
         assert pooled_solve(frames[:1], K_TRUE, DIST, pooling).method == "corner_union"
 
 
-def test_photometric_pooling_removes_the_blur_bias_of_edge_corners() -> None:
-    # a 0.5 px lens blur lets neighbouring edges into the corner fits: a bias every frame shares
-    blurred = cv2.GaussianBlur(clean_image(), (0, 0), 0.5)
-    fs = noisy_frames(np.random.default_rng(2), blurred, 6)
-    photo = pooled_solve(fs, K_TRUE, DIST, "photometric")
-    mean = pooled_solve(fs, K_TRUE, DIST, "mean_image")
-    assert photo.method == "photometric" and photo.photometric is not None
-    assert photo.photometric.blur_px == pytest.approx(0.5, abs=0.1)
+@pytest.fixture(scope="module")
+def blurred_frames() -> list[FrameEstimate]:
+    # a 0.6 px lens blur lets neighbouring edges into the corner fits: a bias every frame shares
+    return noisy_frames(np.random.default_rng(2), clean_image(lens_blur_px=0.6), 6)
+
+
+def test_photometric_pooling_removes_the_blur_bias_of_edge_corners(blurred_frames: list[FrameEstimate]) -> None:
+    photo = pooled_solve(blurred_frames, K_TRUE, DIST, "photometric")
+    mean = pooled_solve(blurred_frames, K_TRUE, DIST, "mean_image")
+    assert photo.method == "photometric" and photo.photometric is not None and photo.noise_model == "pixels"
+    assert photo.photometric.blur_px == pytest.approx(0.6, abs=0.1)
+    assert photo.static_corner_px == pool.STATIC_CORNER_PX["photometric"]
     assert cam_err_mm(photo.T_board_in_cam) < 0.3 * cam_err_mm(mean.T_board_in_cam)
 
 
-def test_photometric_pose_that_strays_from_the_corners_is_not_used(
-    frames: list[FrameEstimate], monkeypatch: pytest.MonkeyPatch
+def test_photometric_pose_that_strays_or_does_not_converge_is_not_used(
+    blurred_frames: list[FrameEstimate], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setattr(pool, "MAX_PHOTOMETRIC_SHIFT_PX", 0.0)
-    res = pooled_solve(frames, K_TRUE, DIST, "photometric")
-    assert res.method == "mean_image" and res.photometric is None
+    with monkeypatch.context() as m:
+        m.setattr(pool, "MAX_PHOTOMETRIC_SHIFT_PX", 0.0)
+        res = pooled_solve(blurred_frames, K_TRUE, DIST, "photometric")
+        assert res.method == "mean_image" and res.photometric is None
+    with monkeypatch.context() as m:
+        m.setattr(photometric, "MAX_ITERATIONS", 0)
+        res = pooled_solve(blurred_frames, K_TRUE, DIST, "photometric")
+        assert res.method == "mean_image" and res.photometric is None
+        assert res.static_corner_px == pool.STATIC_CORNER_PX["mean_image"] and res.noise_model == "corners"
 
 
 def test_sharp_images_keep_the_mean_image_corners(frames: list[FrameEstimate]) -> None:

@@ -17,22 +17,29 @@ SPEC = boards.load_board("coarse-3x3-arm1")
 T_BOARD_IN_CAM = se3.make_T(se3.rpy_to_R([np.pi - 0.55, 0.05, 0.2]), [0.05, -0.02, 1.2])
 BLACK_DN = 20.0
 LENS_BLUR_PX = 0.6
-#: Camera position error [mm] of the photometric pose on a noise-free blurred render (measured 0.019 mm;
-#: edge-fit corners + PnP: 0.47 mm, biased by the neighbouring edges).
-PHOTOMETRIC_CAM_TOL_MM = 0.08
-#: The same with lens distortion, rendered by resampling the ideal image (measured 0.16 mm, edge corners 0.54 mm;
-#: the resampling itself is not quite the model's blur). Ignoring the distortion costs far more.
-DISTORTED_CAM_TOL_MM = 0.25
+#: Camera position error [mm] of the photometric pose on a noise-free render through a 0.6 px lens (measured
+#: 0.006 mm; edge-fit corners + PnP: 0.43 mm, biased by the neighbouring edges).
+PHOTOMETRIC_CAM_TOL_MM = 0.03
+#: The same with a lens (0.4 px) and a pixel-level spread after the pixels ([0.2, 0.6, 0.2], like demosaicing):
+#: measured 0.029 mm (edge corners 0.87 mm).
+MIXED_BLUR_CAM_TOL_MM = 0.1
+#: The same with lens distortion, the distorted image made by resampling the ideal one (measured 0.07 mm, edge
+#: corners 0.44 mm; the resampling itself is not quite the model's blur). Ignoring the distortion: 74 mm.
+DISTORTED_CAM_TOL_MM = 0.2
 BLUR_TOL_PX = 0.05
-#: Largest relative error of an analytic Jacobian column against central differences (measured 5-9 %:
-#: the image motion is taken at pixel centres).
-JACOBIAN_REL_TOL = 0.15
+#: Largest relative error of an analytic Jacobian column against central differences (measured 1.7-5 % for the
+#: pose, the image motion being taken at pixel centres; the blur columns are finite differences themselves).
+JACOBIAN_REL_TOL = 0.1
 
 
-def render(T_board_in_cam: np.ndarray = T_BOARD_IN_CAM, blur_px: float = LENS_BLUR_PX) -> np.ndarray:
-    img = board_image_in_camera(SPEC, T_board_in_cam, K_TRUE).astype(np.float32)
-    if blur_px > 0:
-        img = cv2.GaussianBlur(img, (0, 0), blur_px)
+def render(
+    T_board_in_cam: np.ndarray = T_BOARD_IN_CAM, lens_blur_px: float = LENS_BLUR_PX, spread: float = 0.0
+) -> np.ndarray:
+    """The board through a Gaussian lens (before the pixels integrate) and a 3-tap pixel-level spread (after)."""
+    img = board_image_in_camera(SPEC, T_board_in_cam, K_TRUE, lens_blur_px=lens_blur_px).astype(np.float32)
+    if spread > 0:
+        k = np.array([spread, 1.0 - 2.0 * spread, spread], dtype=np.float32)
+        img = cv2.sepFilter2D(img, -1, k, k, borderType=cv2.BORDER_REPLICATE)
     return np.clip(np.rint(BLACK_DN + img * (1.0 - BLACK_DN / 255.0)), 0, 255).astype(np.uint8)
 
 
@@ -58,9 +65,24 @@ def test_recovers_pose_and_blur_where_edge_corners_are_biased(blurred: tuple[np.
     assert fit.converged
     assert cam_err_mm(fit.T_board_in_cam) < PHOTOMETRIC_CAM_TOL_MM
     assert cam_err_mm(fit.T_board_in_cam) < 0.25 * cam_err_mm(T0)
-    assert fit.blur_px == pytest.approx(LENS_BLUR_PX, abs=BLUR_TOL_PX)
+    assert fit.lens_blur_px == pytest.approx(LENS_BLUR_PX, abs=BLUR_TOL_PX) and fit.pixel_spread < 0.02
     assert fit.rms_dn < 3.0 and fit.n_pixels > 5000
     assert np.all(np.isfinite(fit.cov6)) and np.all(np.linalg.eigvalsh(fit.cov6) > 0)
+
+
+def test_lens_and_pixel_level_blur_are_told_apart() -> None:
+    T0, patch = edge_start(render(lens_blur_px=0.4, spread=0.2))
+    fit = fit_board_pose(patch.gray, patch.origin_px, T0, K_TRUE, np.zeros(5), SPEC)
+    assert fit.converged and cam_err_mm(fit.T_board_in_cam) < MIXED_BLUR_CAM_TOL_MM
+    assert fit.lens_blur_px == pytest.approx(0.4, abs=BLUR_TOL_PX) and fit.pixel_spread == pytest.approx(0.2, abs=0.02)
+    assert fit.blur_px == pytest.approx(np.sqrt(0.4**2 + 2 * 0.2), abs=BLUR_TOL_PX)
+
+
+def test_a_fit_that_cannot_start_is_not_converged(blurred: tuple[np.ndarray, Patch]) -> None:
+    T0, patch = blurred
+    fit = fit_board_pose(patch.gray, patch.origin_px, T0, K_TRUE, np.zeros(5), SPEC, max_iterations=0)
+    assert not fit.converged and fit.iterations == 0
+    np.testing.assert_array_equal(fit.T_board_in_cam, T0)
 
 
 def test_converges_from_a_start_a_pixel_off(blurred: tuple[np.ndarray, Patch]) -> None:
@@ -73,17 +95,19 @@ def test_converges_from_a_start_a_pixel_off(blurred: tuple[np.ndarray, Patch]) -
 def test_pose_jacobian_matches_finite_differences(blurred: tuple[np.ndarray, Patch]) -> None:
     _, patch = blurred
     problem = _Problem(patch.gray.astype(float), patch.origin_px, T_BOARD_IN_CAM, K_TRUE, np.zeros(5), SPEC)
-    ev = problem.evaluate(T_BOARD_IN_CAM, LENS_BLUR_PX)
-    J = problem.jacobian(T_BOARD_IN_CAM, LENS_BLUR_PX, ev)
+    blur = np.array([LENS_BLUR_PX**2, 0.05])  # [lens variance px^2, pixel spread]
+    ev = problem.evaluate(T_BOARD_IN_CAM, blur)
+    J = problem.jacobian(T_BOARD_IN_CAM, blur, ev)
 
-    def predicted(x: np.ndarray) -> np.ndarray:  # the model at fixed gain/offset; x: [rot, pos, blur variance]
+    def predicted(x: np.ndarray) -> np.ndarray:  # the model at fixed gain/offset; x: [rot, pos, blur]
         T = se3.make_T(T_BOARD_IN_CAM[:3, :3] @ se3.rotvec_to_R(x[:3]), T_BOARD_IN_CAM[:3, 3] + x[3:6])
-        m = problem.evaluate(T, np.sqrt(LENS_BLUR_PX**2 + x[6])).model[problem.mask]
+        m = problem.evaluate(T, blur + x[6:]).model[problem.mask]
         return problem._design(m) @ ev.coef
 
-    steps = [1e-5] * 3 + [1e-6] * 3 + [1e-3]
+    # steps large enough that cv2.remap's 1/32-texel position rounding does not dominate the differences
+    steps = [1e-3] * 3 + [3e-5] * 3 + [1e-3, 1e-3]
     for k, h in enumerate(steps):
-        dx = np.zeros(7)
+        dx = np.zeros(8)
         dx[k] = h
         numeric = (predicted(dx) - predicted(-dx)) / (2 * h)
         # the gain/offset are re-solved in every evaluation: J is projected off their columns

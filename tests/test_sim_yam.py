@@ -14,8 +14,8 @@ from exocal.cli import app
 from exocal.station import load_station
 
 STATION = Path(__file__).resolve().parent.parent / "examples" / "station_bimanual.json"
-#: Measured in this scene (3 frames, photometric pooling): 0.08-0.12 mm / 0.005 deg per arm, 0.03 mm between
-#: the bases (edge-fit corners alone: ~0.9 mm, biased by the 0.5 px lens blur).
+#: Measured in this scene (3 frames, photometric pooling): 0.09-0.13 mm / 0.004-0.006 deg per arm, 0.02 mm
+#: between the bases (the mean image's edge-fit corners alone: 0.34-0.38 mm, biased by the 0.5 px lens blur).
 ARM_POS_TOL_MM = 0.4
 ARM_ROT_TOL_DEG = 0.02
 BASES_POS_TOL_MM = 0.3

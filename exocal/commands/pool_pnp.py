@@ -28,14 +28,17 @@ POOLING_LABELS = {
 }
 
 
-def uncertainty_method(pooling: str) -> str:
-    from exocal.pool import STATIC_CORNER_PX
-
-    return (
-        "cluster-robust sandwich covariance of the pooled corners at the pooled pose, one cluster per physical "
-        "corner (errors of a corner may repeat across frames of the static scene), floored by the independent-corner "
-        f"covariance, plus a static floor of {STATIC_CORNER_PX[pooling]:g} px per corner that pooling cannot reduce"
-    )
+def uncertainty_method(pooled: Any) -> str:
+    """How the reported 1-sigma of a :class:`exocal.pool.PooledPose` was made (written to pool_pnp.json)."""
+    if pooled.noise_model == "pixels":
+        noise = "s^2 (J^T J)^-1 of the photometric fit to the mean image's pixels (pose block, blur included)"
+    else:
+        noise = (
+            "cluster-robust sandwich covariance of the pooled corners at the pooled pose, one cluster per physical "
+            "corner (errors of a corner may repeat across frames of the static scene), floored by the "
+            "independent-corner covariance"
+        )
+    return f"{noise}, plus a static floor of {pooled.static_corner_px:g} px per corner that pooling cannot reduce"
 
 
 @dataclass
@@ -198,7 +201,7 @@ def result_model(inputs: Inputs, tracker: Tracker, arm: StationArm, res: ArmPool
         mirror_x=arm.mirror_x,
         T_board_in_cam=res.pooled.T_board_in_cam.tolist(),
         median_marker_px=pooler.median_marker_px,
-        uncertainty_method=uncertainty_method(res.pooled.method),
+        uncertainty_method=uncertainty_method(res.pooled),
         uncertainty_independent=sigma_model(res.sigma_independent),
     )
 
@@ -295,6 +298,11 @@ def report(results: dict[str, PoolPnpResult], out: Path) -> None:
 
 
 def new_tracker(inputs: Inputs, history: int, options: PoolOptions) -> Tracker:
+    if options.pooling != "corner_union" and not options.keeps_patches:
+        warn(
+            f"--pooling {options.pooling} re-fits edge corners on the mean image and needs --corner-refine edge: "
+            f"with --corner-refine {options.corner_refine} the frames' corners are pooled (corner_union)"
+        )
     K, dist = np.asarray(inputs.intrinsics.K), np.asarray(inputs.intrinsics.dist)
     poolers = {a.name: ArmPooler(a.T_board_in_base, K, dist, history, pooling=options.pooling) for a in inputs.arms}
     return Tracker(poolers, options=options)

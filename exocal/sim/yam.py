@@ -162,10 +162,11 @@ class YamScene:
             self._renderer = mujoco.Renderer(self.model, height=h, width=w)
             self._renderer.update_scene(self.data, camera=CAMERA_NAME)
             rgb = self._renderer.render()
+            if self.lens_blur_px > 0.0:  # the lens blurs the light before the pixels integrate it
+                rgb = cv2.GaussianBlur(rgb.astype(np.float32), (0, 0), self.lens_blur_px * self.supersample)
             if self.supersample > 1:
                 rgb = cv2.resize(rgb, self.camera.image_size, interpolation=cv2.INTER_AREA)
-            if self.lens_blur_px > 0.0:
-                rgb = cv2.GaussianBlur(rgb, (0, 0), self.lens_blur_px)
+            rgb = np.clip(np.rint(rgb), 0, 255).astype(np.uint8)
             self._clean = np.ascontiguousarray(rgb[:, :, ::-1])
             self._renderer.close()
             self._renderer = None
