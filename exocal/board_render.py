@@ -9,6 +9,10 @@ asked for, so the fitted blur means what it says even well below a pixel, and th
 smoothly with it down to none. :meth:`BoardRenderer.gradient_samples` is the image gradient of
 the print (chained through the texture's own slopes), for Jacobians. Used by
 :mod:`exocal.photometric`.
+
+``cv2.remap`` rounds sample positions to 1/32 texel (~1/100 px here): a dither that averages
+out over the ~10^5 samples of a board, but it makes the model piecewise constant below that
+scale (finite differences need steps above it).
 """
 
 from __future__ import annotations
