@@ -9,7 +9,7 @@ import numpy as np
 import typer
 
 from exocal import __version__, se3
-from exocal.commands.pool_pnp import (
+from exocal.commands.pool_inputs import (
     CameraName,
     CornerRefine,
     History,
@@ -23,14 +23,10 @@ from exocal.commands.pool_pnp import (
     SimFrames,
     Source,
     Tracker,
-    arm_table,
-    intrinsics_source,
-    overlay_writer,
     prepare,
-    raiden_camera_for,
-    result_model,
     run_batch,
 )
+from exocal.commands.pool_pnp import arm_table, intrinsics_source, overlay_writer, raiden_camera_for, result_model
 from exocal.errors import SolveError
 from exocal.pool import ArmPoolResult
 from exocal.schema import BimanualResult, PoolPnpResult

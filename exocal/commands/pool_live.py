@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from exocal.commands.pool_pnp import Inputs, PoolOptions, Tracker, new_tracker
+from exocal.commands.pool_inputs import Inputs, PoolOptions, Tracker, new_tracker
 from exocal.pool import ArmPoolResult
 from exocal.ui import console, warn
 
