@@ -53,11 +53,11 @@ def run_variant(
         det_times = []
         for label, img in scene.frames(frames, rng, noise_dn=noise_dn):
             t0 = time.perf_counter()
-            obs = detect_boards(img, station.boards, corner_refine=corners)
+            gray = to_gray(img)  # once, as exocal's per-frame loop does (timed with the detection)
+            obs = detect_boards(gray, station.boards, corner_refine=corners)
             det_times.append(time.perf_counter() - t0)
-            gray = to_gray(img) if corners == "edge" else None
             for n, o in obs.items():
-                poolers[n].add(label, o, gray)
+                poolers[n].add(label, o, gray if corners == "edge" else None)
         for n, p in poolers.items():
             arm: StationArm = station.arms[n]
             truth = scene.truth.T_cam_in_base(n)

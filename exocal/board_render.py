@@ -67,6 +67,14 @@ def homography(T_board_in_cam: Array) -> Array:
     return np.column_stack([T_board_in_cam[:3, 0], T_board_in_cam[:3, 1], T_board_in_cam[:3, 3]])
 
 
+def _on_plane(H_ray_to_board: np.ndarray, nx: np.ndarray, ny: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Board-plane (x, y) [m] where the rays ``(nx, ny)`` meet it, and 1 / w (the homogeneous scale), through
+    the (3, 3) inverse of :func:`homography` (its dtype sets the arithmetic's)."""
+    H = H_ray_to_board
+    iw = 1.0 / (H[2, 0] * nx + H[2, 1] * ny + H[2, 2])
+    return (H[0, 0] * nx + H[0, 1] * ny + H[0, 2]) * iw, (H[1, 0] * nx + H[1, 1] * ny + H[1, 2]) * iw, iw
+
+
 class BoardRenderer:
     """Renders the board into a patch for a pose and blur; the sample grid is fixed."""
 
@@ -102,9 +110,8 @@ class BoardRenderer:
     @staticmethod
     def board_xy(T_board_in_cam: Array, nx: Array, ny: Array) -> tuple[Array, Array]:
         """Board-plane (x, y) [m] seen along normalised camera coordinates ``(nx, ny)``."""
-        H = np.linalg.inv(homography(T_board_in_cam))
-        w = H[2, 0] * nx + H[2, 1] * ny + H[2, 2]
-        return (H[0, 0] * nx + H[0, 1] * ny + H[0, 2]) / w, (H[1, 0] * nx + H[1, 1] * ny + H[1, 2]) / w
+        bx, by, _ = _on_plane(np.linalg.inv(homography(T_board_in_cam)), nx, ny)
+        return bx, by
 
     def _texture(self, T_board_in_cam: Array) -> np.ndarray:
         """The pre-filtered print (made on first use: texels one sample apart at the board's distance)."""
@@ -135,10 +142,8 @@ class BoardRenderer:
     def samples(self, T_board_in_cam: Array) -> np.ndarray:
         """(h s, w s) float32 print (0 black .. 1 white) at every sample."""
         tex = self._texture(T_board_in_cam)
-        H = np.linalg.inv(homography(T_board_in_cam)).astype(np.float32)
-        nx, ny = self.nx32, self.ny32
-        iw = 1.0 / (H[2, 0] * nx + H[2, 1] * ny + H[2, 2])
-        u, v = self._texel((H[0, 0] * nx + H[0, 1] * ny + H[0, 2]) * iw, (H[1, 0] * nx + H[1, 1] * ny + H[1, 2]) * iw)
+        bx, by, _ = _on_plane(np.linalg.inv(homography(T_board_in_cam)).astype(np.float32), self.nx32, self.ny32)
+        u, v = self._texel(bx, by)
         return np.asarray(cv2.remap(tex, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE))
 
     def gradient_samples(self, T_board_in_cam: Array) -> tuple[np.ndarray, np.ndarray]:
@@ -148,10 +153,7 @@ class BoardRenderer:
         they give the model's pose derivative, lens distortion included."""
         self._texture(T_board_in_cam)
         H = np.linalg.inv(homography(T_board_in_cam)).astype(np.float32)
-        nx, ny = self.nx32, self.ny32
-        iw = 1.0 / (H[2, 0] * nx + H[2, 1] * ny + H[2, 2])
-        bx = (H[0, 0] * nx + H[0, 1] * ny + H[0, 2]) * iw
-        by = (H[1, 0] * nx + H[1, 1] * ny + H[1, 2]) * iw
+        bx, by, iw = _on_plane(H, self.nx32, self.ny32)
         u, v = self._texel(bx, by)
         a, b = np.float32(self.A[0, 0]), np.float32(self.A[1, 1])
         gu = cv2.remap(self.tex_du, u - 0.5, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE) * a  # d tex / d bx

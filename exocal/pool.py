@@ -1,8 +1,7 @@
 """Pooled PnP over many frames of a static scene (fiducial exoskeleton base boards).
 
 Each frame gets its own PnP (residual in px). A bounded :class:`PoseHistory` keeps the
-latest frames; the ``top_k`` lowest-residual ones are pooled into ONE PnP on the union of
-their corners (IPPE + LM, :func:`exocal.pnp.solve_pnp`).
+latest frames; the ``top_k`` lowest-residual ones are pooled into ONE board pose.
 
 How frames are pooled (``pooling``, :func:`pooled_solve`), best first:
 
@@ -110,9 +109,9 @@ def pooled_solve(
     ``pooling`` (see :data:`POOLINGS`): ``corner_union`` is one PnP (IPPE + LM) on the union of the
     frames' corners; ``mean_image`` one PnP on the corners re-fitted on the frames' mean image
     (:mod:`exocal.mean_image`); ``photometric`` refines that pose by fitting the rendered board to
-    the mean image (:mod:`exocal.photometric`). Each falls back to the one before it when it cannot
-    run (no image patches kept, frames that disagree, a photometric fit that did not converge):
-    :attr:`PooledPose.method` says which ran.
+    the mean image (:mod:`exocal.photometric`). Each falls back to the next in :data:`POOLINGS` when
+    it cannot run (no image patches kept, frames that disagree, a photometric fit that did not
+    converge or found too little blur to be worth it): :attr:`PooledPose.method` says which ran.
     """
     if pooling not in POOLINGS:
         raise SolveError(f"unknown pooling '{pooling}': expected one of {', '.join(POOLINGS)}")
@@ -132,7 +131,7 @@ def pooled_solve(
     T, residuals, fit = res.T_board_in_cam, res.residuals_px, None
     if mean is not None and pooling == "photometric":
         board = next(f.patch.board for f in frames if f.patch is not None)
-        fit = _photometric(mean[0], board, res, Km, d)
+        fit = _photometric(mi, board, res, Km, d)
         if fit is not None and fit.blur_px >= PHOTOMETRIC_MIN_BLUR_PX:
             T, method = fit.T_board_in_cam, "photometric"
             residuals = img - project(obj, T, Km, d)

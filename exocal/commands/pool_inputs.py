@@ -89,11 +89,11 @@ class Tracker:
         check_image_size(image, inputs.intrinsics, label, inputs.intrinsics_where)
         self.n_frames += 1
         specs = {a.name: a.board for a in inputs.arms}
-        obs = detect_boards(image, specs, corner_refine=self.options.corner_refine)
-        gray = to_gray(image) if self.options.keeps_patches else None
+        gray = to_gray(image)  # once: detection and the mean-image patches both work on it
+        obs = detect_boards(gray, specs, corner_refine=self.options.corner_refine)
         out = {}
         for name, pooler in self.poolers.items():
-            est = pooler.add(label, obs[name], gray)
+            est = pooler.add(label, obs[name], gray if self.options.keeps_patches else None)
             out[name] = est
             if est is not None and (name not in self.best or est.rms_px < self.best[name][0]):
                 self.best[name] = (est.rms_px, image, est)
