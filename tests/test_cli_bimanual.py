@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_cli_pool_pnp import STATION, make_folder, truth_cam_in_base
+from test_cli_pool_pnp import STATION, edited_station, make_folder, truth_cam_in_base
 from test_sources import write_intrinsics
 from typer.testing import CliRunner
 
@@ -86,21 +86,17 @@ def test_no_board_at_all_fails_even_with_allow_partial(tmp_path: Path) -> None:
 
 
 def test_station_must_have_a_left_and_a_right_arm(both_dir: Path, tmp_path: Path) -> None:
-    st = json.loads(STATION.read_text())
-    st["arms"][0]["side"] = "left"
-    (tmp_path / "st.json").write_text(json.dumps(st))
+    st = edited_station(tmp_path, lambda s: s["arms"][0].update(side="left"))
     out = tmp_path / "out"
-    r = run("bimanual", both_dir, "--station", tmp_path / "st.json", "--intrinsics",
+    r = run("bimanual", both_dir, "--station", st, "--intrinsics",
             write_intrinsics(tmp_path / "i.json"), "--out", out)  # fmt: skip
     assert r.exit_code == 1 and "one with side 'left' and one with side 'right'" in r.output and not out.exists()
 
 
 def test_overlapping_ids_refused_before_any_frame(both_dir: Path, tmp_path: Path) -> None:
-    st = json.loads(STATION.read_text())
-    st["arms"][1]["board"] = "coarse-3x3-arm1"
-    (tmp_path / "st.json").write_text(json.dumps(st))
+    st = edited_station(tmp_path, lambda s: s["arms"][1].update(board="coarse-3x3-arm1"))
     out = tmp_path / "out"
-    r = run("bimanual", both_dir, "--station", tmp_path / "st.json", "--intrinsics",
+    r = run("bimanual", both_dir, "--station", st, "--intrinsics",
             write_intrinsics(tmp_path / "i.json"), "--out", out)  # fmt: skip
     assert r.exit_code == 1 and "217..225" in r.output and "arm1" in r.output and "arm2" in r.output
     assert not out.exists()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import cv2
@@ -31,6 +32,15 @@ def truth_cam_in_base(arm: str) -> np.ndarray:
 
     T_board_in_cam = T_ARM1_BOARD_IN_CAM if arm == "arm1" else T_ARM2_BOARD_IN_CAM
     return load_station(STATION).arm(arm).T_board_in_base @ se3.invert(T_board_in_cam)
+
+
+def edited_station(tmp_path: Path, edit: Callable[[dict], object]) -> Path:
+    """The example station with ``edit`` applied to its JSON, written to ``tmp_path/st.json``."""
+    st = json.loads(STATION.read_text())
+    edit(st)
+    path = tmp_path / "st.json"
+    path.write_text(json.dumps(st))
+    return path
 
 
 def make_folder(path: Path, n: int = 4, arms: tuple[str, ...] = ("arm1", "arm2"), seed: int = 0) -> Path:
@@ -104,11 +114,9 @@ def test_unknown_arm_lists_valid_ones(frames_dir: Path, tmp_path: Path) -> None:
 
 
 def test_overlapping_station_ids_refused(frames_dir: Path, tmp_path: Path) -> None:
-    st = json.loads(STATION.read_text())
-    st["arms"][0]["board"] = "even-larger-4x4"
-    (tmp_path / "st.json").write_text(json.dumps(st))
+    st = edited_station(tmp_path, lambda s: s["arms"][0].update(board="even-larger-4x4"))
     out = tmp_path / "out"
-    r = run("pool-pnp", frames_dir, "--station", tmp_path / "st.json", "--arm", "arm1", "--intrinsics",
+    r = run("pool-pnp", frames_dir, "--station", st, "--arm", "arm1", "--intrinsics",
             write_intrinsics(tmp_path / "i.json"), "--out", out)  # fmt: skip
     assert r.exit_code == 1, r.output
     assert "even-larger-4x4" in r.output and "coarse-3x3-arm2" in r.output and "226..234" in r.output
