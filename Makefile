@@ -42,6 +42,7 @@ check: $(BIN)/.installed
 	$(BIN)/ruff check exocal tests bench
 	$(BIN)/ruff format --check exocal tests bench
 	$(BIN)/mypy exocal
+	$(BIN)/lint-imports
 
 bench: sysdeps $(BIN)/.installed
 	$(BIN)/python -m bench.run

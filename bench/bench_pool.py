@@ -24,12 +24,12 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from exocal import se3
-from exocal.detect import detect_boards, to_gray
-from exocal.pool import POOLINGS, ArmPooler
-from exocal.pool_covariance import cam_in_base_cov
-from exocal.station import Station, StationArm, load_station
-from exocal.uncertainty import sigma_from_cov
+from exocal.baseboard.covariance import cam_in_base_cov
+from exocal.baseboard.pooled import POOLINGS, ArmPooler
+from exocal.baseboard.station import Station, StationArm, load_station
+from exocal.estimation.uncertainty import sigma_from_cov
+from exocal.geometry import se3
+from exocal.vision.detect import detect_boards, to_gray
 
 STATION = os.path.join(os.path.dirname(__file__), "..", "examples", "station_bimanual.json")
 

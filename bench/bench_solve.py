@@ -14,8 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from exocal import detect, handeye, intrinsics, pnp, se3
-from exocal.solve import SolveOptions, solve_chain
+from exocal.geometry import se3
+from exocal.handeye import closed_form as handeye
+from exocal.handeye.pipeline import SolveOptions, solve_chain
+from exocal.vision import detect, intrinsics, pnp
 
 ROOT = Path(__file__).resolve().parents[1]
 POSES = ROOT / "examples" / "panda_calib_poses.json"
@@ -62,7 +64,7 @@ def accuracy_vs_opencv(  # type: ignore[no-untyped-def]
     imgs, Th, truth, board, seeds: int = 5, sigma_dn: float = 2.0, blur: float = 0.5, joint_noise_rad: float = 0.0
 ) -> None:
     """exocal vs OpenCV's 7 closed forms on the same detections, mean over ``seeds`` noise draws."""
-    from exocal.kinematics import panda
+    from exocal.geometry.kinematics import panda
 
     T_cam, T_bh, K_true = truth
     arm = panda()
@@ -114,7 +116,7 @@ def accuracy_vs_opencv(  # type: ignore[no-untyped-def]
 def honest_sigma(trials: int, jitter_rad: float = 0.03, joint_noise_rad: float = 0.0) -> None:
     """Each trial re-renders the pose list with every joint jittered (N(0, jitter)) and new sensor noise,
     so both the random and the view-dependent (texture sampling, blur) corner errors change between trials."""
-    from exocal import kinematics
+    from exocal.geometry import kinematics
     from exocal.sim.noise import add_sensor_noise
 
     scene, q = _scene()

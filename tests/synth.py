@@ -10,9 +10,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from exocal import boards, pnp, se3
-from exocal.detect import BoardObservation
+from exocal import boards
+from exocal.geometry import se3
 from exocal.schema import BoardSpec, CaptureManifest, GroundTruth
+from exocal.vision import pnp
+from exocal.vision.detect import BoardObservation
 
 K_TRUE = np.array([[1400.0, 0.0, 955.0], [0.0, 1402.0, 545.0], [0.0, 0.0, 1.0]])
 SIZE = (1920, 1080)

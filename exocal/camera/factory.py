@@ -7,8 +7,8 @@ from typing import Literal
 
 from exocal.camera.base import Camera
 from exocal.errors import CameraError
+from exocal.geometry.se3 import Array
 from exocal.schema import BoardSpec
-from exocal.se3 import Array
 
 CAMERA_SPECS = (
     "opencv:<index|path|url> (e.g. opencv:0)",

@@ -17,12 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
-from exocal import io
 from exocal.errors import CameraError, InputFileError
+from exocal.files.capture_folder import IMAGE_SUFFIXES
+from exocal.geometry.se3 import Array
 from exocal.schema import CameraIntrinsics, PoseList
-from exocal.se3 import Array
+from exocal.schema import json_io as io
 
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 JOINTS_FILE = "joints.json"
 
 

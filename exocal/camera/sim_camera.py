@@ -14,8 +14,8 @@ from typing import Any, Literal
 import numpy as np
 
 from exocal.errors import CameraError
+from exocal.geometry.se3 import Array
 from exocal.schema import BoardSpec, CameraIntrinsics
-from exocal.se3 import Array
 
 
 class SceneCamera:

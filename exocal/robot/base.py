@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from exocal.errors import RobotLinkError
-from exocal.se3 import Array
+from exocal.geometry.se3 import Array
 
 #: Default: a state older than this [s] is stale (the Franka follower also drops commands older than 0.5 s).
 DEFAULT_STALE_S = 0.5

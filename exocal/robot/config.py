@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from exocal.se3 import Array
+from exocal.geometry.se3 import Array
 
 DEFAULT_HOST = "localhost"
 DEFAULT_PORT = 9090

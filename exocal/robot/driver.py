@@ -21,10 +21,11 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike
 
-from exocal import kinematics, trajectory
 from exocal.errors import ExocalError, RobotLinkError
+from exocal.geometry import kinematics
+from exocal.geometry.se3 import Array
+from exocal.motion import trajectory
 from exocal.robot.base import JointState, RobotLink, fresh_state
-from exocal.se3 import Array
 
 Prompt = Callable[[str], str]
 

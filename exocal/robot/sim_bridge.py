@@ -24,10 +24,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from exocal import kinematics
 from exocal.errors import RobotLinkError
+from exocal.geometry import kinematics
+from exocal.geometry.se3 import Array
 from exocal.robot.config import DEFAULT_COMMAND_TOPIC, DEFAULT_STATE_TOPIC, JOINT_STATE_TYPE
-from exocal.se3 import Array
 
 #: The "ready" pose of a Panda (n,) [rad]: a safe, non-singular start.
 READY_Q_RAD = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)

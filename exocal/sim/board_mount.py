@@ -18,8 +18,8 @@ import mujoco
 import numpy as np
 
 from exocal import boards
+from exocal.geometry.se3 import Array
 from exocal.schema import BoardSpec
-from exocal.se3 import Array
 from exocal.sim.panda_model import GREY, set_pose
 
 #: Texture width target [px]: corners stay sharp at 1080p even when the board fills much of the view.

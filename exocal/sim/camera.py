@@ -16,8 +16,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from exocal import conventions, se3
-from exocal.se3 import Array
+from exocal.geometry import conventions, se3
+from exocal.geometry.se3 import Array
 
 #: Sensor size given to MuJoCo cameras [arbitrary length]; only its ratio to the focal length matters.
 SENSOR_SIZE = (1.0, 1.0)

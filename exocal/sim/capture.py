@@ -10,9 +10,11 @@ from typing import cast
 import cv2
 import numpy as np
 
-from exocal import boards, io, kinematics
+from exocal import boards
 from exocal.errors import InputFileError
+from exocal.geometry import kinematics
 from exocal.schema import BoardSpec, CameraInfo, CaptureManifest, FrameRecord, GroundTruth, PoseList, RobotInfo
+from exocal.schema import json_io as io
 from exocal.sim.noise import add_sensor_noise
 from exocal.sim.scene import PandaScene
 

@@ -18,8 +18,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from exocal import conventions, kinematics
-from exocal.se3 import Array
+from exocal.geometry import conventions, kinematics
+from exocal.geometry.se3 import Array
 
 WHITE = [0.93, 0.93, 0.92, 1.0]
 DARK = [0.16, 0.16, 0.17, 1.0]

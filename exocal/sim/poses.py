@@ -18,9 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from exocal import boards, kinematics, se3
+from exocal import boards
+from exocal.geometry import kinematics, se3
+from exocal.geometry.se3 import Array
 from exocal.schema import BoardSpec, PoseList
-from exocal.se3 import Array
 from exocal.sim.camera import DEFAULT_CAMERA, SimCamera
 
 #: Sampling box of the joints [rad] (inside the Panda limits).
@@ -179,7 +180,7 @@ def pose_list(poses_rad: Array) -> PoseList:
 
 
 def _detects_whole_board(scene: object) -> Callable[[Array], bool]:
-    from exocal import detect
+    from exocal.vision import detect
 
     def accept(q: Array) -> bool:
         img = scene.render(q)  # type: ignore[attr-defined]
@@ -190,7 +191,7 @@ def _detects_whole_board(scene: object) -> Callable[[Array], bool]:
 
 
 def main(out: Path = Path("examples/panda_calib_poses.json"), seed: int = 20261212, n: int = 20) -> None:
-    from exocal import io
+    from exocal.schema import json_io as io
     from exocal.sim.scene import PandaScene
 
     with PandaScene() as scene:

@@ -8,10 +8,11 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike
 
-from exocal import conventions, detect, pnp, se3
 from exocal.errors import SolveError
-from exocal.se3 import Array
+from exocal.geometry import conventions, se3
+from exocal.geometry.se3 import Array
 from exocal.sim.scene import PandaScene
+from exocal.vision import detect, pnp
 
 
 @dataclass(frozen=True)

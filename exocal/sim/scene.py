@@ -15,10 +15,11 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
 
-from exocal import boards, conventions, se3
+from exocal import boards
 from exocal.errors import ExocalError, InputFileError
+from exocal.geometry import conventions, se3
+from exocal.geometry.se3 import Array
 from exocal.schema import BoardSpec
-from exocal.se3 import Array
 from exocal.sim import camera as simcam
 from exocal.sim.board_mount import BOARD_THICKNESS_M, PLATE_THICKNESS_M, add_board
 from exocal.sim.environment import BOARD_GROUP, add_environment

@@ -25,15 +25,15 @@ import cv2
 import mujoco
 import numpy as np
 
-from exocal import se3
+from exocal.baseboard.station import Station
 from exocal.errors import ExocalError
+from exocal.geometry import se3
+from exocal.geometry.se3 import Array
 from exocal.schema import CameraIntrinsics
-from exocal.se3 import Array
 from exocal.sim.board_mount import add_board
 from exocal.sim.camera import DEFAULT_CAMERA, SimCamera, add_camera, look_at
 from exocal.sim.environment import add_environment
 from exocal.sim.panda_model import set_pose
-from exocal.station import Station
 
 CAMERA_NAME = "scene"
 #: Base height above the table top [m] (the mounts put the board face a little below the base origin).

@@ -1,0 +1,81 @@
+"""Honest covariance of a pooled board pose.
+
+Honest uncertainty: corners of the same static scene share most of their error across
+frames (same board, same camera, same rendering/print defects; only sensor noise is new
+each frame). A covariance that treats the ``n_frames x n_corners`` points as independent is
+over-confident by up to ``sqrt(n_frames)``. :func:`exocal.pool.pooled_solve` therefore uses a
+cluster-robust (sandwich) covariance with one cluster per physical corner (marker id and
+corner index): errors of one corner may be correlated arbitrarily across frames, corners
+are independent of each other. With independent per-frame noise it reduces to the usual
+estimate; with fully repeated errors it is ``n_frames`` times larger in variance.
+
+Errors shared by all frames that look like a small change of the board pose (rendering,
+print, detector) leave little trace in the residuals. A floor covers them: a static corner
+error of :data:`exocal.pool.STATIC_CORNER_PX` per corner, independent between corners and
+identical in every frame, i.e. the covariance of ONE frame's corners at that sigma, added to the
+above. The values are calibrated, not derived (bench/bench_pool.py, YAM sim, err/sigma ~1):
+
+* edge corners of a blurred image (``corner_union``, ``mean_image``): 0.05 px. A 0.5 px lens blur
+  lets neighbouring edges into the corner fits of ~31 px markers 3 px apart: ~0.04 px of bias
+  per corner, ~0.9 mm of camera position, in every frame alike;
+* the photometric pose (``photometric``; its noise part is the fit's own ``s^2 (J^T J)^-1``):
+  0.005 px, the model's remaining mismatch with the renderer (~0.1 mm);
+* the mean image's corners when the photometric fit found the image sharp (``sharp``): 0, the
+  corner covariance alone already covers the error there (err/sigma 0.4-1.2).
+
+Real rigs add print and mount tolerances that no image can show.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from exocal.baseboard.station import T_cam_in_base
+from exocal.estimation.uncertainty import propagate_pose
+from exocal.geometry import conventions, se3
+from exocal.geometry.se3 import Array
+
+
+def cluster_covariance(
+    T_board_in_cam: Array, obj: Array, K: Array, dist: Array, residuals_px: Array, clusters: np.ndarray
+) -> Array:
+    """(6, 6) cluster-robust covariance of ``[rvec, tvec]`` (sandwich, small-sample corrected)."""
+    rvec, tvec = conventions.T_to_rvec_tvec(T_board_in_cam)
+    _, jac = cv2.projectPoints(obj.reshape(-1, 1, 3), rvec, tvec, K, dist)
+    J = jac[:, :6].reshape(-1, 2, 6)  # (N, 2, 6)
+    r = np.asarray(residuals_px, dtype=np.float64).reshape(-1, 2)
+    bread = np.linalg.inv(np.einsum("nij,nik->jk", J, J))
+    score = np.einsum("nij,ni->nj", J, r)  # (N, 6): J_i^T r_i
+    uniq, inv = np.unique(clusters, return_inverse=True)
+    per_cluster = np.zeros((len(uniq), 6))
+    np.add.at(per_cluster, inv, score)
+    meat = per_cluster.T @ per_cluster
+    g = len(uniq)
+    correction = g / max(g - 6, 1)
+    return correction * bread @ meat @ bread
+
+
+def static_covariance(T_board_in_cam: Array, obj: Array, K: Array, dist: Array, sigma_px: float) -> Array:
+    """(6, 6) covariance of ``[rvec, tvec]`` from a ``sigma_px`` error on each of the (N, 3) [m] corners once."""
+    rvec, tvec = conventions.T_to_rvec_tvec(T_board_in_cam)
+    _, jac = cv2.projectPoints(obj.reshape(-1, 1, 3), rvec, tvec, K, dist)
+    J = jac[:, :6]
+    return sigma_px**2 * np.linalg.inv(J.T @ J)
+
+
+def tangent_cov(T: Array, cov_rt: Array) -> Array:
+    rvec, tvec = conventions.T_to_rvec_tvec(T)
+    params = np.concatenate([rvec.ravel(), tvec.ravel()])
+    return propagate_pose(lambda p: se3.T_from_rotvec_t(p[:3], p[3:]), params, cov_rt)
+
+
+def cam_in_base_cov(T_board_in_base: Array, T_board_in_cam: Array, cov6_board_in_cam: Array) -> Array:
+    """(6, 6) covariance of ``T_cam_in_base`` (its own tangent) from that of ``T_board_in_cam``."""
+    T0 = np.asarray(T_board_in_cam, dtype=np.float64)
+
+    def f(xi: Array) -> Array:
+        T = se3.make_T(T0[:3, :3] @ se3.rotvec_to_R(xi[:3]), T0[:3, 3] + xi[3:])
+        return T_cam_in_base(T_board_in_base, T)
+
+    return propagate_pose(f, np.zeros(6), cov6_board_in_cam)

@@ -1,0 +1,104 @@
+"""The three ways to fill a capture folder: drive the poses, follow a hand-moved arm, import a folder.
+
+At each pose the frame is grabbed first (a fresh one, taken after the arm settled) and
+the measured joints are read right after it, while the arm holds still.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from exocal.camera.base import Camera
+from exocal.camera.folder_camera import FolderCamera
+from exocal.capture.session import CaptureSession, FrameNote
+from exocal.robot.base import fresh_state
+from exocal.robot.driver import DriveOutcome, PoseDriver, Prompt, SettleReport
+
+#: Warn when the median marker edge is smaller than this [px] (detection gets unreliable).
+MIN_MARKER_PX = 20.0
+
+
+def describe_note(note: FrameNote) -> tuple[str, str | None]:
+    """(info line, warning or None) for a recorded frame."""
+    if note.miss is not None:
+        return f"{note.image}: board not detected", f"{note.image}: {note.miss}"
+    px = note.marker_px or 0.0
+    info = f"{note.image}: {note.n_markers} markers, median marker edge {px:.0f} px"
+    warn = None
+    if px < MIN_MARKER_PX:
+        warn = f"{note.image}: markers are only {px:.0f} px (< {MIN_MARKER_PX:.0f} px); move the board closer"
+    return info, warn
+
+
+def capture_driven(
+    driver: PoseDriver,
+    camera: Camera,
+    session: CaptureSession,
+    poses: Sequence[tuple[int, ArrayLike]],
+    auto: bool,
+    prompt: Prompt | None,
+    on_frame: Callable[[FrameNote], None] | None = None,
+    on_report: Callable[[SettleReport], None] | None = None,
+) -> DriveOutcome:
+    """Drive to ``poses`` ((index, q (n,) [rad])) and record a frame at each settled pose."""
+
+    def grab(report: SettleReport) -> None:
+        if on_report is not None:
+            on_report(report)
+        frame = camera.grab()
+        st = fresh_state(driver.link, f"after grabbing the frame of pose {report.index}")
+        note = session.record(report.index, frame, st.positions_rad)
+        if on_frame is not None:
+            on_frame(note)
+
+    return driver.run(poses, auto=auto, prompt=prompt, on_settled=grab)
+
+
+def capture_manual(
+    driver: PoseDriver,
+    camera: Camera,
+    session: CaptureSession,
+    prompt: Prompt,
+    on_frame: Callable[[FrameNote], None] | None = None,
+) -> int:
+    """The user moves the arm (no command is sent); Enter records a frame once the arm is still, q ends."""
+    n = 0
+    while True:
+        index = session.next_free_index()
+        try:
+            key = prompt(f"[frame {index:03d}] move the arm, then Enter = capture, q = finish").strip().lower()
+        except EOFError:
+            key = "q"
+        if key == "q":
+            return n
+        if key:
+            continue
+        driver.wait_still(index)
+        frame = camera.grab()
+        st = fresh_state(driver.link, f"after grabbing frame {index}")
+        note = session.record(index, frame, st.positions_rad)
+        n += 1
+        if on_frame is not None:
+            on_frame(note)
+
+
+def import_folder(
+    camera: FolderCamera, session: CaptureSession, on_frame: Callable[[FrameNote], None] | None = None
+) -> int:
+    """Record every image of a ``folder:`` camera with its joints (images already recorded are skipped)."""
+    done = session.captured
+    n = 0
+    for i in range(len(camera)):
+        if i in done:
+            continue
+        camera.seek(i)
+        frame = camera.grab()
+        q = np.asarray(camera.last_joints_rad, dtype=np.float64)
+        note = session.record(i, frame, q)
+        n += 1
+        if on_frame is not None:
+            on_frame(note)
+    return n

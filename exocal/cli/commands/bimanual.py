@@ -1,0 +1,165 @@
+"""`exocal bimanual`: both arm bases in one frame from one detection pass split by marker id."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import typer
+
+from exocal import __version__
+from exocal.baseboard.pooled import ArmPoolResult
+from exocal.baseboard.station import T_right_base_in_left_base
+from exocal.cli.commands.pool_inputs import (
+    CameraName,
+    CornerRefine,
+    History,
+    Inputs,
+    Intrinsics,
+    Out,
+    Pooling,
+    PoolOptions,
+    RobotXml,
+    Seed,
+    SimFrames,
+    Source,
+    Tracker,
+    prepare,
+    run_batch,
+)
+from exocal.cli.commands.pool_pnp import arm_table, intrinsics_source, overlay_writer, raiden_camera_for, result_model
+from exocal.cli.ui import console, error_boundary, warn
+from exocal.errors import SolveError
+from exocal.geometry import se3
+from exocal.schema import BimanualResult, PoolPnpResult
+
+
+def solve_all(
+    inputs: Inputs, tracker: Tracker, top_k: int, allow_partial: bool
+) -> tuple[dict[str, ArmPoolResult], list[str]]:
+    """Pooled solve of every arm whose board was seen; a missing board is an error unless ``allow_partial``."""
+    results, missing = {}, []
+    for arm in inputs.arms:
+        pooler = tracker.poolers[arm.name]
+        if pooler.n_detected == 0:
+            missing.append(
+                f"board '{arm.board.name}' of arm '{arm.name}' (ids {arm.board.ids[0]}..{arm.board.ids[-1]}) "
+                f"was not found in any of the {tracker.n_frames} frames read"
+            )
+        else:
+            results[arm.name] = pooler.solve(top_k)
+    if not results:
+        raise SolveError("; ".join(missing))
+    if missing and not allow_partial:
+        raise SolveError("; ".join(missing) + " (pass --allow-partial to write the other arm's result alone)")
+    return results, missing
+
+
+def write_bimanual(
+    out: Path, inputs: Inputs, tracker: Tracker, results: dict[str, ArmPoolResult], missing: list[str]
+) -> BimanualResult:
+    from exocal.files import raiden
+    from exocal.schema.json_io import atomic_write_with, save_model
+
+    left, right = inputs.arms
+    models: dict[str, PoolPnpResult] = {
+        a.name: result_model(inputs, tracker, a, results[a.name]) for a in inputs.arms if a.name in results
+    }
+    T_rl = None
+    pos_err = rot_err = None
+    if left.name in results and right.name in results:
+        T_rl = T_right_base_in_left_base(results[left.name].T_cam_in_base, results[right.name].T_cam_in_base)
+        if inputs.scene is not None:
+            truth = inputs.scene.truth.T_right_base_in_left_base(left.name, right.name)
+            pos_err, rot_err = se3.pose_error(T_rl, truth)
+    warnings = list(missing) + [f"{name}: {w}" for name, m in models.items() for w in m.warnings]
+    model = BimanualResult(
+        exocal_version=__version__,
+        world=left.name,
+        arms=models,
+        T_right_base_in_left_base=None if T_rl is None else T_rl.tolist(),
+        T_right_base_in_left_base_pos_err_mm=pos_err,
+        T_right_base_in_left_base_rot_err_deg=rot_err,
+        warnings=warnings,
+    )
+    src = intrinsics_source(inputs)
+    cams = {raiden.camera_key(inputs.camera_name, n): raiden_camera_for(m, src) for n, m in models.items()}
+    quality: dict[str, Any] = {}
+    for n, m in models.items():
+        quality[f"{n}_pooled_rms_px"] = m.pooled_rms_px
+        quality[f"{n}_sigma_pos_mm"] = m.uncertainty.pos_mm
+        quality[f"{n}_n_frames_used"] = m.n_frames_used
+    rr = raiden.results(cams, raiden.base_frame_name(left.name), quality, T_rl)
+    out.mkdir(parents=True, exist_ok=True)
+    save_model(model, out / "bimanual.json")
+    save_model(rr, out / "calibration_results.json")
+    for a in inputs.arms:
+        if a.name in results:
+            atomic_write_with(out / f"overlay_{a.name}.png", overlay_writer(tracker, inputs, a, results[a.name]))
+    return model
+
+
+def report(model: BimanualResult, out: Path) -> None:
+    console.print(arm_table(model.arms))
+    if model.T_right_base_in_left_base is not None:
+        T = np.asarray(model.T_right_base_in_left_base)
+        rpy = np.degrees(se3.R_to_rpy(T[:3, :3]))
+        console.print(
+            f"right base in left base ({model.world}): xyz "
+            + " ".join(f"{v * 1000:.1f}" for v in T[:3, 3])
+            + " mm, rpy "
+            + " ".join(f"{v:.2f}" for v in rpy)
+            + " deg"
+        )
+    if model.T_right_base_in_left_base_pos_err_mm is not None:
+        console.print(
+            f"sim error of T_right_base_in_left_base: {model.T_right_base_in_left_base_pos_err_mm:.2f} mm, "
+            f"{model.T_right_base_in_left_base_rot_err_deg:.3f} deg"
+        )
+    for w in model.warnings:
+        warn(w)
+    console.print(f"wrote {out}")
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("bimanual")
+    @error_boundary
+    def bimanual(
+        out: Out,
+        station: Annotated[Path, typer.Option("--station", help="Station config JSON with a left and a right arm.")],
+        source: Source = None,
+        intrinsics: Intrinsics = None,
+        allow_partial: Annotated[
+            bool, typer.Option("--allow-partial", help="Write one arm when the other is unseen.")
+        ] = False,
+        history: History = 30,
+        top_k: Annotated[int, typer.Option("--top-k", min=1, help="Lowest-residual frames pooled per arm.")] = 10,
+        camera_name: CameraName = "scene",
+        sim: Annotated[
+            bool, typer.Option("--sim", help="Render the YAM bimanual scene and compare with its truth.")
+        ] = False,
+        sim_frames: SimFrames = 30,
+        seed: Seed = 0,
+        robot_xml: RobotXml = None,
+        corner_refine: CornerRefine = "edge",
+        pooling: Pooling = "photometric",
+    ) -> None:
+        """Place both arm bases in the left base's frame (world) from one scene camera."""
+        options = PoolOptions(corner_refine, pooling)
+        inputs = prepare(source, station, None, intrinsics, camera_name, sim, sim_frames, seed, robot_xml)
+        try:
+            if inputs.source.live:
+
+                def save(tr: Tracker, res: dict[str, ArmPoolResult]) -> None:
+                    report(write_bimanual(out, inputs, tr, res, []), out)
+
+                from exocal.cli.commands.pool_live import run_live
+
+                run_live(inputs, history, top_k, save, options=options)
+                return
+            tracker = run_batch(inputs, history, options)
+        finally:
+            inputs.source.close()
+        results, missing = solve_all(inputs, tracker, top_k, allow_partial)
+        report(write_bimanual(out, inputs, tracker, results, missing), out)

@@ -1,0 +1,184 @@
+"""`exocal capture`: drive (or follow) the arm and record a frame + measured joints at each pose."""
+
+from __future__ import annotations
+
+import contextlib
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import typer
+
+from exocal import boards
+from exocal.cli import ui
+from exocal.cli.commands import drive_poses as dp
+from exocal.errors import ExocalError
+from exocal.geometry import kinematics
+from exocal.motion import trajectory
+from exocal.schema import Mode
+
+
+def _on_frame(note: Any) -> None:
+    from exocal.capture.run import describe_note
+
+    info, warning = describe_note(note)
+    ui.console.print(f"captured {info}", highlight=False)
+    if warning:
+        ui.warn(warning)
+
+
+def _with_ground_truth(out: Path, scene: Any) -> Any:
+    """on_frame that also writes the simulator's ground_truth.json (SPEC 4) once the folder exists."""
+    from exocal.schema import json_io as io
+    from exocal.sim.capture import ground_truth
+
+    def on_frame(note: Any) -> None:
+        if not (out / "ground_truth.json").exists():
+            io.save_model(ground_truth(scene), out / "ground_truth.json")
+        _on_frame(note)
+
+    return on_frame
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("capture")
+    @ui.error_boundary
+    def capture(
+        out: Annotated[Path, typer.Option("--out", help="Capture folder to write (capture.json + frames/).")],
+        camera: Annotated[
+            str,
+            typer.Option("--camera", help="opencv:<index|path|url> | realsense[:serial] | folder:<dir> | sim[:scale]"),
+        ],
+        poses: Annotated[Path | None, typer.Option("--poses", help="Pose list JSON to drive through.")] = None,
+        manual: Annotated[
+            bool, typer.Option("--manual", help="Move the arm by hand; Enter captures (no command is sent).")
+        ] = False,
+        resume: Annotated[bool, typer.Option("--resume", help="Continue an interrupted capture in --out.")] = False,
+        board: Annotated[str, typer.Option("--board", help="Board preset name or BoardSpec JSON.")] = "even-larger-4x4",
+        mode: Annotated[str, typer.Option("--mode", help="eye_to_hand | eye_in_hand")] = "eye_to_hand",
+        auto: dp.Auto = False,
+        duration: dp.Duration = trajectory.DEFAULT_MIN_DURATION_S,
+        max_velocity: dp.MaxVel = trajectory.DEFAULT_MAX_VELOCITY_RAD_S,
+        rate: dp.Rate = trajectory.DEFAULT_RATE_HZ,
+        state_timeout: dp.StateTimeout = 5.0,
+        settle_tol: dp.SettleTol = 0.01,
+        settle_timeout: dp.SettleTimeout = 10.0,
+        sim: dp.Sim = False,
+        sim_lag: dp.SimLag = 0.05,
+        host: dp.Host = "localhost",
+        port: dp.Port = 9090,
+        timeout: dp.Timeout = 5.0,
+        state_topic: dp.StateTopic = "/joint_states",
+        command_topic: dp.CommandTopic = "/gello/joint_states",
+        namespace: dp.Namespace = "",
+        joint_names: dp.JointNames = None,
+        robot: dp.Robot = None,
+        stale_s: dp.StaleS = 0.5,
+    ) -> None:
+        """Capture a calibration folder: at each settled pose a fresh frame, the measured joints and FK."""
+        from exocal.camera import open_camera
+        from exocal.camera.folder_camera import FolderCamera
+        from exocal.capture import run as capture_run
+        from exocal.capture.session import CaptureSession, check_output
+        from exocal.robot.driver import PoseDriver
+
+        # --- validate everything before anything is opened, moved or written ---------------------
+        if mode not in ("eye_to_hand", "eye_in_hand"):
+            raise ExocalError(f"--mode: expected eye_to_hand or eye_in_hand, got '{mode}'")
+        the_mode: Mode = "eye_to_hand" if mode == "eye_to_hand" else "eye_in_hand"
+        spec = boards.load_board(board)
+        board_ref = board if board in boards.preset_names() else spec
+        folder = camera.strip().startswith("folder:")
+        from exocal.camera.factory import check_camera_spec
+
+        check_camera_spec(camera)
+        if camera.strip().split(":")[0] == "sim" and not sim:
+            raise ExocalError("--camera sim renders the simulated robot: add --sim")
+        if manual and poses is not None:
+            raise ExocalError("--manual and --poses exclude each other: either drive the poses or move the arm by hand")
+        if folder and (poses is not None or manual):
+            raise ExocalError("--camera folder:<dir> imports images with their joints.json: drop --poses/--manual")
+        if not (manual or folder) and poses is None:
+            raise ExocalError("--poses POSES.json is required (or use --manual, or --camera folder:<dir> to import)")
+        q_poses = None
+        if poses is not None:
+            model, q_poses = dp.load_poses(poses, robot)
+        else:
+            model = kinematics.get_robot_model(robot or "panda")
+        existing = check_output(out, resume)
+        settings = dp.drive_settings(duration, max_velocity, rate, state_timeout, settle_tol, settle_timeout)
+        opts = dp.LinkOptions(
+            host, port, timeout, state_topic, command_topic, namespace, joint_names, stale_s, sim, sim_lag
+        )
+        config = dp.link_config(opts, model)
+
+        def make_session(cam: Any) -> CaptureSession:
+            hint = cam.intrinsics_hint()
+            return CaptureSession(
+                out,
+                board_ref,
+                spec,
+                the_mode,
+                cam.name,
+                cam.image_size,
+                model,
+                intrinsics_K=hint.K if hint else None,
+                intrinsics_dist=hint.dist if hint else None,
+                existing=existing,
+                warn=ui.warn,
+            )
+
+        if folder:
+            fcam = open_camera(camera)
+            assert isinstance(fcam, FolderCamera)
+            try:
+                session = make_session(fcam)
+                n = capture_run.import_folder(fcam, session, on_frame=_on_frame)
+            finally:
+                fcam.close()
+            ui.console.print(f"[bold]imported[/] {n} frames into {out} ({len(session.manifest.frames)} in total)")
+            return
+
+        sim_cam = camera.strip().split(":")[0] == "sim"
+        with contextlib.ExitStack() as stack:
+            early = None if sim_cam else open_camera(camera)  # a real camera must work before the arm moves
+            if early is not None:
+                stack.callback(early.close)
+            link, bridge = stack.enter_context(dp.open_link(config, opts, model, read_only=manual))
+            if early is None:
+                cam = open_camera(camera, sim_joints=bridge.measured_q, board=spec, mode=the_mode)
+                stack.callback(cam.close)
+            else:
+                cam = early
+            session = make_session(cam)
+            on_frame = _on_frame
+            scene = getattr(cam, "scene", None)
+            if scene is not None:  # the simulated camera: its ground truth goes beside capture.json
+                on_frame = _with_ground_truth(out, scene)
+            driver = PoseDriver(link, model, settings, notify=lambda m: ui.console.print(m, highlight=False))
+            driver.wait_first_state()
+            if manual:
+                n = capture_run.capture_manual(driver, cam, session, dp.console_prompt, on_frame=on_frame)
+                status = "done"
+            else:
+                assert q_poses is not None
+                done = session.captured
+                todo = [(i, q) for i, q in enumerate(np.asarray(q_poses)) if i not in done]
+                if done:
+                    ui.console.print(f"resuming: {len(done)} poses already captured, {len(todo)} to go")
+                outcome = capture_run.capture_driven(
+                    driver,
+                    cam,
+                    session,
+                    todo,
+                    auto,
+                    None if auto else dp.console_prompt,
+                    on_frame=on_frame,
+                    on_report=dp.print_report,
+                )
+                n, status = len(outcome.reports), outcome.status
+        ui.console.print(
+            f"[bold]{status}[/]: captured {n} frames this run, "
+            f"{len(session.manifest.frames)} in {out / 'capture.json'}",
+            highlight=False,
+        )

@@ -1,0 +1,215 @@
+"""`exocal drive-poses`: move the arm through a pose list over rosbridge (or the simulated robot)."""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import typer
+
+from exocal.cli import ui
+from exocal.errors import ExocalError
+from exocal.geometry import kinematics
+from exocal.motion import trajectory
+from exocal.schema import PoseList
+from exocal.schema import json_io as io
+
+# --- options shared with `exocal capture` ---------------------------------------------------
+
+Auto = Annotated[bool, typer.Option("--auto", help="Run all poses without asking (else Enter/b/q at each pose).")]
+Duration = Annotated[float, typer.Option("--duration", help="Minimum duration of each move [s].")]
+MaxVel = Annotated[
+    float, typer.Option("--max-velocity", help="Joint speed limit [rad/s]; moves last longer to respect it.")
+]
+Rate = Annotated[float, typer.Option("--rate", help="Command rate [Hz] (>= 50).")]
+StateTimeout = Annotated[float, typer.Option("--state-timeout", help="Wait this long for the first joint state [s].")]
+SettleTol = Annotated[float, typer.Option("--settle-tol", help="A pose is reached within this joint error [rad].")]
+SettleTimeout = Annotated[float, typer.Option("--settle-timeout", help="Give up settling after this long [s].")]
+Sim = Annotated[bool, typer.Option("--sim", help="Drive a simulated robot in-process (no hardware needed).")]
+SimLag = Annotated[float, typer.Option("--sim-lag", help="Time constant of the simulated follower [s].")]
+Host = Annotated[str, typer.Option("--host", help="rosbridge host.")]
+Port = Annotated[int, typer.Option("--port", help="rosbridge port.")]
+Timeout = Annotated[float, typer.Option("--timeout", help="rosbridge connect timeout [s].")]
+StateTopic = Annotated[str, typer.Option("--state-topic", help="Measured sensor_msgs/JointState topic.")]
+CommandTopic = Annotated[str, typer.Option("--command-topic", help="Command sensor_msgs/JointState topic.")]
+Namespace = Annotated[str, typer.Option("--namespace", help="Prefix for both topics, e.g. /left.")]
+JointNames = Annotated[
+    str | None, typer.Option("--joint-names", help="panda | fr3 | comma list (default: the robot model's).")
+]
+Robot = Annotated[str | None, typer.Option("--robot", help="Robot model: panda | fr3 (default: the pose list's).")]
+StaleS = Annotated[float, typer.Option("--stale-s", help="Stop when no joint state arrived for this long [s].")]
+
+
+@dataclass(frozen=True)
+class LinkOptions:
+    host: str = "localhost"
+    port: int = 9090
+    timeout_s: float = 5.0
+    state_topic: str = "/joint_states"
+    command_topic: str = "/gello/joint_states"
+    namespace: str = ""
+    joint_names: str | None = None
+    stale_s: float = 0.5
+    sim: bool = False
+    sim_lag_s: float = 0.05
+
+
+def drive_settings(
+    duration: float, max_velocity: float, rate: float, state_timeout: float, settle_tol: float, settle_timeout: float
+) -> Any:
+    from exocal.robot.driver import DriveSettings
+
+    s = DriveSettings(
+        max_velocity_rad_s=max_velocity,
+        min_duration_s=duration,
+        rate_hz=rate,
+        state_timeout_s=state_timeout,
+        settle_tol_rad=settle_tol,
+        settle_timeout_s=settle_timeout,
+        still_tol_rad=min(0.002, settle_tol / 2),
+    )
+    s.check()
+    return s
+
+
+def link_config(opts: LinkOptions, model: kinematics.DHArm) -> Any:
+    from exocal.robot.config import LinkConfig, resolve_joint_names
+
+    try:
+        names = resolve_joint_names(opts.joint_names or model.name, len(model.joint_names))
+    except ValueError as exc:
+        raise ExocalError(str(exc)) from None
+    if not opts.stale_s > 0:
+        raise ExocalError(f"--stale-s: expected a positive number of seconds, got {opts.stale_s}")
+    return LinkConfig(
+        joint_names=names,
+        host=opts.host,
+        port=opts.port,
+        timeout_s=opts.timeout_s,
+        state_topic=opts.state_topic,
+        command_topic=opts.command_topic,
+        namespace=opts.namespace,
+        stale_s=opts.stale_s,
+    )
+
+
+@contextlib.contextmanager
+def open_link(
+    config: Any, opts: LinkOptions, model: kinematics.DHArm, read_only: bool = False
+) -> Iterator[tuple[Any, Any]]:
+    """(connected RosbridgeLink, SimBridge or None); the simulated robot starts first with --sim."""
+    from dataclasses import replace
+
+    from exocal.robot.rosbridge import RosbridgeLink
+    from exocal.robot.sim_bridge import SimBridge
+
+    bridge = None
+    link = None
+    try:
+        if opts.sim:
+            bridge = SimBridge(
+                model=model,
+                tau_s=opts.sim_lag_s,
+                state_topic=config.state_topic_full,
+                command_topic=config.command_topic_full,
+            )
+            port = bridge.start()
+            config = replace(config, host="127.0.0.1", port=port)
+            ui.console.print(f"simulated robot ({model.name}) listening on ws://127.0.0.1:{port}", highlight=False)
+        link = RosbridgeLink(config, read_only=read_only)
+        link.connect(config.timeout_s)
+        yield link, bridge
+    finally:
+        if link is not None:
+            link.close()
+        if bridge is not None:
+            bridge.stop()
+
+
+def load_poses(path: Path, robot: str | None) -> tuple[kinematics.DHArm, np.ndarray]:
+    """Robot model and (m, n) poses [rad], all checked against the model's joint count and limits."""
+    from exocal.robot.driver import check_poses
+
+    pl = io.load_model(PoseList, path)
+    model = kinematics.get_robot_model(robot or pl.robot)
+    if len(pl.joint_names) != len(model.joint_names):
+        raise ExocalError(
+            f"{path}: joint_names lists {len(pl.joint_names)} joints, {model.name} has {len(model.joint_names)}"
+        )
+    return model, check_poses(model, pl.poses, str(path))
+
+
+def console_prompt(text: str) -> str:
+    from rich.markup import escape
+
+    return ui.console.input(f"[bold]{escape(text)}[/] ")
+
+
+def print_report(r: Any) -> None:
+    ui.console.print(
+        f"pose {r.index}: reached, max error [bold]{np.degrees(r.error_rad):.3f} deg[/] ({r.worst_joint}); "
+        f"moved {r.segment_s:.1f} s, settled {r.settle_s:.2f} s",
+        highlight=False,
+    )
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("drive-poses")
+    @ui.error_boundary
+    def drive_poses(
+        poses: Annotated[Path, typer.Argument(help="Pose list JSON (exocal.poses/1).")],
+        auto: Auto = False,
+        duration: Duration = trajectory.DEFAULT_MIN_DURATION_S,
+        max_velocity: MaxVel = trajectory.DEFAULT_MAX_VELOCITY_RAD_S,
+        rate: Rate = trajectory.DEFAULT_RATE_HZ,
+        state_timeout: StateTimeout = 5.0,
+        settle_tol: SettleTol = 0.01,
+        settle_timeout: SettleTimeout = 10.0,
+        sim: Sim = False,
+        sim_lag: SimLag = 0.05,
+        host: Host = "localhost",
+        port: Port = 9090,
+        timeout: Timeout = 5.0,
+        state_topic: StateTopic = "/joint_states",
+        command_topic: CommandTopic = "/gello/joint_states",
+        namespace: Namespace = "",
+        joint_names: JointNames = None,
+        robot: Robot = None,
+        stale_s: StaleS = 0.5,
+        check: Annotated[
+            bool, typer.Option("--check", help="Only predict the calibration quality of POSES; exit 1 if poor.")
+        ] = False,
+        calibration: Annotated[
+            Path | None, typer.Option("--calibration", help="[--check] Use this station's calibration.json setup.")
+        ] = None,
+    ) -> None:
+        """Drive the arm through POSES with smooth, velocity-limited moves, starting from the measured joints."""
+        from exocal.robot.driver import PoseDriver
+
+        model, q_poses = load_poses(poses, robot)
+        if check:
+            from exocal.cli.commands.pose_check import check_pose_list
+
+            raise typer.Exit(0 if check_pose_list(model, q_poses, str(poses), calibration) else 1)
+        settings = drive_settings(duration, max_velocity, rate, state_timeout, settle_tol, settle_timeout)
+        opts = LinkOptions(
+            host, port, timeout, state_topic, command_topic, namespace, joint_names, stale_s, sim, sim_lag
+        )
+        config = link_config(opts, model)
+        with open_link(config, opts, model) as (link, _bridge):
+            driver = PoseDriver(link, model, settings, notify=lambda m: ui.console.print(m, highlight=False))
+            st = driver.wait_first_state()
+            ui.console.print(f"measured start: {np.round(st.positions_rad, 3).tolist()} rad", highlight=False)
+            out = driver.run(
+                list(enumerate(q_poses)), auto=auto, prompt=None if auto else console_prompt, on_settled=print_report
+            )
+        worst = max((r.error_rad for r in out.reports), default=0.0)
+        ui.console.print(
+            f"[bold]{out.status}[/]: {len(out.reports)} moves, {out.n_commands} commands, "
+            f"worst settle error {np.degrees(worst):.3f} deg",
+            highlight=False,
+        )

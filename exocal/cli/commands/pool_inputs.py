@@ -1,0 +1,175 @@
+"""What ``exocal pool-pnp`` and ``exocal bimanual`` share before any output: the command-line
+options, input preparation (station, intrinsics, frame source or simulator), the pooling options
+and the per-frame loop that feeds each arm's pooler."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import typer
+
+from exocal.baseboard.pooled import ArmPooler, ArmPoolResult
+from exocal.baseboard.station import Station, StationArm, load_station
+from exocal.cli.ui import console, progress, warn
+from exocal.errors import ExocalError, InputFileError, SolveError
+from exocal.schema import CameraIntrinsics
+
+Source = Annotated[
+    str | None,
+    typer.Argument(help="Folder of images, video file, live camera (opencv:0, realsense[:serial], sim)."),
+]
+Intrinsics = Annotated[Path | None, typer.Option("--intrinsics", help="CameraIntrinsics JSON or capture.json.")]
+Out = Annotated[Path, typer.Option("--out", help="Output folder.")]
+History = Annotated[int, typer.Option("--history", min=1, help="Frames kept in the history.")]
+CameraName = Annotated[str, typer.Option("--camera-name", help="Camera name in calibration_results.json.")]
+SimFrames = Annotated[int, typer.Option("--sim-frames", min=1, help="Frames rendered with --sim.")]
+Seed = Annotated[int, typer.Option("--seed", help="Sensor-noise seed with --sim.")]
+RobotXml = Annotated[Path | None, typer.Option("--robot-xml", help="YAM MJCF (default: yam-common's).")]
+CornerRefine = Annotated[str, typer.Option("--corner-refine", help="edge (edge fits, default) | subpix")]
+Pooling = Annotated[
+    str,
+    typer.Option(
+        "--pooling",
+        help="photometric (fit the rendered board to the frames' mean image, default) | mean_image "
+        "(edge corners re-fitted on the mean image) | corner_union (one PnP on all frames' corners)",
+    ),
+]
+
+
+@dataclass
+class Inputs:
+    station: Station
+    arms: list[StationArm]
+    intrinsics: CameraIntrinsics
+    source: Any  # exocal.sources.FrameSource
+    intrinsics_where: str
+    camera_name: str
+    scene: Any = None  # exocal.sim.yam.YamScene with --sim
+
+
+@dataclass(frozen=True)
+class PoolOptions:
+    """How corners are refined and frames pooled (``--corner-refine``, ``--pooling``)."""
+
+    corner_refine: str = "edge"
+    pooling: str = "photometric"
+
+    def __post_init__(self) -> None:
+        from exocal.baseboard.pooled import POOLINGS
+        from exocal.vision.detect import CORNER_REFINE
+
+        if self.corner_refine not in CORNER_REFINE:
+            choices = ", ".join(CORNER_REFINE)
+            raise ExocalError(f"--corner-refine '{self.corner_refine}': expected one of {choices}")
+        if self.pooling not in POOLINGS:
+            raise ExocalError(f"--pooling '{self.pooling}': expected one of {', '.join(POOLINGS)}")
+
+    @property
+    def keeps_patches(self) -> bool:
+        """Mean-image pooling re-fits edge corners: patches are kept only with edge corners."""
+        return self.corner_refine == "edge" and self.pooling != "corner_union"
+
+
+@dataclass
+class Tracker:
+    """Per-arm poolers plus the best frame image of each arm (for the overlay)."""
+
+    poolers: dict[str, ArmPooler]
+    best: dict[str, tuple[float, np.ndarray, Any]] = field(default_factory=dict)  # arm -> (rms, image, estimate)
+    n_frames: int = 0
+    options: PoolOptions = field(default_factory=PoolOptions)
+
+    def add(self, label: str, image: np.ndarray, inputs: Inputs) -> dict[str, Any]:
+        from exocal.camera.sources import check_image_size
+        from exocal.vision.detect import detect_boards, to_gray
+
+        check_image_size(image, inputs.intrinsics, label, inputs.intrinsics_where)
+        self.n_frames += 1
+        specs = {a.name: a.board for a in inputs.arms}
+        gray = to_gray(image)  # once: detection and the mean-image patches both work on it
+        obs = detect_boards(gray, specs, corner_refine=self.options.corner_refine)
+        out = {}
+        for name, pooler in self.poolers.items():
+            est = pooler.add(label, obs[name], gray if self.options.keeps_patches else None)
+            out[name] = est
+            if est is not None and (name not in self.best or est.rms_px < self.best[name][0]):
+                self.best[name] = (est.rms_px, image, est)
+        return out
+
+
+def prepare(
+    source: str | None,
+    station_path: Path,
+    arm_names: list[str] | None,
+    intrinsics_path: Path | None,
+    camera_name: str,
+    sim: bool,
+    sim_frames: int,
+    seed: int,
+    robot_xml: Path | None,
+) -> Inputs:
+    """Validate every input (nothing is written here); ``arm_names`` None = the bimanual pair (left, right)."""
+    from exocal.camera import sources
+
+    station = load_station(station_path)
+    arms = [station.arm(n) for n in arm_names] if arm_names is not None else list(station.left_right())
+    intr = sources.load_intrinsics(intrinsics_path) if intrinsics_path is not None else None
+    where = str(intrinsics_path) if intrinsics_path is not None else "<intrinsics>"
+    scene = None
+    if sim or source == "sim":
+        from exocal.sim.yam import YamScene, YamSimCamera, YamSimSource
+
+        if sim and source not in (None, "sim"):
+            raise InputFileError(source, "--sim renders its own frames: give no SOURCE (or 'sim' for the live panel)")
+        with console.status("building the YAM scene"):
+            scene = YamScene(station, robot_xml=robot_xml)
+        rng = np.random.default_rng(seed)
+        src: Any = (
+            YamSimSource(scene, sim_frames, rng) if source is None else sources.CameraSource(YamSimCamera(scene, rng))
+        )
+        if intr is None:
+            intr, where = scene.intrinsics, "<sim camera>"
+    elif source is None:
+        raise InputFileError("SOURCE", "missing: give a folder of images, a video file, a live camera or --sim")
+    else:
+        src = sources.open_source(source)
+    if intr is None:
+        hint = src.intrinsics_hint() if hasattr(src, "intrinsics_hint") else None
+        if hint is None:
+            src.close()
+            raise InputFileError("--intrinsics", "missing: this source has no intrinsics of its own; pass --intrinsics")
+        intr, where = hint, f"<{src.name} intrinsics>"
+    return Inputs(station, arms, intr, src, where, camera_name, scene)
+
+
+def run_batch(inputs: Inputs, history: int, options: PoolOptions) -> Tracker:
+    """Process every frame of a finite source."""
+    tracker = new_tracker(inputs, history, options)
+    total = getattr(inputs.source, "n", None) or (len(inputs.source) if hasattr(inputs.source, "__len__") else None)
+    for label, image in progress(inputs.source.frames(), "detecting", total=total):
+        tracker.add(label, image, inputs)
+    return tracker
+
+
+def solve_arm(tracker: Tracker, arm: StationArm, top_k: int) -> ArmPoolResult:
+    pooler = tracker.poolers[arm.name]
+    if pooler.n_detected == 0:
+        raise SolveError(
+            f"board '{arm.board.name}' of arm '{arm.name}' (ids {arm.board.ids[0]}..{arm.board.ids[-1]}) "
+            f"was not found in any of the {tracker.n_frames} frames read"
+        )
+    return pooler.solve(top_k)
+
+
+def new_tracker(inputs: Inputs, history: int, options: PoolOptions) -> Tracker:
+    if options.pooling != "corner_union" and not options.keeps_patches:
+        warn(
+            f"--pooling {options.pooling} re-fits edge corners on the mean image and needs --corner-refine edge: "
+            f"with --corner-refine {options.corner_refine} the frames' corners are pooled (corner_union)"
+        )
+    K, dist = np.asarray(inputs.intrinsics.K), np.asarray(inputs.intrinsics.dist)
+    poolers = {a.name: ArmPooler(a.T_board_in_base, K, dist, history, pooling=options.pooling) for a in inputs.arms}
+    return Tracker(poolers, options=options)

@@ -1,0 +1,231 @@
+"""`exocal pool-pnp`: the scene camera's pose in one arm base from PnP pooled over many frames.
+
+Also holds what ``exocal bimanual`` shares after pooling: result models, the table and the writes
+(the inputs and options are in :mod:`exocal.commands.pool_inputs`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import typer
+
+from exocal import __version__
+from exocal.baseboard.pooled import ArmPoolResult, draw_overlay
+from exocal.baseboard.station import StationArm
+from exocal.cli.commands.pool_inputs import (
+    CameraName,
+    CornerRefine,
+    History,
+    Inputs,
+    Intrinsics,
+    Out,
+    Pooling,
+    PoolOptions,
+    RobotXml,
+    Seed,
+    SimFrames,
+    Source,
+    Tracker,
+    prepare,
+    run_batch,
+    solve_arm,
+)
+from exocal.cli.ui import console, error_boundary, warn
+from exocal.geometry import se3
+from exocal.schema import PoolPnpResult, PoseSigma
+
+POOLING_LABELS = {
+    "photometric": "photometric fit to the mean image",
+    "mean_image": "corners of the mean image",
+    "corner_union": "corner union",
+}
+
+
+def uncertainty_method(pooled: Any) -> str:
+    """How the reported 1-sigma of a :class:`exocal.pool.PooledPose` was made (written to pool_pnp.json)."""
+    if pooled.noise_model == "pixels":
+        noise = "s^2 (J^T J)^-1 of the photometric fit to the mean image's pixels (pose block, blur included)"
+    else:
+        noise = (
+            "cluster-robust sandwich covariance of the pooled corners at the pooled pose, one cluster per physical "
+            "corner (errors of a corner may repeat across frames of the static scene), floored by the "
+            "independent-corner covariance"
+        )
+    return f"{noise}, plus a static floor of {pooled.static_corner_px:g} px per corner that pooling cannot reduce"
+
+
+def sigma_model(s: Any) -> PoseSigma:
+    return PoseSigma.model_validate(s.as_dict())
+
+
+def result_model(inputs: Inputs, tracker: Tracker, arm: StationArm, res: ArmPoolResult) -> PoolPnpResult:
+    pooler = tracker.poolers[arm.name]
+    intr = inputs.intrinsics
+    pos_err = rot_err = None
+    if inputs.scene is not None:
+        pos_err, rot_err = se3.pose_error(res.T_cam_in_base, inputs.scene.truth.T_cam_in_base(arm.name))
+    return PoolPnpResult(
+        exocal_version=__version__,
+        arm=arm.name,
+        camera=inputs.camera_name,
+        T_cam_in_base=res.T_cam_in_base.tolist(),
+        K=intr.K,
+        dist=list(intr.dist),
+        image_size=intr.image_size,
+        n_frames_seen=pooler.n_seen,
+        n_frames_detected=pooler.n_detected,
+        n_frames_used=res.pooled.n_frames,
+        pooled_rms_px=res.pooled.rms_px,
+        pooling_method=res.pooled.method,
+        single_frame_pos_spread_mm=res.spread_mm,
+        uncertainty=sigma_model(res.sigma),
+        frames_used=res.pooled.labels,
+        T_cam_in_base_pos_err_mm=pos_err,
+        T_cam_in_base_rot_err_deg=rot_err,
+        warnings=pooler.warnings(res, intr.image_size[1]),
+        board=arm.board.name,
+        T_board_in_base=arm.T_board_in_base.tolist(),
+        mirror_x=arm.mirror_x,
+        T_board_in_cam=res.pooled.T_board_in_cam.tolist(),
+        median_marker_px=pooler.median_marker_px,
+        uncertainty_method=uncertainty_method(res.pooled),
+        uncertainty_independent=sigma_model(res.sigma_independent),
+    )
+
+
+def overlay_writer(tracker: Tracker, inputs: Inputs, arm: StationArm, res: ArmPoolResult) -> Callable[[Path], None]:
+    import cv2
+
+    _, image, est = tracker.best[arm.name]
+    edge = max(arm.board.markers_x, arm.board.markers_y) * arm.board.marker_length_m
+    img = draw_overlay(
+        image,
+        inputs.intrinsics.K,
+        inputs.intrinsics.dist,
+        res.pooled.T_board_in_cam,
+        est.object_points_m,
+        est.image_points_px,
+        axis_length_m=0.5 * edge,
+    )
+
+    def write(tmp: Path) -> None:
+        cv2.imwrite(str(tmp), img)
+
+    return write
+
+
+def arm_table(results: dict[str, PoolPnpResult]) -> Any:
+    from rich.table import Table
+
+    t = Table(title="pooled PnP: camera pose in the arm base")
+    t.add_column("")
+    for name in results:
+        t.add_column(name, justify="right")
+
+    def row(label: str, fn: Callable[[PoolPnpResult], str]) -> None:
+        t.add_row(label, *(fn(r) for r in results.values()))
+
+    row("frames seen / detected / used", lambda r: f"{r.n_frames_seen} / {r.n_frames_detected} / {r.n_frames_used}")
+    row("pooled residual (px)", lambda r: f"{r.pooled_rms_px:.3f}")
+    row("pooled on", lambda r: POOLING_LABELS.get(r.pooling_method or "", "-"))
+    row("median marker (px)", lambda r: "-" if r.median_marker_px is None else f"{r.median_marker_px:.0f}")
+    row("single-frame spread (mm)", lambda r: f"{r.single_frame_pos_spread_mm:.2f}")
+    row("1-sigma position (mm)", lambda r: f"{r.uncertainty.pos_mm:.2f}")
+    row("1-sigma rotation (deg)", lambda r: f"{r.uncertainty.rot_deg:.3f}")
+    row("camera xyz in base (mm)", lambda r: " ".join(f"{v * 1000:.1f}" for v in np.asarray(r.T_cam_in_base)[:3, 3]))
+    if any(r.T_cam_in_base_pos_err_mm is not None for r in results.values()):
+        row("sim error (mm)", lambda r: f"{r.T_cam_in_base_pos_err_mm or 0.0:.2f}")
+        row("sim error (deg)", lambda r: f"{r.T_cam_in_base_rot_err_deg or 0.0:.3f}")
+    return t
+
+
+def raiden_camera_for(r: PoolPnpResult, source: str) -> Any:
+    from exocal.files import raiden
+
+    return raiden.raiden_camera(r.T_cam_in_base, r.K, r.dist, r.image_size, r.arm, r.n_frames_used, source)
+
+
+def intrinsics_source(inputs: Inputs) -> str:
+    return (
+        "simulation"
+        if inputs.scene is not None and inputs.intrinsics_where == "<sim camera>"
+        else inputs.intrinsics_where
+    )
+
+
+def write_pool_outputs(
+    out: Path, inputs: Inputs, tracker: Tracker, arm: StationArm, res: ArmPoolResult
+) -> PoolPnpResult:
+    from exocal.files import raiden
+    from exocal.schema.json_io import atomic_write_with, save_model
+
+    model = result_model(inputs, tracker, arm, res)
+    cam = raiden_camera_for(model, intrinsics_source(inputs))
+    quality = {
+        "pooled_rms_px": model.pooled_rms_px,
+        "n_frames_used": model.n_frames_used,
+        "sigma_pos_mm": model.uncertainty.pos_mm,
+        "sigma_rot_deg": model.uncertainty.rot_deg,
+        "single_frame_pos_spread_mm": model.single_frame_pos_spread_mm,
+    }
+    rr = raiden.results({inputs.camera_name: cam}, raiden.base_frame_name(arm.name), quality)
+    out.mkdir(parents=True, exist_ok=True)
+    save_model(model, out / "pool_pnp.json")
+    save_model(rr, out / "calibration_results.json")
+    atomic_write_with(out / f"overlay_{arm.name}.png", overlay_writer(tracker, inputs, arm, res))
+    return model
+
+
+def report(results: dict[str, PoolPnpResult], out: Path) -> None:
+    console.print(arm_table(results))
+    for r in results.values():
+        for w in r.warnings:
+            warn(f"{r.arm}: {w}")
+    console.print(f"wrote {out}")
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("pool-pnp")
+    @error_boundary
+    def pool_pnp(
+        out: Out,
+        station: Annotated[Path, typer.Option("--station", help="Station config JSON (SPEC section 6).")],
+        arm: Annotated[str, typer.Option("--arm", help="Arm name in the station.")],
+        source: Source = None,
+        intrinsics: Intrinsics = None,
+        history: History = 30,
+        top_k: Annotated[int, typer.Option("--top-k", min=1, help="Lowest-residual frames pooled.")] = 10,
+        camera_name: CameraName = "scene",
+        sim: Annotated[
+            bool, typer.Option("--sim", help="Render a YAM scene and compare with its ground truth.")
+        ] = False,
+        sim_frames: SimFrames = 30,
+        seed: Seed = 0,
+        robot_xml: RobotXml = None,
+        corner_refine: CornerRefine = "edge",
+        pooling: Pooling = "photometric",
+    ) -> None:
+        """Camera pose in one arm base from PnP pooled over many frames of its base board."""
+        options = PoolOptions(corner_refine, pooling)
+        inputs = prepare(source, station, [arm], intrinsics, camera_name, sim, sim_frames, seed, robot_xml)
+        the_arm = inputs.arms[0]
+        try:
+            if inputs.source.live:
+
+                def save(tr: Tracker, res: dict[str, ArmPoolResult]) -> None:
+                    report({the_arm.name: write_pool_outputs(out, inputs, tr, the_arm, res[the_arm.name])}, out)
+
+                from exocal.cli.commands.pool_live import run_live
+
+                run_live(inputs, history, top_k, save, options=options)
+                return
+            tracker = run_batch(inputs, history, options)
+        finally:
+            inputs.source.close()
+        res = solve_arm(tracker, the_arm, top_k)
+        model = write_pool_outputs(out, inputs, tracker, the_arm, res)
+        report({the_arm.name: model}, out)

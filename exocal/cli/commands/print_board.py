@@ -1,0 +1,50 @@
+"""`exocal print-board`: a PDF + PNG (+ spec JSON) that prints a board at exactly 100 % scale."""
+
+from __future__ import annotations
+
+import os
+from datetime import datetime, timezone
+from pathlib import Path
+
+import typer
+
+from exocal.cli.ui import console, error_boundary
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("print-board")
+    @error_boundary
+    def print_board(
+        board: str = typer.Argument(..., help="Preset name (see boards/) or a BoardSpec JSON path."),
+        out: Path = typer.Option(..., "--out", help="Output PDF; the .png and .json are written beside it."),
+        page: str = typer.Option("a4", "--page", help="Page size: a4, letter or a3."),
+        dpi: int = typer.Option(600, "--dpi", help="Raster resolution in dots per inch (150..2400)."),
+    ) -> None:
+        """Write BOARD as a PDF page (plus PNG and spec JSON) to print at 100 % / actual size."""
+        from exocal import boards
+        from exocal.boards import print_page as printing
+        from exocal.schema.json_io import atomic_write_bytes, atomic_write_text
+
+        page = page.lower()
+        printing.page_size_px(page, dpi)  # validates the page name before any work
+        spec = boards.load_board(board)
+        preset = boards.BOARDS_DIR / f"{board}.json"
+        source = preset if preset.is_file() else Path(board)
+        plan = printing.plan_outputs(spec, out, source=source)
+        printed = printing.render_page(spec, page=page, dpi=dpi)
+        epoch = os.environ.get("SOURCE_DATE_EPOCH", "").strip()  # reproducible PDFs (make boards)
+        created = datetime.fromtimestamp(int(epoch), tz=timezone.utc) if epoch.isdigit() else None
+        pdf, png = printing.pdf_bytes(printed, created=created), printing.png_bytes(printed)
+
+        atomic_write_bytes(plan.pdf, pdf)
+        atomic_write_bytes(plan.png, png)
+        if plan.json is not None:
+            atomic_write_text(plan.json, plan.json_text)
+        spec_note = f", {plan.json}" if plan.json is not None else f" (spec {plan.pdf.with_suffix('.json')} unchanged)"
+        console.print(f"wrote {plan.pdf}, {plan.png}{spec_note}", highlight=False, soft_wrap=True)
+        console.print(
+            f"print at 100 % / actual size; marker edge must measure {printed.marker_edge_mm:.2f} mm "
+            f"+/- {printing.TOLERANCE_MM:g} mm (raster error {printed.max_edge_error_mm:.3f} mm at {dpi} dpi)",
+            highlight=False,
+            soft_wrap=True,
+        )

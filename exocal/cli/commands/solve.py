@@ -1,0 +1,88 @@
+"""`exocal solve`: joint hand-eye calibration of a capture folder (or a simulated one)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from exocal.cli.ui import error_boundary
+
+
+def parse_frames(text: str | None) -> list[int] | None:
+    """'0-9,12,15' -> [0..9, 12, 15]."""
+    from exocal.errors import ExocalError
+
+    if text is None:
+        return None
+    out: list[int] = []
+    try:
+        for part in text.split(","):
+            a, _, b = part.strip().partition("-")
+            out.extend(range(int(a), int(b) + 1) if b else [int(a)])
+    except ValueError:
+        raise ExocalError(f"--use-frames '{text}': expected frame numbers and ranges like '0-9,12'") from None
+    return out
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("solve")
+    @error_boundary
+    def solve(
+        capture: Path | None = typer.Argument(None, help="Capture folder (capture.json + frames/). Omit with --sim."),
+        out: Path = typer.Option(..., "--out", help="Output folder for calibration.json and the check images."),
+        sim: bool = typer.Option(False, "--sim", help="Render a capture of the simulated Panda first, then solve it."),
+        poses: Path | None = typer.Option(None, "--poses", help="[--sim] PoseList JSON (default: the example list)."),
+        seed: int = typer.Option(0, "--seed", help="[--sim] Seed of the sensor noise."),
+        noise_px: float = typer.Option(0.0, "--noise-px", help="[--sim] Extra Gaussian corner noise [px]."),
+        sensor_noise_dn: float = typer.Option(2.0, "--sensor-noise", help="[--sim] Image noise sigma [DN]."),
+        fix_intrinsics: bool | None = typer.Option(
+            None, "--fix-intrinsics/--refine-intrinsics", help="Keep capture K fixed (default when K is given)."
+        ),
+        dist_model: str = typer.Option("full", "--dist-model", help="none | k1 | k1k2 | k1k2p1p2 | full"),
+        board_scale: float | None = typer.Option(None, "--board-scale", help="Measured print scale (fixes it)."),
+        assume_exact_board: bool = typer.Option(False, "--assume-exact-board", help="Do not estimate the scale."),
+        use_frames: str | None = typer.Option(None, "--use-frames", help="Only these frames, e.g. '0-9,12'."),
+        holdout: float = typer.Option(0, "--holdout", help="Keep N frames (or a fraction < 1) out; verify on them."),
+        min_corners: int = typer.Option(8, "--min-corners", help="Frames with fewer corners are rejected."),
+        corner_refine: str = typer.Option("edge", "--corner-refine", help="edge (edge fits, default) | subpix"),
+        rigid_robot: bool = typer.Option(
+            False, "--rigid-robot", help="Trust the robot's FK exactly (default: model per-pose FK errors)."
+        ),
+    ) -> None:
+        """Solve camera and board poses (and intrinsics) from a capture folder."""
+        from exocal.cli.commands.solve_run import run_solve, simulate_capture
+        from exocal.errors import ExocalError
+        from exocal.handeye.pipeline import SolveOptions
+
+        if (capture is None) == (not sim):
+            raise ExocalError("give either a CAPTURE_DIR or --sim (not both, not neither)")
+        if out.exists() and not out.is_dir():
+            raise ExocalError(f"--out {out}: exists and is not a folder")
+        from exocal.vision.intrinsics import dist_model_flags
+
+        dist_model_flags(dist_model)  # refuse an unknown --dist-model up front (also when intrinsics are fixed)
+        options = SolveOptions(
+            fix_intrinsics=fix_intrinsics,
+            dist_model=dist_model,
+            board_scale=board_scale,
+            assume_exact_board=assume_exact_board,
+            min_corners=min_corners,
+            use_frames=parse_frames(use_frames),
+            model_fk_errors=not rigid_robot,
+        )
+        if sim:
+            capture = simulate_capture(out / "sim_capture", poses, seed, sensor_noise_dn)
+        if capture is None:  # unreachable: checked above; keeps the type checker informed
+            raise ExocalError("no capture folder")
+        code = run_solve(
+            capture,
+            out,
+            options,
+            noise_px=noise_px,
+            seed=seed,
+            holdout=holdout,
+            sim_gate=sim,
+            corner_refine=corner_refine,
+        )
+        raise typer.Exit(code)

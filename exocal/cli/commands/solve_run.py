@@ -1,0 +1,273 @@
+"""The work behind `exocal solve`: load, detect (with progress), solve, write, report."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+from rich.markup import escape
+from rich.table import Table
+
+from exocal import boards
+from exocal.cli.ui import console, progress, warn
+from exocal.errors import DetectionError, ExocalError
+from exocal.files.capture_folder import Capture, load_capture, read_image
+from exocal.geometry import kinematics
+from exocal.handeye import result as calibration
+from exocal.handeye.pipeline import SolveOptions, SolveOutcome, solve_chain
+from exocal.report import pictures as report
+from exocal.schema import CalibrationResult
+from exocal.schema.json_io import save_model
+from exocal.vision import detect
+from exocal.vision.detect import BoardObservation
+
+EXAMPLE_POSES = Path(__file__).resolve().parents[3] / "examples" / "panda_calib_poses.json"
+SIM_GATE_MM = 1.0
+SIM_GATE_DEG = 0.1
+
+
+def simulate_capture(folder: Path, poses: Path | None, seed: int, sensor_noise_dn: float) -> Path:
+    """Render the simulated Panda over a pose list into a capture folder; returns the folder."""
+    from exocal.sim.capture import load_pose_list, write_sim_capture
+    from exocal.sim.scene import PandaScene
+
+    pose_list = load_pose_list(poses or EXAMPLE_POSES)
+    q = np.asarray(pose_list.poses, dtype=np.float64)
+    rng = np.random.default_rng(seed)
+    scene = PandaScene()
+    try:
+        bar = iter(progress(range(len(q)), "rendering sim capture", total=len(q)))
+        write_sim_capture(folder, scene, q, rng, sigma_dn=sensor_noise_dn, progress=lambda _i: next(bar, None))
+    finally:
+        scene.close()
+    return folder
+
+
+def holdout_indices(n: int, holdout: float) -> list[int]:
+    """Evenly spread frames to keep out of the fit: N frames, or a fraction when < 1."""
+    k = round(holdout * n) if 0 < holdout < 1 else int(holdout)
+    if k < 0 or k > n - 3:
+        raise ExocalError(f"--holdout {holdout}: expected 0..{n - 3} frames (the fit needs >= 3 of {n})")
+    if k == 0:
+        return []
+    return sorted({round(x) for x in np.linspace(0, n - 1, k + 2)[1:-1]})
+
+
+def robot_model(cap: Capture) -> kinematics.DHArm | None:
+    """The built-in model named by capture.json's robot.model, or None (no joint-space FK prior then)."""
+    if cap.manifest.robot is None or cap.manifest.robot.model not in kinematics.ROBOT_MODELS:
+        return None
+    return kinematics.get_robot_model(cap.manifest.robot.model)
+
+
+def detect_all(
+    cap: Capture, noise_px: float, rng: np.random.Generator, corner_refine: str = "edge"
+) -> tuple[list[BoardObservation | None], detect.Detection | None]:
+    """Board observations per frame (None where not found) and the first raw detection."""
+    obs: list[BoardObservation | None] = []
+    first: detect.Detection | None = None
+    size = tuple(cap.manifest.camera.image_size)
+    for path in progress(cap.image_paths, "detecting board", total=len(cap.image_paths)):
+        img = read_image(path, size)  # type: ignore[arg-type]
+        o, det = detect.detect_board(img, cap.board, corner_refine)
+        first = first or det
+        if o.n_corners and noise_px > 0:
+            o = dataclasses.replace(
+                o, image_points_px=o.image_points_px + rng.normal(0, noise_px, o.image_points_px.shape)
+            )
+        obs.append(o if o.n_corners else None)
+    if all(o is None for o in obs) and first is not None:
+        raise DetectionError(f"{cap.folder}: in all {len(obs)} frames: " + detect.describe_miss(first, cap.board))
+    return obs, first
+
+
+def run_solve(
+    capture_dir: Path,
+    out: Path,
+    options: SolveOptions,
+    noise_px: float = 0.0,
+    seed: int = 0,
+    holdout: float = 0,
+    sim_gate: bool = False,
+    corner_refine: str = "edge",
+) -> int:
+    """Solve a capture folder into ``out``; exit code (1: held-out verify failed, or with ``sim_gate``
+    the error against the simulator's truth exceeds SIM_GATE_MM / SIM_GATE_DEG)."""
+    cap = load_capture(capture_dir)
+    cam = cap.manifest.camera
+    n = len(cap.image_paths)
+    held = holdout_indices(n, holdout)
+    allowed = set(options.use_frames) if options.use_frames is not None else set(range(n))
+    bad = sorted(i for i in allowed if not 0 <= i < n)
+    if bad:
+        raise ExocalError(f"--use-frames: frames {bad} do not exist (capture has frames 0..{n - 1})")
+    options = dataclasses.replace(
+        options,
+        mode=cap.manifest.mode,
+        K_hint=None if cam.K is None else np.asarray(cam.K),
+        dist_hint=None if cam.dist is None else np.asarray(cam.dist),
+        use_frames=sorted(allowed - set(held)),
+    )
+    if corner_refine not in detect.CORNER_REFINE:
+        raise ExocalError(f"--corner-refine '{corner_refine}': expected one of {', '.join(detect.CORNER_REFINE)}")
+    obs, _ = detect_all(cap, noise_px, np.random.default_rng(seed + 7919), corner_refine)
+    joints = [None if f.joint_positions is None else np.asarray(f.joint_positions) for f in cap.manifest.frames]
+    outcome = solve_chain(
+        obs,
+        cap.T_hand_in_world,
+        (int(cam.image_size[0]), int(cam.image_size[1])),
+        options,
+        joints,
+        robot_model(cap),  # type: ignore[arg-type]
+    )
+    for i in held:
+        outcome.frames[i].reject_reason = "held out for verification"
+    stamps = [f.stamp for f in cap.manifest.frames if f.stamp]
+    result = calibration.build_result(
+        outcome,
+        cap.board,
+        cap.image_names(),
+        (int(cam.image_size[0]), int(cam.image_size[1])),
+        stamps[0] if stamps else None,
+        cap.ground_truth,
+    )
+    verify_code = 0
+    out.mkdir(parents=True, exist_ok=True)
+    if held:
+        from exocal.cli.commands.verify_run import verify_frames
+
+        verify_code = verify_frames(result, cap, held, out / "holdout", obs)
+    _write_pictures(cap, outcome, result, obs, out)
+    save_model(result, out / "calibration.json")
+    _print(result, outcome, out)
+    return max(verify_code, _sim_gate(result) if sim_gate else 0)
+
+
+def _sim_gate(result: CalibrationResult) -> int:
+    pos, rot = result.T_cam_world_pos_err_mm, result.T_cam_world_rot_err_deg
+    if pos is None or rot is None:
+        return 0
+    if pos > SIM_GATE_MM or rot > SIM_GATE_DEG:
+        warn(
+            f"sim check failed: camera pose error {pos:.3f} mm / {rot:.4f} deg "
+            f"exceeds {SIM_GATE_MM} mm / {SIM_GATE_DEG} deg"
+        )
+        return 1
+    return 0
+
+
+def _write_pictures(
+    cap: Capture, outcome: SolveOutcome, result: CalibrationResult, obs: list[BoardObservation | None], out: Path
+) -> None:
+    size = tuple(cap.manifest.camera.image_size)
+    # the used frame with the median residual: a typical frame
+    used = sorted(outcome.used, key=lambda i: outcome.frames[i].rms_px or 0.0)
+    k = used[len(used) // 2]
+    o = obs[k]
+    img = read_image(cap.image_paths[k], size)  # type: ignore[arg-type]
+    if o is not None:
+        pred = calibration.predict_pixels(result, cap.T_hand_in_world[k], o.object_points_m)
+        T_bc = calibration.T_board_in_cam(result, cap.T_hand_in_world[k])
+        pic = report.reprojection_image(
+            img,
+            o.image_points_px,
+            pred,
+            f"{cap.image_paths[k].name}: corners through the solved chain",
+            T_bc,
+            outcome.K,
+            outcome.dist,
+            axis_length_m=0.5 * boards.extent_m(cap.board)[0],
+        )
+        report.write_png(out / "aruco_reproject_check.png", pic)
+    else:
+        pic = img
+    T_A, T_C = outcome.T_A, outcome.T_C
+    e2h = outcome.mode == "eye_to_hand"
+    boards_world = [(cap.T_hand_in_world[i] @ T_C) if e2h else T_C for i in outcome.used]
+    report.summary_figure(
+        out / "calibrate_output.png",
+        pic,
+        cap.image_names(),
+        [f.rms_px for f in outcome.frames],
+        [f.used for f in outcome.frames],
+        outcome.refined.residuals_px,
+        T_A if e2h else None,
+        boards_world,
+        f"exocal solve: {len(outcome.used)} poses, RMS {outcome.rms_px:.3f} px",
+    )
+    write_overlay(cap, result, k, img, out / "mujoco_overlay_check.png")
+
+
+def write_overlay(cap: Capture, cal: CalibrationResult, k: int, img: np.ndarray, path: Path) -> None:
+    """MuJoCo render at the calibrated camera over captured frame k (needs joint positions + a known model)."""
+    fr = cap.manifest.frames[k]
+    model = cap.manifest.robot.model if cap.manifest.robot else "panda"
+    if fr.joint_positions is None or model != "panda":
+        warn(f"{path.name} skipped: the frame has no joint_positions or the robot is not the built-in panda")
+        return
+    try:
+        from exocal.sim.scene import PandaScene
+
+        size = tuple(cap.manifest.camera.image_size)
+        q = np.asarray(fr.joint_positions)
+        T_A, T_C = calibration.chain_transforms(cal)
+        K = np.asarray(cal.K)
+        e2h = cal.mode == "eye_to_hand"
+        kw = {"T_board_in_hand": T_C} if e2h else {"mode": "eye_in_hand", "T_board_in_world": T_C, "T_cam_in_hand": T_A}
+        scene = PandaScene(board=cap.board, **kw)  # type: ignore[arg-type]
+        try:
+            T_cam = T_A if e2h else cap.T_hand_in_world[k] @ T_A
+            render = scene.render_view(q, T_cam, K, size)
+            mask = scene.segmentation(q, T_cam, K, size)
+        finally:
+            scene.close()
+        title = f"{cap.image_paths[k].name}: render at the calibrated camera (yellow: robot outline)"
+        pic = report.overlay_image(img, render, mask, title)
+        if cap.ground_truth is not None:
+            pic = report.side_by_side(pic, img)
+        report.write_png(path, pic)
+    except ExocalError as exc:
+        warn(f"{path.name} skipped: {exc}")
+    except Exception as exc:  # the picture is optional: no EGL, no display, ...
+        warn(f"{path.name} skipped: rendering failed ({type(exc).__name__}: {exc})")
+
+
+def _fmt(v: float | None, spec: str) -> str:
+    return "-" if v is None else format(v, spec)
+
+
+def _print(result: CalibrationResult, outcome: SolveOutcome, out: Path) -> None:
+    t = Table(title="exocal solve", show_header=True)
+    t.add_column("quantity")
+    t.add_column("value", justify="right")
+    n_rej = sum(not f.used for f in result.frames)
+    t.add_row("poses used / rejected", f"{result.n_poses_used} / {n_rej}")
+    t.add_row("RMS reprojection", f"{result.rms_reprojection_px:.3f} px")
+    for name, s in result.uncertainty.items():
+        t.add_row(f"{name} 1-sigma", f"{s.pos_mm:.3f} mm / {s.rot_deg:.4f} deg")
+    t.add_row("fx, fy", f"{result.K[0][0]:.2f}, {result.K[1][1]:.2f} px")
+    if result.robot_fk_sigma_mm is not None and result.robot_fk_sigma_deg is not None:
+        t.add_row(
+            "robot FK error per pose (est.)", f"{result.robot_fk_sigma_mm:.3f} mm / {result.robot_fk_sigma_deg:.4f} deg"
+        )
+        if result.robot_fk_sigma_joint_rad is not None:
+            t.add_row("  as joint error (est.)", f"{np.degrees(result.robot_fk_sigma_joint_rad):.4f} deg per joint")
+    elif outcome.fk_test_F is not None:
+        t.add_row("robot FK errors", f"not significant (F = {outcome.fk_test_F:.2f}): rigid chain")
+    if result.board_scale_sigma is not None:
+        t.add_row("board scale", f"{result.board_scale * 100:.2f} % +/- {result.board_scale_sigma * 100:.2f} %")
+    if result.T_cam_world_pos_err_mm is not None:
+        t.add_row(
+            "\\[sim] camera error vs truth",
+            f"{result.T_cam_world_pos_err_mm:.3f} mm / {_fmt(result.T_cam_world_rot_err_deg, '.4f')} deg",
+        )
+        t.add_row("\\[sim] board-in-hand error", f"{_fmt(result.T_hand_board_pos_err_mm, '.3f')} mm")
+        t.add_row("\\[sim] fx error", f"{_fmt(result.fx_err_pct, '.4f')} %")
+    console.print(t)
+    for f in result.frames:
+        if not f.used:
+            console.print(f"  frame {escape(f.image)}: {escape(f.reject_reason or '')}", highlight=False)
+    for w in result.warnings:
+        warn(w)
+    console.print(f"wrote {out / 'calibration.json'}")

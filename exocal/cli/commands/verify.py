@@ -1,0 +1,98 @@
+"""`exocal verify`: held-out verification of a calibration (a gate for lab scripts)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from exocal.cli.ui import error_boundary
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("verify")
+    @error_boundary
+    def verify_cmd(
+        calibration: Path = typer.Argument(..., help="calibration.json written by `exocal solve`."),
+        held_out: Path = typer.Argument(..., help="Capture folder of frames the solve did not see."),
+        out: Path = typer.Option(..., "--out", help="Output folder for verify.json and the check images."),
+        max_rms_px: float = typer.Option(2.0, "--max-rms-px", help="Per-frame RMS threshold [px]."),
+        max_err_mm: float = typer.Option(3.0, "--max-err-mm", help="Per-frame 3D board position threshold [mm]."),
+        station: Path | None = typer.Option(
+            None, "--station", help="Wrist verify: station config giving the base board pose (with --arm)."
+        ),
+        arm: str | None = typer.Option(None, "--arm", help="Wrist verify: the station arm whose base board is seen."),
+    ) -> None:
+        """Predict held-out frames through the calibrated chain; exit 0 within thresholds, 1 otherwise."""
+        import numpy as np
+
+        from exocal.baseboard.verify import base_board_calibration
+        from exocal.cli.commands.solve_run import detect_all
+        from exocal.cli.commands.verify_run import verify_frames
+        from exocal.files.capture_folder import load_capture
+        from exocal.handeye.verify import check_compatible
+        from exocal.schema import CalibrationResult
+        from exocal.schema.json_io import load_model
+
+        if out.exists() and not out.is_dir():
+            from exocal.errors import ExocalError
+
+            raise ExocalError(f"--out {out}: exists and is not a folder")
+        if (station is None) != (arm is None):
+            from exocal.errors import ExocalError
+
+            raise ExocalError("--station and --arm go together (wrist verify of the base board)")
+        fmt = _format_of(calibration)
+        if fmt in ("exocal.pool_pnp/1", "exocal.bimanual/1"):
+            code = _verify_base_boards(calibration, fmt, held_out, out, max_rms_px, max_err_mm)
+            raise typer.Exit(code)
+        cal = load_model(CalibrationResult, calibration)
+        if station is not None and arm is not None:
+            cal = base_board_calibration(cal, station, arm)
+        cap = load_capture(held_out)
+        m = cap.manifest
+        check_compatible(cal, m.camera.image_size, cap.board.name, cap.board.ids, m.mode, str(cap.manifest_path))
+        obs, _ = detect_all(cap, 0.0, np.random.default_rng(0))
+        code = verify_frames(
+            cal, cap, range(len(cap.image_paths)), out, obs, max_rms_px, max_err_mm, calibration_name=str(calibration)
+        )
+        raise typer.Exit(code)
+
+
+def _format_of(path: Path) -> str | None:
+    from exocal.schema.json_io import load_json
+
+    data = load_json(path)
+    if isinstance(data, dict):
+        return data.get("format") or data.get("schema_version")
+    return None
+
+
+def _verify_base_boards(path: Path, fmt: str, held_out: Path, out: Path, max_rms_px: float, max_err_mm: float) -> int:
+    """Scene camera from pool_pnp.json (one arm) or bimanual.json (each arm, in OUT/<arm>/)."""
+    import numpy as np
+
+    from exocal.baseboard.verify import pool_calibration
+    from exocal.cli.commands.solve_run import detect_all
+    from exocal.cli.commands.verify_run import verify_frames
+    from exocal.files.capture_folder import image_folder_capture
+    from exocal.schema import BimanualResult, PoolPnpResult
+    from exocal.schema.json_io import load_model
+
+    if fmt == "exocal.pool_pnp/1":
+        pools = {"": load_model(PoolPnpResult, path)}
+    else:
+        pools = {f"{name}": p for name, p in load_model(BimanualResult, path).arms.items()}
+    cals = {arm: pool_calibration(p, str(path)) for arm, p in pools.items()}
+    caps = {arm: image_folder_capture(held_out, cal) for arm, cal in cals.items()}
+    # every image is read (and its size checked) before anything is written
+    obs = {arm: detect_all(cap, 0.0, np.random.default_rng(0))[0] for arm, cap in caps.items()}
+    code = 0
+    for arm, cal in cals.items():
+        cap = caps[arm]
+        where = out / arm if arm else out
+        code = max(
+            code,
+            verify_frames(cal, cap, range(len(cap.image_paths)), where, obs[arm], max_rms_px, max_err_mm, str(path)),
+        )
+    return code

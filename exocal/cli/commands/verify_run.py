@@ -1,0 +1,108 @@
+"""The work behind `exocal verify` (also used by `exocal solve --holdout`)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+from rich.table import Table
+
+from exocal import __version__
+from exocal.cli.ui import console, warn
+from exocal.files.capture_folder import Capture, read_image
+from exocal.handeye import verify
+from exocal.report import pictures as report
+from exocal.schema import CalibrationResult, VerifyResult
+from exocal.schema.json_io import save_model
+from exocal.vision.detect import BoardObservation
+
+
+def verify_frames(
+    cal: CalibrationResult,
+    cap: Capture,
+    indices: Sequence[int],
+    out: Path,
+    obs: Sequence[BoardObservation | None],
+    max_rms_px: float = verify.DEFAULT_MAX_RMS_PX,
+    max_err_mm: float = verify.DEFAULT_MAX_ERR_MM,
+    calibration_name: str = "calibration.json",
+) -> int:
+    """Check frames ``indices`` of ``cap``; writes verify.json + pictures in ``out``; 0 = pass, 1 = fail."""
+    names = cap.image_names()
+    checks = [
+        verify.check_frame(cal, names[i], obs[i], cap.T_hand_in_world[i], max_rms_px, max_err_mm) for i in indices
+    ]
+    rms, med, mx, n_failed = verify.summarize(checks)
+    result = VerifyResult(
+        exocal_version=__version__,
+        calibration=calibration_name,
+        capture=str(cap.folder),
+        max_rms_px=max_rms_px,
+        max_err_mm=max_err_mm,
+        rms_px=rms,
+        median_err_mm=med,
+        max_frame_err_mm=mx,
+        n_frames=len(checks),
+        n_failed=n_failed,
+        passed=n_failed == 0 and len(checks) > 0,
+        frames=[c.frame for c in checks],
+    )
+    out.mkdir(parents=True, exist_ok=True)
+    _pictures(cal, cap, list(indices), checks, out)
+    save_model(result, out / "verify.json")
+    _print(result, out)
+    return 0 if result.passed else 1
+
+
+def _pictures(
+    cal: CalibrationResult, cap: Capture, indices: list[int], checks: list[verify.FrameCheck], out: Path
+) -> None:
+    from exocal.cli.commands.solve_run import write_overlay
+
+    scored = [(c.frame.rms_px, i, c) for i, c in zip(indices, checks, strict=True) if c.frame.rms_px is not None]
+    if not scored:
+        warn("no held-out frame shows the board: no pictures written")
+        return
+    scored.sort(key=lambda t: t[0])
+    size = tuple(cap.manifest.camera.image_size)
+    pics = []
+    for label, (_, i, c) in (("worst", scored[-1]), ("typical", scored[len(scored) // 2])):
+        img = read_image(cap.image_paths[i], size)  # type: ignore[arg-type]
+        assert c.observed_px is not None and c.predicted_px is not None
+        pics.append(
+            report.reprojection_image(
+                img, c.observed_px, c.predicted_px, f"{label} held-out frame {cap.image_paths[i].name}"
+            )
+        )
+    report.write_png(out / "aruco_reproject_check.png", report.side_by_side(pics[0], pics[1]))
+    i = scored[-1][1]
+    write_overlay(cap, cal, i, read_image(cap.image_paths[i], size), out / "mujoco_overlay_check.png")  # type: ignore[arg-type]
+
+
+def _print(result: VerifyResult, out: Path) -> None:
+    t = Table(title=f"exocal verify: {'PASS' if result.passed else 'FAIL'}")
+    for col in ("frame", "RMS px", "3D err mm", "along-ray mm", "across-ray mm", "rot deg", "result"):
+        t.add_column(col, justify="right" if col != "frame" else "left")
+    for f in result.frames:
+        t.add_row(
+            f.image,
+            *(
+                ("-" if v is None else f"{v:.2f}")
+                for v in (f.rms_px, f.err_mm, f.along_ray_mm, f.across_ray_mm, f.rot_err_deg)
+            ),
+            "ok" if f.passed else f"[red]FAIL[/] {f.reason or ''}",
+        )
+    console.print(t)
+    failed = [f for f in result.frames if not f.passed]
+    if failed:  # the table may truncate long names: list the failing frames in full
+        console.print(
+            "failed frames: " + "; ".join(f"{f.image} ({f.reason or 'failed'})" for f in failed),
+            highlight=False,
+            soft_wrap=True,
+        )
+    summary = "-" if result.rms_px is None else f"{result.rms_px:.3f} px"
+    console.print(
+        f"held-out frames: {result.n_frames}, failed: {result.n_failed}, overall RMS {summary}, "
+        f"thresholds {result.max_rms_px} px / {result.max_err_mm} mm; wrote {out / 'verify.json'}",
+        highlight=False,
+    )

@@ -1,0 +1,78 @@
+"""Covariance propagation and 1-sigma summaries of estimated transforms."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from exocal.geometry import se3
+from exocal.geometry.se3 import Array
+
+
+@dataclass(frozen=True)
+class Sigma:
+    """1-sigma of a pose: per-axis and total position [mm] and rotation [deg]."""
+
+    pos_xyz_mm: Array  # (3,)
+    rot_xyz_deg: Array  # (3,)
+
+    @property
+    def pos_mm(self) -> float:
+        return float(np.linalg.norm(self.pos_xyz_mm))
+
+    @property
+    def rot_deg(self) -> float:
+        return float(np.linalg.norm(self.rot_xyz_deg))
+
+    def as_dict(self) -> dict[str, object]:
+        return {
+            "pos_mm": self.pos_mm,
+            "rot_deg": self.rot_deg,
+            "pos_xyz_mm": tuple(float(v) for v in self.pos_xyz_mm),
+            "rot_xyz_deg": tuple(float(v) for v in self.rot_xyz_deg),
+        }
+
+
+def numeric_jacobian(f: Callable[[Array], Array], x: ArrayLike, eps: float = 1e-6) -> Array:
+    """Central-difference Jacobian (M, N) of ``f: (N,) -> (M,)`` at ``x``."""
+    x0 = np.asarray(x, dtype=np.float64).reshape(-1)
+    cols = []
+    for i in range(len(x0)):
+        dx = np.zeros_like(x0)
+        dx[i] = eps
+        cols.append((np.asarray(f(x0 + dx)) - np.asarray(f(x0 - dx))) / (2 * eps))
+    return np.stack(cols, axis=1)
+
+
+def pose_tangent(T_ref: ArrayLike, T: ArrayLike) -> Array:
+    """(6,) ``[rotvec (rad) of R_ref^T R, t - t_ref (m)]``: rotation error in the pose's own frame."""
+    A = np.asarray(T_ref, dtype=np.float64)
+    B = np.asarray(T, dtype=np.float64)
+    return np.concatenate([se3.R_to_rotvec(A[:3, :3].T @ B[:3, :3]), B[:3, 3] - A[:3, 3]])
+
+
+def sigma_from_cov(cov6: ArrayLike) -> Sigma:
+    """Sigma from a (6, 6) covariance of ``[rot (rad), pos (m)]`` (see :func:`pose_tangent`)."""
+    C = np.asarray(cov6, dtype=np.float64)
+    d = np.sqrt(np.clip(np.diag(C), 0.0, None))
+    return Sigma(pos_xyz_mm=d[3:] * 1000.0, rot_xyz_deg=np.degrees(d[:3]))
+
+
+def propagate_pose(
+    T_of_params: Callable[[Array], Array], params: ArrayLike, cov_params: ArrayLike, eps: float = 1e-7
+) -> Array:
+    """(6, 6) covariance of the pose ``T_of_params(params)`` in its tangent ``[rot, pos]``."""
+    p0 = np.asarray(params, dtype=np.float64).reshape(-1)
+    T0 = T_of_params(p0)
+    J = numeric_jacobian(lambda p: pose_tangent(T0, T_of_params(p)), p0, eps)
+    return J @ np.asarray(cov_params) @ J.T
+
+
+def residual_sigma2(residuals: ArrayLike, n_params: int) -> float:
+    """Unbiased residual variance ``SSR / (M - n_params)`` (one value per residual component)."""
+    r = np.asarray(residuals, dtype=np.float64).reshape(-1)
+    dof = max(len(r) - n_params, 1)
+    return float(r @ r / dof)

@@ -1,0 +1,117 @@
+"""Loading a capture folder (SPEC section 4): manifest, board, robot poses, images."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from exocal import boards
+from exocal.errors import InputFileError
+from exocal.geometry import kinematics
+from exocal.geometry.kinematics import RobotModel
+from exocal.geometry.se3 import Array
+from exocal.schema import BoardSpec, CalibrationResult, CaptureManifest, GroundTruth
+from exocal.schema.json_io import load_model
+
+#: Image files read from folders, by suffix (lower case).
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+
+
+@dataclass(frozen=True)
+class Capture:
+    folder: Path
+    manifest: CaptureManifest
+    board: BoardSpec
+    image_paths: list[Path]
+    T_hand_in_world: list[Array]  # per frame (4, 4)
+    ground_truth: GroundTruth | None
+
+    @property
+    def manifest_path(self) -> Path:
+        return self.folder / "capture.json"
+
+    def image_names(self) -> list[str]:
+        return [f.image for f in self.manifest.frames]
+
+
+def load_capture(folder: Path | str, robot: RobotModel | None = None) -> Capture:
+    """Validate everything that can be checked without reading pixels; errors name the file/field."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise InputFileError(folder, "capture folder not found (expected a folder holding capture.json and frames/)")
+    mpath = folder / "capture.json"
+    manifest = load_model(CaptureManifest, mpath)
+    try:  # a preset name, a BoardSpec path, or an inline BoardSpec (whose ids are checked here too)
+        board = boards.load_board(manifest.board)
+    except Exception as exc:
+        raise InputFileError(mpath, f"field 'board': {exc}") from exc
+    if not manifest.frames:
+        raise InputFileError(mpath, "field 'frames': expected at least 3 frames, got none")
+    Ts: list[Array] = []
+    paths: list[Path] = []
+    for i, fr in enumerate(manifest.frames):
+        p = folder / fr.image
+        if not p.is_file():
+            raise InputFileError(mpath, f"field 'frames.{i}.image': image file {p} not found")
+        paths.append(p)
+        if fr.T_hand_in_world is not None:
+            Ts.append(np.asarray(fr.T_hand_in_world, dtype=np.float64))
+            continue
+        if fr.joint_positions is None:
+            raise InputFileError(mpath, f"field 'frames.{i}': expected T_hand_in_world or joint_positions, got neither")
+        model = robot or _robot_for(manifest, mpath)
+        try:
+            Ts.append(model.T_hand_in_world(kinematics.check_joint_count(model, fr.joint_positions)))
+        except Exception as exc:
+            raise InputFileError(mpath, f"field 'frames.{i}.joint_positions': {exc}") from exc
+    gt_path = folder / "ground_truth.json"
+    gt = load_model(GroundTruth, gt_path) if gt_path.is_file() else None
+    return Capture(folder, manifest, board, paths, Ts, gt)
+
+
+def _robot_for(manifest: CaptureManifest, mpath: Path) -> RobotModel:
+    if manifest.robot is None:
+        raise InputFileError(
+            mpath, "field 'robot': frames give only joint_positions, so the robot model is needed (e.g. \"panda\")"
+        )
+    try:
+        return kinematics.get_robot_model(manifest.robot.model)
+    except Exception as exc:
+        raise InputFileError(mpath, f"field 'robot.model': {exc}") from exc
+
+
+def read_image(path: Path, expected_size: tuple[int, int]) -> np.ndarray:
+    """BGR image; refuses unreadable files and a size other than ``camera.image_size``."""
+    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if img is None:
+        raise InputFileError(path, "cannot read image (missing, truncated or not an image)")
+    h, w = img.shape[:2]
+    if (w, h) != tuple(expected_size):
+        raise InputFileError(
+            path, f"image is {w}x{h} but capture.json camera.image_size says {expected_size[0]}x{expected_size[1]}"
+        )
+    return img
+
+
+def image_folder_capture(folder: Path, cal: CalibrationResult) -> Capture:
+    """Held-out frames of a static scene: a folder of images (or its frames/ subfolder)."""
+    src = folder / "frames" if (folder / "frames").is_dir() else folder
+    if not src.is_dir():
+        raise InputFileError(folder, "held-out folder not found (expected images or a capture folder)")
+    paths = sorted(p for p in src.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+    if not paths:
+        raise InputFileError(src, f"no images ({', '.join(IMAGE_SUFFIXES)}) in this folder")
+    eye = np.eye(4)
+    manifest = CaptureManifest.model_validate(
+        {
+            "format": "exocal.capture/1",
+            "mode": "eye_to_hand",
+            "board": cal.board,
+            "camera": {"image_size": list(cal.image_size)},
+            "frames": [{"image": str(p.relative_to(folder)), "T_hand_in_world": eye.tolist()} for p in paths],
+        }
+    )
+    return Capture(folder, manifest, cal.board, paths, [eye] * len(paths), None)

@@ -1,0 +1,284 @@
+"""Joint refinement: every corner of every frame through the robot chain.
+
+For frame i with robot motion ``B_i`` (:func:`exocal.handeye.chain_motion`), a
+board corner ``X`` (board frame, spec size) is predicted at
+
+    ``uv = project(K, dist, inv(A) @ B_i @ C @ (s * X))``
+
+and Levenberg-Marquardt (:mod:`exocal.lm`) minimises the pixel residuals over ``A``
+(camera in its fixed frame), ``C`` (board in its fixed frame), optionally the
+intrinsics ``[fx, fy, cx, cy, k1, k2, p1, p2, k3]`` and the board print scale
+``s``. Poses are parametrised locally, ``R = R0 Exp(w)``, ``t = t0 + R0 v``,
+with an analytic Jacobian.
+
+Uncertainty: the reported covariance is cluster-robust with one cluster per
+frame (CR2, Bell & McCaffrey's bias-reduced sandwich). Errors within a frame are
+correlated in practice: robot FK errors move all corners of a frame together, and
+blur or print defects shift every corner of a marker alike; the textbook
+``s^2 (J^T J)^-1`` assumes independent corners. Measured on the MuJoCo Panda
+(20 poses, 10 trials each, RMS error / reported sigma per axis): without FK noise
+textbook 0.48-0.92, CR2 0.88-1.34; with 2e-4 rad joint noise textbook 8-11
+(over-confident), CR2 0.93-1.18. The textbook covariance stays available as
+``cov_params_independent``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from exocal.errors import SolveError
+from exocal.estimation.lm import levenberg_marquardt
+from exocal.estimation.uncertainty import residual_sigma2
+from exocal.geometry import se3
+from exocal.geometry.projection import INTRINSIC_NAMES, project_camera_points
+from exocal.geometry.se3 import Array
+
+
+@dataclass(frozen=True)
+class ChainData:
+    """All observations, stacked: N corners over F frames."""
+
+    object_points_m: Array  # (N, 3) [m] board frame, spec size
+    image_points_px: Array  # (N, 2) [px]
+    frame_index: np.ndarray  # (N,) int in [0, F)
+    B: Array  # (F, 4, 4) robot motion per frame
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.B)
+
+    def subset(self, frames: np.ndarray) -> ChainData:
+        """Only the given frame numbers (renumbered 0..len(frames)-1)."""
+        frames = np.asarray(frames, dtype=np.int64)
+        remap = -np.ones(self.n_frames, dtype=np.int64)
+        remap[frames] = np.arange(len(frames))
+        mask = remap[self.frame_index] >= 0
+        return ChainData(
+            self.object_points_m[mask], self.image_points_px[mask], remap[self.frame_index[mask]], self.B[frames]
+        )
+
+
+@dataclass(frozen=True)
+class Unknowns:
+    T_A: Array  # (4, 4)
+    T_C: Array  # (4, 4)
+    intrinsics: Array  # (9,) see INTRINSIC_NAMES
+    board_scale: float = 1.0
+
+
+@dataclass(frozen=True)
+class RefineResult:
+    unknowns: Unknowns
+    residuals_px: Array  # (N, 2) predicted - observed
+    frame_rms_px: Array  # (F,)
+    rms_px: float
+    param_names: tuple[str, ...]
+    cov_params: Array  # (P, P) at the solution (local parametrisation, re-centred), frame-clustered CR2
+    cov_params_independent: Array  # (P, P) s^2 (J^T J)^-1: every corner independent
+    cov_A: Array  # (6, 6) tangent [rot rad, pos m] of T_A (uncertainty.pose_tangent)
+    cov_C: Array  # (6, 6) tangent of T_C
+    sigma2_px2: float
+    n_evaluations: int
+
+
+def _hat(w: Array) -> Array:
+    """(N, 3) -> (N, 3, 3) skew matrices, ``hat(a) @ b = a x b``."""
+    w = np.atleast_2d(w)
+    z = np.zeros(len(w))
+    return np.stack(
+        [np.stack([z, -w[:, 2], w[:, 1]], 1), np.stack([w[:, 2], z, -w[:, 0]], 1), np.stack([-w[:, 1], w[:, 0], z], 1)],
+        1,
+    )
+
+
+def right_jacobian(w: ArrayLike) -> Array:
+    """(3, 3) right Jacobian of SO(3): ``Exp(w + d) ~ Exp(w) Exp(Jr(w) d)``."""
+    w = np.asarray(w, dtype=np.float64).reshape(3)
+    th = float(np.linalg.norm(w))
+    W = _hat(w)[0]
+    if th < 1e-8:
+        return np.eye(3) - 0.5 * W
+    return np.eye(3) - (1 - np.cos(th)) / th**2 * W + (th - np.sin(th)) / th**3 * (W @ W)
+
+
+#: Largest condition number of the column-normalised normal matrix (measured: <= 1e7 on healthy captures
+#: with free intrinsics and scale, ~1e16 when all rotations share one axis).
+MAX_CONDITION = 1e12
+
+
+class ChainModel:
+    """Residuals and Jacobian of the chain for a choice of free parameters."""
+
+    def __init__(self, data: ChainData, init: Unknowns, free_intrinsics: tuple[int, ...], free_scale: bool) -> None:
+        self.data = data
+        self.init = init
+        self.free_intrinsics = tuple(free_intrinsics)
+        self.free_scale = free_scale
+        names = [f"A.w{a}" for a in "xyz"] + [f"A.v{a}" for a in "xyz"]
+        names += [f"C.w{a}" for a in "xyz"] + [f"C.v{a}" for a in "xyz"]
+        names += [INTRINSIC_NAMES[i] for i in self.free_intrinsics]
+        names += ["board_scale"] if free_scale else []
+        self.param_names = tuple(names)
+
+    @property
+    def n_params(self) -> int:
+        return len(self.param_names)
+
+    def unknowns(self, x: ArrayLike) -> Unknowns:
+        x = np.asarray(x, dtype=np.float64)
+        A0, C0 = self.init.T_A, self.init.T_C
+        T_A = se3.make_T(A0[:3, :3] @ se3.rotvec_to_R(x[0:3]), A0[:3, 3] + A0[:3, :3] @ x[3:6])
+        T_C = se3.make_T(C0[:3, :3] @ se3.rotvec_to_R(x[6:9]), C0[:3, 3] + C0[:3, :3] @ x[9:12])
+        intr = self.init.intrinsics.copy()
+        k = 12 + len(self.free_intrinsics)
+        intr[list(self.free_intrinsics)] = x[12:k]
+        s = float(x[k]) if self.free_scale else self.init.board_scale
+        return Unknowns(T_A, T_C, intr, s)
+
+    def x0(self) -> Array:
+        x = np.zeros(self.n_params)
+        x[12 : 12 + len(self.free_intrinsics)] = self.init.intrinsics[list(self.free_intrinsics)]
+        if self.free_scale:
+            x[-1] = self.init.board_scale
+        return x
+
+    def _points(self, u: Unknowns) -> tuple[Array, Array, Array]:
+        d = self.data
+        Xs = u.board_scale * d.object_points_m
+        X_fixed = Xs @ u.T_C[:3, :3].T + u.T_C[:3, 3]
+        RB = d.B[d.frame_index, :3, :3]
+        W = np.einsum("nij,nj->ni", RB, X_fixed) + d.B[d.frame_index, :3, 3]
+        P = (W - u.T_A[:3, 3]) @ u.T_A[:3, :3]
+        return Xs, RB, P
+
+    def residuals(self, x: ArrayLike) -> Array:
+        u = self.unknowns(x)
+        _, _, P = self._points(u)
+        if np.any(P[:, 2] <= 1e-6):
+            return np.full(2 * len(P), 1e6)
+        return (project_camera_points(P, u.intrinsics).uv_px - self.data.image_points_px).reshape(-1)
+
+    def jacobian(self, x: ArrayLike) -> Array:
+        x = np.asarray(x, dtype=np.float64)
+        u = self.unknowns(x)
+        Xs, RB, P = self._points(u)
+        proj = project_camera_points(P, u.intrinsics)
+        n = len(P)
+        RA = u.T_A[:3, :3]
+        M = np.einsum("ji,njk->nik", RA, RB)  # R_A^T R_B
+        dP = np.zeros((n, 3, self.n_params))
+        dP[:, :, 0:3] = _hat(P) @ right_jacobian(x[0:3])
+        dP[:, :, 3:6] = -se3.rotvec_to_R(x[0:3]).T
+        MC = M @ u.T_C[:3, :3]
+        dP[:, :, 6:9] = -(MC @ _hat(Xs)) @ right_jacobian(x[6:9])
+        dP[:, :, 9:12] = M @ self.init.T_C[:3, :3]
+        J = proj.d_uv_d_P @ dP
+        k = 12 + len(self.free_intrinsics)
+        J[:, :, 12:k] = proj.d_uv_d_intr[:, :, list(self.free_intrinsics)]
+        if self.free_scale:
+            dP_ds = np.einsum("nij,nj->ni", MC, Xs / u.board_scale)
+            J[:, :, k] = np.einsum("nij,nj->ni", proj.d_uv_d_P, dP_ds)
+        return J.reshape(2 * n, self.n_params)
+
+
+def refine(
+    data: ChainData,
+    init: Unknowns,
+    free_intrinsics: tuple[int, ...] = (),
+    free_scale: bool = False,
+    loss: str = "linear",
+    f_scale_px: float = 1.0,
+) -> RefineResult:
+    """Solve, re-centre on the solution, and return the covariance there."""
+    if data.n_frames < 3:
+        raise SolveError(f"the joint solve needs >= 3 usable poses, got {data.n_frames}")
+    model = ChainModel(data, init, free_intrinsics, free_scale)
+    sol = levenberg_marquardt(model.residuals, model.jacobian, model.x0(), loss=loss, f_scale=f_scale_px)
+    if not np.all(np.isfinite(sol.x)):
+        raise SolveError("the joint solve diverged (non-finite parameters)")
+    u = model.unknowns(sol.x)
+    centred = ChainModel(data, u, free_intrinsics, free_scale)
+    x = centred.x0()
+    r = centred.residuals(x)
+    J = centred.jacobian(x)
+    s2 = residual_sigma2(r, centred.n_params)
+    singular = (
+        "the joint solve is singular: the poses do not constrain every unknown "
+        "(degenerate robot motion, e.g. every rotation about one axis); add poses rotating about other axes"
+    )
+    JtJ = J.T @ J
+    d = np.sqrt(np.diag(JtJ))
+    # a numerically singular J^T J inverts without error into a meaningless (even negative) covariance
+    if not np.all(d > 0) or np.linalg.cond(JtJ / np.outer(d, d)) > MAX_CONDITION:
+        raise SolveError(singular)
+    try:
+        JtJ_inv = np.asarray(np.linalg.inv(JtJ), dtype=np.float64)
+    except np.linalg.LinAlgError as exc:
+        raise SolveError(singular) from exc
+    cov_ind = np.asarray(s2 * JtJ_inv, dtype=np.float64)
+    cov = cluster_covariance(J, r, np.repeat(data.frame_index, 2), JtJ_inv)
+    return make_result(data, u, r, centred.param_names, cov, cov_ind, s2, sol.n_evaluations)
+
+
+def make_result(
+    data: ChainData,
+    u: Unknowns,
+    r: Array,
+    param_names: tuple[str, ...],
+    cov: Array,
+    cov_ind: Array,
+    sigma2_px2: float,
+    n_evaluations: int,
+) -> RefineResult:
+    """A :class:`RefineResult` from residuals (2N,) [px] and the parameter covariance at ``u``.
+
+    The pose covariances are expressed in :func:`exocal.uncertainty.pose_tangent` form:
+    ``t = t0 + R0 v`` makes the position block ``R0 cov_v R0^T``.
+    """
+    G_A, G_C = np.eye(6), np.eye(6)
+    G_A[3:, 3:] = u.T_A[:3, :3]
+    G_C[3:, 3:] = u.T_C[:3, :3]
+    res = r.reshape(-1, 2)
+    sq = np.sum(res**2, axis=1)
+    frame_rms = np.sqrt(
+        np.bincount(data.frame_index, sq, data.n_frames)
+        / np.maximum(np.bincount(data.frame_index, minlength=data.n_frames), 1)
+    )
+    return RefineResult(
+        unknowns=u,
+        residuals_px=res,
+        frame_rms_px=frame_rms,
+        rms_px=float(np.sqrt(np.mean(sq))),
+        param_names=param_names,
+        cov_params=cov,
+        cov_params_independent=cov_ind,
+        cov_A=G_A @ cov[0:6, 0:6] @ G_A.T,
+        cov_C=G_C @ cov[6:12, 6:12] @ G_C.T,
+        sigma2_px2=sigma2_px2,
+        n_evaluations=n_evaluations,
+    )
+
+
+def cluster_covariance(J: Array, r: Array, clusters: np.ndarray, JtJ_inv: Array) -> Array:
+    """(P, P) CR2 cluster-robust covariance of a least-squares solution.
+
+    ``J`` (M, P) and ``r`` (M,) at the solution, ``clusters`` (M,) labels (one per
+    residual). Each cluster's residuals are corrected by ``(I - H_gg)^(-1/2)`` with
+    ``H_gg = J_g (J^T J)^-1 J_g^T`` (its leverage), computed in the rank-P form.
+    """
+    L = np.linalg.cholesky(JtJ_inv)
+    meat = np.zeros_like(JtJ_inv)
+    order = np.argsort(clusters, kind="stable")
+    labels, starts = np.unique(clusters[order], return_index=True)
+    for k in range(len(labels)):
+        idx = order[starts[k] : starts[k + 1] if k + 1 < len(labels) else len(order)]
+        Jg, rg = J[idx], r[idx]
+        Q, sv, _ = np.linalg.svd(Jg @ L, full_matrices=False)  # H_gg = Q diag(sv^2) Q^T
+        h = np.clip(sv**2, 0.0, 1.0 - 1e-6)
+        rg_adj = rg + Q @ ((1.0 / np.sqrt(1.0 - h) - 1.0) * (Q.T @ rg))
+        g = Jg.T @ rg_adj
+        meat += np.outer(g, g)
+    return np.asarray(JtJ_inv @ meat @ JtJ_inv, dtype=np.float64)

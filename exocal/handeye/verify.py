@@ -1,0 +1,114 @@
+"""Held-out verification: predict each frame's board through the calibrated chain, compare.
+
+No per-frame PnP enters the prediction; PnP of the frame itself is used only as
+the 3D reference for the position error, split along and across the viewing ray.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from exocal.errors import ExocalError
+from exocal.geometry import se3
+from exocal.geometry.se3 import Array
+from exocal.handeye import result as calibration
+from exocal.schema import CalibrationResult, VerifyFrame
+from exocal.vision import pnp
+from exocal.vision.detect import BoardObservation
+
+DEFAULT_MAX_RMS_PX = 2.0
+DEFAULT_MAX_ERR_MM = 3.0
+
+
+@dataclass(frozen=True)
+class FrameCheck:
+    frame: VerifyFrame
+    predicted_px: Array | None  # (N, 2)
+    observed_px: Array | None  # (N, 2)
+
+
+def check_compatible(
+    cal: CalibrationResult,
+    image_size: Sequence[int],
+    board_name: str | None,
+    board_ids: Sequence[int],
+    mode: str,
+    where: str,
+) -> None:
+    """Refuse a capture that cannot be checked with this calibration."""
+    if tuple(image_size) != tuple(cal.image_size):
+        raise ExocalError(
+            f"{where}: camera.image_size {list(image_size)} differs from the calibration's image_size "
+            f"{list(cal.image_size)}: held-out frames must come from the same camera mode"
+        )
+    if list(board_ids) != list(cal.board.ids):
+        raise ExocalError(
+            f"{where}: board '{board_name}' (ids {board_ids[0]}..{board_ids[-1]}) is not the calibrated board "
+            f"'{cal.board.name}' (ids {cal.board.ids[0]}..{cal.board.ids[-1]})"
+        )
+    if mode != cal.mode:
+        raise ExocalError(f"{where}: mode '{mode}' but the calibration is '{cal.mode}'")
+
+
+def check_frame(
+    cal: CalibrationResult,
+    name: str,
+    obs: BoardObservation | None,
+    T_hand_in_world: Array,
+    max_rms_px: float,
+    max_err_mm: float,
+) -> FrameCheck:
+    if obs is None or obs.n_corners < 4:
+        vf = VerifyFrame(
+            image=name,
+            rms_px=None,
+            err_mm=None,
+            along_ray_mm=None,
+            across_ray_mm=None,
+            rot_err_deg=None,
+            n_corners=0 if obs is None else obs.n_corners,
+            passed=False,
+            reason="board not detected",
+        )
+        return FrameCheck(vf, None, None)
+    pred = calibration.predict_pixels(cal, T_hand_in_world, obs.object_points_m)
+    d = obs.image_points_px - pred
+    rms = float(np.sqrt(np.mean(np.sum(d**2, axis=1))))
+    T_pred = calibration.T_board_in_cam(cal, T_hand_in_world)
+    K, dist = np.asarray(cal.K), np.asarray(cal.dist)
+    T_meas = pnp.solve_pnp(cal.board_scale * obs.object_points_m, obs.image_points_px, K, dist).T_board_in_cam
+    delta = T_pred[:3, 3] - T_meas[:3, 3]
+    ray = T_meas[:3, 3] / np.linalg.norm(T_meas[:3, 3])
+    along = float(delta @ ray)
+    across = float(np.linalg.norm(delta - along * ray))
+    err_mm, rot_deg = se3.pose_error(T_pred, T_meas)
+    reasons = []
+    if rms > max_rms_px:
+        reasons.append(f"RMS {rms:.2f} px > {max_rms_px} px")
+    if err_mm > max_err_mm:
+        reasons.append(f"3D error {err_mm:.2f} mm > {max_err_mm} mm")
+    vf = VerifyFrame(
+        image=name,
+        rms_px=rms,
+        err_mm=err_mm,
+        along_ray_mm=along * 1000.0,
+        across_ray_mm=across * 1000.0,
+        rot_err_deg=rot_deg,
+        n_corners=obs.n_corners,
+        passed=not reasons,
+        reason="; ".join(reasons) or None,
+    )
+    return FrameCheck(vf, pred, obs.image_points_px)
+
+
+def summarize(checks: Sequence[FrameCheck]) -> tuple[float | None, float | None, float | None, int]:
+    """(overall RMS [px], median error [mm], max error [mm], number failed)."""
+    res = [c.observed_px - c.predicted_px for c in checks if c.predicted_px is not None and c.observed_px is not None]
+    rms = float(np.sqrt(np.mean(np.sum(np.concatenate(res) ** 2, axis=1)))) if res else None
+    errs = [c.frame.err_mm for c in checks if c.frame.err_mm is not None]
+    med = float(np.median(errs)) if errs else None
+    mx = float(np.max(errs)) if errs else None
+    return rms, med, mx, sum(not c.frame.passed for c in checks)

@@ -1,0 +1,342 @@
+"""Pydantic v2 models: the one schema of every exocal file (SPEC sections 3-7).
+
+Files hold metres and radians; fields in other units say so in their names
+(``_mm``, ``_deg``, ``_px``). Every top-level model carries a ``format`` (or
+``schema_version``) string. ``CaptureManifest`` ignores unknown fields because
+SPEC section 4 allows other tools to add them; every other model forbids them.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+import numpy as np
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field
+
+from exocal.geometry import se3
+
+
+def _check_matrix4(m: list[list[float]]) -> list[list[float]]:
+    if len(m) != 4 or any(len(row) != 4 for row in m):
+        raise ValueError("expected a 4x4 matrix (list of 4 rows of 4 numbers)")
+    if not se3.is_rigid(np.asarray(m), tol=1e-4):
+        raise ValueError("expected a rigid transform: orthonormal rotation, det +1, last row [0, 0, 0, 1]")
+    return m
+
+
+def _check_matrix3(m: list[list[float]]) -> list[list[float]]:
+    if len(m) != 3 or any(len(row) != 3 for row in m):
+        raise ValueError("expected a 3x3 camera matrix")
+    K = np.asarray(m, dtype=np.float64)
+    if not (K[0, 0] > 0 and K[1, 1] > 0 and np.allclose(K[2], [0, 0, 1]) and K[1, 0] == 0):
+        raise ValueError("expected K = [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0")
+    return m
+
+
+def _check_dist(d: list[float]) -> list[float]:
+    if len(d) not in (4, 5, 8, 12, 14):
+        raise ValueError(f"expected 4, 5, 8, 12 or 14 OpenCV distortion coefficients, got {len(d)}")
+    return d
+
+
+def _check_size(s: tuple[int, int]) -> tuple[int, int]:
+    if s[0] <= 0 or s[1] <= 0:
+        raise ValueError("expected [width, height] in pixels, both > 0")
+    return s
+
+
+Matrix4 = Annotated[list[list[float]], AfterValidator(_check_matrix4)]
+Matrix3 = Annotated[list[list[float]], AfterValidator(_check_matrix3)]
+DistCoeffs = Annotated[list[float], AfterValidator(_check_dist)]
+ImageSize = Annotated[tuple[int, int], AfterValidator(_check_size)]
+Mode = Literal["eye_to_hand", "eye_in_hand"]
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class Lenient(BaseModel):
+    model_config = ConfigDict(extra="ignore")
+
+
+# --- boards (SPEC 3) ---------------------------------------------------------------
+
+
+class BoardSpec(Strict):
+    format: Literal["exocal.board/1"] = "exocal.board/1"
+    name: str | None = None
+    dictionary: str
+    markers_x: int = Field(gt=0)
+    markers_y: int = Field(gt=0)
+    marker_length_m: float = Field(gt=0)
+    marker_separation_m: float = Field(ge=0)
+    ids: list[int]
+
+
+# --- intrinsics ----------------------------------------------------------------------
+
+
+class CameraIntrinsics(Strict):
+    """Also the ``--intrinsics`` file format."""
+
+    format: Literal["exocal.intrinsics/1"] = "exocal.intrinsics/1"
+    K: Matrix3
+    dist: DistCoeffs = Field(default_factory=lambda: [0.0] * 5)
+    image_size: ImageSize
+
+
+# --- capture folder (SPEC 4) ---------------------------------------------------------
+
+
+class CameraInfo(Lenient):
+    name: str | None = None
+    image_size: ImageSize
+    K: Matrix3 | None = None
+    dist: DistCoeffs | None = None
+
+
+class RobotInfo(Lenient):
+    model: str
+    joint_names: list[str] | None = None
+
+
+class FrameRecord(Lenient):
+    image: str
+    T_hand_in_world: Matrix4 | None = None
+    joint_positions: list[float] | None = None
+    stamp: str | None = None
+
+
+class CaptureManifest(Lenient):
+    format: Literal["exocal.capture/1"]
+    mode: Mode
+    board: str | BoardSpec
+    camera: CameraInfo
+    robot: RobotInfo | None = None
+    frames: list[FrameRecord]
+
+
+class GroundTruth(Strict):
+    """``ground_truth.json`` written by the simulator beside ``capture.json``."""
+
+    format: Literal["exocal.ground_truth/1"] = "exocal.ground_truth/1"
+    mode: Mode
+    T_cam_in_world: Matrix4 | None = None
+    T_board_in_hand: Matrix4 | None = None
+    T_cam_in_hand: Matrix4 | None = None
+    T_board_in_world: Matrix4 | None = None
+    K: Matrix3
+    dist: DistCoeffs
+    board_scale: float = 1.0
+
+
+# --- pose lists ----------------------------------------------------------------------
+
+
+class PoseList(Strict):
+    format: Literal["exocal.poses/1"]
+    robot: str
+    joint_names: list[str]
+    poses: list[list[float]]
+
+
+# --- calibration.json (SPEC 5) -------------------------------------------------------
+
+
+class PoseSigma(Strict):
+    """1-sigma uncertainty of one estimated transform."""
+
+    pos_mm: float
+    rot_deg: float
+    pos_xyz_mm: tuple[float, float, float]
+    rot_xyz_deg: tuple[float, float, float]
+
+
+class FrameResult(Strict):
+    image: str
+    used: bool
+    rms_px: float | None = None
+    n_corners: int = 0
+    reject_reason: str | None = None
+
+
+class CalibrationResult(Strict):
+    schema_version: Literal["exocal.calibration/1"] = "exocal.calibration/1"
+    exocal_version: str
+    mode: Mode
+    T_cam_world: Matrix4 | None = None
+    T_hand_board: Matrix4 | None = None
+    T_cam_hand: Matrix4 | None = None
+    T_world_board: Matrix4 | None = None
+    K: Matrix3
+    dist: list[float]
+    image_size: ImageSize
+    captured_at: str | None
+    n_poses_used: int
+    rms_reprojection_px: float
+    T_cam_world_pos_err_mm: float | None = None
+    T_cam_world_rot_err_deg: float | None = None
+    T_hand_board_pos_err_mm: float | None = None
+    fx_err_pct: float | None = None
+    board: BoardSpec
+    board_scale: float = 1.0
+    board_scale_sigma: float | None = None
+    uncertainty: dict[str, PoseSigma]
+    intrinsics_sigma_px: dict[str, float] | None = None
+    robot_fk_sigma_mm: float | None = None  # estimated FK error per pose, 1 sigma per axis (None: rigid model)
+    robot_fk_sigma_deg: float | None = None
+    robot_fk_sigma_joint_rad: float | None = None  # FK errors seen as joint errors, 1 sigma (needs joints)
+    frames: list[FrameResult]
+    warnings: list[str] = Field(default_factory=list)
+
+
+# --- station config (SPEC 6) ---------------------------------------------------------
+
+
+class PoseXyzRpy(Strict):
+    xyz_m: tuple[float, float, float]
+    rpy_rad: tuple[float, float, float]
+
+
+class ArmConfig(Strict):
+    name: str
+    side: Literal["left", "right"]
+    board: str | BoardSpec
+    board_in_base: PoseXyzRpy
+    mirror_x: bool = False
+
+
+class StationConfig(Strict):
+    format: Literal["exocal.station/1"]
+    world: str
+    arms: list[ArmConfig] = Field(min_length=1)
+
+
+# --- pool-pnp / bimanual results -----------------------------------------------------
+
+
+class PoolPnpResult(Strict):
+    format: Literal["exocal.pool_pnp/1"] = "exocal.pool_pnp/1"
+    exocal_version: str
+    arm: str
+    camera: str
+    T_cam_in_base: Matrix4
+    K: Matrix3
+    dist: list[float]
+    image_size: ImageSize
+    n_frames_seen: int
+    n_frames_detected: int
+    n_frames_used: int
+    pooled_rms_px: float
+    single_frame_pos_spread_mm: float
+    uncertainty: PoseSigma
+    frames_used: list[str]
+    T_cam_in_base_pos_err_mm: float | None = None
+    T_cam_in_base_rot_err_deg: float | None = None
+    warnings: list[str] = Field(default_factory=list)
+    # additive (pool-pnp): inputs and diagnostics
+    board: str | None = None
+    T_board_in_base: Matrix4 | None = None
+    mirror_x: bool | None = None
+    T_board_in_cam: Matrix4 | None = None
+    median_marker_px: float | None = None
+    uncertainty_method: str | None = None
+    uncertainty_independent: PoseSigma | None = None
+    #: which pooling ran: "photometric" (the rendered board fitted to the pooled frames' mean image),
+    #: "mean_image" (corners re-fitted on that mean image) or "corner_union" (one PnP on all frames' corners)
+    pooling_method: Literal["photometric", "mean_image", "corner_union"] | None = None
+
+
+class BimanualResult(Strict):
+    format: Literal["exocal.bimanual/1"] = "exocal.bimanual/1"
+    exocal_version: str
+    world: str
+    arms: dict[str, PoolPnpResult]
+    T_right_base_in_left_base: Matrix4 | None
+    T_right_base_in_left_base_pos_err_mm: float | None = None
+    T_right_base_in_left_base_rot_err_deg: float | None = None
+    warnings: list[str] = Field(default_factory=list)
+
+
+# --- raiden-compatible export (SPEC 7) -----------------------------------------------
+
+
+class RaidenIntrinsics(Strict):
+    camera_matrix: list[list[float]]
+    distortion_coeffs: list[float]
+    image_size: tuple[int, int]
+    source: str
+
+
+class RaidenExtrinsics(Strict):
+    rotation_matrix: list[list[float]]
+    translation_vector: list[float]
+    reference_frame: str
+
+
+class RaidenCamera(Strict):
+    type: Literal["exoskeleton"] = "exoskeleton"
+    intrinsics: RaidenIntrinsics
+    num_poses_used: int
+    extrinsics: RaidenExtrinsics
+
+
+class RaidenBimanualTransform(Strict):
+    right_base_to_left_base: list[list[float]]
+
+
+class RaidenCalibrationResults(Strict):
+    version: str
+    timestamp: str
+    coordinate_frame: str
+    cameras: dict[str, RaidenCamera]
+    quality_metrics: dict[str, float | int | str | None]
+    bimanual_transform: RaidenBimanualTransform | None
+
+
+# --- verify ---------------------------------------------------------------------------
+
+
+class VerifyFrame(Strict):
+    image: str
+    rms_px: float | None
+    err_mm: float | None
+    along_ray_mm: float | None
+    across_ray_mm: float | None
+    rot_err_deg: float | None
+    n_corners: int
+    passed: bool
+    reason: str | None = None
+
+
+class VerifyResult(Strict):
+    format: Literal["exocal.verify/1"] = "exocal.verify/1"
+    exocal_version: str
+    calibration: str
+    capture: str
+    max_rms_px: float
+    max_err_mm: float
+    rms_px: float | None
+    median_err_mm: float | None
+    max_frame_err_mm: float | None
+    n_frames: int
+    n_failed: int
+    passed: bool
+    frames: list[VerifyFrame]
+
+
+#: Every file format, for ``exocal schema`` (JSON Schema export to docs/schema/).
+FILE_MODELS: dict[str, type[BaseModel]] = {
+    "board": BoardSpec,
+    "intrinsics": CameraIntrinsics,
+    "capture": CaptureManifest,
+    "ground_truth": GroundTruth,
+    "poses": PoseList,
+    "calibration": CalibrationResult,
+    "station": StationConfig,
+    "pool_pnp": PoolPnpResult,
+    "bimanual": BimanualResult,
+    "calibration_results_raiden": RaidenCalibrationResults,
+    "verify": VerifyResult,
+}

@@ -1,0 +1,207 @@
+"""Marker corners from straight-edge fits (more accurate than ``cornerSubPix``).
+
+``cornerSubPix`` on the L-shaped corner of a marker is pulled ~0.2-0.3 px towards
+the marker's inside even on ideal images (measured on supersampled synthetic
+renders: median 0.24-0.30 px vs 0.04 px with edge fits). Here each marker edge
+is located by the sub-pixel mid-level crossing of intensity profiles across it
+(away from the corners), a line is fitted, and corners are the intersections of
+neighbouring edge lines. With a symmetric blur the mid-level crossing of a
+straight edge is the true edge. Profiles are kept shorter than the marker's
+border cell and the gap to the next marker, so neighbours never enter them.
+
+A second stage starts from those corners and locates each edge by the
+centroid of the positive intensity gradient across it (a +-2 px band), refits
+the lines and intersects them again; it is more precise, but needs the good
+start of the first stage (from cornerSubPix corners it sometimes rejects a
+marker).
+
+Measured corner errors (median / RMS / max, px) against the true projection,
+MuJoCo renders of the example Panda pose list at 1080p (markers 36-57 px):
+cornerSubPix 0.33 / 0.50 / 2.09; edge lines 0.044 / 0.070 / 0.44; both stages
+0.023 / 0.033 / 0.10. YAM base boards at 1.2 m (markers ~31 px): cornerSubPix
+0.55 / 0.62, edge lines 0.070 / 0.082, gradient stage 0.017 / 0.026 (median / RMS).
+(An area-under-profile variant was tried and was worse on the MuJoCo renders.)
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from exocal.geometry.se3 import Array
+
+#: Fraction of each edge (from both ends) skipped near the corners, where the L shape bends profiles.
+CORNER_SKIP = 0.2
+#: Profiles sampled per edge.
+N_PROFILES = 21
+PROFILE_STEP_PX = 0.05
+MAX_HALF_PX = 3.0
+#: Profile half-length as a fraction of the smaller of the border cell and the gap to a neighbour.
+HALF_FRACTION = 0.8
+MIN_HALF_PX = 1.0
+MIN_CONTRAST_DN = 20.0
+#: Second stage: half-width [px] of the band searched across each edge, samples along it,
+#: and the largest move [px] from the first stage's corners that is accepted.
+GRADIENT_HALF_PX = 2.0
+GRADIENT_SAMPLES = 24
+GRADIENT_MAX_SHIFT_PX = 1.5
+GRADIENT_ITERATIONS = 2
+
+
+def _mid_crossings(profiles: Array, s: Array) -> Array:
+    """Sub-pixel mid-level crossing (dark -> bright) of each row of (P, S) profiles; NaN where unclear."""
+    q = max(profiles.shape[1] // 4, 1)
+    lo = profiles[:, :q].mean(axis=1)
+    hi = profiles[:, -q:].mean(axis=1)
+    mid = 0.5 * (lo + hi)
+    up = (profiles[:, :-1] < mid[:, None]) & (profiles[:, 1:] >= mid[:, None])
+    out = np.full(len(profiles), np.nan)
+    good = (hi - lo >= MIN_CONTRAST_DN) & (up.sum(axis=1) == 1)
+    for r in np.flatnonzero(good):
+        k = int(np.flatnonzero(up[r])[0])
+        f = (mid[r] - profiles[r, k]) / (profiles[r, k + 1] - profiles[r, k])
+        out[r] = s[k] + f * (s[k + 1] - s[k])
+    return out
+
+
+def _fit_line(points: Array) -> tuple[Array, float]:
+    """Total-least-squares line ``n . p = c`` through (N, 2) points; n unit."""
+    c = points.mean(axis=0)
+    _, _, vt = np.linalg.svd(points - c)
+    n = vt[1]
+    return n, float(n @ c)
+
+
+def refine_marker(gray: np.ndarray, corners_px: Array, half_px: float = MAX_HALF_PX) -> Array | None:
+    """(4, 2) [px] corners (ArUco order) from edge-line intersections, or None when an edge is unclear."""
+    img = gray.astype(np.float32)
+    c = np.asarray(corners_px, dtype=np.float64).reshape(4, 2)
+    centre = c.mean(axis=0)
+    s = np.arange(-half_px, half_px + 1e-9, PROFILE_STEP_PX)
+    t = np.linspace(CORNER_SKIP, 1.0 - CORNER_SKIP, N_PROFILES)
+    lines = []
+    for i in range(4):
+        a, b = c[i], c[(i + 1) % 4]
+        d = (b - a) / np.linalg.norm(b - a)
+        n = np.array([-d[1], d[0]])
+        if n @ (0.5 * (a + b) - centre) < 0:
+            n = -n  # outward: dark marker border inside, white outside
+        p0 = a[None, :] + t[:, None] * (b - a)[None, :]  # (P, 2)
+        xy = p0[:, None, :] + s[None, :, None] * n[None, None, :]  # (P, S, 2)
+        prof = cv2.remap(img, xy[..., 0].astype(np.float32), xy[..., 1].astype(np.float32), cv2.INTER_LINEAR)
+        off = _mid_crossings(prof.astype(np.float64), s)
+        ok = np.isfinite(off)
+        if ok.sum() < N_PROFILES // 2:
+            return None
+        lines.append(_fit_line(p0[ok] + off[ok, None] * n[None, :]))
+    out = np.zeros((4, 2))
+    for i in range(4):
+        (n1, c1), (n0, c0) = lines[i], lines[(i - 1) % 4]  # corner i joins edge i-1 and edge i
+        try:
+            out[i] = np.linalg.solve(np.array([n0, n1]), np.array([c0, c1]))
+        except np.linalg.LinAlgError:
+            return None
+    if np.max(np.linalg.norm(out - c, axis=1)) > 2.0:
+        return None  # far from the detector's corners: something else was fitted
+    return out
+
+
+def profile_half_px(marker_px: float, cells: int, gap_fraction: float | None) -> float:
+    """Profile half-length: inside the marker's border cell and the gap to a neighbour."""
+    cell = marker_px / cells
+    gap = marker_px * gap_fraction if gap_fraction else cell
+    return float(np.clip(HALF_FRACTION * min(cell, gap), MIN_HALF_PX, MAX_HALF_PX))
+
+
+def refine_corners(
+    gray: np.ndarray, corners_px: Array, cells: int, gap_fraction: float | None = None
+) -> tuple[Array, np.ndarray]:
+    """Both stages: edge lines (:func:`refine_edge_lines`), then gradient centroids (:func:`refine_gradient`).
+
+    Returns (corners (M, 4, 2) [px], refined (M,) bool); markers whose edges
+    are unclear keep their input corners.
+    """
+    lines, ok = refine_edge_lines(gray, corners_px, cells, gap_fraction)
+    if ok.any():
+        grad, ok2 = refine_gradient(gray, lines[ok])
+        lines[ok] = np.where(ok2[:, None, None], grad, lines[ok])
+    return lines, ok
+
+
+def refine_gradient(gray: np.ndarray, corners_px: Array) -> tuple[Array, np.ndarray]:
+    """Second stage on (M, 4, 2) [px] corners; returns the corners and a (M,) mask of refined markers."""
+    img = np.asarray(gray).astype(np.float32)
+    orig = np.array(corners_px, dtype=np.float64).reshape(-1, 4, 2)
+    if len(orig) == 0:
+        return orig, np.zeros(0, dtype=bool)
+    quads, ok = orig.copy(), np.ones(len(orig), dtype=bool)
+    for _ in range(GRADIENT_ITERATIONS):
+        quads, ok_i = _fit_edges(img, np.where(ok[:, None, None], quads, orig))
+        ok &= ok_i
+    ok &= np.max(np.linalg.norm(quads - orig, axis=2), axis=1) <= GRADIENT_MAX_SHIFT_PX
+    return np.where(ok[:, None, None], quads, orig), ok
+
+
+def _fit_edges(gray: np.ndarray, quads: Array) -> tuple[Array, np.ndarray]:
+    """(M, 4, 2) corners from the border edges of (M, 4, 2) [px] quads, and a (M,) bool mask of clean fits."""
+    m = len(quads)
+    a = quads
+    b = np.roll(quads, -1, axis=1)  # edge i runs from corner i to corner i + 1
+    vec = b - a  # (M, 4, 2)
+    length = np.linalg.norm(vec, axis=2)
+    ok = np.all(length >= 4.0, axis=1)
+    d = vec / np.maximum(length, 1e-9)[..., None]
+    n = np.stack([-d[..., 1], d[..., 0]], axis=-1)
+    center = quads.mean(axis=1, keepdims=True)
+    flip = np.sum(n * ((a + b) / 2.0 - center), axis=2) < 0
+    n[flip] *= -1.0  # outward normal: dark marker border inside, white outside
+    s = np.linspace(-GRADIENT_HALF_PX, GRADIENT_HALF_PX, 17)
+    s_mid = (s[:-1] + s[1:]) / 2.0
+    t = np.linspace(0.12, 0.88, GRADIENT_SAMPLES)
+    base = a[:, :, None, :] + t[None, None, :, None] * vec[:, :, None, :]  # (M, 4, T, 2)
+    pts = base[..., None, :] + s[None, None, None, :, None] * n[:, :, None, None, :]  # (M, 4, T, S, 2)
+    flat = pts.reshape(-1, len(s), 2).astype(np.float32)
+    prof = cv2.remap(gray, flat[..., 0], flat[..., 1], cv2.INTER_LINEAR).astype(np.float64)
+    prof = prof.reshape(m, 4, GRADIENT_SAMPLES, len(s))
+    grad = np.clip(np.diff(prof, axis=3), 0.0, None)
+    w = grad.sum(axis=3)
+    contrast = prof.max(axis=3) - prof.min(axis=3)
+    good = (w > 1e-6) & (contrast > 20.0)  # (M, 4, T)
+    ok &= np.all(good.sum(axis=2) >= GRADIENT_SAMPLES // 2, axis=1)
+    offset = (grad * s_mid).sum(axis=3) / np.maximum(w, 1e-9)
+    e = base + offset[..., None] * n[:, :, None, :]  # (M, 4, T, 2) edge points
+    wt = good.astype(np.float64)
+    cnt = np.maximum(wt.sum(axis=2), 1.0)
+    mu = (e * wt[..., None]).sum(axis=2) / cnt[..., None]  # (M, 4, 2)
+    r = (e - mu[:, :, None, :]) * wt[..., None]
+    cov = np.einsum("mktj,mktl->mkjl", r, r)  # (M, 4, 2, 2)
+    _, vecs = np.linalg.eigh(cov)
+    direction = vecs[..., :, 1]  # principal axis (largest eigenvalue)
+    p1, d1 = np.roll(mu, 1, axis=1), np.roll(direction, 1, axis=1)  # edge i - 1 ends at corner i
+    p2, d2 = mu, direction
+    A = np.stack([d1, -d2], axis=-1)  # (M, 4, 2, 2)
+    det = np.linalg.det(A)
+    ok &= np.all(np.abs(det) > 1e-6, axis=1)
+    A[np.abs(det) <= 1e-6] = np.eye(2)
+    k = np.linalg.solve(A, (p2 - p1)[..., None])[..., 0]
+    return p1 + k[..., :1] * d1, ok
+
+
+def refine_edge_lines(
+    gray: np.ndarray, corners_px: Array, cells: int, gap_fraction: float | None = None
+) -> tuple[Array, np.ndarray]:
+    """First stage on (M, 4, 2) [px] corners; returns (corners (M, 4, 2) [px], refined (M,) bool).
+
+    ``cells``: marker side in bits including the border (6x6 dictionary: 8);
+    ``gap_fraction``: separation / marker length of the board (None if unknown).
+    Markers whose edges are unclear keep their input corners.
+    """
+    c = np.asarray(corners_px, dtype=np.float64).reshape(-1, 4, 2)
+    out = c.copy()
+    ok = np.zeros(len(c), dtype=bool)
+    for m in range(len(c)):
+        side = float(np.mean(np.linalg.norm(c[m] - np.roll(c[m], -1, axis=0), axis=1)))
+        r = refine_marker(gray, c[m], profile_half_px(side, cells, gap_fraction))
+        if r is not None:
+            out[m], ok[m] = r, True
+    return out, ok

@@ -1,0 +1,127 @@
+"""`exocal drive-poses --sim`: the whole command over the simulated robot and real roslibpy."""
+
+import json
+import threading
+import time
+
+import numpy as np
+from typer.testing import CliRunner
+
+from exocal.cli.app import app
+from exocal.geometry import kinematics
+from exocal.robot import sim_bridge
+from exocal.robot.sim_bridge import READY_Q_RAD, SimBridge
+
+runner = CliRunner()
+MODEL = kinematics.panda()
+POSES = [
+    [0.10, -0.60, 0.00, -2.30, 0.00, 1.70, 0.70],
+    [0.30, -0.50, 0.10, -2.20, 0.10, 1.80, 0.90],
+    [-0.10, -0.70, 0.00, -2.40, -0.10, 1.60, 0.60],
+]
+FAST = ["--max-velocity", "2.0", "--duration", "0.1", "--sim-lag", "0.01", "--settle-tol", "0.005"]
+STEP_TOL = 1e-9  # [rad]
+
+
+def write_poses(tmp_path, poses=POSES, name="poses.json"):
+    p = tmp_path / name
+    p.write_text(
+        json.dumps(
+            {"format": "exocal.poses/1", "robot": "panda", "joint_names": list(MODEL.joint_names), "poses": poses}
+        )
+    )
+    return p
+
+
+def record_bridges(monkeypatch, drop_after_s=None):
+    """Keep every SimBridge the command starts (and optionally drop its connections after a delay)."""
+    started: list[SimBridge] = []
+    orig = SimBridge.start
+
+    def start(self, timeout_s=5.0):
+        port = orig(self, timeout_s)
+        started.append(self)
+        if drop_after_s is not None:
+            self.drop_timer = threading.Timer(drop_after_s, self.drop_connections)
+            self.drop_timer.start()
+        return port
+
+    monkeypatch.setattr(sim_bridge.SimBridge, "start", start)
+    return started
+
+
+def test_auto_runs_all_poses_within_the_speed_limit(tmp_path, monkeypatch):
+    bridges = record_bridges(monkeypatch)
+    r = runner.invoke(app, ["drive-poses", str(write_poses(tmp_path)), "--sim", "--auto", *FAST])
+    assert r.exit_code == 0, r.output
+    for i in range(3):
+        assert f"pose {i}: reached" in r.output
+    assert "done: 3 moves" in r.output
+    cmds = np.stack([c.positions_rad for c in bridges[0].received()])
+    assert np.max(np.abs(cmds[0] - np.array(READY_Q_RAD))) <= 1e-6  # started from the measured joints
+    assert np.abs(np.diff(cmds, axis=0)).max() <= 2.0 / 100.0 + STEP_TOL
+    assert np.allclose(cmds[-1], POSES[-1], atol=1e-12)
+
+
+def test_interactive_back_and_quit(tmp_path, monkeypatch):
+    bridges = record_bridges(monkeypatch)
+    r = runner.invoke(app, ["drive-poses", str(write_poses(tmp_path)), "--sim", *FAST], input="\n\nb\nq\n")
+    assert r.exit_code == 0, r.output
+    reached = [line.split(":")[0] for line in r.output.splitlines() if "reached" in line]
+    assert reached == ["pose 0", "pose 1", "pose 0"]
+    assert "quit: 3 moves" in r.output
+    rec = bridges[0].received()
+    assert np.allclose(rec[-1].positions_rad, POSES[0], atol=1e-12)  # last command: back at pose 0, then silence
+
+
+def test_disconnect_mid_segment_exits_non_zero_naming_the_pose(tmp_path, monkeypatch):
+    bridges = record_bridges(monkeypatch, drop_after_s=0.6)
+    slow = ["--max-velocity", "0.3", "--duration", "2.0", "--sim-lag", "0.01"]
+    r = runner.invoke(app, ["drive-poses", str(write_poses(tmp_path)), "--sim", "--auto", *slow])
+    assert r.exit_code == 1
+    assert "pose 0: lost the robot connection" in r.output
+    sim = bridges[0]
+    sim.drop_timer.join(5.0)
+    n = len(sim.received())
+    assert 0 < n < 200  # dropped mid-segment (>= 2 s = 200 samples)
+    time.sleep(1.5)  # longer than roslibpy's reconnect delay: no queued command may be replayed
+    assert len(sim.received()) == n
+
+
+def test_out_of_limit_pose_is_refused_before_connecting(tmp_path, monkeypatch):
+    bridges = record_bridges(monkeypatch)
+    bad = [POSES[0], [0.0, 0.0, 0.0, 0.3, 0.0, 1.0, 0.0]]
+    r = runner.invoke(app, ["drive-poses", str(write_poses(tmp_path, bad)), "--sim", "--auto"])
+    assert r.exit_code == 1
+    assert "pose 1: panda_joint4 = 0.3000 rad is outside its limits" in r.output
+    assert bridges == []  # nothing was started, connected or moved
+
+
+def test_wrong_joint_count_is_refused(tmp_path, monkeypatch):
+    bridges = record_bridges(monkeypatch)
+    r = runner.invoke(app, ["drive-poses", str(write_poses(tmp_path, [[0.0] * 6])), "--sim", "--auto"])
+    assert r.exit_code == 1
+    assert "pose 0: expected 7 joints" in r.output
+    assert bridges == []
+
+
+def test_no_bridge_is_a_clear_error(tmp_path):
+    probe = SimBridge()
+    port = probe.start()
+    probe.stop()
+    r = runner.invoke(
+        app,
+        [
+            "drive-poses",
+            str(write_poses(tmp_path)),
+            "--auto",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(port),
+            "--timeout",
+            "0.5",
+        ],
+    )
+    assert r.exit_code == 1
+    assert f"could not connect to rosbridge at ws://127.0.0.1:{port}" in r.output

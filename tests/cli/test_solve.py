@@ -1,0 +1,176 @@
+"""`exocal solve` via CliRunner: outputs on a synthetic capture; one-line errors and nothing written on bad input."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import synth
+from typer.testing import CliRunner
+
+from exocal.cli.app import app
+from exocal.schema import CalibrationResult, VerifyResult
+from exocal.schema.json_io import load_model
+
+N_FRAMES = 12
+# K in capture.json (fixed intrinsics): the solver's 1-sigma is ~0.08 mm / 0.004 deg on this scene
+POS_TOL_MM, ROT_TOL_DEG = 0.5, 0.05
+SIM_POS_TOL_MM, SIM_ROT_TOL_DEG = 1.0, 0.1  # the targets of the simulated Panda capture
+
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def capture(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("cli_solve") / "capture"
+    synth.write_capture(folder, synth.make_scene(np.random.default_rng(0), N_FRAMES), with_K=True)
+    return folder
+
+
+@pytest.fixture(scope="module")
+def solved(capture: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, object]:
+    out = tmp_path_factory.mktemp("cli_solve_out") / "out"
+    res = runner.invoke(app, ["solve", str(capture), "--out", str(out)])
+    return out, res
+
+
+def _one_line_error(res: object, *parts: str) -> str:
+    assert res.exit_code == 1, res.output  # type: ignore[attr-defined]
+    lines = [ln for ln in res.output.strip().splitlines() if ln.strip()]  # type: ignore[attr-defined]
+    err = [ln for ln in lines if ln.startswith("error:")]
+    assert len(err) == 1, res.output  # type: ignore[attr-defined]
+    for p in parts:
+        assert p in err[0], err[0]
+    return err[0]
+
+
+def test_solve_writes_calibration_and_pictures(solved: tuple[Path, object], capture: Path) -> None:
+    out, res = solved
+    assert res.exit_code == 0, res.output  # type: ignore[attr-defined]
+    cal = load_model(CalibrationResult, out / "calibration.json")
+    assert cal.mode == "eye_to_hand" and cal.n_poses_used == N_FRAMES and cal.T_cam_world is not None
+    assert cal.T_cam_world_pos_err_mm is not None and cal.T_cam_world_pos_err_mm < POS_TOL_MM
+    assert cal.T_cam_world_rot_err_deg is not None and cal.T_cam_world_rot_err_deg < ROT_TOL_DEG
+    assert cal.T_hand_board_pos_err_mm is not None and cal.T_hand_board_pos_err_mm < POS_TOL_MM
+    assert cal.fx_err_pct == 0.0  # K given in capture.json: fixed
+    assert cal.rms_reprojection_px < 0.3
+    assert cal.captured_at == "2026-12-12T10:00:00Z"
+    assert [f.image for f in cal.frames] == [f"frames/{i:03d}.png" for i in range(N_FRAMES)]
+    for name in ("aruco_reproject_check.png", "calibrate_output.png"):
+        img = cv2.imread(str(out / name))
+        assert img is not None and img.size > 0, name
+    assert "wrote" in res.output and "calibration.json" in res.output  # type: ignore[attr-defined]
+
+
+def test_holdout_writes_verify(capture: Path, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["solve", str(capture), "--out", str(out), "--holdout", "2"])
+    assert res.exit_code == 0, res.output
+    cal = load_model(CalibrationResult, out / "calibration.json")
+    held = [f for f in cal.frames if f.reject_reason == "held out for verification"]
+    assert len(held) == 2 and cal.n_poses_used == N_FRAMES - 2
+    v = load_model(VerifyResult, out / "holdout" / "verify.json")
+    assert v.passed and v.n_frames == 2 and v.n_failed == 0
+    assert sorted(f.image for f in v.frames) == sorted(f.image for f in held)
+    assert v.max_frame_err_mm is not None and v.max_frame_err_mm < 1.0
+
+
+def _copy(capture: Path, tmp_path: Path) -> Path:
+    dst = tmp_path / "capture"
+    shutil.copytree(capture, dst)
+    return dst
+
+
+def test_missing_folder(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["solve", str(tmp_path / "nope"), "--out", str(out)])
+    _one_line_error(res, str(tmp_path / "nope"), "capture folder not found")
+    assert not out.exists()
+
+
+def test_invalid_manifest(capture: Path, tmp_path: Path) -> None:
+    cap = _copy(capture, tmp_path)
+    synth.edit_manifest(cap, lambda m: m["camera"].update(image_size=[1920]))
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["solve", str(cap), "--out", str(out)])
+    _one_line_error(res, "capture.json", "field 'camera.image_size")
+    assert not out.exists()
+
+
+def test_fewer_than_three_frames_with_the_board(capture: Path, tmp_path: Path) -> None:
+    cap = _copy(capture, tmp_path)
+    blank = np.full((synth.SIZE[1], synth.SIZE[0], 3), 110, np.uint8)
+    for i in range(2, N_FRAMES):
+        cv2.imwrite(str(cap / "frames" / f"{i:03d}.png"), blank)
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["solve", str(cap), "--out", str(out)])
+    _one_line_error(res, "too few usable poses: 2 of 12 frames", "need >= 3")
+    assert not out.exists()
+
+
+def test_no_frame_shows_the_board(capture: Path, tmp_path: Path) -> None:
+    cap = _copy(capture, tmp_path)
+    blank = np.full((synth.SIZE[1], synth.SIZE[0], 3), 110, np.uint8)
+    for i in range(N_FRAMES):
+        cv2.imwrite(str(cap / "frames" / f"{i:03d}.png"), blank)
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["solve", str(cap), "--out", str(out)])
+    _one_line_error(res, f"in all {N_FRAMES} frames", "no marker of board 'even-larger-4x4'")
+    assert not out.exists()
+
+
+def test_image_of_wrong_size(capture: Path, tmp_path: Path) -> None:
+    cap = _copy(capture, tmp_path)
+    small = cv2.resize(cv2.imread(str(cap / "frames" / "003.png")), (1280, 720))
+    cv2.imwrite(str(cap / "frames" / "003.png"), small)
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["solve", str(cap), "--out", str(out)])
+    _one_line_error(res, "003.png", "image is 1280x720 but capture.json camera.image_size says 1920x1080")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("args", [[], ["CAPTURE", "--sim"]])
+def test_capture_xor_sim(capture: Path, tmp_path: Path, args: list[str]) -> None:
+    out = tmp_path / "out"
+    argv = ["solve", *(str(capture) if a == "CAPTURE" else a for a in args), "--out", str(out)]
+    res = runner.invoke(app, argv)
+    _one_line_error(res, "give either a CAPTURE_DIR or --sim (not both, not neither)")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("spec", "expect"),
+    [("0-3,x", "--use-frames '0-3,x': expected frame numbers and ranges like '0-9,12'"),
+     ("0-5,40", "--use-frames: frames [40] do not exist (capture has frames 0..11)")],
+)  # fmt: skip
+def test_bad_use_frames(capture: Path, tmp_path: Path, spec: str, expect: str) -> None:
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["solve", str(capture), "--out", str(out), "--use-frames", spec])
+    _one_line_error(res, expect)
+    assert not out.exists()
+
+
+def test_bad_holdout_and_dist_model(capture: Path, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["solve", str(capture), "--out", str(out), "--holdout", "11"])
+    _one_line_error(res, "--holdout 11", "expected 0..9 frames")
+    assert not out.exists()
+    for extra in ([], ["--refine-intrinsics"]):  # refused even when K is given (intrinsics fixed)
+        res = runner.invoke(app, ["solve", str(capture), "--out", str(out), *extra, "--dist-model", "fisheye"])
+        _one_line_error(res, "unknown distortion model 'fisheye'", "k1k2p1p2")
+        assert not out.exists()
+
+
+@pytest.mark.slow
+def test_solve_sim_end_to_end(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["solve", "--sim", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    cal = load_model(CalibrationResult, out / "calibration.json")
+    assert cal.T_cam_world_pos_err_mm is not None and cal.T_cam_world_pos_err_mm < SIM_POS_TOL_MM
+    assert cal.T_cam_world_rot_err_deg is not None and cal.T_cam_world_rot_err_deg < SIM_ROT_TOL_DEG
+    assert (out / "sim_capture" / "capture.json").is_file() and (out / "sim_capture" / "ground_truth.json").is_file()
+    assert (out / "aruco_reproject_check.png").is_file() and (out / "calibrate_output.png").is_file()

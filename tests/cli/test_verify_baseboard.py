@@ -1,0 +1,73 @@
+"""`exocal verify` of base-board results (pool_pnp.json, bimanual.json) on held-out image folders."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+from board_images import write_intrinsics
+from station_scenes import STATION, make_folder
+from typer.testing import CliRunner
+
+from exocal.cli.app import app
+from exocal.geometry import se3
+
+runner = CliRunner()
+MOVED_MM = 5.0
+
+
+def _run(*args: object):  # type: ignore[no-untyped-def]
+    return runner.invoke(app, [str(a) for a in args])
+
+
+def _pool(tmp_path: Path, arm: str = "arm1") -> Path:
+    fit = make_folder(tmp_path / "fit", n=4, seed=1)
+    out = tmp_path / "pool"
+    r = _run("pool-pnp", fit, "--station", STATION, "--arm", arm, "--intrinsics", write_intrinsics(tmp_path / "i.json"),
+             "--out", out, "--top-k", "3")  # fmt: skip
+    assert r.exit_code == 0, r.output
+    return out / "pool_pnp.json"
+
+
+def test_pool_result_passes_on_held_out_frames_and_fails_when_moved(tmp_path: Path) -> None:
+    pool = _pool(tmp_path)
+    held = make_folder(tmp_path / "held", n=3, seed=7)
+    r = _run("verify", pool, held, "--out", tmp_path / "v_ok")
+    assert r.exit_code == 0, r.output
+    v = json.loads((tmp_path / "v_ok" / "verify.json").read_text())
+    assert v["passed"] and v["n_frames"] == 3 and v["rms_px"] < 1.0
+
+    data = json.loads(pool.read_text())
+    T = np.array(data["T_cam_in_base"])
+    data["T_cam_in_base"] = (T @ se3.make_T(np.eye(3), [MOVED_MM / 1000.0, 0.0, 0.0])).tolist()  # camera moved 5 mm
+    moved = tmp_path / "moved.json"
+    moved.write_text(json.dumps(data))
+    r = _run("verify", moved, held, "--out", tmp_path / "v_bad")
+    assert r.exit_code == 1
+    v = json.loads((tmp_path / "v_bad" / "verify.json").read_text())
+    assert not v["passed"] and v["n_failed"] == 3
+    assert all(f["err_mm"] > 0.8 * MOVED_MM for f in v["frames"])
+
+
+def test_bimanual_result_verifies_each_arm(tmp_path: Path) -> None:
+    fit = make_folder(tmp_path / "fit", n=4, seed=2)
+    out = tmp_path / "bm"
+    r = _run("bimanual", fit, "--station", STATION, "--intrinsics", write_intrinsics(tmp_path / "i.json"), "--out", out,
+             "--top-k", "3")  # fmt: skip
+    assert r.exit_code == 0, r.output
+    held = make_folder(tmp_path / "held", n=2, seed=9)
+    r = _run("verify", out / "bimanual.json", held, "--out", tmp_path / "v")
+    assert r.exit_code == 0, r.output
+    for arm in ("arm1", "arm2"):
+        v = json.loads((tmp_path / "v" / arm / "verify.json").read_text())
+        assert v["passed"] and v["n_frames"] == 2
+
+
+def test_held_out_folder_without_images_is_a_clear_error(tmp_path: Path) -> None:
+    pool = _pool(tmp_path)
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    r = _run("verify", pool, empty, "--out", tmp_path / "v")
+    assert r.exit_code == 1
+    assert "no images" in r.output and not (tmp_path / "v").exists()

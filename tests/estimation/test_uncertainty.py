@@ -1,0 +1,80 @@
+"""uncertainty: numeric Jacobian, 1-sigma summaries, pose covariance propagation, residual variance."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from exocal.estimation.uncertainty import (
+    numeric_jacobian,
+    pose_tangent,
+    propagate_pose,
+    residual_sigma2,
+    sigma_from_cov,
+)
+from exocal.geometry import se3
+
+JAC_TOL = 1e-8  # central differences of smooth O(1) functions with eps 1e-6: error ~ eps^2
+PROPAGATE_TOL = 1e-10  # linear maps propagate exactly (up to rounding)
+
+
+def test_numeric_jacobian_of_known_function() -> None:
+    def f(x: np.ndarray) -> np.ndarray:
+        return np.array([np.sin(x[0]) * x[1], x[1] ** 2, np.exp(x[2]) + x[0]])
+
+    x = np.array([0.3, -1.2, 0.5])
+    J_true = np.array(
+        [
+            [np.cos(x[0]) * x[1], np.sin(x[0]), 0.0],
+            [0.0, 2 * x[1], 0.0],
+            [1.0, 0.0, np.exp(x[2])],
+        ]
+    )
+    J = numeric_jacobian(f, x)
+    assert J.shape == (3, 3)
+    np.testing.assert_allclose(J, J_true, atol=JAC_TOL)
+
+
+def test_sigma_from_cov_units_and_clipping() -> None:
+    cov = np.diag([np.radians(0.1) ** 2, np.radians(0.2) ** 2, -1e-12, 0.001**2, 0.002**2, 0.0])
+    s = sigma_from_cov(cov)
+    np.testing.assert_allclose(s.rot_xyz_deg, [0.1, 0.2, 0.0], atol=1e-12)  # negative variance (rounding) -> 0
+    np.testing.assert_allclose(s.pos_xyz_mm, [1.0, 2.0, 0.0], atol=1e-12)
+    assert abs(s.pos_mm - np.sqrt(5.0)) < 1e-12
+    assert abs(s.rot_deg - np.sqrt(0.05)) < 1e-12
+    d = s.as_dict()
+    assert set(d) == {"pos_mm", "rot_deg", "pos_xyz_mm", "rot_xyz_deg"}
+    assert d["pos_xyz_mm"] == (1.0, 2.0, 0.0)
+
+
+def test_pose_tangent_is_local_rotation_and_global_translation() -> None:
+    rng = np.random.default_rng(0)
+    T0 = se3.random_pose(rng, 0.5)
+    w, v = np.array([0.01, -0.02, 0.03]), np.array([0.001, 0.002, -0.003])
+    T = se3.make_T(T0[:3, :3] @ se3.rotvec_to_R(w), T0[:3, 3] + v)
+    np.testing.assert_allclose(pose_tangent(T0, T), np.concatenate([w, v]), atol=1e-14)
+
+
+def test_propagate_pose_linear_case_is_exact() -> None:
+    rng = np.random.default_rng(1)
+    R0, t0 = se3.random_pose(rng)[:3, :3], rng.normal(size=3)
+    M = rng.normal(size=(3, 3))  # translation = t0 + M p[3:], rotation = R0 Exp(p[:3]): linear in the tangent
+    p0 = np.zeros(6)
+    L = rng.normal(size=(6, 6)) * 1e-3
+    C = L @ L.T
+
+    def T_of(p: np.ndarray) -> np.ndarray:
+        return se3.make_T(R0 @ se3.rotvec_to_R(p[:3]), t0 + M @ p[3:])
+
+    J = np.zeros((6, 6))
+    J[:3, :3] = np.eye(3)
+    J[3:, 3:] = M
+    np.testing.assert_allclose(propagate_pose(T_of, p0, C), J @ C @ J.T, atol=PROPAGATE_TOL)
+
+
+def test_residual_sigma2_is_unbiased_ssr_over_dof() -> None:
+    r = np.arange(10.0).reshape(5, 2)
+    assert residual_sigma2(r, 4) == float(np.sum(r**2) / (10 - 4))
+    assert residual_sigma2(r, 20) == float(np.sum(r**2))  # dof clamped to 1: never divides by <= 0
+    rng = np.random.default_rng(2)
+    big = rng.normal(0, 0.3, 200_000)
+    assert abs(residual_sigma2(big, 6) / 0.09 - 1.0) < 0.01  # 1 % for 2e5 samples (sd ~0.3 %)

@@ -1,0 +1,154 @@
+"""refine: analytic chain Jacobian vs finite differences, right Jacobian of SO(3), convergence, covariance."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import synth
+
+from exocal.errors import SolveError
+from exocal.estimation.uncertainty import numeric_jacobian, pose_tangent
+from exocal.geometry import se3
+from exocal.geometry.projection import intrinsics_vector
+from exocal.handeye import closed_form as handeye
+from exocal.handeye.chain import ChainData, ChainModel, Unknowns, refine, right_jacobian
+from exocal.handeye.pipeline import chain_data
+
+MODES = ("eye_to_hand", "eye_in_hand")
+ALL_INTRINSICS = tuple(range(9))
+DIST_TRUE = np.array([-0.08, 0.05, 0.0008, -0.0005, -0.01])
+FD_EPS = 1e-7  # parameter units (rad, m, px, 1): the chain is smooth at this scale
+FD_TOL = 2e-5  # |J - J_fd| relative to each column's largest entry
+FD_ABS_TOL = 2e-4  # px per unit: rounding of ~1e3 px residuals over a 2e-7 step
+RECOVER_POS_TOL_M = 1e-6  # noise-free data: the solve lands on the truth
+RECOVER_ROT_TOL_DEG = 1e-5
+RECOVER_REL_TOL = 1e-6  # fx, board scale
+MC_SEEDS = 30
+MC_NOISE_PX = 0.3
+MC_RATIO = (0.7, 1.5)  # Monte-Carlo spread / predicted sigma
+
+
+def _data(scene: synth.Scene, noise_px: float, rng: np.random.Generator) -> ChainData:
+    obs = synth.observations(scene, rng, noise_px)
+    return chain_data(obs, [handeye.chain_motion(T, scene.mode) for T in scene.T_hand_in_world])  # type: ignore[arg-type]
+
+
+def _truth(scene: synth.Scene) -> Unknowns:
+    return Unknowns(scene.T_A, scene.T_C, intrinsics_vector(scene.K, scene.dist), scene.scale)
+
+
+@pytest.fixture(scope="module", params=MODES)
+def scene(request: pytest.FixtureRequest) -> synth.Scene:
+    return synth.make_scene(np.random.default_rng(11), 6, request.param, scale=0.98, dist=DIST_TRUE)
+
+
+def test_jacobian_matches_finite_differences_for_every_parameter(scene: synth.Scene) -> None:
+    rng = np.random.default_rng(1)
+    data = _data(scene, 0.2, rng)
+    init = Unknowns(scene.T_A, scene.T_C, intrinsics_vector(scene.K, DIST_TRUE), 1.0)
+    model = ChainModel(data, init, ALL_INTRINSICS, free_scale=True)
+    assert model.n_params == 12 + 9 + 1
+    assert model.param_names[-1] == "board_scale" and "k3" in model.param_names
+    x = model.x0()
+    # a perturbed point: the Jacobian must be right away from the linearisation point too
+    x[:12] += rng.normal(0, 0.01, 12)
+    x[12:16] += rng.normal(0, 2.0, 4)
+    x[16:21] += rng.normal(0, 0.003, 5)
+    x[21] = 0.98
+    J = model.jacobian(x)
+    J_fd = numeric_jacobian(model.residuals, x, FD_EPS)
+    assert J.shape == J_fd.shape == (2 * len(data.image_points_px), model.n_params)
+    for k, name in enumerate(model.param_names):
+        atol = FD_TOL * np.abs(J_fd[:, k]).max() + FD_ABS_TOL
+        err = np.abs(J[:, k] - J_fd[:, k]).max()
+        assert err < atol, f"{scene.mode} d/d {name}: max |J - J_fd| = {err:.3g} (tol {atol:.3g})"
+
+
+def test_jacobian_with_fixed_intrinsics_and_scale(scene: synth.Scene) -> None:
+    rng = np.random.default_rng(2)
+    data = _data(scene, 0.0, rng)
+    model = ChainModel(data, _truth(scene), (), free_scale=False)
+    assert model.n_params == 12
+    x = rng.normal(0, 0.01, 12)
+    J_fd = numeric_jacobian(model.residuals, x, FD_EPS)
+    np.testing.assert_allclose(model.jacobian(x), J_fd, rtol=0, atol=FD_TOL * np.abs(J_fd).max() + FD_ABS_TOL)
+
+
+@pytest.mark.parametrize("theta", [0.0, 1e-9, 0.3, 1.5, 3.0])
+def test_right_jacobian_property(theta: float) -> None:
+    rng = np.random.default_rng(int(theta * 100))
+    axis = rng.normal(size=3)
+    w = theta * axis / np.linalg.norm(axis)
+    Jr = right_jacobian(w)
+    for _ in range(5):
+        d = rng.normal(size=3) * 1e-6
+        lhs = se3.rotvec_to_R(w + d)
+        rhs = se3.rotvec_to_R(w) @ se3.rotvec_to_R(Jr @ d)
+        # first order exact: the remainder is O(|d|^2) ~ 1e-12
+        assert np.abs(lhs - rhs).max() < 1e-10
+        # and the identity is not trivially satisfied: without Jr the error is first order (unless w = 0)
+        if theta > 0.1:
+            assert np.abs(lhs - se3.rotvec_to_R(w) @ se3.rotvec_to_R(d)).max() > 1e-8
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_refine_recovers_truth_from_perturbed_init(mode: str) -> None:
+    rng = np.random.default_rng(3)
+    sc = synth.make_scene(rng, 8, mode, scale=0.97, dist=DIST_TRUE)
+    data = _data(sc, 0.0, rng)
+    dT = se3.make_T(se3.rotvec_to_R([0.03, -0.02, 0.02]), [0.01, -0.008, 0.012])
+    intr0 = intrinsics_vector(sc.K, DIST_TRUE) + np.array([15, -12, 8, -6, 0.02, -0.01, 0.0005, 0.0005, 0.0])
+    init = Unknowns(sc.T_A @ dT, sc.T_C @ se3.invert(dT), intr0, 1.0)
+    res = refine(data, init, ALL_INTRINSICS, free_scale=True)
+    u = res.unknowns
+    pos_A, rot_A = se3.pose_error(u.T_A, sc.T_A)
+    pos_C, rot_C = se3.pose_error(u.T_C, sc.T_C)
+    assert pos_A < RECOVER_POS_TOL_M * 1000 and pos_C < RECOVER_POS_TOL_M * 1000
+    assert rot_A < RECOVER_ROT_TOL_DEG and rot_C < RECOVER_ROT_TOL_DEG
+    assert abs(u.intrinsics[0] / sc.K[0, 0] - 1) < RECOVER_REL_TOL
+    assert abs(u.board_scale / 0.97 - 1) < RECOVER_REL_TOL
+    assert res.rms_px < 1e-6
+    assert res.frame_rms_px.shape == (8,)
+    assert res.cov_params.shape == (22, 22) and res.cov_A.shape == res.cov_C.shape == (6, 6)
+
+
+def test_refine_needs_three_frames() -> None:
+    sc = synth.make_scene(np.random.default_rng(4), 4)
+    data = _data(sc, 0.0, np.random.default_rng(0)).subset(np.array([0, 2]))
+    assert data.n_frames == 2
+    with pytest.raises(SolveError, match=">= 3 usable poses, got 2"):
+        refine(data, _truth(sc))
+
+
+def test_subset_renumbers_frames() -> None:
+    sc = synth.make_scene(np.random.default_rng(5), 5)
+    data = _data(sc, 0.0, np.random.default_rng(0))
+    sub = data.subset(np.array([1, 3, 4]))
+    assert sub.n_frames == 3
+    assert sorted(set(sub.frame_index.tolist())) == [0, 1, 2]
+    np.testing.assert_array_equal(sub.B[1], data.B[3])
+    np.testing.assert_array_equal(
+        sub.image_points_px[sub.frame_index == 1], data.image_points_px[data.frame_index == 3]
+    )
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_covariance_matches_monte_carlo(mode: str) -> None:
+    sc = synth.make_scene(np.random.default_rng(6), 8, mode)
+    truth = _truth(sc)
+    free = (0, 1, 2, 3)
+    errs_A, errs_C, covs_A, covs_C = [], [], [], []
+    for seed in range(MC_SEEDS):
+        res = refine(_data(sc, MC_NOISE_PX, np.random.default_rng(1000 + seed)), truth, free, free_scale=True)
+        errs_A.append(pose_tangent(sc.T_A, res.unknowns.T_A))
+        errs_C.append(pose_tangent(sc.T_C, res.unknowns.T_C))
+        covs_A.append(res.cov_A)
+        covs_C.append(res.cov_C)
+    for name, errs, covs in (("A", errs_A, covs_A), ("C", errs_C, covs_C)):
+        e = np.array(errs)
+        cov = np.mean(covs, axis=0)
+        for part, sl in (("rotation", slice(0, 3)), ("position", slice(3, 6))):
+            mc = np.sqrt(np.mean(np.sum(e[:, sl] ** 2, axis=1)))  # RMS error norm (the truth is the mean)
+            pred = np.sqrt(np.trace(cov[sl, sl]))
+            ratio = mc / pred
+            assert MC_RATIO[0] < ratio < MC_RATIO[1], f"{mode} {name} {part}: Monte-Carlo / predicted = {ratio:.2f}"

@@ -1,0 +1,143 @@
+"""exocal.fk_refine: joint solve with per-pose robot FK deviations (synthetic scenes, known truth)."""
+
+from pathlib import Path
+
+import numpy as np
+import synth
+
+from exocal.estimation.uncertainty import numeric_jacobian
+from exocal.geometry import se3
+from exocal.geometry.projection import intrinsics_vector
+from exocal.handeye.chain import Unknowns
+from exocal.handeye.closed_form import chain_motion
+from exocal.handeye.fk_errors import _exp6, _Problem, refine_with_fk_errors
+from exocal.handeye.pipeline import SolveOptions, chain_data, solve_chain
+
+FK_POS_M = 0.5e-3  # per-pose hand position error (1 sigma per axis)
+FK_ROT_RAD = np.radians(0.03)
+
+
+def _fk_noisy(seed: int, n: int = 20):
+    rng = np.random.default_rng(seed)
+    s = synth.make_scene(rng, n)
+    obs = synth.observations(s, rng, 0.1)
+    noisy = [
+        T @ se3.make_T(se3.rotvec_to_R(rng.normal(0, FK_ROT_RAD, 3)), rng.normal(0, FK_POS_M, 3))
+        for T in s.T_hand_in_world
+    ]
+    return s, obs, noisy
+
+
+def test_deviation_jacobian_matches_finite_differences():
+    s, obs, Th = _fk_noisy(0, 4)
+    data = chain_data(obs, [chain_motion(T, "eye_to_hand") for T in Th])
+    init = Unknowns(s.T_A, s.T_C, intrinsics_vector(s.K, np.zeros(5)), 1.0)
+    pb = _Problem(data, init, (0, 1, 2, 3), True)
+    rng = np.random.default_rng(1)
+    D = _exp6(rng.normal(0, 1e-3, (4, 6)))
+    x = pb.model(D).x0() + rng.normal(0, 1e-4, pb.model(D).n_params)
+    _, Jd, _ = pb.linearise(x, D)
+    for f in range(4):
+
+        def res(d, f=f):
+            Dp = D.copy()
+            Dp[f] = D[f] @ _exp6(d[None])[0]
+            return pb.model(Dp).residuals(x)
+
+        Jn = numeric_jacobian(res, np.zeros(6), 1e-7).reshape(-1, 2, 6)
+        rows = data.frame_index == f
+        np.testing.assert_allclose(Jd[rows], Jn[rows], rtol=1e-5, atol=1e-4)
+        assert np.abs(Jn[~rows]).max() == 0.0  # a frame's deviation touches only its own corners
+
+
+def test_fk_errors_are_modelled_better_than_a_rigid_chain():
+    errs = {"rigid": [], "fk": []}
+    sig = []
+    for seed in range(3):
+        s, obs, Th = _fk_noisy(seed)
+        rigid = solve_chain(obs, Th, synth.SIZE, SolveOptions(model_fk_errors=False))
+        fk = solve_chain(obs, Th, synth.SIZE, SolveOptions())
+        errs["rigid"].append(se3.pose_error(rigid.T_A, s.T_A)[0])
+        errs["fk"].append(se3.pose_error(fk.T_A, s.T_A)[0])
+        sig.append((fk.fk_sigma_pos_mm, fk.fk_sigma_rot_deg))
+        assert fk.fk_test_F is not None and fk.fk_test_F > 10.0 and fk.fk_sigma_pos_mm is not None
+        assert any("forward kinematics disagree" in w for w in fk.warnings) == (fk.fk_sigma_pos_mm > 0.5)
+    assert np.mean(errs["fk"]) < 0.5 * np.mean(errs["rigid"]), errs
+    pos_mm, rot_deg = np.mean(sig, axis=0)
+    assert 0.5 * FK_POS_M * 1000 < pos_mm < 1.5 * FK_POS_M * 1000  # the FK error level is estimated
+    assert 0.5 * np.degrees(FK_ROT_RAD) < rot_deg < 1.5 * np.degrees(FK_ROT_RAD)
+
+
+def test_accurate_robot_keeps_the_rigid_chain():
+    """No FK error: the excess test stays near 1 and the rigid chain (more efficient then) is kept."""
+    for seed in range(3):
+        rng = np.random.default_rng(seed + 4)
+        s = synth.make_scene(rng, 15)
+        out = solve_chain(synth.observations(s, rng, 0.1), s.T_hand_in_world, synth.SIZE, SolveOptions())
+        assert out.fk_test_F is not None and out.fk_test_F < 2.0
+        assert out.fk_sigma_pos_mm is None
+        rigid = solve_chain(synth.observations(s, np.random.default_rng(seed + 4), 0.1), s.T_hand_in_world,
+                            synth.SIZE, SolveOptions(model_fk_errors=False))  # fmt: skip
+        assert rigid.fk_sigma_pos_mm is None
+
+
+def test_fk_model_on_an_accurate_robot_finds_little_error():
+    rng = np.random.default_rng(4)
+    s = synth.make_scene(rng, 15)
+    obs = synth.observations(s, rng, 0.1)
+    rigid = solve_chain(obs, s.T_hand_in_world, synth.SIZE, SolveOptions(model_fk_errors=False))
+    data = chain_data(obs, [chain_motion(T, "eye_to_hand") for T in s.T_hand_in_world])
+    fk = refine_with_fk_errors(data, rigid.refined.unknowns, (0, 1, 2, 3, 4, 5, 6, 7, 8), True)
+    assert se3.pose_error(fk.refined.unknowns.T_A, s.T_A)[0] < 3.0 * rigid.sigma_A.pos_mm
+    assert fk.sigma_fk_pos_mm < 0.05 and fk.sigma_fk_rot_deg < 0.02  # vs 0.5 mm / 0.03 deg injected above
+    assert fk.deviation_pos_mm.shape == (15,)
+
+
+def test_motion_jacobians_match_small_joint_steps():
+    from exocal.geometry.kinematics import panda
+    from exocal.handeye.fk_errors import _log6, motion_jacobians
+
+    arm = panda()
+    rng = np.random.default_rng(3)
+    q = [rng.uniform(arm.lower_rad + 0.3, arm.upper_rad - 0.3) for _ in range(3)]
+    for mode in ("eye_to_hand", "eye_in_hand"):
+        J = motion_jacobians(arm, q, mode)
+        assert J.shape == (3, 6, 7)
+        dq = rng.normal(0, 1e-5, 7)
+        B = chain_motion(arm.T_hand_in_world(q[0]), mode)
+        B2 = chain_motion(arm.T_hand_in_world(q[0] + dq), mode)
+        np.testing.assert_allclose(_log6((se3.invert(B) @ B2)[None])[0], J[0] @ dq, atol=1e-9)
+
+
+def test_joint_space_prior_recovers_the_joint_noise_level():
+    """Robot poses from joints (Panda FK), recorded joints off by 2e-4 rad: the joint sigma is estimated."""
+    import json
+
+    from exocal import boards
+    from exocal.geometry.kinematics import panda
+    from exocal.vision import pnp
+    from exocal.vision.detect import BoardObservation
+
+    arm = panda()
+    poses = np.array(
+        json.loads((Path(__file__).parents[2] / "examples" / "panda_calib_poses.json").read_text())["poses"]
+    )
+    T_A = synth.look_at(np.array([1.31, 0.74, 0.83]), np.array([0.45, 0.2, 0.45]))
+    T_C = se3.make_T(se3.rpy_to_R([1.6, 0.0, 1.6]), [0.071, 0.012, 0.083])
+    spec = boards.load_board("even-larger-4x4")
+    X = boards.geometry(spec).all_corners
+    rng = np.random.default_rng(0)
+    obs, q_rec = [], []
+    for q in poses:
+        T = se3.invert(T_A) @ arm.T_hand_in_world(q) @ T_C
+        uv = pnp.project(X, T, synth.K_TRUE, np.zeros(5))
+        if T[2, 2] > -0.2 or (uv < 0).any() or (uv[:, 0] > 1920).any() or (uv[:, 1] > 1080).any():
+            continue
+        obs.append(BoardObservation(spec, np.array(spec.ids), X, uv + rng.normal(0, 0.05, uv.shape)))
+        q_rec.append(q + rng.normal(0, 2e-4, 7))
+    assert len(obs) >= 10
+    Th = [arm.T_hand_in_world(q) for q in q_rec]
+    out = solve_chain(obs, Th, synth.SIZE, SolveOptions(), joint_positions=q_rec, robot=arm)
+    assert out.fk_sigma_joint_rad is not None and 1e-4 < out.fk_sigma_joint_rad < 3e-4
+    rigid = solve_chain(obs, Th, synth.SIZE, SolveOptions(model_fk_errors=False))
+    assert se3.pose_error(out.T_A, T_A)[0] < se3.pose_error(rigid.T_A, T_A)[0]

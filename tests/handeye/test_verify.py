@@ -1,0 +1,201 @@
+"""verify: held-out frames through the calibrated chain; moved / turned cameras fail with the error size."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import synth
+
+from exocal import boards
+from exocal.baseboard.station import StationError
+from exocal.baseboard.verify import base_board_calibration
+from exocal.errors import ExocalError
+from exocal.geometry import se3
+from exocal.handeye import result as calibration
+from exocal.handeye import verify
+from exocal.handeye.pipeline import SolveOptions, solve_chain
+from exocal.schema import CalibrationResult
+from exocal.vision import pnp
+from exocal.vision.detect import BoardObservation
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+N_FIT, N_HELD = 14, 6
+NOISE_PX = 0.15
+MAX_RMS, MAX_MM = verify.DEFAULT_MAX_RMS_PX, verify.DEFAULT_MAX_ERR_MM
+SHIFT_M = 0.005
+TURN_DEG = 0.5
+SPLIT_TOL_MM = 0.01  # along/across split of an exact, noise-free shift
+
+
+@pytest.fixture(scope="module")
+def setup() -> tuple[synth.Scene, CalibrationResult, list[BoardObservation | None]]:
+    sc = synth.make_scene(np.random.default_rng(41), N_FIT + N_HELD, "eye_to_hand")
+    obs = synth.observations(sc, np.random.default_rng(42), NOISE_PX)
+    out = solve_chain(obs[:N_FIT], sc.T_hand_in_world[:N_FIT], synth.SIZE, SolveOptions())
+    names = [f"frames/{i:03d}.png" for i in range(N_FIT)]
+    cal = calibration.build_result(out, sc.board, names, synth.SIZE, None)
+    return sc, cal, obs[N_FIT:]
+
+
+def _check(cal: CalibrationResult, sc: synth.Scene, obs: list[BoardObservation | None]) -> list[verify.FrameCheck]:
+    return [
+        verify.check_frame(cal, f"held/{k}.png", o, sc.T_hand_in_world[N_FIT + k], MAX_RMS, MAX_MM)
+        for k, o in enumerate(obs)
+    ]
+
+
+def _moved(cal: CalibrationResult, T_delta_in_world: np.ndarray) -> CalibrationResult:
+    return cal.model_copy(update={"T_cam_world": (T_delta_in_world @ np.asarray(cal.T_cam_world)).tolist()})
+
+
+def test_correct_calibration_passes(setup: tuple) -> None:
+    sc, cal, held = setup
+    checks = _check(cal, sc, held)
+    assert all(c.frame.passed and c.frame.reason is None for c in checks), [c.frame for c in checks]
+    rms, med, mx, n_failed = verify.summarize(checks)
+    assert n_failed == 0
+    assert rms is not None and rms < 2 * NOISE_PX * np.sqrt(2)
+    assert med is not None and mx is not None and mx < 1.0  # [mm]
+    for c in checks:
+        assert c.frame.n_corners == 64 and c.predicted_px is not None and c.predicted_px.shape == (64, 2)
+
+
+def test_camera_moved_5_mm_fails_with_the_error_size(setup: tuple) -> None:
+    sc, cal, held = setup
+    d = np.array([1.0, -1.0, 0.5]) / np.linalg.norm([1.0, -1.0, 0.5]) * SHIFT_M
+    checks = _check(_moved(cal, se3.make_T(np.eye(3), d)), sc, held)
+    assert all(not c.frame.passed for c in checks)
+    _, med, _, n_failed = verify.summarize(checks)
+    assert n_failed == N_HELD
+    assert med is not None and abs(med - SHIFT_M * 1000) < 1.0  # the 3D error is the shift
+    for c in checks:
+        assert c.frame.err_mm is not None and abs(c.frame.err_mm - 5.0) < 1.0
+        assert c.frame.reason is not None and f"3D error {c.frame.err_mm:.2f} mm > {MAX_MM} mm" in c.frame.reason
+
+
+def test_camera_turned_half_a_degree_fails(setup: tuple) -> None:
+    sc, cal, held = setup
+    A = np.asarray(cal.T_cam_world)
+    turn = se3.make_T(A[:3, :3] @ se3.rotvec_to_R([0, np.radians(TURN_DEG), 0]) @ A[:3, :3].T, np.zeros(3))
+    T_delta = se3.make_T(np.eye(3), A[:3, 3]) @ turn @ se3.make_T(np.eye(3), -A[:3, 3])  # about the camera centre
+    checks = _check(_moved(cal, T_delta), sc, held)
+    assert all(not c.frame.passed for c in checks)
+    rms, _, _, _ = verify.summarize(checks)
+    # 0.5 deg at ~1.1 m moves the board ~10 mm sideways: ~12 px
+    assert rms is not None and rms > 5 * MAX_RMS
+    for c in checks:
+        assert c.frame.rms_px is not None and f"RMS {c.frame.rms_px:.2f} px > {MAX_RMS} px" in (c.frame.reason or "")
+        assert c.frame.across_ray_mm is not None and c.frame.across_ray_mm > 5.0
+
+
+def test_along_and_across_ray_split(setup: tuple) -> None:
+    sc, cal, _ = setup
+    X = boards.geometry(sc.board).all_corners
+    truth = cal.model_copy(
+        update={
+            "T_cam_world": sc.T_A.tolist(),
+            "T_hand_board": sc.T_C.tolist(),
+            "K": sc.K.tolist(),
+            "dist": [0.0] * 5,
+            "board_scale": 1.0,
+        }
+    )
+    k = N_FIT
+    T = sc.T_board_in_cam[k]
+    obs = BoardObservation(
+        sc.board, np.array(sc.board.ids), X, calibration.predict_pixels(truth, sc.T_hand_in_world[k], X)
+    )
+    ray = T[:3, 3] / np.linalg.norm(T[:3, 3])
+    perp = np.cross(ray, [0.0, 1.0, 0.0])
+    perp /= np.linalg.norm(perp)
+    for direction, along, across in ((ray, -SHIFT_M * 1000, 0.0), (perp, 0.0, SHIFT_M * 1000)):
+        # move the camera by SHIFT_M along `direction` (camera frame): the board is predicted SHIFT_M the other way
+        d_world = sc.T_A[:3, :3] @ direction * SHIFT_M
+        vf = verify.check_frame(
+            _moved(truth, se3.make_T(np.eye(3), d_world)), "f", obs, sc.T_hand_in_world[k], 1e3, 1e3
+        ).frame
+        assert vf.along_ray_mm is not None and vf.across_ray_mm is not None
+        assert abs(vf.along_ray_mm - along) < SPLIT_TOL_MM, vf
+        assert abs(vf.across_ray_mm - across) < SPLIT_TOL_MM, vf
+        assert vf.err_mm == pytest.approx(SHIFT_M * 1000, abs=SPLIT_TOL_MM)
+
+
+def test_frame_without_board(setup: tuple) -> None:
+    sc, cal, _ = setup
+    vf = verify.check_frame(cal, "x.png", None, sc.T_hand_in_world[0], MAX_RMS, MAX_MM).frame
+    assert not vf.passed and vf.reason == "board not detected" and vf.rms_px is None
+    rms, med, mx, n_failed = verify.summarize([verify.FrameCheck(vf, None, None)])
+    assert (rms, med, mx, n_failed) == (None, None, None, 1)
+
+
+def test_mismatched_capture_is_refused(setup: tuple) -> None:
+    _, cal, _ = setup
+    ids = cal.board.ids
+    verify.check_compatible(cal, synth.SIZE, cal.board.name, ids, "eye_to_hand", "cap/capture.json")  # compatible
+    with pytest.raises(ExocalError) as exc:
+        verify.check_compatible(cal, (1280, 720), cal.board.name, ids, "eye_to_hand", "cap/capture.json")
+    assert (
+        "cap/capture.json: camera.image_size [1280, 720] differs from the calibration's image_size [1920, 1080]"
+        in str(exc.value)
+    )
+    other = boards.load_board("hand-4x2")
+    with pytest.raises(ExocalError) as exc:
+        verify.check_compatible(cal, synth.SIZE, other.name, other.ids, "eye_to_hand", "cap/capture.json")
+    msg = str(exc.value)
+    assert "board 'hand-4x2' (ids 242..249) is not the calibrated board 'even-larger-4x4' (ids 226..241)" in msg
+    with pytest.raises(ExocalError, match="mode 'eye_in_hand' but the calibration is 'eye_to_hand'"):
+        verify.check_compatible(cal, synth.SIZE, cal.board.name, ids, "eye_in_hand", "cap/capture.json")
+
+
+def _eye_in_hand_cal(T_cam_in_hand: np.ndarray) -> CalibrationResult:
+    spec = boards.load_board("even-larger-4x4")
+    return CalibrationResult(
+        exocal_version="test", mode="eye_in_hand", T_cam_hand=T_cam_in_hand.tolist(),
+        T_world_board=np.eye(4).tolist(), K=synth.K_TRUE.tolist(), dist=[0.0] * 5, image_size=synth.SIZE,
+        captured_at=None, n_poses_used=10, rms_reprojection_px=0.2, board=spec, board_scale=0.99,
+        uncertainty={}, frames=[],
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("station_file", ["example", "mirrored"])
+def test_wrist_verify_with_station(tmp_path: Path, station_file: str) -> None:
+    if station_file == "example":
+        path, xyz, rpy, mirror = EXAMPLES / "station_single.json", [0.17523, -0.0196, -0.0041], [0.0, 0.0, 0.0], False
+    else:
+        xyz, rpy, mirror = [0.2, 0.05, 0.01], [0.02, -0.03, 0.4], True
+        path = tmp_path / "station.json"
+        arm = {"name": "arm1", "side": "right", "board": "coarse-3x3-arm1", "mirror_x": mirror,
+               "board_in_base": {"xyz_m": xyz, "rpy_rad": rpy}}  # fmt: skip
+        path.write_text(json.dumps({"format": "exocal.station/1", "world": "arm1", "arms": [arm]}))
+    T_board_in_base = se3.make_T(se3.rpy_to_R(rpy), [-xyz[0] if mirror else xyz[0], xyz[1], xyz[2]])
+    T_cam_in_hand = se3.make_T(se3.rpy_to_R([0.05, -0.1, 1.5]), [0.06, 0.02, 0.04])
+    cal = base_board_calibration(_eye_in_hand_cal(T_cam_in_hand), path, "arm1")
+    assert cal.board.name == "coarse-3x3-arm1" and cal.board_scale == 1.0
+    np.testing.assert_allclose(np.asarray(cal.T_world_board), T_board_in_base, atol=1e-12)
+    spec = cal.board
+    X = boards.geometry(spec).all_corners
+    rng = np.random.default_rng(5)
+    centre = T_board_in_base[:3, 3]
+    for _ in range(4):
+        T_cam_in_base = synth.look_at(centre + np.array([0.08, 0.03, 0.4]) + rng.uniform(-0.05, 0.05, 3), centre)
+        T_hand = T_cam_in_base @ se3.invert(T_cam_in_hand)
+        T_bc = se3.invert(T_cam_in_base) @ T_board_in_base
+        uv = calibration.predict_pixels(cal, T_hand, X)
+        np.testing.assert_allclose(uv, pnp.project(X, T_bc, synth.K_TRUE, np.zeros(5)), atol=1e-6)
+        obs = BoardObservation(spec, np.array(spec.ids), X, uv + rng.normal(0, NOISE_PX, uv.shape))
+        vf = verify.check_frame(cal, "w.png", obs, T_hand, MAX_RMS, MAX_MM).frame
+        assert vf.passed and vf.err_mm is not None and vf.err_mm < 1.0
+        # a hand-eye result 5 mm off is caught by the base board
+        off = cal.model_copy(update={"T_cam_hand": (T_cam_in_hand @ se3.make_T(np.eye(3), [0.005, 0, 0])).tolist()})
+        assert not verify.check_frame(off, "w.png", obs, T_hand, MAX_RMS, MAX_MM).frame.passed
+
+
+def test_wrist_verify_refuses_bad_inputs() -> None:
+    cal = _eye_in_hand_cal(np.eye(4))
+    with pytest.raises(ExocalError, match="wrist verify needs an eye_in_hand calibration"):
+        base_board_calibration(cal.model_copy(update={"mode": "eye_to_hand"}), EXAMPLES / "station_single.json", "arm1")
+    with pytest.raises(StationError, match="unknown arm 'arm9'; this station has arms: arm1"):
+        base_board_calibration(cal, EXAMPLES / "station_single.json", "arm9")

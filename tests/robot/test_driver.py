@@ -1,0 +1,145 @@
+"""The pose driver over the in-memory FakeRobotLink: start from measured, limits, keys, failures."""
+
+import numpy as np
+import pytest
+
+from exocal.errors import ExocalError, RobotLinkError
+from exocal.geometry import kinematics
+from exocal.robot.base import FakeRobotLink
+from exocal.robot.driver import DriveSettings, PoseDriver, check_poses
+
+MODEL = kinematics.panda()
+Q_START = np.array([0.21, -0.43, 0.17, -2.05, 0.12, 1.93, 0.61])  # non-trivial measured start [rad]
+POSES = [
+    np.array([0.35, -0.35, 0.10, -2.00, 0.05, 1.85, 0.70]),
+    np.array([0.10, -0.55, 0.25, -2.20, 0.20, 2.00, 0.50]),
+    np.array([0.30, -0.40, 0.05, -2.10, 0.10, 1.90, 0.80]),
+]
+FAST = DriveSettings(
+    max_velocity_rad_s=2.0,
+    min_duration_s=0.05,
+    rate_hz=100.0,
+    settle_tol_rad=0.01,
+    settle_timeout_s=2.0,
+    still_window_s=0.05,
+)
+STEP_TOL = 1e-9  # float slack on the per-sample step limit [rad]
+
+
+def make(link=None, settings=FAST):
+    link = link or FakeRobotLink(Q_START, tau_s=0.005)
+    link.connect(1.0)
+    return link, PoseDriver(link, MODEL, settings)
+
+
+def command_array(link):
+    return np.stack([q for _, q in link.commands])
+
+
+def test_auto_starts_at_measured_and_respects_velocity_limit():
+    link, drv = make()
+    out = drv.run(list(enumerate(POSES)), auto=True)
+    assert out.status == "done"
+    assert [r.index for r in out.reports] == [0, 1, 2]
+    cmds = command_array(link)
+    assert np.max(np.abs(cmds[0] - Q_START)) <= 1e-12
+    step = np.abs(np.diff(cmds, axis=0)).max()
+    assert step <= FAST.max_velocity_rad_s / FAST.rate_hz + STEP_TOL
+    for r, q in zip(out.reports, POSES, strict=True):
+        assert r.error_rad <= FAST.settle_tol_rad
+        assert np.array_equal(r.target_rad, q)
+    assert np.array_equal(cmds[-1], POSES[-1])
+
+
+def test_back_and_quit_keys():
+    link, drv = make()
+    keys = iter(["", "", "b", "x", "q"])
+    prompts = []
+
+    def prompt(text):
+        prompts.append(text)
+        return next(keys)
+
+    out = drv.run(list(enumerate(POSES)), auto=False, prompt=prompt)
+    assert out.status == "quit"
+    assert [r.index for r in out.reports] == [0, 1, 0]
+    assert "go to pose 0" in prompts[0]
+    n = len(link.commands)
+    assert np.array_equal(link.commands[-1][1], POSES[0])
+    assert n == out.n_commands  # nothing was sent after quitting
+
+
+def test_back_at_first_pose_and_eof_quit():
+    _, drv = make()
+    keys = iter(["", "b"])
+
+    def prompt(_text):
+        try:
+            return next(keys)
+        except StopIteration:
+            raise EOFError from None
+
+    out = drv.run(list(enumerate(POSES)), auto=False, prompt=prompt)
+    assert out.status == "quit"
+    assert [r.index for r in out.reports] == [0]
+
+
+def test_enter_after_last_pose_finishes():
+    _, drv = make()
+    out = drv.run([(7, POSES[0])], auto=False, prompt=lambda _t: "")
+    assert out.status == "done"
+    assert [r.index for r in out.reports] == [7]
+
+
+def test_lost_connection_stops_at_once_and_names_the_pose():
+    link = FakeRobotLink(Q_START, tau_s=0.005, fail_after_commands=12)
+    link, drv = make(link)
+    with pytest.raises(RobotLinkError, match="pose 0: lost"):
+        drv.run(list(enumerate(POSES)), auto=True)
+    assert len(link.commands) == 12
+
+
+def test_stale_state_stops_and_names_the_pose():
+    slow = DriveSettings(max_velocity_rad_s=0.3, min_duration_s=1.0, rate_hz=100.0, settle_timeout_s=1.0)
+    link = FakeRobotLink(Q_START, tau_s=0.005, stale_s=0.1, freeze_state_after_commands=5)
+    link, drv = make(link, slow)
+    with pytest.raises(RobotLinkError, match=r"pose 0: .*stale"):
+        drv.run(list(enumerate(POSES)), auto=True)
+    # stopped within ~stale_s of the freeze: 0.1 s x 100 Hz, plus up to 0.15 s of scheduler jitter on a
+    # loaded 2-core machine (seen once in a full-suite run); without the check the 1 s segment sends ~100 more
+    assert len(link.commands) <= 5 + 10 + 15
+
+
+def test_settle_timeout_is_an_error_naming_the_joint():
+    settings = DriveSettings(max_velocity_rad_s=2.0, min_duration_s=0.05, settle_timeout_s=0.2)
+    link = FakeRobotLink(Q_START, tau_s=50.0)  # a follower that barely moves
+    link, drv = make(link, settings)
+    with pytest.raises(RobotLinkError, match=r"pose 0: the arm did not settle .*panda_joint"):
+        drv.run(list(enumerate(POSES)), auto=True)
+
+
+def test_later_segments_start_from_measured_when_the_arm_was_moved():
+    link, drv = make()
+    drv.move_to(0, POSES[0])
+    pushed = POSES[0] + np.array([0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0])  # someone pushed joint 4 by 0.1 rad
+    link._q = pushed.copy()
+    link._target = pushed.copy()
+    n = len(link.commands)
+    drv.move_to(1, POSES[1])
+    assert np.max(np.abs(link.commands[n][1] - pushed)) < 1e-9
+
+
+def test_check_poses_names_pose_and_joint():
+    bad = [POSES[0].tolist(), [0.0, 0.0, 0.0, 0.5, 0.0, 1.0, 0.0]]  # joint 4 must be negative
+    with pytest.raises(ExocalError, match=r"poses.json: pose 1: panda_joint4 = 0.5000 rad is outside"):
+        check_poses(MODEL, bad, "poses.json")
+    with pytest.raises(ExocalError, match=r"pose 0: expected 7 joints .* got 6"):
+        check_poses(MODEL, [[0.0] * 6], "poses.json")
+    with pytest.raises(ExocalError, match="empty"):
+        check_poses(MODEL, [], "poses.json")
+
+
+def test_interactive_without_prompt_is_refused():
+    _, drv = make()
+    with pytest.raises(ExocalError, match="--auto"):
+        drv.run(list(enumerate(POSES)), auto=False)

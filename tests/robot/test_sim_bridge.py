@@ -1,0 +1,175 @@
+"""The simulated robot over a REAL roslibpy client (asyncio transport): safety of the command stream."""
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from exocal.errors import RobotLinkError
+from exocal.geometry import kinematics
+from exocal.robot.config import LinkConfig
+from exocal.robot.driver import DriveSettings, PoseDriver
+from exocal.robot.rosbridge import RosbridgeLink
+from exocal.robot.sim_bridge import SimBridge
+
+MODEL = kinematics.panda()
+Q_START = np.array([0.21, -0.43, 0.17, -2.05, 0.12, 1.93, 0.61])  # non-trivial initial measured joints [rad]
+POSES = [
+    np.array([0.45, -0.30, 0.05, -1.90, 0.00, 1.80, 0.75]),
+    np.array([0.05, -0.60, 0.30, -2.25, 0.25, 2.05, 0.45]),
+]
+FAST = DriveSettings(
+    max_velocity_rad_s=1.5,
+    min_duration_s=0.1,
+    rate_hz=100.0,
+    settle_tol_rad=0.005,
+    settle_timeout_s=3.0,
+    still_window_s=0.1,
+)
+STEP_TOL = 1e-9  # [rad]
+FIRST_CMD_TOL = 1e-6  # [rad]
+MAX_TICKS_AFTER_DROP = 10  # commands the driver may still hand to the socket while it closes (0.1 s at 100 Hz)
+
+
+@pytest.fixture
+def sim():
+    bridge = SimBridge(model=MODEL, q0_rad=Q_START, tau_s=0.01)
+    bridge.start()
+    yield bridge
+    bridge.stop()
+
+
+def connect(sim, **kw):
+    cfg = LinkConfig(joint_names=MODEL.joint_names, host="127.0.0.1", port=sim.port, **kw)
+    link = RosbridgeLink(cfg)
+    link.connect(5.0)
+    return link
+
+
+def wait_received(sim, n, timeout_s=2.0):
+    """The commands the sim received, once ``n`` arrived (in-flight ones land after close returns)."""
+    t0 = time.monotonic()
+    while len(sim.received()) < n and time.monotonic() - t0 < timeout_s:
+        time.sleep(0.01)
+    return sim.received()
+
+
+def test_stream_starts_at_measured_state_and_never_exceeds_velocity_limit(sim):
+    link = connect(sim)
+    try:
+        drv = PoseDriver(link, MODEL, FAST)
+        st = drv.wait_first_state()
+        assert np.allclose(st.positions_rad, Q_START, atol=1e-12)
+        out = drv.run(list(enumerate(POSES)), auto=True)
+    finally:
+        link.close()
+    rec = wait_received(sim, out.n_commands)
+    assert len(rec) == out.n_commands  # every command arrived, none invented
+    assert all(c.dropped is None for c in rec)  # the bridge-filled stamp is fresh for the follower
+    cmds = np.stack([c.positions_rad for c in rec])
+    assert np.max(np.abs(cmds[0] - Q_START)) <= FIRST_CMD_TOL
+    steps = np.abs(np.diff(cmds, axis=0)).max(axis=1)  # [rad] per sample at the nominal rate
+    assert steps.max() <= FAST.max_velocity_rad_s / FAST.rate_hz + STEP_TOL
+    assert np.allclose(cmds[-1], POSES[-1], atol=1e-12)
+    assert np.max(np.abs(sim.measured_q() - POSES[-1])) <= FAST.settle_tol_rad
+    assert out.reports[-1].error_rad <= FAST.settle_tol_rad
+
+
+def test_dropped_connection_mid_segment_stops_publishing(sim):
+    slow = DriveSettings(max_velocity_rad_s=0.5, min_duration_s=1.5, rate_hz=100.0)
+    link = connect(sim)
+    seen = {}
+
+    def drop():
+        sim.drop_connections()
+        seen["t"] = time.monotonic()
+        seen["n"] = len(sim.received())
+
+    timer = threading.Timer(0.4, drop)
+    try:
+        drv = PoseDriver(link, MODEL, slow)
+        drv.wait_first_state()
+        timer.start()
+        with pytest.raises(RobotLinkError, match="pose 0: lost"):
+            drv.run(list(enumerate(POSES)), auto=True)
+        n_sent = drv.n_commands
+        timer.join(5.0)
+    finally:
+        timer.cancel()
+        link.close()
+    assert 10 < seen["n"] < 150  # the drop really happened mid-segment (1.5 s = 150 samples)
+    time.sleep(1.5)  # longer than roslibpy's first reconnect delay: nothing may be replayed
+    rec = sim.received()
+    assert len(rec) == seen["n"]
+    assert all(c.recv_s <= seen["t"] for c in rec)
+    # the driver stopped right away: within the close handshake, <= 0.1 s of ticks (those never reached the follower)
+    assert n_sent <= seen["n"] + MAX_TICKS_AFTER_DROP
+    assert sim.n_connections == 0
+
+
+def test_stale_state_stops_publishing(sim):
+    slow = DriveSettings(max_velocity_rad_s=0.5, min_duration_s=1.0, rate_hz=100.0)
+    link = connect(sim, stale_s=0.15)
+    try:
+        drv = PoseDriver(link, MODEL, slow)
+        drv.wait_first_state()
+        threading.Timer(0.3, lambda: setattr(sim, "publish_state", False)).start()
+        with pytest.raises(RobotLinkError, match=r"pose 0: measured joint state is stale"):
+            drv.run(list(enumerate(POSES)), auto=True)
+        n = len(sim.received())
+    finally:
+        link.close()
+    assert n < 100  # stopped long before the 1 s segment ended
+
+
+def test_no_state_on_topic_is_a_clear_error(sim):
+    link = connect(sim, state_topic="/wrong/joint_states")
+    try:
+        with pytest.raises(RobotLinkError, match=r"no measured joint state on /wrong/joint_states .* within 0.3 s"):
+            link.wait_for_state(0.3)
+    finally:
+        link.close()
+
+
+def test_wrong_joint_names_are_reported(sim):
+    cfg = LinkConfig(joint_names=tuple(f"fr3_joint{i}" for i in range(1, 8)), host="127.0.0.1", port=sim.port)
+    link = RosbridgeLink(cfg)
+    link.connect(5.0)
+    try:
+        with pytest.raises(RobotLinkError, match=r"last message refused: .*lack"):
+            link.wait_for_state(0.3)
+    finally:
+        link.close()
+
+
+def test_connect_failure_is_a_clear_error():
+    probe = SimBridge()
+    port = probe.start()
+    probe.stop()  # nothing listens on this port now
+    link = RosbridgeLink(LinkConfig(joint_names=MODEL.joint_names, host="127.0.0.1", port=port))
+    t0 = time.monotonic()
+    with pytest.raises(RobotLinkError, match=rf"could not connect to rosbridge at ws://127.0.0.1:{port} within 0.5 s"):
+        link.connect(0.5)
+    assert time.monotonic() - t0 < 2.0
+
+
+def test_follower_drops_old_stamps_and_short_commands(sim):
+    link = connect(sim)
+    try:
+        link.wait_for_state(2.0)
+        topic = link._command_topic
+        import roslibpy
+
+        old = {"header": {"stamp": {"secs": 0, "nsecs": 0}, "frame_id": ""}, "name": [], "position": Q_START.tolist()}
+        topic.publish(roslibpy.Message(old))
+        topic.publish(roslibpy.Message({"header": {"frame_id": ""}, "name": [], "position": [0.0] * 3}))
+        t0 = time.monotonic()
+        while len(sim.received()) < 2 and time.monotonic() - t0 < 2.0:
+            time.sleep(0.01)
+    finally:
+        link.close()
+    rec = sim.received()
+    assert "older than 0.5 s" in (rec[0].dropped or "")
+    assert "position[0:7]" in (rec[1].dropped or "")
+    assert np.allclose(sim.measured_q(), Q_START)

@@ -1,0 +1,128 @@
+"""io: one-line load errors naming file and dotted field path; atomic writes."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import pytest
+
+from exocal.errors import ExocalError, InputFileError
+from exocal.schema import BoardSpec, CaptureManifest
+from exocal.schema import json_io as xio
+
+CAPTURE = {
+    "format": "exocal.capture/1",
+    "mode": "eye_to_hand",
+    "board": "hand-4x2",
+    "camera": {"image_size": [640, 480]},
+    "frames": [
+        {"image": "frames/000.png", "T_hand_in_world": [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]}
+    ],
+}
+
+
+def test_load_model_ok(tmp_path: Path) -> None:
+    p = tmp_path / "capture.json"
+    p.write_text(json.dumps(CAPTURE))
+    assert xio.load_model(CaptureManifest, p).frames[0].image == "frames/000.png"
+
+
+def test_validation_error_names_file_and_dotted_field(tmp_path: Path) -> None:
+    bad = json.loads(json.dumps(CAPTURE))
+    bad["frames"][0]["T_hand_in_world"][0][0] = 2.0
+    p = tmp_path / "capture.json"
+    p.write_text(json.dumps(bad))
+    with pytest.raises(InputFileError) as exc:
+        xio.load_model(CaptureManifest, p)
+    msg = str(exc.value)
+    assert "\n" not in msg
+    assert msg.startswith(f"{p}: not a valid CaptureManifest: field 'frames.0.T_hand_in_world'")
+    assert "rigid transform" in msg
+    assert exc.value.path == p and isinstance(exc.value, ExocalError)
+
+
+def test_more_errors_counted_on_one_line(tmp_path: Path) -> None:
+    p = tmp_path / "board.json"
+    p.write_text(json.dumps({"dictionary": "DICT_6X6_250", "markers_x": "x", "markers_y": 0, "ids": []}))
+    with pytest.raises(InputFileError) as exc:
+        xio.load_model(BoardSpec, p)
+    msg = str(exc.value)
+    assert "\n" not in msg and "field 'markers_x'" in msg and "more)" in msg
+
+
+def test_missing_not_a_file_and_invalid_json(tmp_path: Path) -> None:
+    missing = tmp_path / "nope.json"
+    assert _load_error(missing) == f"{missing}: file not found"
+    assert _load_error(tmp_path) == f"{tmp_path}: is not a file"
+    p = tmp_path / "broken.json"
+    p.write_text('{\n  "a": 1,\n  "b": \n}')
+    assert _load_error(p).startswith(f"{p}: invalid JSON at line 4 column 1")
+    p.write_bytes(b"\xff\xfe\x00garbage")
+    assert "cannot read" in _load_error(p)
+
+
+def _load_error(path: Path) -> str:
+    with pytest.raises(InputFileError) as exc:
+        xio.load_model(BoardSpec, path)
+    return str(exc.value)
+
+
+def _leftovers(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir() if p.name.startswith("."))
+
+
+def test_atomic_write_bytes_and_save_model(tmp_path: Path) -> None:
+    out = tmp_path / "new" / "deep" / "a.bin"
+    xio.atomic_write_bytes(out, b"one")
+    xio.atomic_write_bytes(out, b"two")
+    assert out.read_bytes() == b"two"
+    assert _leftovers(out.parent) == []
+    board = BoardSpec(
+        dictionary="DICT_4X4_50", markers_x=1, markers_y=1, marker_length_m=0.1, marker_separation_m=0, ids=[3]
+    )
+    xio.save_model(board, tmp_path / "b.json")
+    assert xio.load_model(BoardSpec, tmp_path / "b.json") == board
+    assert (tmp_path / "b.json").read_text().endswith("}\n")
+
+
+def test_atomic_write_uses_umask_permissions(tmp_path: Path) -> None:
+    old = os.umask(0o022)
+    try:
+        xio.atomic_write_text(tmp_path / "p.txt", "x")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "p.txt").stat().st_mode & 0o777 == 0o644
+
+
+def test_atomic_write_bytes_failure_keeps_old_file(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    out = tmp_path / "keep.txt"
+    out.write_text("original")
+
+    def boom(src: str, dst: str) -> None:
+        raise OSError("disk full")
+
+    monkeypatch.setattr(xio.os, "replace", boom)
+    with pytest.raises(OSError, match="disk full"):
+        xio.atomic_write_bytes(out, b"new")
+    assert out.read_text() == "original"
+    assert _leftovers(tmp_path) == []
+
+
+def test_atomic_write_with(tmp_path: Path) -> None:
+    out = tmp_path / "img.png"
+    out.write_bytes(b"old")
+    xio.atomic_write_with(out, lambda p: p.write_bytes(b"new"))
+    assert out.read_bytes() == b"new" and _leftovers(tmp_path) == []
+
+    def half_then_fail(p: Path) -> None:
+        p.write_bytes(b"partial")
+        raise RuntimeError("encoder crashed")
+
+    with pytest.raises(RuntimeError, match="encoder crashed"):
+        xio.atomic_write_with(out, half_then_fail)
+    assert out.read_bytes() == b"new" and _leftovers(tmp_path) == []
+    with pytest.raises(InputFileError, match="writer produced no file"):
+        xio.atomic_write_with(out, lambda p: None)  # e.g. cv2.imwrite returning False
+    assert out.read_bytes() == b"new"

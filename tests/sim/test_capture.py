@@ -1,0 +1,84 @@
+"""write_sim_capture: capture.json / frames / ground_truth.json contracts; sensor noise."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from exocal.errors import ExocalError
+from exocal.geometry import kinematics, se3
+from exocal.schema import CaptureManifest, GroundTruth, PoseList
+from exocal.schema import json_io as io
+from exocal.sim.camera import DEFAULT_CAMERA
+from exocal.sim.capture import write_sim_capture
+from exocal.sim.noise import add_sensor_noise
+from exocal.sim.scene import PandaScene
+
+pytestmark = pytest.mark.slow
+
+CAM = DEFAULT_CAMERA.scaled(0.25)
+POSES = np.array(io.load_model(PoseList, "examples/panda_calib_poses.json").poses[:3])
+
+
+def test_eye_to_hand_capture_folder(tmp_path):
+    out = tmp_path / "cap"
+    seen = []
+    with PandaScene(camera=CAM) as scene:
+        manifest, gt = write_sim_capture(out, scene, POSES, np.random.default_rng(0), progress=seen.append)
+    assert seen == [0, 1, 2]
+    m = io.load_model(CaptureManifest, out / "capture.json")
+    assert m == manifest
+    assert m.format == "exocal.capture/1" and m.mode == "eye_to_hand" and m.board == "even-larger-4x4"
+    assert tuple(m.camera.image_size) == (480, 270) and m.camera.K is None
+    assert m.robot is not None and m.robot.model == "panda"
+    assert m.robot.joint_names == [f"panda_joint{i}" for i in range(1, 8)]
+    arm = kinematics.panda()
+    for i, f in enumerate(m.frames):
+        assert f.image == f"frames/{i:03d}.png" and f.stamp is not None and f.stamp.endswith("Z")
+        np.testing.assert_allclose(f.joint_positions, POSES[i])
+        np.testing.assert_allclose(f.T_hand_in_world, arm.T_hand_in_world(POSES[i]), atol=1e-9)
+        img = cv2.imread(str(out / f.image))
+        assert img is not None and img.shape == (270, 480, 3)
+    g = io.load_model(GroundTruth, out / "ground_truth.json")
+    assert g == gt and g.mode == "eye_to_hand" and g.T_cam_in_hand is None
+    np.testing.assert_allclose(g.T_cam_in_world, CAM.T_cam_in_world)
+    np.testing.assert_allclose(g.T_board_in_hand, scene.T_board_in_hand)
+    np.testing.assert_allclose(g.K, CAM.K)
+    assert g.dist == [0.0] * 5 and g.board_scale == 1.0
+    assert not list(out.rglob("*.tmp*"))  # atomic writes leave no temp files
+
+
+def test_eye_in_hand_ground_truth_and_bad_poses(tmp_path):
+    with PandaScene(camera=CAM, mode="eye_in_hand", board_scale=0.98) as scene:
+        bad = POSES.copy()
+        bad[1, 3] = 0.3  # joint 4 above its upper limit
+        with pytest.raises(ExocalError, match="pose 1: panda_joint4"):
+            write_sim_capture(tmp_path / "bad", scene, bad, np.random.default_rng(0))
+        assert not (tmp_path / "bad").exists()  # nothing written for bad input
+        with pytest.raises(ExocalError, match="expected 7 joints"):
+            write_sim_capture(tmp_path / "bad", scene, POSES[:, :6], np.random.default_rng(0))
+        _, gt = write_sim_capture(
+            tmp_path / "eih", scene, POSES[:1], np.random.default_rng(0), sigma_dn=0, blur_sigma_px=0
+        )
+    assert gt.mode == "eye_in_hand" and gt.T_cam_in_world is None and gt.T_board_in_hand is None
+    np.testing.assert_allclose(gt.T_cam_in_hand, scene.T_cam_in_hand)
+    np.testing.assert_allclose(gt.T_board_in_world, scene.T_board_in_world)
+    assert gt.board_scale == 0.98 and se3.is_rigid(np.array(gt.T_cam_in_hand))
+
+
+def test_sensor_noise_statistics():
+    flat = np.full((200, 300, 3), 120, dtype=np.uint8)
+    noisy = add_sensor_noise(flat, np.random.default_rng(1), sigma_dn=2.0, blur_sigma_px=0.0)
+    d = noisy.astype(float) - 120
+    assert abs(d.mean()) < 0.05 and abs(d.std() - 2.0) < 0.1
+    again = add_sensor_noise(flat, np.random.default_rng(1), sigma_dn=2.0, blur_sigma_px=0.0)
+    np.testing.assert_array_equal(noisy, again)
+    step = np.zeros((50, 50, 3), dtype=np.uint8)
+    step[:, 25:] = 200
+    blurred = add_sensor_noise(step, np.random.default_rng(1), sigma_dn=0.0, blur_sigma_px=1.0)
+    assert 0 < blurred[10, 24, 0] < 100 < blurred[10, 25, 0] < 200  # the edge spreads, symmetric about 24.5
+    assert abs(int(blurred[10, 24, 0]) + int(blurred[10, 25, 0]) - 200) <= 1
+    np.testing.assert_array_equal(add_sensor_noise(step, np.random.default_rng(1), 0.0, 0.0), step)
+    with pytest.raises(ValueError, match=">= 0"):
+        add_sensor_noise(step, np.random.default_rng(1), sigma_dn=-1.0)

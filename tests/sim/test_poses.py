@@ -1,0 +1,100 @@
+"""The example pose list: valid, within limits, spread in orientation, whole board seen in every pose."""
+
+from __future__ import annotations
+
+import json
+from itertools import combinations
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from exocal.errors import ExocalError, InputFileError
+from exocal.geometry import kinematics, se3
+from exocal.sim import poses as gen
+from exocal.sim.camera import DEFAULT_CAMERA
+from exocal.sim.capture import load_pose_list
+from exocal.sim.render_check import check_render
+from exocal.sim.scene import DEFAULT_T_BOARD_IN_HAND, PandaScene
+
+EXAMPLE = "examples/panda_calib_poses.json"
+MIN_POSES = 17
+MIN_SPREAD_DEG = 30.0  # max pairwise board rotation
+MIN_TILT_SPREAD_DEG = 30.0  # max pairwise angle between board normals (out-of-plane part)
+MIN_AXIS_EIG = 0.05  # 2nd and 3rd normalised eigenvalue of the rotation-axis scatter (not one axis)
+MIN_MEDIAN_MARKER_PX = 40.0
+MIN_MARKER_PX = 30.0
+MAX_PNP_ERR_MM = 3.0  # PnP with the true K on a clean render vs ground truth
+
+
+def board_rotations(poses) -> np.ndarray:
+    arm = kinematics.panda()
+    T_world_in_cam = se3.invert(DEFAULT_CAMERA.T_cam_in_world)
+    return np.array([(T_world_in_cam @ arm.T_hand_in_world(q) @ DEFAULT_T_BOARD_IN_HAND)[:3, :3] for q in poses])
+
+
+def test_example_list_is_valid_and_spread():
+    plist = load_pose_list(EXAMPLE)
+    assert plist.robot == "panda" and len(plist.poses) >= MIN_POSES
+    R = board_rotations(plist.poses)
+    spread_deg, eig = gen.rotation_spread(R)
+    normals = R[:, :, 2]
+    tilt = max(np.degrees(np.arccos(np.clip(a @ b, -1, 1))) for a, b in combinations(normals, 2))
+    print(
+        f"\n{len(plist.poses)} poses: max pairwise rotation {spread_deg:.1f} deg, normals {tilt:.1f} deg, "
+        f"axis eigenvalues {np.round(eig, 3)}"
+    )
+    assert spread_deg > MIN_SPREAD_DEG and tilt > MIN_TILT_SPREAD_DEG
+    assert eig[1] > MIN_AXIS_EIG and eig[2] > MIN_AXIS_EIG
+
+
+@pytest.mark.slow
+def test_every_example_pose_sees_the_whole_board_at_1080p():
+    plist = load_pose_list(EXAMPLE)
+    sizes = []
+    with PandaScene() as scene:
+        for i, q in enumerate(plist.poses):
+            check = check_render(scene, q, scene.render(q))
+            assert check.n_markers == len(scene.board.ids), f"pose {i}: {check.n_markers} markers"
+            assert check.pose_err is not None and check.pose_err[0] < MAX_PNP_ERR_MM, f"pose {i}: {check.pose_err}"
+            sizes.append(check.marker_px)
+    print(f"\nmarker px min {min(sizes):.1f} median {np.median(sizes):.1f} max {max(sizes):.1f}")
+    assert min(sizes) > MIN_MARKER_PX and np.median(sizes) > MIN_MEDIAN_MARKER_PX
+
+
+def test_generator_is_seeded_and_its_poses_pass_its_checks():
+    a = gen.generate_calib_poses(np.random.default_rng(5), n=6, n_candidates=1500)
+    b = gen.generate_calib_poses(np.random.default_rng(5), n=6, n_candidates=1500)
+    np.testing.assert_array_equal(a, b)
+    arm = kinematics.panda()
+    from exocal import boards
+
+    spec = boards.load_board("even-larger-4x4")
+    for q in a:
+        kinematics.check_joint_limits(arm, q)
+        assert gen.pose_features(arm, q, DEFAULT_CAMERA, DEFAULT_T_BOARD_IN_HAND, spec) is not None
+    # the accept callback has the last word
+    seen = []
+    c = gen.generate_calib_poses(
+        np.random.default_rng(5), n=3, n_candidates=1500, accept=lambda q: seen.append(q) is None and len(seen) % 2 == 0
+    )
+    assert len(c) == 3 and len(seen) == 6
+
+
+def test_load_pose_list_errors(tmp_path):
+    good = json.loads(Path(EXAMPLE).read_text())
+    bad_count = dict(good, poses=[[0.0] * 6])
+    p = tmp_path / "count.json"
+    p.write_text(json.dumps(bad_count))
+    with pytest.raises(ExocalError, match=r"poses\[0\]: expected 7 joints"):
+        load_pose_list(p)
+    beyond = dict(good, poses=[[*good["poses"][0][:3], 0.5, *good["poses"][0][4:]]])
+    p.write_text(json.dumps(beyond))
+    with pytest.raises(ExocalError, match=r"panda_joint4 = 0.5000 rad is outside its limits"):
+        load_pose_list(p)
+    p.write_text(json.dumps(dict(good, joint_names=["a"] * 7)))
+    with pytest.raises(InputFileError, match="do not match robot 'panda'"):
+        load_pose_list(p)
+    p.write_text(json.dumps(dict(good, format="exocal.poses/9")))
+    with pytest.raises(InputFileError, match="field 'format'"):
+        load_pose_list(p)
