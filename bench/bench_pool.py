@@ -3,7 +3,8 @@
 Run: ``python -m bench.bench_pool [--seeds 5] [--frames 30]``. For each seed, 30 frames of the
 static scene with independent sensor noise; per arm: camera-in-base error of the pooled solve
 (top-10 of a 30-frame history) vs the best and the median single frame, the reported 1-sigma
-vs the measured error, pooled-solve time and detection time per frame (one core).
+vs the measured error, pooled-solve time and the per-frame loop's time (one core; the loop is
+exocal.baseboard.tracker.Tracker, the one pool-pnp and bimanual run).
 Variants: pooling on the frames' mean image (exocal default) vs on the union of their corners;
 corners refit from edges (exocal default) vs detector corners only; a noisier sensor (12 DN); and
 a 0.5 px Gaussian lens blur on the render (edge-fit corners of these small, tightly spaced markers
@@ -27,9 +28,10 @@ from rich.table import Table
 from exocal.baseboard.covariance import cam_in_base_cov
 from exocal.baseboard.pooled import POOLINGS, ArmPooler
 from exocal.baseboard.station import Station, StationArm, load_station
+from exocal.baseboard.tracker import PoolOptions, Tracker
 from exocal.estimation.uncertainty import sigma_from_cov
 from exocal.geometry import se3
-from exocal.vision.detect import detect_boards, to_gray
+from exocal.vision.detect import detect_boards
 
 STATION = os.path.join(os.path.dirname(__file__), "..", "examples", "station_bimanual.json")
 
@@ -49,16 +51,14 @@ def run_variant(
     rows = []
     for seed in range(seeds):
         rng = np.random.default_rng(seed)
-        poolers = {n: ArmPooler(a.T_board_in_base, K, dist, 30, pooling=pooling) for n, a in station.arms.items()}
-        det_times = []
+        # the per-frame loop exocal pool-pnp / bimanual run (timed per frame: detection, edge refit, PnP)
+        tracker = Tracker(list(station.arms.values()), scene.intrinsics, 30, PoolOptions(corners, pooling))
+        frame_times = []
         for label, img in scene.frames(frames, rng, noise_dn=noise_dn):
             t0 = time.perf_counter()
-            gray = to_gray(img)  # once, as exocal's per-frame loop does (timed with the detection)
-            obs = detect_boards(gray, station.boards, corner_refine=corners)
-            det_times.append(time.perf_counter() - t0)
-            for n, o in obs.items():
-                poolers[n].add(label, o, gray if corners == "edge" else None)
-        for n, p in poolers.items():
+            tracker.add(label, img)
+            frame_times.append(time.perf_counter() - t0)
+        for n, p in tracker.poolers.items():
             arm: StationArm = station.arms[n]
             truth = scene.truth.T_cam_in_base(n)
             t0 = time.perf_counter()
@@ -96,7 +96,7 @@ def run_variant(
                     "blur_px": res.pooled.photometric.blur_px if res.pooled.photometric is not None else float("nan"),
                     "t_pool_ms": t_pool * 1000,
                     "t_pool30_ms": t_pool30 * 1000,
-                    "t_det_ms": float(np.median(det_times)) * 1000,
+                    "t_frame_ms": float(np.median(frame_times)) * 1000,
                     "rms_px": res.pooled.rms_px,
                     "pooled_vs_clean_mm": se3.pose_error(res.T_cam_in_base, clean[n])[0],
                     "median_vs_clean_mm": float(
@@ -136,7 +136,7 @@ def main() -> None:
         "variant", "arm", "pooled mm", "best single", "lowest-rms single", "median single", "median/pooled",
         "sigma mm", "err/sigma", "noise sigma", "indep. sigma", "ran", "blur px",
         "noise-free mm", "pooled-nf", "median-nf",
-        "pool top-10 ms", "pool 30 ms", "detect ms/frame",
+        "pool top-10 ms", "pool 30 ms", "frame ms",
     ):  # fmt: skip
         t.add_column(c, justify="right")
     variants = []
@@ -171,7 +171,7 @@ def main() -> None:
                 f"{np.mean([x['median_vs_clean_mm'] for x in r]):.3f}",
                 f"{np.max([x['t_pool_ms'] for x in r]):.1f}",
                 f"{np.max([x['t_pool30_ms'] for x in r]):.1f}",
-                f"{np.median([x['t_det_ms'] for x in r]):.1f}",
+                f"{np.median([x['t_frame_ms'] for x in r]):.1f}",
             )
     console.print(t)
     console.print(
@@ -179,8 +179,8 @@ def main() -> None:
         "mean reported 1-sigma (target 0.5-2); noise-free = error of the noise-free render's single-frame estimate "
         "(shared by every "
         "frame); pooled-nf / median-nf = distance of the pooled / median single estimate from it (the per-frame "
-        "noise part); detect = detection (+ edge refit) of both boards per frame, "
-        "one core, median"
+        "noise part); frame = exocal's per-frame loop (baseboard.tracker: detection + edge refit of both boards, "
+        "single-frame PnP, patch crop), one core, median"
     )
 
 

@@ -172,18 +172,6 @@ def load_intrinsics(path: Path | str) -> CameraIntrinsics:
         ) from exc
 
 
-def check_image_size(image: np.ndarray, intrinsics: CameraIntrinsics, label: str, where: str) -> None:
-    """Refuse a frame whose size differs from the intrinsics' ``image_size``."""
-    h, w = image.shape[:2]
-    if (w, h) != tuple(intrinsics.image_size):
-        iw, ih = intrinsics.image_size
-        raise InputFileError(
-            where,
-            f"intrinsics are for {iw}x{ih} images but frame '{label}' is {w}x{h}: "
-            "use the intrinsics of this camera mode (or scale K to this size)",
-        )
-
-
 def stream_keys(stream: Any) -> KeyReader:
     """Keys from a non-terminal stream (scripts, tests): one character per frame; end of input = ``q``."""
 

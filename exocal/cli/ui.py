@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import contextvars
 import functools
+import inspect
+import re
+import typing
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any, TypeVar
 
@@ -21,27 +25,81 @@ F = TypeVar("F", bound=Callable[..., Any])
 T = TypeVar("T")
 
 
+#: Core parameter names that differ from the command's option (core name -> the command's parameter name).
+PARAMETER_ALIASES = {
+    "timeout_s": "timeout",
+    "stale_s": "stale_s",
+    "max_velocity_rad_s": "max_velocity",
+    "min_duration_s": "duration",
+    "rate_hz": "rate",
+    "state_timeout_s": "state_timeout",
+    "settle_tol_rad": "settle_tol",
+    "settle_timeout_s": "settle_timeout",
+    "out_dir": "out",
+}
+_PARAMETER = re.compile(r"`([A-Za-z_][A-Za-z0-9_]*)`")
+
+
+#: The running command's flags (set by :func:`error_boundary` while the command runs).
+_FLAGS: contextvars.ContextVar[dict[str, str] | None] = contextvars.ContextVar("exocal_cli_flags", default=None)
+
+
+def command_flags(fn: Callable[..., Any]) -> dict[str, str]:
+    """Parameter name -> how the user types it (``--robot-xml``, ``SOURCE``) for a typer command function."""
+    flags = {}
+    hints = typing.get_type_hints(fn, include_extras=True)
+    for name, param in inspect.signature(fn).parameters.items():
+        infos = [param.default, *getattr(hints.get(name), "__metadata__", ())]
+        for info in infos:
+            if isinstance(info, typer.models.OptionInfo):
+                decls = [d.split("/")[0] for d in info.param_decls or ()]
+                flags[name] = next((d for d in decls if d.startswith("--")), f"--{name.replace('_', '-')}")
+            elif isinstance(info, typer.models.ArgumentInfo):
+                flags[name] = name.upper()
+    return flags
+
+
+def cli_text(message: str) -> str:
+    """A core message for the terminal: each `parameter` it names becomes the running command's flag.
+
+    Core messages name parameters in backticks (`` `robot_xml` ``); outside a command, and for names
+    the command has no option for, the backticks stay.
+    """
+    flags = _FLAGS.get() or {}
+
+    def flag(m: re.Match[str]) -> str:
+        name = m[1]
+        return flags.get(name) or flags.get(PARAMETER_ALIASES.get(name, ""), m[0])
+
+    return _PARAMETER.sub(flag, message)
+
+
 def error_boundary(fn: F) -> F:
-    """Turn ExocalError / ValidationError into a one-line message and exit code 1."""
+    """Turn ExocalError / ValidationError into a one-line message and exit code 1 (parameters named as flags)."""
+
+    flags = command_flags(fn)
 
     @functools.wraps(fn)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
+        token = _FLAGS.set(flags)
         try:
             return fn(*args, **kwargs)
         except ExocalError as exc:
-            err_console.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
+            err_console.print(f"[bold red]error:[/] {escape(cli_text(str(exc)))}", highlight=False, soft_wrap=True)
             raise typer.Exit(1) from None
         except ValidationError as exc:
             from exocal.schema.json_io import validation_message
 
             err_console.print(f"[bold red]error:[/] {escape(validation_message(exc))}", highlight=False, soft_wrap=True)
             raise typer.Exit(1) from None
+        finally:
+            _FLAGS.reset(token)
 
     return wrapper  # type: ignore[return-value]
 
 
 def warn(message: str) -> None:
-    err_console.print(f"[bold yellow]warning:[/] {escape(message)}", highlight=False, soft_wrap=True)
+    err_console.print(f"[bold yellow]warning:[/] {escape(cli_text(message))}", highlight=False, soft_wrap=True)
 
 
 def progress(items: Iterable[T], description: str, total: int | None = None) -> Iterator[T]:

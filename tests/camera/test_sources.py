@@ -16,7 +16,6 @@ from exocal.camera.sources import (
     CameraSource,
     FolderSource,
     VideoSource,
-    check_image_size,
     key_reader,
     load_intrinsics,
     open_source,
@@ -89,13 +88,6 @@ def test_load_intrinsics_from_file_or_capture_manifest(tmp_path: Path) -> None:
     (tmp_path / "bad.json").write_text(json.dumps({"K": [[1, 0, 0]], "image_size": [8, 6]}))
     with pytest.raises(InputFileError, match=r"not a valid CameraIntrinsics.*field 'K'"):
         load_intrinsics(tmp_path / "bad.json")
-
-
-def test_check_image_size_names_both_sizes() -> None:
-    intr = CameraIntrinsics(K=K.tolist(), image_size=(1280, 720))
-    with pytest.raises(InputFileError, match="intrinsics are for 1280x720 images but frame 'f0' is 800x600"):
-        check_image_size(np.zeros((600, 800, 3), np.uint8), intr, "f0", "intr.json")
-    check_image_size(np.zeros((720, 1280, 3), np.uint8), intr, "f0", "intr.json")
 
 
 def test_stream_keys_one_char_per_frame_and_eof_quits() -> None:

@@ -9,8 +9,9 @@ import numpy as np
 import typer
 
 from exocal import __version__
+from exocal.baseboard.bimanual import BimanualPose, bimanual_pose, solve_bimanual
 from exocal.baseboard.pooled import ArmPoolResult
-from exocal.baseboard.station import T_right_base_in_left_base
+from exocal.baseboard.tracker import PoolOptions, Tracker
 from exocal.cli.commands.pool_inputs import (
     CameraName,
     CornerRefine,
@@ -19,12 +20,10 @@ from exocal.cli.commands.pool_inputs import (
     Intrinsics,
     Out,
     Pooling,
-    PoolOptions,
     RobotXml,
     Seed,
     SimFrames,
     Source,
-    Tracker,
     prepare,
     run_batch,
 )
@@ -35,45 +34,20 @@ from exocal.geometry import se3
 from exocal.schema import BimanualResult, PoolPnpResult
 
 
-def solve_all(
-    inputs: Inputs, tracker: Tracker, top_k: int, allow_partial: bool
-) -> tuple[dict[str, ArmPoolResult], list[str]]:
-    """Pooled solve of every arm whose board was seen; a missing board is an error unless ``allow_partial``."""
-    results, missing = {}, []
-    for arm in inputs.arms:
-        pooler = tracker.poolers[arm.name]
-        if pooler.n_detected == 0:
-            missing.append(
-                f"board '{arm.board.name}' of arm '{arm.name}' (ids {arm.board.ids[0]}..{arm.board.ids[-1]}) "
-                f"was not found in any of the {tracker.n_frames} frames read"
-            )
-        else:
-            results[arm.name] = pooler.solve(top_k)
-    if not results:
-        raise SolveError("; ".join(missing))
-    if missing and not allow_partial:
-        raise SolveError("; ".join(missing) + " (pass --allow-partial to write the other arm's result alone)")
-    return results, missing
-
-
-def write_bimanual(
-    out: Path, inputs: Inputs, tracker: Tracker, results: dict[str, ArmPoolResult], missing: list[str]
-) -> BimanualResult:
+def write_bimanual(out: Path, inputs: Inputs, tracker: Tracker, pose: BimanualPose) -> BimanualResult:
     from exocal.files import raiden
     from exocal.schema.json_io import atomic_write_with, save_model
 
     left, right = inputs.arms
+    results, T_rl = pose.results, pose.T_right_base_in_left_base
     models: dict[str, PoolPnpResult] = {
         a.name: result_model(inputs, tracker, a, results[a.name]) for a in inputs.arms if a.name in results
     }
-    T_rl = None
     pos_err = rot_err = None
-    if left.name in results and right.name in results:
-        T_rl = T_right_base_in_left_base(results[left.name].T_cam_in_base, results[right.name].T_cam_in_base)
-        if inputs.scene is not None:
-            truth = inputs.scene.truth.T_right_base_in_left_base(left.name, right.name)
-            pos_err, rot_err = se3.pose_error(T_rl, truth)
-    warnings = list(missing) + [f"{name}: {w}" for name, m in models.items() for w in m.warnings]
+    if T_rl is not None and inputs.scene is not None:
+        truth = inputs.scene.truth.T_right_base_in_left_base(left.name, right.name)
+        pos_err, rot_err = se3.pose_error(T_rl, truth)
+    warnings = list(pose.missing) + [f"{name}: {w}" for name, m in models.items() for w in m.warnings]
     model = BimanualResult(
         exocal_version=__version__,
         world=left.name,
@@ -152,7 +126,7 @@ def register(app: typer.Typer) -> None:
             if inputs.source.live:
 
                 def save(tr: Tracker, res: dict[str, ArmPoolResult]) -> None:
-                    report(write_bimanual(out, inputs, tr, res, []), out)
+                    report(write_bimanual(out, inputs, tr, bimanual_pose(res, inputs.arms[0], inputs.arms[1])), out)
 
                 from exocal.cli.commands.pool_live import run_live
 
@@ -161,5 +135,8 @@ def register(app: typer.Typer) -> None:
             tracker = run_batch(inputs, history, options)
         finally:
             inputs.source.close()
-        results, missing = solve_all(inputs, tracker, top_k, allow_partial)
-        report(write_bimanual(out, inputs, tracker, results, missing), out)
+        left, right = inputs.arms
+        pose = solve_bimanual(tracker, left, right, top_k)
+        if pose.missing and not allow_partial:
+            raise SolveError("; ".join(pose.missing) + " (pass --allow-partial to write the other arm's result alone)")
+        report(write_bimanual(out, inputs, tracker, pose), out)

@@ -1,20 +1,20 @@
 """What ``exocal pool-pnp`` and ``exocal bimanual`` share before any output: the command-line
-options, input preparation (station, intrinsics, frame source or simulator), the pooling options
-and the per-frame loop that feeds each arm's pooler."""
+options, input preparation (station, intrinsics, frame source or simulator), and running the
+per-frame loop (:class:`exocal.baseboard.tracker.Tracker`) over a finite source with progress."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
 
 import numpy as np
 import typer
 
-from exocal.baseboard.pooled import ArmPooler, ArmPoolResult
 from exocal.baseboard.station import Station, StationArm, load_station
+from exocal.baseboard.tracker import PoolOptions, Tracker
 from exocal.cli.ui import console, progress, warn
-from exocal.errors import ExocalError, InputFileError, SolveError
+from exocal.errors import InputFileError
 from exocal.schema import CameraIntrinsics
 
 Source = Annotated[
@@ -48,56 +48,6 @@ class Inputs:
     intrinsics_where: str
     camera_name: str
     scene: Any = None  # exocal.sim.yam.YamScene with --sim
-
-
-@dataclass(frozen=True)
-class PoolOptions:
-    """How corners are refined and frames pooled (``--corner-refine``, ``--pooling``)."""
-
-    corner_refine: str = "edge"
-    pooling: str = "photometric"
-
-    def __post_init__(self) -> None:
-        from exocal.baseboard.pooled import POOLINGS
-        from exocal.vision.detect import CORNER_REFINE
-
-        if self.corner_refine not in CORNER_REFINE:
-            choices = ", ".join(CORNER_REFINE)
-            raise ExocalError(f"--corner-refine '{self.corner_refine}': expected one of {choices}")
-        if self.pooling not in POOLINGS:
-            raise ExocalError(f"--pooling '{self.pooling}': expected one of {', '.join(POOLINGS)}")
-
-    @property
-    def keeps_patches(self) -> bool:
-        """Mean-image pooling re-fits edge corners: patches are kept only with edge corners."""
-        return self.corner_refine == "edge" and self.pooling != "corner_union"
-
-
-@dataclass
-class Tracker:
-    """Per-arm poolers plus the best frame image of each arm (for the overlay)."""
-
-    poolers: dict[str, ArmPooler]
-    best: dict[str, tuple[float, np.ndarray, Any]] = field(default_factory=dict)  # arm -> (rms, image, estimate)
-    n_frames: int = 0
-    options: PoolOptions = field(default_factory=PoolOptions)
-
-    def add(self, label: str, image: np.ndarray, inputs: Inputs) -> dict[str, Any]:
-        from exocal.camera.sources import check_image_size
-        from exocal.vision.detect import detect_boards, to_gray
-
-        check_image_size(image, inputs.intrinsics, label, inputs.intrinsics_where)
-        self.n_frames += 1
-        specs = {a.name: a.board for a in inputs.arms}
-        gray = to_gray(image)  # once: detection and the mean-image patches both work on it
-        obs = detect_boards(gray, specs, corner_refine=self.options.corner_refine)
-        out = {}
-        for name, pooler in self.poolers.items():
-            est = pooler.add(label, obs[name], gray if self.options.keeps_patches else None)
-            out[name] = est
-            if est is not None and (name not in self.best or est.rms_px < self.best[name][0]):
-                self.best[name] = (est.rms_px, image, est)
-        return out
 
 
 def prepare(
@@ -150,26 +100,14 @@ def run_batch(inputs: Inputs, history: int, options: PoolOptions) -> Tracker:
     tracker = new_tracker(inputs, history, options)
     total = getattr(inputs.source, "n", None) or (len(inputs.source) if hasattr(inputs.source, "__len__") else None)
     for label, image in progress(inputs.source.frames(), "detecting", total=total):
-        tracker.add(label, image, inputs)
+        tracker.add(label, image)
     return tracker
 
 
-def solve_arm(tracker: Tracker, arm: StationArm, top_k: int) -> ArmPoolResult:
-    pooler = tracker.poolers[arm.name]
-    if pooler.n_detected == 0:
-        raise SolveError(
-            f"board '{arm.board.name}' of arm '{arm.name}' (ids {arm.board.ids[0]}..{arm.board.ids[-1]}) "
-            f"was not found in any of the {tracker.n_frames} frames read"
-        )
-    return pooler.solve(top_k)
-
-
 def new_tracker(inputs: Inputs, history: int, options: PoolOptions) -> Tracker:
-    if options.pooling != "corner_union" and not options.keeps_patches:
+    if options.falls_back_to_corner_union:
         warn(
             f"--pooling {options.pooling} re-fits edge corners on the mean image and needs --corner-refine edge: "
             f"with --corner-refine {options.corner_refine} the frames' corners are pooled (corner_union)"
         )
-    K, dist = np.asarray(inputs.intrinsics.K), np.asarray(inputs.intrinsics.dist)
-    poolers = {a.name: ArmPooler(a.T_board_in_base, K, dist, history, pooling=options.pooling) for a in inputs.arms}
-    return Tracker(poolers, options=options)
+    return Tracker(inputs.arms, inputs.intrinsics, history, options, inputs.intrinsics_where)

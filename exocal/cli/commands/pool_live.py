@@ -9,7 +9,8 @@ from typing import Any
 import numpy as np
 
 from exocal.baseboard.pooled import ArmPoolResult
-from exocal.cli.commands.pool_inputs import Inputs, PoolOptions, Tracker, new_tracker
+from exocal.baseboard.tracker import PoolOptions, Tracker
+from exocal.cli.commands.pool_inputs import Inputs, new_tracker
 from exocal.cli.ui import console, warn
 
 
@@ -82,7 +83,7 @@ def run_live(
                     {},
                 )
                 state["message"] = "pooling started"
-            state["ests"] = tracker.add(label, image, inputs)
+            state["ests"] = tracker.add(label, image)
             state["frame"] += 1
             if state["pooling"]:
                 for a in inputs.arms:

@@ -1,7 +1,7 @@
 """`exocal pool-pnp`: the scene camera's pose in one arm base from PnP pooled over many frames.
 
 Also holds what ``exocal bimanual`` shares after pooling: result models, the table and the writes
-(the inputs and options are in :mod:`exocal.commands.pool_inputs`).
+(the inputs and options are in :mod:`exocal.cli.commands.pool_inputs`).
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ import typer
 from exocal import __version__
 from exocal.baseboard.pooled import ArmPoolResult, draw_overlay
 from exocal.baseboard.station import StationArm
+from exocal.baseboard.tracker import PoolOptions, Tracker
 from exocal.cli.commands.pool_inputs import (
     CameraName,
     CornerRefine,
@@ -24,15 +25,12 @@ from exocal.cli.commands.pool_inputs import (
     Intrinsics,
     Out,
     Pooling,
-    PoolOptions,
     RobotXml,
     Seed,
     SimFrames,
     Source,
-    Tracker,
     prepare,
     run_batch,
-    solve_arm,
 )
 from exocal.cli.ui import console, error_boundary, warn
 from exocal.geometry import se3
@@ -226,6 +224,6 @@ def register(app: typer.Typer) -> None:
             tracker = run_batch(inputs, history, options)
         finally:
             inputs.source.close()
-        res = solve_arm(tracker, the_arm, top_k)
+        res = tracker.solve(the_arm.name, top_k)
         model = write_pool_outputs(out, inputs, tracker, the_arm, res)
         report({the_arm.name: model}, out)
