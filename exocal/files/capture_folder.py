@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -94,6 +95,13 @@ def read_image(path: Path, expected_size: tuple[int, int]) -> np.ndarray:
             path, f"image is {w}x{h} but capture.json camera.image_size says {expected_size[0]}x{expected_size[1]}"
         )
     return img
+
+
+def iter_images(cap: Capture) -> Iterator[np.ndarray]:
+    """The capture's BGR frames in order, read one at a time (each checked like :func:`read_image`)."""
+    size = (int(cap.manifest.camera.image_size[0]), int(cap.manifest.camera.image_size[1]))
+    for path in cap.image_paths:
+        yield read_image(path, size)
 
 
 def image_folder_capture(folder: Path, cal: CalibrationResult) -> Capture:

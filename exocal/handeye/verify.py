@@ -11,11 +11,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from exocal import __version__
 from exocal.errors import ExocalError
 from exocal.geometry import se3
 from exocal.geometry.se3 import Array
 from exocal.handeye import result as calibration
-from exocal.schema import CalibrationResult, VerifyFrame
+from exocal.schema import CalibrationResult, VerifyFrame, VerifyResult
 from exocal.vision import pnp
 from exocal.vision.detect import BoardObservation
 
@@ -112,3 +113,52 @@ def summarize(checks: Sequence[FrameCheck]) -> tuple[float | None, float | None,
     med = float(np.median(errs)) if errs else None
     mx = float(np.max(errs)) if errs else None
     return rms, med, mx, sum(not c.frame.passed for c in checks)
+
+
+@dataclass(frozen=True)
+class Verification:
+    """The verify.json model and the per-frame checks behind it (predicted / observed corners for pictures)."""
+
+    result: VerifyResult
+    checks: list[FrameCheck]  # same order as result.frames
+
+
+def verify_frames(
+    cal: CalibrationResult,
+    names: Sequence[str],
+    observations: Sequence[BoardObservation | None],
+    T_hand_in_world: Sequence[Array],
+    max_rms_px: float = DEFAULT_MAX_RMS_PX,
+    max_err_mm: float = DEFAULT_MAX_ERR_MM,
+    calibration_name: str = "calibration.json",
+    capture_name: str = "<capture>",
+) -> Verification:
+    """Check every frame (``names``, ``observations``, (4, 4) ``T_hand_in_world`` [m] in step) against ``cal``.
+
+    Passes when at least one frame was checked and none failed the ``max_rms_px`` / ``max_err_mm`` thresholds.
+    """
+    if not len(names) == len(observations) == len(T_hand_in_world):
+        raise ExocalError(
+            f"verify needs one observation and one hand pose per frame: got {len(names)} names, "
+            f"{len(observations)} observations and {len(T_hand_in_world)} hand poses"
+        )
+    checks = [
+        check_frame(cal, n, o, T, max_rms_px, max_err_mm)
+        for n, o, T in zip(names, observations, T_hand_in_world, strict=True)
+    ]
+    rms, med, mx, n_failed = summarize(checks)
+    result = VerifyResult(
+        exocal_version=__version__,
+        calibration=calibration_name,
+        capture=capture_name,
+        max_rms_px=max_rms_px,
+        max_err_mm=max_err_mm,
+        rms_px=rms,
+        median_err_mm=med,
+        max_frame_err_mm=mx,
+        n_frames=len(checks),
+        n_failed=n_failed,
+        passed=n_failed == 0 and len(checks) > 0,
+        frames=[c.frame for c in checks],
+    )
+    return Verification(result, checks)

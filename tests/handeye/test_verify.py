@@ -199,3 +199,21 @@ def test_wrist_verify_refuses_bad_inputs() -> None:
         base_board_calibration(cal.model_copy(update={"mode": "eye_to_hand"}), EXAMPLES / "station_single.json", "arm1")
     with pytest.raises(StationError, match="unknown arm 'arm9'; this station has arms: arm1"):
         base_board_calibration(cal, EXAMPLES / "station_single.json", "arm9")
+
+
+def test_verify_frames_builds_the_verify_result(setup: tuple) -> None:
+    sc, cal, held = setup
+    names = [f"held/{k}.png" for k in range(len(held))]
+    Ts = sc.T_hand_in_world[N_FIT:]
+    v = verify.verify_frames(cal, names, held, Ts, MAX_RMS, MAX_MM, "cal.json", "caps/held")
+    rms, med, mx, n_failed = verify.summarize(_check(cal, sc, held))
+    r = v.result
+    assert r.passed and r.n_frames == len(held) and r.n_failed == n_failed == 0
+    assert (r.rms_px, r.median_err_mm, r.max_frame_err_mm) == (rms, med, mx)
+    assert (r.calibration, r.capture, r.max_rms_px, r.max_err_mm) == ("cal.json", "caps/held", MAX_RMS, MAX_MM)
+    assert [f.image for f in r.frames] == names and [c.frame for c in v.checks] == r.frames
+    moved = verify.verify_frames(_moved(cal, se3.make_T(np.eye(3), [SHIFT_M, 0, 0])), names, held, Ts)
+    assert not moved.result.passed and moved.result.n_failed > 0
+    assert not verify.verify_frames(cal, [], [], []).result.passed  # nothing checked: no pass
+    with pytest.raises(ExocalError, match="got 1 names, 0 observations and 0 hand poses"):
+        verify.verify_frames(cal, ["a.png"], [], [])

@@ -10,17 +10,21 @@ from rich.markup import escape
 from rich.table import Table
 
 from exocal import boards
+from exocal.cli.commands.capture_detect import detect_capture
+from exocal.cli.commands.overlay import write_overlay
+from exocal.cli.commands.verify_run import verify_frames
 from exocal.cli.ui import console, progress, warn
-from exocal.errors import DetectionError, ExocalError
+from exocal.errors import ExocalError
 from exocal.files.capture_folder import Capture, load_capture, read_image
 from exocal.geometry import kinematics
 from exocal.handeye import result as calibration
+from exocal.handeye.frames import fit_frames, holdout_indices
 from exocal.handeye.pipeline import SolveOptions, SolveOutcome, solve_chain
 from exocal.report import pictures as report
 from exocal.schema import CalibrationResult
 from exocal.schema.json_io import save_model
-from exocal.vision import detect
-from exocal.vision.detect import BoardObservation
+from exocal.vision.batch import with_corner_noise
+from exocal.vision.detect import CORNER_REFINE, BoardObservation
 
 EXAMPLE_POSES = Path(__file__).resolve().parents[3] / "examples" / "panda_calib_poses.json"
 SIM_GATE_MM = 1.0
@@ -44,42 +48,11 @@ def simulate_capture(folder: Path, poses: Path | None, seed: int, sensor_noise_d
     return folder
 
 
-def holdout_indices(n: int, holdout: float) -> list[int]:
-    """Evenly spread frames to keep out of the fit: N frames, or a fraction when < 1."""
-    k = round(holdout * n) if 0 < holdout < 1 else int(holdout)
-    if k < 0 or k > n - 3:
-        raise ExocalError(f"--holdout {holdout}: expected 0..{n - 3} frames (the fit needs >= 3 of {n})")
-    if k == 0:
-        return []
-    return sorted({round(x) for x in np.linspace(0, n - 1, k + 2)[1:-1]})
-
-
 def robot_model(cap: Capture) -> kinematics.DHArm | None:
     """The built-in model named by capture.json's robot.model, or None (no joint-space FK prior then)."""
     if cap.manifest.robot is None or cap.manifest.robot.model not in kinematics.ROBOT_MODELS:
         return None
     return kinematics.get_robot_model(cap.manifest.robot.model)
-
-
-def detect_all(
-    cap: Capture, noise_px: float, rng: np.random.Generator, corner_refine: str = "edge"
-) -> tuple[list[BoardObservation | None], detect.Detection | None]:
-    """Board observations per frame (None where not found) and the first raw detection."""
-    obs: list[BoardObservation | None] = []
-    first: detect.Detection | None = None
-    size = tuple(cap.manifest.camera.image_size)
-    for path in progress(cap.image_paths, "detecting board", total=len(cap.image_paths)):
-        img = read_image(path, size)  # type: ignore[arg-type]
-        o, det = detect.detect_board(img, cap.board, corner_refine)
-        first = first or det
-        if o.n_corners and noise_px > 0:
-            o = dataclasses.replace(
-                o, image_points_px=o.image_points_px + rng.normal(0, noise_px, o.image_points_px.shape)
-            )
-        obs.append(o if o.n_corners else None)
-    if all(o is None for o in obs) and first is not None:
-        raise DetectionError(f"{cap.folder}: in all {len(obs)} frames: " + detect.describe_miss(first, cap.board))
-    return obs, first
 
 
 def run_solve(
@@ -98,20 +71,16 @@ def run_solve(
     cam = cap.manifest.camera
     n = len(cap.image_paths)
     held = holdout_indices(n, holdout)
-    allowed = set(options.use_frames) if options.use_frames is not None else set(range(n))
-    bad = sorted(i for i in allowed if not 0 <= i < n)
-    if bad:
-        raise ExocalError(f"--use-frames: frames {bad} do not exist (capture has frames 0..{n - 1})")
     options = dataclasses.replace(
         options,
         mode=cap.manifest.mode,
         K_hint=None if cam.K is None else np.asarray(cam.K),
         dist_hint=None if cam.dist is None else np.asarray(cam.dist),
-        use_frames=sorted(allowed - set(held)),
+        use_frames=fit_frames(n, options.use_frames, held),
     )
-    if corner_refine not in detect.CORNER_REFINE:
-        raise ExocalError(f"--corner-refine '{corner_refine}': expected one of {', '.join(detect.CORNER_REFINE)}")
-    obs, _ = detect_all(cap, noise_px, np.random.default_rng(seed + 7919), corner_refine)
+    if corner_refine not in CORNER_REFINE:
+        raise ExocalError(f"`corner_refine` '{corner_refine}': expected one of {', '.join(CORNER_REFINE)}")
+    obs = with_corner_noise(detect_capture(cap, corner_refine), noise_px, np.random.default_rng(seed + 7919))
     joints = [None if f.joint_positions is None else np.asarray(f.joint_positions) for f in cap.manifest.frames]
     outcome = solve_chain(
         obs,
@@ -135,8 +104,6 @@ def run_solve(
     verify_code = 0
     out.mkdir(parents=True, exist_ok=True)
     if held:
-        from exocal.cli.commands.verify_run import verify_frames
-
         verify_code = verify_frames(result, cap, held, out / "holdout", obs)
     _write_pictures(cap, outcome, result, obs, out)
     save_model(result, out / "calibration.json")
@@ -197,40 +164,6 @@ def _write_pictures(
         f"exocal solve: {len(outcome.used)} poses, RMS {outcome.rms_px:.3f} px",
     )
     write_overlay(cap, result, k, img, out / "mujoco_overlay_check.png")
-
-
-def write_overlay(cap: Capture, cal: CalibrationResult, k: int, img: np.ndarray, path: Path) -> None:
-    """MuJoCo render at the calibrated camera over captured frame k (needs joint positions + a known model)."""
-    fr = cap.manifest.frames[k]
-    model = cap.manifest.robot.model if cap.manifest.robot else "panda"
-    if fr.joint_positions is None or model != "panda":
-        warn(f"{path.name} skipped: the frame has no joint_positions or the robot is not the built-in panda")
-        return
-    try:
-        from exocal.sim.scene import PandaScene
-
-        size = tuple(cap.manifest.camera.image_size)
-        q = np.asarray(fr.joint_positions)
-        T_A, T_C = calibration.chain_transforms(cal)
-        K = np.asarray(cal.K)
-        e2h = cal.mode == "eye_to_hand"
-        kw = {"T_board_in_hand": T_C} if e2h else {"mode": "eye_in_hand", "T_board_in_world": T_C, "T_cam_in_hand": T_A}
-        scene = PandaScene(board=cap.board, **kw)  # type: ignore[arg-type]
-        try:
-            T_cam = T_A if e2h else cap.T_hand_in_world[k] @ T_A
-            render = scene.render_view(q, T_cam, K, size)
-            mask = scene.segmentation(q, T_cam, K, size)
-        finally:
-            scene.close()
-        title = f"{cap.image_paths[k].name}: render at the calibrated camera (yellow: robot outline)"
-        pic = report.overlay_image(img, render, mask, title)
-        if cap.ground_truth is not None:
-            pic = report.side_by_side(pic, img)
-        report.write_png(path, pic)
-    except ExocalError as exc:
-        warn(f"{path.name} skipped: {exc}")
-    except Exception as exc:  # the picture is optional: no EGL, no display, ...
-        warn(f"{path.name} skipped: rendering failed ({type(exc).__name__}: {exc})")
 
 
 def _fmt(v: float | None, spec: str) -> str:

@@ -24,10 +24,8 @@ def register(app: typer.Typer) -> None:
         arm: str | None = typer.Option(None, "--arm", help="Wrist verify: the station arm whose base board is seen."),
     ) -> None:
         """Predict held-out frames through the calibrated chain; exit 0 within thresholds, 1 otherwise."""
-        import numpy as np
-
         from exocal.baseboard.verify import base_board_calibration
-        from exocal.cli.commands.solve_run import detect_all
+        from exocal.cli.commands.capture_detect import detect_capture
         from exocal.cli.commands.verify_run import verify_frames
         from exocal.files.capture_folder import load_capture
         from exocal.handeye.verify import check_compatible
@@ -52,7 +50,7 @@ def register(app: typer.Typer) -> None:
         cap = load_capture(held_out)
         m = cap.manifest
         check_compatible(cal, m.camera.image_size, cap.board.name, cap.board.ids, m.mode, str(cap.manifest_path))
-        obs, _ = detect_all(cap, 0.0, np.random.default_rng(0))
+        obs = detect_capture(cap)
         code = verify_frames(
             cal, cap, range(len(cap.image_paths)), out, obs, max_rms_px, max_err_mm, calibration_name=str(calibration)
         )
@@ -70,10 +68,8 @@ def _format_of(path: Path) -> str | None:
 
 def _verify_base_boards(path: Path, fmt: str, held_out: Path, out: Path, max_rms_px: float, max_err_mm: float) -> int:
     """Scene camera from pool_pnp.json (one arm) or bimanual.json (each arm, in OUT/<arm>/)."""
-    import numpy as np
-
     from exocal.baseboard.verify import pool_calibration
-    from exocal.cli.commands.solve_run import detect_all
+    from exocal.cli.commands.capture_detect import detect_capture
     from exocal.cli.commands.verify_run import verify_frames
     from exocal.files.capture_folder import image_folder_capture
     from exocal.schema import BimanualResult, PoolPnpResult
@@ -86,7 +82,7 @@ def _verify_base_boards(path: Path, fmt: str, held_out: Path, out: Path, max_rms
     cals = {arm: pool_calibration(p, str(path)) for arm, p in pools.items()}
     caps = {arm: image_folder_capture(held_out, cal) for arm, cal in cals.items()}
     # every image is read (and its size checked) before anything is written
-    obs = {arm: detect_all(cap, 0.0, np.random.default_rng(0))[0] for arm, cap in caps.items()}
+    obs = {arm: detect_capture(cap) for arm, cap in caps.items()}
     code = 0
     for arm, cal in cals.items():
         cap = caps[arm]

@@ -1,4 +1,4 @@
-"""The work behind `exocal verify` (also used by `exocal solve --holdout`)."""
+"""The work behind `exocal verify` (also used by `exocal solve --holdout`): check, write, print."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from pathlib import Path
 
 from rich.table import Table
 
-from exocal import __version__
+from exocal.cli.commands.overlay import write_overlay
 from exocal.cli.ui import console, warn
 from exocal.files.capture_folder import Capture, read_image
 from exocal.handeye import verify
@@ -29,26 +29,19 @@ def verify_frames(
 ) -> int:
     """Check frames ``indices`` of ``cap``; writes verify.json + pictures in ``out``; 0 = pass, 1 = fail."""
     names = cap.image_names()
-    checks = [
-        verify.check_frame(cal, names[i], obs[i], cap.T_hand_in_world[i], max_rms_px, max_err_mm) for i in indices
-    ]
-    rms, med, mx, n_failed = verify.summarize(checks)
-    result = VerifyResult(
-        exocal_version=__version__,
-        calibration=calibration_name,
-        capture=str(cap.folder),
-        max_rms_px=max_rms_px,
-        max_err_mm=max_err_mm,
-        rms_px=rms,
-        median_err_mm=med,
-        max_frame_err_mm=mx,
-        n_frames=len(checks),
-        n_failed=n_failed,
-        passed=n_failed == 0 and len(checks) > 0,
-        frames=[c.frame for c in checks],
+    checked = verify.verify_frames(
+        cal,
+        [names[i] for i in indices],
+        [obs[i] for i in indices],
+        [cap.T_hand_in_world[i] for i in indices],
+        max_rms_px,
+        max_err_mm,
+        calibration_name,
+        str(cap.folder),
     )
+    result = checked.result
     out.mkdir(parents=True, exist_ok=True)
-    _pictures(cal, cap, list(indices), checks, out)
+    _pictures(cal, cap, list(indices), checked.checks, out)
     save_model(result, out / "verify.json")
     _print(result, out)
     return 0 if result.passed else 1
@@ -57,8 +50,6 @@ def verify_frames(
 def _pictures(
     cal: CalibrationResult, cap: Capture, indices: list[int], checks: list[verify.FrameCheck], out: Path
 ) -> None:
-    from exocal.cli.commands.solve_run import write_overlay
-
     scored = [(c.frame.rms_px, i, c) for i, c in zip(indices, checks, strict=True) if c.frame.rms_px is not None]
     if not scored:
         warn("no held-out frame shows the board: no pictures written")

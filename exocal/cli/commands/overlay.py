@@ -1,0 +1,48 @@
+"""The MuJoCo overlay picture `exocal solve` and `exocal verify` write: a render at the calibrated camera."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from exocal.cli.ui import warn
+from exocal.errors import ExocalError
+from exocal.files.capture_folder import Capture
+from exocal.handeye import result as calibration
+from exocal.report import pictures as report
+from exocal.schema import CalibrationResult
+
+
+def write_overlay(cap: Capture, cal: CalibrationResult, k: int, img: np.ndarray, path: Path) -> None:
+    """MuJoCo render at the calibrated camera over captured frame k (needs joint positions + a known model)."""
+    fr = cap.manifest.frames[k]
+    model = cap.manifest.robot.model if cap.manifest.robot else "panda"
+    if fr.joint_positions is None or model != "panda":
+        warn(f"{path.name} skipped: the frame has no joint_positions or the robot is not the built-in panda")
+        return
+    try:
+        from exocal.sim.scene import PandaScene
+
+        size = tuple(cap.manifest.camera.image_size)
+        q = np.asarray(fr.joint_positions)
+        T_A, T_C = calibration.chain_transforms(cal)
+        K = np.asarray(cal.K)
+        e2h = cal.mode == "eye_to_hand"
+        kw = {"T_board_in_hand": T_C} if e2h else {"mode": "eye_in_hand", "T_board_in_world": T_C, "T_cam_in_hand": T_A}
+        scene = PandaScene(board=cap.board, **kw)  # type: ignore[arg-type]
+        try:
+            T_cam = T_A if e2h else cap.T_hand_in_world[k] @ T_A
+            render = scene.render_view(q, T_cam, K, size)
+            mask = scene.segmentation(q, T_cam, K, size)
+        finally:
+            scene.close()
+        title = f"{cap.image_paths[k].name}: render at the calibrated camera (yellow: robot outline)"
+        pic = report.overlay_image(img, render, mask, title)
+        if cap.ground_truth is not None:
+            pic = report.side_by_side(pic, img)
+        report.write_png(path, pic)
+    except ExocalError as exc:
+        warn(f"{path.name} skipped: {exc}")
+    except Exception as exc:  # the picture is optional: no EGL, no display, ...
+        warn(f"{path.name} skipped: rendering failed ({type(exc).__name__}: {exc})")

@@ -1,0 +1,33 @@
+"""Which frames of a capture the hand-eye fit uses and which are held out to verify it."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from exocal.errors import ExocalError
+
+#: The joint solve needs at least this many frames.
+MIN_FIT_FRAMES = 3
+
+
+def holdout_indices(n: int, holdout: float) -> list[int]:
+    """Evenly spread frames of ``n`` to keep out of the fit: ``holdout`` frames, or a fraction of ``n`` when < 1."""
+    k = round(holdout * n) if 0 < holdout < 1 else int(holdout)
+    if k < 0 or k > n - MIN_FIT_FRAMES:
+        raise ExocalError(
+            f"`holdout` {holdout}: expected 0..{n - MIN_FIT_FRAMES} frames (the fit needs >= {MIN_FIT_FRAMES} of {n})"
+        )
+    if k == 0:
+        return []
+    return sorted({round(x) for x in np.linspace(0, n - 1, k + 2)[1:-1]})
+
+
+def fit_frames(n: int, use_frames: Sequence[int] | None, held_out: Sequence[int]) -> list[int]:
+    """The frames the fit may use: ``use_frames`` (default all ``n``) without the ``held_out`` ones."""
+    allowed = set(use_frames) if use_frames is not None else set(range(n))
+    bad = sorted(i for i in allowed if not 0 <= i < n)
+    if bad:
+        raise ExocalError(f"`use_frames`: frames {bad} do not exist (capture has frames 0..{n - 1})")
+    return sorted(allowed - set(held_out))

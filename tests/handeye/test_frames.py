@@ -1,0 +1,34 @@
+"""frames: evenly spread held-out frames and the frames left to the fit."""
+
+from __future__ import annotations
+
+import itertools
+
+import pytest
+
+from exocal.errors import ExocalError
+from exocal.handeye.frames import MIN_FIT_FRAMES, fit_frames, holdout_indices
+
+
+def test_holdout_counts_and_fractions_are_spread_evenly() -> None:
+    assert holdout_indices(12, 0) == []
+    assert holdout_indices(12, 2) == [4, 7]
+    assert holdout_indices(10, 0.2) == holdout_indices(10, 2)
+    held = holdout_indices(20, 5)
+    assert len(held) == 5 and 0 not in held and 19 not in held
+    assert all(b - a >= 3 for a, b in itertools.pairwise(held))
+
+
+def test_holdout_that_leaves_too_few_frames_names_the_parameter() -> None:
+    with pytest.raises(ExocalError, match=r"`holdout` 11: expected 0..9 frames \(the fit needs >= 3 of 12\)"):
+        holdout_indices(12, 11)
+    with pytest.raises(ExocalError, match="`holdout` -1"):
+        holdout_indices(12, -1)
+    assert len(holdout_indices(12, 12 - MIN_FIT_FRAMES)) == 9
+
+
+def test_fit_frames_drop_held_out_and_refuse_missing_frames() -> None:
+    assert fit_frames(6, None, [2]) == [0, 1, 3, 4, 5]
+    assert fit_frames(6, [5, 0, 2, 2], [2]) == [0, 5]
+    with pytest.raises(ExocalError, match=r"`use_frames`: frames \[7, 9\] do not exist \(capture has frames 0..5\)"):
+        fit_frames(6, [0, 9, 7], [])
