@@ -7,7 +7,7 @@ import functools
 import inspect
 import re
 import typing
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Generator, Iterable
 from typing import Any, TypeVar
 
 import typer
@@ -102,7 +102,7 @@ def warn(message: str) -> None:
     err_console.print(f"[bold yellow]warning:[/] {escape(cli_text(message))}", highlight=False, soft_wrap=True)
 
 
-def progress(items: Iterable[T], description: str, total: int | None = None) -> Iterator[T]:
+def progress(items: Iterable[T], description: str, total: int | None = None) -> Generator[T, None, None]:
     """Iterate with a rich progress bar (on stderr, transient)."""
     with Progress(
         TextColumn("[bold]{task.description}"),
