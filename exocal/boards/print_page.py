@@ -84,7 +84,7 @@ def check_fits(spec: BoardSpec, page: str) -> None:
     avail_w, avail_h = printable_area_mm(page)
     if width_m * 1000.0 > avail_w or height_m * 1000.0 > avail_h:
         larger = [p for p in PAGE_SIZES_MM if p != page and _fits(spec, p)]
-        hint = f"use --page {larger[0]}" if larger else "no supported page is large enough"
+        hint = f"use `page` {larger[0]}" if larger else "no supported page is large enough"
         raise BoardError(
             f"board {_label(spec)} is {width_m * 1000:.1f} x {height_m * 1000:.1f} mm but the printable "
             f"area of the {page} page is {avail_w:.1f} x {avail_h:.1f} mm ({MARGIN_MM:g} mm margins, text and ruler): "
@@ -264,9 +264,9 @@ def plan_outputs(spec: BoardSpec, out_pdf: Path | str, source: Path | None = Non
     """
     pdf = Path(out_pdf)
     if pdf.suffix.lower() != ".pdf":
-        raise BoardError(f"--out {pdf}: expected a file name ending in .pdf")
+        raise BoardError(f"`out_pdf` {pdf}: expected a file name ending in .pdf")
     if pdf.is_dir():
-        raise BoardError(f"--out {pdf}: is a folder; expected a .pdf file name")
+        raise BoardError(f"`out_pdf` {pdf}: is a folder; expected a .pdf file name")
     json_path = pdf.with_suffix(".json")
     text = boards.spec_json(spec)
     if json_path.is_file():
@@ -274,7 +274,7 @@ def plan_outputs(spec: BoardSpec, out_pdf: Path | str, source: Path | None = Non
             return OutputPlan(pdf, pdf.with_suffix(".png"), None, text)
         if _same_file(json_path.parent, boards.BOARDS_DIR) and json_path.stem in boards.preset_names():
             raise BoardError(
-                f"--out {pdf}: the spec beside it would overwrite preset '{json_path.stem}' with a different "
+                f"`out_pdf` {pdf}: the spec beside it would overwrite preset '{json_path.stem}' with a different "
                 f"board; name the output after the board (e.g. {spec.name or 'myboard'}.pdf) or use another folder"
             )
     return OutputPlan(pdf, pdf.with_suffix(".png"), json_path, text)

@@ -14,7 +14,7 @@ CAMERA_SPECS = (
     "opencv:<index|path|url> (e.g. opencv:0)",
     "realsense[:serial] (needs pip install 'exocal[realsense]')",
     "folder:<dir> (images + joints.json)",
-    "sim[:scale] (MuJoCo scene camera; with --sim)",
+    "sim[:scale] (MuJoCo scene camera; with `sim`)",
 )
 
 
@@ -52,7 +52,7 @@ def open_camera(
         return FolderCamera(arg)
     # sim
     if sim_joints is None or board is None:
-        raise CameraError("camera 'sim' renders the simulated robot: use it with --sim")
+        raise CameraError("camera 'sim' renders the simulated robot: use it with `sim`")
     try:
         scale = float(arg) if arg else 1.0
     except ValueError:

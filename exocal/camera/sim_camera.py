@@ -1,6 +1,6 @@
 """``sim[:SCALE]``: the MuJoCo scene camera, rendering the robot at its CURRENT measured joints.
 
-The joints come from a callable (``exocal capture --sim`` passes the simulated robot's
+The joints come from a callable (a simulated capture passes the simulated robot's
 ``SimBridge.measured_q``), so each frame shows the arm exactly where the simulated
 follower is when the frame is grabbed. ``SCALE`` (default 1) scales the default
 1920x1080 camera (e.g. ``sim:0.5`` for a quick dry run).

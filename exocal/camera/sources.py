@@ -3,8 +3,8 @@
 Every source yields ``(label, BGR image)`` pairs. Folder and video sources are finite
 (``live = False``); a live camera (``opencv:...``, ``realsense...``) is delegated to
 :func:`exocal.camera.open_camera` and yields frames until closed (``live = True``).
-Also here: reading ``--intrinsics`` (a CameraIntrinsics file or a capture manifest with
-``camera.K``) and checking that frames match its image size.
+Also here: reading intrinsics (a CameraIntrinsics file or a capture manifest with ``camera.K``);
+frames are checked against their image size by :func:`exocal.baseboard.tracker.check_image_size`.
 """
 
 from __future__ import annotations
@@ -144,7 +144,7 @@ def open_source(source: str) -> FrameSource:
     raise InputFileError(
         p,
         "not found: expected a folder of images, a video file (" + ", ".join(VIDEO_SUFFIXES) + "), "
-        "a live camera (opencv:<index|path|url>, realsense[:serial]) or --sim",
+        "a live camera (opencv:<index|path|url>, realsense[:serial]) or `sim`",
     )
 
 

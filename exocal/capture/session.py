@@ -48,15 +48,16 @@ def check_output(out_dir: Path, resume: bool) -> CaptureManifest | None:
     """The manifest to resume (or None to start fresh); refuses to overwrite an existing capture."""
     manifest = out_dir / MANIFEST
     if out_dir.exists() and not out_dir.is_dir():
-        raise InputFileError(out_dir, "exists and is not a folder; --out needs a capture folder")
+        raise InputFileError(out_dir, "exists and is not a folder; `out_dir` needs a capture folder")
     if manifest.exists():
         if not resume:
             raise ExocalError(
-                f"{out_dir} already holds a capture ({MANIFEST}); pass --resume to continue it, or choose another --out"
+                f"{out_dir} already holds a capture ({MANIFEST}); pass `resume` to continue it, "
+                "or choose another `out_dir`"
             )
         return io.load_model(CaptureManifest, manifest)
     if not resume and out_dir.is_dir() and any(out_dir.iterdir()):
-        raise ExocalError(f"{out_dir} is not empty and has no {MANIFEST}; choose an empty or new --out folder")
+        raise ExocalError(f"{out_dir} is not empty and has no {MANIFEST}; choose an empty or new `out_dir` folder")
     return None
 
 
@@ -105,7 +106,7 @@ class CaptureSession:
         from exocal import boards
 
         if m.mode != mode:
-            raise InputFileError(where, f"was captured in mode {m.mode}, not --mode {mode}")
+            raise InputFileError(where, f"was captured in mode {m.mode}, not `mode` {mode}")
         if boards.load_board(m.board) != board:
             raise InputFileError(
                 where,

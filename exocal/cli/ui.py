@@ -28,7 +28,6 @@ T = TypeVar("T")
 #: Core parameter names that differ from the command's option (core name -> the command's parameter name).
 PARAMETER_ALIASES = {
     "timeout_s": "timeout",
-    "stale_s": "stale_s",
     "max_velocity_rad_s": "max_velocity",
     "min_duration_s": "duration",
     "rate_hz": "rate",
@@ -36,6 +35,7 @@ PARAMETER_ALIASES = {
     "settle_tol_rad": "settle_tol",
     "settle_timeout_s": "settle_timeout",
     "out_dir": "out",
+    "out_pdf": "out",
 }
 _PARAMETER = re.compile(r"`([A-Za-z_][A-Za-z0-9_]*)`")
 

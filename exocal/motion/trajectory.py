@@ -61,11 +61,11 @@ def min_jerk_rate(tau: ArrayLike) -> Array:
 def check_settings(max_velocity_rad_s: float, min_duration_s: float, rate_hz: float) -> None:
     """Refuse unsafe or meaningless settings (raises ExocalError naming the option)."""
     if not (math.isfinite(max_velocity_rad_s) and max_velocity_rad_s > 0):
-        raise ExocalError(f"--max-velocity: expected a positive speed in rad/s, got {max_velocity_rad_s}")
+        raise ExocalError(f"`max_velocity_rad_s`: expected a positive speed in rad/s, got {max_velocity_rad_s}")
     if not (math.isfinite(min_duration_s) and min_duration_s >= 0):
-        raise ExocalError(f"--duration: expected a duration >= 0 s, got {min_duration_s}")
+        raise ExocalError(f"`min_duration_s`: expected a duration >= 0 s, got {min_duration_s}")
     if not (math.isfinite(rate_hz) and rate_hz >= MIN_RATE_HZ):
-        raise ExocalError(f"--rate: expected a command rate >= {MIN_RATE_HZ:g} Hz, got {rate_hz}")
+        raise ExocalError(f"`rate_hz`: expected a command rate >= {MIN_RATE_HZ:g} Hz, got {rate_hz}")
 
 
 def segment_duration_s(q0_rad: ArrayLike, q1_rad: ArrayLike, max_velocity_rad_s: float, min_duration_s: float) -> float:

@@ -25,7 +25,7 @@ def resolve_joint_names(spec: str, n_joints: int) -> tuple[str, ...]:
     names = tuple(s.strip() for s in text.split(",") if s.strip())
     if len(names) != n_joints or len(set(names)) != len(names):
         raise ValueError(
-            f"--joint-names: expected 'panda', 'fr3' or a comma list of {n_joints} distinct names, got '{spec}'"
+            f"`joint_names`: expected 'panda', 'fr3' or a comma list of {n_joints} distinct names, got '{spec}'"
         )
     return names
 
@@ -75,7 +75,7 @@ def map_joint_state(names: Sequence[str] | None, positions: Sequence[float], joi
         missing = [j for j in joint_names if j not in index]
         if missing:
             raise ValueError(
-                f"JointState names {list(names)[:9]} lack {missing} (expected {list(joint_names)}; see --joint-names)"
+                f"JointState names {list(names)[:9]} lack {missing} (expected {list(joint_names)}; see `joint_names`)"
             )
         return np.array([pos[index[j]] for j in joint_names], dtype=np.float64)
     if len(pos) != n:

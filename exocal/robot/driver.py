@@ -44,9 +44,9 @@ class DriveSettings:
     def check(self) -> None:
         trajectory.check_settings(self.max_velocity_rad_s, self.min_duration_s, self.rate_hz)
         for name, v in (
-            ("--state-timeout", self.state_timeout_s),
-            ("--settle-tol", self.settle_tol_rad),
-            ("--settle-timeout", self.settle_timeout_s),
+            ("`state_timeout_s`", self.state_timeout_s),
+            ("`settle_tol_rad`", self.settle_tol_rad),
+            ("`settle_timeout_s`", self.settle_timeout_s),
         ):
             if not v > 0:
                 raise ExocalError(f"{name}: expected a positive number, got {v}")
@@ -168,7 +168,7 @@ class PoseDriver:
                 raise RobotLinkError(
                     f"pose {label}: the arm did not settle within {self.s.settle_timeout_s:.1f} s: "
                     f"{self.model.joint_names[j]} is {np.degrees(err[j]):.2f} deg from the target "
-                    f"(--settle-tol {np.degrees(self.s.settle_tol_rad):.2f} deg); stopped publishing"
+                    f"(`settle_tol_rad` {np.degrees(self.s.settle_tol_rad):.2f} deg); stopped publishing"
                 )
 
     def wait_still(self, label: int) -> JointState:
@@ -203,7 +203,7 @@ class PoseDriver:
         if not poses:
             return out
         if not auto and prompt is None:
-            raise ExocalError("interactive driving needs a prompt (or use --auto)")
+            raise ExocalError("interactive driving needs a prompt (or use `auto`)")
         cur = -1
         while True:
             if auto:

@@ -94,7 +94,7 @@ class RosbridgeLink:
             self._ros = None
             raise RobotLinkError(
                 f"could not connect to rosbridge at {self.url} within {timeout_s:.1f} s ({exc}); "
-                "is rosbridge_server running there? (see --host, --port, --timeout)"
+                "is rosbridge_server running there? (see `host`, `port`, `timeout_s`)"
             ) from None
         self._ros.on("close", self._on_close)
         self._state_topic = roslibpy.Topic(
@@ -129,7 +129,7 @@ class RosbridgeLink:
             why = f"; last message refused: {self._state_error}" if self._state_error else ""
             raise RobotLinkError(
                 f"no measured joint state on {self.config.state_topic_full} ({JOINT_STATE_TYPE}) from {self.url} "
-                f"within {timeout_s:.1f} s{why} (see --state-topic, --namespace, --state-timeout)"
+                f"within {timeout_s:.1f} s{why} (see `state_topic`, `namespace`, `state_timeout_s`)"
             )
         st = self.latest_state()
         assert st is not None  # set before the event

@@ -78,7 +78,7 @@ class BoardSpec(Strict):
 
 
 class CameraIntrinsics(Strict):
-    """Also the ``--intrinsics`` file format."""
+    """Also the file format of intrinsics given on their own (a camera's K, distortion and image size)."""
 
     format: Literal["exocal.intrinsics/1"] = "exocal.intrinsics/1"
     K: Matrix3

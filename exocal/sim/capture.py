@@ -21,7 +21,7 @@ from exocal.sim.scene import PandaScene
 
 def load_pose_list(path: Path | str, robot: kinematics.RobotModel | None = None) -> PoseList:
     """Load a pose list; checks its robot, joint names, joint count and limits (against ``robot`` when
-    given, e.g. a PandaScene built from --robot-xml, else the list's named robot model)."""
+    given, e.g. a scene built from an MJCF, else the list's named robot model)."""
     poses = io.load_model(PoseList, path)
     # DHArm is a frozen dataclass (read-only fields): structurally a RobotModel for reading
     model = robot if robot is not None else cast(kinematics.RobotModel, kinematics.get_robot_model(poses.robot))

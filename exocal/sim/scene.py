@@ -254,12 +254,12 @@ def _robot_spec(robot_xml: str | None, hand_body: str | None) -> tuple[mujoco.Mj
     if robot_xml is None:
         if hand_body not in (None, HAND_BODY):
             raise ExocalError(
-                f"--hand-body '{hand_body}' needs --robot-xml (the built-in Panda's hand is '{HAND_BODY}')"
+                f"`hand_body` '{hand_body}' needs `robot_xml` (the built-in Panda's hand is '{HAND_BODY}')"
             )
         spec, _ = build_panda_spec()
         return spec, spec.body(HAND_BODY), lambda model, j: True
     if not hand_body:
-        raise ExocalError(f"--robot-xml {robot_xml} needs --hand-body NAME (the body to mount the board on)")
+        raise ExocalError(f"`robot_xml` {robot_xml} needs `hand_body` NAME (the body to mount the board on)")
     try:
         spec = mujoco.MjSpec.from_file(str(robot_xml))
     except (ValueError, OSError) as exc:

@@ -21,8 +21,8 @@ def run_viewer(board: BoardSpec, robot_xml: str | None, hand_body: str | None, q
     """
     if not has_display():
         raise ExocalError(
-            "--viewer needs a display (DISPLAY or WAYLAND_DISPLAY is not set): run it on a desktop session, "
-            "or use `exocal render-test --joints ...` to render poses headless"
+            "the MuJoCo viewer needs a display (DISPLAY or WAYLAND_DISPLAY is not set): run it on a desktop "
+            "session, or render the poses offscreen"
         )
     os.environ.pop("MUJOCO_GL", None)  # the viewer needs an on-screen GL context (set before mujoco loads)
     import mujoco

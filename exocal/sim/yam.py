@@ -67,7 +67,7 @@ def default_robot_xml() -> Path:
         raise ExocalError("the YAM model needs the 'yam-common' package: pip install yam-common") from exc
     path = Path(yam_common.__file__).resolve().parent / "robot_models" / "yam" / "yam.xml"
     if not path.is_file():
-        raise ExocalError(f"yam-common has no {path}; pass --robot-xml with a YAM MJCF")
+        raise ExocalError(f"yam-common has no {path}; pass `robot_xml` with a YAM MJCF")
     return path
 
 
@@ -116,7 +116,7 @@ class YamScene:
         self.camera = camera or default_camera()
         xml = Path(robot_xml) if robot_xml is not None else default_robot_xml()
         if not xml.is_file():
-            raise ExocalError(f"--robot-xml {xml}: file not found (expected a YAM MJCF)")
+            raise ExocalError(f"`robot_xml` {xml}: file not found (expected a YAM MJCF)")
         poses = base_poses or default_base_poses(station)
         spec = mujoco.MjSpec()
         add_environment(spec)
@@ -186,7 +186,7 @@ class YamScene:
 
 
 class YamSimSource:
-    """A finite frame source of ``n`` noisy renders (for ``--sim``)."""
+    """A finite frame source of ``n`` noisy renders (the simulated scene camera of ``pool-pnp`` / ``bimanual``)."""
 
     live = False
 

@@ -12,7 +12,7 @@ from exocal.errors import SolveError
 from exocal.geometry import conventions
 from exocal.geometry.se3 import Array
 
-#: ``--dist-model`` choices -> indices of [k1, k2, p1, p2, k3] that are free.
+#: ``dist_model`` choices -> indices of [k1, k2, p1, p2, k3] that are free.
 DIST_MODELS: dict[str, tuple[int, ...]] = {
     "none": (),
     "k1": (0,),

@@ -151,7 +151,7 @@ def test_too_large_board_refused_with_hint() -> None:
     with pytest.raises(BoardError, match=r"545\.0 x 545\.0 mm.*a4.*split"):
         printing.render_page(_custom(10, 0.05), "a4", DPI)
     # a board that only fits the larger page names it
-    with pytest.raises(BoardError, match="--page a3"):
+    with pytest.raises(BoardError, match="`page` a3"):
         printing.check_fits(_custom(4, 0.055), "a4")
     printing.check_fits(_custom(4, 0.055), "a3")
 

@@ -35,7 +35,7 @@ def test_realsense_without_sdk_says_how_to_install():
 
 
 def test_sim_needs_the_simulated_robot():
-    with pytest.raises(CameraError, match="with --sim"):
+    with pytest.raises(CameraError, match="with `sim`"):
         open_camera("sim")
 
 

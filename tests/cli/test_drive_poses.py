@@ -5,6 +5,7 @@ import threading
 import time
 
 import numpy as np
+import pytest
 from typer.testing import CliRunner
 
 from exocal.cli.app import app
@@ -125,3 +126,20 @@ def test_no_bridge_is_a_clear_error(tmp_path):
     )
     assert r.exit_code == 1
     assert f"could not connect to rosbridge at ws://127.0.0.1:{port}" in r.output
+    assert "(see --host, --port, --timeout)" in r.output  # the core names parameters; the command, its flags
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--max-velocity", "0"], "--max-velocity: expected a positive speed in rad/s, got 0.0"),
+        (["--rate", "10"], "--rate: expected a command rate >= 50 Hz, got 10.0"),
+        (["--settle-timeout", "0"], "--settle-timeout: expected a positive number, got 0.0"),
+        (["--joint-names", "a,b"], "--joint-names: expected 'panda', 'fr3' or a comma list of 7 distinct names"),
+    ],
+)
+def test_bad_settings_name_the_flag(tmp_path, monkeypatch, args, message):
+    bridges = record_bridges(monkeypatch)
+    r = runner.invoke(app, ["drive-poses", str(write_poses(tmp_path)), "--sim", "--auto", *args])
+    assert r.exit_code == 1 and message in " ".join(r.output.split()), r.output
+    assert bridges == []

@@ -3,7 +3,7 @@
 import typer
 from typer.testing import CliRunner
 
-from exocal.cli.ui import error_boundary, warn
+from exocal.cli.ui import cli_text, error_boundary, warn
 from exocal.errors import ExocalError
 
 
@@ -12,9 +12,19 @@ def _app() -> typer.Typer:
 
     @app.command()
     @error_boundary
-    def run(kind: str = "error") -> None:
+    def run(
+        kind: str = "error",
+        robot_xml: str = typer.Option("", "--robot-xml"),
+        timeout: float = typer.Option(1.0, "--timeout"),
+        fix: bool = typer.Option(False, "--fix-it/--refine-it"),
+    ) -> None:
         if kind == "warn":
             warn("install 'exocal[realsense]' for [bold]that[/bold]")
+            return
+        if kind == "params":
+            raise ExocalError("`robot_xml` x.xml needs `hand_body`; see `timeout_s` and `fix` (not robot_xml)")
+        if kind == "warn-params":
+            warn("`robot_xml` is ignored")
             return
         raise ExocalError("needs pip install 'exocal[realsense]' (see [docs])")
 
@@ -31,3 +41,16 @@ def test_warning_keeps_brackets():
     r = CliRunner().invoke(_app(), ["--kind", "warn"])
     assert r.exit_code == 0
     assert "install 'exocal[realsense]' for [bold]that[/bold]" in r.output.replace("\n", "")
+
+
+def test_core_parameters_become_the_commands_flags():
+    r = CliRunner().invoke(_app(), ["--kind", "params"])
+    assert r.exit_code == 1
+    # options by their flag (aliases: timeout_s -> --timeout), unknown names keep their backticks, plain words stay
+    assert "error: --robot-xml x.xml needs `hand_body`; see --timeout and --fix-it (not robot_xml)" in r.output
+    r = CliRunner().invoke(_app(), ["--kind", "warn-params"])
+    assert r.exit_code == 0 and "warning: --robot-xml is ignored" in r.output
+
+
+def test_outside_a_command_messages_keep_parameter_names():
+    assert cli_text("`robot_xml` x.xml: not found") == "`robot_xml` x.xml: not found"

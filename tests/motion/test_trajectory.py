@@ -64,10 +64,10 @@ def test_no_motion_still_gives_a_valid_segment():
 @pytest.mark.parametrize(
     ("kwargs", "word"),
     [
-        ({"max_velocity_rad_s": 0.0}, "--max-velocity"),
-        ({"max_velocity_rad_s": float("nan")}, "--max-velocity"),
-        ({"min_duration_s": -1.0}, "--duration"),
-        ({"rate_hz": 10.0}, "--rate"),
+        ({"max_velocity_rad_s": 0.0}, "`max_velocity_rad_s`"),
+        ({"max_velocity_rad_s": float("nan")}, "`max_velocity_rad_s`"),
+        ({"min_duration_s": -1.0}, "`min_duration_s`"),
+        ({"rate_hz": 10.0}, "`rate_hz`"),
     ],
 )
 def test_bad_settings_are_refused(kwargs, word):

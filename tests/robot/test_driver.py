@@ -141,5 +141,5 @@ def test_check_poses_names_pose_and_joint():
 
 def test_interactive_without_prompt_is_refused():
     _, drv = make()
-    with pytest.raises(ExocalError, match="--auto"):
+    with pytest.raises(ExocalError, match="`auto`"):
         drv.run(list(enumerate(POSES)), auto=False)

@@ -98,9 +98,9 @@ def test_robot_xml_swap(tmp_path, scene):
 
 
 def test_bad_inputs(tmp_path):
-    with pytest.raises(ExocalError, match="needs --hand-body"):
+    with pytest.raises(ExocalError, match="needs `hand_body`"):
         PandaScene(robot_xml=str(tmp_path / "x.xml"))
-    with pytest.raises(ExocalError, match="needs --robot-xml"):
+    with pytest.raises(ExocalError, match="needs `robot_xml`"):
         PandaScene(hand_body="link7")
     with pytest.raises(InputFileError, match="cannot load MJCF"):
         PandaScene(robot_xml=str(tmp_path / "missing.xml"), hand_body="hand")

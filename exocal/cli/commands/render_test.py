@@ -62,7 +62,13 @@ def register(app: typer.Typer) -> None:
         check_list = poses is not None
         poses = poses or EXAMPLE_POSES
         if viewer:
-            from exocal.sim.viewer import run_viewer
+            from exocal.sim.viewer import has_display, run_viewer
+
+            if not has_display():
+                raise ExocalError(
+                    "--viewer needs a display (DISPLAY or WAYLAND_DISPLAY is not set): run it on a desktop session, "
+                    "or use `exocal render-test --joints ...` to render poses headless"
+                )
 
             q_final = run_viewer(spec, str(robot_xml) if robot_xml else None, hand_body, q_given)
             console.print(
