@@ -24,9 +24,9 @@ POSES = ROOT / "examples" / "panda_calib_poses.json"
 
 
 def _scene(board_scale: float = 1.0):  # type: ignore[no-untyped-def]
-    from exocal.sim.scene import PandaScene
+    from exocal.sim.scene import RobotScene
 
-    return PandaScene(board_scale=board_scale), _POSES_Q
+    return RobotScene(board_scale=board_scale), _POSES_Q
 
 
 def _load_poses() -> np.ndarray:

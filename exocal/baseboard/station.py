@@ -33,11 +33,6 @@ class StationArm:
     T_board_in_base: Array  # (4, 4) [m], mirror_x already applied
     mirror_x: bool
 
-    @property
-    def base_frame(self) -> str:
-        """raiden's reference-frame name of this arm's base."""
-        return f"{self.name}_arm_base"
-
 
 @dataclass(frozen=True)
 class Station:

@@ -167,11 +167,6 @@ class BoardRenderer:
         """(h, w) the board as the camera records it (0 black .. 1 white)."""
         return self.pixels(self.samples(T_board_in_cam), blur_px)
 
-    def render_gradient(self, T_board_in_cam: Array, blur_px: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-        """(h, w) x2: derivatives of :meth:`render` with respect to the content's normalised coordinates."""
-        gx, gy = self.gradient_samples(T_board_in_cam)
-        return self.pixels(gx, blur_px), self.pixels(gy, blur_px)
-
     def _px_per_m(self, T_board_in_cam: Array) -> float:
         z = float(T_board_in_cam[2, 3])
         return max(0.5 * (self.fx + self.fy) / max(z, 1e-3), 1.0)

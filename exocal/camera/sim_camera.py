@@ -27,13 +27,13 @@ class SceneCamera:
         scale: float = 1.0,
     ) -> None:
         from exocal.sim import camera as simcam
-        from exocal.sim.scene import PandaScene
+        from exocal.sim.scene import RobotScene
 
         if not 0.05 <= scale <= 1.0:
             raise CameraError(f"camera 'sim:{scale}': expected a scale in [0.05, 1], got {scale}")
         self.name = "sim" if scale == 1.0 else f"sim:{scale:g}"
         cam = simcam.DEFAULT_CAMERA if scale == 1.0 else simcam.DEFAULT_CAMERA.scaled(scale)
-        self.scene: Any = PandaScene(board=board, camera=cam, mode=mode)
+        self.scene: Any = RobotScene(board=board, camera=cam, mode=mode)
         self._cam = cam
         self._joints = joints_rad
 

@@ -52,12 +52,6 @@ def min_jerk(tau: ArrayLike) -> Array:
     return t**3 * (10.0 - 15.0 * t + 6.0 * t**2)
 
 
-def min_jerk_rate(tau: ArrayLike) -> Array:
-    """ds/dtau of the minimum-jerk blend (zero at both ends, PEAK_FACTOR at 0.5)."""
-    t = np.clip(np.asarray(tau, dtype=np.float64), 0.0, 1.0)
-    return 30.0 * t**2 * (1.0 - t) ** 2
-
-
 def check_settings(max_velocity_rad_s: float, min_duration_s: float, rate_hz: float) -> None:
     """Refuse unsafe or meaningless settings (raises ExocalError naming the option)."""
     if not (math.isfinite(max_velocity_rad_s) and max_velocity_rad_s > 0):

@@ -61,12 +61,6 @@ def texture_image(spec: BoardSpec) -> tuple[np.ndarray, float, tuple[int, int]]:
     return padded, px_per_m, (mx, my)
 
 
-def face_size_m(spec: BoardSpec, scale: float = 1.0) -> tuple[float, float]:
-    """(width, height) [m] of the printed face including the quiet zone, at ``scale``."""
-    img, px_per_m, _ = texture_image(spec)
-    return img.shape[1] / px_per_m * scale, img.shape[0] / px_per_m * scale
-
-
 def add_board(
     spec: mujoco.MjSpec,
     parent: Any,

@@ -16,7 +16,7 @@ from exocal.geometry import kinematics
 from exocal.schema import BoardSpec, CameraInfo, CaptureManifest, FrameRecord, GroundTruth, PoseList, RobotInfo
 from exocal.schema import json_io as io
 from exocal.sim.noise import add_sensor_noise
-from exocal.sim.scene import PandaScene
+from exocal.sim.scene import RobotScene
 
 
 def load_pose_list(path: Path | str, robot: kinematics.RobotModel | None = None) -> PoseList:
@@ -43,7 +43,7 @@ def board_field(spec: BoardSpec) -> str | BoardSpec:
     return spec
 
 
-def ground_truth(scene: PandaScene) -> GroundTruth:
+def ground_truth(scene: RobotScene) -> GroundTruth:
     K = np.asarray(scene.camera.K, dtype=np.float64).tolist()
     if scene.mode == "eye_to_hand":
         return GroundTruth(
@@ -66,7 +66,7 @@ def ground_truth(scene: PandaScene) -> GroundTruth:
 
 def write_sim_capture(
     out_dir: Path,
-    scene: PandaScene,
+    scene: RobotScene,
     poses_rad: np.ndarray,
     rng: np.random.Generator,
     sigma_dn: float = 2.0,

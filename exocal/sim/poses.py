@@ -109,22 +109,6 @@ def pose_features(
     return {"T_board_in_cam": T_board_in_cam, "uv": uv.mean(axis=0), "marker_px": marker_px, "view_deg": view_deg}
 
 
-def rotation_spread(Rs: Array) -> tuple[float, Array]:
-    """(max pairwise angle [deg], normalised eigenvalues (3,) of sum theta^2 a a^T over pairs).
-
-    The eigenvalues (descending, sum 1) show rotation-axis diversity: (1, 0, 0) is one axis only.
-    """
-    R = np.asarray(Rs, dtype=np.float64).reshape(-1, 3, 3)
-    best = 0.0
-    M = np.zeros((3, 3))
-    for i, j in combinations(range(len(R)), 2):
-        rv = se3.R_to_rotvec(R[i].T @ R[j])
-        best = max(best, float(np.linalg.norm(rv)))
-        M += np.outer(rv, rv)
-    eig = np.sort(np.linalg.eigvalsh(M))[::-1]
-    return float(np.degrees(best)), eig / max(eig.sum(), 1e-12)
-
-
 def generate_calib_poses(
     rng: np.random.Generator,
     n: int = 20,
@@ -192,9 +176,9 @@ def _detects_whole_board(scene: object) -> Callable[[Array], bool]:
 
 def main(out: Path = Path("examples/panda_calib_poses.json"), seed: int = 20261212, n: int = 20) -> None:
     from exocal.schema import json_io as io
-    from exocal.sim.scene import PandaScene
+    from exocal.sim.scene import RobotScene
 
-    with PandaScene() as scene:
+    with RobotScene() as scene:
         poses = generate_calib_poses(np.random.default_rng(seed), n=n, accept=_detects_whole_board(scene))
     io.save_model(pose_list(poses), out)
 

@@ -11,7 +11,7 @@ from numpy.typing import ArrayLike
 from exocal.errors import SolveError
 from exocal.geometry import conventions, se3
 from exocal.geometry.se3 import Array
-from exocal.sim.scene import PandaScene
+from exocal.sim.scene import RobotScene
 from exocal.vision import detect, pnp
 
 
@@ -28,7 +28,7 @@ class RenderCheck:
     miss_reason: str | None
 
 
-def check_render(scene: PandaScene, q_rad: ArrayLike, image: np.ndarray) -> RenderCheck:
+def check_render(scene: RobotScene, q_rad: ArrayLike, image: np.ndarray) -> RenderCheck:
     """Detect ``scene.board`` in ``image`` (rendered at ``q_rad``) and solve PnP with the true K."""
     obs, det = detect.detect_board(image, scene.board)
     T_true = se3.invert(scene.T_cam_in_world_at(q_rad)) @ scene.T_board_in_world_at(q_rad)

@@ -46,8 +46,8 @@ SCENE_CAMERA = "scene"
 VIEW_CAMERA = "exocal_view"
 
 
-class PandaScene:
-    """MuJoCo model + data + offscreen renderers for one calibration setup.
+class RobotScene:
+    """MuJoCo model + data + offscreen renderers for one calibration setup: the built-in Panda or any MJCF arm.
 
     ``camera`` gives K and the image size; its ``T_cam_in_world`` places the scene camera in
     eye_to_hand only (eye_in_hand places it at ``T_cam_in_hand``; use :meth:`T_cam_in_world_at`).
@@ -236,7 +236,7 @@ class PandaScene:
             r.close()
         self._renderers.clear()
 
-    def __enter__(self) -> PandaScene:
+    def __enter__(self) -> RobotScene:
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -28,9 +28,9 @@ def run_viewer(board: BoardSpec, robot_xml: str | None, hand_body: str | None, q
     import mujoco
     import mujoco.viewer
 
-    from exocal.sim.scene import PandaScene
+    from exocal.sim.scene import RobotScene
 
-    scene = PandaScene(board=board, robot_xml=robot_xml, hand_body=hand_body)
+    scene = RobotScene(board=board, robot_xml=robot_xml, hand_body=hand_body)
     if q0 is not None:
         scene.set_joints(q0)
     try:

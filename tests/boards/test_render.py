@@ -50,7 +50,8 @@ def test_gradient_matches_shifted_renders() -> None:
     # d model / d (normalised content position): moving the principal point by +e px moves the content by
     # +e px, i.e. by e / f in normalised coordinates
     for blur_px in (0.0, 0.5):
-        gx, gy = BoardRenderer(SPEC, ORIGIN, SHAPE, K_TRUE, np.zeros(5)).render_gradient(T_BOARD_IN_CAM, blur_px)
+        r = BoardRenderer(SPEC, ORIGIN, SHAPE, K_TRUE, np.zeros(5))
+        gx, gy = (r.pixels(g, blur_px) for g in r.gradient_samples(T_BOARD_IN_CAM))  # as the photometric fit uses it
         e = 0.05
         for g, axis in ((gx, 0), (gy, 1)):
             Kp, Km = K_TRUE.copy(), K_TRUE.copy()

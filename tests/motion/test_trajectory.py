@@ -38,8 +38,11 @@ def test_zero_velocity_at_both_ends():
     # first/last steps are O(dt^3) of a minimum-jerk profile: far below the mid-segment speed
     assert speed[0].max() < 1e-3 * mid
     assert speed[-1].max() < 1e-3 * mid
-    assert trajectory.min_jerk_rate(0.0) == 0.0 and trajectory.min_jerk_rate(1.0) == 0.0
-    assert trajectory.min_jerk_rate(0.5) == pytest.approx(trajectory.PEAK_FACTOR)
+    # ds/dtau of the blend by central differences: zero at both ends, PEAK_FACTOR at the middle
+    h = 1e-6
+    rate = [(trajectory.min_jerk(t + h) - trajectory.min_jerk(t - h)) / (2 * h) for t in (h, 0.5, 1.0 - h)]
+    assert abs(rate[0]) < 1e-9 and abs(rate[2]) < 1e-9
+    assert rate[1] == pytest.approx(trajectory.PEAK_FACTOR, rel=1e-8)
 
 
 def test_duration_rule_and_sampling_rate():

@@ -13,7 +13,7 @@ from exocal.schema import json_io as io
 from exocal.sim.camera import DEFAULT_CAMERA
 from exocal.sim.capture import write_sim_capture
 from exocal.sim.noise import add_sensor_noise
-from exocal.sim.scene import PandaScene
+from exocal.sim.scene import RobotScene
 
 pytestmark = pytest.mark.slow
 
@@ -24,7 +24,7 @@ POSES = np.array(io.load_model(PoseList, "examples/panda_calib_poses.json").pose
 def test_eye_to_hand_capture_folder(tmp_path):
     out = tmp_path / "cap"
     seen = []
-    with PandaScene(camera=CAM) as scene:
+    with RobotScene(camera=CAM) as scene:
         manifest, gt = write_sim_capture(out, scene, POSES, np.random.default_rng(0), progress=seen.append)
     assert seen == [0, 1, 2]
     m = io.load_model(CaptureManifest, out / "capture.json")
@@ -50,7 +50,7 @@ def test_eye_to_hand_capture_folder(tmp_path):
 
 
 def test_eye_in_hand_ground_truth_and_bad_poses(tmp_path):
-    with PandaScene(camera=CAM, mode="eye_in_hand", board_scale=0.98) as scene:
+    with RobotScene(camera=CAM, mode="eye_in_hand", board_scale=0.98) as scene:
         bad = POSES.copy()
         bad[1, 3] = 0.3  # joint 4 above its upper limit
         with pytest.raises(ExocalError, match="pose 1: panda_joint4"):

@@ -14,7 +14,7 @@ from exocal.geometry import kinematics, se3
 from exocal.schema import PoseList
 from exocal.schema import json_io as io
 from exocal.sim.camera import DEFAULT_CAMERA
-from exocal.sim.scene import PandaScene
+from exocal.sim.scene import RobotScene
 from exocal.vision import detect, pnp
 
 pytestmark = pytest.mark.slow
@@ -30,7 +30,7 @@ EYE_IN_HAND_Q = [0.32, -0.048, -0.051, -2.188, -0.411, 2.071, -0.353]
 
 @pytest.fixture(scope="module")
 def scene():
-    s = PandaScene()
+    s = RobotScene()
     yield s
     s.close()
 
@@ -95,7 +95,7 @@ def test_board_exposure_not_saturated(scene):
 def test_scaled_camera_and_board_scale_keep_convention():
     scale = 1.07  # board printed 7 % larger than its spec
     cam = DEFAULT_CAMERA.scaled(0.75)
-    with PandaScene(camera=cam, board_scale=scale) as s:
+    with RobotScene(camera=cam, board_scale=scale) as s:
         q = biggest_board_pose(s)
         image = s.render(q)
         assert image.shape == (810, 1440, 3)
@@ -111,7 +111,7 @@ def test_scaled_camera_and_board_scale_keep_convention():
 
 
 def test_eye_in_hand_projection_matches_render():
-    with PandaScene(mode="eye_in_hand") as s:
+    with RobotScene(mode="eye_in_hand") as s:
         q = np.array(EYE_IN_HAND_Q)
         T_cam_in_world = kinematics.panda().T_hand_in_world(q) @ s.T_cam_in_hand
         np.testing.assert_allclose(s.T_cam_in_world_at(q), T_cam_in_world, atol=1e-6)

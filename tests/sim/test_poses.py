@@ -15,7 +15,7 @@ from exocal.sim import poses as gen
 from exocal.sim.camera import DEFAULT_CAMERA
 from exocal.sim.capture import load_pose_list
 from exocal.sim.render_check import check_render
-from exocal.sim.scene import DEFAULT_T_BOARD_IN_HAND, PandaScene
+from exocal.sim.scene import DEFAULT_T_BOARD_IN_HAND, RobotScene
 
 EXAMPLE = "examples/panda_calib_poses.json"
 MIN_POSES = 17
@@ -25,6 +25,22 @@ MIN_AXIS_EIG = 0.05  # 2nd and 3rd normalised eigenvalue of the rotation-axis sc
 MIN_MEDIAN_MARKER_PX = 40.0
 MIN_MARKER_PX = 30.0
 MAX_PNP_ERR_MM = 3.0  # PnP with the true K on a clean render vs ground truth
+
+
+def rotation_spread(Rs: np.ndarray) -> tuple[float, np.ndarray]:
+    """(max pairwise angle [deg], normalised eigenvalues (3,) of sum theta^2 a a^T over pairs).
+
+    The eigenvalues (descending, sum 1) show rotation-axis diversity: (1, 0, 0) is one axis only.
+    """
+    R = np.asarray(Rs, dtype=np.float64).reshape(-1, 3, 3)
+    best = 0.0
+    M = np.zeros((3, 3))
+    for i, j in combinations(range(len(R)), 2):
+        rv = se3.R_to_rotvec(R[i].T @ R[j])
+        best = max(best, float(np.linalg.norm(rv)))
+        M += np.outer(rv, rv)
+    eig = np.sort(np.linalg.eigvalsh(M))[::-1]
+    return float(np.degrees(best)), eig / max(eig.sum(), 1e-12)
 
 
 def board_rotations(poses) -> np.ndarray:
@@ -37,7 +53,7 @@ def test_example_list_is_valid_and_spread():
     plist = load_pose_list(EXAMPLE)
     assert plist.robot == "panda" and len(plist.poses) >= MIN_POSES
     R = board_rotations(plist.poses)
-    spread_deg, eig = gen.rotation_spread(R)
+    spread_deg, eig = rotation_spread(R)
     normals = R[:, :, 2]
     tilt = max(np.degrees(np.arccos(np.clip(a @ b, -1, 1))) for a, b in combinations(normals, 2))
     print(
@@ -52,7 +68,7 @@ def test_example_list_is_valid_and_spread():
 def test_every_example_pose_sees_the_whole_board_at_1080p():
     plist = load_pose_list(EXAMPLE)
     sizes = []
-    with PandaScene() as scene:
+    with RobotScene() as scene:
         for i, q in enumerate(plist.poses):
             check = check_render(scene, q, scene.render(q))
             assert check.n_markers == len(scene.board.ids), f"pose {i}: {check.n_markers} markers"

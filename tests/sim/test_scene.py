@@ -1,4 +1,4 @@
-"""PandaScene: render_view / segmentation / board visibility, --robot-xml swap, input errors."""
+"""RobotScene: render_view / segmentation / board visibility, --robot-xml swap, input errors."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from exocal.schema import PoseList
 from exocal.schema import json_io as io
 from exocal.sim.camera import DEFAULT_CAMERA, scale_K
 from exocal.sim.panda_model import build_panda_spec
-from exocal.sim.scene import DEFAULT_T_BOARD_IN_HAND, PandaScene
+from exocal.sim.scene import DEFAULT_T_BOARD_IN_HAND, RobotScene
 from exocal.vision import detect, pnp
 
 pytestmark = pytest.mark.slow
@@ -24,7 +24,7 @@ Q = np.array(io.load_model(PoseList, "examples/panda_calib_poses.json").poses[0]
 
 @pytest.fixture(scope="module")
 def scene():
-    s = PandaScene(camera=CAM)
+    s = RobotScene(camera=CAM)
     yield s
     s.close()
 
@@ -89,7 +89,7 @@ def test_robot_xml_swap(tmp_path, scene):
     spec, _ = build_panda_spec("arm")
     xml = tmp_path / "arm.xml"
     xml.write_text(spec.to_xml())
-    with PandaScene(camera=CAM, robot_xml=str(xml), hand_body="hand") as s:
+    with RobotScene(camera=CAM, robot_xml=str(xml), hand_body="hand") as s:
         assert s.joint_names == tuple(f"arm_joint{i}" for i in range(1, 8))
         # to_xml rounds quaternions to 6 digits, so this copy of the Panda is exact to ~1e-6 only
         np.testing.assert_allclose(s.T_hand_in_world(Q), kinematics.panda().T_hand_in_world(Q), atol=XML_FK_TOL)
@@ -99,18 +99,18 @@ def test_robot_xml_swap(tmp_path, scene):
 
 def test_bad_inputs(tmp_path):
     with pytest.raises(ExocalError, match="needs `hand_body`"):
-        PandaScene(robot_xml=str(tmp_path / "x.xml"))
+        RobotScene(robot_xml=str(tmp_path / "x.xml"))
     with pytest.raises(ExocalError, match="needs `robot_xml`"):
-        PandaScene(hand_body="link7")
+        RobotScene(hand_body="link7")
     with pytest.raises(InputFileError, match="cannot load MJCF"):
-        PandaScene(robot_xml=str(tmp_path / "missing.xml"), hand_body="hand")
+        RobotScene(robot_xml=str(tmp_path / "missing.xml"), hand_body="hand")
     spec, _ = build_panda_spec()
     xml = tmp_path / "p.xml"
     xml.write_text(spec.to_xml())
     with pytest.raises(InputFileError, match=r"no body 'gripper'.*panda_link7"):
-        PandaScene(robot_xml=str(xml), hand_body="gripper")
+        RobotScene(robot_xml=str(xml), hand_body="gripper")
     with pytest.raises(ExocalError, match="expected eye_to_hand or eye_in_hand"):
-        PandaScene(mode="hand")  # type: ignore[arg-type]
+        RobotScene(mode="hand")  # type: ignore[arg-type]
 
 
 def test_wrong_joint_count_is_an_error(scene):

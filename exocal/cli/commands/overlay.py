@@ -22,7 +22,7 @@ def write_overlay(cap: Capture, cal: CalibrationResult, k: int, img: np.ndarray,
         warn(f"{path.name} skipped: the frame has no joint_positions or the robot is not the built-in panda")
         return
     try:
-        from exocal.sim.scene import PandaScene
+        from exocal.sim.scene import RobotScene
 
         size = tuple(cap.manifest.camera.image_size)
         q = np.asarray(fr.joint_positions)
@@ -30,7 +30,7 @@ def write_overlay(cap: Capture, cal: CalibrationResult, k: int, img: np.ndarray,
         K = np.asarray(cal.K)
         e2h = cal.mode == "eye_to_hand"
         kw = {"T_board_in_hand": T_C} if e2h else {"mode": "eye_in_hand", "T_board_in_world": T_C, "T_cam_in_hand": T_A}
-        scene = PandaScene(board=cap.board, **kw)  # type: ignore[arg-type]
+        scene = RobotScene(board=cap.board, **kw)  # type: ignore[arg-type]
         try:
             T_cam = T_A if e2h else cap.T_hand_in_world[k] @ T_A
             render = scene.render_view(q, T_cam, K, size)

@@ -80,9 +80,9 @@ def register(app: typer.Typer) -> None:
 
         from exocal.sim.capture import load_pose_list
         from exocal.sim.render_check import annotate, check_render
-        from exocal.sim.scene import PandaScene
+        from exocal.sim.scene import RobotScene
 
-        with PandaScene(board=spec, robot_xml=str(robot_xml) if robot_xml else None, hand_body=hand_body) as scene:
+        with RobotScene(board=spec, robot_xml=str(robot_xml) if robot_xml else None, hand_body=hand_body) as scene:
             if q_given is not None:
                 q = kinematics.check_joint_limits(scene, q_given, where="--joints")
                 label = "--joints"

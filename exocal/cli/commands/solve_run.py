@@ -34,12 +34,12 @@ SIM_GATE_DEG = 0.1
 def simulate_capture(folder: Path, poses: Path | None, seed: int, sensor_noise_dn: float) -> Path:
     """Render the simulated Panda over a pose list into a capture folder; returns the folder."""
     from exocal.sim.capture import load_pose_list, write_sim_capture
-    from exocal.sim.scene import PandaScene
+    from exocal.sim.scene import RobotScene
 
     pose_list = load_pose_list(poses or EXAMPLE_POSES)
     q = np.asarray(pose_list.poses, dtype=np.float64)
     rng = np.random.default_rng(seed)
-    scene = PandaScene()
+    scene = RobotScene()
     try:
         bar = iter(progress(range(len(q)), "rendering sim capture", total=len(q)))
         write_sim_capture(folder, scene, q, rng, sigma_dn=sensor_noise_dn, progress=lambda _i: next(bar, None))
