@@ -143,5 +143,13 @@ class FakeRobotLink:
             self._target = q.copy()
             self.commands.append((self.clock(), q.copy()))
 
+    def push_to(self, q_rad: ArrayLike) -> None:
+        """Someone moved the arm by hand to (n,) ``q_rad`` [rad]: it is measured there and holds still."""
+        q = np.asarray(q_rad, dtype=np.float64).reshape(-1)
+        if q.shape != self._q.shape:
+            raise RobotLinkError(f"pushed to {q.size} joints, the robot has {self._q.size}")
+        with self._lock:
+            self._q, self._target = q.copy(), q.copy()
+
     def close(self) -> None:
         self._connected = False

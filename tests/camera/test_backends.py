@@ -83,9 +83,15 @@ class BufferedDevice:
 
 
 def test_opencv_device_flushes_buffered_frames(monkeypatch):
-    monkeypatch.setattr(cv2, "VideoCapture", BufferedDevice)
+    devices: list[BufferedDevice] = []
+
+    def open_device(*args):
+        devices.append(BufferedDevice(*args))
+        return devices[-1]
+
+    monkeypatch.setattr(cv2, "VideoCapture", open_device)
     cam = ocam.OpenCVCamera("0")
-    before = cam._cap.k
+    before = devices[0].k
     frame = cam.grab()
     # the returned frame comes after FLUSH_FRAMES discarded ones: never one buffered before the call
     assert int(frame[0, 0, 0]) == before + ocam.FLUSH_FRAMES + 1

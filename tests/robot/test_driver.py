@@ -122,8 +122,7 @@ def test_later_segments_start_from_measured_when_the_arm_was_moved():
     link, drv = make()
     drv.move_to(0, POSES[0])
     pushed = POSES[0] + np.array([0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0])  # someone pushed joint 4 by 0.1 rad
-    link._q = pushed.copy()
-    link._target = pushed.copy()
+    link.push_to(pushed)
     n = len(link.commands)
     drv.move_to(1, POSES[1])
     assert np.max(np.abs(link.commands[n][1] - pushed)) < 1e-9

@@ -8,9 +8,9 @@ import pytest
 
 from exocal.errors import RobotLinkError
 from exocal.geometry import kinematics
-from exocal.robot.config import LinkConfig
+from exocal.robot.config import JOINT_STATE_TYPE, LinkConfig
 from exocal.robot.driver import DriveSettings, PoseDriver
-from exocal.robot.rosbridge import RosbridgeLink
+from exocal.robot.rosbridge import RosbridgeLink, make_ros, stop_reconnecting
 from exocal.robot.sim_bridge import SimBridge
 
 MODEL = kinematics.panda()
@@ -155,20 +155,24 @@ def test_connect_failure_is_a_clear_error():
 
 
 def test_follower_drops_old_stamps_and_short_commands(sim):
-    link = connect(sim)
-    try:
-        link.wait_for_state(2.0)
-        topic = link._command_topic
-        import roslibpy
+    import roslibpy
 
+    # a raw rosbridge client (not RosbridgeLink, which only sends well-formed commands)
+    ros = make_ros("127.0.0.1", sim.port, "asyncio")
+    ros.run(timeout=5.0)
+    try:
+        topic = roslibpy.Topic(ros, sim.command_topic, JOINT_STATE_TYPE)
+        topic.advertise()
         old = {"header": {"stamp": {"secs": 0, "nsecs": 0}, "frame_id": ""}, "name": [], "position": Q_START.tolist()}
         topic.publish(roslibpy.Message(old))
         topic.publish(roslibpy.Message({"header": {"frame_id": ""}, "name": [], "position": [0.0] * 3}))
         t0 = time.monotonic()
         while len(sim.received()) < 2 and time.monotonic() - t0 < 2.0:
             time.sleep(0.01)
+        topic.unadvertise()
     finally:
-        link.close()
+        stop_reconnecting(ros)
+        ros.close(timeout=2.0)
     rec = sim.received()
     assert "older than 0.5 s" in (rec[0].dropped or "")
     assert "position[0:7]" in (rec[1].dropped or "")
