@@ -47,7 +47,10 @@ _FLAGS: contextvars.ContextVar[dict[str, str] | None] = contextvars.ContextVar("
 def command_flags(fn: Callable[..., Any]) -> dict[str, str]:
     """Parameter name -> how the user types it (``--robot-xml``, ``SOURCE``) for a typer command function."""
     flags = {}
-    hints = typing.get_type_hints(fn, include_extras=True)
+    try:
+        hints = typing.get_type_hints(fn, include_extras=True)
+    except (NameError, TypeError):  # an annotation that does not resolve: options declared as defaults still count
+        hints = {}
     for name, param in inspect.signature(fn).parameters.items():
         infos = [param.default, *getattr(hints.get(name), "__metadata__", ())]
         for info in infos:
