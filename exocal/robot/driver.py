@@ -5,6 +5,9 @@
   pulls the arm towards a stale target).
 * Each segment is a velocity-limited minimum-jerk profile (exocal.trajectory) published
   at a fixed rate; consecutive commands differ by at most ``max_velocity / rate``.
+* Consecutive samples of a segment are sent at least ``1 / rate`` apart: when the sender
+  falls behind (a starved process) the rest of the schedule is shifted, missed samples are
+  never sent back to back, so the commanded speed over any window stays within the limit.
 * Before every command the link must be connected and its state fresh; otherwise
   publishing stops at once and RobotLinkError names the pose.
 * After a segment the driver holds the target until the measured joints are within
@@ -130,10 +133,15 @@ class PoseDriver:
         )
         dt = 1.0 / self.s.rate_hz
         t0 = self.clock()
-        for k, q in enumerate(seg.positions_rad):
-            self._wait_until(t0 + k * dt)
+        due = t0
+        for q in seg.positions_rad:
+            self._wait_until(due)
             self._fresh(label, "driving to it")
+            sent_at = self.clock()
             self._send(q, label)
+            # Late (a starved process): shift the rest of the schedule, never catch up. Consecutive
+            # commands are therefore at least dt apart, so no window sees more than its share of steps.
+            due = max(due, sent_at) + dt
         t_seg = self.clock() - t0
         return self._settle(label, target, t_seg)
 
@@ -146,11 +154,11 @@ class PoseDriver:
         dt = 1.0 / self.s.rate_hz
         t0 = self.clock()
         history: list[JointState] = []
-        k = 0
+        due = t0 + dt  # the segment's last command went out at about t0
         while True:
-            self._wait_until(t0 + k * dt)
-            k += 1
+            self._wait_until(due)
             st = self._fresh(label, "settling")
+            due = max(due, self.clock()) + dt  # the same schedule shift as while moving
             self._send(target, label)  # keep the follower's command stream fresh while holding
             if not history or st.stamp_s > history[-1].stamp_s:
                 history.append(st)

@@ -143,3 +143,54 @@ def test_interactive_without_prompt_is_refused():
     _, drv = make()
     with pytest.raises(ExocalError, match="--auto"):
         drv.run(list(enumerate(POSES)), auto=False)
+
+
+class StallingClock:
+    """A fake monotonic clock whose sleep overshoots by ``stall_s`` every ``every``-th call (a starved sender)."""
+
+    def __init__(self, every: int, stall_s: float) -> None:
+        self.t, self.calls, self.every, self.stall_s = 100.0, 0, every, stall_s
+
+    def __call__(self) -> float:
+        return self.t
+
+    def sleep(self, d: float) -> None:
+        self.calls += 1
+        self.t += d + (self.stall_s if self.calls % self.every == 0 else 0.0)
+
+
+def max_window_speed(times_s, q_rad, window_s):
+    """Largest max-joint |dq| / window_s [rad/s] over any window, the receiver holding the last command.
+
+    A window opening just before command i sees the command held before it (i - 1) change to the last
+    one that arrived less than ``window_s`` after command i.
+    """
+    t = np.asarray(times_s, dtype=np.float64)
+    q = np.asarray(q_rad, dtype=np.float64)
+    worst = 0.0
+    for i in range(1, len(t)):
+        j = int(np.searchsorted(t, t[i] + window_s - 1e-9, side="left")) - 1
+        worst = max(worst, float(np.abs(q[j] - q[i - 1]).max()) / window_s)
+    return worst
+
+
+VMAX = 0.4  # [rad/s], the limit of the issue's measurement
+WINDOW_S = 0.1
+
+
+def test_a_stalled_sender_shifts_its_schedule_instead_of_catching_up():
+    clock = StallingClock(every=7, stall_s=0.15)
+    settings = DriveSettings(max_velocity_rad_s=VMAX, min_duration_s=0.05, rate_hz=100.0, settle_timeout_s=30.0)
+    link = FakeRobotLink(Q_START, tau_s=0.005, clock=clock)
+    link.connect(1.0)
+    drv = PoseDriver(link, MODEL, settings, clock=clock, sleep=clock.sleep)
+    target = Q_START + np.array([0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    report = drv.move_to(0, target)
+    times = [t for t, _ in link.commands]
+    cmds = command_array(link)
+    planned_s = 1.875 * 0.5 / VMAX
+    assert max_window_speed(times, cmds, WINDOW_S) <= VMAX * (1 + 1e-9)
+    assert np.min(np.diff(times)) >= 1.0 / settings.rate_hz - 1e-9
+    assert report.segment_s > planned_s + 10 * 0.15  # the stalls really delayed the sender (schedule shifted)
+    assert np.array_equal(cmds[-1], target)
+    assert report.error_rad <= settings.settle_tol_rad
