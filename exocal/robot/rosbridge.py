@@ -9,6 +9,7 @@ roslibpy's reconnect attempts and refuses every later command.
 from __future__ import annotations
 
 import contextlib
+import socket
 import threading
 import time
 from typing import Any
@@ -82,9 +83,32 @@ class RosbridgeLink:
             return False
         return True
 
+    def _probe(self, timeout_s: float) -> None:
+        """Fail at once on a refused or unresolvable address (roslibpy would retry for the whole timeout)."""
+        where = f"{self.config.host}:{self.config.port}"
+        try:
+            with socket.create_connection((self.config.host, self.config.port), timeout=timeout_s):
+                pass
+        except ConnectionRefusedError:
+            raise RobotLinkError(
+                f"could not connect to rosbridge at {self.url}: connection refused by {where} "
+                "(nothing listens there); is rosbridge_server running? (see --host, --port)"
+            ) from None
+        except socket.gaierror as exc:
+            raise RobotLinkError(
+                f"could not connect to rosbridge at {self.url}: unknown host '{self.config.host}' ({exc}); "
+                "see --host"
+            ) from None
+        except OSError as exc:  # timeout, unreachable network: same message as roslibpy's timeout
+            raise RobotLinkError(
+                f"could not connect to rosbridge at {self.url} within {timeout_s:.1f} s ({exc}); "
+                "is rosbridge_server running there? (see --host, --port, --timeout)"
+            ) from None
+
     def connect(self, timeout_s: float) -> None:
         import roslibpy
 
+        self._probe(timeout_s)
         try:
             self._ros = make_ros(self.config.host, self.config.port, self.config.transport)
             self._ros.run(timeout=timeout_s)

@@ -120,8 +120,9 @@ def test_no_bridge_is_a_clear_error(tmp_path):
             "--port",
             str(port),
             "--timeout",
-            "0.5",
+            "30",  # a refused port must fail at once, not after the timeout
         ],
     )
     assert r.exit_code == 1
     assert f"could not connect to rosbridge at ws://127.0.0.1:{port}" in r.output
+    assert f"connection refused by 127.0.0.1:{port}" in r.output

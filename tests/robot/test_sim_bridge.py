@@ -143,17 +143,6 @@ def test_wrong_joint_names_are_reported(sim):
         link.close()
 
 
-def test_connect_failure_is_a_clear_error():
-    probe = SimBridge()
-    port = probe.start()
-    probe.stop()  # nothing listens on this port now
-    link = RosbridgeLink(LinkConfig(joint_names=MODEL.joint_names, host="127.0.0.1", port=port))
-    t0 = time.monotonic()
-    with pytest.raises(RobotLinkError, match=rf"could not connect to rosbridge at ws://127.0.0.1:{port} within 0.5 s"):
-        link.connect(0.5)
-    assert time.monotonic() - t0 < 2.0
-
-
 def test_follower_drops_old_stamps_and_short_commands(sim):
     link = connect(sim)
     try:
@@ -173,3 +162,23 @@ def test_follower_drops_old_stamps_and_short_commands(sim):
     assert "older than 0.5 s" in (rec[0].dropped or "")
     assert "position[0:7]" in (rec[1].dropped or "")
     assert np.allclose(sim.measured_q(), Q_START)
+
+
+def closed_local_port():
+    """A local TCP port nobody listens on (bound, then released)."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_refused_connection_fails_at_once_naming_host_and_port():
+    port = closed_local_port()
+    link = RosbridgeLink(LinkConfig(joint_names=MODEL.joint_names, host="127.0.0.1", port=port))
+    t0 = time.monotonic()
+    with pytest.raises(RobotLinkError, match=rf"connection refused by 127\.0\.0\.1:{port}"):
+        link.connect(30.0)
+    # "at once": far below the 30 s timeout it was given (a generous bound, not a speed target)
+    assert time.monotonic() - t0 < 10.0
+    assert not link.is_connected
