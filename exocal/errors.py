@@ -31,6 +31,14 @@ class InputFileError(ExocalError):
         self.path = Path(path)
 
 
+class OutputPathError(ExocalError):
+    """An output path that cannot be written (under a file, read-only, not a folder); ``path`` is it."""
+
+    def __init__(self, message: str, path: Path | str, **data: Any) -> None:
+        super().__init__(message, path=str(path), **data)
+        self.path = Path(path)
+
+
 class BoardError(ExocalError):
     """Unknown preset, invalid board spec, or colliding marker ids."""
 

@@ -96,8 +96,7 @@ class RosbridgeLink:
             ) from None
         except socket.gaierror as exc:
             raise RobotLinkError(
-                f"could not connect to rosbridge at {self.url}: unknown host '{self.config.host}' ({exc}); "
-                "see --host"
+                f"could not connect to rosbridge at {self.url}: unknown host '{self.config.host}' ({exc}); see --host"
             ) from None
         except OSError as exc:  # timeout, unreachable network: same message as roslibpy's timeout
             raise RobotLinkError(

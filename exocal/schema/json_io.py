@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import tempfile
@@ -11,7 +12,7 @@ from typing import TypeVar
 
 from pydantic import BaseModel, ValidationError
 
-from exocal.errors import InputFileError
+from exocal.errors import InputFileError, OutputPathError
 
 M = TypeVar("M", bound=BaseModel)
 
@@ -19,9 +20,12 @@ M = TypeVar("M", bound=BaseModel)
 def validation_message(err: ValidationError) -> str:
     """One line: the first failing field (dotted path) and what was expected."""
     first = err.errors()[0]
-    loc = ".".join(str(p) for p in first["loc"]) or "<top level>"
+    msg = str(first["msg"]).removeprefix("Value error, ")
     more = f" (+{err.error_count() - 1} more)" if err.error_count() > 1 else ""
-    return f"field '{loc}': {first['msg']}{more}"
+    if not first["loc"]:  # a whole-model check: its message names the field itself
+        return f"{msg}{more}"
+    loc = ".".join(str(p) for p in first["loc"])
+    return f"field '{loc}': {msg}{more}"
 
 
 def load_json(path: Path | str) -> object:
@@ -46,19 +50,25 @@ def load_model(model: type[M], path: Path | str) -> M:
 
 
 def atomic_write_bytes(path: Path | str, data: bytes) -> None:
-    """Write to a temp file in the same folder, then rename over ``path``."""
+    """Write to a temp file in the same folder, then rename over ``path`` (OutputPathError when it cannot)."""
     p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+    tmp = ""
     try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; outputs get the usual permissions
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, p)
+    except OSError as exc:
+        if tmp:
+            Path(tmp).unlink(missing_ok=True)
+        raise OutputPathError(f"{p}: cannot write: {exc.strerror or exc}", p) from None
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        if tmp:
+            Path(tmp).unlink(missing_ok=True)
         raise
 
 
@@ -77,14 +87,52 @@ def save_model(model: BaseModel, path: Path | str) -> None:
 
 
 def atomic_write_with(path: Path | str, writer: Callable[[Path], None]) -> None:
-    """Call ``writer(tmp_path)`` (e.g. ``cv2.imwrite``) then rename the result over ``path``."""
+    """Call ``writer(tmp_path)`` (e.g. ``cv2.imwrite``) then rename the result over ``path``.
+
+    Nothing is left half-written: the temp file is removed on any failure, and a failure to
+    write is an OutputPathError naming ``path``.
+    """
     p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
     tmp = p.with_name(f".{p.stem}.tmp{p.suffix}")
     try:
+        p.parent.mkdir(parents=True, exist_ok=True)
         writer(tmp)
         if not tmp.exists():
-            raise InputFileError(p, "writer produced no file")
+            raise OutputPathError(f"{p}: cannot write: the writer produced no file", p)
         os.replace(tmp, p)
+    except OSError as exc:
+        raise OutputPathError(f"{p}: cannot write: {exc.strerror or exc}", p) from None
     finally:
-        tmp.unlink(missing_ok=True)
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+
+
+def _probe_writable(folder: Path) -> None:
+    """Create and remove a temp file in ``folder`` (OSError when that is not possible)."""
+    fd, tmp = tempfile.mkstemp(prefix=".exocal-probe.", dir=folder)
+    os.close(fd)
+    os.unlink(tmp)
+
+
+def check_output_folder(folder: Path | str, label: str, probe: Callable[[Path], None] | None = None) -> None:
+    """Before any work: ``folder`` is a writable folder, or can be created as one.
+
+    Raises OutputPathError, its message starting with ``label`` (what the caller calls the path),
+    when ``folder`` is a file, lies under a file, or its nearest existing folder is not writable
+    (``probe``, by default :func:`_probe_writable`, really creates and removes a temp file there,
+    so this also holds for root, who ignores permission bits). Creates nothing that stays.
+    """
+    p = Path(folder)
+    if p.exists() and not p.is_dir():
+        raise OutputPathError(f"{label}: {p} exists and is not a folder; expected a folder (or a new path)", p)
+    base = p
+    while not base.exists() and base.parent != base:
+        base = base.parent
+    if not base.is_dir():
+        raise OutputPathError(f"{label}: cannot create the folder {p}: {base} is a file, not a folder", p)
+    try:
+        (probe or _probe_writable)(base)
+    except OSError as exc:
+        raise OutputPathError(
+            f"{label}: cannot write in {base} ({exc.strerror or exc}); expected a writable folder", p
+        ) from None

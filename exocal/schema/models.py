@@ -11,16 +11,27 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, FiniteFloat, model_validator
 
 from exocal.geometry import se3
+
+#: Largest translation a pose in a file may have [m]: exocal calibrates lab-scale scenes.
+MAX_TRANSLATION_M = 1000.0
 
 
 def _check_matrix4(m: list[list[float]]) -> list[list[float]]:
     if len(m) != 4 or any(len(row) != 4 for row in m):
         raise ValueError("expected a 4x4 matrix (list of 4 rows of 4 numbers)")
-    if not se3.is_rigid(np.asarray(m), tol=1e-4):
+    T = np.asarray(m, dtype=np.float64)
+    if not np.all(np.isfinite(T)):
+        raise ValueError("expected a rigid transform of finite numbers, got NaN or infinity")
+    if not se3.is_rigid(T, tol=1e-4):
         raise ValueError("expected a rigid transform: orthonormal rotation, det +1, last row [0, 0, 0, 1]")
+    t_m = float(np.abs(T[:3, 3]).max())  # max-abs, not the norm: a norm of 1e300 overflows
+    if not t_m <= MAX_TRANSLATION_M:
+        raise ValueError(
+            f"expected translations of at most {MAX_TRANSLATION_M:g} m (poses are in metres), got {t_m:.3g} m"
+        )
     return m
 
 
@@ -47,7 +58,7 @@ def _check_size(s: tuple[int, int]) -> tuple[int, int]:
 
 Matrix4 = Annotated[list[list[float]], AfterValidator(_check_matrix4)]
 Matrix3 = Annotated[list[list[float]], AfterValidator(_check_matrix3)]
-DistCoeffs = Annotated[list[float], AfterValidator(_check_dist)]
+DistCoeffs = Annotated[list[FiniteFloat], AfterValidator(_check_dist)]
 ImageSize = Annotated[tuple[int, int], AfterValidator(_check_size)]
 Mode = Literal["eye_to_hand", "eye_in_hand"]
 
@@ -104,7 +115,7 @@ class RobotInfo(Lenient):
 class FrameRecord(Lenient):
     image: str
     T_hand_in_world: Matrix4 | None = None
-    joint_positions: list[float] | None = None
+    joint_positions: list[FiniteFloat] | None = None
     stamp: str | None = None
 
 
@@ -138,7 +149,7 @@ class PoseList(Strict):
     format: Literal["exocal.poses/1"]
     robot: str
     joint_names: list[str]
-    poses: list[list[float]]
+    poses: list[list[FiniteFloat]]
 
 
 # --- calibration.json (SPEC 5) -------------------------------------------------------
@@ -189,6 +200,17 @@ class CalibrationResult(Strict):
     robot_fk_sigma_joint_rad: float | None = None  # FK errors seen as joint errors, 1 sigma (needs joints)
     frames: list[FrameResult]
     warnings: list[str] = Field(default_factory=list)
+
+    @model_validator(mode="after")
+    def _poses_of_the_mode(self) -> CalibrationResult:
+        """The two poses of ``mode`` must be given (a null pose cannot be used or verified)."""
+        need = ("T_cam_world", "T_hand_board") if self.mode == "eye_to_hand" else ("T_cam_hand", "T_world_board")
+        for name in need:
+            if getattr(self, name) is None:
+                raise ValueError(
+                    f"field '{name}': expected a 4x4 pose (mode {self.mode} needs {' and '.join(need)}), got null"
+                )
+        return self
 
 
 # --- station config (SPEC 6) ---------------------------------------------------------

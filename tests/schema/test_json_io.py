@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from exocal.errors import ExocalError, InputFileError
+from exocal.errors import ExocalError, InputFileError, OutputPathError
 from exocal.schema import BoardSpec, CaptureManifest
 from exocal.schema import json_io as xio
 
@@ -104,7 +104,7 @@ def test_atomic_write_bytes_failure_keeps_old_file(tmp_path: Path, monkeypatch: 
         raise OSError("disk full")
 
     monkeypatch.setattr(xio.os, "replace", boom)
-    with pytest.raises(OSError, match="disk full"):
+    with pytest.raises(OutputPathError, match=r"keep.txt: cannot write: disk full"):
         xio.atomic_write_bytes(out, b"new")
     assert out.read_text() == "original"
     assert _leftovers(tmp_path) == []
@@ -123,6 +123,6 @@ def test_atomic_write_with(tmp_path: Path) -> None:
     with pytest.raises(RuntimeError, match="encoder crashed"):
         xio.atomic_write_with(out, half_then_fail)
     assert out.read_bytes() == b"new" and _leftovers(tmp_path) == []
-    with pytest.raises(InputFileError, match="writer produced no file"):
+    with pytest.raises(OutputPathError, match="writer produced no file"):
         xio.atomic_write_with(out, lambda p: None)  # e.g. cv2.imwrite returning False
     assert out.read_bytes() == b"new"

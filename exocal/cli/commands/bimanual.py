@@ -146,6 +146,9 @@ def register(app: typer.Typer) -> None:
         pooling: Pooling = "photometric",
     ) -> None:
         """Place both arm bases in the left base's frame (world) from one scene camera."""
+        from exocal.schema.json_io import check_output_folder
+
+        check_output_folder(out, f"--out {out}")  # before any work
         options = PoolOptions(corner_refine, pooling)
         inputs = prepare(source, station, None, intrinsics, camera_name, sim, sim_frames, seed, robot_xml)
         try:

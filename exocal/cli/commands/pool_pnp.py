@@ -210,6 +210,9 @@ def register(app: typer.Typer) -> None:
         pooling: Pooling = "photometric",
     ) -> None:
         """Camera pose in one arm base from PnP pooled over many frames of its base board."""
+        from exocal.schema.json_io import check_output_folder
+
+        check_output_folder(out, f"--out {out}")  # before any work
         options = PoolOptions(corner_refine, pooling)
         inputs = prepare(source, station, [arm], intrinsics, camera_name, sim, sim_frames, seed, robot_xml)
         the_arm = inputs.arms[0]

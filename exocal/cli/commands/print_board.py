@@ -23,9 +23,10 @@ def register(app: typer.Typer) -> None:
         """Write BOARD as a PDF page (plus PNG and spec JSON) to print at 100 % / actual size."""
         from exocal import boards
         from exocal.boards import print_page as printing
-        from exocal.schema.json_io import atomic_write_bytes, atomic_write_text
+        from exocal.schema.json_io import atomic_write_bytes, atomic_write_text, check_output_folder
 
         page = page.lower()
+        check_output_folder(out.parent, f"--out {out}")  # the folder of the three files, before rendering
         printing.page_size_px(page, dpi)  # validates the page name before any work
         spec = boards.load_board(board)
         preset = boards.BOARDS_DIR / f"{board}.json"

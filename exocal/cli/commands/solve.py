@@ -57,8 +57,9 @@ def register(app: typer.Typer) -> None:
 
         if (capture is None) == (not sim):
             raise ExocalError("give either a CAPTURE_DIR or --sim (not both, not neither)")
-        if out.exists() and not out.is_dir():
-            raise ExocalError(f"--out {out}: exists and is not a folder")
+        from exocal.schema.json_io import check_output_folder
+
+        check_output_folder(out, f"--out {out}")  # before any work: a solve must not end in an unwritable folder
         from exocal.vision.intrinsics import dist_model_flags
 
         dist_model_flags(dist_model)  # refuse an unknown --dist-model up front (also when intrinsics are fixed)

@@ -11,11 +11,11 @@ from rich.table import Table
 
 from exocal import boards
 from exocal.cli.ui import console, progress, warn
-from exocal.errors import DetectionError, ExocalError
+from exocal.errors import DetectionError, ExocalError, SolveError
 from exocal.files.capture_folder import Capture, load_capture, read_image
 from exocal.geometry import kinematics
 from exocal.handeye import result as calibration
-from exocal.handeye.pipeline import SolveOptions, SolveOutcome, solve_chain
+from exocal.handeye.pipeline import MIN_POSES, SolveOptions, SolveOutcome, solve_chain
 from exocal.report import pictures as report
 from exocal.schema import CalibrationResult
 from exocal.schema.json_io import save_model
@@ -97,6 +97,11 @@ def run_solve(
     cap = load_capture(capture_dir)
     cam = cap.manifest.camera
     n = len(cap.image_paths)
+    if n < MIN_POSES:
+        raise SolveError(
+            f"{cap.manifest_path}: the capture has {n} frame{'s' if n != 1 else ''}; the hand-eye fit needs "
+            f"at least {MIN_POSES} robot poses with the board in view"
+        )
     held = holdout_indices(n, holdout)
     allowed = set(options.use_frames) if options.use_frames is not None else set(range(n))
     bad = sorted(i for i in allowed if not 0 <= i < n)

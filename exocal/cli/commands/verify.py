@@ -32,12 +32,9 @@ def register(app: typer.Typer) -> None:
         from exocal.files.capture_folder import load_capture
         from exocal.handeye.verify import check_compatible
         from exocal.schema import CalibrationResult
-        from exocal.schema.json_io import load_model
+        from exocal.schema.json_io import check_output_folder, load_model
 
-        if out.exists() and not out.is_dir():
-            from exocal.errors import ExocalError
-
-            raise ExocalError(f"--out {out}: exists and is not a folder")
+        check_output_folder(out, f"--out {out}")
         if (station is None) != (arm is None):
             from exocal.errors import ExocalError
 
