@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -118,3 +119,64 @@ def test_source_date_epoch_makes_identical_pdfs(tmp_path: Path) -> None:
         assert result.exit_code == 0, _message(result)
         outs.append(out.read_bytes())
     assert outs[0] == outs[1] and b"D:20261212000000Z" in outs[0]
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file()}
+
+
+def _one_error_line(result: object) -> str:
+    assert getattr(result, "exit_code", None) == 1, _message(result)
+    assert isinstance(getattr(result, "exception", None), SystemExit)
+    msg = _message(result)
+    assert "Traceback" not in msg
+    lines = [ln for ln in msg.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error:"), msg
+    return lines[0]
+
+
+def test_out_under_a_regular_file_is_one_line(tmp_path: Path) -> None:
+    blocker = tmp_path / "board.pdf.d"
+    blocker.write_text("not a folder")
+    out = blocker / "hand.pdf"
+    line = _one_error_line(runner.invoke(app, ["print-board", "hand-4x2", "--out", str(out), "--dpi", str(DPI)]))
+    assert f"--out {out}" in line and f"{blocker} exists and is not a folder" in line
+    assert blocker.read_text() == "not a folder"
+
+
+def test_read_only_out_is_one_line_and_keeps_previous_files(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Injected check: root ignores permission bits, so the OS refusal is simulated at the probe."""
+    import exocal.schema.json_io as json_io
+
+    out = tmp_path / "hand.pdf"
+    ok = runner.invoke(app, ["print-board", "hand-4x2", "--out", str(out), "--dpi", str(DPI)])
+    assert ok.exit_code == 0, _message(ok)
+    before = _files(tmp_path)
+
+    def refuse(folder: Path) -> None:
+        raise PermissionError(13, "Permission denied", str(folder))
+
+    monkeypatch.setattr(json_io, "_probe_writable", refuse)
+    line = _one_error_line(runner.invoke(app, ["print-board", "hand-4x2", "--out", str(out), "--dpi", str(DPI)]))
+    assert f"--out {out}: cannot write in {tmp_path} (Permission denied)" in line
+    assert _files(tmp_path) == before
+
+
+def test_out_under_proc_is_unwritable_even_for_root() -> None:
+    out = Path("/proc/exocal-test/hand.pdf")
+    line = _one_error_line(runner.invoke(app, ["print-board", "hand-4x2", "--out", str(out), "--dpi", str(DPI)]))
+    assert "cannot write in /proc" in line
+
+
+@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0, reason="root ignores permission bits (chmod)")
+def test_read_only_out_by_permissions(tmp_path: Path) -> None:
+    folder = tmp_path / "ro"
+    folder.mkdir()
+    (folder / "hand.pdf").write_bytes(b"%PDF-old")
+    folder.chmod(0o555)
+    try:
+        result = runner.invoke(app, ["print-board", "hand-4x2", "--out", str(folder / "hand.pdf"), "--dpi", str(DPI)])
+    finally:
+        folder.chmod(0o755)
+    assert "cannot write in" in _one_error_line(result)
+    assert _files(folder) == {"hand.pdf": b"%PDF-old"}

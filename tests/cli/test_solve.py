@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 import shutil
+from collections.abc import Callable
 from pathlib import Path
 
 import cv2
@@ -174,3 +176,156 @@ def test_solve_sim_end_to_end(tmp_path: Path) -> None:
     assert cal.T_cam_world_rot_err_deg is not None and cal.T_cam_world_rot_err_deg < SIM_ROT_TOL_DEG
     assert (out / "sim_capture" / "capture.json").is_file() and (out / "sim_capture" / "ground_truth.json").is_file()
     assert (out / "aruco_reproject_check.png").is_file() and (out / "calibrate_output.png").is_file()
+
+
+# --- bad --out and bad poses: one line, nothing written, a previous good output untouched (issue 16) ---
+
+
+def _snapshot(folder: Path) -> dict[str, bytes]:
+    """Every file under ``folder`` (relative path -> bytes); {} when it does not exist."""
+    if not folder.is_dir():
+        return {}
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture
+def previous_out(solved: tuple[Path, object], tmp_path: Path) -> Path:
+    """An --out folder holding a previous good solve."""
+    out = tmp_path / "prev_out"
+    shutil.copytree(solved[0], out)
+    return out
+
+
+def _no_solve(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Fail loudly if the command gets as far as loading or solving the capture."""
+    import exocal.cli.commands.solve_run as solve_run
+
+    def boom(*_a: object, **_k: object) -> int:
+        raise AssertionError("the solve ran although --out was unusable")
+
+    monkeypatch.setattr(solve_run, "run_solve", boom)
+    monkeypatch.setattr(solve_run, "simulate_capture", boom)
+
+
+def _clean_exit(res: object) -> None:
+    assert "Traceback" not in res.output  # type: ignore[attr-defined]
+    assert isinstance(res.exception, SystemExit)  # type: ignore[attr-defined]
+
+
+def test_out_under_a_regular_file_fails_before_solving(
+    capture: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    _no_solve(monkeypatch)
+    blocker = tmp_path / "notes.txt"
+    blocker.write_text("keep me")
+    for out in (blocker / "out", blocker):
+        res = runner.invoke(app, ["solve", str(capture), "--out", str(out)])
+        _one_line_error(res, f"--out {out}", str(blocker))
+        _clean_exit(res)
+    assert blocker.read_text() == "keep me"
+
+
+def test_out_under_proc_is_unwritable_even_for_root(capture: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    _no_solve(monkeypatch)
+    out = Path("/proc/exocal-test-out")  # nobody, root included, can create files in /proc
+    res = runner.invoke(app, ["solve", str(capture), "--out", str(out)])
+    _one_line_error(res, f"--out {out}", "cannot write in /proc", "expected a writable folder")
+    _clean_exit(res)
+    assert not out.exists()
+
+
+def test_read_only_out_fails_fast_and_keeps_the_previous_output(
+    capture: Path, previous_out: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Injected check (root ignores permission bits): the probe of --out is refused by the OS."""
+    import exocal.schema.json_io as json_io
+
+    _no_solve(monkeypatch)
+    before = _snapshot(previous_out)
+
+    def refuse(folder: Path) -> None:
+        raise PermissionError(13, "Permission denied", str(folder))
+
+    monkeypatch.setattr(json_io, "_probe_writable", refuse)
+    res = runner.invoke(app, ["solve", str(capture), "--out", str(previous_out)])
+    _one_line_error(res, f"--out {previous_out}", "cannot write in", "Permission denied")
+    _clean_exit(res)
+    assert _snapshot(previous_out) == before
+
+
+@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0, reason="root ignores permission bits (chmod)")
+def test_read_only_out_by_permissions(capture: Path, previous_out: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    _no_solve(monkeypatch)
+    before = _snapshot(previous_out)
+    previous_out.chmod(0o555)
+    try:
+        res = runner.invoke(app, ["solve", str(capture), "--out", str(previous_out)])
+    finally:
+        previous_out.chmod(0o755)
+    _one_line_error(res, f"--out {previous_out}", "cannot write in")
+    _clean_exit(res)
+    assert _snapshot(previous_out) == before
+
+
+def test_a_picture_write_failure_is_one_line_and_leaves_no_temp_file(
+    capture: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A write failing after the check (disk full, ...) is a clean error; no half-written picture stays."""
+    import exocal.report.pictures as pictures
+
+    def full(path: Path, _image: np.ndarray) -> None:
+        path.write_bytes(b"half")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(pictures, "_imwrite", full)
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["solve", str(capture), "--out", str(out)])
+    _one_line_error(res, "aruco_reproject_check.png: cannot write", "No space left on device")
+    _clean_exit(res)
+    assert not (out / "calibration.json").exists()
+    assert [p.name for p in out.rglob("*") if ".tmp" in p.name] == []
+
+
+def _joint_capture(capture: Path, tmp_path: Path, edit: Callable[[dict], object]) -> Path:
+    cap = _copy(capture, tmp_path)
+    synth.edit_manifest(cap, edit)
+    return cap
+
+
+def _nan_joints(m: dict) -> None:
+    m["robot"] = {"model": "panda"}
+    m["frames"][3]["T_hand_in_world"] = None
+    m["frames"][3]["joint_positions"] = [0.0, -0.5, 0.0, float("nan"), 0.0, 1.6, 0.8]
+
+
+def _absurd_pose(m: dict) -> None:
+    m["frames"][3]["T_hand_in_world"][0][3] = 1e300
+
+
+@pytest.mark.parametrize(
+    ("edit", "expect"),
+    [(_nan_joints, ("capture.json", "field 'frames.3.joint_positions.3'", "finite number")),
+     (_absurd_pose, ("capture.json", "field 'frames.3.T_hand_in_world'", "at most 1000 m", "1e+300"))],
+)  # fmt: skip
+def test_bad_pose_names_the_frame(
+    capture: Path, previous_out: Path, tmp_path: Path, edit: Callable[[dict], object], expect: tuple[str, ...]
+) -> None:
+    cap = _joint_capture(capture, tmp_path, edit)
+    before = _snapshot(previous_out)
+    res = runner.invoke(app, ["solve", str(cap), "--out", str(previous_out)])
+    _one_line_error(res, *expect)
+    _clean_exit(res)
+    assert _snapshot(previous_out) == before
+
+
+@pytest.mark.parametrize("n", [1, 2])
+def test_one_or_two_frames_say_how_many_the_fit_needs(
+    capture: Path, previous_out: Path, tmp_path: Path, n: int
+) -> None:
+    cap = _joint_capture(capture, tmp_path, lambda m: m.update(frames=m["frames"][:n]))
+    before = _snapshot(previous_out)
+    res = runner.invoke(app, ["solve", str(cap), "--out", str(previous_out)])
+    line = _one_line_error(res, "capture.json", f"has {n} frame", "needs at least 3")
+    assert "--holdout" not in line
+    _clean_exit(res)
+    assert _snapshot(previous_out) == before

@@ -178,3 +178,37 @@ def test_wrist_verify_with_station(wrist_files: tuple[Path, Path], tmp_path: Pat
     res = runner.invoke(app, ["verify", str(tmp_path / "off.json"), str(cap), "--out", str(tmp_path / "o3"), *args])
     assert res.exit_code == 1, res.output
     assert load_model(VerifyResult, tmp_path / "o3" / "verify.json").n_failed == 3
+
+
+@pytest.mark.parametrize(
+    ("field", "expect"),
+    [("T_cam_world", "field 'T_cam_world': expected a 4x4 pose (mode eye_to_hand needs T_cam_world and T_hand_board)"),
+     ("T_hand_board", "field 'T_hand_board': expected a 4x4 pose")],
+)  # fmt: skip
+def test_null_pose_is_refused_by_the_schema(files: tuple[Path, Path], tmp_path: Path, field: str, expect: str) -> None:
+    cal, held = files
+    data = json.loads(cal.read_text())
+    data[field] = None
+    bad = tmp_path / "null_pose.json"
+    bad.write_text(json.dumps(data))
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "verify.json").write_text("previous good output\n")
+    res = runner.invoke(app, ["verify", str(bad), str(held), "--out", str(out)])
+    assert res.exit_code == 1 and isinstance(res.exception, SystemExit)
+    err = [ln for ln in res.output.splitlines() if ln.startswith("error:")]
+    assert len(err) == 1 and "null_pose.json: not a valid CalibrationResult" in err[0] and expect in err[0], res.output
+    assert "Traceback" not in res.output
+    assert [p.name for p in out.iterdir()] == ["verify.json"]
+    assert (out / "verify.json").read_text() == "previous good output\n"
+
+
+def test_out_under_a_file_is_refused_before_loading(files: tuple[Path, Path], tmp_path: Path) -> None:
+    cal, held = files
+    (tmp_path / "file").write_text("x")
+    out = tmp_path / "file" / "out"
+    res = runner.invoke(app, ["verify", str(cal), str(held), "--out", str(out)])
+    err = [ln for ln in res.output.splitlines() if ln.startswith("error:")]
+    assert res.exit_code == 1 and len(err) == 1, res.output
+    assert f"--out {out}: cannot create the folder" in err[0] and "is a file, not a folder" in err[0]
+    assert (tmp_path / "file").read_text() == "x"

@@ -126,3 +126,30 @@ def test_atomic_write_with(tmp_path: Path) -> None:
     with pytest.raises(OutputPathError, match="writer produced no file"):
         xio.atomic_write_with(out, lambda p: None)  # e.g. cv2.imwrite returning False
     assert out.read_bytes() == b"new"
+
+
+def test_check_output_folder_cases(tmp_path: Path) -> None:
+    xio.check_output_folder(tmp_path / "new" / "deeper", "--out X")  # creatable: fine, creates nothing
+    assert not (tmp_path / "new").exists()
+    xio.check_output_folder(tmp_path, "--out X")  # existing writable folder
+    assert _leftovers(tmp_path) == []
+    f = tmp_path / "file.txt"
+    f.write_text("x")
+    with pytest.raises(OutputPathError, match=r"^--out X: .*file.txt exists and is not a folder"):
+        xio.check_output_folder(f, "--out X")
+    with pytest.raises(OutputPathError, match=r"^--out X: cannot create the folder .*: .*file.txt is a file"):
+        xio.check_output_folder(f / "a" / "b", "--out X")
+    with pytest.raises(OutputPathError, match=r"^--out X: cannot write in /proc"):
+        xio.check_output_folder(Path("/proc/exocal-nope"), "--out X")
+
+
+def test_check_output_folder_uses_the_probe(tmp_path: Path) -> None:
+    seen: list[Path] = []
+
+    def refuse(folder: Path) -> None:
+        seen.append(folder)
+        raise PermissionError(13, "Permission denied")
+
+    with pytest.raises(OutputPathError, match=r"cannot write in .* \(Permission denied\); expected a writable folder"):
+        xio.check_output_folder(tmp_path / "a" / "b", "--out X", probe=refuse)
+    assert seen == [tmp_path]  # the nearest existing folder is the one probed

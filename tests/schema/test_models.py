@@ -238,6 +238,9 @@ def _with(model: type[BaseModel], base: dict[str, Any], **changes: Any) -> None:
         [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, -1, 0], [0, 0, 0, 1]],  # reflection (det -1)
         [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 1, 1]],  # bad last row
         [[1, 0, 0], [0, 1, 0], [0, 0, 1], [0, 0, 0]],  # ragged
+        [[1, 0, 0, 1e300], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]],  # finite but absurd translation
+        [[1, 0, 0, 1001.0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]],  # beyond MAX_TRANSLATION_M
+        [[1, 0, 0, float("nan")], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]],  # NaN
     ],
 )
 def test_bad_pose_matrices_rejected(matrix: list[list[float]]) -> None:
@@ -275,3 +278,34 @@ def test_board_and_station_constraints() -> None:
         _with(schema.CaptureManifest, SPEC_CAPTURE, mode="eye_on_hand")
     with pytest.raises(ValidationError, match="format"):
         _with(schema.CaptureManifest, SPEC_CAPTURE, format="exocal.capture/2")
+
+
+def test_non_finite_numbers_rejected() -> None:
+    cap = EXAMPLES["capture"]
+    frames = [dict(cap["frames"][0], joint_positions=[0.0, float("nan"), 0.0, -2.0, 0.0, 1.5, 0.7])]
+    with pytest.raises(ValidationError, match=r"frames\.0\.joint_positions\.1"):
+        _with(schema.CaptureManifest, cap, frames=frames)
+    with pytest.raises(ValidationError, match="finite"):
+        _with(schema.CameraIntrinsics, EXAMPLES["intrinsics"], dist=[0.0, float("inf"), 0.0, 0.0, 0.0])
+    with pytest.raises(ValidationError, match="finite"):
+        _with(schema.PoseList, EXAMPLES["poses"], poses=[[0.0] * 6 + [float("nan")]])
+
+
+@pytest.mark.parametrize(
+    ("mode", "null"),
+    [("eye_to_hand", "T_cam_world"), ("eye_to_hand", "T_hand_board")],
+)
+def test_calibration_refuses_a_null_pose_of_its_mode(mode: str, null: str) -> None:
+    base = EXAMPLES["calibration"]
+    assert base["mode"] == mode
+    with pytest.raises(ValidationError, match=rf"field '{null}': expected a 4x4 pose"):
+        _with(schema.CalibrationResult, base, **{null: None})
+
+
+def test_eye_in_hand_calibration_needs_its_own_poses() -> None:
+    base = {k: v for k, v in EXAMPLES["calibration"].items() if k not in ("T_cam_world", "T_hand_board")}
+    eye = [[1.0, 0, 0, 0], [0, 1.0, 0, 0], [0, 0, 1.0, 0], [0, 0, 0, 1.0]]
+    ok = {**base, "mode": "eye_in_hand", "T_cam_hand": eye, "T_world_board": eye}
+    schema.CalibrationResult.model_validate(ok)
+    with pytest.raises(ValidationError, match="field 'T_world_board': expected a 4x4 pose"):
+        schema.CalibrationResult.model_validate({**ok, "T_world_board": None})
