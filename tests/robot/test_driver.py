@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from command_stream import max_window_speed
 
 from exocal.errors import ExocalError, RobotLinkError
 from exocal.geometry import kinematics
@@ -157,21 +158,6 @@ class StallingClock:
     def sleep(self, d: float) -> None:
         self.calls += 1
         self.t += d + (self.stall_s if self.calls % self.every == 0 else 0.0)
-
-
-def max_window_speed(times_s, q_rad, window_s):
-    """Largest max-joint |dq| / window_s [rad/s] over any window, the receiver holding the last command.
-
-    A window opening just before command i sees the command held before it (i - 1) change to the last
-    one that arrived less than ``window_s`` after command i.
-    """
-    t = np.asarray(times_s, dtype=np.float64)
-    q = np.asarray(q_rad, dtype=np.float64)
-    worst = 0.0
-    for i in range(1, len(t)):
-        j = int(np.searchsorted(t, t[i] + window_s - 1e-9, side="left")) - 1
-        worst = max(worst, float(np.abs(q[j] - q[i - 1]).max()) / window_s)
-    return worst
 
 
 VMAX = 0.4  # [rad/s], the limit of the issue's measurement

@@ -1,10 +1,12 @@
 """The simulated robot over a REAL roslibpy client (asyncio transport): safety of the command stream."""
 
+import os
 import threading
 import time
 
 import numpy as np
 import pytest
+from command_stream import max_window_speed
 
 from exocal.errors import RobotLinkError
 from exocal.geometry import kinematics
@@ -182,3 +184,87 @@ def test_refused_connection_fails_at_once_naming_host_and_port():
     # "at once": far below the 30 s timeout it was given (a generous bound, not a speed target)
     assert time.monotonic() - t0 < 10.0
     assert not link.is_connected
+
+
+# --- the command stream under real CPU load (issue 16: no catch-up bursts) ---------------------------
+
+LOAD_VMAX = 0.4  # [rad/s], the limit of the issue's measurement
+LOAD_WINDOW_S = 0.1
+LOAD_MOVE_RAD = 0.3  # joint 1: a 1.4 s segment at 0.4 rad/s
+LOAD_BOUND_S = 20.0  # every load process and thread ends by itself after this long
+#: The receiver stamps arrivals in Python: its own scheduling delay can bunch arrivals that left the
+#: sender dt apart. This slack (the receiver being late by up to 10 ms inside a 0.1 s window) is allowed
+#: on top of the limit; a catch-up burst after a 50 ms stall of the sender exceeds it five times over.
+RECV_SLACK_S = 0.01
+RECEIVER = """
+import json, sys
+from exocal.robot.sim_bridge import SimBridge
+bridge = SimBridge(q0_rad=json.loads(sys.argv[1]), tau_s=0.01)
+print(bridge.start(), flush=True)
+sys.stdin.readline()
+print(json.dumps([[c.recv_s, c.positions_rad.tolist()] for c in bridge.received()]), flush=True)
+bridge.stop()
+"""
+BUSY = f"import time\nt = time.monotonic() + {LOAD_BOUND_S}\nwhile time.monotonic() < t:\n    pass\n"
+
+
+@pytest.mark.slow
+def test_command_speed_stays_within_the_limit_under_real_cpu_load():
+    """A busy thread (holding the GIL) and a busy process starve the sender while it drives a separate
+    receiver process; the receiver's arrival stamps must stay within the limit over every 0.1 s window."""
+    import json
+    import subprocess
+    import sys
+
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    recv = subprocess.Popen(
+        [sys.executable, "-c", RECEIVER, json.dumps(Q_START.tolist())],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+    busy = subprocess.Popen([sys.executable, "-c", BUSY])
+    stop = threading.Event()
+
+    def hog() -> None:
+        t_end = time.monotonic() + LOAD_BOUND_S
+        while not stop.is_set() and time.monotonic() < t_end:
+            sum(range(1000))
+
+    switch = sys.getswitchinterval()
+    link = None
+    try:
+        port = int(recv.stdout.readline())
+        cfg = LinkConfig(joint_names=MODEL.joint_names, host="127.0.0.1", port=port)
+        link = RosbridgeLink(cfg)
+        link.connect(10.0)
+        link.wait_for_state(10.0)
+        settings = DriveSettings(
+            max_velocity_rad_s=LOAD_VMAX, min_duration_s=0.1, rate_hz=100.0, settle_timeout_s=10.0, state_timeout_s=10.0
+        )
+        drv = PoseDriver(link, MODEL, settings)
+        sys.setswitchinterval(0.02)  # the hog keeps the GIL for up to 20 ms at a time: the sender falls behind
+        hogger = threading.Thread(target=hog, daemon=True)
+        hogger.start()
+        try:
+            drv.move_to(0, Q_START + np.array([LOAD_MOVE_RAD, 0, 0, 0, 0, 0, 0]))
+            finished = True
+        except RobotLinkError as exc:  # so starved that the state went stale: the driver stopped, as it must
+            assert "stale" in str(exc), exc
+            finished = False
+    finally:
+        stop.set()
+        sys.setswitchinterval(switch)
+        busy.kill()
+        busy.wait(timeout=10)
+        if link is not None:
+            link.close()
+        out, _ = recv.communicate("\n", timeout=30)
+    received = json.loads(out.strip().splitlines()[-1])
+    times = [t for t, _ in received]
+    q = [p for _, p in received]
+    n_segment = LOAD_MOVE_RAD * 1.875 / LOAD_VMAX * 100
+    assert len(received) >= (n_segment if finished else 30)  # the segment (or 0.3 s of it) arrived
+    speed = max_window_speed(times, q, LOAD_WINDOW_S)
+    assert speed <= LOAD_VMAX * (LOAD_WINDOW_S + RECV_SLACK_S) / LOAD_WINDOW_S, speed
