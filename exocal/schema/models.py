@@ -217,8 +217,8 @@ class CalibrationResult(Strict):
 
 
 class PoseXyzRpy(Strict):
-    xyz_m: tuple[float, float, float]
-    rpy_rad: tuple[float, float, float]
+    xyz_m: tuple[FiniteFloat, FiniteFloat, FiniteFloat]
+    rpy_rad: tuple[FiniteFloat, FiniteFloat, FiniteFloat]
 
 
 class ArmConfig(Strict):

@@ -329,3 +329,23 @@ def test_one_or_two_frames_say_how_many_the_fit_needs(
     assert "--holdout" not in line
     _clean_exit(res)
     assert _snapshot(previous_out) == before
+
+
+@pytest.mark.parametrize(
+    ("args", "expect"),
+    [(["--holdout", "nan"], "--holdout: expected a finite number >= 0"),
+     (["--board-scale", "0"], "--board-scale: expected a finite number > 0"),
+     (["--noise-px", "-1"], "--noise-px: expected a finite number >= 0"),
+     (["--min-corners", "-5"], "--min-corners: expected at least 4 corners"),
+     (["--use-frames", "5-2"], "the range '5-2' is empty")],
+)  # fmt: skip
+def test_nonsense_numbers_are_refused_before_solving(
+    capture: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, args: list[str], expect: str
+) -> None:
+    if args[0] != "--use-frames":  # --use-frames is parsed before the solve, the others before loading
+        _no_solve(monkeypatch)
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["solve", str(capture), "--out", str(out), *args])
+    _one_line_error(res, expect)
+    _clean_exit(res)
+    assert not out.exists()

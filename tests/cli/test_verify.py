@@ -212,3 +212,14 @@ def test_out_under_a_file_is_refused_before_loading(files: tuple[Path, Path], tm
     assert res.exit_code == 1 and len(err) == 1, res.output
     assert f"--out {out}: cannot create the folder" in err[0] and "is a file, not a folder" in err[0]
     assert (tmp_path / "file").read_text() == "x"
+
+
+@pytest.mark.parametrize("flag", ["--max-rms-px", "--max-err-mm"])
+def test_nan_threshold_is_refused(files: tuple[Path, Path], tmp_path: Path, flag: str) -> None:
+    """A NaN threshold would let every frame pass the gate."""
+    cal, held = files
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["verify", str(cal), str(held), "--out", str(out), flag, "nan"])
+    err = [ln for ln in res.output.splitlines() if ln.startswith("error:")]
+    assert res.exit_code == 1 and len(err) == 1 and f"{flag}: expected a finite number > 0" in err[0], res.output
+    assert not out.exists()

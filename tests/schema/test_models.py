@@ -289,6 +289,8 @@ def test_non_finite_numbers_rejected() -> None:
         _with(schema.CameraIntrinsics, EXAMPLES["intrinsics"], dist=[0.0, float("inf"), 0.0, 0.0, 0.0])
     with pytest.raises(ValidationError, match="finite"):
         _with(schema.PoseList, EXAMPLES["poses"], poses=[[0.0] * 6 + [float("nan")]])
+    with pytest.raises(ValidationError, match=r"xyz_m\.0"):
+        schema.PoseXyzRpy.model_validate({"xyz_m": [float("nan"), 0, 0], "rpy_rad": [0, 0, 0]})
 
 
 @pytest.mark.parametrize(

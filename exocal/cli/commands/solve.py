@@ -19,6 +19,8 @@ def parse_frames(text: str | None) -> list[int] | None:
     try:
         for part in text.split(","):
             a, _, b = part.strip().partition("-")
+            if b and int(b) < int(a):
+                raise ExocalError(f"--use-frames '{text}': the range '{part.strip()}' is empty (expected low-high)")
             out.extend(range(int(a), int(b) + 1) if b else [int(a)])
     except ValueError:
         raise ExocalError(f"--use-frames '{text}': expected frame numbers and ranges like '0-9,12'") from None
@@ -60,6 +62,14 @@ def register(app: typer.Typer) -> None:
         from exocal.schema.json_io import check_output_folder
 
         check_output_folder(out, f"--out {out}")  # before any work: a solve must not end in an unwritable folder
+        from exocal.cli.options import check_number
+
+        check_number("--holdout", holdout, strict=False, unit="frames (or a fraction < 1)")
+        check_number("--noise-px", noise_px, strict=False, unit="px")
+        check_number("--sensor-noise", sensor_noise_dn, strict=False, unit="DN")
+        check_number("--board-scale", board_scale)
+        if min_corners < 4:
+            raise ExocalError(f"--min-corners: expected at least 4 corners (a board pose needs 4), got {min_corners}")
         from exocal.vision.intrinsics import dist_model_flags
 
         dist_model_flags(dist_model)  # refuse an unknown --dist-model up front (also when intrinsics are fixed)

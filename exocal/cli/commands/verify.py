@@ -35,6 +35,10 @@ def register(app: typer.Typer) -> None:
         from exocal.schema.json_io import check_output_folder, load_model
 
         check_output_folder(out, f"--out {out}")
+        from exocal.cli.options import check_number
+
+        check_number("--max-rms-px", max_rms_px, unit="px")  # a NaN threshold would pass every frame
+        check_number("--max-err-mm", max_err_mm, unit="mm")
         if (station is None) != (arm is None):
             from exocal.errors import ExocalError
 

@@ -1,0 +1,17 @@
+"""Checks of numeric command-line options, shared by the commands (one-line ExocalError naming the flag)."""
+
+from __future__ import annotations
+
+import math
+
+from exocal.errors import ExocalError
+
+
+def check_number(flag: str, value: float | None, *, minimum: float = 0.0, strict: bool = True, unit: str = "") -> None:
+    """``value`` (when given) is a finite number above ``minimum`` (or at least it, with ``strict=False``)."""
+    if value is None:
+        return
+    ok = math.isfinite(value) and (value > minimum if strict else value >= minimum)
+    if not ok:
+        bound = f"> {minimum:g}" if strict else f">= {minimum:g}"
+        raise ExocalError(f"{flag}: expected a finite number {bound}{f' {unit}' if unit else ''}, got {value}")
