@@ -107,10 +107,11 @@ class RosbridgeLink:
     def connect(self, timeout_s: float) -> None:
         import roslibpy
 
+        t0 = time.monotonic()
         self._probe(timeout_s)
         try:
             self._ros = make_ros(self.config.host, self.config.port, self.config.transport)
-            self._ros.run(timeout=timeout_s)
+            self._ros.run(timeout=max(0.1, timeout_s - (time.monotonic() - t0)))  # one timeout for both
         except (roslibpy.core.RosTimeoutError, OSError) as exc:
             if self._ros is not None:
                 stop_reconnecting(self._ros)
