@@ -14,12 +14,12 @@ from exocal.cli.commands.capture_detect import detect_capture
 from exocal.cli.commands.overlay import write_overlay
 from exocal.cli.commands.verify_run import verify_frames
 from exocal.cli.ui import console, progress, warn
-from exocal.errors import ExocalError
+from exocal.errors import ExocalError, SolveError
 from exocal.files.capture_folder import Capture, load_capture, read_image
 from exocal.geometry import kinematics
 from exocal.handeye import result as calibration
 from exocal.handeye.frames import fit_frames, holdout_indices
-from exocal.handeye.pipeline import SolveOptions, SolveOutcome, solve_chain
+from exocal.handeye.pipeline import MIN_POSES, SolveOptions, SolveOutcome, solve_chain
 from exocal.report import pictures as report
 from exocal.schema import CalibrationResult
 from exocal.schema.json_io import save_model
@@ -70,6 +70,11 @@ def run_solve(
     cap = load_capture(capture_dir)
     cam = cap.manifest.camera
     n = len(cap.image_paths)
+    if n < MIN_POSES:
+        raise SolveError(
+            f"{cap.manifest_path}: the capture has {n} frame{'s' if n != 1 else ''}; the hand-eye fit needs "
+            f"at least {MIN_POSES} robot poses with the board in view"
+        )
     held = holdout_indices(n, holdout)
     options = dataclasses.replace(
         options,
