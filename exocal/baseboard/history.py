@@ -44,15 +44,14 @@ def estimate_frame(
     min_markers: int = 2,
     gray: np.ndarray | None = None,
 ) -> FrameEstimate | None:
-    """Single-frame PnP of an observation; None when fewer than ``min_markers`` markers were seen.
+    """Single-frame PnP of an observation; None when fewer than ``min_markers`` markers' worth of corners
+    (4 each; a ChArUco board's chessboard corners count one each) were seen.
 
     With the frame's (H, W) ``gray`` image a patch around the board is kept for mean-image pooling.
     """
-    if len(obs.ids) < min_markers:
+    if obs.n_corners < 4 * min_markers:
         return None
-    keys = (np.repeat(np.asarray(obs.ids, dtype=np.int64) * 4, 4) + np.tile(np.arange(4), len(obs.ids))).astype(
-        np.int64
-    )
+    keys = obs.point_keys
     try:
         res = solve_pnp(obs.object_points_m, obs.image_points_px, K, dist, covariance=False)
     except SolveError:

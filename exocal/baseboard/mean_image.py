@@ -26,6 +26,7 @@ import numpy as np
 from exocal import boards
 from exocal.geometry.se3 import Array
 from exocal.schema import BoardSpec
+from exocal.vision import charuco, saddle
 from exocal.vision import corners as edge_corners
 
 #: Margin [px] kept around a board's corners in each frame's patch (profiles reach ~3 px out).
@@ -51,8 +52,8 @@ class Patch:
 
     @property
     def gap_fraction(self) -> float:
-        """Marker separation / marker length."""
-        return self.board.marker_separation_m / self.board.marker_length_m
+        """Marker separation (ChArUco: white margin in the square) / marker length."""
+        return boards.gap_m(self.board) / self.board.marker_length_m
 
 
 def crop_patch(gray: np.ndarray, image_points_px: Array, board: BoardSpec, margin_px: int = PATCH_MARGIN_PX) -> Patch:
@@ -98,7 +99,8 @@ def mean_image_corners(
     ref = int(np.argmax([len(k) for k in corner_keys]))
     ref_keys = np.asarray(corner_keys[ref])
     ref_pts = np.asarray(image_points_px[ref], dtype=np.float64).reshape(-1, 2)
-    if len(ref_keys) % 4 or len(ref_keys) == 0:
+    charuco = patches[ref].board.kind == "charuco"
+    if (len(ref_keys) % 4 and not charuco) or len(ref_keys) == 0:
         return None
     use = [
         i
@@ -125,11 +127,29 @@ def mean_image_corners(
         ox, oy = patches[i].origin_px
         acc += patches[i].gray[y0 - oy : y1 - oy, x0 - ox : x1 - ox]
     mean = (acc / len(use)).astype(np.float32)
-    start = ref_pts.reshape(-1, 4, 2) - np.array([x0, y0], dtype=np.float64)
     p = patches[ref]
-    refit, ok = edge_corners.refine_corners(mean, start, p.cells, p.gap_fraction)
-    if not ok.any():
+    if charuco:
+        refit, keep = _saddle_refit(mean, ref_pts - np.array([x0, y0], dtype=np.float64), p.board)
+    else:
+        start = ref_pts.reshape(-1, 4, 2) - np.array([x0, y0], dtype=np.float64)
+        quads, ok = edge_corners.refine_corners(mean, start, p.cells, p.gap_fraction)
+        refit, keep = quads.reshape(-1, 2), np.repeat(ok, 4)
+    if not keep.any():
         return None
-    keep = np.repeat(ok, 4)
-    pts = refit.reshape(-1, 2)[keep] + np.array([x0, y0], dtype=np.float64)
+    pts = refit[keep] + np.array([x0, y0], dtype=np.float64)
     return MeanImageCorners(ref_keys[keep], pts, len(use), [labels[i] for i in use], mean, (x0, y0))
+
+
+def _saddle_refit(mean: np.ndarray, start_px: Array, board: BoardSpec) -> tuple[Array, np.ndarray]:
+    """ChArUco chessboard corners (N, 2) [px] re-fitted on the mean image (saddle points), and which were.
+
+    The window is the one :mod:`exocal.vision.charuco` uses, from the corners' own spacing (one square)."""
+    pts = np.asarray(start_px, dtype=np.float64).reshape(-1, 2)
+    if len(pts) < 2:
+        return pts, np.zeros(len(pts), dtype=bool)
+    gaps = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=2)
+    np.fill_diagonal(gaps, np.inf)
+    square_px = float(np.median(gaps.min(axis=1)))
+    margin_px = square_px * boards.gap_m(board) / float(board.square_length_m or 1.0)
+    half = float(np.clip(charuco.WINDOW_FRACTION * margin_px, charuco.MIN_WINDOW_PX, charuco.MAX_WINDOW_PX))
+    return saddle.refine_saddles(mean, pts, half)

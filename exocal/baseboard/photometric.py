@@ -175,7 +175,7 @@ class _Problem:
     def __init__(self, img: Array, origin_px: tuple[int, int], T0: Array, K: Array, d: Array, spec: BoardSpec):
         self.model = BoardRenderer(spec, origin_px, (img.shape[0], img.shape[1]), K, d)
         w_m, h_m = boards.extent_m(spec)
-        margin = MARGIN_SEPARATIONS * spec.marker_separation_m
+        margin = MARGIN_SEPARATIONS * boards.gap_m(spec)
         bx, by = self.model.board_xy(T0, self.model.cx, self.model.cy)
         mask = (np.abs(bx) < w_m / 2 + margin) & (np.abs(by) < h_m / 2 + margin)
         b = 4  # keep off the patch border (blur kernels)

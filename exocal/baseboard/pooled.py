@@ -91,7 +91,7 @@ def _photometric(mi: MeanImageCorners, board: BoardSpec, res: PnPResult, K: Arra
     fit = fit_board_pose(mi.mean_gray, mi.origin_px, res.T_board_in_cam, K, d, board)
     if not fit.converged or not np.all(np.isfinite(fit.T_board_in_cam)):
         return None
-    obj = np.asarray(boards.geometry(board).all_corners)
+    obj = np.asarray(boards.geometry(board).points)
     shift = project(obj, fit.T_board_in_cam, K, d) - project(obj, res.T_board_in_cam, K, d)
     if np.max(np.linalg.norm(shift, axis=1)) > MAX_PHOTOMETRIC_SHIFT_PX:
         return None

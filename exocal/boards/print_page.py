@@ -1,7 +1,7 @@
 """Printable board pages: page layout, a 100 mm check ruler, PDF/PNG bytes at an exact scale.
 
 The page is a 1-bit image at ``dpi`` pixels per inch, so 1 px = 25.4 / dpi mm.
-The marker area comes from :func:`exocal.boards.board_image` (no margin) at
+The marker area (a ChArUco board's chessboard area) comes from :func:`exocal.boards.board_image` (no margin) at
 exactly ``dpi / 0.0254`` px/m; OpenCV rounds each marker's corners to whole
 pixels, so every printed edge is within 0.5 px of ``marker_length_m``
 (0.021 mm at 600 dpi). The PDF declares the same resolution (its MediaBox is
@@ -51,7 +51,8 @@ class PrintedBoard:
     board_size_px: tuple[int, int]  # (width, height) [px] of the marker area
     ruler_origin_px: tuple[int, int]  # (x, y) [px]: centre column of the 0 mm tick, baseline row
     marker_edges_px: Array  # (N, 2) [px] measured (width, height) of each printed marker, spec id order
-    max_edge_error_mm: float  # worst |printed edge - marker_length_m| [mm] over all markers
+    max_edge_error_mm: float  # worst |printed edge - spec edge| [mm] over all markers (and ChArUco squares)
+    square_edges_px: Array | None = None  # ChArUco: (S, 2) [px] (width, height) of each black square
 
     @property
     def px_per_m(self) -> float:
@@ -102,18 +103,72 @@ def _fits(spec: BoardSpec, page: str) -> bool:
     return width_m * 1000.0 <= avail_w and height_m * 1000.0 <= avail_h
 
 
+def _to_image_px(xy_m: Array, spec: BoardSpec, px_per_m: float) -> Array:
+    """(N, 2) board-frame (x, y) [m] -> (N, 2) pixel-edge coordinates of a margin-free board image."""
+    w_m, h_m = boards.extent_m(spec)
+    return np.column_stack([(xy_m[:, 0] + w_m / 2.0) * px_per_m, (h_m / 2.0 - xy_m[:, 1]) * px_per_m])
+
+
+def _charuco_marker_edges_px(board_img: np.ndarray, spec: BoardSpec, px_per_m: float) -> Array:
+    geo = boards.geometry(spec)
+    pad = (float(spec.square_length_m or 0.0) - spec.marker_length_m) / 4.0 * px_per_m  # half the white margin
+    h, w = board_img.shape
+    out = np.zeros((len(spec.ids), 2))
+    for k, marker_id in enumerate(spec.ids):
+        box = _to_image_px(geo.corners_by_id[marker_id][:, :2], spec, px_per_m)
+        x0, y0 = np.maximum(np.floor(box.min(axis=0) - pad).astype(int), 0)
+        x1, y1 = np.ceil(box.max(axis=0) + pad).astype(int)
+        dark = board_img[y0 : min(y1, h), x0 : min(x1, w)] < 128
+        cols, rows = np.flatnonzero(dark.any(axis=0)), np.flatnonzero(dark.any(axis=1))
+        if len(cols) == 0 or len(rows) == 0:
+            raise BoardError(f"board {_label(spec)}: marker {marker_id} did not render")
+        out[k] = (cols[-1] - cols[0] + 1, rows[-1] - rows[0] + 1)
+    return out
+
+
+def _run_px(line: np.ndarray, at: int) -> int:
+    """Length [px] of the run of dark pixels of a 1D line through index ``at``."""
+    dark = line < 128
+    if not dark[at]:
+        return 0
+    lo = at - int(np.argmin(dark[at::-1])) if not dark[: at + 1].all() else -1
+    hi = at + int(np.argmin(dark[at:])) if not dark[at:].all() else len(line)
+    return hi - lo - 1 if lo >= 0 or hi < len(line) else len(line)
+
+
+def measure_square_edges_px(board_img: np.ndarray, spec: BoardSpec, px_per_m: float) -> Array:
+    """(S, 2) [px] (width, height) of each black chessboard square of a margin-free ChArUco image: the dark
+    run through the square's centre row and column (its neighbours across edges are white)."""
+    sx, sy, length = int(spec.squares_x or 0), int(spec.squares_y or 0), float(spec.square_length_m or 0.0)
+    marker_squares = {
+        tuple(np.floor((_to_image_px(c[:, :2], spec, px_per_m).mean(axis=0)) / (length * px_per_m)).astype(int))
+        for c in boards.geometry(spec).corners_by_id.values()
+    }
+    out = []
+    for row in range(sy):
+        for col in range(sx):
+            if (col, row) in marker_squares:
+                continue
+            cx, cy = int((col + 0.5) * length * px_per_m), int((row + 0.5) * length * px_per_m)
+            out.append((_run_px(board_img[cy, :], cx), _run_px(board_img[:, cx], cy)))
+    return np.asarray(out, dtype=np.float64).reshape(-1, 2)
+
+
 def measure_marker_edges_px(board_img: np.ndarray, spec: BoardSpec, px_per_m: float) -> Array:
     """(N, 2) [px] (width, height) of the black bounding box of each marker of a margin-free board image.
 
     Each marker has a black border, so its bounding box is the printed marker square.
     """
-    step_px = (spec.marker_length_m + spec.marker_separation_m) * px_per_m
-    half_gap = spec.marker_separation_m * px_per_m / 2.0
+    if spec.kind == "charuco":
+        return _charuco_marker_edges_px(board_img, spec, px_per_m)
+    separation_m, markers_x = float(spec.marker_separation_m or 0.0), int(spec.markers_x or 1)
+    step_px = (spec.marker_length_m + separation_m) * px_per_m
+    half_gap = separation_m * px_per_m / 2.0
     length_px = spec.marker_length_m * px_per_m
     h, w = board_img.shape
     out = np.zeros((len(spec.ids), 2))
     for k in range(len(spec.ids)):
-        row, col = divmod(k, spec.markers_x)
+        row, col = divmod(k, markers_x)
         x0 = max(0, int(np.floor(col * step_px - half_gap)))
         y0 = max(0, int(np.floor(row * step_px - half_gap)))
         x1 = min(w, int(np.ceil(col * step_px + length_px + half_gap)))
@@ -143,11 +198,23 @@ def header_lines(spec: BoardSpec, page: str, dpi: int) -> list[str]:
     """The text printed above the board."""
     edge_mm = spec.marker_length_m * 1000.0
     w_m, h_m = boards.extent_m(spec)
+    if spec.kind == "charuco":
+        square_mm = float(spec.square_length_m or 0.0) * 1000.0
+        legacy = "   legacy (pre-4.6) pattern" if spec.legacy_pattern else ""
+        return [
+            f"exocal ChArUco board: {spec.name or '(custom board)'}",
+            f"{spec.dictionary}   {spec.squares_x} x {spec.squares_y} squares   "
+            f"marker ids {_ids_text(spec.ids)} (OpenCV CharucoBoard order){legacy}",
+            f"square {square_mm:.2f} mm   marker edge {edge_mm:.2f} mm   "
+            f"chessboard {w_m * 1000:.1f} x {h_m * 1000:.1f} mm   {page} page, {dpi} dpi",
+            "print at 100 % / actual size (no 'fit to page', no scaling),",
+            f"measure a black square with calipers: must be {square_mm:.2f} mm +/- {TOLERANCE_MM:g} mm",
+        ]
     return [
         f"exocal board: {spec.name or '(custom board)'}",
         f"{spec.dictionary}   {spec.markers_x} x {spec.markers_y} markers   "
         f"ids {_ids_text(spec.ids)} (row-major, top-left first)",
-        f"marker edge {edge_mm:.2f} mm   separation {spec.marker_separation_m * 1000:.2f} mm   "
+        f"marker edge {edge_mm:.2f} mm   separation {boards.gap_m(spec) * 1000:.2f} mm   "
         f"marker area {w_m * 1000:.1f} x {h_m * 1000:.1f} mm   {page} page, {dpi} dpi",
         "print at 100 % / actual size (no 'fit to page', no scaling),",
         f"measure with calipers: must be {edge_mm:.2f} mm +/- {TOLERANCE_MM:g} mm",
@@ -188,6 +255,11 @@ def render_page(spec: BoardSpec, page: str = "a4", dpi: int = 600) -> PrintedBoa
     board = boards.board_image(spec, px_per_m)  # (h, w) uint8, 0 = black
     edges = measure_marker_edges_px(board, spec, px_per_m)
     max_err_mm = float(np.max(np.abs(edges / px_per_m - spec.marker_length_m)) * 1000.0)
+    squares = None
+    if spec.kind == "charuco":
+        squares = measure_square_edges_px(board, spec, px_per_m)
+        square_err = np.abs(squares / px_per_m - float(spec.square_length_m or 0.0)) * 1000.0
+        max_err_mm = max(max_err_mm, float(np.max(square_err)))
 
     canvas = Image.new("L", (page_w, page_h), 255)
     draw = ImageDraw.Draw(canvas)
@@ -218,6 +290,7 @@ def render_page(spec: BoardSpec, page: str = "a4", dpi: int = 600) -> PrintedBoa
         ruler_origin_px=(ruler_x, ruler_y),
         marker_edges_px=edges,
         max_edge_error_mm=max_err_mm,
+        square_edges_px=squares,
     )
 
 

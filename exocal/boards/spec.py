@@ -1,9 +1,13 @@
 """Board presets, object points in the exocal board frame, and id-collision checks.
 
-Board frame (SPEC section 2): origin at the centre of the marker area, x along
-the printed rows to the right, y up the printed image, z out of the printed
-face. Marker corners are listed in ArUco order: top-left, top-right,
-bottom-right, bottom-left as printed.
+Board frame (SPEC section 2): origin at the centre of the marker area (of a
+ChArUco board: of its chessboard area), x along the printed rows to the right,
+y up the printed image, z out of the printed face. Marker corners are listed in
+ArUco order: top-left, top-right, bottom-right, bottom-left as printed.
+
+The observations of a grid board are its marker corners (4 per marker id); those
+of a ChArUco board are its inner chessboard corners (1 per corner id, see
+:mod:`exocal.boards.charuco`).
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ import cv2
 import numpy as np
 from pydantic import ValidationError
 
+from exocal.boards import charuco
 from exocal.errors import BoardError
 from exocal.geometry.se3 import Array
 from exocal.schema import BoardSpec
@@ -68,12 +73,44 @@ def get_dictionary(name: str) -> cv2.aruco.Dictionary:
     return cv2.aruco.getPredefinedDictionary(code)
 
 
+def _grid(spec: BoardSpec) -> tuple[int, int, float]:
+    """(markers_x, markers_y, marker_separation_m) of a grid spec."""
+    if spec.kind != "grid" or spec.markers_x is None or spec.markers_y is None or spec.marker_separation_m is None:
+        raise BoardError(f"board '{spec.name or 'board'}' is a {spec.kind} board, not a grid board")
+    return spec.markers_x, spec.markers_y, spec.marker_separation_m
+
+
+def n_markers(spec: BoardSpec) -> int:
+    if spec.kind == "charuco":
+        return charuco.n_markers(spec)
+    mx, my, _ = _grid(spec)
+    return mx * my
+
+
+def gap_m(spec: BoardSpec) -> float:
+    """White gap [m] from a marker's edge to the next dark print: a grid board's separation, a ChArUco
+    marker's margin inside its square."""
+    if spec.kind == "charuco":
+        _, _, length = charuco.squares(spec)
+        return (length - spec.marker_length_m) / 2.0
+    return _grid(spec)[2]
+
+
+def points_per_id(spec: BoardSpec) -> int:
+    """Observed points per observation id: 4 marker corners (grid) or 1 chessboard corner (ChArUco)."""
+    return 1 if spec.kind == "charuco" else 4
+
+
 def check_board(spec: BoardSpec) -> None:
     """Raise :class:`BoardError` for inconsistent ids or a dictionary too small for them."""
     label = spec.name or "board"
-    n = spec.markers_x * spec.markers_y
+    n = n_markers(spec)
     if len(spec.ids) != n:
-        raise BoardError(f"{label}: {spec.markers_x}x{spec.markers_y} grid needs {n} ids, got {len(spec.ids)}")
+        if spec.kind == "charuco":
+            layout = f"{spec.squares_x}x{spec.squares_y} ChArUco board has {n} markers and needs {n} ids"
+        else:
+            layout = f"{spec.markers_x}x{spec.markers_y} grid needs {n} ids"
+        raise BoardError(f"{label}: {layout}, got {len(spec.ids)}")
     if len(set(spec.ids)) != n:
         raise BoardError(f"{label}: ids must be distinct, got duplicates in {spec.ids}")
     size = get_dictionary(spec.dictionary).bytesList.shape[0]
@@ -98,39 +135,64 @@ def check_disjoint(boards: dict[str, BoardSpec]) -> None:
 
 
 def extent_m(spec: BoardSpec) -> tuple[float, float]:
-    """(width, height) [m] of the marker area."""
-    step = spec.marker_length_m + spec.marker_separation_m
-    return (
-        spec.markers_x * step - spec.marker_separation_m,
-        spec.markers_y * step - spec.marker_separation_m,
-    )
+    """(width, height) [m] of the marker area (of a ChArUco board: of the chessboard area)."""
+    if spec.kind == "charuco":
+        return charuco.extent_m(spec)
+    mx, my, sep = _grid(spec)
+    step = spec.marker_length_m + sep
+    return mx * step - sep, my * step - sep
 
 
 @dataclass(frozen=True)
 class BoardGeometry:
-    """Marker corners of one board in the exocal board frame."""
+    """Marker corners and observation points of one board in the exocal board frame."""
 
     spec: BoardSpec
-    corners_by_id: dict[int, Array]  # id -> (4, 3) [m]
+    corners_by_id: dict[int, Array]  # marker id -> (4, 3) [m]
+    chessboard_corners: Array | None = None  # ChArUco: (C, 3) [m] by chessboard corner id
 
     @property
     def all_corners(self) -> Array:
-        """(4 * n_markers, 3) [m], markers in id order of the spec."""
+        """(4 * n_markers, 3) [m] marker corners, markers in id order of the spec."""
         return np.concatenate([self.corners_by_id[i] for i in self.spec.ids])
 
+    @property
+    def points(self) -> Array:
+        """(N, 3) [m] every observation point: marker corners (grid) or chessboard corners (ChArUco)."""
+        return self.all_corners if self.chessboard_corners is None else self.chessboard_corners
+
+    @property
+    def point_ids(self) -> np.ndarray:
+        """(N / points_per_id,) int observation ids of :attr:`points`: marker ids or chessboard corner ids."""
+        if self.chessboard_corners is None:
+            return np.asarray(self.spec.ids, dtype=np.int64)
+        return np.arange(len(self.chessboard_corners), dtype=np.int64)
+
+    def marker_points(self, marker_ids: np.ndarray) -> Array:
+        """(4 * len(ids), 3) [m] corners of markers (each must be on this board)."""
+        return np.concatenate([self.corners_by_id[int(i)] for i in marker_ids]).reshape(-1, 3)
+
     def object_points(self, ids: np.ndarray) -> Array:
-        """(4 * len(ids), 3) [m] for detected marker ids (each must be on this board)."""
-        return np.concatenate([self.corners_by_id[int(i)] for i in ids]).reshape(-1, 3)
+        """Board-frame points [m] of observation ids: (4 * len(ids), 3) marker corners of a grid board,
+        (len(ids), 3) chessboard corners of a ChArUco board."""
+        if self.chessboard_corners is None:
+            return self.marker_points(ids)
+        return self.chessboard_corners[np.asarray(ids, dtype=np.int64).reshape(-1)].reshape(-1, 3)
 
 
 def geometry(spec: BoardSpec, scale: float = 1.0) -> BoardGeometry:
     """Board corners, optionally scaled (a board printed at ``scale`` x spec size)."""
+    if spec.kind == "charuco":
+        cv = cv_charuco_board(spec)
+        markers = {i: c * scale for i, c in charuco.marker_corners(spec, cv).items()}
+        return BoardGeometry(spec, markers, charuco.chessboard_corners(spec) * scale)
+    mx, _, sep = _grid(spec)
     width, height = extent_m(spec)
     length = spec.marker_length_m
-    step = length + spec.marker_separation_m
+    step = length + sep
     corners: dict[int, Array] = {}
     for k, marker_id in enumerate(spec.ids):
-        row, col = divmod(k, spec.markers_x)
+        row, col = divmod(k, mx)
         x0 = -width / 2.0 + col * step
         y0 = height / 2.0 - row * step
         c = np.array([[x0, y0, 0.0], [x0 + length, y0, 0.0], [x0 + length, y0 - length, 0.0], [x0, y0 - length, 0.0]])
@@ -140,20 +202,35 @@ def geometry(spec: BoardSpec, scale: float = 1.0) -> BoardGeometry:
 
 def cv_grid_board(spec: BoardSpec) -> cv2.aruco.GridBoard:
     """OpenCV GridBoard (for drawing and printing; its object frame is OpenCV's)."""
+    mx, my, sep = _grid(spec)
     return cv2.aruco.GridBoard(
-        (spec.markers_x, spec.markers_y),
+        (mx, my),
         spec.marker_length_m,
-        spec.marker_separation_m,
+        sep,
         get_dictionary(spec.dictionary),
         np.asarray(spec.ids, dtype=np.int32),
     )
 
 
+def cv_charuco_board(spec: BoardSpec) -> cv2.aruco.CharucoBoard:
+    """OpenCV CharucoBoard of a ChArUco spec (its object frame is OpenCV's, see :mod:`exocal.boards.charuco`)."""
+    return charuco.cv_board(spec, get_dictionary(spec.dictionary))
+
+
+def cv_board(spec: BoardSpec) -> cv2.aruco.Board:
+    """OpenCV's board of either kind: a GridBoard or a CharucoBoard (its object frame is OpenCV's)."""
+    if spec.kind == "charuco":
+        return cv_charuco_board(spec)
+    return cv_grid_board(spec)
+
+
 def board_image(spec: BoardSpec, px_per_m: float) -> np.ndarray:
-    """Grayscale image (uint8) of the marker area, no margin, at ``px_per_m``.
+    """Grayscale image (uint8) of the marker (ChArUco: chessboard) area, no margin, at ``px_per_m``.
 
     The image's top-left pixel is the board's (-x, +y) corner.
     """
+    if spec.kind == "charuco":
+        return charuco.image(spec, cv_charuco_board(spec), px_per_m)
     width, height = extent_m(spec)
     size = (round(width * px_per_m), round(height * px_per_m))
     return cv_grid_board(spec).generateImage(size, marginSize=0, borderBits=1)

@@ -133,7 +133,7 @@ class CaptureSession:
         if frame_bgr.shape[:2] != (h, w):
             raise ExocalError(f"frame {index}: camera gave {frame_bgr.shape[1]}x{frame_bgr.shape[0]}, expected {w}x{h}")
         obs, det = detect.detect_board(frame_bgr, self.board)
-        n_markers = len(obs.ids)
+        n_markers = obs.n_markers
         miss = None if n_markers else detect.describe_miss(det, self.board)
         image = f"{FRAMES_DIR}/{index:03d}.png"
 

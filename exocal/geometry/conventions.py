@@ -7,7 +7,9 @@
 * MuJoCo pinhole: ``principal_pixel = [(W-1)/2 - cx, (H-1)/2 - cy]``.
 * OpenCV's GridBoard object frame (origin at the top-left corner of the first
   marker, x right, y down, z into the print) vs the exocal board frame
-  (origin at the centre of the marker area, y up, z out of the print).
+  (origin at the centre of the marker area, y up, z out of the print). OpenCV's
+  CharucoBoard object frame is the same with the chessboard's top-left corner as
+  origin (and the chessboard area's centre as exocal's origin).
 
 Pure numpy: this module never imports mujoco.
 """
@@ -63,8 +65,8 @@ def mj_principal_pixel(K: ArrayLike, image_size: tuple[int, int]) -> tuple[float
 
 
 def T_cvboard_in_board(width_m: float, height_m: float) -> Array:
-    """Pose of OpenCV's GridBoard object frame in the exocal board frame.
+    """Pose of OpenCV's GridBoard (or CharucoBoard) object frame in the exocal board frame.
 
-    ``width_m``/``height_m`` are the extents of the marker area [m].
+    ``width_m``/``height_m`` are the extents of the marker area (ChArUco: chessboard area) [m].
     """
     return se3.make_T(np.diag([1.0, -1.0, -1.0]), [-width_m / 2.0, height_m / 2.0, 0.0])

@@ -68,7 +68,7 @@ def plan(
     margin_px: float = 5.0,
 ) -> PosePlan:
     """Predicted uncertainty of a calibration from these robot poses (A, C as in :mod:`exocal.handeye`)."""
-    X = boards.geometry(board).all_corners
+    X = boards.geometry(board).points
     intr = intrinsics_vector(K, np.zeros(5))
     visible, hidden, Bs = [], {}, []
     w, h = image_size

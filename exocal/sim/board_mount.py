@@ -35,10 +35,10 @@ PLATE_THICKNESS_M = 0.006
 
 def marker_px_for(spec: BoardSpec, min_width_px: int = MIN_TEXTURE_PX) -> int:
     """Marker edge [px] in the texture: a multiple of the marker's bit count (and of 10 so a marker/10
-    separation is whole pixels) giving at least ``min_width_px`` across the marker area."""
+    separation is whole pixels) giving at least ``min_width_px`` across the marker (ChArUco: chessboard) area."""
     bits = boards.get_dictionary(spec.dictionary).markerSize + 2
     step = int(np.lcm(bits, 10))
-    width_in_markers = spec.markers_x + (spec.markers_x - 1) * spec.marker_separation_m / spec.marker_length_m
+    width_in_markers = boards.extent_m(spec)[0] / spec.marker_length_m
     k = int(np.ceil(min_width_px / (width_in_markers * step)))
     return k * step
 

@@ -185,7 +185,7 @@ def _detects_whole_board(scene: object) -> Callable[[Array], bool]:
     def accept(q: Array) -> bool:
         img = scene.render(q)  # type: ignore[attr-defined]
         obs, _ = detect.detect_board(img, scene.board)  # type: ignore[attr-defined]
-        return len(obs.ids) == len(scene.board.ids)  # type: ignore[attr-defined]
+        return obs.n_markers == len(scene.board.ids)  # type: ignore[attr-defined]
 
     return accept
 

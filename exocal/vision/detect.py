@@ -1,57 +1,37 @@
-"""ArUco detection with subpixel corners, board matching, and splitting by marker id."""
+"""ArUco detection with subpixel corners, board matching, and splitting by marker id.
+
+The one entry for every caller (solve, verify, the pool trackers, capture, render checks): a grid
+board's observations are its marker corners, a ChArUco board's are its chessboard corners
+(:mod:`exocal.vision.charuco`), both as a :class:`BoardObservation` in the board frame.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
 
 from exocal import boards
 from exocal.errors import ExocalError
-from exocal.geometry.se3 import Array
 from exocal.schema import BoardSpec
+from exocal.vision import charuco
 from exocal.vision import corners as edge_corners
+from exocal.vision.observation import BoardObservation, Detection, median_marker_px
+from exocal.vision.recovered import check_recovered
 
-
-@dataclass(frozen=True)
-class Detection:
-    """All markers of one dictionary found in one image."""
-
-    dictionary: str
-    ids: np.ndarray  # (M,) int
-    corners_px: Array  # (M, 4, 2) [px], ArUco order TL, TR, BR, BL
-    n_rejected: int  # candidate quads that did not decode
-    image_size: tuple[int, int]  # (width, height) [px]
-
-    @property
-    def median_marker_px(self) -> float | None:
-        return median_marker_px(self.corners_px)
-
-
-@dataclass(frozen=True)
-class BoardObservation:
-    """The part of a detection that belongs to one board."""
-
-    board: BoardSpec
-    ids: np.ndarray  # (M,) int
-    object_points_m: Array  # (4M, 3) [m] in the board frame (unscaled spec)
-    image_points_px: Array  # (4M, 2) [px]
-    marker_px: float | None = field(default=None)
-
-    @property
-    def n_corners(self) -> int:
-        return len(self.image_points_px)
-
-
-def median_marker_px(corners_px: Array) -> float | None:
-    """Median marker edge length [px] over (M, 4, 2) corners, or None when empty."""
-    c = np.asarray(corners_px, dtype=np.float64).reshape(-1, 4, 2)
-    if len(c) == 0:
-        return None
-    edges = np.linalg.norm(c - np.roll(c, -1, axis=1), axis=2)
-    return float(np.median(edges))
+__all__ = [
+    "CORNER_REFINE",
+    "BoardObservation",
+    "Detection",
+    "describe_miss",
+    "detect_board",
+    "detect_boards",
+    "detect_markers",
+    "median_marker_px",
+    "observe",
+    "to_gray",
+]
 
 
 def _parameters() -> cv2.aruco.DetectorParameters:
@@ -75,6 +55,12 @@ def to_gray(image: np.ndarray) -> np.ndarray:
 CORNER_REFINE = ("edge", "subpix")
 
 
+def _gap_fraction(spec: BoardSpec) -> float:
+    """White distance from a marker's edge to the next dark print, in marker lengths (the edge fit's
+    profiles stay inside it): a grid board's separation, a ChArUco marker's margin in its square."""
+    return boards.gap_m(spec) / spec.marker_length_m
+
+
 def detect_markers(
     image: np.ndarray, dictionary: str, refine_boards: list[BoardSpec] | None = None, corner_refine: str = "edge"
 ) -> Detection:
@@ -82,6 +68,8 @@ def detect_markers(
 
     Corners are refined by ``cornerSubPix`` and then, with ``corner_refine="edge"``,
     by straight-edge fits (markers whose edges are unclear keep the subpixel corners).
+    Markers ``refineDetectedMarkers`` recovers are kept only where the board's geometry predicts them
+    (:func:`exocal.vision.recovered.check_recovered`); the counts are in the result.
     """
     if corner_refine not in CORNER_REFINE:
         raise ExocalError(f"unknown corner refinement '{corner_refine}': expected one of {', '.join(CORNER_REFINE)}")
@@ -89,12 +77,15 @@ def detect_markers(
     dictionary_cv = boards.get_dictionary(dictionary)
     detector = cv2.aruco.ArucoDetector(dictionary_cv, _parameters(), cv2.aruco.RefineParameters())
     corners, ids, rejected = detector.detectMarkers(gray)
+    n_added = n_refused = 0
     for spec in refine_boards or []:
         if ids is None or len(ids) == 0:
             break
-        corners, ids, rejected, _ = detector.refineDetectedMarkers(
-            gray, boards.cv_grid_board(spec), corners, ids, rejected
-        )
+        before = np.asarray(ids).copy()
+        corners, ids, rejected, _ = detector.refineDetectedMarkers(gray, boards.cv_board(spec), corners, ids, rejected)
+        if len(ids) > len(before):
+            corners, ids, added, refused = check_recovered(spec, gray, corners, ids, before)
+            n_added, n_refused = n_added + added, n_refused + refused
     if ids is None or len(ids) == 0:
         ids_arr = np.zeros(0, dtype=np.int64)
         corners_arr = np.zeros((0, 4, 2))
@@ -106,50 +97,77 @@ def detect_markers(
         keep = np.sort(first)
         ids_arr, corners_arr = ids_arr[keep], corners_arr[keep]
         if corner_refine == "edge":
-            gaps = [b.marker_separation_m / b.marker_length_m for b in refine_boards or []]
-            corners_arr, _ = edge_corners.refine_corners(
-                gray, corners_arr, dictionary_cv.markerSize + 2, min(gaps) if gaps else None
-            )
+            gaps = [_gap_fraction(b) for b in refine_boards or []]
+            corners_arr = _edge_refine(gray, corners_arr, dictionary_cv.markerSize + 2, min(gaps) if gaps else None)
     h, w = gray.shape[:2]
-    return Detection(dictionary, ids_arr, corners_arr, len(rejected), (w, h))
+    return Detection(dictionary, ids_arr, corners_arr, len(rejected), (w, h), n_added, n_refused)
 
 
-def observe(detection: Detection, spec: BoardSpec) -> BoardObservation:
-    """Keep the markers of ``spec`` (by id) with their board-frame corners."""
+def _edge_refine(gray: np.ndarray, corners_px: np.ndarray, cells: int, gap: float | None) -> np.ndarray:
+    refined, _ = edge_corners.refine_corners(gray, corners_px, cells, gap)
+    return refined
+
+
+def observe(
+    detection: Detection, spec: BoardSpec, image: np.ndarray | None = None, charuco_refine: str = "saddle"
+) -> BoardObservation:
+    """Keep the markers of ``spec`` (by id) with their board-frame corners.
+
+    A ChArUco board needs the ``image`` (its chessboard corners are located in it) and keeps its
+    chessboard corners instead (``charuco_refine``: see :data:`exocal.vision.charuco.CHARUCO_REFINE`).
+    """
+    if spec.kind == "charuco":
+        if image is None:
+            raise ExocalError(f"board '{spec.name or 'board'}' is a ChArUco board: its corners need the image")
+        obs = charuco.observe_charuco(to_gray(image), detection, spec, charuco_refine)
+        return _with_recovered(obs, detection)
     geo = boards.geometry(spec)
     mask = np.isin(detection.ids, np.asarray(spec.ids)) if spec.dictionary == detection.dictionary else None
     if mask is None or not mask.any():
         return BoardObservation(spec, np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros((0, 2)))
     ids = detection.ids[mask]
     corners = detection.corners_px[mask]
-    return BoardObservation(
+    obs = BoardObservation(
         board=spec,
         ids=ids,
         object_points_m=geo.object_points(ids),
         image_points_px=corners.reshape(-1, 2),
         marker_px=median_marker_px(corners),
     )
+    return _with_recovered(obs, detection)
+
+
+def _with_recovered(obs: BoardObservation, detection: Detection) -> BoardObservation:
+    if detection.n_recovered == 0 or obs.n_markers == 0:
+        return obs
+    import dataclasses
+
+    return dataclasses.replace(obs, n_markers_added=detection.n_recovered)
 
 
 def detect_boards(
-    image: np.ndarray, specs: Mapping[str, BoardSpec], corner_refine: str = "edge"
+    image: np.ndarray, specs: Mapping[str, BoardSpec], corner_refine: str = "edge", charuco_refine: str = "saddle"
 ) -> dict[str, BoardObservation]:
     """One detection pass per dictionary, split between ``specs`` by marker id.
 
     Raises :class:`~exocal.errors.BoardError` when two boards share ids.
     """
     boards.check_disjoint(dict(specs))
+    gray = to_gray(image)
     by_dict: dict[str, list[BoardSpec]] = {}
     for spec in specs.values():
         by_dict.setdefault(spec.dictionary, []).append(spec)
-    detections = {d: detect_markers(image, d, refine_boards=s, corner_refine=corner_refine) for d, s in by_dict.items()}
-    return {name: observe(detections[spec.dictionary], spec) for name, spec in specs.items()}
+    detections = {d: detect_markers(gray, d, refine_boards=s, corner_refine=corner_refine) for d, s in by_dict.items()}
+    return {name: observe(detections[spec.dictionary], spec, gray, charuco_refine) for name, spec in specs.items()}
 
 
-def detect_board(image: np.ndarray, spec: BoardSpec, corner_refine: str = "edge") -> tuple[BoardObservation, Detection]:
+def detect_board(
+    image: np.ndarray, spec: BoardSpec, corner_refine: str = "edge", charuco_refine: str = "saddle"
+) -> tuple[BoardObservation, Detection]:
     """Detect one board; also returns the raw detection (for diagnostics)."""
-    det = detect_markers(image, spec.dictionary, refine_boards=[spec], corner_refine=corner_refine)
-    return observe(det, spec), det
+    gray = to_gray(image)
+    det = detect_markers(gray, spec.dictionary, refine_boards=[spec], corner_refine=corner_refine)
+    return observe(det, spec, gray, charuco_refine), det
 
 
 def describe_miss(detection: Detection, spec: BoardSpec) -> str:

@@ -27,7 +27,15 @@ RULER_TOL_PX = 1.0  # each ruler tick centre vs k mm at the page DPI
 
 @pytest.fixture(scope="module")
 def printed_pages() -> dict[str, printing.PrintedBoard]:
-    return {name: printing.render_page(boards.load_board(name), "a4", DPI) for name in boards.preset_names()}
+    specs = {name: boards.load_board(name) for name in boards.preset_names()}
+    return {name: printing.render_page(s, _page(s), DPI) for name, s in specs.items()}
+
+
+def _page(spec: BoardSpec) -> str:
+    """a4, or a3 for the boards too large for it (charuco-5x7-36mm)."""
+    w, h = boards.extent_m(spec)
+    avail = printing.printable_area_mm("a4")
+    return "a4" if w * 1000 <= avail[0] and h * 1000 <= avail[1] else "a3"
 
 
 def _decode_png(printed: printing.PrintedBoard) -> tuple[np.ndarray, float]:

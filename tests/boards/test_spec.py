@@ -26,8 +26,14 @@ EXPECTED = {  # name: (markers_x, markers_y, marker_length_m, separation_m, ids)
 }
 
 
+CHARUCO = {  # name: (squares_x, squares_y, square_length_m, marker_length_m)
+    "charuco-5x7-36mm": (5, 7, 0.036195, 0.018256),
+    "charuco-a4-6x8-25mm": (6, 8, 0.025, 0.019),
+}
+
+
 def test_preset_names() -> None:
-    assert boards.preset_names() == sorted(EXPECTED)
+    assert boards.preset_names() == sorted([*EXPECTED, *CHARUCO])
 
 
 @pytest.mark.parametrize("name", sorted(EXPECTED))
@@ -139,8 +145,10 @@ def test_check_board_errors() -> None:
         boards.check_board(_spec(ids=[0, 1, 50, 51]))
     with pytest.raises(BoardError, match=r"unknown ArUco dictionary 'DICT_9X9_1'.*DICT_6X6_250"):
         boards.check_board(_spec(dictionary="DICT_9X9_1"))
-    with pytest.raises(BoardError, match=r"not a valid BoardSpec.*markers_x"):
+    with pytest.raises(BoardError, match=r"not a valid BoardSpec.*marker_length_m"):
         boards.board_from_dict({"dictionary": "DICT_4X4_50"}, "capture.json board")
+    with pytest.raises(BoardError, match=r"not a valid BoardSpec.*grid board needs markers_x, markers_y"):
+        boards.board_from_dict({"dictionary": "DICT_4X4_50", "marker_length_m": 0.02}, "capture.json board")
 
 
 def test_cv_grid_board_matches_spec() -> None:

@@ -13,7 +13,7 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 
-from exocal import __version__
+from exocal import __version__, boards
 from exocal.baseboard.pooled import ArmPoolResult, draw_overlay
 from exocal.baseboard.station import StationArm
 from exocal.cli.commands.pool_inputs import (
@@ -101,7 +101,7 @@ def overlay_writer(tracker: Tracker, inputs: Inputs, arm: StationArm, res: ArmPo
     import cv2
 
     _, image, est = tracker.best[arm.name]
-    edge = max(arm.board.markers_x, arm.board.markers_y) * arm.board.marker_length_m
+    edge = max(boards.extent_m(arm.board))
     img = draw_overlay(
         image,
         inputs.intrinsics.K,
