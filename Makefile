@@ -48,8 +48,9 @@ bench: sysdeps $(BIN)/.installed
 	$(BIN)/python -m bench.run
 
 boards: $(BIN)/.installed
-	export SOURCE_DATE_EPOCH=1797033600; for b in large-6x6 coarse-3x3-arm1 coarse-3x3-arm2 even-larger-4x4 hand-4x2; do \
-	  $(BIN)/exocal print-board $$b --out boards/$$b.pdf || exit 1; done
+	export SOURCE_DATE_EPOCH=1797033600; for b in large-6x6 coarse-3x3-arm1 coarse-3x3-arm2 even-larger-4x4 hand-4x2 \
+	  charuco-a4-6x8-25mm; do $(BIN)/exocal print-board $$b --out boards/$$b.pdf || exit 1; done; \
+	$(BIN)/exocal print-board charuco-5x7-36mm --page a3 --out boards/charuco-5x7-36mm.pdf
 
 schema: $(BIN)/.installed
 	$(BIN)/exocal schema --out docs/schema

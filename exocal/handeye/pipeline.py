@@ -66,6 +66,7 @@ class FrameOutcome:
     rms_px: float | None = None
     pnp_rms_px: float | None = None
     reject_reason: str | None = None
+    n_markers_added: int = 0  # markers refineDetectedMarkers recovered (checked against the board)
 
 
 @dataclass
@@ -142,7 +143,10 @@ def solve_chain(
     the robot FK errors in joint space (see :func:`exocal.fk_refine.refine_with_fk_errors`).
     """
     n = len(observations)
-    frames = [FrameOutcome(i, 0 if o is None else o.n_corners, False) for i, o in enumerate(observations)]
+    frames = [
+        FrameOutcome(i, 0 if o is None else o.n_corners, False, n_markers_added=0 if o is None else o.n_markers_added)
+        for i, o in enumerate(observations)
+    ]
     allowed = set(range(n)) if options.use_frames is None else set(options.use_frames)
     candidates: list[int] = []
     for f, o in zip(frames, observations, strict=True):

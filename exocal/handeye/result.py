@@ -46,6 +46,7 @@ def build_result(
             rms_px=f.rms_px,
             n_corners=f.n_corners,
             reject_reason=f.reject_reason,
+            n_markers_added=f.n_markers_added,
         )
         for f in out.frames
     ]

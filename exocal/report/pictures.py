@@ -53,13 +53,15 @@ def reprojection_image(
     K: Array | None = None,
     dist: Array | None = None,
     axis_length_m: float = 0.05,
+    marker_quads: bool = True,
 ) -> np.ndarray:
-    """Detected corners (green circles) vs corners predicted through the solved chain (red crosses)."""
+    """Detected corners (green circles) vs corners predicted through the solved chain (red crosses);
+    ``marker_quads``: the points are marker corners, 4 per marker (outlined); False for ChArUco corners."""
     img = image_bgr.copy()
     r = max(3, img.shape[1] // 400)
     obs = np.asarray(observed_px).reshape(-1, 2)
     pred = np.asarray(predicted_px).reshape(-1, 2)
-    for q in pred.reshape(-1, 4, 2):
+    for q in pred.reshape(-1, 4, 2) if marker_quads else []:
         cv2.polylines(img, [np.round(q).astype(np.int32)], True, RED, 1, cv2.LINE_AA)
     for p in obs:
         cv2.circle(img, (round(p[0]), round(p[1])), r, GREEN, 1, cv2.LINE_AA)

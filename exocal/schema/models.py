@@ -227,6 +227,7 @@ class FrameResult(Strict):
     rms_px: float | None = None
     n_corners: int = 0
     reject_reason: str | None = None
+    n_markers_added: int = Field(default=0, description="markers recovered by refineDetectedMarkers (board-checked)")
 
 
 class CalibrationResult(Strict):

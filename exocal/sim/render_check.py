@@ -19,22 +19,24 @@ from exocal.vision import detect, pnp
 class RenderCheck:
     n_markers: int
     marker_px: float | None  # median marker edge [px]
-    ids: np.ndarray  # (M,) int
-    corners_px: Array  # (M, 4, 2) [px]
+    ids: np.ndarray  # (M,) int marker ids of the board
+    corners_px: Array  # (M, 4, 2) [px] their corners
     T_board_in_cam: Array | None  # (4, 4) from PnP (None when too few markers)
     T_board_in_cam_true: Array  # (4, 4) ground truth
     rms_px: float | None
     pose_err: tuple[float, float] | None  # (position [mm], rotation [deg]) PnP vs ground truth
     miss_reason: str | None
+    chessboard_ids: np.ndarray | None = None  # ChArUco: (C,) chessboard corner ids found
+    chessboard_px: Array | None = None  # ChArUco: (C, 2) [px] their positions
 
 
 def check_render(scene: PandaScene, q_rad: ArrayLike, image: np.ndarray) -> RenderCheck:
     """Detect ``scene.board`` in ``image`` (rendered at ``q_rad``) and solve PnP with the true K."""
     obs, det = detect.detect_board(image, scene.board)
     T_true = se3.invert(scene.T_cam_in_world_at(q_rad)) @ scene.T_board_in_world_at(q_rad)
-    corners = obs.image_points_px.reshape(-1, 4, 2)
+    mine = np.isin(det.ids, np.asarray(scene.board.ids))
     T_est = rms = err = None
-    if len(obs.ids):
+    if obs.n_corners >= 4:
         try:
             res = pnp.solve_pnp(
                 obs.object_points_m * scene.board_scale, obs.image_points_px, scene.camera.K, np.zeros(5)
@@ -44,15 +46,17 @@ def check_render(scene: PandaScene, q_rad: ArrayLike, image: np.ndarray) -> Rend
         except SolveError:
             pass
     return RenderCheck(
-        n_markers=len(obs.ids),
+        n_markers=obs.n_markers,
         marker_px=obs.marker_px,
-        ids=obs.ids,
-        corners_px=corners,
+        ids=det.ids[mine],
+        corners_px=det.corners_px[mine],
         T_board_in_cam=T_est,
         T_board_in_cam_true=T_true,
         rms_px=rms,
         pose_err=err,
-        miss_reason=None if len(obs.ids) else detect.describe_miss(det, scene.board),
+        miss_reason=None if obs.n_markers else detect.describe_miss(det, scene.board),
+        chessboard_ids=obs.ids if obs.points_per_id == 1 else None,
+        chessboard_px=obs.image_points_px if obs.points_per_id == 1 else None,
     )
 
 
@@ -62,6 +66,13 @@ def annotate(image_bgr: np.ndarray, check: RenderCheck, K: ArrayLike, axis_m: fl
     if check.n_markers:
         corners = [c.reshape(1, 4, 2).astype(np.float32) for c in check.corners_px]
         cv2.aruco.drawDetectedMarkers(out, corners, check.ids.reshape(-1, 1).astype(np.int32))
+    if check.chessboard_px is not None and check.chessboard_ids is not None and len(check.chessboard_ids):
+        cv2.aruco.drawDetectedCornersCharuco(
+            out,
+            check.chessboard_px.reshape(-1, 1, 2).astype(np.float32),
+            check.chessboard_ids.reshape(-1, 1).astype(np.int32),
+            (255, 0, 255),
+        )
     if check.T_board_in_cam is not None:
         rvec, tvec = conventions.T_to_rvec_tvec(check.T_board_in_cam)
         cv2.drawFrameAxes(out, np.asarray(K, dtype=np.float64), np.zeros(5), rvec, tvec, axis_m, 3)

@@ -48,6 +48,22 @@ GRADIENT_MAX_SHIFT_PX = 1.5
 GRADIENT_ITERATIONS = 2
 
 
+#: cv2.remap refuses maps with SHRT_MAX (32767) or more rows or columns: larger maps go in row chunks.
+REMAP_MAX_ROWS = 16384
+
+
+def remap_rows(img: np.ndarray, map_x: np.ndarray, map_y: np.ndarray) -> np.ndarray:
+    """Bilinear ``cv2.remap`` of (R, C) float32 maps, in chunks of at most REMAP_MAX_ROWS rows (a 20x20
+    board's 400 markers x 4 edges x 24 samples are 38400 rows, more than OpenCV takes at once)."""
+    if len(map_x) <= REMAP_MAX_ROWS:
+        return np.asarray(cv2.remap(img, map_x, map_y, cv2.INTER_LINEAR))
+    parts = [
+        cv2.remap(img, map_x[i : i + REMAP_MAX_ROWS], map_y[i : i + REMAP_MAX_ROWS], cv2.INTER_LINEAR)
+        for i in range(0, len(map_x), REMAP_MAX_ROWS)
+    ]
+    return np.concatenate(parts, axis=0)
+
+
 def _mid_crossings(profiles: Array, s: Array) -> Array:
     """Sub-pixel mid-level crossing (dark -> bright) of each row of (P, S) profiles; NaN where unclear."""
     q = max(profiles.shape[1] // 4, 1)
@@ -161,7 +177,7 @@ def _fit_edges(gray: np.ndarray, quads: Array) -> tuple[Array, np.ndarray]:
     base = a[:, :, None, :] + t[None, None, :, None] * vec[:, :, None, :]  # (M, 4, T, 2)
     pts = base[..., None, :] + s[None, None, None, :, None] * n[:, :, None, None, :]  # (M, 4, T, S, 2)
     flat = pts.reshape(-1, len(s), 2).astype(np.float32)
-    prof = cv2.remap(gray, flat[..., 0], flat[..., 1], cv2.INTER_LINEAR).astype(np.float64)
+    prof = remap_rows(gray, flat[..., 0], flat[..., 1]).astype(np.float64)
     prof = prof.reshape(m, 4, GRADIENT_SAMPLES, len(s))
     grad = np.clip(np.diff(prof, axis=3), 0.0, None)
     w = grad.sum(axis=3)

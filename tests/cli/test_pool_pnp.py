@@ -177,3 +177,31 @@ def test_live_quit_without_save_writes_nothing(fake_live: FakeCamera, tmp_path: 
                             str(write_intrinsics(tmp_path / "i.json")), "--out", str(out)], input="y.q")  # fmt: skip
     assert r.exit_code == 0, r.output
     assert "nothing written" in r.output and not out.exists()
+
+
+#: A small ChArUco base board (5x5 squares of 20 mm, ids 0..11) for the synthetic 800x600 view.
+CHARUCO_BASE = {
+    "kind": "charuco", "name": "charuco-base", "dictionary": "DICT_6X6_250", "squares_x": 5, "squares_y": 5,
+    "square_length_m": 0.02, "marker_length_m": 0.015,
+}  # fmt: skip
+
+
+def test_pool_pnp_with_a_charuco_base_board(tmp_path: Path) -> None:
+    from exocal.schema import BoardSpec
+
+    spec = BoardSpec.model_validate(CHARUCO_BASE)
+    rng = np.random.default_rng(3)
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    for i in range(4):
+        cv2.imwrite(str(frames / f"{i:03d}.png"), synthetic_image([(spec, T_ARM1_BOARD_IN_CAM)], rng))
+    station = edited_station(tmp_path, lambda st: st["arms"][0].update(board=CHARUCO_BASE))
+    intr = write_intrinsics(tmp_path / "intr.json")
+    out = tmp_path / "out"
+    r = run("pool-pnp", frames, "--station", station, "--arm", "arm1", "--intrinsics", intr, "--out", out)
+    assert r.exit_code == 0, r.output
+    assert "4 / 4 / 4" in r.output
+    res = json.loads((out / "pool_pnp.json").read_text())
+    pos_mm, rot_deg = se3.pose_error(np.array(res["T_cam_in_base"]), truth_cam_in_base("arm1"))
+    assert pos_mm < POS_TOL_MM and rot_deg < ROT_TOL_DEG, (pos_mm, rot_deg)
+    assert res["pooling_method"] in ("mean_image", "photometric") and (out / "overlay_arm1.png").is_file()

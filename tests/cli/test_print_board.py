@@ -118,3 +118,21 @@ def test_source_date_epoch_makes_identical_pdfs(tmp_path: Path) -> None:
         assert result.exit_code == 0, _message(result)
         outs.append(out.read_bytes())
     assert outs[0] == outs[1] and b"D:20261212000000Z" in outs[0]
+
+
+def test_charuco_preset_prints_at_scale_and_detects(tmp_path: Path) -> None:
+    out = tmp_path / "ch.pdf"
+    result = runner.invoke(app, ["print-board", "charuco-a4-6x8-25mm", "--out", str(out), "--dpi", str(DPI)])
+    assert result.exit_code == 0, _message(result)
+    assert out.read_bytes().startswith(b"%PDF-") and "a black square must measure 25.00 mm" in result.output
+    spec = boards.load_board("charuco-a4-6x8-25mm")
+    assert boards.load_board(tmp_path / "ch.json") == spec
+    gray = np.asarray(Image.open(tmp_path / "ch.png").convert("L"))
+    obs, _ = detect.detect_board(gray, spec)
+    assert obs.n_corners == 35 and obs.n_markers == 24
+    # neighbouring chessboard corners one square apart on paper
+    pts = obs.image_points_px[np.argsort(obs.ids)]
+    step_mm = np.linalg.norm(np.diff(pts.reshape(7, 5, 2), axis=1), axis=2) * 25.4 / DPI
+    assert np.abs(step_mm - 25.0).max() < 25.4 / DPI + 0.01  # each corner rounded to whole pixels
+    too_big = runner.invoke(app, ["print-board", "charuco-5x7-36mm", "--out", str(tmp_path / "big.pdf")])
+    assert too_big.exit_code == 1 and "use --page a3" in _message(too_big) and not (tmp_path / "big.pdf").exists()

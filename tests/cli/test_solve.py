@@ -174,3 +174,34 @@ def test_solve_sim_end_to_end(tmp_path: Path) -> None:
     assert cal.T_cam_world_rot_err_deg is not None and cal.T_cam_world_rot_err_deg < SIM_ROT_TOL_DEG
     assert (out / "sim_capture" / "capture.json").is_file() and (out / "sim_capture" / "ground_truth.json").is_file()
     assert (out / "aruco_reproject_check.png").is_file() and (out / "calibrate_output.png").is_file()
+
+
+@pytest.mark.slow
+def test_solve_sim_with_a_charuco_hand_board_and_verify(tmp_path: Path) -> None:
+    import json
+
+    from exocal import boards
+
+    plist = json.loads((Path(__file__).resolve().parents[2] / "examples" / "panda_calib_poses.json").read_text())
+    plist["poses"] = plist["poses"][::3]  # 7 poses keep it quick
+    poses = tmp_path / "poses.json"
+    poses.write_text(json.dumps(plist))
+    out = tmp_path / "out"
+    args = ["solve", "--sim", "--board", "charuco-a4-6x8-25mm", "--poses", str(poses), "--holdout", "2"]
+    res = runner.invoke(app, [*args, "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    cal = load_model(CalibrationResult, out / "calibration.json")
+    assert cal.board.kind == "charuco" and cal.board == boards.load_board("charuco-a4-6x8-25mm")
+    assert cal.T_cam_world_pos_err_mm is not None and cal.T_cam_world_pos_err_mm < SIM_POS_TOL_MM
+    assert cal.T_cam_world_rot_err_deg is not None and cal.T_cam_world_rot_err_deg < SIM_ROT_TOL_DEG
+    used = [f for f in cal.frames if f.used]
+    assert len(used) == 5 and all(f.n_corners > 8 and f.n_markers_added >= 0 for f in used)
+    assert abs(cal.board_scale - 1.0) < 0.002  # the print-scale estimate works on ChArUco corners
+    v = load_model(VerifyResult, out / "holdout" / "verify.json")
+    assert v.passed and v.n_frames == 2
+    # exocal verify of the ChArUco capture (all its frames) through the solved chain
+    r = runner.invoke(
+        app, ["verify", str(out / "calibration.json"), str(out / "sim_capture"), "--out", str(tmp_path / "v")]
+    )
+    assert r.exit_code == 0, r.output
+    assert load_model(VerifyResult, tmp_path / "v" / "verify.json").n_frames == 7

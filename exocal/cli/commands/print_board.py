@@ -42,8 +42,11 @@ def register(app: typer.Typer) -> None:
             atomic_write_text(plan.json, plan.json_text)
         spec_note = f", {plan.json}" if plan.json is not None else f" (spec {plan.pdf.with_suffix('.json')} unchanged)"
         console.print(f"wrote {plan.pdf}, {plan.png}{spec_note}", highlight=False, soft_wrap=True)
+        what, edge_mm = "marker edge", printed.marker_edge_mm
+        if spec.kind == "charuco":
+            what, edge_mm = "a black square", float(spec.square_length_m or 0.0) * 1000.0
         console.print(
-            f"print at 100 % / actual size; marker edge must measure {printed.marker_edge_mm:.2f} mm "
+            f"print at 100 % / actual size; {what} must measure {edge_mm:.2f} mm "
             f"+/- {printing.TOLERANCE_MM:g} mm (raster error {printed.max_edge_error_mm:.3f} mm at {dpi} dpi)",
             highlight=False,
             soft_wrap=True,

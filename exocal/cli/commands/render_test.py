@@ -108,8 +108,13 @@ def register(app: typer.Typer) -> None:
             check_pose_list(scene, np.asarray(load_pose_list(poses, robot=scene).poses), str(poses))
         n_all = len(spec.ids)
         size = "n/a" if result.marker_px is None else f"{result.marker_px:.1f} px"
+        corners = ""
+        if result.chessboard_ids is not None:
+            corners = (
+                f" and [bold]{len(result.chessboard_ids)}/{len(boards.geometry(spec).points)}[/] chessboard corners"
+            )
         console.print(
-            f"{label}: found [bold]{result.n_markers}/{n_all}[/] markers of {spec.name or board}, "
+            f"{label}: found [bold]{result.n_markers}/{n_all}[/] markers{corners} of {spec.name or board}, "
             f"median marker edge {size}; wrote {out}",
             highlight=False,
         )

@@ -34,6 +34,11 @@ def register(app: typer.Typer) -> None:
         sim: bool = typer.Option(False, "--sim", help="Render a capture of the simulated Panda first, then solve it."),
         poses: Path | None = typer.Option(None, "--poses", help="[--sim] PoseList JSON (default: the example list)."),
         seed: int = typer.Option(0, "--seed", help="[--sim] Seed of the sensor noise."),
+        board: str | None = typer.Option(
+            None,
+            "--board",
+            help="[--sim] Hand board preset or BoardSpec JSON (grid or ChArUco; default even-larger-4x4).",
+        ),
         noise_px: float = typer.Option(0.0, "--noise-px", help="[--sim] Extra Gaussian corner noise [px]."),
         sensor_noise_dn: float = typer.Option(2.0, "--sensor-noise", help="[--sim] Image noise sigma [DN]."),
         fix_intrinsics: bool | None = typer.Option(
@@ -57,6 +62,8 @@ def register(app: typer.Typer) -> None:
 
         if (capture is None) == (not sim):
             raise ExocalError("give either a CAPTURE_DIR or --sim (not both, not neither)")
+        if board is not None and not sim:
+            raise ExocalError("--board is for --sim; a capture folder names its board in capture.json")
         if out.exists() and not out.is_dir():
             raise ExocalError(f"--out {out}: exists and is not a folder")
         from exocal.vision.intrinsics import dist_model_flags
@@ -72,7 +79,7 @@ def register(app: typer.Typer) -> None:
             model_fk_errors=not rigid_robot,
         )
         if sim:
-            capture = simulate_capture(out / "sim_capture", poses, seed, sensor_noise_dn)
+            capture = simulate_capture(out / "sim_capture", poses, seed, sensor_noise_dn, board)
         if capture is None:  # unreachable: checked above; keeps the type checker informed
             raise ExocalError("no capture folder")
         code = run_solve(

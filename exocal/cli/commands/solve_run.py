@@ -27,15 +27,19 @@ SIM_GATE_MM = 1.0
 SIM_GATE_DEG = 0.1
 
 
-def simulate_capture(folder: Path, poses: Path | None, seed: int, sensor_noise_dn: float) -> Path:
-    """Render the simulated Panda over a pose list into a capture folder; returns the folder."""
+def simulate_capture(
+    folder: Path, poses: Path | None, seed: int, sensor_noise_dn: float, board: str | None = None
+) -> Path:
+    """Render the simulated Panda (hand board ``board``: a preset or spec path) over a pose list into a
+    capture folder; returns the folder."""
+    from exocal import boards
     from exocal.sim.capture import load_pose_list, write_sim_capture
     from exocal.sim.scene import PandaScene
 
     pose_list = load_pose_list(poses or EXAMPLE_POSES)
     q = np.asarray(pose_list.poses, dtype=np.float64)
     rng = np.random.default_rng(seed)
-    scene = PandaScene()
+    scene = PandaScene(board=None if board is None else boards.load_board(board))
     try:
         bar = iter(progress(range(len(q)), "rendering sim capture", total=len(q)))
         write_sim_capture(folder, scene, q, rng, sigma_dn=sensor_noise_dn, progress=lambda _i: next(bar, None))
@@ -178,6 +182,7 @@ def _write_pictures(
             outcome.K,
             outcome.dist,
             axis_length_m=0.5 * boards.extent_m(cap.board)[0],
+            marker_quads=cap.board.kind != "charuco",
         )
         report.write_png(out / "aruco_reproject_check.png", pic)
     else:

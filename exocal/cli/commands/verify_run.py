@@ -71,7 +71,11 @@ def _pictures(
         assert c.observed_px is not None and c.predicted_px is not None
         pics.append(
             report.reprojection_image(
-                img, c.observed_px, c.predicted_px, f"{label} held-out frame {cap.image_paths[i].name}"
+                img,
+                c.observed_px,
+                c.predicted_px,
+                f"{label} held-out frame {cap.image_paths[i].name}",
+                marker_quads=cap.board.kind != "charuco",
             )
         )
     report.write_png(out / "aruco_reproject_check.png", report.side_by_side(pics[0], pics[1]))
