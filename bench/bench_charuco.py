@@ -14,6 +14,7 @@ Run: ``python -m bench.bench_charuco [--poses 40] [--realdata DIR]``.
 from __future__ import annotations
 
 import argparse
+import re
 from pathlib import Path
 
 import cv2
@@ -72,16 +73,16 @@ def render_errors(spec: BoardSpec, n_poses: int, blur_px: float, noise_dn: float
 
 
 def real_rms(folder: Path) -> dict[str, list[float]]:
-    import yaml
-
-    cal = yaml.safe_load((folder / "cal_data.yaml").read_text())
-    i = cal["intrinsics"]
+    # the two things needed of cal_data.yaml (no YAML parser: exocal does not depend on one)
+    text = (folder / "cal_data.yaml").read_text()
+    i = {k: float(v) for k, v in re.findall(r"^\s+(fx|fy|cx|cy):\s*([-+0-9.eE]+)", text, flags=re.M)}
     Kr = np.array([[i["fx"], 0, i["cx"]], [0, i["fy"], i["cy"]], [0, 0, 1.0]])
+    images = re.findall(r"image:\s*(\S+)", text)
     spec = boards.load_board("charuco-5x7-36mm")
     out: dict[str, list[float]] = {m: [] for m in (*METHODS, "markers")}
     geo = boards.geometry(spec)
-    for item in cal["data"]:
-        img = cv2.imread(str(folder / item["image"]))
+    for name in images:
+        img = cv2.imread(str(folder / name))
         det = detect.detect_markers(img, spec.dictionary, refine_boards=[spec])
         for m in METHODS:
             o = detect.observe(det, spec, img, m)

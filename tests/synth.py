@@ -74,7 +74,7 @@ def make_scene(
             T_cam[:3, :3] = T_cam[:3, :3] @ se3.rpy_to_R(rng.normal(0, rot_sigma_rad / 2, 3))
             T_h = T_cam @ se3.invert(T_A)
             T = se3.invert(T_cam) @ T_C
-        uv = pnp.project(boards.geometry(spec, scale).all_corners, T, K_TRUE, dist)
+        uv = pnp.project(boards.geometry(spec, scale).points, T, K_TRUE, dist)
         if T[2, 2] > -0.3 or (uv < 5).any() or (uv[:, 0] > SIZE[0] - 5).any() or (uv[:, 1] > SIZE[1] - 5).any():
             continue
         Th.append(T_h)
@@ -83,11 +83,12 @@ def make_scene(
 
 
 def observations(scene: Scene, rng: np.random.Generator, noise_px: float = 0.15) -> list[BoardObservation | None]:
-    X = boards.geometry(scene.board).all_corners
+    geo = boards.geometry(scene.board)
+    X = geo.points  # marker corners (grid) or chessboard corners (ChArUco)
     out: list[BoardObservation | None] = []
     for T in scene.T_board_in_cam:
         uv = pnp.project(X * scene.scale, T, scene.K, scene.dist) + rng.normal(0, noise_px, (len(X), 2))
-        out.append(BoardObservation(scene.board, np.array(scene.board.ids), X, uv))
+        out.append(BoardObservation(scene.board, geo.point_ids, X, uv))
     return out
 
 

@@ -37,6 +37,9 @@ HI_MARKER_PX = 400
 def _hi_texture(spec_json: str) -> tuple[np.ndarray, float, int]:
     spec = BoardSpec.model_validate_json(spec_json)
     ppm = HI_MARKER_PX / spec.marker_length_m
+    if spec.kind == "charuco" and spec.square_length_m is not None:
+        # whole texels per chessboard square: the corners (the observations) sit exactly on texel edges
+        ppm = round(HI_MARKER_PX * spec.square_length_m / spec.marker_length_m) / spec.square_length_m
     core = boards.board_image(spec, ppm)
     pad = round(0.5 * spec.marker_length_m * ppm)
     img = cv2.copyMakeBorder(core, pad, pad, pad, pad, cv2.BORDER_CONSTANT, value=255)

@@ -77,14 +77,17 @@ def consecutive_runs(indices: Sequence[int]) -> list[tuple[int, int]]:
     return runs
 
 
-def board_scale_warning(scale: float, sigma: float | None, marker_length_m: float) -> str | None:
-    """The board looks printed at the wrong scale (> 3 sigma and > 0.3 % off)."""
+def board_scale_warning(
+    scale: float, sigma: float | None, marker_length_m: float, feature: str = "a marker"
+) -> str | None:
+    """The board looks printed at the wrong scale (> 3 sigma and > 0.3 % off); ``feature`` of length
+    ``marker_length_m`` is what to measure (a ChArUco board: "a black square" and its square length)."""
     if sigma is None or not np.isfinite(sigma):
         return None
     off = abs(scale - 1.0)
     if off > 3.0 * sigma and off > 0.003:
         return (
-            f"the board looks printed at {scale * 100:.1f} % (+/- {sigma * 100:.1f} %): measure a marker with "
+            f"the board looks printed at {scale * 100:.1f} % (+/- {sigma * 100:.1f} %): measure {feature} with "
             f"calipers; expected {marker_length_m * 1000:.2f} mm (solved with the estimated scale)"
         )
     return None

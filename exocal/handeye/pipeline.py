@@ -358,11 +358,16 @@ def _warnings(out: SolveOutcome, obs: dict, B: dict, T_used: list[Array]) -> lis
             "offset and that each image is taken after the arm settled; the solve models these errors"
         )
     if out.n_markers_dropped:
+        what = "chessboard corners that disagree" if spec.kind == "charuco" else "markers whose corners disagree"
         w.append(
-            f"dropped {out.n_markers_dropped} markers whose corners disagree with their own frame's PnP "
+            f"dropped {out.n_markers_dropped} {what} with their own frame's PnP "
             "(a detection glitch: glare, blur or occlusion at a marker edge)"
         )
-    scale_msg = diagnostics.board_scale_warning(out.board_scale, out.board_scale_sigma, spec.marker_length_m)
+    if spec.kind == "charuco" and spec.square_length_m is not None:
+        check_m, feature = spec.square_length_m, "a black square"
+    else:
+        check_m, feature = spec.marker_length_m, "a marker"
+    scale_msg = diagnostics.board_scale_warning(out.board_scale, out.board_scale_sigma, check_m, feature)
     if scale_msg:
         w.append(scale_msg)
     if out.sigma_A.pos_mm > 1.0 or out.sigma_A.rot_deg > 0.1:
