@@ -30,6 +30,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from exocal.files.capture_folder import IMREAD_FLAGS
 from exocal.geometry import se3
 from exocal.geometry.se3 import Array
 from exocal.handeye import closed_form as handeye
@@ -193,7 +194,7 @@ DETECTORS = ("exocal", "opencv-charuco", "markers")
 
 
 def _read(path: Path) -> np.ndarray:
-    img = cv2.imread(str(path), cv2.IMREAD_COLOR | cv2.IMREAD_IGNORE_ORIENTATION)
+    img = cv2.imread(str(path), IMREAD_FLAGS)
     if img is None:
         raise FileNotFoundError(path)
     return img

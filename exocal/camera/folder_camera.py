@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from exocal.errors import CameraError, InputFileError
-from exocal.files.capture_folder import IMAGE_SUFFIXES
+from exocal.files.capture_folder import IMAGE_SUFFIXES, IMREAD_FLAGS
 from exocal.geometry.se3 import Array
 from exocal.schema import CameraIntrinsics, PoseList
 from exocal.schema import json_io as io
@@ -88,7 +88,7 @@ class FolderCamera:
         return None
 
     def _load(self, i: int) -> np.ndarray:
-        img = self._cv2.imread(str(self.images[i]), self._cv2.IMREAD_COLOR)
+        img = self._cv2.imread(str(self.images[i]), IMREAD_FLAGS)
         if img is None:
             raise InputFileError(self.images[i], "cannot be read as an image")
         return img

@@ -20,7 +20,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from exocal.errors import CameraError, InputFileError
-from exocal.files.capture_folder import IMAGE_SUFFIXES
+from exocal.files.capture_folder import IMAGE_SUFFIXES, IMREAD_FLAGS
 from exocal.schema import CameraIntrinsics, CaptureManifest
 from exocal.schema.json_io import load_json, validation_message
 
@@ -59,7 +59,7 @@ class FolderSource:
 
     def frames(self) -> Iterator[tuple[str, np.ndarray]]:
         for p in self.paths:
-            img = cv2.imread(str(p), cv2.IMREAD_COLOR)
+            img = cv2.imread(str(p), IMREAD_FLAGS)
             if img is None:
                 raise InputFileError(p, "cannot read image (truncated or not an image)")
             yield p.name, img

@@ -23,6 +23,7 @@ COMMAND_MODULES = [
     "bimanual",
     "verify",
     "schema_export",
+    "import_data",
 ]
 
 app = typer.Typer(

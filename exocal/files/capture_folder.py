@@ -18,6 +18,9 @@ from exocal.schema.json_io import load_model
 
 #: Image files read from folders, by suffix (lower case).
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+#: How exocal reads frames: colour, and NOT turned by a JPEG's EXIF orientation tag (cv2.imread's default
+#: turns it), so pixels are the ones the camera delivered and corners match the recorded robot pose.
+IMREAD_FLAGS = cv2.IMREAD_COLOR | cv2.IMREAD_IGNORE_ORIENTATION
 
 
 @dataclass(frozen=True)
@@ -85,7 +88,7 @@ def _robot_for(manifest: CaptureManifest, mpath: Path) -> RobotModel:
 
 def read_image(path: Path, expected_size: tuple[int, int]) -> np.ndarray:
     """BGR image; refuses unreadable files and a size other than ``camera.image_size``."""
-    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    img = cv2.imread(str(path), IMREAD_FLAGS)
     if img is None:
         raise InputFileError(path, "cannot read image (missing, truncated or not an image)")
     h, w = img.shape[:2]
