@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
+import subprocess
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,8 +41,31 @@ from exocal.vision import pnp
 from exocal.vision.detect import BoardObservation
 
 ROOT = Path(__file__).resolve().parents[1]
-#: The shared data folder beside the repository (CI clones main with a copy of shared/ next to it).
-REALDATA = ROOT.parent / "shared" / "realdata"
+
+
+def find_realdata(root: Path = ROOT) -> Path:
+    """``<repo>/../shared/realdata`` (CI clones main with a copy of shared/ beside it).
+
+    In a git worktree the repository is the main checkout, so its ``../shared`` is tried too;
+    ``EXOCAL_REALDATA`` overrides both. Returns the first candidate that exists (else the first).
+    """
+    candidates = [Path(os.environ["EXOCAL_REALDATA"])] if os.environ.get("EXOCAL_REALDATA") else []
+    candidates.append(root.parent / "shared" / "realdata")
+    try:
+        common = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "--path-format=absolute", "--git-common-dir"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        ).stdout.strip()
+        candidates.append(Path(common).parent.parent / "shared" / "realdata")
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return next((c for c in candidates if c.is_dir()), candidates[0])
+
+
+REALDATA = find_realdata()
 ABB = REALDATA / "industrial_calibration_charuco_abb"
 K_FOLDS = 4
 

@@ -1,0 +1,145 @@
+"""Real-data benchmark: industrial_calibration's ABB ChArUco capture, imported and cross-validated.
+
+Run: ``python -m bench.bench_realdata`` (part of ``make bench``). Needs ``<repo>/../shared/realdata``
+(skipped with a message where it is absent). Steps: ``exocal import industrial-calibration`` into a
+temp folder, ``exocal solve`` with default options (its in-sample RMS, as a user sees it), then
+:mod:`bench.realdata`'s 4-fold cross-validation of exocal's default solve, a rigid-chain fit with the
+given K and OpenCV's closed forms, all on the same detections, for each detector available.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from bench import realdata_baselines as baselines
+from bench.realdata import ABB, DETECTORS, K_FOLDS, Detections, Metrics, cross_validate, exocal_fitter, load_detections
+from exocal.handeye.closed_form import ALL_METHODS
+from exocal.vision import pnp
+
+#: The issue-13 targets for exocal's defaults, and industrial_calibration's own test bars (in-sample).
+TARGETS = {"in_sample_rms_px": 1.0, "heldout_rms_px": 1.5, "heldout_centre_mm": 3.0}
+IC_BARS = {"in_sample_rms_px": 1.5, "in_sample_pnp_pos_mm": 6.0, "in_sample_pnp_rot_deg": 1.5}
+
+
+def import_capture(out: Path) -> Path:
+    """``exocal import industrial-calibration`` (through the CLI) of the ABB data into ``out``."""
+    from typer.testing import CliRunner
+
+    from exocal.cli.app import app
+
+    res = CliRunner().invoke(app, ["import", "industrial-calibration", str(ABB), "--out", str(out)])
+    if res.exit_code != 0:
+        raise RuntimeError(f"exocal import failed: {res.output}")
+    return out
+
+
+def cli_solve_rms(capture: Path, out: Path) -> tuple[float, int, list[str]]:
+    """``exocal solve CAPTURE`` with default options: (RMS [px], frames used, warnings)."""
+    from typer.testing import CliRunner
+
+    from exocal.cli.app import app
+
+    res = CliRunner().invoke(app, ["solve", str(capture), "--out", str(out)])
+    cal = out / "calibration.json"
+    if not cal.is_file():
+        raise RuntimeError(f"exocal solve wrote no calibration.json (exit {res.exit_code}): {res.output[-400:]}")
+    data = json.loads(cal.read_text())
+    return float(data["rms_reprojection_px"]), int(data["n_poses_used"]), list(data.get("warnings", []))
+
+
+def median_pnp_rms(det: Detections) -> float:
+    """Median per-frame PnP RMS [px] under the given K: how well the corners fit one rigid board pose."""
+    K, dist = det.K_given, np.zeros(5) if det.dist_given is None else det.dist_given
+    rms = [
+        pnp.solve_pnp(o.object_points_m, o.image_points_px, K, dist, covariance=False).rms_px
+        for o in det.obs
+        if o is not None
+    ]
+    return float(np.median(rms))
+
+
+def run_all(capture: Path, detectors: list[str], k: int = K_FOLDS) -> list[tuple[Metrics, float, float]]:
+    """(metrics, median PnP RMS of the detections, seconds) of every method on every detector."""
+    rows = []
+    for name in detectors:
+        try:
+            det = load_detections(capture, name)
+        except Exception as exc:  # e.g. exocal's detection of a board kind it does not know yet
+            print(f"detector {name}: unavailable ({type(exc).__name__}: {exc})")
+            continue
+        med = median_pnp_rms(det)
+        fitters = [("exocal default", exocal_fitter()), ("rigid chain, given K", baselines.rigid_fitter)]
+        fitters += [(f"OpenCV {m}", baselines.closed_form_fitter(m)) for m in ALL_METHODS]
+        for label, fit in fitters:
+            t0 = time.perf_counter()
+            try:
+                m = cross_validate(det, fit, label, k)
+            except Exception as exc:
+                print(f"{name} / {label}: failed ({type(exc).__name__}: {exc})")
+                continue
+            rows.append((m, med, time.perf_counter() - t0))
+    return rows
+
+
+def table(rows: list[tuple[Metrics, float, float]]) -> str:
+    head = (
+        "| detections (median PnP RMS) | method | frames | in-sample RMS | PnP vs chain (in-sample) | "
+        f"{K_FOLDS}-fold held-out RMS | held-out centre / corners vs PnP | held-out rot | worst held-out centre |\n"
+        "|---|---|---|---|---|---|---|---|---|"
+    )
+    lines = [head]
+    for m, med, _ in rows:
+        lines.append(
+            f"| {m.detections} ({med:.2f} px) | {m.method} | {m.n_frames} | {m.in_sample_rms_px:.2f} px | "
+            f"{m.in_sample_pnp_pos_mm:.2f} mm / {m.in_sample_pnp_rot_deg:.2f} deg | {m.heldout_rms_px:.2f} px | "
+            f"{m.heldout_centre_mm:.2f} / {m.heldout_corner_mm:.2f} mm | {m.heldout_rot_deg:.2f} deg | "
+            f"{m.heldout_centre_max_mm:.1f} mm |"
+        )
+    return "\n".join(lines)
+
+
+def targets_line(m: Metrics) -> str:
+    checks = [
+        f"in-sample RMS {m.in_sample_rms_px:.2f} px (target <= {TARGETS['in_sample_rms_px']})",
+        f"held-out RMS {m.heldout_rms_px:.2f} px (target <= {TARGETS['heldout_rms_px']})",
+        f"held-out 3D {m.heldout_centre_mm:.2f} mm (target <= {TARGETS['heldout_centre_mm']})",
+        f"industrial_calibration bars (RMS < 1.5 px, PnP vs chain < 6 mm / 1.5 deg): "
+        f"{m.in_sample_rms_px:.2f} px, {m.in_sample_pnp_pos_mm:.2f} mm / {m.in_sample_pnp_rot_deg:.2f} deg",
+    ]
+    return f"exocal defaults on {m.detections}: " + "; ".join(checks)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--detectors", default=",".join(DETECTORS), help=f"comma list of {', '.join(DETECTORS)}")
+    args = ap.parse_args()
+    print("\n## Real data: industrial_calibration ABB ChArUco (16 poses, static camera)\n")
+    if not ABB.is_dir():
+        print(f"skipped: {ABB} not found (the real data lives in <repo>/../shared/realdata)")
+        return
+    with tempfile.TemporaryDirectory(prefix="exocal_realdata_") as tmp:
+        capture = import_capture(Path(tmp) / "capture")
+        try:
+            rms, used, warnings = cli_solve_rms(capture, Path(tmp) / "solve")
+            print(f"`exocal solve` (defaults): in-sample RMS {rms:.3f} px over {used} poses")
+            for w in warnings:
+                print(f"  warning: {w}")
+        except Exception as exc:
+            print(f"`exocal solve` (defaults) failed: {type(exc).__name__}: {exc}")
+        t0 = time.perf_counter()
+        rows = run_all(capture, args.detectors.split(","))
+        print(table(rows))
+        for m, _, _ in rows:
+            if m.method == "exocal default":
+                print(targets_line(m))
+        print(f"(cross-validation of all methods: {time.perf_counter() - t0:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()
