@@ -1,0 +1,73 @@
+"""End to end on real data: `exocal import industrial-calibration` + `exocal solve` (default options)
+on industrial_calibration's ABB ChArUco capture, scored in-sample and on held-out frames.
+
+Skipped only where ``<repo>/../shared/realdata`` is absent. The held-out score is the benchmark's
+4-fold cross-validation (bench/realdata.py, the numbers in docs/benchmarks.md).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from exocal.cli.app import app
+
+ROOT = Path(__file__).resolve().parents[2]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))  # the benchmark's cross-validation lives in bench/
+
+from bench.realdata import ABB, cross_validate, exocal_fitter, load_detections  # noqa: E402
+
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(
+        not ABB.is_dir(), reason=f"real data absent: {ABB} not found (../shared/realdata beside the repository)"
+    ),
+]
+
+#: industrial_calibration's own test bars for this data (examples/extrinsic_hand_eye.cpp, ChArUcoGridTarget).
+IC_RMS_PX = 1.5
+IC_PNP_POS_MM = 6.0
+IC_PNP_ROT_DEG = 1.5
+#: Held-out bars backed by the measurements in docs/benchmarks.md (default solve, exocal's detection).
+HELDOUT_RMS_PX = 1.5
+HELDOUT_CENTRE_MM = 6.0
+
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def capture(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("abb") / "capture"
+    res = runner.invoke(app, ["import", "industrial-calibration", str(ABB), "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    return out
+
+
+def test_import_reads_the_abb_data(capture: Path) -> None:
+    m = json.loads((capture / "capture.json").read_text())
+    assert m["mode"] == "eye_to_hand" and len(m["frames"]) == 16
+    assert m["camera"]["image_size"] == [1600, 1200] and m["camera"]["dist"] is None
+    assert m["camera"]["K"][0][0] == pytest.approx(1352.02747)
+    b = m["board"]
+    assert (b["kind"], b["dictionary"], b["squares_x"], b["squares_y"]) == ("charuco", "DICT_6X6_250", 5, 7)
+    assert [f["source_image"].rsplit("/", 1)[-1] for f in m["frames"]] == [f"{i}.png" for i in range(16)]
+
+
+def test_default_solve_meets_industrial_calibrations_bars(capture: Path, tmp_path: Path) -> None:
+    res = runner.invoke(app, ["solve", str(capture), "--out", str(tmp_path / "solve")])
+    cal = json.loads((tmp_path / "solve" / "calibration.json").read_text())
+    assert cal["rms_reprojection_px"] < IC_RMS_PX, res.output
+    assert cal["n_poses_used"] >= 12
+
+
+def test_default_solve_predicts_held_out_frames(capture: Path) -> None:
+    m = cross_validate(load_detections(capture, "exocal"), exocal_fitter(), "exocal default")
+    assert m.in_sample_rms_px < IC_RMS_PX
+    assert m.in_sample_pnp_pos_mm < IC_PNP_POS_MM and m.in_sample_pnp_rot_deg < IC_PNP_ROT_DEG
+    assert m.heldout_rms_px < HELDOUT_RMS_PX
+    assert m.heldout_centre_mm < HELDOUT_CENTRE_MM
