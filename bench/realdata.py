@@ -22,17 +22,14 @@ and the board print scale. Scores:
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import subprocess
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import cv2
 import numpy as np
 
-from exocal.files.capture_folder import IMREAD_FLAGS
 from exocal.geometry import se3
 from exocal.geometry.se3 import Array
 from exocal.handeye import closed_form as handeye
@@ -218,13 +215,6 @@ def evaluate(
 DETECTORS = ("exocal", "opencv-charuco", "markers")
 
 
-def _read(path: Path) -> np.ndarray:
-    img = cv2.imread(str(path), IMREAD_FLAGS)
-    if img is None:
-        raise FileNotFoundError(path)
-    return img
-
-
 def load_detections(capture_dir: Path | str, detector: str = "exocal") -> Detections:
     """Detect the board in every frame of a capture folder.
 
@@ -233,28 +223,19 @@ def load_detections(capture_dir: Path | str, detector: str = "exocal") -> Detect
     ``markers``: the ArUco marker corners of a ChArUco board (exocal's marker detection).
     """
     from bench import realdata_detect
+    from exocal.files.capture_folder import load_capture
 
-    folder = Path(capture_dir)
-    manifest = json.loads((folder / "capture.json").read_text())
-    frames = manifest["frames"]
-    cam = manifest["camera"]
-    size = (int(cam["image_size"][0]), int(cam["image_size"][1]))
-    Ts = [np.asarray(f["T_hand_in_world"], dtype=np.float64) for f in frames]
-    images = [folder / f["image"] for f in frames]
-    if detector == "exocal":
-        obs = realdata_detect.exocal_observations(folder, images)
-    elif detector in ("opencv-charuco", "markers"):
-        obs = realdata_detect.charuco_observations(manifest["board"], [_read(p) for p in images], detector)
-    else:
+    if detector not in DETECTORS:
         raise ValueError(f"unknown detector {detector!r}: expected one of {', '.join(DETECTORS)}")
-    joints = [None if f.get("joint_positions") is None else np.asarray(f["joint_positions"]) for f in frames]
+    cap = load_capture(capture_dir)
+    cam, frames = cap.manifest.camera, cap.manifest.frames
     return Detections(
         label=detector,
-        mode=manifest["mode"],
-        obs=obs,
-        T_hand_in_world=Ts,
-        image_size=size,
-        K_given=None if cam.get("K") is None else np.asarray(cam["K"], dtype=np.float64),
-        dist_given=None if cam.get("dist") is None else np.asarray(cam["dist"], dtype=np.float64),
-        joint_positions=joints,
+        mode=cap.manifest.mode,
+        obs=realdata_detect.observations(cap.folder, detector),
+        T_hand_in_world=list(cap.T_hand_in_world),
+        image_size=(int(cam.image_size[0]), int(cam.image_size[1])),
+        K_given=None if cam.K is None else np.asarray(cam.K, dtype=np.float64),
+        dist_given=None if cam.dist is None else np.asarray(cam.dist, dtype=np.float64),
+        joint_positions=[None if f.joint_positions is None else np.asarray(f.joint_positions) for f in frames],
     )
