@@ -89,28 +89,30 @@ def run_all(capture: Path, detectors: list[str], k: int = K_FOLDS) -> list[tuple
 
 def table(rows: list[tuple[Metrics, float, float]]) -> str:
     head = (
-        "| detections (median PnP RMS) | method | frames | in-sample RMS | PnP vs chain (in-sample) | "
-        f"{K_FOLDS}-fold held-out RMS | held-out centre / corners vs PnP | held-out rot | worst held-out centre |\n"
-        "|---|---|---|---|---|---|---|---|---|"
+        "| detections (median PnP RMS) | method | in-sample RMS: all frames / kept (n) | PnP vs chain (in-sample) | "
+        f"{K_FOLDS}-fold held-out RMS | held-out centre mean / median, corners vs PnP | held-out rot | "
+        "worst held-out centre |\n|---|---|---|---|---|---|---|---|"
     )
     lines = [head]
     for m, med, _ in rows:
         lines.append(
-            f"| {m.detections} ({med:.2f} px) | {m.method} | {m.n_frames} | {m.in_sample_rms_px:.2f} px | "
+            f"| {m.detections} ({med:.2f} px) | {m.method} | {m.in_sample_rms_px:.2f} / "
+            f"{m.in_sample_used_rms_px:.2f} px ({m.n_used}/{m.n_frames}) | "
             f"{m.in_sample_pnp_pos_mm:.2f} mm / {m.in_sample_pnp_rot_deg:.2f} deg | {m.heldout_rms_px:.2f} px | "
-            f"{m.heldout_centre_mm:.2f} / {m.heldout_corner_mm:.2f} mm | {m.heldout_rot_deg:.2f} deg | "
-            f"{m.heldout_centre_max_mm:.1f} mm |"
+            f"{m.heldout_centre_mm:.2f} / {m.heldout_centre_median_mm:.2f}, {m.heldout_corner_mm:.2f} mm | "
+            f"{m.heldout_rot_deg:.2f} deg | {m.heldout_centre_max_mm:.1f} mm |"
         )
     return "\n".join(lines)
 
 
 def targets_line(m: Metrics) -> str:
     checks = [
-        f"in-sample RMS {m.in_sample_rms_px:.2f} px (target <= {TARGETS['in_sample_rms_px']})",
+        f"in-sample RMS {m.in_sample_used_rms_px:.2f} px over the {m.n_used} frames kept, "
+        f"{m.in_sample_rms_px:.2f} px over all {m.n_frames} (target <= {TARGETS['in_sample_rms_px']})",
         f"held-out RMS {m.heldout_rms_px:.2f} px (target <= {TARGETS['heldout_rms_px']})",
         f"held-out 3D {m.heldout_centre_mm:.2f} mm (target <= {TARGETS['heldout_centre_mm']})",
-        f"industrial_calibration bars (RMS < 1.5 px, PnP vs chain < 6 mm / 1.5 deg): "
-        f"{m.in_sample_rms_px:.2f} px, {m.in_sample_pnp_pos_mm:.2f} mm / {m.in_sample_pnp_rot_deg:.2f} deg",
+        f"industrial_calibration's bars: its residual figure (corner RMS / 2) {m.ic_rms_px:.2f} (< 1.5), "
+        f"PnP vs chain {m.in_sample_pnp_pos_mm:.2f} mm (< 6) / {m.in_sample_pnp_rot_deg:.2f} deg (< 1.5)",
     ]
     return f"exocal defaults on {m.detections}: " + "; ".join(checks)
 

@@ -99,6 +99,7 @@ class Fit:
     K: Array
     dist: Array
     board_scale: float = 1.0
+    used: list[int] | None = None  # frames the fit kept (None: all it was given)
 
 
 Fitter = Callable[[Detections, list[int]], Fit]
@@ -108,16 +109,25 @@ Fitter = Callable[[Detections, list[int]], Fit]
 class Metrics:
     method: str
     detections: str
-    n_frames: int
-    in_sample_rms_px: float
+    n_frames: int  # frames with a detection (all of them are scored)
+    n_used: int  # frames the fit on all frames kept (exocal may reject outliers)
+    in_sample_rms_px: float  # fit on all frames, RMS over every corner of every detected frame
+    in_sample_used_rms_px: float  # the same over the frames the fit kept (what `exocal solve` reports)
     in_sample_pnp_pos_mm: float  # mean over frames: board centre, chain vs the frame's PnP
     in_sample_pnp_rot_deg: float
     heldout_rms_px: float
     heldout_centre_mm: float  # mean over held-out frames
+    heldout_centre_median_mm: float
     heldout_corner_mm: float  # mean over held-out frames of the mean corner distance
     heldout_rot_deg: float
     heldout_centre_max_mm: float
     notes: str = ""
+
+    @property
+    def ic_rms_px(self) -> float:
+        """industrial_calibration's residual figure, sqrt(ceres cost / residual count), of the frames kept:
+        ceres' cost is half the sum of squares and counts x and y apart, so it is half the corner RMS."""
+        return self.in_sample_used_rms_px / 2.0
 
 
 def folds(frames: Sequence[int], k: int = K_FOLDS) -> list[list[int]]:
@@ -164,15 +174,19 @@ def cross_validate(det: Detections, fitter: Fitter, method: str, k: int = K_FOLD
             centre.append(c)
             corner.append(m)
             rot.append(r)
+    used = set(frames if full.used is None else full.used)
     return Metrics(
         method=method,
         detections=det.label,
         n_frames=len(frames),
+        n_used=len(used),
         in_sample_rms_px=_rms([e[0] for e in ins]),
+        in_sample_used_rms_px=_rms([e[0] for i, e in zip(frames, ins, strict=True) if i in used]),
         in_sample_pnp_pos_mm=float(np.mean([e[1] for e in ins])),
         in_sample_pnp_rot_deg=float(np.mean([e[3] for e in ins])),
         heldout_rms_px=_rms(held_res),
         heldout_centre_mm=float(np.mean(centre)),
+        heldout_centre_median_mm=float(np.median(centre)),
         heldout_corner_mm=float(np.mean(corner)),
         heldout_rot_deg=float(np.mean(rot)),
         heldout_centre_max_mm=float(np.max(centre)),
@@ -196,7 +210,7 @@ def exocal_fitter(options: SolveOptions | None = None) -> Fitter:
             use_frames=train,
         )
         out = solve_chain(det.obs, det.T_hand_in_world, det.image_size, opts, det.joint_positions or None)
-        return Fit(out.T_A, out.T_C, out.K, out.dist, out.board_scale)
+        return Fit(out.T_A, out.T_C, out.K, out.dist, out.board_scale, list(out.used))
 
     return fit
 
