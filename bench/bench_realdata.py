@@ -20,8 +20,14 @@ import numpy as np
 from bench import realdata_baselines as baselines
 from bench.realdata import ABB, DETECTORS, K_FOLDS, Detections, Metrics, cross_validate, exocal_fitter, load_detections
 from exocal.handeye.closed_form import ALL_METHODS
+from exocal.handeye.pipeline import SolveOptions
 from exocal.vision import pnp
 
+#: exocal solve with flags: `--rigid-robot`, `--rigid-robot --refine-intrinsics`.
+VARIANTS = [
+    ("exocal --rigid-robot", {"model_fk_errors": False}),
+    ("exocal --rigid-robot --refine-intrinsics", {"model_fk_errors": False, "fix_intrinsics": False}),
+]
 #: The issue-13 targets for exocal's defaults, and industrial_calibration's own test bars (in-sample).
 TARGETS = {"in_sample_rms_px": 1.0, "heldout_rms_px": 1.5, "heldout_centre_mm": 3.0}
 IC_BARS = {"in_sample_rms_px": 1.5, "in_sample_pnp_pos_mm": 6.0, "in_sample_pnp_rot_deg": 1.5}
@@ -74,7 +80,10 @@ def run_all(capture: Path, detectors: list[str], k: int = K_FOLDS) -> list[tuple
             print(f"detector {name}: unavailable ({type(exc).__name__}: {exc})")
             continue
         med = median_pnp_rms(det)
-        fitters = [("exocal default", exocal_fitter()), ("rigid chain, given K", baselines.rigid_fitter)]
+        fitters = [("exocal default", exocal_fitter())]
+        if name == "exocal":  # the solver's own alternatives (flags), for comparison with the defaults
+            fitters += [(label, exocal_fitter(SolveOptions(**kw))) for label, kw in VARIANTS]
+        fitters += [("rigid chain, given K", baselines.rigid_fitter)]
         fitters += [(f"OpenCV {m}", baselines.closed_form_fitter(m)) for m in ALL_METHODS]
         for label, fit in fitters:
             t0 = time.perf_counter()
