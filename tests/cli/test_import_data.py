@@ -235,3 +235,12 @@ def test_existing_output_is_refused_first(tmp_path: Path) -> None:
 def test_option_errors(tmp_path: Path, args: list[str], message: str) -> None:
     code, text = _run(*args, "--out", tmp_path / "cap")
     assert code == 1 and message in text, text
+
+
+def test_an_empty_output_folder_is_filled_and_board_override(tmp_path: Path) -> None:
+    src = make_ic(tmp_path / "ic")
+    out = tmp_path / "cap"
+    out.mkdir()
+    code, text = _run("industrial-calibration", src, "--out", out, "--board", "hand-4x2")
+    assert code == 0, text
+    assert load_capture(out).board.name == "hand-4x2"
