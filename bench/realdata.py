@@ -27,6 +27,7 @@ import subprocess
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -103,6 +104,14 @@ class Fit:
 
 
 Fitter = Callable[[Detections, list[int]], Fit]
+
+
+def mount_poses(x: Any) -> tuple[Array, Array]:
+    """(camera in its mount, board in its mount) of a solve outcome or a closed-form estimate, under
+    either naming (``T_cam_in_mount`` / ``T_board_in_mount``, or the earlier ``T_A`` / ``T_C``)."""
+    if hasattr(x, "T_cam_in_mount"):
+        return x.T_cam_in_mount, x.T_board_in_mount
+    return x.T_A, x.T_C
 
 
 @dataclass
@@ -210,7 +219,7 @@ def exocal_fitter(options: SolveOptions | None = None) -> Fitter:
             use_frames=train,
         )
         out = solve_chain(det.obs, det.T_hand_in_world, det.image_size, opts, det.joint_positions or None)
-        return Fit(out.T_A, out.T_C, out.K, out.dist, out.board_scale, list(out.used))
+        return Fit(*mount_poses(out), out.K, out.dist, out.board_scale, list(out.used))
 
     return fit
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import least_squares
 
-from bench.realdata import Detections, Fit, Fitter
+from bench.realdata import Detections, Fit, Fitter, mount_poses
 from exocal.geometry import se3
 from exocal.geometry.se3 import Array
 from exocal.handeye import closed_form as handeye
@@ -39,7 +39,7 @@ def closed_form_fitter(method: str) -> Fitter:
     def fit(det: Detections, train: list[int]) -> Fit:
         K, dist = _given(det)
         est = handeye.closed_form(method, [det.B(i) for i in train], _pnp_poses(det, train, K, dist))
-        return Fit(est.T_A, est.T_C, K, dist)
+        return Fit(*mount_poses(est), K, dist)
 
     return fit
 
@@ -62,6 +62,6 @@ def rigid_fitter(det: Detections, train: list[int]) -> Fit:
             r.append((pnp.project(o.object_points_m, A_inv @ Bi @ C, K, dist) - o.image_points_px).ravel())
         return np.concatenate(r)
 
-    x0 = np.concatenate([np.concatenate(se3.T_to_rotvec_t(init.T_A)), np.concatenate(se3.T_to_rotvec_t(init.T_C))])
+    x0 = np.concatenate([np.concatenate(se3.T_to_rotvec_t(T)) for T in mount_poses(init)])
     sol = least_squares(residuals, x0, method="lm", x_scale="jac")
     return Fit(_pose(sol.x[:6]), _pose(sol.x[6:]), K, dist)
