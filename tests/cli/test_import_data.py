@@ -224,6 +224,15 @@ def test_existing_output_is_refused_first(tmp_path: Path) -> None:
     assert [p.name for p in out.iterdir()] == ["keep.txt"]
 
 
+def test_output_under_a_file_is_refused(tmp_path: Path) -> None:
+    src = make_ic(tmp_path / "ic")
+    blocker = tmp_path / "notes.txt"
+    blocker.write_text("keep")
+    code, text = _run("industrial-calibration", src, "--out", blocker / "cap")
+    assert code == 1 and f"--out {blocker / 'cap'}" in text and "is a file, not a folder" in text, text
+    assert blocker.read_text() == "keep"
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [

@@ -51,11 +51,12 @@ def register(app: typer.Typer) -> None:
         from exocal.files import importers
         from exocal.files.importers.staging import check_out
         from exocal.schema import CameraIntrinsics
-        from exocal.schema.json_io import load_model
+        from exocal.schema.json_io import check_output_folder, load_model
 
         if fmt not in importers.FORMATS:
             raise ExocalError(f"unknown import format '{fmt}': expected one of {', '.join(importers.FORMATS)}")
-        check_out(out)  # before any reading
+        check_out(out)  # before any reading: nothing is overwritten, and the folder can be written
+        check_output_folder(out, f"--out {out}")
         if position_units not in ("m", "mm"):
             raise ExocalError(f"--position-units '{position_units}': expected m or mm")
         intr = load_model(CameraIntrinsics, intrinsics) if intrinsics is not None else None
