@@ -16,7 +16,7 @@ $(BIN)/.installed: pyproject.toml
 # Debian packages, installed only when missing: Mesa's EGL for offscreen MuJoCo rendering on the CPU
 # (required), poppler's pdftoppm to rasterise the printed boards in a test (optional: skipped without it).
 REQUIRED_DEBS := libegl1 libegl-mesa0 libgl1-mesa-dri
-OPTIONAL_DEBS := poppler-utils
+OPTIONAL_DEBS := poppler-utils chromium chromium-driver
 
 sysdeps:
 	@if command -v dpkg >/dev/null 2>&1; then \

@@ -18,6 +18,7 @@ COMMAND_MODULES = [
     "render_test",
     "drive_poses",
     "capture",
+    "preview",
     "solve",
     "pool_pnp",
     "bimanual",

@@ -196,3 +196,24 @@ def test_manual_capture_sends_no_command(tmp_path, monkeypatch):
     for f in m.frames:
         assert np.allclose(f.joint_positions, sim_bridge.READY_Q_RAD, atol=1e-9)  # the arm was not moved
     assert bridges[0].received() == []  # read-only link: nothing was ever published
+
+
+def test_capture_serves_the_preview_of_each_captured_frame(tmp_path, monkeypatch):
+    from exocal.cli.preview_server import PreviewState
+
+    published = []
+    original = PreviewState.publish
+
+    def record(self, annotated, coverage, stats):
+        published.append(stats)
+        original(self, annotated, coverage, stats)
+
+    monkeypatch.setattr(PreviewState, "publish", record)
+    poses = write_poses(tmp_path, 2)
+    out = tmp_path / "cap"
+    r = capture(out, poses, "--preview-port", "0")
+    assert r.exit_code == 0, r.output
+    assert "preview of the captured frames at http://127.0.0.1:" in r.output
+    check_folder(out, poses)
+    assert len(published) >= 2 and published[-1]["stats"]["n_markers"] > 0
+    assert published[-1]["intrinsics"] == "known"

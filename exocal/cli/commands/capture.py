@@ -40,6 +40,20 @@ def _with_ground_truth(out: Path, scene: Any) -> Any:
     return on_frame
 
 
+def _with_preview(stack: contextlib.ExitStack, cam: Any, spec: Any, port: int) -> Any:
+    """The camera wrapped so every captured frame also shows on the preview page served until capture ends."""
+    from exocal.cli.commands.preview import intrinsics_for
+    from exocal.cli.preview_loop import PublishingCamera
+    from exocal.cli.preview_server import PreviewServer, PreviewState
+    from exocal.preview.live import PreviewProcessor
+
+    K, dist, known = intrinsics_for(cam, None)
+    state = PreviewState(cam.name, spec.name or "board")
+    server = stack.enter_context(PreviewServer(state, port))
+    ui.console.print(f"[bold]preview[/] of the captured frames at {server.url}", highlight=False)
+    return PublishingCamera(cam, PreviewProcessor(spec, K, dist), state, known)
+
+
 def register(app: typer.Typer) -> None:
     @app.command("capture")
     @ui.error_boundary
@@ -74,6 +88,10 @@ def register(app: typer.Typer) -> None:
         joint_names: dp.JointNames = None,
         robot: dp.Robot = None,
         stale_s: dp.StaleS = 0.5,
+        preview_port: Annotated[
+            int | None,
+            typer.Option("--preview-port", help="Also serve the live preview page (exocal preview) on this port."),
+        ] = None,
     ) -> None:
         """Capture a calibration folder: at each settled pose a fresh frame, the measured joints and FK."""
         from exocal.camera import open_camera
@@ -150,6 +168,8 @@ def register(app: typer.Typer) -> None:
                 stack.callback(cam.close)
             else:
                 cam = early
+            if preview_port is not None:
+                cam = _with_preview(stack, cam, spec, preview_port)
             session = make_session(cam)
             on_frame = _on_frame
             scene = getattr(cam, "scene", None)
