@@ -1,4 +1,4 @@
-"""Pictures a user checks after a solve or verify (PNG, via OpenCV and matplotlib's Agg backend)."""
+"""Pictures a user checks after a solve or verify (PNG, OpenCV only); each carries a verdict banner."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ import numpy as np
 
 from exocal.geometry import conventions
 from exocal.geometry.se3 import Array
+from exocal.report.verdict import Verdict, with_banner
 from exocal.schema import json_io as io
 
 GREEN = (60, 220, 60)
@@ -17,8 +18,11 @@ RED = (40, 40, 255)
 YELLOW = (0, 220, 255)
 
 
-def write_png(path: Path, image_bgr: np.ndarray) -> None:
-    io.atomic_write_with(path, lambda tmp: _imwrite(tmp, image_bgr))
+def write_png(path: Path, image_bgr: np.ndarray, verdict: Verdict) -> Verdict:
+    """Write the image below its PASS / WARN / FAIL banner (temp file, then rename); returns the verdict."""
+    pic = with_banner(image_bgr, verdict)
+    io.atomic_write_with(path, lambda tmp: _imwrite(tmp, pic))
+    return verdict
 
 
 def _imwrite(path: Path, image: np.ndarray) -> None:
@@ -108,81 +112,62 @@ def _zoom_inset(img: np.ndarray, points_px: Array, fraction: float = 0.45) -> No
 def overlay_image(
     captured_bgr: np.ndarray, rendered_bgr: np.ndarray, robot_mask: np.ndarray | None, title: str
 ) -> np.ndarray:
-    """Render blended over the captured frame, the rendered robot's outline in yellow."""
+    """Render blended over the captured frame, the rendered robot's outline in yellow.
+
+    The outline is ``outline_px(width)`` thick: still about 3 px when the picture is shown 1000 px wide.
+    """
     out = cv2.addWeighted(captured_bgr, 0.5, rendered_bgr, 0.5, 0.0)
     if robot_mask is not None and robot_mask.any():
         m = robot_mask.astype(np.uint8) * 255
-        edges = cv2.morphologyEx(m, cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8)) > 0
+        k = outline_px(out.shape[1])
+        edges = cv2.morphologyEx(m, cv2.MORPH_GRADIENT, np.ones((k, k), np.uint8)) > 0
         out[edges] = YELLOW
     _label(out, title)
     return out
 
 
-def side_by_side(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def outline_px(width_px: int, shown_px: int = 1000, visible_px: int = 3) -> int:
+    """Outline thickness [px] that is ``visible_px`` wide when a ``width_px`` picture is shown ``shown_px`` wide."""
+    return max(3, int(np.ceil(visible_px * width_px / shown_px)))
+
+
+def side_by_side(a: np.ndarray, b: np.ndarray, labels: tuple[str, str] | None = None) -> np.ndarray:
+    """Two pictures at one height, each labelled in its bottom-left corner, a white gap between them."""
     h = min(a.shape[0], b.shape[0])
     rs = [cv2.resize(x, (int(x.shape[1] * h / x.shape[0]), h)) for x in (a, b)]
-    return np.hstack(rs)
+    if labels is not None:
+        for img, text in zip(rs, labels, strict=True):
+            _label(img, text, row=max(int(img.shape[0] / max(img.shape[1] / 1600.0, 0.5) / 45) - 2, 2))
+    gap = np.full((h, max(6, h // 150), 3), 255, dtype=np.uint8)
+    return np.hstack([rs[0], gap, rs[1]])
 
 
-def summary_figure(
-    path: Path,
-    detection_image_bgr: np.ndarray,
-    frame_names: Sequence[str],
-    frame_rms_px: Sequence[float | None],
-    frame_used: Sequence[bool],
-    residuals_px: Array,  # (N, 2) of used frames
-    T_cam_in_world: Array | None,
-    T_board_in_world: Sequence[Array],
-    title: str,
-) -> None:
-    """4 panels: detections; per-frame residual bars (rejected in red); residual scatter; top view."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(2, 2, figsize=(16, 10))
-    fig.suptitle(title)
-    ax[0, 0].imshow(cv2.cvtColor(detection_image_bgr, cv2.COLOR_BGR2RGB))
-    ax[0, 0].set_title("detections and predicted corners")
-    ax[0, 0].axis("off")
-    vals = [v if v is not None else 0.0 for v in frame_rms_px]
-    colors = ["tab:blue" if u else "tab:red" for u in frame_used]
-    ax[0, 1].bar(range(len(vals)), vals, color=colors)
-    ax[0, 1].set_xticks(range(len(vals)), [Path(n).stem for n in frame_names], rotation=90, fontsize=7)
-    ax[0, 1].set_ylabel("chain RMS [px]")
-    ax[0, 1].set_title("per-frame residual (red: rejected)")
-    if any(v > 0 for v in vals):
-        ax[0, 1].set_yscale("log")
-    res = np.asarray(residuals_px).reshape(-1, 2)
-    ax[1, 0].scatter(res[:, 0], res[:, 1], s=3, alpha=0.5)
-    lim = float(max(np.abs(res).max() if len(res) else 1.0, 0.1)) * 1.1
-    ax[1, 0].set_xlim(-lim, lim)
-    ax[1, 0].set_ylim(-lim, lim)
-    ax[1, 0].set_aspect("equal")
-    ax[1, 0].set_xlabel("du [px]")
-    ax[1, 0].set_ylabel("dv [px]")
-    rms = float(np.sqrt(np.mean(np.sum(res**2, axis=1)))) if len(res) else float("nan")
-    ax[1, 0].set_title(f"corner residuals of used frames (RMS {rms:.3f} px)")
-    inset = ax[1, 0].inset_axes([0.62, 0.62, 0.36, 0.36])
-    inset.hist(np.linalg.norm(res, axis=1), bins=40, color="tab:gray")
-    inset.set_title("|residual| [px]", fontsize=7)
-    inset.tick_params(labelsize=6)
-    a = ax[1, 1]
-    a.plot([0], [0], "ks", markersize=10, label="robot base")
-    for k, T in enumerate(T_board_in_world):
-        a.plot(T[0, 3], T[1, 3], "o", color="tab:green", markersize=4, label="board" if k == 0 else None)
-    if T_cam_in_world is not None:
-        c = T_cam_in_world[:3, 3]
-        z = T_cam_in_world[:3, 2] * 0.3
-        a.plot(c[0], c[1], "r^", markersize=10, label="camera")
-        a.arrow(c[0], c[1], z[0], z[1], color="r", head_width=0.03)
-    a.set_aspect("equal")
-    a.set_xlabel("world x [m]")
-    a.set_ylabel("world y [m]")
-    a.set_title("top view")
-    a.legend(loc="best", fontsize=8)
-    a.grid(True, alpha=0.3)
-    fig.tight_layout()
-    io.atomic_write_with(path, lambda tmp: fig.savefig(tmp, dpi=80))
-    plt.close(fig)
+def board_view(
+    image_bgr: np.ndarray,
+    points_px: Array,  # (N, 2) [px] the board's detected corners
+    caption: Sequence[str],
+    K: Array | None = None,  # (3, 3)
+    dist: Array | None = None,
+    T_base_in_cam: Array | None = None,  # (4, 4) the robot base, drawn as axes when in front of the camera
+    base_label: str = "base",
+    axis_length_m: float = 0.15,
+) -> np.ndarray:
+    """A detection picture: the caption lines at the top, a zoomed inset of the board, the base axes."""
+    img = np.ascontiguousarray(image_bgr.copy())
+    if T_base_in_cam is not None and K is not None and T_base_in_cam[2, 3] > 0.05:
+        Km = np.asarray(K, dtype=np.float64)
+        d = np.zeros(5) if dist is None else np.asarray(dist, dtype=np.float64)
+        rvec, tvec = conventions.T_to_rvec_tvec(T_base_in_cam)
+        cv2.drawFrameAxes(img, Km, d, rvec, tvec, axis_length_m, max(3, img.shape[1] // 400))
+        o, _ = cv2.projectPoints(np.zeros((1, 1, 3)), rvec, tvec, Km, d)
+        u, v = (round(float(c)) for c in o.reshape(2))
+        if 0 <= u < img.shape[1] and 0 <= v < img.shape[0]:
+            scale = max(img.shape[1] / 1600.0, 0.5)
+            cv2.putText(img, base_label, (u + 8, v + int(30 * scale)), cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0),
+                        int(5 * scale) + 1, cv2.LINE_AA)  # fmt: skip
+            cv2.putText(img, base_label, (u + 8, v + int(30 * scale)), cv2.FONT_HERSHEY_SIMPLEX, scale,
+                        (255, 255, 255), int(2 * scale) + 1, cv2.LINE_AA)  # fmt: skip
+    _zoom_inset(img, np.asarray(points_px, dtype=np.float64).reshape(-1, 2))
+    for i, line in enumerate(caption):
+        _label(img, line, i)
+    return img

@@ -96,7 +96,9 @@ def write_bimanual(
     save_model(rr, out / "calibration_results.json")
     for a in inputs.arms:
         if a.name in results:
-            atomic_write_with(out / f"overlay_{a.name}.png", overlay_writer(tracker, inputs, a, results[a.name]))
+            write, verdict = overlay_writer(tracker, inputs, a, results[a.name])
+            atomic_write_with(out / f"overlay_{a.name}.png", write)
+            console.print(f"wrote {out / f'overlay_{a.name}.png'}: {verdict.text}", highlight=False, soft_wrap=True)
     return model
 
 

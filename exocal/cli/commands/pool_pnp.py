@@ -36,6 +36,7 @@ from exocal.cli.commands.pool_inputs import (
 )
 from exocal.cli.ui import console, error_boundary, warn
 from exocal.geometry import se3
+from exocal.report.verdict import Verdict
 from exocal.schema import PoolPnpResult, PoseSigma
 
 POOLING_LABELS = {
@@ -97,8 +98,14 @@ def result_model(inputs: Inputs, tracker: Tracker, arm: StationArm, res: ArmPool
     )
 
 
-def overlay_writer(tracker: Tracker, inputs: Inputs, arm: StationArm, res: ArmPoolResult) -> Callable[[Path], None]:
+def overlay_writer(
+    tracker: Tracker, inputs: Inputs, arm: StationArm, res: ArmPoolResult
+) -> tuple[Callable[[Path], None], Verdict]:
+    """The overlay picture of ``arm`` (its best frame) as a writer for an atomic write, and its verdict."""
     import cv2
+
+    from exocal.report import pictures
+    from exocal.report.verdict import detection_verdict, with_banner
 
     _, image, est = tracker.best[arm.name]
     edge = max(arm.board.markers_x, arm.board.markers_y) * arm.board.marker_length_m
@@ -111,11 +118,27 @@ def overlay_writer(tracker: Tracker, inputs: Inputs, arm: StationArm, res: ArmPo
         est.image_points_px,
         axis_length_m=0.5 * edge,
     )
+    n_markers = len(est.corner_keys) // 4
+    verdict = detection_verdict(
+        n_markers, len(arm.board.ids), est.marker_px, res.pooled.rms_px, what=f"{arm.side} arm '{arm.name}'"
+    )
+    size = "-" if est.marker_px is None else f"{est.marker_px:.0f} px"
+    caption = [
+        f"{arm.side} arm '{arm.name}': best frame {est.label}",
+        f"{n_markers}/{len(arm.board.ids)} markers, {size}, pooled residual {res.pooled.rms_px:.2f} px "
+        f"over {res.pooled.n_frames} frames; axes: board, {arm.side} base",
+    ]
+    img = pictures.board_view(
+        img, est.image_points_px, caption, np.asarray(inputs.intrinsics.K), np.asarray(inputs.intrinsics.dist),
+        se3.invert(res.T_cam_in_base), f"{arm.side} base ({arm.name})",
+    )  # fmt: skip
+    img = with_banner(img, verdict)
 
     def write(tmp: Path) -> None:
-        cv2.imwrite(str(tmp), img)
+        if not cv2.imwrite(str(tmp), img):
+            raise OSError(f"cv2.imwrite failed for {tmp}")
 
-    return write
+    return write, verdict
 
 
 def arm_table(results: dict[str, PoolPnpResult]) -> Any:
@@ -176,7 +199,9 @@ def write_pool_outputs(
     out.mkdir(parents=True, exist_ok=True)
     save_model(model, out / "pool_pnp.json")
     save_model(rr, out / "calibration_results.json")
-    atomic_write_with(out / f"overlay_{arm.name}.png", overlay_writer(tracker, inputs, arm, res))
+    write, verdict = overlay_writer(tracker, inputs, arm, res)
+    atomic_write_with(out / f"overlay_{arm.name}.png", write)
+    console.print(f"wrote {out / f'overlay_{arm.name}.png'}: {verdict.text}", highlight=False, soft_wrap=True)
     return model
 
 

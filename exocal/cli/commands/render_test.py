@@ -9,8 +9,6 @@ import typer
 from exocal.cli.ui import console, error_boundary
 
 EXAMPLE_POSES = Path(__file__).resolve().parents[3] / "examples" / "panda_calib_poses.json"
-#: Median marker edge [px] below which 6x6 markers were seen to fail (at 720p).
-SMALL_MARKER_PX = 20.0
 
 
 def parse_joints(text: str) -> list[float]:
@@ -72,6 +70,7 @@ def register(app: typer.Typer) -> None:
 
         import numpy as np
 
+        from exocal.geometry import se3
         from exocal.sim.capture import load_pose_list
         from exocal.sim.render_check import annotate, check_render
         from exocal.sim.scene import PandaScene
@@ -91,26 +90,36 @@ def register(app: typer.Typer) -> None:
                 label = f"pose {idx} of {poses.name}"
             image = scene.render(q)
             result = check_render(scene, q, image)
+            T_base_in_cam = se3.invert(scene.T_cam_in_world_at(q))
         overlay = annotate(image, result, scene.camera.K)
 
-        import cv2
+        from exocal.report import pictures
+        from exocal.report.verdict import SMALL_MARKER_PX, detection_verdict
 
-        from exocal.schema.json_io import atomic_write_with
-
-        def _write(p: Path) -> None:
-            if not cv2.imwrite(str(p), overlay):
-                raise ExocalError(f"{out}: cv2.imwrite failed")
-
-        atomic_write_with(out, _write)
+        n_all = len(spec.ids)
+        size = "n/a" if result.marker_px is None else f"{result.marker_px:.1f} px"
+        residual = "" if result.rms_px is None else f", PnP residual {result.rms_px:.2f} px"
+        caption = [f"{label}: {result.n_markers}/{n_all} markers of {spec.name or board}, {size}{residual}"]
+        if result.pose_err is not None:
+            caption.append(f"PnP board pose vs ground truth {result.pose_err[0]:.2f} mm, {result.pose_err[1]:.3f} deg")
+        overlay = pictures.board_view(
+            overlay,
+            result.corners_px.reshape(-1, 2),
+            caption,
+            scene.camera.K,
+            None,
+            T_base_in_cam,
+            "robot base (world)",
+        )
+        verdict = detection_verdict(result.n_markers, n_all, result.marker_px, result.rms_px, what="hand board")
+        pictures.write_png(out, overlay, verdict)
         if check_list:
             from exocal.cli.commands.pose_check import check_pose_list
 
             check_pose_list(scene, np.asarray(load_pose_list(poses, robot=scene).poses), str(poses))
-        n_all = len(spec.ids)
-        size = "n/a" if result.marker_px is None else f"{result.marker_px:.1f} px"
         console.print(
             f"{label}: found [bold]{result.n_markers}/{n_all}[/] markers of {spec.name or board}, "
-            f"median marker edge {size}; wrote {out}",
+            f"median marker edge {size}; wrote {out} ({verdict.level})",
             highlight=False,
         )
         if result.pose_err is not None:

@@ -17,14 +17,14 @@ from exocal.geometry import kinematics
 from exocal.handeye import result as calibration
 from exocal.handeye.pipeline import MIN_POSES, SolveOptions, SolveOutcome, solve_chain
 from exocal.report import pictures as report
+from exocal.report.summary import summary_image
+from exocal.report.verdict import SIM_GATE_DEG, SIM_GATE_MM, Verdict, solve_verdict
 from exocal.schema import CalibrationResult
 from exocal.schema.json_io import save_model
 from exocal.vision import detect
 from exocal.vision.detect import BoardObservation
 
 EXAMPLE_POSES = Path(__file__).resolve().parents[3] / "examples" / "panda_calib_poses.json"
-SIM_GATE_MM = 1.0
-SIM_GATE_DEG = 0.1
 
 
 def simulate_capture(folder: Path, poses: Path | None, seed: int, sensor_noise_dn: float) -> Path:
@@ -143,9 +143,11 @@ def run_solve(
         from exocal.cli.commands.verify_run import verify_frames
 
         verify_code = verify_frames(result, cap, held, out / "holdout", obs)
-    _write_pictures(cap, outcome, result, obs, out)
+    verdicts = _write_pictures(cap, outcome, result, obs, out)
     save_model(result, out / "calibration.json")
     _print(result, outcome, out)
+    for name, v in verdicts.items():
+        console.print(f"wrote {out / name}: {escape(v.text)}", highlight=False, soft_wrap=True)
     return max(verify_code, _sim_gate(result) if sim_gate else 0)
 
 
@@ -162,9 +164,23 @@ def _sim_gate(result: CalibrationResult) -> int:
     return 0
 
 
+def picture_verdict(result: CalibrationResult) -> Verdict:
+    """The verdict every picture of this solve carries."""
+    return solve_verdict(
+        result.rms_reprojection_px,
+        result.n_poses_used,
+        sum(not f.used and f.reject_reason != "held out for verification" for f in result.frames),
+        result.warnings,
+        (result.T_cam_world_pos_err_mm, result.T_cam_world_rot_err_deg),
+    )
+
+
 def _write_pictures(
     cap: Capture, outcome: SolveOutcome, result: CalibrationResult, obs: list[BoardObservation | None], out: Path
-) -> None:
+) -> dict[str, Verdict]:
+    """aruco_reproject_check.png, calibrate_output.png, mujoco_overlay_check.png; their verdicts by file name."""
+    verdict = picture_verdict(result)
+    written: dict[str, Verdict] = {}
     size = tuple(cap.manifest.camera.image_size)
     # the used frame with the median residual: a typical frame
     used = sorted(outcome.used, key=lambda i: outcome.frames[i].rms_px or 0.0)
@@ -184,33 +200,44 @@ def _write_pictures(
             outcome.dist,
             axis_length_m=0.5 * boards.extent_m(cap.board)[0],
         )
-        report.write_png(out / "aruco_reproject_check.png", pic)
+        written["aruco_reproject_check.png"] = report.write_png(out / "aruco_reproject_check.png", pic, verdict)
     else:
         pic = img
     T_A, T_C = outcome.T_A, outcome.T_C
     e2h = outcome.mode == "eye_to_hand"
     boards_world = [(cap.T_hand_in_world[i] @ T_C) if e2h else T_C for i in outcome.used]
-    report.summary_figure(
-        out / "calibrate_output.png",
+    pose_name = "T_cam_in_world (camera in the robot base)" if e2h else "T_cam_in_hand (camera in the flange)"
+    summary = summary_image(
         pic,
         cap.image_names(),
         [f.rms_px for f in outcome.frames],
         [f.used for f in outcome.frames],
-        outcome.refined.residuals_px,
+        None,
         T_A if e2h else None,
-        boards_world,
-        f"exocal solve: {len(outcome.used)} poses, RMS {outcome.rms_px:.3f} px",
+        np.array([T[:3, 3] for T in boards_world]).reshape(-1, 3),
+        T_A,
+        pose_name,
+        [f"{len(outcome.used)} poses, RMS {outcome.rms_px:.3f} px", f"mode {outcome.mode}"],
     )
-    write_overlay(cap, result, k, img, out / "mujoco_overlay_check.png")
+    written["calibrate_output.png"] = report.write_png(out / "calibrate_output.png", summary, verdict)
+    v = write_overlay(cap, result, k, img, out / "mujoco_overlay_check.png", verdict)
+    if v is not None:
+        written["mujoco_overlay_check.png"] = v
+    return written
 
 
-def write_overlay(cap: Capture, cal: CalibrationResult, k: int, img: np.ndarray, path: Path) -> None:
-    """MuJoCo render at the calibrated camera over captured frame k (needs joint positions + a known model)."""
+def write_overlay(
+    cap: Capture, cal: CalibrationResult, k: int, img: np.ndarray, path: Path, verdict: Verdict
+) -> Verdict | None:
+    """MuJoCo render at the calibrated camera over captured frame k (needs joint positions + a known model).
+
+    Returns the verdict written on it, or None when the picture was skipped (with a warning).
+    """
     fr = cap.manifest.frames[k]
     model = cap.manifest.robot.model if cap.manifest.robot else "panda"
     if fr.joint_positions is None or model != "panda":
         warn(f"{path.name} skipped: the frame has no joint_positions or the robot is not the built-in panda")
-        return
+        return None
     try:
         from exocal.sim.scene import PandaScene
 
@@ -229,13 +256,13 @@ def write_overlay(cap: Capture, cal: CalibrationResult, k: int, img: np.ndarray,
             scene.close()
         title = f"{cap.image_paths[k].name}: render at the calibrated camera (yellow: robot outline)"
         pic = report.overlay_image(img, render, mask, title)
-        if cap.ground_truth is not None:
-            pic = report.side_by_side(pic, img)
-        report.write_png(path, pic)
+        pic = report.side_by_side(pic, img, ("render over the frame", "captured frame alone"))
+        return report.write_png(path, pic, verdict)
     except ExocalError as exc:
         warn(f"{path.name} skipped: {exc}")
     except Exception as exc:  # the picture is optional: no EGL, no display, ...
         warn(f"{path.name} skipped: rendering failed ({type(exc).__name__}: {exc})")
+    return None
 
 
 def _fmt(v: float | None, spec: str) -> str:

@@ -12,6 +12,7 @@ from exocal.cli.ui import console, warn
 from exocal.files.capture_folder import Capture, read_image
 from exocal.handeye import verify
 from exocal.report import pictures as report
+from exocal.report.verdict import Verdict, verify_verdict
 from exocal.schema import CalibrationResult, VerifyResult
 from exocal.schema.json_io import save_model
 from exocal.vision.detect import BoardObservation
@@ -48,21 +49,43 @@ def verify_frames(
         frames=[c.frame for c in checks],
     )
     out.mkdir(parents=True, exist_ok=True)
-    _pictures(cal, cap, list(indices), checks, out)
+    verdicts = _pictures(cal, cap, list(indices), checks, out, picture_verdict(result))
     save_model(result, out / "verify.json")
     _print(result, out)
+    for name, v in verdicts.items():
+        console.print(f"wrote {out / name}: {v.text}", highlight=False, soft_wrap=True)
     return 0 if result.passed else 1
 
 
+def picture_verdict(result: VerifyResult) -> Verdict:
+    """The verdict the verify pictures carry: the worst frame against the thresholds used."""
+    rms = [f.rms_px for f in result.frames if f.rms_px is not None]
+    err = [f.err_mm for f in result.frames if f.err_mm is not None]
+    return verify_verdict(
+        result.passed,
+        result.n_frames,
+        result.n_failed,
+        max(rms) if rms else None,
+        max(err) if err else None,
+        result.max_rms_px,
+        result.max_err_mm,
+    )
+
+
 def _pictures(
-    cal: CalibrationResult, cap: Capture, indices: list[int], checks: list[verify.FrameCheck], out: Path
-) -> None:
+    cal: CalibrationResult,
+    cap: Capture,
+    indices: list[int],
+    checks: list[verify.FrameCheck],
+    out: Path,
+    verdict: Verdict,
+) -> dict[str, Verdict]:
     from exocal.cli.commands.solve_run import write_overlay
 
     scored = [(c.frame.rms_px, i, c) for i, c in zip(indices, checks, strict=True) if c.frame.rms_px is not None]
     if not scored:
         warn("no held-out frame shows the board: no pictures written")
-        return
+        return {}
     scored.sort(key=lambda t: t[0])
     size = tuple(cap.manifest.camera.image_size)
     pics = []
@@ -74,9 +97,17 @@ def _pictures(
                 img, c.observed_px, c.predicted_px, f"{label} held-out frame {cap.image_paths[i].name}"
             )
         )
-    report.write_png(out / "aruco_reproject_check.png", report.side_by_side(pics[0], pics[1]))
+    written = {
+        "aruco_reproject_check.png": report.write_png(
+            out / "aruco_reproject_check.png", report.side_by_side(pics[0], pics[1]), verdict
+        )
+    }
     i = scored[-1][1]
-    write_overlay(cap, cal, i, read_image(cap.image_paths[i], size), out / "mujoco_overlay_check.png")  # type: ignore[arg-type]
+    img = read_image(cap.image_paths[i], size)  # type: ignore[arg-type]
+    v = write_overlay(cap, cal, i, img, out / "mujoco_overlay_check.png", verdict)
+    if v is not None:
+        written["mujoco_overlay_check.png"] = v
+    return written
 
 
 def _print(result: VerifyResult, out: Path) -> None:
