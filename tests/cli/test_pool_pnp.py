@@ -61,7 +61,8 @@ def test_pool_pnp_on_a_folder_writes_all_outputs(frames_dir: Path, tmp_path: Pat
     np.testing.assert_allclose(cam["extrinsics"]["translation_vector"], T[:3, 3], atol=1e-12)
     assert rr["bimanual_transform"] is None and cam["intrinsics"]["image_size"] == list(SIZE)
     overlay = cv2.imread(str(out / "overlay_arm2.png"))
-    assert overlay is not None and overlay.shape == (SIZE[1], SIZE[0], 3)
+    assert overlay is not None and overlay.shape[1] == SIZE[0] and overlay.shape[0] > SIZE[1]  # the banner on top
+    assert "overlay_arm2.png: PASS: left arm 'arm2': 9/9 markers" in " ".join(r.output.split())
     assert sorted(p.name for p in out.iterdir()) == ["calibration_results.json", "overlay_arm2.png", "pool_pnp.json"]
 
 

@@ -22,7 +22,8 @@ def test_render_test_writes_overlay_and_counts_markers(tmp_path):
     assert "found 16/16 markers of even-larger-4x4" in text
     assert "median marker edge" in text and "PnP board pose vs ground truth" in text
     img = cv2.imread(str(out))
-    assert img is not None and img.shape == (1080, 1920, 3)
+    assert img is not None and img.shape[1] == 1920 and img.shape[0] > 1080  # the verdict banner on top
+    assert "(PASS)" in text
 
 
 @pytest.mark.parametrize(

@@ -65,6 +65,8 @@ def test_solve_writes_calibration_and_pictures(solved: tuple[Path, object], capt
         img = cv2.imread(str(out / name))
         assert img is not None and img.size > 0, name
     assert "wrote" in res.output and "calibration.json" in res.output  # type: ignore[attr-defined]
+    text = " ".join(res.output.split())  # type: ignore[attr-defined]
+    assert "calibrate_output.png: PASS: RMS" in text and "fail > 2 px" in text
 
 
 def test_holdout_writes_verify(capture: Path, tmp_path: Path) -> None:
