@@ -21,14 +21,14 @@ from exocal.handeye import result as calibration
 from exocal.handeye.frames import fit_frames, holdout_indices
 from exocal.handeye.pipeline import MIN_POSES, SolveOptions, SolveOutcome, solve_chain
 from exocal.report import pictures as report
+from exocal.report.summary import summary_image
+from exocal.report.verdict import SIM_GATE_DEG, SIM_GATE_MM, Verdict, solve_verdict
 from exocal.schema import CalibrationResult
 from exocal.schema.json_io import save_model
 from exocal.vision.batch import with_corner_noise
 from exocal.vision.detect import CORNER_REFINE, BoardObservation
 
 EXAMPLE_POSES = Path(__file__).resolve().parents[3] / "examples" / "panda_calib_poses.json"
-SIM_GATE_MM = 1.0
-SIM_GATE_DEG = 0.1
 
 
 def simulate_capture(
@@ -114,9 +114,11 @@ def run_solve(
     out.mkdir(parents=True, exist_ok=True)
     if held:
         verify_code = verify_frames(result, cap, held, out / "holdout", obs)
-    _write_pictures(cap, outcome, result, obs, out)
+    verdicts = _write_pictures(cap, outcome, result, obs, out)
     save_model(result, out / "calibration.json")
     _print(result, outcome, out)
+    for name, v in verdicts.items():
+        console.print(f"wrote {out / name}: {escape(v.text)}", highlight=False, soft_wrap=True)
     return max(verify_code, _sim_gate(result) if sim_gate else 0)
 
 
@@ -133,9 +135,23 @@ def _sim_gate(result: CalibrationResult) -> int:
     return 0
 
 
+def picture_verdict(result: CalibrationResult) -> Verdict:
+    """The verdict every picture of this solve carries."""
+    return solve_verdict(
+        result.rms_reprojection_px,
+        result.n_poses_used,
+        sum(not f.used and f.reject_reason != "held out for verification" for f in result.frames),
+        result.warnings,
+        (result.T_cam_world_pos_err_mm, result.T_cam_world_rot_err_deg),
+    )
+
+
 def _write_pictures(
     cap: Capture, outcome: SolveOutcome, result: CalibrationResult, obs: list[BoardObservation | None], out: Path
-) -> None:
+) -> dict[str, Verdict]:
+    """aruco_reproject_check.png, calibrate_output.png, mujoco_overlay_check.png; their verdicts by file name."""
+    verdict = picture_verdict(result)
+    written: dict[str, Verdict] = {}
     size = tuple(cap.manifest.camera.image_size)
     # the used frame with the median residual: a typical frame
     used = sorted(outcome.used, key=lambda i: outcome.frames[i].rms_px or 0.0)
@@ -156,24 +172,30 @@ def _write_pictures(
             axis_length_m=0.5 * boards.extent_m(cap.board)[0],
             marker_quads=cap.board.kind != "charuco",
         )
-        report.write_png(out / "aruco_reproject_check.png", pic)
+        written["aruco_reproject_check.png"] = report.write_png(out / "aruco_reproject_check.png", pic, verdict)
     else:
         pic = img
     T_A, T_C = outcome.T_A, outcome.T_C
     e2h = outcome.mode == "eye_to_hand"
     boards_world = [(cap.T_hand_in_world[i] @ T_C) if e2h else T_C for i in outcome.used]
-    report.summary_figure(
-        out / "calibrate_output.png",
+    pose_name = "T_cam_in_world (camera in the robot base)" if e2h else "T_cam_in_hand (camera in the flange)"
+    summary = summary_image(
         pic,
         cap.image_names(),
         [f.rms_px for f in outcome.frames],
         [f.used for f in outcome.frames],
-        outcome.refined.residuals_px,
+        None,
         T_A if e2h else None,
-        boards_world,
-        f"exocal solve: {len(outcome.used)} poses, RMS {outcome.rms_px:.3f} px",
+        np.array([T[:3, 3] for T in boards_world]).reshape(-1, 3),
+        T_A,
+        pose_name,
+        [f"{len(outcome.used)} poses, RMS {outcome.rms_px:.3f} px", f"mode {outcome.mode}"],
     )
-    write_overlay(cap, result, k, img, out / "mujoco_overlay_check.png")
+    written["calibrate_output.png"] = report.write_png(out / "calibrate_output.png", summary, verdict)
+    v = write_overlay(cap, result, k, img, out / "mujoco_overlay_check.png", verdict)
+    if v is not None:
+        written["mujoco_overlay_check.png"] = v
+    return written
 
 
 def _fmt(v: float | None, spec: str) -> str:
