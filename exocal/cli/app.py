@@ -1,31 +1,82 @@
 """The ``exocal`` command line: thin commands over the core.
 
-Each subcommand lives in ``exocal/commands/<name>.py`` and exposes ``register(app)``.
-Heavy imports (cv2, mujoco, roslibpy) happen inside the commands so that
-``exocal --help`` stays fast.
+Each subcommand lives in ``exocal/cli/commands/<module>.py`` and exposes ``register(app)``. The
+root group loads a command's module only when that command runs (or its own ``--help`` is asked
+for): ``exocal --help`` lists the commands from the table below without importing numpy, OpenCV,
+scipy, pydantic models, mujoco or roslibpy. A test checks the table against the commands' own help.
 """
 
 from __future__ import annotations
 
 import importlib
-
+import click
 import typer
+from typer.core import TyperGroup
 
 from exocal import __version__
 
-COMMAND_MODULES = [
-    "print_board",
-    "render_test",
-    "drive_poses",
-    "capture",
-    "preview",
-    "solve",
-    "pool_pnp",
-    "bimanual",
-    "verify",
-    "schema_export",
-    "import_data",
-]
+#: command name -> (module in exocal.cli.commands, the short help ``exocal --help`` lists)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "print-board": ("print_board", "Write BOARD as a PDF page (plus PNG and spec JSON) to print at 100 % / actual size."),
+    "render-test": (
+        "render_test",
+        "Render the robot with its hand board from the default camera and overlay the detected markers.",
+    ),
+    "drive-poses": (
+        "drive_poses",
+        "Drive the arm through POSES with smooth, velocity-limited moves, starting from the measured joints.",
+    ),
+    "capture": (
+        "capture",
+        "Capture a calibration folder: at each settled pose a fresh frame, the measured joints and FK.",
+    ),
+    "preview": (
+        "preview",
+        "Serve a live preview page: the frame with detected markers, marker size, distance, residual, coverage.",
+    ),
+    "solve": ("solve", "Solve camera and board poses (and intrinsics) from a capture folder."),
+    "pool-pnp": ("pool_pnp", "Camera pose in one arm base from PnP pooled over many frames of its base board."),
+    "bimanual": ("bimanual", "Place both arm bases in the left base's frame (world) from one scene camera."),
+    "verify": (
+        "verify",
+        "Predict held-out frames through the calibrated chain; exit 0 within thresholds, 1 otherwise.",
+    ),
+    "schema": ("schema_export", "Export JSON Schemas of every exocal file format to OUT."),
+    "import": (
+        "import_data",
+        "Convert FORMAT data at SOURCE into a capture folder (capture.json + frames/) for `exocal solve`.",
+    ),
+}
+COMMAND_MODULES = list(dict.fromkeys(module for module, _ in COMMANDS.values()))
+
+
+def load_command(name: str) -> click.Command:
+    """The click command ``name`` built from its module's ``register`` (imports the module)."""
+    sub = typer.Typer(add_completion=False, pretty_exceptions_enable=False)
+    importlib.import_module(f"exocal.cli.commands.{COMMANDS[name][0]}").register(sub)
+    cmd = typer.main.get_command(sub)
+    cmd.name = name
+    return cmd
+
+
+class LazyGroup(TyperGroup):
+    """The root group: real commands are built on first use; listings show a light stand-in."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return list(dict.fromkeys([*COMMANDS, *super().list_commands(ctx)]))
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        if cmd_name in self.commands or cmd_name not in COMMANDS:
+            return super().get_command(ctx, cmd_name)
+        short = COMMANDS[cmd_name][1]
+        return click.Command(cmd_name, help=short, short_help=short)  # for the listing only
+
+    def resolve_command(self, ctx: click.Context, args: list[str]) -> tuple[str | None, click.Command | None, list[str]]:
+        name = ctx.token_normalize_func(args[0]) if args and ctx.token_normalize_func else (args[0] if args else None)
+        if name in COMMANDS and name not in self.commands:
+            self.add_command(load_command(name), name)
+        return super().resolve_command(ctx, args)
+
 
 app = typer.Typer(
     name="exocal",
@@ -33,6 +84,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    cls=LazyGroup,
 )
 
 
@@ -47,10 +99,6 @@ def _root(
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Show the version."),
 ) -> None:
     """Fiducial (ArUco) camera-to-robot calibration."""
-
-
-for _name in COMMAND_MODULES:
-    importlib.import_module(f"exocal.cli.commands.{_name}").register(app)
 
 
 def main() -> None:

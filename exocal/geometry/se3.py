@@ -7,11 +7,22 @@ vectors (3,) [rad], translations (3,) [m]. Quaternion names carry their order.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial.transform import Rotation
+
+if TYPE_CHECKING:
+    from scipy.spatial.transform import Rotation
 
 Array = NDArray[np.float64]
+
+
+def _rotation() -> type[Rotation]:
+    """scipy's ``Rotation`` class, imported on first use (scipy.spatial costs ~0.5 s of start-up)."""
+    from scipy.spatial.transform import Rotation as rotation_class
+
+    return rotation_class
 
 
 def make_T(R: ArrayLike, t_m: ArrayLike) -> Array:
@@ -58,11 +69,11 @@ def is_rigid(T: ArrayLike, tol: float = 1e-6) -> bool:
 
 
 def rotvec_to_R(rotvec_rad: ArrayLike) -> Array:
-    return Rotation.from_rotvec(np.asarray(rotvec_rad, dtype=np.float64).reshape(3)).as_matrix()
+    return _rotation().from_rotvec(np.asarray(rotvec_rad, dtype=np.float64).reshape(3)).as_matrix()
 
 
 def R_to_rotvec(R: ArrayLike) -> Array:
-    return Rotation.from_matrix(np.asarray(R, dtype=np.float64)).as_rotvec()
+    return _rotation().from_matrix(np.asarray(R, dtype=np.float64)).as_rotvec()
 
 
 def T_from_rotvec_t(rotvec_rad: ArrayLike, t_m: ArrayLike) -> Array:
@@ -78,32 +89,32 @@ def T_to_rotvec_t(T: ArrayLike) -> tuple[Array, Array]:
 
 def quat_wxyz_to_R(q_wxyz: ArrayLike) -> Array:
     q = np.asarray(q_wxyz, dtype=np.float64).reshape(4)
-    return Rotation.from_quat(q[[1, 2, 3, 0]]).as_matrix()
+    return _rotation().from_quat(q[[1, 2, 3, 0]]).as_matrix()
 
 
 def R_to_quat_wxyz(R: ArrayLike) -> Array:
-    q_xyzw = Rotation.from_matrix(np.asarray(R, dtype=np.float64)).as_quat()
+    q_xyzw = _rotation().from_matrix(np.asarray(R, dtype=np.float64)).as_quat()
     q = q_xyzw[[3, 0, 1, 2]]
     return q if q[0] >= 0 else -q
 
 
 def quat_xyzw_to_R(q_xyzw: ArrayLike) -> Array:
-    return Rotation.from_quat(np.asarray(q_xyzw, dtype=np.float64).reshape(4)).as_matrix()
+    return _rotation().from_quat(np.asarray(q_xyzw, dtype=np.float64).reshape(4)).as_matrix()
 
 
 def R_to_quat_xyzw(R: ArrayLike) -> Array:
-    q = Rotation.from_matrix(np.asarray(R, dtype=np.float64)).as_quat()
+    q = _rotation().from_matrix(np.asarray(R, dtype=np.float64)).as_quat()
     return q if q[3] >= 0 else -q
 
 
 def rpy_to_R(rpy_rad: ArrayLike) -> Array:
     """Extrinsic x-y-z roll/pitch/yaw [rad]: ``R = Rz(yaw) @ Ry(pitch) @ Rx(roll)``."""
-    return Rotation.from_euler("xyz", np.asarray(rpy_rad, dtype=np.float64).reshape(3)).as_matrix()
+    return _rotation().from_euler("xyz", np.asarray(rpy_rad, dtype=np.float64).reshape(3)).as_matrix()
 
 
 def R_to_rpy(R: ArrayLike) -> Array:
     """Inverse of :func:`rpy_to_R` (extrinsic x-y-z) [rad]."""
-    return Rotation.from_matrix(np.asarray(R, dtype=np.float64)).as_euler("xyz")
+    return _rotation().from_matrix(np.asarray(R, dtype=np.float64)).as_euler("xyz")
 
 
 def rotation_angle_rad(R: ArrayLike) -> float:
@@ -126,7 +137,7 @@ def mean_rotation(Rs: ArrayLike, weights: ArrayLike | None = None) -> Array:
     """Chordal L2 mean of (N, 3, 3) rotations (optionally weighted)."""
     R = np.asarray(Rs, dtype=np.float64).reshape(-1, 3, 3)
     w = np.ones(len(R)) if weights is None else np.asarray(weights, dtype=np.float64)
-    return Rotation.from_matrix(R).mean(weights=w).as_matrix()
+    return _rotation().from_matrix(R).mean(weights=w).as_matrix()
 
 
 def mean_pose(Ts: ArrayLike) -> Array:
@@ -149,6 +160,6 @@ def log6(T: ArrayLike) -> Array:
 
 def random_pose(rng: np.random.Generator, max_translation_m: float = 1.0) -> Array:
     """A uniformly random rotation with a uniform translation in a cube [m]."""
-    R = Rotation.random(random_state=rng).as_matrix()
+    R = _rotation().random(random_state=rng).as_matrix()
     t = rng.uniform(-max_translation_m, max_translation_m, size=3)
     return make_T(R, t)
