@@ -9,15 +9,19 @@ scipy, pydantic models, mujoco or roslibpy. A test checks the table against the 
 from __future__ import annotations
 
 import importlib
-import click
+
 import typer
-from typer.core import TyperGroup
+from typer import _click as click  # typer's own click (its classes are what TyperGroup takes)
+from typer.core import TyperCommand, TyperGroup
 
 from exocal import __version__
 
 #: command name -> (module in exocal.cli.commands, the short help ``exocal --help`` lists)
 COMMANDS: dict[str, tuple[str, str]] = {
-    "print-board": ("print_board", "Write BOARD as a PDF page (plus PNG and spec JSON) to print at 100 % / actual size."),
+    "print-board": (
+        "print_board",
+        "Write BOARD as a PDF page (plus PNG and spec JSON) to print at 100 % / actual size.",
+    ),
     "render-test": (
         "render_test",
         "Render the robot with its hand board from the default camera and overlay the detected markers.",
@@ -69,10 +73,14 @@ class LazyGroup(TyperGroup):
         if cmd_name in self.commands or cmd_name not in COMMANDS:
             return super().get_command(ctx, cmd_name)
         short = COMMANDS[cmd_name][1]
-        return click.Command(cmd_name, help=short, short_help=short)  # for the listing only
+        return TyperCommand(cmd_name, help=short, short_help=short)  # for the listing only
 
-    def resolve_command(self, ctx: click.Context, args: list[str]) -> tuple[str | None, click.Command | None, list[str]]:
-        name = ctx.token_normalize_func(args[0]) if args and ctx.token_normalize_func else (args[0] if args else None)
+    def resolve_command(
+        self, ctx: click.Context, args: list[str]
+    ) -> tuple[str | None, click.Command | None, list[str]]:
+        name = args[0] if args else None
+        if name is not None and ctx.token_normalize_func is not None:
+            name = ctx.token_normalize_func(name)
         if name in COMMANDS and name not in self.commands:
             self.add_command(load_command(name), name)
         return super().resolve_command(ctx, args)

@@ -20,9 +20,9 @@ Array = NDArray[np.float64]
 
 def _rotation() -> type[Rotation]:
     """scipy's ``Rotation`` class, imported on first use (scipy.spatial costs ~0.5 s of start-up)."""
-    from scipy.spatial.transform import Rotation as rotation_class
+    from scipy.spatial import transform
 
-    return rotation_class
+    return transform.Rotation
 
 
 def make_T(R: ArrayLike, t_m: ArrayLike) -> Array:
