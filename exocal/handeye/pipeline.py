@@ -10,7 +10,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import stats
+from scipy import special
 
 from exocal.errors import SolveError
 from exocal.estimation.uncertainty import Sigma, sigma_from_cov
@@ -225,7 +225,7 @@ def solve_chain(
     final = refine(data, u, free_intr, free_scale, loss="linear")
     fk = None
     fk_F = fk_excess_statistic(final, [obs[i] for i in used])
-    if options.model_fk_errors and fk_F > stats.f.ppf(1.0 - FK_TEST_ALPHA, *fk_F_dofs(final, len(used))):
+    if options.model_fk_errors and fk_F > special.fdtri(*fk_F_dofs(final, len(used)), 1.0 - FK_TEST_ALPHA):
         jac = None
         if robot is not None and joint_positions is not None and all(joint_positions[i] is not None for i in used):
             jac = motion_jacobians(robot, [np.asarray(joint_positions[i]) for i in used], options.mode)

@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Iterable, Sequence
+import multiprocessing
+import os
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any, TypeVar
 
+import cv2
 import numpy as np
 
-from exocal.errors import DetectionError
+from exocal.errors import DetectionError, ExocalError
 from exocal.schema import BoardSpec
 from exocal.vision.detect import BoardObservation, Detection, describe_miss, detect_board
 
@@ -27,15 +32,93 @@ def detect_frames(
 
     ``images`` may be a lazy iterable (one frame in memory at a time); ``where`` names the frames in errors.
     """
+    return _collect((detect_board(img, board, corner_refine) for img in images), board, where)
+
+
+def _collect(
+    results: Iterable[tuple[BoardObservation, Detection]], board: BoardSpec, where: str
+) -> FrameDetections:
     obs: list[BoardObservation | None] = []
     first: Detection | None = None
-    for img in images:
-        o, det = detect_board(img, board, corner_refine)
+    for o, det in results:
         first = first or det
         obs.append(o if o.n_corners else None)
     if all(o is None for o in obs) and first is not None:
         raise DetectionError(f"{where}: in all {len(obs)} frames: " + describe_miss(first, board))
     return FrameDetections(obs, first)
+
+
+S = TypeVar("S")
+#: the most worker processes ``workers=0`` (one per core) starts
+MAX_AUTO_WORKERS = 8
+
+
+def default_workers() -> int:
+    """One worker per core this process may run on, at most :data:`MAX_AUTO_WORKERS`."""
+    try:
+        n = len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        n = os.cpu_count() or 1
+    return max(1, min(n, MAX_AUTO_WORKERS))
+
+
+def detect_sources(
+    sources: Sequence[S],
+    load: Callable[[S], np.ndarray],
+    board: BoardSpec,
+    corner_refine: str = "edge",
+    where: str = "<frames>",
+    workers: int = 0,
+    on_frame: Callable[[int], object] | None = None,
+) -> FrameDetections:
+    """Like :func:`detect_frames` over ``load(source)`` of each source, in ``workers`` processes.
+
+    ``workers``: 1 detects in this process, 0 starts one per core (:func:`default_workers`), n > 1
+    starts n. Each worker loads its own frames (``load`` must be a module-level function), so only the
+    observations travel back and no image is held after its detection. A frame that fails to load is
+    loaded again here so its own error is raised. ``on_frame(i)`` is called as frame i is done (in order).
+    """
+    if workers < 0:
+        raise ExocalError(f"workers must be >= 0 (0: one per core), got {workers}")
+    n_workers = min(default_workers() if workers == 0 else workers, len(sources))
+    if n_workers <= 1:
+        return _collect(_tick((detect_board(load(s), board, corner_refine) for s in sources), on_frame), board, where)
+    methods = multiprocessing.get_all_start_methods()
+    ctx = multiprocessing.get_context("fork" if "fork" in methods else None)
+    with ProcessPoolExecutor(n_workers, mp_context=ctx, initializer=_worker_init) as pool:
+        jobs = [(load, s, board, corner_refine) for s in sources]
+        results = pool.map(_load_and_detect, jobs)
+        return _collect(_tick(_reraise(results, sources, load), on_frame), board, where)
+
+
+def _worker_init() -> None:
+    cv2.setNumThreads(1)  # one core per worker: the pool is the parallelism
+
+
+def _load_and_detect(job: tuple[Callable[[Any], np.ndarray], Any, BoardSpec, str]) -> Any:
+    load, source, board, corner_refine = job
+    try:
+        img = load(source)
+    except Exception:  # its error may not survive pickling: the parent loads it again to raise it
+        return None
+    return detect_board(img, board, corner_refine)
+
+
+def _reraise(
+    results: Iterable[tuple[BoardObservation, Detection] | None], sources: Sequence[S], load: Callable[[S], np.ndarray]
+) -> Iterator[tuple[BoardObservation, Detection]]:
+    for s, r in zip(sources, results, strict=True):
+        if r is None:
+            load(s)  # raises the loader's own error
+            raise ExocalError(f"{s}: could not be loaded in a detection worker")
+        yield r
+
+
+def _tick(results: Iterable[Any], on_frame: Callable[[int], object] | None) -> Iterator[Any]:
+    for i, r in enumerate(results):
+        yield r
+        if on_frame is not None:
+            on_frame(i)
 
 
 def with_corner_noise(

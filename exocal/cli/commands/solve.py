@@ -56,6 +56,9 @@ def register(app: typer.Typer) -> None:
         rigid_robot: bool = typer.Option(
             False, "--rigid-robot", help="Trust the robot's FK exactly (default: model per-pose FK errors)."
         ),
+        workers: int = typer.Option(
+            0, "--workers", help="Detection processes over the frames (0: one per core, up to 8; 1: no pool)."
+        ),
     ) -> None:
         """Solve camera and board poses (and intrinsics) from a capture folder."""
         from exocal.cli.commands.solve_run import run_solve, simulate_capture
@@ -75,6 +78,8 @@ def register(app: typer.Typer) -> None:
         check_number("--noise-px", noise_px, strict=False, unit="px")
         check_number("--sensor-noise", sensor_noise_dn, strict=False, unit="DN")
         check_number("--board-scale", board_scale)
+        if workers < 0:
+            raise ExocalError(f"--workers: expected 0 (one per core) or a number of processes >= 1, got {workers}")
         if min_corners < 4:
             raise ExocalError(f"--min-corners: expected at least 4 corners (a board pose needs 4), got {min_corners}")
         from exocal.vision.intrinsics import dist_model_flags
@@ -102,5 +107,6 @@ def register(app: typer.Typer) -> None:
             holdout=holdout,
             sim_gate=sim,
             corner_refine=corner_refine,
+            workers=workers,
         )
         raise typer.Exit(code)

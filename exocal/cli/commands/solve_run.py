@@ -68,6 +68,7 @@ def run_solve(
     holdout: float = 0,
     sim_gate: bool = False,
     corner_refine: str = "edge",
+    workers: int = 0,
 ) -> int:
     """Solve a capture folder into ``out``; exit code (1: held-out verify failed, or with ``sim_gate``
     the error against the simulator's truth exceeds SIM_GATE_MM / SIM_GATE_DEG)."""
@@ -89,7 +90,7 @@ def run_solve(
     )
     if corner_refine not in CORNER_REFINE:
         raise ExocalError(f"`corner_refine` '{corner_refine}': expected one of {', '.join(CORNER_REFINE)}")
-    obs = with_corner_noise(detect_capture(cap, corner_refine), noise_px, np.random.default_rng(seed + 7919))
+    obs = with_corner_noise(detect_capture(cap, corner_refine, workers), noise_px, np.random.default_rng(seed + 7919))
     joints = [None if f.joint_positions is None else np.asarray(f.joint_positions) for f in cap.manifest.frames]
     outcome = solve_chain(
         obs,
