@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from bench import bench_charuco, bench_pool, bench_realdata, bench_solve
+from bench import bench_charuco, bench_pool, bench_realdata, bench_solve, bench_speed
 
 
 def main() -> None:
@@ -18,6 +18,8 @@ def main() -> None:
     bench_charuco.main()
     sys.argv = [sys.argv[0]]
     bench_realdata.main()
+    sys.argv = [sys.argv[0]]
+    bench_speed.main()
 
 
 if __name__ == "__main__":

@@ -1,0 +1,226 @@
+"""Speed benchmark (issue 17): whole-process wall times, ratios against an OpenCV-only script.
+
+Runs, each as its own process, interleaved (so a busy machine slows both sides alike), the median
+of ``--repeats`` runs:
+
+* ``exocal solve CAPTURE --out OUT`` on the 16 real 1600x1200 frames of
+  ``../shared/realdata/industrial_calibration_charuco_abb`` (imported with ``exocal import``)
+  vs ``python bench/opencv_reference.py CAPTURE OUT`` (read, detect, PnP, calibrateHandEye, JSON);
+* ``exocal --help``; ``exocal solve --sim --out OUT`` (render, detect, solve, pictures);
+* detection per core (one OpenCV thread, CPU time) at 1920x1080 on the 4x4 default board with the
+  default corner refinement, at 2 DN and 8 DN image noise;
+* ``exocal solve`` on synthetic captures of 100 and 500 frames (homography renders): wall time and
+  peak RSS, to show linear time and flat memory.
+
+Wall times on a shared machine are noisy: each row also gives the CPU time (user + sys of the
+process and its children) and the load average before and after.
+
+    python -m bench.bench_speed [--repeats 3] [--sim-repeats 1] [--sizes 100,500] [--skip-sim]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+EXOCAL = [sys.executable, "-c", "from exocal.cli.app import main; main()"]
+REFERENCE = [sys.executable, str(ROOT / "bench" / "opencv_reference.py")]
+
+
+@dataclass
+class Run:
+    wall_s: float
+    cpu_s: float  # user + sys of the process (and its children: the detection pool)
+    max_rss_mb: float  # peak resident set of the largest process
+    code: int
+
+
+def run(cmd: list[str], env: dict[str, str] | None = None) -> Run:
+    """One whole process: wall time, CPU time and peak RSS from wait4."""
+    t0 = time.perf_counter()
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
+    assert p.stderr is not None
+    err = p.stderr.read()
+    _, status, usage = os.wait4(p.pid, 0)
+    wall = time.perf_counter() - t0
+    code = os.waitstatus_to_exitcode(status)
+    p.returncode = code
+    if code not in (0, 1):  # 1: a solve whose verdict or gate failed still wrote everything
+        raise RuntimeError(f"{' '.join(cmd)} exited {code}: {err.decode()[-2000:]}")
+    # Linux's wait4 counts the child with its reaped children (the detection pool): CPU summed, RSS the max
+    return Run(wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024.0, code)
+
+
+def load() -> str:
+    a, b, c = os.getloadavg()
+    return f"load average {a:.1f} {b:.1f} {c:.1f}"
+
+
+def median(xs: list[float]) -> float:
+    return statistics.median(xs)
+
+
+def import_capture(tmp: Path) -> Path | None:
+    sys.path.insert(0, str(ROOT))
+    from bench.realdata import ABB
+
+    if not ABB.is_dir():
+        print(f"skipped the real-capture rows: {ABB} not found")
+        return None
+    cap = tmp / "abb"
+    subprocess.run(
+        [*EXOCAL, "import", "industrial-calibration", str(ABB), "--out", str(cap)],
+        check=True,
+        stdout=subprocess.DEVNULL,
+    )
+    return cap
+
+
+def side_by_side(rows: dict[str, list[str]], repeats: int, tmp: Path) -> dict[str, list[Run]]:
+    """Each command ``repeats`` times, interleaved; ``{out}`` in a command is a fresh folder per run."""
+    runs: dict[str, list[Run]] = {name: [] for name in rows}
+    for r in range(repeats):
+        for name, cmd in rows.items():
+            out = tmp / f"out-{name.replace(' ', '_')}-{r}"
+            runs[name].append(run([c.replace("{out}", str(out)) for c in cmd]))
+    return runs
+
+
+def print_runs(runs: dict[str, list[Run]], ref: str | None = None) -> None:
+    print("| command | median wall [s] | runs [s] | median CPU [s] | peak RSS [MB] | vs reference (wall) |")
+    print("|---|---|---|---|---|---|")
+    ref_wall = median([r.wall_s for r in runs[ref]]) if ref else None
+    for name, rs in runs.items():
+        w = median([r.wall_s for r in rs])
+        ratio = f"{w / ref_wall:.2f}x" if ref_wall else ""
+        print(
+            f"| `{name}` | {w:.2f} | {', '.join(f'{r.wall_s:.1f}' for r in rs)} | "
+            f"{median([r.cpu_s for r in rs]):.2f} | {max(r.max_rss_mb for r in rs):.0f} | {ratio} |"
+        )
+
+
+def detection_per_core(n_frames: int = 12) -> None:
+    """ms of CPU per 1080p frame with one OpenCV thread (fps per core = 1000 / ms)."""
+    sys.path.insert(0, str(ROOT / "tests"))
+    from synth import K_TRUE, board_image_in_camera, make_scene  # type: ignore[import-not-found]
+
+    from exocal.vision.detect import detect_board
+
+    cv2.setNumThreads(1)
+    scene = make_scene(np.random.default_rng(5), n=n_frames)
+    rng = np.random.default_rng(6)
+    clean = [board_image_in_camera(scene.board, T, K_TRUE, ss=2) for T in scene.T_board_in_cam]
+    print("| image noise [DN] | median CPU per frame [ms] | fps per core | corners found |")
+    print("|---|---|---|---|")
+    for noise in (2.0, 8.0):
+        ms, found = [], 0
+        for img in clean:
+            noisy = np.clip(img + rng.normal(0, noise, img.shape), 0, 255).astype(np.uint8)
+            t0 = time.process_time()
+            obs, _ = detect_board(noisy, scene.board, "edge")
+            ms.append(1000 * (time.process_time() - t0))
+            found += obs.n_corners
+        m = median(ms)
+        print(f"| {noise:.0f} | {m:.1f} | {1000 / m:.1f} | {found}/{n_frames * 4 * len(scene.board.ids)} |")
+    cv2.setNumThreads(-1)
+
+
+def synthetic_capture(folder: Path, n: int) -> None:
+    """An eye-to-hand capture folder of ``n`` homography-rendered 1080p frames (tests/synth.py's scenes)."""
+    sys.path.insert(0, str(ROOT / "tests"))
+    from synth import SIZE, board_image_in_camera, make_scene  # type: ignore[import-not-found]
+
+    scene = make_scene(np.random.default_rng(n), n=n)
+    (folder / "frames").mkdir(parents=True)
+    rng = np.random.default_rng(n + 1)
+    recs = []
+    for k, T in enumerate(scene.T_board_in_cam):
+        img = board_image_in_camera(scene.board, T, scene.K, ss=1)
+        img = np.clip(img + rng.normal(0, 2.0, img.shape), 0, 255).astype(np.uint8)
+        cv2.imwrite(str(folder / f"frames/{k:04d}.png"), img)
+        recs.append({"image": f"frames/{k:04d}.png", "T_hand_in_world": scene.T_hand_in_world[k].tolist()})
+    manifest = {
+        "format": "exocal.capture/1",
+        "mode": scene.mode,
+        "board": scene.board.name,
+        "camera": {"name": "synthetic", "image_size": list(SIZE), "K": scene.K.tolist(), "dist": None},
+        "frames": recs,
+    }
+    (folder / "capture.json").write_text(json.dumps(manifest))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--sim-repeats", type=int, default=1)
+    ap.add_argument("--sizes", default="100,500", help="frame counts of the synthetic captures")
+    ap.add_argument("--skip-sim", action="store_true")
+    args = ap.parse_args()
+    print("\n## speed (bench/bench_speed.py)\n")
+    print(f"{load()}, {os.cpu_count()} cores, python {sys.version.split()[0]}, OpenCV {cv2.__version__}\n")
+    with tempfile.TemporaryDirectory(prefix="exocal-speed-") as tmp_name:
+        tmp = Path(tmp_name)
+        rows: dict[str, list[str]] = {"exocal --help": [*EXOCAL, "--help"]}
+        cap = import_capture(tmp)
+        ref = None
+        if cap is not None:
+            ref = "opencv_reference.py CAPTURE OUT"
+            rows[ref] = [*REFERENCE, str(cap), "{out}"]
+            rows["exocal solve CAPTURE --out OUT"] = [*EXOCAL, "solve", str(cap), "--out", "{out}"]
+            rows["exocal solve CAPTURE --out OUT --workers 1"] = [
+                *EXOCAL,
+                "solve",
+                str(cap),
+                "--out",
+                "{out}",
+                "--workers",
+                "1",
+            ]
+        print(f"### whole processes, median of {args.repeats} interleaved runs (real capture: 16 frames 1600x1200)\n")
+        print_runs(side_by_side(rows, args.repeats, tmp), ref)
+        print(f"\n{load()}\n")
+        if not args.skip_sim:
+            print(f"### `exocal solve --sim` (render + detect + solve + pictures), {args.sim_repeats} run(s)\n")
+            print_runs(
+                side_by_side(
+                    {"exocal solve --sim --out OUT": [*EXOCAL, "solve", "--sim", "--out", "{out}"]},
+                    args.sim_repeats,
+                    tmp,
+                )
+            )
+            print(f"\n{load()}\n")
+        print("### detection per core (1920x1080, even-larger-4x4, corner refinement edge, one OpenCV thread)\n")
+        detection_per_core()
+        print(f"\n{load()}\n")
+        sizes = [int(s) for s in args.sizes.split(",") if s]
+        print("### `exocal solve` on synthetic 1080p captures (time linear, memory flat)\n")
+        size_rows = {}
+        for n in sizes:
+            folder = tmp / f"synth-{n}"
+            synthetic_capture(folder, n)
+            size_rows[f"exocal solve ({n} frames)"] = [*EXOCAL, "solve", str(folder), "--out", "{out}"]
+        runs = side_by_side(size_rows, 1, tmp)
+        print_runs(runs)
+        if len(sizes) >= 2:
+            a, b = (runs[f"exocal solve ({n} frames)"][0] for n in (sizes[0], sizes[-1]))
+            print(
+                f"\n{sizes[-1]} vs {sizes[0]} frames: wall {b.wall_s / a.wall_s:.2f}x, CPU {b.cpu_s / a.cpu_s:.2f}x, "
+                f"peak RSS {b.max_rss_mb / a.max_rss_mb:.2f}x (frames {sizes[-1] / sizes[0]:.0f}x)"
+            )
+        print(f"\n{load()}")
+
+
+if __name__ == "__main__":
+    main()
