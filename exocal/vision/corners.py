@@ -89,8 +89,11 @@ def _fit_line(points: Array) -> tuple[Array, float]:
 
 
 def refine_marker(gray: np.ndarray, corners_px: Array, half_px: float = MAX_HALF_PX) -> Array | None:
-    """(4, 2) [px] corners (ArUco order) from edge-line intersections, or None when an edge is unclear."""
-    img = gray.astype(np.float32)
+    """(4, 2) [px] corners (ArUco order) from edge-line intersections, or None when an edge is unclear.
+
+    One marker at a time (the reference of :func:`refine_edge_lines`, which does all markers at once).
+    """
+    img = _float_image(gray)
     c = np.asarray(corners_px, dtype=np.float64).reshape(4, 2)
     centre = c.mean(axis=0)
     s = np.arange(-half_px, half_px + 1e-9, PROFILE_STEP_PX)
@@ -137,16 +140,17 @@ def refine_corners(
     Returns (corners (M, 4, 2) [px], refined (M,) bool); markers whose edges
     are unclear keep their input corners.
     """
-    lines, ok = refine_edge_lines(gray, corners_px, cells, gap_fraction)
+    img = _float_image(gray)  # converted once for both stages
+    lines, ok = refine_edge_lines(img, corners_px, cells, gap_fraction)
     if ok.any():
-        grad, ok2 = refine_gradient(gray, lines[ok])
+        grad, ok2 = refine_gradient(img, lines[ok])
         lines[ok] = np.where(ok2[:, None, None], grad, lines[ok])
     return lines, ok
 
 
 def refine_gradient(gray: np.ndarray, corners_px: Array) -> tuple[Array, np.ndarray]:
     """Second stage on (M, 4, 2) [px] corners; returns the corners and a (M,) mask of refined markers."""
-    img = np.asarray(gray).astype(np.float32)
+    img = _float_image(gray)
     orig = np.array(corners_px, dtype=np.float64).reshape(-1, 4, 2)
     if len(orig) == 0:
         return orig, np.zeros(0, dtype=bool)
@@ -203,6 +207,11 @@ def _fit_edges(gray: np.ndarray, quads: Array) -> tuple[Array, np.ndarray]:
     return p1 + k[..., :1] * d1, ok
 
 
+def _float_image(gray: np.ndarray) -> np.ndarray:
+    """The (H, W) image as float32 (no copy when it already is)."""
+    return np.asarray(gray, dtype=np.float32)
+
+
 def refine_edge_lines(
     gray: np.ndarray, corners_px: Array, cells: int, gap_fraction: float | None = None
 ) -> tuple[Array, np.ndarray]:
@@ -210,14 +219,72 @@ def refine_edge_lines(
 
     ``cells``: marker side in bits including the border (6x6 dictionary: 8);
     ``gap_fraction``: separation / marker length of the board (None if unknown).
-    Markers whose edges are unclear keep their input corners.
+    Markers whose edges are unclear keep their input corners. All markers with the same profile
+    half-length are done at once (one remap); the result equals :func:`refine_marker` per marker.
     """
+    img = _float_image(gray)
     c = np.asarray(corners_px, dtype=np.float64).reshape(-1, 4, 2)
     out = c.copy()
     ok = np.zeros(len(c), dtype=bool)
-    for m in range(len(c)):
-        side = float(np.mean(np.linalg.norm(c[m] - np.roll(c[m], -1, axis=0), axis=1)))
-        r = refine_marker(gray, c[m], profile_half_px(side, cells, gap_fraction))
-        if r is not None:
-            out[m], ok[m] = r, True
+    if len(c) == 0:
+        return out, ok
+    side = np.mean(np.linalg.norm(c - np.roll(c, -1, axis=1), axis=2), axis=1)  # (M,) [px]
+    half = np.array([profile_half_px(float(x), cells, gap_fraction) for x in side])
+    for h in np.unique(half):
+        group = np.flatnonzero(half == h)
+        out[group], ok[group] = _edge_lines(img, c[group], float(h))
     return out, ok
+
+
+def _edge_lines(img: np.ndarray, c: Array, half_px: float) -> tuple[Array, np.ndarray]:
+    """:func:`refine_marker` on (M, 4, 2) [px] quads at once: (corners (M, 4, 2), ok (M,))."""
+    m = len(c)
+    s = np.arange(-half_px, half_px + 1e-9, PROFILE_STEP_PX)  # (S,)
+    t = np.linspace(CORNER_SKIP, 1.0 - CORNER_SKIP, N_PROFILES)  # (P,)
+    a, b = c, np.roll(c, -1, axis=1)  # edge i runs from corner i to corner i + 1
+    length = np.linalg.norm(b - a, axis=2)  # (M, 4)
+    good_len = np.all(length > 1e-9, axis=1)
+    d = (b - a) / np.maximum(length, 1e-9)[..., None]
+    n = np.stack([-d[..., 1], d[..., 0]], axis=-1)  # (M, 4, 2)
+    centre = c.mean(axis=1, keepdims=True)
+    flip = np.sum(n * (0.5 * (a + b) - centre), axis=2) < 0
+    n[flip] *= -1.0  # outward: dark marker border inside, white outside
+    p0 = a[:, :, None, :] + t[None, None, :, None] * (b - a)[:, :, None, :]  # (M, 4, P, 2)
+    xy = p0[..., None, :] + s[None, None, None, :, None] * n[:, :, None, None, :]  # (M, 4, P, S, 2)
+    flat = xy.reshape(-1, len(s), 2)
+    prof = remap_rows(img, flat[..., 0].astype(np.float32), flat[..., 1].astype(np.float32)).astype(np.float64)
+    off = _mid_crossings_all(prof, s).reshape(m, 4, N_PROFILES)  # (M, 4, P), NaN where unclear
+    valid = np.isfinite(off)
+    ok = good_len & np.all(valid.sum(axis=2) >= N_PROFILES // 2, axis=1)
+    e = p0 + np.where(valid, off, 0.0)[..., None] * n[:, :, None, :]  # (M, 4, P, 2) edge points
+    w = valid.astype(np.float64)
+    cnt = np.maximum(w.sum(axis=2), 1.0)
+    mu = (e * w[..., None]).sum(axis=2) / cnt[..., None]  # (M, 4, 2)
+    r = (e - mu[:, :, None, :]) * w[..., None]
+    _, vecs = np.linalg.eigh(np.einsum("mkpj,mkpl->mkjl", r, r))
+    normal = vecs[..., :, 0]  # total least squares: the normal is the least-scatter axis
+    rhs = np.sum(normal * mu, axis=2)  # (M, 4): line n . p = c
+    A = np.stack([np.roll(normal, 1, axis=1), normal], axis=2)  # corner i joins edge i - 1 and edge i
+    B = np.stack([np.roll(rhs, 1, axis=1), rhs], axis=2)
+    det = np.linalg.det(A)
+    singular = np.abs(det) < 1e-12
+    ok &= ~np.any(singular, axis=1)
+    A[singular] = np.eye(2)
+    corners = np.linalg.solve(A, B[..., None])[..., 0]
+    ok &= np.max(np.linalg.norm(corners - c, axis=2), axis=1) <= 2.0  # far from the detector: something else
+    return np.where(ok[:, None, None], corners, c), ok
+
+
+def _mid_crossings_all(profiles: Array, s: Array) -> Array:
+    """:func:`_mid_crossings` without the row loop."""
+    q = max(profiles.shape[1] // 4, 1)
+    lo = profiles[:, :q].mean(axis=1)
+    hi = profiles[:, -q:].mean(axis=1)
+    mid = 0.5 * (lo + hi)
+    up = (profiles[:, :-1] < mid[:, None]) & (profiles[:, 1:] >= mid[:, None])
+    good = (hi - lo >= MIN_CONTRAST_DN) & (up.sum(axis=1) == 1)
+    k = np.argmax(up, axis=1)
+    rows = np.arange(len(profiles))
+    p_k, p_k1 = profiles[rows, k], profiles[rows, k + 1]
+    f = (mid - p_k) / np.where(good, p_k1 - p_k, 1.0)
+    return np.where(good, s[k] + f * (s[k + 1] - s[k]), np.nan)

@@ -87,3 +87,24 @@ def test_profile_half_length_limits() -> None:
     assert corners.profile_half_px(marker, 8, None) == pytest.approx(min(f * marker / 8, corners.MAX_HALF_PX))
     assert corners.profile_half_px(1000.0, 8, 0.1) == corners.MAX_HALF_PX
     assert corners.profile_half_px(5.0, 8, 0.1) == corners.MIN_HALF_PX
+
+
+def test_all_markers_at_once_equal_one_at_a_time(view: tuple) -> None:
+    """refine_edge_lines (every marker in one remap) gives refine_marker's corners for each marker."""
+    img, _, _ = view
+    gray = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+    det = detect.detect_markers(img, "DICT_6X6_250", corner_refine="subpix")
+    rng = np.random.default_rng(4)
+    start = det.corners_px + rng.normal(0, 0.3, det.corners_px.shape)  # detector-like start, off by ~0.3 px
+    start[0, 1] += 6.0  # one marker pushed off its edges: refused by both
+    start = np.concatenate([start, start[1:2] * 0.5 + 400.0])  # a smaller copy of a marker, on the grey background
+    out, ok = corners.refine_edge_lines(gray, start, CELLS, 0.25)
+    assert not ok[0] and ok[1:-1].all()
+    for m in range(len(start)):
+        side = float(np.mean(np.linalg.norm(start[m] - np.roll(start[m], -1, axis=0), axis=1)))
+        ref = corners.refine_marker(gray, start[m], corners.profile_half_px(side, CELLS, 0.25))
+        if ref is None:
+            assert not ok[m] and np.array_equal(out[m], start[m])
+        else:
+            assert ok[m]
+            np.testing.assert_allclose(out[m], ref, atol=1e-9)
