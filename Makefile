@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: demo test check bench boards schema sysdeps clean
+.PHONY: demo test test-fast check bench boards schema sysdeps clean
 
 $(BIN)/.installed: pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -35,8 +35,13 @@ sysdeps:
 demo: sysdeps $(BIN)/.installed
 	$(BIN)/exocal solve --sim --out runs/demo
 
+# every test (CI runs this); `make test-fast` leaves out the ones marked slow (rendering, end-to-end,
+# real data): under a minute on an idle 2-core machine, for the edit-run loop.
 test: sysdeps $(BIN)/.installed
 	$(BIN)/python -m pytest -q
+
+test-fast: $(BIN)/.installed
+	$(BIN)/python -m pytest -q -m "not slow"
 
 check: $(BIN)/.installed
 	$(BIN)/ruff check exocal tests bench
