@@ -67,6 +67,7 @@ def test_crop_patch_keeps_a_margin_and_stays_inside_the_image() -> None:
     assert edge.origin_px == (0, 0) and edge.gray.shape == (80, 100)
 
 
+@pytest.mark.slow
 def test_mean_image_beats_the_corner_union_on_noisy_frames(frames: list[FrameEstimate]) -> None:
     mean = pooled_solve(frames, K_TRUE, DIST, "mean_image")
     union = pooled_solve(frames, K_TRUE, DIST, "corner_union")
@@ -78,6 +79,7 @@ def test_mean_image_beats_the_corner_union_on_noisy_frames(frames: list[FrameEst
     assert pos_err_mm(mean.T_board_in_cam) < singles[len(singles) // 2]
 
 
+@pytest.mark.slow
 def test_frames_that_moved_are_left_out_of_the_mean(frames: list[FrameEstimate]) -> None:
     # the board moved by 3 mm sideways (~3.5 px) in two more frames: they must not blur the mean
     moved = T_BOARD_IN_CAM @ se3.make_T(np.eye(3), [0.003, 0.0, 0.0])
@@ -92,6 +94,7 @@ def test_frames_that_moved_are_left_out_of_the_mean(frames: list[FrameEstimate])
     assert res.labels == [f.label for f in frames] and res.n_frames == N_FRAMES
 
 
+@pytest.mark.slow
 def test_no_mean_without_two_agreeing_frames_or_patches(frames: list[FrameEstimate]) -> None:
     one = frames[:1]
     assert mean_image_corners(["a"], [one[0].corner_keys], [one[0].image_points_px], [one[0].patch]) is None
@@ -109,6 +112,7 @@ def blurred_frames() -> list[FrameEstimate]:
     return noisy_frames(np.random.default_rng(2), clean_image(lens_blur_px=0.6), 6)
 
 
+@pytest.mark.slow
 def test_photometric_pooling_removes_the_blur_bias_of_edge_corners(blurred_frames: list[FrameEstimate]) -> None:
     photo = pooled_solve(blurred_frames, K_TRUE, DIST, "photometric")
     mean = pooled_solve(blurred_frames, K_TRUE, DIST, "mean_image")
@@ -118,6 +122,7 @@ def test_photometric_pooling_removes_the_blur_bias_of_edge_corners(blurred_frame
     assert cam_err_mm(photo.T_board_in_cam) < 0.3 * cam_err_mm(mean.T_board_in_cam)
 
 
+@pytest.mark.slow
 def test_photometric_pose_that_strays_or_does_not_converge_is_not_used(
     blurred_frames: list[FrameEstimate], monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -132,6 +137,7 @@ def test_photometric_pose_that_strays_or_does_not_converge_is_not_used(
         assert res.static_corner_px == pool.STATIC_CORNER_PX["mean_image"] and res.noise_model == "corners"
 
 
+@pytest.mark.slow
 def test_sharp_images_keep_the_mean_image_corners(frames: list[FrameEstimate]) -> None:
     # no lens blur: edge corners are unbiased; the photometric fit only confirms the image is sharp
     res = pooled_solve(frames, K_TRUE, DIST, "photometric")

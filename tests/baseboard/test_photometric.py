@@ -60,6 +60,7 @@ def blurred() -> tuple[np.ndarray, Patch]:
     return edge_start(render())
 
 
+@pytest.mark.slow
 def test_recovers_pose_and_blur_where_edge_corners_are_biased(blurred: tuple[np.ndarray, Patch]) -> None:
     T0, patch = blurred
     fit = fit_board_pose(patch.gray, patch.origin_px, T0, K_TRUE, np.zeros(5), SPEC)
@@ -71,6 +72,7 @@ def test_recovers_pose_and_blur_where_edge_corners_are_biased(blurred: tuple[np.
     assert np.all(np.isfinite(fit.cov6)) and np.all(np.linalg.eigvalsh(fit.cov6) > 0)
 
 
+@pytest.mark.slow
 def test_lens_and_pixel_level_blur_are_told_apart() -> None:
     T0, patch = edge_start(render(lens_blur_px=0.4, spread=0.2))
     fit = fit_board_pose(patch.gray, patch.origin_px, T0, K_TRUE, np.zeros(5), SPEC)
@@ -79,6 +81,7 @@ def test_lens_and_pixel_level_blur_are_told_apart() -> None:
     assert fit.blur_px == pytest.approx(np.sqrt(0.4**2 + 2 * 0.2), abs=BLUR_TOL_PX)
 
 
+@pytest.mark.slow
 def test_a_fit_that_cannot_start_is_not_converged(blurred: tuple[np.ndarray, Patch]) -> None:
     T0, patch = blurred
     fit = fit_board_pose(patch.gray, patch.origin_px, T0, K_TRUE, np.zeros(5), SPEC, max_iterations=0)
@@ -86,6 +89,7 @@ def test_a_fit_that_cannot_start_is_not_converged(blurred: tuple[np.ndarray, Pat
     np.testing.assert_array_equal(fit.T_board_in_cam, T0)
 
 
+@pytest.mark.slow
 def test_converges_from_a_start_a_pixel_off(blurred: tuple[np.ndarray, Patch]) -> None:
     T0, patch = blurred
     off = T0 @ se3.make_T(se3.rotvec_to_R([0.004, -0.003, 0.002]), [0.0005, -0.0004, 0.002])
@@ -93,6 +97,7 @@ def test_converges_from_a_start_a_pixel_off(blurred: tuple[np.ndarray, Patch]) -
     assert fit.converged and cam_err_mm(fit.T_board_in_cam) < PHOTOMETRIC_CAM_TOL_MM
 
 
+@pytest.mark.slow
 def test_pose_jacobian_matches_finite_differences(blurred: tuple[np.ndarray, Patch]) -> None:
     _, patch = blurred
     problem = _Problem(patch.gray.astype(float), patch.origin_px, T_BOARD_IN_CAM, K_TRUE, np.zeros(5), SPEC)
@@ -116,6 +121,7 @@ def test_pose_jacobian_matches_finite_differences(blurred: tuple[np.ndarray, Pat
         assert np.linalg.norm(J[:, k] - numeric) < JACOBIAN_REL_TOL * np.linalg.norm(numeric), k
 
 
+@pytest.mark.slow
 def test_lens_distortion_is_modelled() -> None:
     # off-centre (~0.34 of the focal length) where k1 moves the board by several px
     T_off = se3.make_T(T_BOARD_IN_CAM[:3, :3], [0.35, 0.2, 1.2])

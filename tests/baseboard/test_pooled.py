@@ -76,6 +76,7 @@ def test_cluster_covariance_sees_errors_repeated_across_frames() -> None:
     assert 1.0 <= ratio_ind < 2.0, ratio_ind
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("static_sigma", [0.0, 0.3])
 def test_reported_sigma_matches_monte_carlo_error(static_sigma: float) -> None:
     """Over many trials, RMS position error / mean reported sigma within 0.5x-2x (with or without repeats)."""

@@ -45,6 +45,7 @@ def _decode_png(printed: printing.PrintedBoard) -> tuple[np.ndarray, float]:
     return np.asarray(im.convert("L")), float(dpi_x)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["large-6x6", "coarse-3x3-arm1", "coarse-3x3-arm2", "even-larger-4x4", "hand-4x2"])
 def test_png_markers_measure_spec_length(printed_pages: dict[str, printing.PrintedBoard], name: str) -> None:
     printed = printed_pages[name]
@@ -104,6 +105,7 @@ def _g4_to_image(data: bytes, width: int, height: int) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(tiff)).convert("L"))
 
 
+@pytest.mark.slow
 def test_pdf_declares_page_scale_and_holds_the_png_pixels(printed_pages: dict[str, printing.PrintedBoard]) -> None:
     printed = printed_pages["hand-4x2"]
     pdf = printing.pdf_bytes(printed)
@@ -118,6 +120,7 @@ def test_pdf_declares_page_scale_and_holds_the_png_pixels(printed_pages: dict[st
     assert np.array_equal(_g4_to_image(stream, width, height), png_gray)
 
 
+@pytest.mark.slow
 def test_ruler_ticks_are_one_mm_apart(printed_pages: dict[str, printing.PrintedBoard]) -> None:
     printed = printed_pages["large-6x6"]
     gray = np.asarray(printed.image.convert("L"))
@@ -205,6 +208,7 @@ def test_plan_outputs_protects_presets(tmp_path: Path, monkeypatch: pytest.Monke
         printing.plan_outputs(spec, tmp_path / "x.png")
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("pdftoppm") is None, reason="pdftoppm (poppler-utils) not installed")
 def test_pdf_rasterised_by_poppler_measures_spec_length(
     printed_pages: dict[str, printing.PrintedBoard], tmp_path: Path
@@ -227,6 +231,7 @@ def test_pdf_rasterised_by_poppler_measures_spec_length(
     assert np.abs(edges_mm - printed.marker_edge_mm).max() < EDGE_TOL_MM
 
 
+@pytest.mark.slow
 def test_pdf_reproducible_with_fixed_date(printed_pages: dict[str, printing.PrintedBoard]) -> None:
     from datetime import datetime, timezone
 

@@ -13,6 +13,7 @@ SAME_TOL = 0.0  # identical joints render identical pixels (deterministic render
 MIN_CHANGED = 0.01  # a 0.4 rad move changes at least 1 % of the pixels
 
 
+@pytest.mark.slow
 def test_renders_at_current_joints():
     board = boards.load_board("even-larger-4x4")
     current = {"q": Q_A}

@@ -28,6 +28,7 @@ def both_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return make_folder(tmp_path_factory.mktemp("bim") / "both", n=3)
 
 
+@pytest.mark.slow
 def test_bimanual_places_right_base_in_left_base(both_dir: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
     r = run("bimanual", both_dir, "--station", STATION, "--intrinsics", write_intrinsics(tmp_path / "i.json"),
@@ -60,6 +61,7 @@ def test_bimanual_places_right_base_in_left_base(both_dir: Path, tmp_path: Path)
     }  # fmt: skip
 
 
+@pytest.mark.slow
 def test_missing_board_fails_unless_allow_partial(tmp_path: Path) -> None:
     only_right = make_folder(tmp_path / "only1", n=2, arms=("arm1",))
     intr = write_intrinsics(tmp_path / "i.json")
@@ -85,6 +87,7 @@ def test_no_board_at_all_fails_even_with_allow_partial(tmp_path: Path) -> None:
     assert r.exit_code == 1 and "arm1" in r.output and "arm2" in r.output and not out.exists()
 
 
+@pytest.mark.slow
 def test_station_must_have_a_left_and_a_right_arm(both_dir: Path, tmp_path: Path) -> None:
     st = edited_station(tmp_path, lambda s: s["arms"][0].update(side="left"))
     out = tmp_path / "out"
@@ -93,6 +96,7 @@ def test_station_must_have_a_left_and_a_right_arm(both_dir: Path, tmp_path: Path
     assert r.exit_code == 1 and "one with side 'left' and one with side 'right'" in r.output and not out.exists()
 
 
+@pytest.mark.slow
 def test_overlapping_ids_refused_before_any_frame(both_dir: Path, tmp_path: Path) -> None:
     st = edited_station(tmp_path, lambda s: s["arms"][1].update(board="coarse-3x3-arm1"))
     out = tmp_path / "out"

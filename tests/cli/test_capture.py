@@ -59,6 +59,7 @@ def check_folder(out, poses_path):
     return m
 
 
+@pytest.mark.slow
 def test_capture_writes_a_valid_folder(tmp_path):
     poses = write_poses(tmp_path, 3)
     out = tmp_path / "cap"
@@ -78,6 +79,7 @@ def test_capture_writes_a_valid_folder(tmp_path):
     assert (out / "capture.json").read_bytes() == before
 
 
+@pytest.mark.slow
 def test_interrupted_capture_resumes_without_loss_or_duplicates(tmp_path, monkeypatch):
     poses = write_poses(tmp_path, 4)
     out = tmp_path / "cap"
