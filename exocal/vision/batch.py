@@ -35,9 +35,7 @@ def detect_frames(
     return _collect((detect_board(img, board, corner_refine) for img in images), board, where)
 
 
-def _collect(
-    results: Iterable[tuple[BoardObservation, Detection]], board: BoardSpec, where: str
-) -> FrameDetections:
+def _collect(results: Iterable[tuple[BoardObservation, Detection]], board: BoardSpec, where: str) -> FrameDetections:
     obs: list[BoardObservation | None] = []
     first: Detection | None = None
     for o, det in results:
@@ -83,12 +81,21 @@ def detect_sources(
     n_workers = min(default_workers() if workers == 0 else workers, len(sources))
     if n_workers <= 1:
         return _collect(_tick((detect_board(load(s), board, corner_refine) for s in sources), on_frame), board, where)
-    methods = multiprocessing.get_all_start_methods()
-    ctx = multiprocessing.get_context("fork" if "fork" in methods else None)
-    with ProcessPoolExecutor(n_workers, mp_context=ctx, initializer=_worker_init) as pool:
+    with ProcessPoolExecutor(n_workers, mp_context=_context(), initializer=_worker_init) as pool:
         jobs = [(load, s, board, corner_refine) for s in sources]
         results = pool.map(_load_and_detect, jobs)
         return _collect(_tick(_reraise(results, sources, load), on_frame), board, where)
+
+
+def _context() -> multiprocessing.context.BaseContext:
+    """Workers from a clean server process, not forked from this one: a fork copies OpenCV's (and
+    MuJoCo's) thread pools in whatever state they are, and a worker can hang on a lock held by a
+    thread that the fork did not copy. The server imports the detector once; each worker forks from it."""
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(["exocal.vision.detect"])
+        return ctx
+    return multiprocessing.get_context("spawn")
 
 
 def _worker_init() -> None:

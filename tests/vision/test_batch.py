@@ -50,3 +50,38 @@ def test_corner_noise_has_the_asked_sigma_and_skips_misses() -> None:
     d = np.concatenate([n.image_points_px - o.image_points_px for n, o in zip(noisy[:-1], obs, strict=True)])
     assert d.std() == pytest.approx(0.5, rel=0.05)
     assert np.array_equal(noisy[0].object_points_m, obs[0].object_points_m)
+
+
+def test_a_pool_of_workers_gives_the_same_observations_in_order(tmp_path) -> None:
+    """detect_sources in 2 worker processes = in this process, even after OpenCV's own threads ran here
+    (a forked worker could hang on their locks); a frame that cannot be read raises its own error."""
+    import functools
+
+    import cv2
+
+    from exocal.errors import InputFileError
+    from exocal.files.capture_folder import read_image
+    from exocal.vision.batch import detect_sources
+
+    cv2.setNumThreads(2)
+    cv2.GaussianBlur(np.zeros((2000, 2000), np.float32), (0, 0), 3.0)  # OpenCV's thread pool is running
+    rng = np.random.default_rng(5)
+    paths = []
+    for i, x in enumerate((0.0, -0.02, 0.02, 0.01)):
+        paths.append(tmp_path / f"{i}.png")
+        cv2.imwrite(str(paths[-1]), synthetic_image([(BOARD, board_pose(x))], rng))
+    cv2.imwrite(str(tmp_path / "empty.png"), np.full((SIZE[1], SIZE[0], 3), 90, np.uint8))
+    paths.insert(2, tmp_path / "empty.png")
+    load = functools.partial(read_image, expected_size=SIZE)
+    ticks: list[int] = []
+    pooled = detect_sources(paths, load, BOARD, workers=2, on_frame=ticks.append).observations
+    alone = detect_sources(paths, load, BOARD, workers=1).observations
+    assert ticks == list(range(len(paths)))
+    assert pooled[2] is None and alone[2] is None
+    for p, a in zip(pooled, alone, strict=True):
+        if a is not None:
+            assert p is not None and np.array_equal(p.ids, a.ids)
+            np.testing.assert_array_equal(p.image_points_px, a.image_points_px)
+    (tmp_path / "bad.png").write_bytes(b"not a png")
+    with pytest.raises(InputFileError, match="cannot read image"):
+        detect_sources([*paths, tmp_path / "bad.png"], load, BOARD, workers=2)
