@@ -3,8 +3,8 @@
 Every source yields ``(label, BGR image)`` pairs. Folder and video sources are finite
 (``live = False``); a live camera (``opencv:...``, ``realsense...``) is delegated to
 :func:`exocal.camera.open_camera` and yields frames until closed (``live = True``).
-Also here: reading ``--intrinsics`` (a CameraIntrinsics file or a capture manifest with
-``camera.K``) and checking that frames match its image size.
+Also here: reading intrinsics (a CameraIntrinsics file or a capture manifest with ``camera.K``);
+frames are checked against their image size by :func:`exocal.baseboard.tracker.check_image_size`.
 """
 
 from __future__ import annotations
@@ -144,7 +144,7 @@ def open_source(source: str) -> FrameSource:
     raise InputFileError(
         p,
         "not found: expected a folder of images, a video file (" + ", ".join(VIDEO_SUFFIXES) + "), "
-        "a live camera (opencv:<index|path|url>, realsense[:serial]) or --sim",
+        "a live camera (opencv:<index|path|url>, realsense[:serial]) or `sim`",
     )
 
 
@@ -170,18 +170,6 @@ def load_intrinsics(path: Path | str) -> CameraIntrinsics:
             f"not a valid CameraIntrinsics ({{'K', 'dist', 'image_size'}}) nor a capture.json with camera.K: "
             f"{validation_message(exc)}",
         ) from exc
-
-
-def check_image_size(image: np.ndarray, intrinsics: CameraIntrinsics, label: str, where: str) -> None:
-    """Refuse a frame whose size differs from the intrinsics' ``image_size``."""
-    h, w = image.shape[:2]
-    if (w, h) != tuple(intrinsics.image_size):
-        iw, ih = intrinsics.image_size
-        raise InputFileError(
-            where,
-            f"intrinsics are for {iw}x{ih} images but frame '{label}' is {w}x{h}: "
-            "use the intrinsics of this camera mode (or scale K to this size)",
-        )
 
 
 def stream_keys(stream: Any) -> KeyReader:

@@ -92,16 +92,16 @@ class RosbridgeLink:
         except ConnectionRefusedError:
             raise RobotLinkError(
                 f"could not connect to rosbridge at {self.url}: connection refused by {where} "
-                "(nothing listens there); is rosbridge_server running? (see --host, --port)"
+                "(nothing listens there); is rosbridge_server running? (see `host`, `port`)"
             ) from None
         except socket.gaierror as exc:
             raise RobotLinkError(
-                f"could not connect to rosbridge at {self.url}: unknown host '{self.config.host}' ({exc}); see --host"
+                f"could not connect to rosbridge at {self.url}: unknown host '{self.config.host}' ({exc}); see `host`"
             ) from None
         except OSError as exc:  # timeout, unreachable network: same message as roslibpy's timeout
             raise RobotLinkError(
                 f"could not connect to rosbridge at {self.url} within {timeout_s:.1f} s ({exc}); "
-                "is rosbridge_server running there? (see --host, --port, --timeout)"
+                "is rosbridge_server running there? (see `host`, `port`, `timeout_s`)"
             ) from None
 
     def connect(self, timeout_s: float) -> None:
@@ -118,7 +118,7 @@ class RosbridgeLink:
             self._ros = None
             raise RobotLinkError(
                 f"could not connect to rosbridge at {self.url} within {timeout_s:.1f} s ({exc}); "
-                "is rosbridge_server running there? (see --host, --port, --timeout)"
+                "is rosbridge_server running there? (see `host`, `port`, `timeout_s`)"
             ) from None
         self._ros.on("close", self._on_close)
         self._state_topic = roslibpy.Topic(
@@ -153,7 +153,7 @@ class RosbridgeLink:
             why = f"; last message refused: {self._state_error}" if self._state_error else ""
             raise RobotLinkError(
                 f"no measured joint state on {self.config.state_topic_full} ({JOINT_STATE_TYPE}) from {self.url} "
-                f"within {timeout_s:.1f} s{why} (see --state-topic, --namespace, --state-timeout)"
+                f"within {timeout_s:.1f} s{why} (see `state_topic`, `namespace`, `state_timeout_s`)"
             )
         st = self.latest_state()
         assert st is not None  # set before the event
