@@ -7,6 +7,7 @@ board's observations are its marker corners, a ChArUco board's are its chessboar
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 
 import cv2
@@ -77,15 +78,16 @@ def detect_markers(
     dictionary_cv = boards.get_dictionary(dictionary)
     detector = cv2.aruco.ArucoDetector(dictionary_cv, _parameters(), cv2.aruco.RefineParameters())
     corners, ids, rejected = detector.detectMarkers(gray)
-    n_added = n_refused = 0
+    added: list[int] = []
+    n_refused = 0
     for spec in refine_boards or []:
         if ids is None or len(ids) == 0:
             break
         before = np.asarray(ids).copy()
         corners, ids, rejected, _ = detector.refineDetectedMarkers(gray, boards.cv_board(spec), corners, ids, rejected)
         if len(ids) > len(before):
-            corners, ids, added, refused = check_recovered(spec, gray, corners, ids, before)
-            n_added, n_refused = n_added + added, n_refused + refused
+            corners, ids, kept, refused = check_recovered(spec, gray, corners, ids, before)
+            added, n_refused = added + kept, n_refused + refused
     if ids is None or len(ids) == 0:
         ids_arr = np.zeros(0, dtype=np.int64)
         corners_arr = np.zeros((0, 4, 2))
@@ -100,7 +102,8 @@ def detect_markers(
             gaps = [_gap_fraction(b) for b in refine_boards or []]
             corners_arr = _edge_refine(gray, corners_arr, dictionary_cv.markerSize + 2, min(gaps) if gaps else None)
     h, w = gray.shape[:2]
-    return Detection(dictionary, ids_arr, corners_arr, len(rejected), (w, h), n_added, n_refused)
+    recovered_ids = np.asarray(sorted(set(added) & set(ids_arr.tolist())), dtype=np.int64)
+    return Detection(dictionary, ids_arr, corners_arr, len(rejected), (w, h), n_refused, recovered_ids)
 
 
 def _edge_refine(gray: np.ndarray, corners_px: np.ndarray, cells: int, gap: float | None) -> np.ndarray:
@@ -138,11 +141,9 @@ def observe(
 
 
 def _with_recovered(obs: BoardObservation, detection: Detection) -> BoardObservation:
-    if detection.n_recovered == 0 or obs.n_markers == 0:
-        return obs
-    import dataclasses
-
-    return dataclasses.replace(obs, n_markers_added=detection.n_recovered)
+    """The observation with the count of its own markers that refineDetectedMarkers recovered."""
+    n = int(np.isin(detection.recovered_ids, np.asarray(obs.board.ids)).sum())
+    return obs if n == 0 else dataclasses.replace(obs, n_markers_added=n)
 
 
 def detect_boards(

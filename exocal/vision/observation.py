@@ -19,8 +19,13 @@ class Detection:
     corners_px: Array  # (M, 4, 2) [px], ArUco order TL, TR, BR, BL
     n_rejected: int  # candidate quads that did not decode
     image_size: tuple[int, int]  # (width, height) [px]
-    n_recovered: int = 0  # markers added by refineDetectedMarkers (and consistent with their board)
     n_recovered_refused: int = 0  # markers refineDetectedMarkers added that did not fit their board
+    recovered_ids: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # (R,) kept ones
+
+    @property
+    def n_recovered(self) -> int:
+        """Markers added by refineDetectedMarkers (and consistent with their board)."""
+        return len(self.recovered_ids)
 
     @property
     def median_marker_px(self) -> float | None:

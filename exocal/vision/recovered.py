@@ -54,10 +54,10 @@ def code_correlation(gray: np.ndarray, quad_px: np.ndarray, marker_id: int, dict
 
 def check_recovered(
     spec: BoardSpec, gray: np.ndarray, corners: Sequence[np.ndarray], ids: np.ndarray, before_ids: np.ndarray
-) -> tuple[list[np.ndarray], np.ndarray, int, int]:
+) -> tuple[list[np.ndarray], np.ndarray, list[int], int]:
     """Drop recovered markers (ids not in ``before_ids``) that do not fit ``spec``'s print.
 
-    Returns (corners, ids (M, 1) int32, kept, refused) in OpenCV's list form.
+    Returns (corners, ids (M, 1) int32, the kept recovered ids, refused) in OpenCV's list form.
     """
     dictionary = boards.get_dictionary(spec.dictionary)
     flat_ids = np.asarray(ids, dtype=np.int64).reshape(-1)
@@ -72,7 +72,8 @@ def check_recovered(
         img = np.concatenate([quads[k] for k in base])
         H, _ = cv2.findHomography(obj, img, method=0)
     keep: list[int] = []
-    kept = refused = 0
+    kept: list[int] = []
+    refused = 0
     for k, marker_id in enumerate(flat_ids):
         if int(marker_id) in before:
             keep.append(k)
@@ -84,7 +85,7 @@ def check_recovered(
             ok = float(np.max(np.linalg.norm(pred - quads[k], axis=1))) <= GEOMETRY_TOL * edge
         if ok:
             keep.append(k)
-            kept += 1
+            kept.append(int(marker_id))
         else:
             refused += 1
     out_corners = [quads[k].reshape(1, 4, 2).astype(np.float32) for k in keep]

@@ -88,6 +88,12 @@ def test_printed_markers_recovered_are_kept_and_counted() -> None:
     det = detect.detect_markers(img, spec.dictionary, refine_boards=[spec])
     assert 5 in det.ids and det.n_recovered == 1 and det.n_recovered_refused == 0
     assert detect.observe(det, spec).n_markers_added == 1
+    other = BoardSpec(
+        name="other", dictionary="DICT_6X6_250", markers_x=2, markers_y=1, marker_length_m=0.01,
+        marker_separation_m=0.001, ids=[100, 101],
+    )  # fmt: skip
+    both = detect.detect_boards(img, {"mine": spec, "other": other})
+    assert both["mine"].n_markers_added == 1 and both["other"].n_markers_added == 0  # counted per board
     dictionary = boards.get_dictionary(spec.dictionary)
     quad = det.corners_px[list(det.ids).index(5)]
     assert recovered.code_correlation(img, quad, 5, dictionary) > recovered.MIN_CODE_CORRELATION
