@@ -87,12 +87,14 @@ def real_rms(folder: Path) -> dict[str, list[float]]:
         for m in METHODS:
             o = detect.observe(det, spec, img, m)
             if o.n_corners >= 6:
-                out[m].append(pnp.solve_pnp(o.object_points_m, o.image_points_px, Kr, np.zeros(5), False).rms_px)
+                out[m].append(
+                    pnp.solve_pnp(o.object_points_m, o.image_points_px, Kr, np.zeros(5), covariance=False).rms_px
+                )
         mask = np.isin(det.ids, spec.ids)
         if mask.sum() >= 2:
             obj = geo.marker_points(det.ids[mask])
             out["markers"].append(
-                pnp.solve_pnp(obj, det.corners_px[mask].reshape(-1, 2), Kr, np.zeros(5), False).rms_px
+                pnp.solve_pnp(obj, det.corners_px[mask].reshape(-1, 2), Kr, np.zeros(5), covariance=False).rms_px
             )
     return out
 

@@ -92,5 +92,5 @@ def test_real_abb_images_detect_with_the_preset() -> None:
     for i in (0, 2, 15):  # 2: small blurry markers, most only recovered by refinement
         obs, _ = detect.detect_board(cv2.imread(str(REALDATA / "images" / f"{i}.png")), spec)
         assert obs.n_corners >= 20
-        rms.append(pnp.solve_pnp(obs.object_points_m, obs.image_points_px, K_abb, np.zeros(5), False).rms_px)
+        rms.append(pnp.solve_pnp(obs.object_points_m, obs.image_points_px, K_abb, np.zeros(5), covariance=False).rms_px)
     assert max(rms) < 1.0
