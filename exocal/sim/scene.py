@@ -46,8 +46,8 @@ SCENE_CAMERA = "scene"
 VIEW_CAMERA = "exocal_view"
 
 
-class PandaScene:
-    """MuJoCo model + data + offscreen renderers for one calibration setup.
+class RobotScene:
+    """MuJoCo model + data + offscreen renderers for one calibration setup: the built-in Panda or any MJCF arm.
 
     ``camera`` gives K and the image size; its ``T_cam_in_world`` places the scene camera in
     eye_to_hand only (eye_in_hand places it at ``T_cam_in_hand``; use :meth:`T_cam_in_world_at`).
@@ -236,7 +236,7 @@ class PandaScene:
             r.close()
         self._renderers.clear()
 
-    def __enter__(self) -> PandaScene:
+    def __enter__(self) -> RobotScene:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -254,12 +254,12 @@ def _robot_spec(robot_xml: str | None, hand_body: str | None) -> tuple[mujoco.Mj
     if robot_xml is None:
         if hand_body not in (None, HAND_BODY):
             raise ExocalError(
-                f"--hand-body '{hand_body}' needs --robot-xml (the built-in Panda's hand is '{HAND_BODY}')"
+                f"`hand_body` '{hand_body}' needs `robot_xml` (the built-in Panda's hand is '{HAND_BODY}')"
             )
         spec, _ = build_panda_spec()
         return spec, spec.body(HAND_BODY), lambda model, j: True
     if not hand_body:
-        raise ExocalError(f"--robot-xml {robot_xml} needs --hand-body NAME (the body to mount the board on)")
+        raise ExocalError(f"`robot_xml` {robot_xml} needs `hand_body` NAME (the body to mount the board on)")
     try:
         spec = mujoco.MjSpec.from_file(str(robot_xml))
     except (ValueError, OSError) as exc:

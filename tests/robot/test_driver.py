@@ -123,8 +123,7 @@ def test_later_segments_start_from_measured_when_the_arm_was_moved():
     link, drv = make()
     drv.move_to(0, POSES[0])
     pushed = POSES[0] + np.array([0.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0])  # someone pushed joint 4 by 0.1 rad
-    link._q = pushed.copy()
-    link._target = pushed.copy()
+    link.push_to(pushed)
     n = len(link.commands)
     drv.move_to(1, POSES[1])
     assert np.max(np.abs(link.commands[n][1] - pushed)) < 1e-9
@@ -142,7 +141,7 @@ def test_check_poses_names_pose_and_joint():
 
 def test_interactive_without_prompt_is_refused():
     _, drv = make()
-    with pytest.raises(ExocalError, match="--auto"):
+    with pytest.raises(ExocalError, match="`auto`"):
         drv.run(list(enumerate(POSES)), auto=False)
 
 

@@ -60,7 +60,13 @@ def register(app: typer.Typer) -> None:
         check_list = poses is not None
         poses = poses or EXAMPLE_POSES
         if viewer:
-            from exocal.sim.viewer import run_viewer
+            from exocal.sim.viewer import has_display, run_viewer
+
+            if not has_display():
+                raise ExocalError(
+                    "--viewer needs a display (DISPLAY or WAYLAND_DISPLAY is not set): run it on a desktop session, "
+                    "or use `exocal render-test --joints ...` to render poses headless"
+                )
 
             q_final = run_viewer(spec, str(robot_xml) if robot_xml else None, hand_body, q_given)
             console.print(
@@ -73,9 +79,9 @@ def register(app: typer.Typer) -> None:
         from exocal.geometry import se3
         from exocal.sim.capture import load_pose_list
         from exocal.sim.render_check import annotate, check_render
-        from exocal.sim.scene import PandaScene
+        from exocal.sim.scene import RobotScene
 
-        with PandaScene(board=spec, robot_xml=str(robot_xml) if robot_xml else None, hand_body=hand_body) as scene:
+        with RobotScene(board=spec, robot_xml=str(robot_xml) if robot_xml else None, hand_body=hand_body) as scene:
             if q_given is not None:
                 q = kinematics.check_joint_limits(scene, q_given, where="--joints")
                 label = "--joints"
