@@ -20,6 +20,7 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from exocal import __version__, boards
+from exocal.boards import page_marks
 from exocal.errors import BoardError
 from exocal.geometry.se3 import Array
 from exocal.schema import BoardSpec
@@ -201,12 +202,16 @@ def render_page(spec: BoardSpec, page: str = "a4", dpi: int = 600) -> PrintedBoa
     top = margin + round(mm_to_px(HEADER_MM + QUIET_MM, dpi))
     avail_h = round(mm_to_px(printable_area_mm(page)[1], dpi))
     bx = (page_w - bw) // 2
-    by = top + max(0, (avail_h - bh) // 2)
+    key = page_marks.key_space_px(dpi)
+    spare = avail_h - bh - (key if avail_h - bh >= key else 0)  # room for the id key below the board when it fits
+    by = top + max(0, spare // 2)
     canvas.paste(Image.fromarray(board), (bx, by))  # uint8 (h, w) -> mode "L"
 
     ruler_x = margin + round(mm_to_px(5.0, dpi))
     ruler_y = page_h - margin - round(mm_to_px(FOOTER_MM - 6.0, dpi))
     _draw_ruler(draw, ruler_x, ruler_y, dpi)
+    free_below = ruler_y - round(mm_to_px(8.0, dpi)) - (by + bh)
+    page_marks.draw_marks(draw, spec, (bx, by), (bw, bh), dpi, _font(round(mm_to_px(2.4, dpi))), free_below)
     image = canvas.point(lambda v: 255 if v >= 128 else 0).convert("1", dither=Image.Dither.NONE)
     return PrintedBoard(
         spec=spec,

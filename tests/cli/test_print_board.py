@@ -180,3 +180,21 @@ def test_read_only_out_by_permissions(tmp_path: Path) -> None:
         folder.chmod(0o755)
     assert "cannot write in" in _one_error_line(result)
     assert _files(folder) == {"hand.pdf": b"%PDF-old"}
+
+
+def test_list_shows_every_preset_with_use_and_size() -> None:
+    from exocal import boards
+    from exocal.boards.catalog import PRESET_USES, preset_rows
+
+    assert set(PRESET_USES) == set(boards.preset_names())  # no preset without a described use
+    result = runner.invoke(app, ["print-board", "--list"], env={"COLUMNS": "220"})
+    assert result.exit_code == 0, result.output
+    for row in preset_rows():
+        assert row.name in result.output and f"{row.marker_mm:.2f} mm" in result.output
+    assert "hand board for hand-eye" in result.output and "93.5 x 93.5 mm" in result.output
+
+
+def test_no_board_without_list_is_one_line() -> None:
+    result = runner.invoke(app, ["print-board"])
+    assert result.exit_code == 1
+    assert "needs BOARD and --out" in result.output and "--list" in result.output

@@ -15,12 +15,20 @@ def register(app: typer.Typer) -> None:
     @app.command("print-board")
     @error_boundary
     def print_board(
-        board: str = typer.Argument(..., help="Preset name (see boards/) or a BoardSpec JSON path."),
-        out: Path = typer.Option(..., "--out", help="Output PDF; the .png and .json are written beside it."),
+        board: str | None = typer.Argument(None, help="Preset name (see --list) or a BoardSpec JSON path."),
+        out: Path | None = typer.Option(None, "--out", help="Output PDF; the .png and .json are written beside it."),
         page: str = typer.Option("a4", "--page", help="Page size: a4, letter or a3."),
         dpi: int = typer.Option(600, "--dpi", help="Raster resolution in dots per inch (150..2400)."),
+        list_: bool = typer.Option(False, "--list", help="List the preset boards: their use and size."),
     ) -> None:
         """Write BOARD as a PDF page (plus PNG and spec JSON) to print at 100 % / actual size."""
+        from exocal.errors import ExocalError
+
+        if list_:
+            _list_presets()
+            return
+        if board is None or out is None:
+            raise ExocalError("print-board needs BOARD and --out FILE.pdf (or --list to see the presets)")
         from exocal import boards
         from exocal.boards import print_page as printing
         from exocal.schema.json_io import atomic_write_bytes, atomic_write_text, check_output_folder
@@ -49,3 +57,17 @@ def register(app: typer.Typer) -> None:
             highlight=False,
             soft_wrap=True,
         )
+
+
+def _list_presets() -> None:
+    from rich.table import Table
+
+    from exocal.boards.catalog import preset_rows
+
+    t = Table(title="preset boards (exocal print-board NAME --out NAME.pdf)")
+    for col in ("name", "use", "markers", "marker edge", "marker area", "ids"):
+        t.add_column(col, justify="right" if col in ("marker edge", "marker area") else "left")
+    for r in preset_rows():
+        t.add_row(r.name, r.use, f"{r.grid} {r.dictionary}", f"{r.marker_mm:.2f} mm",
+                  f"{r.area_mm[0]:.1f} x {r.area_mm[1]:.1f} mm", r.ids)  # fmt: skip
+    console.print(t)
