@@ -79,10 +79,11 @@ def accuracy_vs_opencv(  # type: ignore[no-untyped-def]
         t0 = time.perf_counter()
         out = solve_chain(obs, Th_k, (1920, 1080), SolveOptions(), joint_positions=q_rec, robot=arm)
         t_solve = time.perf_counter() - t0
-        rows["exocal"].append(se3.pose_error(out.T_A, T_cam))
+        rows["exocal"].append(se3.pose_error(out.T_cam_in_mount, T_cam))
         extra.append(
-            (se3.pose_error(out.T_C, T_bh)[0], (out.K[0, 0] - K_true[0, 0]) / K_true[0, 0] * 100, out.rms_px,
-             out.sigma_A.pos_mm, out.sigma_A.rot_deg, t_solve, out.fk_sigma_pos_mm or 0.0)
+            (se3.pose_error(out.T_board_in_mount, T_bh)[0], (out.K[0, 0] - K_true[0, 0]) / K_true[0, 0] * 100,
+             out.rms_px, out.sigma_cam_in_mount.pos_mm, out.sigma_cam_in_mount.rot_deg, t_solve,
+             out.fk_sigma_pos_mm or 0.0)
         )  # fmt: skip
         used = [i for i, o in enumerate(obs) if o is not None]
         fit = intrinsics.calibrate(
@@ -93,7 +94,7 @@ def accuracy_vs_opencv(  # type: ignore[no-untyped-def]
         ]
         B = [handeye.chain_motion(Th_k[i], "eye_to_hand") for i in used]
         for m in handeye.ALL_METHODS:
-            rows[m].append(se3.pose_error(handeye.closed_form(m, B, T_pnp).T_A, T_cam))
+            rows[m].append(se3.pose_error(handeye.closed_form(m, B, T_pnp).T_cam_in_mount, T_cam))
     e = np.mean(extra, axis=0)
     print(
         f"\n## accuracy, sim ({len(Th)} poses, sensor noise {sigma_dn} DN + {blur} px blur, "
@@ -135,10 +136,10 @@ def honest_sigma(trials: int, jitter_rad: float = 0.03, joint_noise_rad: float =
             q_rec = [qi + rng.normal(0, joint_noise_rad, len(qi)) for qi in qk]
             Th = [scene.T_hand_in_world(qi) for qi in q_rec]
             out = solve_chain(obs, Th, (1920, 1080), SolveOptions(), joint_positions=q_rec, robot=scene)
-            errs.append((out.T_A[:3, 3] - T_cam[:3, 3]) * 1000)
-            sig.append(out.sigma_A.pos_xyz_mm)
-            rot_errs.append(np.degrees(se3.R_to_rotvec(T_cam[:3, :3].T @ out.T_A[:3, :3])))
-            rot_sig.append(out.sigma_A.rot_xyz_deg)
+            errs.append((out.T_cam_in_mount[:3, 3] - T_cam[:3, 3]) * 1000)
+            sig.append(out.sigma_cam_in_mount.pos_xyz_mm)
+            rot_errs.append(np.degrees(se3.R_to_rotvec(T_cam[:3, :3].T @ out.T_cam_in_mount[:3, :3])))
+            rot_sig.append(out.sigma_cam_in_mount.rot_xyz_deg)
     finally:
         scene.close()
     e, s_ = np.array(errs), np.array(sig)
@@ -175,7 +176,9 @@ def speed() -> None:
         t0 = time.perf_counter()
         out = solve_chain(obs, s.T_hand_in_world, synth.SIZE, SolveOptions())
         dt = time.perf_counter() - t0
-        print(f"  {n:4d} frames: {dt:.2f} s (camera err {se3.pose_error(out.T_A, s.T_A)[0]:.3f} mm)")
+        print(
+            f"  {n:4d} frames: {dt:.2f} s (camera err {se3.pose_error(out.T_cam_in_mount, s.T_cam_in_mount)[0]:.3f} mm)"
+        )
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         r = subprocess.run(
@@ -193,7 +196,7 @@ def print_scale() -> None:
         imgs, Th, truth, board = _clean_renders(scale)
         obs = _detect(imgs, board, np.random.default_rng(7))
         out = solve_chain(obs, Th, (1920, 1080), SolveOptions())
-        pos, rot = se3.pose_error(out.T_A, truth[0])
+        pos, rot = se3.pose_error(out.T_cam_in_mount, truth[0])
         res[scale] = pos
         print(
             f"  print {scale * 100:.0f} %: estimated scale {out.board_scale * 100:.3f} % +/- "

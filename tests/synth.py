@@ -33,8 +33,8 @@ def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
 class Scene:
     mode: str
     board: BoardSpec
-    T_A: np.ndarray  # camera in its fixed frame
-    T_C: np.ndarray  # board in its fixed frame
+    T_cam_in_mount: np.ndarray  # camera in its mount (world: eye_to_hand, hand: eye_in_hand)
+    T_board_in_mount: np.ndarray  # board in its mount (hand: eye_to_hand, world: eye_in_hand)
     T_hand_in_world: list[np.ndarray]
     T_board_in_cam: list[np.ndarray]
     K: np.ndarray
@@ -55,31 +55,31 @@ def make_scene(
     dist = np.zeros(5) if dist is None else dist
     target = np.array([0.5, 0.0, 0.4])
     if mode == "eye_to_hand":
-        T_A = look_at(np.array([1.5, 0.3, 0.8]), target)  # camera in world
-        T_C = se3.make_T(se3.rpy_to_R([0.1, -1.4, 0.2]), [0.03, -0.05, 0.07])  # board in hand
+        T_cam_in_mount = look_at(np.array([1.5, 0.3, 0.8]), target)  # camera in world
+        T_board_in_mount = se3.make_T(se3.rpy_to_R([0.1, -1.4, 0.2]), [0.03, -0.05, 0.07])  # board in hand
     else:
-        T_A = se3.make_T(se3.rpy_to_R([0.05, -0.1, 1.5]), [0.06, 0.02, 0.04])  # camera in hand
-        T_C = se3.make_T(se3.rpy_to_R([0.02, 0.03, 0.4]), [0.55, 0.05, 0.01])  # board in world, facing up
+        T_cam_in_mount = se3.make_T(se3.rpy_to_R([0.05, -0.1, 1.5]), [0.06, 0.02, 0.04])  # camera in hand
+        T_board_in_mount = se3.make_T(se3.rpy_to_R([0.02, 0.03, 0.4]), [0.55, 0.05, 0.01])  # board in world, facing up
     Th, Tbc = [], []
     while len(Th) < n:
         if mode == "eye_to_hand":
             p = target + rng.uniform(-0.15, 0.15, 3)
-            T_b = look_at(p, T_A[:3, 3])  # board z towards the camera
+            T_b = look_at(p, T_cam_in_mount[:3, 3])  # board z towards the camera
             T_b[:3, :3] = T_b[:3, :3] @ se3.rpy_to_R(rng.normal(0, rot_sigma_rad, 3))
-            T_h = T_b @ se3.invert(T_C)
-            T = se3.invert(T_A) @ T_h @ T_C
+            T_h = T_b @ se3.invert(T_board_in_mount)
+            T = se3.invert(T_cam_in_mount) @ T_h @ T_board_in_mount
         else:
-            eye = T_C[:3, 3] + np.array([0, 0, 0.45]) + rng.uniform(-0.12, 0.12, 3)
-            T_cam = look_at(eye, T_C[:3, 3] + rng.uniform(-0.03, 0.03, 3))
+            eye = T_board_in_mount[:3, 3] + np.array([0, 0, 0.45]) + rng.uniform(-0.12, 0.12, 3)
+            T_cam = look_at(eye, T_board_in_mount[:3, 3] + rng.uniform(-0.03, 0.03, 3))
             T_cam[:3, :3] = T_cam[:3, :3] @ se3.rpy_to_R(rng.normal(0, rot_sigma_rad / 2, 3))
-            T_h = T_cam @ se3.invert(T_A)
-            T = se3.invert(T_cam) @ T_C
+            T_h = T_cam @ se3.invert(T_cam_in_mount)
+            T = se3.invert(T_cam) @ T_board_in_mount
         uv = pnp.project(boards.geometry(spec, scale).all_corners, T, K_TRUE, dist)
         if T[2, 2] > -0.3 or (uv < 5).any() or (uv[:, 0] > SIZE[0] - 5).any() or (uv[:, 1] > SIZE[1] - 5).any():
             continue
         Th.append(T_h)
         Tbc.append(T)
-    return Scene(mode, spec, T_A, T_C, Th, Tbc, K_TRUE.copy(), dist, scale)
+    return Scene(mode, spec, T_cam_in_mount, T_board_in_mount, Th, Tbc, K_TRUE.copy(), dist, scale)
 
 
 def observations(scene: Scene, rng: np.random.Generator, noise_px: float = 0.15) -> list[BoardObservation | None]:
@@ -154,10 +154,10 @@ def write_capture(folder: Path, scene: Scene, with_K: bool = False, frames: list
     e2h = scene.mode == "eye_to_hand"
     gt = GroundTruth(
         mode=scene.mode,  # type: ignore[arg-type]
-        T_cam_in_world=scene.T_A.tolist() if e2h else None,
-        T_board_in_hand=scene.T_C.tolist() if e2h else None,
-        T_cam_in_hand=None if e2h else scene.T_A.tolist(),
-        T_board_in_world=None if e2h else scene.T_C.tolist(),
+        T_cam_in_world=scene.T_cam_in_mount.tolist() if e2h else None,
+        T_board_in_hand=scene.T_board_in_mount.tolist() if e2h else None,
+        T_cam_in_hand=None if e2h else scene.T_cam_in_mount.tolist(),
+        T_board_in_world=None if e2h else scene.T_board_in_mount.tolist(),
         K=scene.K.tolist(),
         dist=scene.dist.tolist(),
         board_scale=scene.scale,
@@ -168,14 +168,17 @@ def write_capture(folder: Path, scene: Scene, with_K: bool = False, frames: list
 def scene_from_board_poses(
     T_board_in_cam: list[np.ndarray], mode: str = "eye_to_hand", scale: float = 1.0, board: str = "even-larger-4x4"
 ) -> Scene:
-    """A scene with the fixed ``T_A``/``T_C`` of :func:`make_scene` and the given board views (robot poses follow)."""
+    """A scene with the fixed ``T_cam_in_mount``/``T_board_in_mount`` of :func:`make_scene` and the given
+    board views (robot poses follow)."""
     ref = make_scene(np.random.default_rng(0), 1, mode, board=board)
     if mode == "eye_to_hand":  # T_board_in_cam = inv(T_cam_in_world) T_hand_in_world T_board_in_hand
-        Th = [ref.T_A @ T @ se3.invert(ref.T_C) for T in T_board_in_cam]
+        Th = [ref.T_cam_in_mount @ T @ se3.invert(ref.T_board_in_mount) for T in T_board_in_cam]
     else:  # T_board_in_cam = inv(T_cam_in_hand) inv(T_hand_in_world) T_board_in_world
-        Th = [se3.invert(ref.T_A @ T @ se3.invert(ref.T_C)) for T in T_board_in_cam]
+        Th = [se3.invert(ref.T_cam_in_mount @ T @ se3.invert(ref.T_board_in_mount)) for T in T_board_in_cam]
     views = [np.asarray(T) for T in T_board_in_cam]
-    return Scene(mode, ref.board, ref.T_A, ref.T_C, Th, views, K_TRUE.copy(), np.zeros(5), scale)
+    return Scene(
+        mode, ref.board, ref.T_cam_in_mount, ref.T_board_in_mount, Th, views, K_TRUE.copy(), np.zeros(5), scale
+    )
 
 
 def edit_manifest(folder: Path, fn: Callable[[dict], object]) -> None:

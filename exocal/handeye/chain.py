@@ -5,11 +5,13 @@ board corner ``X`` (board frame, spec size) is predicted at
 
     ``uv = project(K, dist, inv(A) @ B_i @ C @ (s * X))``
 
-and Levenberg-Marquardt (:mod:`exocal.lm`) minimises the pixel residuals over ``A``
-(camera in its fixed frame), ``C`` (board in its fixed frame), optionally the
+and Levenberg-Marquardt (:mod:`exocal.estimation.lm`) minimises the pixel residuals over ``A``
+(the camera in its *mount*, the frame it is fixed to: world for eye_to_hand, hand for eye_in_hand),
+``C`` (the board in its mount: hand for eye_to_hand, world for eye_in_hand), optionally the
 intrinsics ``[fx, fy, cx, cy, k1, k2, p1, p2, k3]`` and the board print scale
 ``s``. Poses are parametrised locally, ``R = R0 Exp(w)``, ``t = t0 + R0 v``,
-with an analytic Jacobian.
+with an analytic Jacobian. ``A`` / ``B`` / ``C`` are the names of this maths only: the results
+call them ``T_cam_in_mount`` and ``T_board_in_mount``.
 
 Uncertainty: the reported covariance is cluster-robust with one cluster per
 frame (CR2, Bell & McCaffrey's bias-reduced sandwich). Errors within a frame are
@@ -63,8 +65,8 @@ class ChainData:
 
 @dataclass(frozen=True)
 class Unknowns:
-    T_A: Array  # (4, 4)
-    T_C: Array  # (4, 4)
+    T_cam_in_mount: Array  # (4, 4) [m] ``A``: the camera in the frame it is fixed to
+    T_board_in_mount: Array  # (4, 4) [m] ``C``: the board in the frame it is fixed to
     intrinsics: Array  # (9,) see INTRINSIC_NAMES
     board_scale: float = 1.0
 
@@ -78,8 +80,8 @@ class RefineResult:
     param_names: tuple[str, ...]
     cov_params: Array  # (P, P) at the solution (local parametrisation, re-centred), frame-clustered CR2
     cov_params_independent: Array  # (P, P) s^2 (J^T J)^-1: every corner independent
-    cov_A: Array  # (6, 6) tangent [rot rad, pos m] of T_A (uncertainty.pose_tangent)
-    cov_C: Array  # (6, 6) tangent of T_C
+    cov_cam_in_mount: Array  # (6, 6) tangent [rot rad, pos m] of T_cam_in_mount (uncertainty.pose_tangent)
+    cov_board_in_mount: Array  # (6, 6) tangent of T_board_in_mount
     sigma2_px2: float
     n_evaluations: int
 
@@ -117,8 +119,8 @@ class ChainModel:
         self.init = init
         self.free_intrinsics = tuple(free_intrinsics)
         self.free_scale = free_scale
-        names = [f"A.w{a}" for a in "xyz"] + [f"A.v{a}" for a in "xyz"]
-        names += [f"C.w{a}" for a in "xyz"] + [f"C.v{a}" for a in "xyz"]
+        names = [f"cam.w{a}" for a in "xyz"] + [f"cam.v{a}" for a in "xyz"]
+        names += [f"board.w{a}" for a in "xyz"] + [f"board.v{a}" for a in "xyz"]
         names += [INTRINSIC_NAMES[i] for i in self.free_intrinsics]
         names += ["board_scale"] if free_scale else []
         self.param_names = tuple(names)
@@ -129,14 +131,14 @@ class ChainModel:
 
     def unknowns(self, x: ArrayLike) -> Unknowns:
         x = np.asarray(x, dtype=np.float64)
-        A0, C0 = self.init.T_A, self.init.T_C
-        T_A = se3.make_T(A0[:3, :3] @ se3.rotvec_to_R(x[0:3]), A0[:3, 3] + A0[:3, :3] @ x[3:6])
-        T_C = se3.make_T(C0[:3, :3] @ se3.rotvec_to_R(x[6:9]), C0[:3, 3] + C0[:3, :3] @ x[9:12])
+        A0, C0 = self.init.T_cam_in_mount, self.init.T_board_in_mount
+        A = se3.make_T(A0[:3, :3] @ se3.rotvec_to_R(x[0:3]), A0[:3, 3] + A0[:3, :3] @ x[3:6])
+        C = se3.make_T(C0[:3, :3] @ se3.rotvec_to_R(x[6:9]), C0[:3, 3] + C0[:3, :3] @ x[9:12])
         intr = self.init.intrinsics.copy()
         k = 12 + len(self.free_intrinsics)
         intr[list(self.free_intrinsics)] = x[12:k]
         s = float(x[k]) if self.free_scale else self.init.board_scale
-        return Unknowns(T_A, T_C, intr, s)
+        return Unknowns(A, C, intr, s)
 
     def x0(self) -> Array:
         x = np.zeros(self.n_params)
@@ -148,10 +150,10 @@ class ChainModel:
     def _points(self, u: Unknowns) -> tuple[Array, Array, Array]:
         d = self.data
         Xs = u.board_scale * d.object_points_m
-        X_fixed = Xs @ u.T_C[:3, :3].T + u.T_C[:3, 3]
+        X_fixed = Xs @ u.T_board_in_mount[:3, :3].T + u.T_board_in_mount[:3, 3]
         RB = d.B[d.frame_index, :3, :3]
         W = np.einsum("nij,nj->ni", RB, X_fixed) + d.B[d.frame_index, :3, 3]
-        P = (W - u.T_A[:3, 3]) @ u.T_A[:3, :3]
+        P = (W - u.T_cam_in_mount[:3, 3]) @ u.T_cam_in_mount[:3, :3]
         return Xs, RB, P
 
     def residuals(self, x: ArrayLike) -> Array:
@@ -167,14 +169,14 @@ class ChainModel:
         Xs, RB, P = self._points(u)
         proj = project_camera_points(P, u.intrinsics)
         n = len(P)
-        RA = u.T_A[:3, :3]
+        RA = u.T_cam_in_mount[:3, :3]
         M = np.einsum("ji,njk->nik", RA, RB)  # R_A^T R_B
         dP = np.zeros((n, 3, self.n_params))
         dP[:, :, 0:3] = _hat(P) @ right_jacobian(x[0:3])
         dP[:, :, 3:6] = -se3.rotvec_to_R(x[0:3]).T
-        MC = M @ u.T_C[:3, :3]
+        MC = M @ u.T_board_in_mount[:3, :3]
         dP[:, :, 6:9] = -(MC @ _hat(Xs)) @ right_jacobian(x[6:9])
-        dP[:, :, 9:12] = M @ self.init.T_C[:3, :3]
+        dP[:, :, 9:12] = M @ self.init.T_board_in_mount[:3, :3]
         J = proj.d_uv_d_P @ dP
         k = 12 + len(self.free_intrinsics)
         J[:, :, 12:k] = proj.d_uv_d_intr[:, :, list(self.free_intrinsics)]
@@ -239,8 +241,8 @@ def make_result(
     ``t = t0 + R0 v`` makes the position block ``R0 cov_v R0^T``.
     """
     G_A, G_C = np.eye(6), np.eye(6)
-    G_A[3:, 3:] = u.T_A[:3, :3]
-    G_C[3:, 3:] = u.T_C[:3, :3]
+    G_A[3:, 3:] = u.T_cam_in_mount[:3, :3]
+    G_C[3:, 3:] = u.T_board_in_mount[:3, :3]
     res = r.reshape(-1, 2)
     sq = np.sum(res**2, axis=1)
     frame_rms = np.sqrt(
@@ -255,8 +257,8 @@ def make_result(
         param_names=param_names,
         cov_params=cov,
         cov_params_independent=cov_ind,
-        cov_A=G_A @ cov[0:6, 0:6] @ G_A.T,
-        cov_C=G_C @ cov[6:12, 6:12] @ G_C.T,
+        cov_cam_in_mount=G_A @ cov[0:6, 0:6] @ G_A.T,
+        cov_board_in_mount=G_C @ cov[6:12, 6:12] @ G_C.T,
         sigma2_px2=sigma2_px2,
         n_evaluations=n_evaluations,
     )

@@ -40,8 +40,8 @@ class ChainEstimate:
     """``A`` = camera in its fixed frame, ``C`` = board in its fixed frame (see module doc)."""
 
     method: str
-    T_A: Array  # (4, 4)
-    T_C: Array  # (4, 4)
+    T_cam_in_mount: Array  # (4, 4) [m] ``A``
+    T_board_in_mount: Array  # (4, 4) [m] ``C``
 
 
 def chain_motion(T_hand_in_world: Array, mode: str) -> Array:
@@ -53,9 +53,9 @@ def _split(Ts: Sequence[Array]) -> tuple[list[np.ndarray], list[np.ndarray]]:
     return [np.ascontiguousarray(T[:3, :3]) for T in Ts], [np.ascontiguousarray(T[:3, 3].reshape(3, 1)) for T in Ts]
 
 
-def board_from_camera(T_A: Array, B: Sequence[Array], T_board_in_cam: Sequence[Array]) -> Array:
+def board_from_camera(A: Array, B: Sequence[Array], T_board_in_cam: Sequence[Array]) -> Array:
     """Mean ``C = inv(B_i) @ A @ T_board_in_cam_i`` over frames."""
-    Cs = [se3.invert(Bi) @ T_A @ Ti for Bi, Ti in zip(B, T_board_in_cam, strict=True)]
+    Cs = [se3.invert(Bi) @ A @ Ti for Bi, Ti in zip(B, T_board_in_cam, strict=True)]
     return se3.mean_pose(np.stack(Cs))
 
 
@@ -74,24 +74,24 @@ def closed_form(method: str, B: Sequence[Array], T_board_in_cam: Sequence[Array]
         R, t = cv2.calibrateHandEye(Rg, tg, Rt, tt, method=HAND_EYE_METHODS[method])
         if not (np.all(np.isfinite(R)) and np.all(np.isfinite(t))):
             raise SolveError(f"closed-form hand-eye {method} found no solution (degenerate robot motion)")
-        T_A = se3.make_T(R, t.reshape(3))
-        return ChainEstimate(method, T_A, board_from_camera(T_A, B, T_board_in_cam))
+        A = se3.make_T(R, t.reshape(3))
+        return ChainEstimate(method, A, board_from_camera(A, B, T_board_in_cam))
     if method in ROBOT_WORLD_METHODS:
         # world2cam_i = gripper2cam @ base2gripper_i @ inv(base2world), with
         # world2cam := T_board_in_cam_i, base2gripper := B_i  =>  gripper2cam = inv(A), base2world = inv(C)
         Rw, tw = _split(list(T_board_in_cam))
         Rb, tb = _split(list(B))
         R_bw, t_bw, R_gc, t_gc = cv2.calibrateRobotWorldHandEye(Rw, tw, Rb, tb, method=ROBOT_WORLD_METHODS[method])
-        T_A = se3.invert(se3.make_T(R_gc, t_gc.reshape(3)))
-        T_C = se3.invert(se3.make_T(R_bw, t_bw.reshape(3)))
-        return ChainEstimate(method, T_A, T_C)
+        A = se3.invert(se3.make_T(R_gc, t_gc.reshape(3)))
+        C = se3.invert(se3.make_T(R_bw, t_bw.reshape(3)))
+        return ChainEstimate(method, A, C)
     raise SolveError(f"unknown closed-form method '{method}': expected one of {', '.join(ALL_METHODS)}")
 
 
 def chain_consistency_mm(est: ChainEstimate, B: Sequence[Array], T_board_in_cam: Sequence[Array]) -> float:
     """Median distance [mm] between predicted and PnP board positions: picks the best initial guess."""
     errs = [
-        np.linalg.norm((se3.invert(est.T_A) @ Bi @ est.T_C)[:3, 3] - Ti[:3, 3]) * 1000.0
+        np.linalg.norm((se3.invert(est.T_cam_in_mount) @ Bi @ est.T_board_in_mount)[:3, 3] - Ti[:3, 3]) * 1000.0
         for Bi, Ti in zip(B, T_board_in_cam, strict=True)
     ]
     return float(np.median(errs))
@@ -107,7 +107,7 @@ def best_closed_form(B: Sequence[Array], T_board_in_cam: Sequence[Array]) -> Cha
             est = closed_form(m, B, T_board_in_cam)
         except (cv2.error, SolveError, np.linalg.LinAlgError, ValueError):
             continue  # this method found no solution (degenerate motion): try the others
-        if not (se3.is_rigid(est.T_A, 1e-3) and se3.is_rigid(est.T_C, 1e-3)):
+        if not (se3.is_rigid(est.T_cam_in_mount, 1e-3) and se3.is_rigid(est.T_board_in_mount, 1e-3)):
             continue
         score = chain_consistency_mm(est, B, T_board_in_cam)
         if best is None or score < best[0]:

@@ -93,8 +93,8 @@ class _Problem:
         Jg = m.jacobian(x)
         u = m.unknowns(x)
         Xs, RB, P = m._points(u)
-        X_link = Xs @ u.T_C[:3, :3].T + u.T_C[:3, 3]
-        M = np.einsum("ji,njk->nik", u.T_A[:3, :3], RB)  # R_A^T R_B'
+        X_link = Xs @ u.T_board_in_mount[:3, :3].T + u.T_board_in_mount[:3, 3]
+        M = np.einsum("ji,njk->nik", u.T_cam_in_mount[:3, :3], RB)  # R_A^T R_B'
         dP = np.concatenate([-(M @ _hat(X_link)), M], axis=2)  # (N, 3, 6): right perturbation of B'
         Jd = project_camera_points(P, u.intrinsics).d_uv_d_P @ dP
         return Jg, Jd, P

@@ -70,15 +70,20 @@ class FrameOutcome:
 
 @dataclass
 class SolveOutcome:
+    """The solved chain. The camera and the board are each rigidly fixed to a *mount*, the frame
+    named by :meth:`mounts`: eye_to_hand ``T_cam_in_mount = T_cam_in_world`` and
+    ``T_board_in_mount = T_board_in_hand``; eye_in_hand ``T_cam_in_mount = T_cam_in_hand`` and
+    ``T_board_in_mount = T_board_in_world``."""
+
     mode: str
-    T_A: Array  # eye_to_hand: T_cam_in_world; eye_in_hand: T_cam_in_hand
-    T_C: Array  # eye_to_hand: T_board_in_hand; eye_in_hand: T_board_in_world
+    T_cam_in_mount: Array  # (4, 4) [m] camera in its mount (world: eye_to_hand, hand: eye_in_hand)
+    T_board_in_mount: Array  # (4, 4) [m] board in its mount (hand: eye_to_hand, world: eye_in_hand)
     K: Array
     dist: Array
     board_scale: float
     board_scale_sigma: float | None
-    sigma_A: Sigma
-    sigma_C: Sigma
+    sigma_cam_in_mount: Sigma
+    sigma_board_in_mount: Sigma
     intrinsics_sigma: dict[str, float]
     refined: RefineResult
     frames: list[FrameOutcome]
@@ -92,6 +97,11 @@ class SolveOutcome:
     fk_sigma_rot_deg: float | None = None
     fk_sigma_joint_rad: float | None = None  # with joint positions: the estimated joint-space sigma
     warnings: list[str] = field(default_factory=list)
+
+    @property
+    def mounts(self) -> tuple[str, str]:
+        """(frame the camera is fixed to, frame the board is fixed to): ("world", "hand") or ("hand", "world")."""
+        return ("world", "hand") if self.mode == "eye_to_hand" else ("hand", "world")
 
     @property
     def rms_px(self) -> float:
@@ -212,7 +222,7 @@ def solve_chain(
         () if fix else (0, 1, 2, 3, *(4 + k for k in intrinsics.DIST_MODELS[options.dist_model]))
     )
 
-    u = Unknowns(init.T_A, init.T_C, intrinsics_vector(K, dist), scale0)
+    u = Unknowns(init.T_cam_in_mount, init.T_board_in_mount, intrinsics_vector(K, dist), scale0)
     try:
         u, used, outliers = _fit_with_outliers(obs, B, candidates, u, free_scale, options.reject_outliers)
     except SolveError:
@@ -251,14 +261,14 @@ def solve_chain(
     K_out, dist_out = K_dist_from_vector(u.intrinsics)
     out = SolveOutcome(
         mode=options.mode,
-        T_A=u.T_A,
-        T_C=u.T_C,
+        T_cam_in_mount=u.T_cam_in_mount,
+        T_board_in_mount=u.T_board_in_mount,
         K=K_out,
         dist=dist_out,
         board_scale=u.board_scale,
         board_scale_sigma=scale_sigma,
-        sigma_A=sigma_from_cov(final.cov_A),
-        sigma_C=sigma_from_cov(final.cov_C),
+        sigma_cam_in_mount=sigma_from_cov(final.cov_cam_in_mount),
+        sigma_board_in_mount=sigma_from_cov(final.cov_board_in_mount),
         intrinsics_sigma=intr_sigma,
         refined=final,
         frames=frames,
@@ -364,9 +374,10 @@ def _warnings(out: SolveOutcome, obs: dict, B: dict, T_used: list[Array]) -> lis
     scale_msg = diagnostics.board_scale_warning(out.board_scale, out.board_scale_sigma, spec.marker_length_m)
     if scale_msg:
         w.append(scale_msg)
-    if out.sigma_A.pos_mm > 1.0 or out.sigma_A.rot_deg > 0.1:
+    s_cam = out.sigma_cam_in_mount
+    if s_cam.pos_mm > 1.0 or s_cam.rot_deg > 0.1:
         w.append(
-            f"large uncertainty of the camera pose: {out.sigma_A.pos_mm:.2f} mm / {out.sigma_A.rot_deg:.3f} deg "
+            f"large uncertainty of the camera pose: {s_cam.pos_mm:.2f} mm / {s_cam.rot_deg:.3f} deg "
             "(1 sigma); add poses spread over the field of view with more rotation"
         )
     outl = [f.index for f in out.frames if f.reject_reason and f.reject_reason.startswith("outlier")]

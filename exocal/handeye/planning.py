@@ -58,8 +58,8 @@ class PosePlan:
 
 def plan(
     T_hand_in_world: Sequence[Array],
-    T_A: Array,
-    T_C: Array,
+    T_cam_in_mount: Array,
+    T_board_in_mount: Array,
     K: Array,
     image_size: tuple[int, int],
     board: BoardSpec,
@@ -67,14 +67,17 @@ def plan(
     corner_noise_px: float = DEFAULT_CORNER_NOISE_PX,
     margin_px: float = 5.0,
 ) -> PosePlan:
-    """Predicted uncertainty of a calibration from these robot poses (A, C as in :mod:`exocal.handeye`)."""
+    """Predicted uncertainty of a calibration from these robot poses.
+
+    ``T_cam_in_mount`` / ``T_board_in_mount``: camera and board in their mounts (see ``SolveOutcome``).
+    """
     X = boards.geometry(board).all_corners
     intr = intrinsics_vector(K, np.zeros(5))
     visible, hidden, Bs = [], {}, []
     w, h = image_size
     for i, Th in enumerate(T_hand_in_world):
         B = handeye.chain_motion(np.asarray(Th), mode)
-        T = se3.invert(T_A) @ B @ T_C
+        T = se3.invert(T_cam_in_mount) @ B @ T_board_in_mount
         P = se3.transform_points(T, X)
         if np.any(P[:, 2] <= 0.05):
             hidden[i] = "board behind or too close to the camera"
@@ -93,16 +96,16 @@ def plan(
     data = ChainData(
         np.tile(X, (len(Bs), 1)), np.zeros((len(X) * len(Bs), 2)), np.repeat(np.arange(len(Bs)), len(X)), np.stack(Bs)
     )
-    model = ChainModel(data, Unknowns(T_A, T_C, intr, 1.0), (0, 1, 2, 3, 4, 5, 6, 7, 8), True)
+    model = ChainModel(data, Unknowns(T_cam_in_mount, T_board_in_mount, intr, 1.0), (0, 1, 2, 3, 4, 5, 6, 7, 8), True)
     J = model.jacobian(model.x0())
     try:
         cov = corner_noise_px**2 * np.linalg.inv(J.T @ J)
     except np.linalg.LinAlgError:
         return PosePlan(visible, hidden, None, None, diagnostics.motion_report([T_hand_in_world[i] for i in visible]))
     G = np.eye(6)
-    G[3:, 3:] = T_A[:3, :3]
+    G[3:, 3:] = T_cam_in_mount[:3, :3]
     Gc = np.eye(6)
-    Gc[3:, 3:] = T_C[:3, :3]
+    Gc[3:, 3:] = T_board_in_mount[:3, :3]
     return PosePlan(
         visible,
         hidden,

@@ -10,6 +10,7 @@ from exocal import __version__
 from exocal.geometry import se3
 from exocal.geometry.projection import intrinsics_vector, project_camera_points
 from exocal.geometry.se3 import Array
+from exocal.handeye.closed_form import chain_motion
 from exocal.handeye.pipeline import SolveOutcome
 from exocal.schema import BoardSpec, CalibrationResult, FrameResult, GroundTruth, PoseSigma
 
@@ -27,16 +28,17 @@ def build_result(
     truth: GroundTruth | None = None,
 ) -> CalibrationResult:
     e2h = out.mode == "eye_to_hand"
-    A, C = ("T_cam_world", "T_hand_board") if e2h else ("T_cam_hand", "T_world_board")
-    fields: dict[str, object] = {A: _m(out.T_A), C: _m(out.T_C)}
+    # SPEC section 5 field names: eye_to_hand T_cam_world / T_hand_board, eye_in_hand T_cam_hand / T_world_board
+    cam_field, board_field = ("T_cam_world", "T_hand_board") if e2h else ("T_cam_hand", "T_world_board")
+    fields: dict[str, object] = {cam_field: _m(out.T_cam_in_mount), board_field: _m(out.T_board_in_mount)}
     if truth is not None:
-        T_A_true = truth.T_cam_in_world if e2h else truth.T_cam_in_hand
-        T_C_true = truth.T_board_in_hand if e2h else truth.T_board_in_world
-        if T_A_true is not None:
-            pos, rot = se3.pose_error(out.T_A, np.asarray(T_A_true))
-            fields["T_cam_world_pos_err_mm"], fields["T_cam_world_rot_err_deg"] = pos, rot
-        if T_C_true is not None:
-            fields["T_hand_board_pos_err_mm"] = se3.pose_error(out.T_C, np.asarray(T_C_true))[0]
+        T_cam_true = truth.T_cam_in_world if e2h else truth.T_cam_in_hand
+        T_board_true = truth.T_board_in_hand if e2h else truth.T_board_in_world
+        if T_cam_true is not None:
+            pos, rot = se3.pose_error(out.T_cam_in_mount, np.asarray(T_cam_true))
+            fields[f"{cam_field}_pos_err_mm"], fields[f"{cam_field}_rot_err_deg"] = pos, rot
+        if T_board_true is not None:
+            fields[f"{board_field}_pos_err_mm"] = se3.pose_error(out.T_board_in_mount, np.asarray(T_board_true))[0]
         fx_true = truth.K[0][0]
         fields["fx_err_pct"] = (float(out.K[0, 0]) - fx_true) / fx_true * 100.0
     frames = [
@@ -62,8 +64,8 @@ def build_result(
         board_scale=out.board_scale,
         board_scale_sigma=out.board_scale_sigma,
         uncertainty={
-            A: PoseSigma.model_validate(out.sigma_A.as_dict()),
-            C: PoseSigma.model_validate(out.sigma_C.as_dict()),
+            cam_field: PoseSigma.model_validate(out.sigma_cam_in_mount.as_dict()),
+            board_field: PoseSigma.model_validate(out.sigma_board_in_mount.as_dict()),
         },
         intrinsics_sigma_px=out.intrinsics_sigma or None,
         robot_fk_sigma_mm=out.fk_sigma_pos_mm,
@@ -75,8 +77,17 @@ def build_result(
     )
 
 
-def chain_transforms(cal: CalibrationResult) -> tuple[Array, Array]:
-    """(A, C) of :mod:`exocal.handeye` from a result: camera and board in their fixed frames."""
+def sim_errors(cal: CalibrationResult) -> tuple[float | None, float | None, float | None]:
+    """(camera position [mm], camera rotation [deg], board position [mm]) errors vs the simulator's truth,
+    read from the mode's fields (None on real data)."""
+    if cal.mode == "eye_to_hand":
+        return cal.T_cam_world_pos_err_mm, cal.T_cam_world_rot_err_deg, cal.T_hand_board_pos_err_mm
+    return cal.T_cam_hand_pos_err_mm, cal.T_cam_hand_rot_err_deg, cal.T_world_board_pos_err_mm
+
+
+def poses_in_mounts(cal: CalibrationResult) -> tuple[Array, Array]:
+    """(T_cam_in_mount, T_board_in_mount) of a result: camera and board in the frames they are fixed to
+    (eye_to_hand: world and hand; eye_in_hand: hand and world)."""
     if cal.mode == "eye_to_hand":
         return np.asarray(cal.T_cam_world), np.asarray(cal.T_hand_board)
     return np.asarray(cal.T_cam_hand), np.asarray(cal.T_world_board)
@@ -84,9 +95,9 @@ def chain_transforms(cal: CalibrationResult) -> tuple[Array, Array]:
 
 def T_board_in_cam(cal: CalibrationResult, T_hand_in_world: Array) -> Array:
     """Board pose in the camera predicted through the calibrated chain for one robot pose."""
-    A, C = chain_transforms(cal)
-    B = T_hand_in_world if cal.mode == "eye_to_hand" else se3.invert(T_hand_in_world)
-    return se3.invert(A) @ B @ C
+    T_cam_in_mount, T_board_in_mount = poses_in_mounts(cal)
+    B = chain_motion(T_hand_in_world, cal.mode)
+    return se3.invert(T_cam_in_mount) @ B @ T_board_in_mount
 
 
 def predict_pixels(cal: CalibrationResult, T_hand_in_world: Array, object_points_m: Array) -> Array:

@@ -175,9 +175,13 @@ class CalibrationResult(Strict):
     captured_at: str | None
     n_poses_used: int
     rms_reprojection_px: float
+    # errors vs the simulator's truth (None on real data), in the fields of the mode's transforms
     T_cam_world_pos_err_mm: float | None = None
     T_cam_world_rot_err_deg: float | None = None
     T_hand_board_pos_err_mm: float | None = None
+    T_cam_hand_pos_err_mm: float | None = None  # eye_in_hand
+    T_cam_hand_rot_err_deg: float | None = None
+    T_world_board_pos_err_mm: float | None = None
     fx_err_pct: float | None = None
     board: BoardSpec
     board_scale: float = 1.0

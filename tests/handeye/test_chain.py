@@ -34,7 +34,7 @@ def _data(scene: synth.Scene, noise_px: float, rng: np.random.Generator) -> Chai
 
 
 def _truth(scene: synth.Scene) -> Unknowns:
-    return Unknowns(scene.T_A, scene.T_C, intrinsics_vector(scene.K, scene.dist), scene.scale)
+    return Unknowns(scene.T_cam_in_mount, scene.T_board_in_mount, intrinsics_vector(scene.K, scene.dist), scene.scale)
 
 
 @pytest.fixture(scope="module", params=MODES)
@@ -45,7 +45,7 @@ def scene(request: pytest.FixtureRequest) -> synth.Scene:
 def test_jacobian_matches_finite_differences_for_every_parameter(scene: synth.Scene) -> None:
     rng = np.random.default_rng(1)
     data = _data(scene, 0.2, rng)
-    init = Unknowns(scene.T_A, scene.T_C, intrinsics_vector(scene.K, DIST_TRUE), 1.0)
+    init = Unknowns(scene.T_cam_in_mount, scene.T_board_in_mount, intrinsics_vector(scene.K, DIST_TRUE), 1.0)
     model = ChainModel(data, init, ALL_INTRINSICS, free_scale=True)
     assert model.n_params == 12 + 9 + 1
     assert model.param_names[-1] == "board_scale" and "k3" in model.param_names
@@ -98,18 +98,18 @@ def test_refine_recovers_truth_from_perturbed_init(mode: str) -> None:
     data = _data(sc, 0.0, rng)
     dT = se3.make_T(se3.rotvec_to_R([0.03, -0.02, 0.02]), [0.01, -0.008, 0.012])
     intr0 = intrinsics_vector(sc.K, DIST_TRUE) + np.array([15, -12, 8, -6, 0.02, -0.01, 0.0005, 0.0005, 0.0])
-    init = Unknowns(sc.T_A @ dT, sc.T_C @ se3.invert(dT), intr0, 1.0)
+    init = Unknowns(sc.T_cam_in_mount @ dT, sc.T_board_in_mount @ se3.invert(dT), intr0, 1.0)
     res = refine(data, init, ALL_INTRINSICS, free_scale=True)
     u = res.unknowns
-    pos_A, rot_A = se3.pose_error(u.T_A, sc.T_A)
-    pos_C, rot_C = se3.pose_error(u.T_C, sc.T_C)
+    pos_A, rot_A = se3.pose_error(u.T_cam_in_mount, sc.T_cam_in_mount)
+    pos_C, rot_C = se3.pose_error(u.T_board_in_mount, sc.T_board_in_mount)
     assert pos_A < RECOVER_POS_TOL_M * 1000 and pos_C < RECOVER_POS_TOL_M * 1000
     assert rot_A < RECOVER_ROT_TOL_DEG and rot_C < RECOVER_ROT_TOL_DEG
     assert abs(u.intrinsics[0] / sc.K[0, 0] - 1) < RECOVER_REL_TOL
     assert abs(u.board_scale / 0.97 - 1) < RECOVER_REL_TOL
     assert res.rms_px < 1e-6
     assert res.frame_rms_px.shape == (8,)
-    assert res.cov_params.shape == (22, 22) and res.cov_A.shape == res.cov_C.shape == (6, 6)
+    assert res.cov_params.shape == (22, 22) and res.cov_cam_in_mount.shape == res.cov_board_in_mount.shape == (6, 6)
 
 
 def test_refine_needs_three_frames() -> None:
@@ -140,10 +140,10 @@ def test_covariance_matches_monte_carlo(mode: str) -> None:
     errs_A, errs_C, covs_A, covs_C = [], [], [], []
     for seed in range(MC_SEEDS):
         res = refine(_data(sc, MC_NOISE_PX, np.random.default_rng(1000 + seed)), truth, free, free_scale=True)
-        errs_A.append(pose_tangent(sc.T_A, res.unknowns.T_A))
-        errs_C.append(pose_tangent(sc.T_C, res.unknowns.T_C))
-        covs_A.append(res.cov_A)
-        covs_C.append(res.cov_C)
+        errs_A.append(pose_tangent(sc.T_cam_in_mount, res.unknowns.T_cam_in_mount))
+        errs_C.append(pose_tangent(sc.T_board_in_mount, res.unknowns.T_board_in_mount))
+        covs_A.append(res.cov_cam_in_mount)
+        covs_C.append(res.cov_board_in_mount)
     for name, errs, covs in (("A", errs_A, covs_A), ("C", errs_C, covs_C)):
         e = np.array(errs)
         cov = np.mean(covs, axis=0)

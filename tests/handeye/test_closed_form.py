@@ -30,15 +30,15 @@ def _B(scene: synth.Scene) -> list[np.ndarray]:
 def test_chain_motion_and_model(scene: synth.Scene) -> None:
     # the module's chain: T_board_in_cam_i = inv(A) B_i C
     for B, T in zip(_B(scene), scene.T_board_in_cam, strict=True):
-        np.testing.assert_allclose(se3.invert(scene.T_A) @ B @ scene.T_C, T, atol=1e-12)
+        np.testing.assert_allclose(se3.invert(scene.T_cam_in_mount) @ B @ scene.T_board_in_mount, T, atol=1e-12)
 
 
 @pytest.mark.parametrize("method", handeye.ALL_METHODS)
 def test_every_method_is_exact_on_noise_free_data(scene: synth.Scene, method: str) -> None:
     est = handeye.closed_form(method, _B(scene), scene.T_board_in_cam)
     assert est.method == method
-    pos_A, rot_A = se3.pose_error(est.T_A, scene.T_A)
-    pos_C, rot_C = se3.pose_error(est.T_C, scene.T_C)
+    pos_A, rot_A = se3.pose_error(est.T_cam_in_mount, scene.T_cam_in_mount)
+    pos_C, rot_C = se3.pose_error(est.T_board_in_mount, scene.T_board_in_mount)
     assert pos_A < EXACT_POS_TOL_MM and rot_A < EXACT_ROT_TOL_DEG, f"{method} {scene.mode} A: {pos_A} mm {rot_A} deg"
     assert pos_C < EXACT_POS_TOL_MM and rot_C < EXACT_ROT_TOL_DEG, f"{method} {scene.mode} C: {pos_C} mm {rot_C} deg"
     assert handeye.chain_consistency_mm(est, _B(scene), scene.T_board_in_cam) < EXACT_POS_TOL_MM
@@ -57,13 +57,13 @@ def test_best_closed_form_under_noise(scene: synth.Scene) -> None:
     best = handeye.best_closed_form(B, T_pnp)
     scores = {m: handeye.chain_consistency_mm(handeye.closed_form(m, B, T_pnp), B, T_pnp) for m in handeye.ALL_METHODS}
     assert handeye.chain_consistency_mm(best, B, T_pnp) == pytest.approx(min(scores.values()), abs=1e-12)
-    pos, rot = se3.pose_error(best.T_A, scene.T_A)
+    pos, rot = se3.pose_error(best.T_cam_in_mount, scene.T_cam_in_mount)
     assert pos < NOISY_POS_TOL_MM and rot < NOISY_ROT_TOL_DEG, f"{best.method}: {pos:.2f} mm {rot:.3f} deg"
 
 
 def test_board_from_camera_is_exact(scene: synth.Scene) -> None:
-    C = handeye.board_from_camera(scene.T_A, _B(scene), scene.T_board_in_cam)
-    np.testing.assert_allclose(C, scene.T_C, atol=1e-10)
+    C = handeye.board_from_camera(scene.T_cam_in_mount, _B(scene), scene.T_board_in_cam)
+    np.testing.assert_allclose(C, scene.T_board_in_mount, atol=1e-10)
 
 
 def test_too_few_poses_and_unknown_method(scene: synth.Scene) -> None:

@@ -31,7 +31,7 @@ def _fk_noisy(seed: int, n: int = 20):
 def test_deviation_jacobian_matches_finite_differences():
     s, obs, Th = _fk_noisy(0, 4)
     data = chain_data(obs, [chain_motion(T, "eye_to_hand") for T in Th])
-    init = Unknowns(s.T_A, s.T_C, intrinsics_vector(s.K, np.zeros(5)), 1.0)
+    init = Unknowns(s.T_cam_in_mount, s.T_board_in_mount, intrinsics_vector(s.K, np.zeros(5)), 1.0)
     pb = _Problem(data, init, (0, 1, 2, 3), True)
     rng = np.random.default_rng(1)
     D = _exp6(rng.normal(0, 1e-3, (4, 6)))
@@ -57,8 +57,8 @@ def test_fk_errors_are_modelled_better_than_a_rigid_chain():
         s, obs, Th = _fk_noisy(seed)
         rigid = solve_chain(obs, Th, synth.SIZE, SolveOptions(model_fk_errors=False))
         fk = solve_chain(obs, Th, synth.SIZE, SolveOptions())
-        errs["rigid"].append(se3.pose_error(rigid.T_A, s.T_A)[0])
-        errs["fk"].append(se3.pose_error(fk.T_A, s.T_A)[0])
+        errs["rigid"].append(se3.pose_error(rigid.T_cam_in_mount, s.T_cam_in_mount)[0])
+        errs["fk"].append(se3.pose_error(fk.T_cam_in_mount, s.T_cam_in_mount)[0])
         sig.append((fk.fk_sigma_pos_mm, fk.fk_sigma_rot_deg))
         assert fk.fk_test_F is not None and fk.fk_test_F > 10.0 and fk.fk_sigma_pos_mm is not None
         assert any("forward kinematics disagree" in w for w in fk.warnings) == (fk.fk_sigma_pos_mm > 0.5)
@@ -88,7 +88,9 @@ def test_fk_model_on_an_accurate_robot_finds_little_error():
     rigid = solve_chain(obs, s.T_hand_in_world, synth.SIZE, SolveOptions(model_fk_errors=False))
     data = chain_data(obs, [chain_motion(T, "eye_to_hand") for T in s.T_hand_in_world])
     fk = refine_with_fk_errors(data, rigid.refined.unknowns, (0, 1, 2, 3, 4, 5, 6, 7, 8), True)
-    assert se3.pose_error(fk.refined.unknowns.T_A, s.T_A)[0] < 3.0 * rigid.sigma_A.pos_mm
+    assert (
+        se3.pose_error(fk.refined.unknowns.T_cam_in_mount, s.T_cam_in_mount)[0] < 3.0 * rigid.sigma_cam_in_mount.pos_mm
+    )
     assert fk.sigma_fk_pos_mm < 0.05 and fk.sigma_fk_rot_deg < 0.02  # vs 0.5 mm / 0.03 deg injected above
     assert fk.deviation_pos_mm.shape == (15,)
 
@@ -140,4 +142,4 @@ def test_joint_space_prior_recovers_the_joint_noise_level():
     out = solve_chain(obs, Th, synth.SIZE, SolveOptions(), joint_positions=q_rec, robot=arm)
     assert out.fk_sigma_joint_rad is not None and 1e-4 < out.fk_sigma_joint_rad < 3e-4
     rigid = solve_chain(obs, Th, synth.SIZE, SolveOptions(model_fk_errors=False))
-    assert se3.pose_error(out.T_A, T_A)[0] < se3.pose_error(rigid.T_A, T_A)[0]
+    assert se3.pose_error(out.T_cam_in_mount, T_A)[0] < se3.pose_error(rigid.T_cam_in_mount, T_A)[0]

@@ -46,14 +46,14 @@ def solved(scene: synth.Scene) -> SolveOutcome:
 
 def test_recovers_camera_and_board(scene: synth.Scene, solved: SolveOutcome) -> None:
     pos_tol, rot_tol = TOL[scene.mode]
-    pos, rot = se3.pose_error(solved.T_A, scene.T_A)
+    pos, rot = se3.pose_error(solved.T_cam_in_mount, scene.T_cam_in_mount)
     assert pos < pos_tol and rot < rot_tol, f"{scene.mode}: camera {pos:.3f} mm / {rot:.4f} deg"
-    assert se3.pose_error(solved.T_C, scene.T_C)[0] < BOARD_POS_TOL_MM
+    assert se3.pose_error(solved.T_board_in_mount, scene.T_board_in_mount)[0] < BOARD_POS_TOL_MM
     assert abs(solved.K[0, 0] / scene.K[0, 0] - 1) < FX_REL_TOL
     assert abs(solved.K[1, 1] / scene.K[1, 1] - 1) < FX_REL_TOL
     assert abs(solved.rms_px - NOISE_PX * np.sqrt(2)) < 0.3 * NOISE_PX  # 2-D residual RMS of 0.15 px per axis
-    e = pose_tangent(solved.T_A, scene.T_A)
-    assert e @ np.linalg.solve(solved.refined.cov_A, e) < CHI2_6DOF_MAX
+    e = pose_tangent(solved.T_cam_in_mount, scene.T_cam_in_mount)
+    assert e @ np.linalg.solve(solved.refined.cov_cam_in_mount, e) < CHI2_6DOF_MAX
     assert solved.used == list(range(N_FRAMES))
     assert all(f.used and f.reject_reason is None and f.rms_px is not None for f in solved.frames)
     assert abs(solved.board_scale - 1) < SCALE_TOL and solved.board_scale_sigma is not None
@@ -71,7 +71,7 @@ def test_outlier_frame_is_rejected(scene: synth.Scene) -> None:
     assert "wrong robot pose" in f.reject_reason
     assert bad not in out.used and len(out.used) == N_FRAMES - 1
     pos_tol, rot_tol = TOL[scene.mode]
-    pos, rot = se3.pose_error(out.T_A, scene.T_A)
+    pos, rot = se3.pose_error(out.T_cam_in_mount, scene.T_cam_in_mount)
     assert pos < pos_tol and rot < rot_tol
 
 
@@ -87,7 +87,7 @@ def test_off_by_one_run_is_named(scene: synth.Scene) -> None:
     assert len(msg) == 1
     assert f"frames {k}..{k + 3}" in msg[0] and "off-by-one" in msg[0]
     pos_tol, rot_tol = TOL[scene.mode]
-    pos, rot = se3.pose_error(out.T_A, scene.T_A)
+    pos, rot = se3.pose_error(out.T_cam_in_mount, scene.T_cam_in_mount)
     assert pos < pos_tol and rot < rot_tol
 
 
@@ -125,7 +125,7 @@ def test_tiny_rotation_warned() -> None:
     out = _solve(synth.scene_from_board_poses(views))
     w = [m for m in out.warnings if "rotates only" in m]
     assert len(w) == 1 and "add poses with larger wrist rotations" in w[0]
-    assert out.sigma_A.pos_mm > 0.5  # and the reported uncertainty says so
+    assert out.sigma_cam_in_mount.pos_mm > 0.5  # and the reported uncertainty says so
     assert any("large uncertainty of the camera pose" in m for m in out.warnings)
 
 
@@ -144,7 +144,10 @@ def test_board_printed_at_97_percent(scale_scenes: tuple[synth.Scene, synth.Scen
     w = [m for m in out.warnings if "printed at" in m]
     assert len(w) == 1 and "printed at 97.0 %" in w[0] and f"{good.board.marker_length_m * 1000:.2f} mm" in w[0]
     assert not any("printed at" in m for m in ref.warnings)
-    err_ref, err = se3.pose_error(ref.T_A, good.T_A)[0], se3.pose_error(out.T_A, small.T_A)[0]
+    err_ref, err = (
+        se3.pose_error(ref.T_cam_in_mount, good.T_cam_in_mount)[0],
+        se3.pose_error(out.T_cam_in_mount, small.T_cam_in_mount)[0],
+    )
     assert err < 2 * err_ref + 0.05, f"97 % print: {err:.3f} mm vs correct print {err_ref:.3f} mm"
 
 
@@ -153,15 +156,15 @@ def test_fixed_board_scale_and_assume_exact(scale_scenes: tuple[synth.Scene, syn
     fixed = _solve(small, board_scale=0.97)
     assert fixed.board_scale == 0.97 and fixed.board_scale_sigma is None
     assert "board_scale" not in fixed.refined.param_names
-    assert se3.pose_error(fixed.T_A, small.T_A)[0] < E2H_POS_TOL_MM
+    assert se3.pose_error(fixed.T_cam_in_mount, small.T_cam_in_mount)[0] < E2H_POS_TOL_MM
     assert not any("printed at" in m for m in fixed.warnings)
     exact = _solve(good, assume_exact_board=True)
     assert exact.board_scale == 1.0 and exact.board_scale_sigma is None
-    assert se3.pose_error(exact.T_A, good.T_A)[0] < E2H_POS_TOL_MM
+    assert se3.pose_error(exact.T_cam_in_mount, good.T_cam_in_mount)[0] < E2H_POS_TOL_MM
     # assuming an exact board that is really 3 % small: the camera error grows far beyond the tolerance
     wrong = _solve(small, assume_exact_board=True)
     assert wrong.board_scale == 1.0
-    assert se3.pose_error(wrong.T_A, small.T_A)[0] > 3 * E2H_POS_TOL_MM
+    assert se3.pose_error(wrong.T_cam_in_mount, small.T_cam_in_mount)[0] > 3 * E2H_POS_TOL_MM
 
 
 def test_fixed_intrinsics_from_K_hint(scene: synth.Scene) -> None:
@@ -170,7 +173,7 @@ def test_fixed_intrinsics_from_K_hint(scene: synth.Scene) -> None:
     np.testing.assert_array_equal(out.dist, np.zeros(5))
     assert out.intrinsics_sigma == {} and out.intrinsics_rms_px is None
     assert not any(n in out.refined.param_names for n in ("fx", "k1"))
-    pos, rot = se3.pose_error(out.T_A, scene.T_A)
+    pos, rot = se3.pose_error(out.T_cam_in_mount, scene.T_cam_in_mount)
     assert pos < FIXED_K_POS_TOL_MM and rot < FIXED_K_ROT_TOL_DEG, f"{scene.mode}: {pos:.3f} mm / {rot:.4f} deg"
     # the hint is only a starting point when refinement is asked for
     K_off = scene.K * np.array([[1.01, 1, 1], [1, 1.01, 1], [1, 1, 1]])
@@ -215,4 +218,4 @@ def test_frame_reject_reasons(scene: synth.Scene) -> None:
     assert out.frames[2].reject_reason == "only 4 corners (need >= 8)"
     assert out.frames[3].reject_reason == "excluded by --use-frames"
     assert out.used == [i for i in range(N_FRAMES) if i not in (1, 2, 3)]
-    assert se3.pose_error(out.T_A, scene.T_A)[0] < TOL[scene.mode][0]
+    assert se3.pose_error(out.T_cam_in_mount, scene.T_cam_in_mount)[0] < TOL[scene.mode][0]

@@ -16,9 +16,9 @@ def _moved_scene(split: int = 10, n: int = 18):
     rng = np.random.default_rng(5)
     s = synth.make_scene(rng, n)
     bump = se3.make_T(se3.rpy_to_R([0.0, 0.03, 0.02]), [0.03, 0.0, 0.01])  # camera knocked 3 cm, ~2 deg
-    T_A2 = s.T_A @ bump
+    T_A2 = s.T_cam_in_mount @ bump
     for k in range(split, n):
-        s.T_board_in_cam[k] = se3.invert(T_A2) @ s.T_hand_in_world[k] @ s.T_C
+        s.T_board_in_cam[k] = se3.invert(T_A2) @ s.T_hand_in_world[k] @ s.T_board_in_mount
     return s, synth.observations(s, rng, 0.15)
 
 
@@ -33,7 +33,7 @@ def test_camera_moved_mid_capture_is_named_with_the_split():
 def test_use_frames_picks_one_group_and_solves_it():
     s, obs = _moved_scene()
     out = solve_chain(obs, s.T_hand_in_world, synth.SIZE, SolveOptions(use_frames=list(range(10))))
-    assert se3.pose_error(out.T_A, s.T_A)[0] < POS_TOL_MM
+    assert se3.pose_error(out.T_cam_in_mount, s.T_cam_in_mount)[0] < POS_TOL_MM
 
 
 def test_a_few_bad_frames_are_not_mistaken_for_a_moved_camera():
@@ -45,8 +45,8 @@ def test_a_few_bad_frames_are_not_mistaken_for_a_moved_camera():
     out = solve_chain(obs, Th, synth.SIZE, SolveOptions())
     rejected = {f.index for f in out.frames if not f.used}
     assert rejected == {3, 11, 15}
-    err = se3.pose_error(out.T_A, s.T_A)[0]
-    assert err < 3.0 * out.sigma_A.pos_mm  # within the reported uncertainty of the 15 good frames
+    err = se3.pose_error(out.T_cam_in_mount, s.T_cam_in_mount)[0]
+    assert err < 3.0 * out.sigma_cam_in_mount.pos_mm  # within the reported uncertainty of the 15 good frames
 
 
 def test_no_marker_found_lists_what_was_tried(tmp_path):
@@ -79,4 +79,4 @@ def test_a_glitched_marker_is_dropped_not_the_whole_frame():
     assert out.n_markers_dropped == 1
     assert out.frames[4].used and out.frames[4].n_corners == o.n_corners - 4
     assert any("dropped 1 markers" in w for w in out.warnings)
-    assert se3.pose_error(out.T_A, s.T_A)[0] < 3.0 * out.sigma_A.pos_mm
+    assert se3.pose_error(out.T_cam_in_mount, s.T_cam_in_mount)[0] < 3.0 * out.sigma_cam_in_mount.pos_mm

@@ -96,8 +96,8 @@ def test_along_and_across_ray_split(setup: tuple) -> None:
     X = boards.geometry(sc.board).all_corners
     truth = cal.model_copy(
         update={
-            "T_cam_world": sc.T_A.tolist(),
-            "T_hand_board": sc.T_C.tolist(),
+            "T_cam_world": sc.T_cam_in_mount.tolist(),
+            "T_hand_board": sc.T_board_in_mount.tolist(),
             "K": sc.K.tolist(),
             "dist": [0.0] * 5,
             "board_scale": 1.0,
@@ -113,7 +113,7 @@ def test_along_and_across_ray_split(setup: tuple) -> None:
     perp /= np.linalg.norm(perp)
     for direction, along, across in ((ray, -SHIFT_M * 1000, 0.0), (perp, 0.0, SHIFT_M * 1000)):
         # move the camera by SHIFT_M along `direction` (camera frame): the board is predicted SHIFT_M the other way
-        d_world = sc.T_A[:3, :3] @ direction * SHIFT_M
+        d_world = sc.T_cam_in_mount[:3, :3] @ direction * SHIFT_M
         vf = verify.check_frame(
             _moved(truth, se3.make_T(np.eye(3), d_world)), "f", obs, sc.T_hand_in_world[k], 1e3, 1e3
         ).frame

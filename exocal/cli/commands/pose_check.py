@@ -29,18 +29,18 @@ def check_pose_list(
             from exocal.errors import ExocalError
 
             raise ExocalError(f"{calibration}: --calibration for a pose check must be an eye_to_hand result")
-        T_A, T_C = np.asarray(cal.T_cam_world), np.asarray(cal.T_hand_board)
+        T_cam_in_mount, T_board_in_mount = np.asarray(cal.T_cam_world), np.asarray(cal.T_hand_board)
         K, size, board, setup = np.asarray(cal.K), tuple(cal.image_size), cal.board, str(calibration)
     else:
         from exocal import boards
         from exocal.sim.camera import DEFAULT_CAMERA
         from exocal.sim.scene import DEFAULT_BOARD, DEFAULT_T_BOARD_IN_HAND
 
-        T_A, T_C = DEFAULT_CAMERA.T_cam_in_world, DEFAULT_T_BOARD_IN_HAND
+        T_cam_in_mount, T_board_in_mount = DEFAULT_CAMERA.T_cam_in_world, DEFAULT_T_BOARD_IN_HAND
         K, size, board = DEFAULT_CAMERA.K, DEFAULT_CAMERA.image_size, boards.load_board(DEFAULT_BOARD)
         setup = "the simulator's default camera and hand board"
     Th = [model.T_hand_in_world(q) for q in q_poses]
-    p = planning.plan(Th, T_A, T_C, K, size, board)  # type: ignore[arg-type]
+    p = planning.plan(Th, T_cam_in_mount, T_board_in_mount, K, size, board)  # type: ignore[arg-type]
     ok, msgs = p.verdict()
     t = Table(title=f"predicted calibration from {source} ({setup})")
     t.add_column("quantity")

@@ -145,7 +145,7 @@ def run_solve(
 
 
 def _sim_gate(result: CalibrationResult) -> int:
-    pos, rot = result.T_cam_world_pos_err_mm, result.T_cam_world_rot_err_deg
+    pos, rot, _ = calibration.sim_errors(result)
     if pos is None or rot is None:
         return 0
     if pos > SIM_GATE_MM or rot > SIM_GATE_DEG:
@@ -182,9 +182,9 @@ def _write_pictures(
         report.write_png(out / "aruco_reproject_check.png", pic)
     else:
         pic = img
-    T_A, T_C = outcome.T_A, outcome.T_C
+    T_board_in_mount = outcome.T_board_in_mount
     e2h = outcome.mode == "eye_to_hand"
-    boards_world = [(cap.T_hand_in_world[i] @ T_C) if e2h else T_C for i in outcome.used]
+    boards_world = [(cap.T_hand_in_world[i] @ T_board_in_mount) if e2h else T_board_in_mount for i in outcome.used]
     report.summary_figure(
         out / "calibrate_output.png",
         pic,
@@ -192,7 +192,7 @@ def _write_pictures(
         [f.rms_px for f in outcome.frames],
         [f.used for f in outcome.frames],
         outcome.refined.residuals_px,
-        T_A if e2h else None,
+        outcome.T_cam_in_mount if e2h else None,
         boards_world,
         f"exocal solve: {len(outcome.used)} poses, RMS {outcome.rms_px:.3f} px",
     )
@@ -211,13 +211,17 @@ def write_overlay(cap: Capture, cal: CalibrationResult, k: int, img: np.ndarray,
 
         size = tuple(cap.manifest.camera.image_size)
         q = np.asarray(fr.joint_positions)
-        T_A, T_C = calibration.chain_transforms(cal)
+        T_cam_in_mount, T_board_in_mount = calibration.poses_in_mounts(cal)
         K = np.asarray(cal.K)
         e2h = cal.mode == "eye_to_hand"
-        kw = {"T_board_in_hand": T_C} if e2h else {"mode": "eye_in_hand", "T_board_in_world": T_C, "T_cam_in_hand": T_A}
+        kw = (
+            {"T_board_in_hand": T_board_in_mount}
+            if e2h
+            else {"mode": "eye_in_hand", "T_board_in_world": T_board_in_mount, "T_cam_in_hand": T_cam_in_mount}
+        )
         scene = PandaScene(board=cap.board, **kw)  # type: ignore[arg-type]
         try:
-            T_cam = T_A if e2h else cap.T_hand_in_world[k] @ T_A
+            T_cam = T_cam_in_mount if e2h else cap.T_hand_in_world[k] @ T_cam_in_mount
             render = scene.render_view(q, T_cam, K, size)
             mask = scene.segmentation(q, T_cam, K, size)
         finally:
@@ -257,12 +261,11 @@ def _print(result: CalibrationResult, outcome: SolveOutcome, out: Path) -> None:
         t.add_row("robot FK errors", f"not significant (F = {outcome.fk_test_F:.2f}): rigid chain")
     if result.board_scale_sigma is not None:
         t.add_row("board scale", f"{result.board_scale * 100:.2f} % +/- {result.board_scale_sigma * 100:.2f} %")
-    if result.T_cam_world_pos_err_mm is not None:
-        t.add_row(
-            "\\[sim] camera error vs truth",
-            f"{result.T_cam_world_pos_err_mm:.3f} mm / {_fmt(result.T_cam_world_rot_err_deg, '.4f')} deg",
-        )
-        t.add_row("\\[sim] board-in-hand error", f"{_fmt(result.T_hand_board_pos_err_mm, '.3f')} mm")
+    cam_pos, cam_rot, board_pos = calibration.sim_errors(result)
+    if cam_pos is not None:
+        t.add_row("\\[sim] camera error vs truth", f"{cam_pos:.3f} mm / {_fmt(cam_rot, '.4f')} deg")
+        board_in = "hand" if result.mode == "eye_to_hand" else "world"
+        t.add_row(f"\\[sim] board-in-{board_in} error", f"{_fmt(board_pos, '.3f')} mm")
         t.add_row("\\[sim] fx error", f"{_fmt(result.fx_err_pct, '.4f')} %")
     console.print(t)
     for f in result.frames:
