@@ -86,7 +86,7 @@ def fit_board_pose(
     Km = np.asarray(K, dtype=np.float64)
     d = np.asarray(dist, dtype=np.float64).reshape(-1)
     T = np.array(T0_board_in_cam, dtype=np.float64)
-    problem = _Problem(img, origin_px, T, Km, d, spec)
+    problem = PhotometricModel(img, origin_px, T, Km, d, spec)
     blur = np.array([min(blur0_px, MAX_BLUR_PX) ** 2, 0.0])  # [lens variance px^2, pixel spread a]
     ev = problem.evaluate(T, blur)
     limit = MAX_ITERATIONS if max_iterations is None else max_iterations
@@ -169,7 +169,7 @@ def _spread(img: np.ndarray, a: float) -> np.ndarray:
     return np.asarray(cv2.sepFilter2D(img, -1, k, k, borderType=cv2.BORDER_REPLICATE), dtype=np.float64)
 
 
-class _Problem:
+class PhotometricModel:
     """The pixels fitted (the board and a separation's width of white around it) and their model."""
 
     def __init__(self, img: Array, origin_px: tuple[int, int], T0: Array, K: Array, d: Array, spec: BoardSpec):
@@ -187,7 +187,8 @@ class _Problem:
         self.xn = (xx - xx.mean()) / max(img.shape[1], 1)
         self.yn = (yy - yy.mean()) / max(img.shape[0], 1)
 
-    def _design(self, m: Array) -> Array:
+    def design(self, m: Array) -> Array:
+        """(N, 6) the linear offset/gain columns (each linear over the board) at model values ``m`` (N,)."""
         return np.column_stack([np.ones_like(m), self.xn, self.yn, m, m * self.xn, m * self.yn])
 
     def _blurred(self, samples: np.ndarray, lens_var: float, spread: float) -> tuple[np.ndarray, np.ndarray]:
@@ -198,7 +199,7 @@ class _Problem:
         """The model at pose ``T`` and ``blur`` = [lens variance (px^2), pixel spread a]."""
         samples = self.model.samples(T)
         lens, m = self._blurred(samples, blur[0], blur[1])
-        D = self._design(m[self.mask])
+        D = self.design(m[self.mask])
         coef = np.asarray(np.linalg.lstsq(D, self.pixels, rcond=None)[0], dtype=np.float64)
         return _Evaluation(self.pixels - D @ coef, coef, samples, lens, m, D)
 

@@ -136,15 +136,63 @@ def mean_pose(Ts: ArrayLike) -> Array:
 
 
 def exp6(xi: ArrayLike) -> Array:
-    """Pose from a 6-vector ``[rotvec (3) rad, t (3) m]`` (rotation and translation decoupled)."""
-    v = np.asarray(xi, dtype=np.float64).reshape(6)
-    return make_T(rotvec_to_R(v[:3]), v[3:])
+    """Pose(s) from 6-vector(s) ``[rotvec (3) rad, t (3) m]`` (rotation and translation decoupled).
+
+    ``xi`` (6,) -> (4, 4), or batched (F, 6) -> (F, 4, 4): ``R = Exp(rotvec)``, ``t = t``.
+    """
+    v = np.asarray(xi, dtype=np.float64)
+    if v.shape == (6,):
+        return make_T(rotvec_to_R(v[:3]), v[3:])
+    v = v.reshape(-1, 6)
+    out = np.tile(np.eye(4), (len(v), 1, 1))
+    out[:, :3, :3] = Rotation.from_rotvec(v[:, :3]).as_matrix()
+    out[:, :3, 3] = v[:, 3:]
+    return out
 
 
 def log6(T: ArrayLike) -> Array:
-    """Inverse of :func:`exp6`: ``[rotvec (3) rad, t (3) m]``."""
-    r, t = T_to_rotvec_t(T)
-    return np.concatenate([r, t])
+    """Inverse of :func:`exp6`: (4, 4) -> (6,), or (F, 4, 4) -> (F, 6) ``[rotvec rad, t m]``."""
+    T = np.asarray(T, dtype=np.float64)
+    if T.shape == (4, 4):
+        r, t = T_to_rotvec_t(T)
+        return np.concatenate([r, t])
+    T = T.reshape(-1, 4, 4)
+    return np.concatenate([Rotation.from_matrix(T[:, :3, :3]).as_rotvec(), T[:, :3, 3]], axis=1)
+
+
+def hat(w: ArrayLike) -> Array:
+    """Skew matrices, ``hat(a) @ b = a x b``: (3,) -> (3, 3), or batched (N, 3) -> (N, 3, 3)."""
+    v = np.asarray(w, dtype=np.float64)
+    one = v.shape == (3,)
+    v = v.reshape(-1, 3)
+    z = np.zeros(len(v))
+    H = np.stack(
+        [np.stack([z, -v[:, 2], v[:, 1]], 1), np.stack([v[:, 2], z, -v[:, 0]], 1), np.stack([-v[:, 1], v[:, 0], z], 1)],
+        1,
+    )
+    return H[0] if one else H
+
+
+def so3_right_jacobian(rotvec_rad: ArrayLike) -> Array:
+    """(3, 3) right Jacobian of SO(3) at a rotation vector (3,) [rad]: ``Exp(w + d) ~ Exp(w) Exp(Jr(w) d)``."""
+    w = np.asarray(rotvec_rad, dtype=np.float64).reshape(3)
+    th = float(np.linalg.norm(w))
+    W = hat(w)
+    if th < 1e-8:
+        return np.eye(3) - 0.5 * W
+    return np.eye(3) - (1 - np.cos(th)) / th**2 * W + (th - np.sin(th)) / th**3 * (W @ W)
+
+
+def point_right_jacobian(R: ArrayLike, p_a_m: ArrayLike) -> Array:
+    """(N, 3, 6) derivative of ``T_a_in_b @ exp6(d) @ p_a`` with respect to ``d = [rot rad, pos m]`` at ``d = 0``.
+
+    ``R`` (3, 3) or (N, 3, 3): the rotation of ``T_a_in_b`` (one per point, or shared); ``p_a_m`` (N, 3) [m]
+    points in ``a``. The right perturbation ``exp6(d)`` moves frame ``a`` in its own axes: the columns
+    are ``[-R hat(p_a), R]`` [m/rad, m/m].
+    """
+    p = np.asarray(p_a_m, dtype=np.float64).reshape(-1, 3)
+    Rm = np.broadcast_to(np.asarray(R, dtype=np.float64), (len(p), 3, 3))
+    return np.concatenate([-(Rm @ hat(p)), Rm], axis=2)
 
 
 def random_pose(rng: np.random.Generator, max_translation_m: float = 1.0) -> Array:

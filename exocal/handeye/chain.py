@@ -86,26 +86,6 @@ class RefineResult:
     n_evaluations: int
 
 
-def _hat(w: Array) -> Array:
-    """(N, 3) -> (N, 3, 3) skew matrices, ``hat(a) @ b = a x b``."""
-    w = np.atleast_2d(w)
-    z = np.zeros(len(w))
-    return np.stack(
-        [np.stack([z, -w[:, 2], w[:, 1]], 1), np.stack([w[:, 2], z, -w[:, 0]], 1), np.stack([-w[:, 1], w[:, 0], z], 1)],
-        1,
-    )
-
-
-def right_jacobian(w: ArrayLike) -> Array:
-    """(3, 3) right Jacobian of SO(3): ``Exp(w + d) ~ Exp(w) Exp(Jr(w) d)``."""
-    w = np.asarray(w, dtype=np.float64).reshape(3)
-    th = float(np.linalg.norm(w))
-    W = _hat(w)[0]
-    if th < 1e-8:
-        return np.eye(3) - 0.5 * W
-    return np.eye(3) - (1 - np.cos(th)) / th**2 * W + (th - np.sin(th)) / th**3 * (W @ W)
-
-
 #: Largest condition number of the column-normalised normal matrix (measured: <= 1e7 on healthy captures
 #: with free intrinsics and scale, ~1e16 when all rotations share one axis).
 MAX_CONDITION = 1e12
@@ -147,7 +127,8 @@ class ChainModel:
             x[-1] = self.init.board_scale
         return x
 
-    def _points(self, u: Unknowns) -> tuple[Array, Array, Array]:
+    def points(self, u: Unknowns) -> tuple[Array, Array, Array]:
+        """(scaled board points (N, 3) [m], robot motion rotations (N, 3, 3), camera-frame points (N, 3) [m])."""
         d = self.data
         Xs = u.board_scale * d.object_points_m
         X_fixed = Xs @ u.T_board_in_mount[:3, :3].T + u.T_board_in_mount[:3, 3]
@@ -158,7 +139,7 @@ class ChainModel:
 
     def residuals(self, x: ArrayLike) -> Array:
         u = self.unknowns(x)
-        _, _, P = self._points(u)
+        _, _, P = self.points(u)
         if np.any(P[:, 2] <= 1e-6):
             return np.full(2 * len(P), 1e6)
         return (project_camera_points(P, u.intrinsics).uv_px - self.data.image_points_px).reshape(-1)
@@ -166,16 +147,16 @@ class ChainModel:
     def jacobian(self, x: ArrayLike) -> Array:
         x = np.asarray(x, dtype=np.float64)
         u = self.unknowns(x)
-        Xs, RB, P = self._points(u)
+        Xs, RB, P = self.points(u)
         proj = project_camera_points(P, u.intrinsics)
         n = len(P)
         RA = u.T_cam_in_mount[:3, :3]
         M = np.einsum("ji,njk->nik", RA, RB)  # R_A^T R_B
         dP = np.zeros((n, 3, self.n_params))
-        dP[:, :, 0:3] = _hat(P) @ right_jacobian(x[0:3])
+        dP[:, :, 0:3] = se3.hat(P) @ se3.so3_right_jacobian(x[0:3])
         dP[:, :, 3:6] = -se3.rotvec_to_R(x[0:3]).T
         MC = M @ u.T_board_in_mount[:3, :3]
-        dP[:, :, 6:9] = -(MC @ _hat(Xs)) @ right_jacobian(x[6:9])
+        dP[:, :, 6:9] = -(MC @ se3.hat(Xs)) @ se3.so3_right_jacobian(x[6:9])
         dP[:, :, 9:12] = M @ self.init.T_board_in_mount[:3, :3]
         J = proj.d_uv_d_P @ dP
         k = 12 + len(self.free_intrinsics)

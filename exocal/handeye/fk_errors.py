@@ -19,14 +19,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from exocal.errors import SolveError
 from exocal.geometry import se3
 from exocal.geometry.kinematics import RobotModel
 from exocal.geometry.projection import K_dist_from_vector, project_camera_points
 from exocal.geometry.se3 import Array
-from exocal.handeye.chain import ChainData, ChainModel, RefineResult, Unknowns, _hat, make_result
+from exocal.handeye.chain import ChainData, ChainModel, RefineResult, Unknowns, make_result
 from exocal.vision.detect import BoardObservation
 from exocal.vision.pnp import solve_pnp
 
@@ -52,20 +51,9 @@ class FKRefineResult:
     sigma_fk_joint_rad: float | None = None  # with a joint-space prior: the estimated joint sigma
 
 
-def _exp6(d: Array) -> Array:
-    """(F, 6) [rot, pos] -> (F, 4, 4) with R = Exp(rot), t = pos."""
-    out = np.tile(np.eye(4), (len(d), 1, 1))
-    out[:, :3, :3] = Rotation.from_rotvec(d[:, :3]).as_matrix()
-    out[:, :3, 3] = d[:, 3:]
-    return out
+class DeviationModel:
+    """The chain with per-frame robot motion deviations ``B_i Exp(d_i)``: cost, linearisation, per-frame sums."""
 
-
-def _log6(T: Array) -> Array:
-    """(F, 4, 4) -> (F, 6) [rotvec, t]."""
-    return np.concatenate([Rotation.from_matrix(T[:, :3, :3]).as_rotvec(), T[:, :3, 3]], axis=1)
-
-
-class _Problem:
     def __init__(self, data: ChainData, init: Unknowns, free_intr: tuple[int, ...], free_scale: bool) -> None:
         self.data = data
         self.init = init
@@ -84,7 +72,7 @@ class _Problem:
     def cost(self, x: Array, D: Array, info: Array) -> tuple[float, Array, Array]:
         """Pixel SSR plus the prior ``sum_i d_i^T info_i d_i`` (info (F, 6, 6) in px^2 per unit^2)."""
         r = self.model(D).residuals(x)
-        d = _log6(D)
+        d = se3.log6(D)
         return float(r @ r + np.einsum("fi,fij,fj->", d, info, d)), r, d
 
     def linearise(self, x: Array, D: Array) -> tuple[Array, Array, Array]:
@@ -92,10 +80,10 @@ class _Problem:
         m = self.model(D)
         Jg = m.jacobian(x)
         u = m.unknowns(x)
-        Xs, RB, P = m._points(u)
+        Xs, RB, P = m.points(u)
         X_link = Xs @ u.T_board_in_mount[:3, :3].T + u.T_board_in_mount[:3, 3]
         M = np.einsum("ji,njk->nik", u.T_cam_in_mount[:3, :3], RB)  # R_A^T R_B'
-        dP = np.concatenate([-(M @ _hat(X_link)), M], axis=2)  # (N, 3, 6): right perturbation of B'
+        dP = se3.point_right_jacobian(M, X_link)  # (N, 3, 6): right perturbation of B'
         Jd = project_camera_points(P, u.intrinsics).d_uv_d_P @ dP
         return Jg, Jd, P
 
@@ -124,7 +112,7 @@ def refine_with_fk_errors(
     with one estimated joint sigma [rad] (errors of the joint readings and of the model
     seen as joint offsets); else per-axis ``diag(sigma_rot^2, sigma_pos^2)``.
     """
-    pb = _Problem(data, init, free_intrinsics, free_scale)
+    pb = DeviationModel(data, init, free_intrinsics, free_scale)
     F = data.n_frames
     x = ChainModel(data, init, free_intrinsics, free_scale).x0()
     D = np.tile(np.eye(4), (F, 1, 1))
@@ -170,7 +158,7 @@ def refine_with_fk_errors(
                     lam *= 10
                     continue
                 dd = -np.einsum("fij,fj->fi", Ui, bd + np.einsum("fpj,p->fj", W, dg))
-                D_new = D @ _exp6(dd)
+                D_new = D @ se3.exp6(dd)
                 x_new = x + dg
                 c_new, r_new, d_new = pb.cost(x_new, D_new, info)
                 n_eval += 1
@@ -184,7 +172,7 @@ def refine_with_fk_errors(
             if not improved or small:
                 break
         # EM update of the variance components (deviation estimates plus their posterior variance)
-        d = _log6(D)
+        d = se3.log6(D)
         cov_d = s_px**2 * np.linalg.inv(U)  # (F, 6, 6), undamped at the last linearisation
         s_px = max(float(np.sqrt(r @ r / max(len(r) - len(x), 1))), 1e-3)
         if G_inv is not None:
@@ -207,7 +195,7 @@ def refine_with_fk_errors(
     refined = make_result(
         data, rigid.unknowns(x), rigid.residuals(x), rigid.param_names, cov, cov, s_px**2, n_eval
     )  # rigid-chain residuals: what a user predicts with FK at run time
-    d = _log6(D)
+    d = se3.log6(D)
     if G_inv is not None and motion_jacobians is not None:  # per-axis equivalent of sigma_q^2 J J^T
         diag = np.einsum("fik,fik->fi", motion_jacobians, motion_jacobians).mean(axis=0) * s_q**2
         s_rot, s_pos = float(np.sqrt(diag[:3].mean())), float(np.sqrt(diag[3:].mean()))
@@ -230,7 +218,7 @@ def motion_jacobians(robot: RobotModel, joints_rad: Sequence[Array], mode: str, 
         q = np.asarray(q, dtype=np.float64)
         B_inv = se3.invert(chain_motion(robot.T_hand_in_world(q), mode))
         steps = np.stack([B_inv @ chain_motion(robot.T_hand_in_world(q + eps_rad * e), mode) for e in np.eye(len(q))])
-        out.append((_log6(steps) / eps_rad).T)
+        out.append((se3.log6(steps) / eps_rad).T)
     return np.stack(out)
 
 

@@ -9,7 +9,7 @@ from synth import K_TRUE, board_image_in_camera
 
 from exocal import boards
 from exocal.baseboard.mean_image import Patch, crop_patch
-from exocal.baseboard.photometric import _Problem, fit_board_pose
+from exocal.baseboard.photometric import PhotometricModel, fit_board_pose
 from exocal.geometry import conventions, se3
 from exocal.vision.detect import detect_boards, to_gray
 from exocal.vision.pnp import solve_pnp
@@ -95,7 +95,7 @@ def test_converges_from_a_start_a_pixel_off(blurred: tuple[np.ndarray, Patch]) -
 
 def test_pose_jacobian_matches_finite_differences(blurred: tuple[np.ndarray, Patch]) -> None:
     _, patch = blurred
-    problem = _Problem(patch.gray.astype(float), patch.origin_px, T_BOARD_IN_CAM, K_TRUE, np.zeros(5), SPEC)
+    problem = PhotometricModel(patch.gray.astype(float), patch.origin_px, T_BOARD_IN_CAM, K_TRUE, np.zeros(5), SPEC)
     blur = np.array([LENS_BLUR_PX**2, 0.05])  # [lens variance px^2, pixel spread]
     ev = problem.evaluate(T_BOARD_IN_CAM, blur)
     J = problem.jacobian(T_BOARD_IN_CAM, blur, ev)
@@ -103,7 +103,7 @@ def test_pose_jacobian_matches_finite_differences(blurred: tuple[np.ndarray, Pat
     def predicted(x: np.ndarray) -> np.ndarray:  # the model at fixed gain/offset; x: [rot, pos, blur]
         T = se3.make_T(T_BOARD_IN_CAM[:3, :3] @ se3.rotvec_to_R(x[:3]), T_BOARD_IN_CAM[:3, 3] + x[3:6])
         m = problem.evaluate(T, blur + x[6:]).model[problem.mask]
-        return problem._design(m) @ ev.coef
+        return problem.design(m) @ ev.coef
 
     # steps large enough that cv2.remap's 1/32-texel position rounding does not dominate the differences
     steps = [1e-3] * 3 + [3e-5] * 3 + [1e-3, 1e-3]

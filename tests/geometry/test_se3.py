@@ -172,3 +172,79 @@ def test_mean_rotation_and_mean_pose() -> None:
     T_mean = se3.mean_pose(Ts)
     np.testing.assert_allclose(T_mean[:3, 3], Ts[:, :3, 3].mean(axis=0), atol=TOL)
     assert se3.is_rigid(T_mean)
+
+
+def test_batched_exp6_log6_round_trip_and_agree_with_single(poses: list[np.ndarray]) -> None:
+    T = np.stack(poses)
+    xi = se3.log6(T)
+    assert xi.shape == (N, 6)
+    np.testing.assert_allclose(se3.exp6(xi), T, atol=TOL)
+    for k in (0, 7, N - 1):
+        np.testing.assert_allclose(xi[k], se3.log6(T[k]), atol=TOL)
+        np.testing.assert_allclose(se3.exp6(xi[k]), T[k], atol=TOL)
+    assert se3.exp6(xi[:1]).shape == (1, 4, 4) and se3.log6(T[:1]).shape == (1, 6)
+
+
+def test_hat_is_the_cross_product() -> None:
+    rng = np.random.default_rng(SEED)
+    a, b = rng.normal(size=(5, 3)), rng.normal(size=(5, 3))
+    np.testing.assert_allclose(np.einsum("nij,nj->ni", se3.hat(a), b), np.cross(a, b), atol=TOL)
+    np.testing.assert_allclose(se3.hat(a[0]) @ b[0], np.cross(a[0], b[0]), atol=TOL)
+    assert se3.hat(a[:3]).shape == (3, 3, 3)  # three vectors, not one matrix
+
+
+#: Central differences at step 1e-6 agree with the analytic Jacobians to ~1e-9; this leaves a margin.
+FD_STEP = 1e-6
+FD_TOL = 1e-7
+
+
+@pytest.mark.parametrize("angle_rad", [0.0, 1e-9, 0.3, 2.0, 3.1])
+def test_so3_right_jacobian_matches_finite_differences(angle_rad: float) -> None:
+    rng = np.random.default_rng(SEED)
+    axis = rng.normal(size=3)
+    w = angle_rad * axis / np.linalg.norm(axis)
+    Jr = se3.so3_right_jacobian(w)
+    R = se3.rotvec_to_R(w)
+    numeric = np.zeros((3, 3))
+    for k in range(3):
+        d = np.zeros(3)
+        d[k] = FD_STEP
+        # Exp(w)^T Exp(w + d) = Exp(Jr d): the log of the left side, per unit step
+        plus = se3.R_to_rotvec(R.T @ se3.rotvec_to_R(w + d))
+        minus = se3.R_to_rotvec(R.T @ se3.rotvec_to_R(w - d))
+        numeric[:, k] = (plus - minus) / (2 * FD_STEP)
+    np.testing.assert_allclose(Jr, numeric, atol=FD_TOL)
+
+
+def test_point_right_jacobian_matches_finite_differences(poses: list[np.ndarray]) -> None:
+    rng = np.random.default_rng(SEED + 2)
+    p = rng.normal(size=(4, 3))
+    for T in poses[:5]:
+        J = se3.point_right_jacobian(T[:3, :3], p)
+        assert J.shape == (4, 3, 6)
+        for k in range(6):
+            d = np.zeros(6)
+            d[k] = FD_STEP
+            plus = se3.transform_points(T @ se3.exp6(d), p)
+            minus = se3.transform_points(T @ se3.exp6(-d), p)
+            np.testing.assert_allclose(J[:, :, k], (plus - minus) / (2 * FD_STEP), atol=FD_TOL)
+    # one rotation per point (batched) gives the same as a shared one
+    R = np.stack([poses[0][:3, :3]] * 4)
+    np.testing.assert_allclose(se3.point_right_jacobian(R, p), se3.point_right_jacobian(poses[0][:3, :3], p), atol=TOL)
+
+
+@pytest.mark.parametrize("theta", [0.0, 1e-9, 0.3, 1.5, 3.0])
+def test_so3_right_jacobian_property(theta: float) -> None:
+    rng = np.random.default_rng(int(theta * 100))
+    axis = rng.normal(size=3)
+    w = theta * axis / np.linalg.norm(axis)
+    Jr = se3.so3_right_jacobian(w)
+    for _ in range(5):
+        d = rng.normal(size=3) * 1e-6
+        lhs = se3.rotvec_to_R(w + d)
+        rhs = se3.rotvec_to_R(w) @ se3.rotvec_to_R(Jr @ d)
+        # first order exact: the remainder is O(|d|^2) ~ 1e-12
+        assert np.abs(lhs - rhs).max() < 1e-10
+        # and the identity is not trivially satisfied: without Jr the error is first order (unless w = 0)
+        if theta > 0.1:
+            assert np.abs(lhs - se3.rotvec_to_R(w) @ se3.rotvec_to_R(d)).max() > 1e-8

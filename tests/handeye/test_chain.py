@@ -11,7 +11,7 @@ from exocal.estimation.uncertainty import numeric_jacobian, pose_tangent
 from exocal.geometry import se3
 from exocal.geometry.projection import intrinsics_vector
 from exocal.handeye import closed_form as handeye
-from exocal.handeye.chain import ChainData, ChainModel, Unknowns, refine, right_jacobian
+from exocal.handeye.chain import ChainData, ChainModel, Unknowns, refine
 from exocal.handeye.pipeline import chain_data
 
 MODES = ("eye_to_hand", "eye_in_hand")
@@ -72,23 +72,6 @@ def test_jacobian_with_fixed_intrinsics_and_scale(scene: synth.Scene) -> None:
     x = rng.normal(0, 0.01, 12)
     J_fd = numeric_jacobian(model.residuals, x, FD_EPS)
     np.testing.assert_allclose(model.jacobian(x), J_fd, rtol=0, atol=FD_TOL * np.abs(J_fd).max() + FD_ABS_TOL)
-
-
-@pytest.mark.parametrize("theta", [0.0, 1e-9, 0.3, 1.5, 3.0])
-def test_right_jacobian_property(theta: float) -> None:
-    rng = np.random.default_rng(int(theta * 100))
-    axis = rng.normal(size=3)
-    w = theta * axis / np.linalg.norm(axis)
-    Jr = right_jacobian(w)
-    for _ in range(5):
-        d = rng.normal(size=3) * 1e-6
-        lhs = se3.rotvec_to_R(w + d)
-        rhs = se3.rotvec_to_R(w) @ se3.rotvec_to_R(Jr @ d)
-        # first order exact: the remainder is O(|d|^2) ~ 1e-12
-        assert np.abs(lhs - rhs).max() < 1e-10
-        # and the identity is not trivially satisfied: without Jr the error is first order (unless w = 0)
-        if theta > 0.1:
-            assert np.abs(lhs - se3.rotvec_to_R(w) @ se3.rotvec_to_R(d)).max() > 1e-8
 
 
 @pytest.mark.parametrize("mode", MODES)

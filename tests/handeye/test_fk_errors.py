@@ -10,7 +10,7 @@ from exocal.geometry import se3
 from exocal.geometry.projection import intrinsics_vector
 from exocal.handeye.chain import Unknowns
 from exocal.handeye.closed_form import chain_motion
-from exocal.handeye.fk_errors import _exp6, _Problem, refine_with_fk_errors
+from exocal.handeye.fk_errors import DeviationModel, refine_with_fk_errors
 from exocal.handeye.pipeline import SolveOptions, chain_data, solve_chain
 
 FK_POS_M = 0.5e-3  # per-pose hand position error (1 sigma per axis)
@@ -32,16 +32,16 @@ def test_deviation_jacobian_matches_finite_differences():
     s, obs, Th = _fk_noisy(0, 4)
     data = chain_data(obs, [chain_motion(T, "eye_to_hand") for T in Th])
     init = Unknowns(s.T_cam_in_mount, s.T_board_in_mount, intrinsics_vector(s.K, np.zeros(5)), 1.0)
-    pb = _Problem(data, init, (0, 1, 2, 3), True)
+    pb = DeviationModel(data, init, (0, 1, 2, 3), True)
     rng = np.random.default_rng(1)
-    D = _exp6(rng.normal(0, 1e-3, (4, 6)))
+    D = se3.exp6(rng.normal(0, 1e-3, (4, 6)))
     x = pb.model(D).x0() + rng.normal(0, 1e-4, pb.model(D).n_params)
     _, Jd, _ = pb.linearise(x, D)
     for f in range(4):
 
         def res(d, f=f):
             Dp = D.copy()
-            Dp[f] = D[f] @ _exp6(d[None])[0]
+            Dp[f] = D[f] @ se3.exp6(d[None])[0]
             return pb.model(Dp).residuals(x)
 
         Jn = numeric_jacobian(res, np.zeros(6), 1e-7).reshape(-1, 2, 6)
@@ -97,7 +97,7 @@ def test_fk_model_on_an_accurate_robot_finds_little_error():
 
 def test_motion_jacobians_match_small_joint_steps():
     from exocal.geometry.kinematics import panda
-    from exocal.handeye.fk_errors import _log6, motion_jacobians
+    from exocal.handeye.fk_errors import motion_jacobians
 
     arm = panda()
     rng = np.random.default_rng(3)
@@ -108,7 +108,7 @@ def test_motion_jacobians_match_small_joint_steps():
         dq = rng.normal(0, 1e-5, 7)
         B = chain_motion(arm.T_hand_in_world(q[0]), mode)
         B2 = chain_motion(arm.T_hand_in_world(q[0] + dq), mode)
-        np.testing.assert_allclose(_log6((se3.invert(B) @ B2)[None])[0], J[0] @ dq, atol=1e-9)
+        np.testing.assert_allclose(se3.log6((se3.invert(B) @ B2)[None])[0], J[0] @ dq, atol=1e-9)
 
 
 def test_joint_space_prior_recovers_the_joint_noise_level():
