@@ -30,6 +30,7 @@ from numpy.typing import ArrayLike
 
 from exocal import boards
 from exocal.boards.render import BoardRenderer
+from exocal.estimation.lm import Damping, damped_search, marquardt_step
 from exocal.geometry import se3
 from exocal.geometry.se3 import Array
 from exocal.schema import BoardSpec
@@ -58,6 +59,8 @@ class PhotometricFit:
     iterations: int
     converged: bool
     cov6: Array  # (6, 6) s^2 (J^T J)^-1 of [rot (rad, local), pos (m)] (see uncertainty.pose_tangent)
+    initial_cost_per_obs: float  # 0.5 * squared residual [DN^2] per pixel at the start
+    final_cost_per_obs: float  # the same at the fit
 
     @property
     def blur_px(self) -> float:
@@ -90,25 +93,30 @@ def fit_board_pose(
     blur = np.array([min(blur0_px, MAX_BLUR_PX) ** 2, 0.0])  # [lens variance px^2, pixel spread a]
     ev = problem.evaluate(T, blur)
     limit = MAX_ITERATIONS if max_iterations is None else max_iterations
-    lam, converged, iterations, n_accepted = 1e-4, False, 0, 0
+    initial_cost = ev.cost
+    damping = Damping(lam=1e-4, lam_min=1e-9, max_tries=8)
+    converged, iterations, n_accepted = False, 0, 0
     while iterations < limit and not converged:
         iterations += 1
         J = problem.jacobian(T, blur, ev)  # d model / d [rot, pos, lens variance, pixel spread]
         JTJ, g = J.T @ J, J.T @ ev.residual
-        scale = np.sqrt(np.maximum(np.diag(JTJ), 1e-30))
-        accepted = False
-        step = np.zeros(8)
-        for _ in range(8):
-            step = _bounded_step(JTJ, g, scale, lam, blur)
+        tried = [np.zeros(8)]  # the last step tried (accepted or not)
+
+        def attempt(
+            lam: float, T: Array = T, blur: Array = blur, JTJ: Array = JTJ, g: Array = g, tried: list = tried
+        ) -> tuple[tuple[Array, Array, _Evaluation], float]:
+            step = tried[0] = _bounded_step(JTJ, g, lam, blur)
             T_new = se3.make_T(T[:3, :3] @ se3.rotvec_to_R(step[:3]), T[:3, 3] + step[3:6])
             b_new = np.clip(blur + step[6:], 0.0, [MAX_BLUR_PX**2, MAX_SPREAD])
             ev_new = problem.evaluate(T_new, b_new)
-            if ev_new.cost < ev.cost:
-                T, blur, ev, accepted = T_new, b_new, ev_new, True
-                n_accepted += 1
-                lam = max(lam / 10.0, 1e-9)
-                break
-            lam *= 10.0
+            return (T_new, b_new, ev_new), ev_new.cost
+
+        found = damped_search(damping, ev.cost, attempt)
+        accepted = found.candidate is not None
+        if found.candidate is not None:
+            T, blur, ev = found.candidate
+            n_accepted += 1
+        step = tried[0]
         small = bool(np.linalg.norm(step[:3]) < STEP_ROT_RAD and np.linalg.norm(step[3:6]) < STEP_POS_M)
         # a minimum: the step is negligible, or no step lowers the cost any more (after at least one did)
         converged = small or (not accepted and n_accepted > 0)
@@ -122,7 +130,16 @@ def fit_board_pose(
     except np.linalg.LinAlgError:
         cov6 = np.full((6, 6), np.inf)
     return PhotometricFit(
-        T, float(np.sqrt(blur[0])), float(blur[1]), float(np.sqrt(ev.cost / n)), n, iterations, converged, cov6
+        T,
+        float(np.sqrt(blur[0])),
+        float(blur[1]),
+        float(np.sqrt(ev.cost / n)),
+        n,
+        iterations,
+        converged,
+        cov6,
+        0.5 * initial_cost / n,
+        0.5 * ev.cost / n,
     )
 
 
@@ -130,15 +147,15 @@ _BLUR_LO = np.zeros(2)
 _BLUR_HI = np.array([MAX_BLUR_PX**2, MAX_SPREAD])
 
 
-def _bounded_step(JTJ: Array, g: Array, scale: Array, lam: float, blur: Array) -> Array:
-    """(8,) damped Gauss-Newton step; a blur parameter at a bound that the step would cross is held
-    there (left out of the solve), so the other parameters get their proper step."""
+def _bounded_step(JTJ: Array, g: Array, lam: float, blur: Array) -> Array:
+    """(8,) Marquardt-damped Gauss-Newton step (:func:`exocal.estimation.lm.marquardt_step`) for the normal
+    matrix ``JTJ`` and ``g = J^T (image - model)``; a blur parameter at a bound that the step would cross
+    is held there (left out of the solve), so the other parameters get their proper step."""
     free = np.ones(8, dtype=bool)
     step = np.zeros(8)
     for _ in range(3):
-        A = JTJ[np.ix_(free, free)] / np.outer(scale[free], scale[free]) + lam * np.eye(int(free.sum()))
         step = np.zeros(8)
-        step[free] = np.linalg.solve(A, g[free] / scale[free]) / scale[free]
+        step[free] = marquardt_step(JTJ[np.ix_(free, free)], -g[free], lam)
         b_new = blur + step[6:]
         out = ((blur <= _BLUR_LO) & (b_new < _BLUR_LO)) | ((blur >= _BLUR_HI) & (b_new > _BLUR_HI))
         if not out.any():

@@ -84,11 +84,18 @@ class RefineResult:
     cov_board_in_mount: Array  # (6, 6) tangent of T_board_in_mount
     sigma2_px2: float
     n_evaluations: int
+    converged: bool  # the solver stopped by its convergence test, not at its iteration cap
+    iterations: int
+    initial_cost_per_obs: float  # 0.5 * sum of (robustified) squared residuals [px^2] per corner, at the start
+    final_cost_per_obs: float  # the same at the solution
+    warnings: tuple[str, ...] = ()  # e.g. the iteration cap was reached
 
 
 #: Largest condition number of the column-normalised normal matrix (measured: <= 1e7 on healthy captures
 #: with free intrinsics and scale, ~1e16 when all rotations share one axis).
 MAX_CONDITION = 1e12
+#: Iteration cap of the joint solve (healthy captures converge in ~5-20).
+MAX_ITERATIONS = 100
 
 
 class ChainModel:
@@ -174,12 +181,19 @@ def refine(
     free_scale: bool = False,
     loss: str = "linear",
     f_scale_px: float = 1.0,
+    max_iterations: int = MAX_ITERATIONS,
 ) -> RefineResult:
-    """Solve, re-centre on the solution, and return the covariance there."""
+    """Solve, re-centre on the solution, and return the covariance there.
+
+    A solve that reaches ``max_iterations`` before its convergence test is returned with
+    ``converged=False`` and a warning that says so.
+    """
     if data.n_frames < 3:
         raise SolveError(f"the joint solve needs >= 3 usable poses, got {data.n_frames}")
     model = ChainModel(data, init, free_intrinsics, free_scale)
-    sol = levenberg_marquardt(model.residuals, model.jacobian, model.x0(), loss=loss, f_scale=f_scale_px)
+    sol = levenberg_marquardt(
+        model.residuals, model.jacobian, model.x0(), loss=loss, f_scale=f_scale_px, max_iterations=max_iterations
+    )
     if not np.all(np.isfinite(sol.x)):
         raise SolveError("the joint solve diverged (non-finite parameters)")
     u = model.unknowns(sol.x)
@@ -203,7 +217,29 @@ def refine(
         raise SolveError(singular) from exc
     cov_ind = np.asarray(s2 * JtJ_inv, dtype=np.float64)
     cov = cluster_covariance(J, r, np.repeat(data.frame_index, 2), JtJ_inv)
-    return make_result(data, u, r, centred.param_names, cov, cov_ind, s2, sol.n_evaluations)
+    n_obs = max(len(data.object_points_m), 1)
+    stats = SolverStats(sol.converged, sol.iterations, sol.initial_cost / n_obs, sol.cost / n_obs, sol.n_evaluations)
+    warnings = () if sol.converged else (iteration_cap_warning("the joint solve", max_iterations, stats),)
+    return make_result(data, u, r, centred.param_names, cov, cov_ind, s2, stats, warnings)
+
+
+@dataclass(frozen=True)
+class SolverStats:
+    """How a solve ended (cost: 0.5 * sum of squared residuals [px^2] per corner)."""
+
+    converged: bool
+    iterations: int
+    initial_cost_per_obs: float
+    final_cost_per_obs: float
+    n_evaluations: int
+
+
+def iteration_cap_warning(what: str, max_iterations: int, stats: SolverStats) -> str:
+    return (
+        f"{what} stopped at its iteration cap (max_iterations={max_iterations}) before converging "
+        f"(cost per corner {stats.initial_cost_per_obs:.4g} -> {stats.final_cost_per_obs:.4g} px^2): "
+        "the result may not be the minimum"
+    )
 
 
 def make_result(
@@ -214,7 +250,8 @@ def make_result(
     cov: Array,
     cov_ind: Array,
     sigma2_px2: float,
-    n_evaluations: int,
+    stats: SolverStats,
+    warnings: tuple[str, ...] = (),
 ) -> RefineResult:
     """A :class:`RefineResult` from residuals (2N,) [px] and the parameter covariance at ``u``.
 
@@ -241,7 +278,12 @@ def make_result(
         cov_cam_in_mount=G_A @ cov[0:6, 0:6] @ G_A.T,
         cov_board_in_mount=G_C @ cov[6:12, 6:12] @ G_C.T,
         sigma2_px2=sigma2_px2,
-        n_evaluations=n_evaluations,
+        n_evaluations=stats.n_evaluations,
+        converged=stats.converged,
+        iterations=stats.iterations,
+        initial_cost_per_obs=stats.initial_cost_per_obs,
+        final_cost_per_obs=stats.final_cost_per_obs,
+        warnings=warnings,
     )
 
 

@@ -21,11 +21,20 @@ from dataclasses import dataclass
 import numpy as np
 
 from exocal.errors import SolveError
+from exocal.estimation.lm import Damping, damped_search, marquardt_diagonal, small_decrease
 from exocal.geometry import se3
 from exocal.geometry.kinematics import RobotModel
 from exocal.geometry.projection import K_dist_from_vector, project_camera_points
 from exocal.geometry.se3 import Array
-from exocal.handeye.chain import ChainData, ChainModel, RefineResult, Unknowns, make_result
+from exocal.handeye.chain import (
+    ChainData,
+    ChainModel,
+    RefineResult,
+    SolverStats,
+    Unknowns,
+    iteration_cap_warning,
+    make_result,
+)
 from exocal.vision.detect import BoardObservation
 from exocal.vision.pnp import solve_pnp
 
@@ -49,6 +58,23 @@ class FKRefineResult:
     deviation_pos_mm: Array  # (F,) |position deviation| of each frame
     deviation_rot_deg: Array  # (F,)
     sigma_fk_joint_rad: float | None = None  # with a joint-space prior: the estimated joint sigma
+
+    @property
+    def converged(self) -> bool:
+        return self.refined.converged
+
+    @property
+    def iterations(self) -> int:
+        return self.refined.iterations
+
+    @property
+    def initial_cost_per_obs(self) -> float:
+        """0.5 * (pixel SSR + deviation prior) [px^2] per corner at the start."""
+        return self.refined.initial_cost_per_obs
+
+    @property
+    def final_cost_per_obs(self) -> float:
+        return self.refined.final_cost_per_obs
 
 
 class DeviationModel:
@@ -91,6 +117,38 @@ class DeviationModel:
         """Sum (N, ...) per-point arrays over each frame -> (F, ...)."""
         return np.add.reduceat(per_point, self.starts, axis=0)
 
+    def normal_equations(self, x: Array, D: Array, r: Array, d: Array, info: Array) -> SchurSystem:
+        """The Gauss-Newton normal equations at x, D (residuals r (2N,), deviations d (F, 6), prior info)."""
+        Jg, Jd, _ = self.linearise(x, D)
+        N = len(Jd)
+        Jg3 = Jg.reshape(N, 2, -1)
+        U = self.sums(np.einsum("nki,nkj->nij", Jd, Jd)) + info
+        W = self.sums(np.einsum("nkp,nkj->npj", Jg3, Jd))  # (F, P, 6)
+        bd = self.sums(np.einsum("nki,nk->ni", Jd, r.reshape(N, 2))) + np.einsum("fij,fj->fi", info, d)  # (F, 6)
+        return SchurSystem(Jg.T @ Jg, Jg.T @ r, U, W, bd)
+
+
+@dataclass
+class SchurSystem:
+    """Normal equations of globals (P) and per-frame deviations (F x 6): ``[[Hgg, W^T], [W, U]]``."""
+
+    Hgg: Array  # (P, P)
+    bg: Array  # (P,)
+    U: Array  # (F, 6, 6) per-frame deviation blocks (prior included)
+    W: Array  # (F, P, 6) globals x deviations
+    bd: Array  # (F, 6)
+    schur: Array = dataclasses.field(default_factory=lambda: np.zeros((0, 0)))  # (P, P) of the last step
+
+    def step(self, lam: float) -> tuple[Array, Array]:
+        """Marquardt-damped step (globals (P,), deviations (F, 6)), the deviations eliminated per frame."""
+        Ui = np.linalg.inv(self.U + lam * marquardt_diagonal(self.U))
+        WUi = np.einsum("fpj,fjk->fpk", self.W, Ui)
+        self.schur = self.Hgg - np.einsum("fpk,fqk->pq", WUi, self.W)
+        rhs = self.bg - np.einsum("fpk,fk->p", WUi, self.bd)
+        dg = -np.linalg.solve(self.schur + lam * marquardt_diagonal(self.Hgg), rhs)
+        dd = -np.einsum("fij,fj->fi", Ui, self.bd + np.einsum("fpj,p->fj", self.W, dg))
+        return dg, dd
+
 
 def refine_with_fk_errors(
     data: ChainData,
@@ -106,6 +164,8 @@ def refine_with_fk_errors(
 
     The first EM round iterates to convergence; later rounds (generalised EM) take
     ``later_iterations`` damped Gauss-Newton steps each, which keeps 500 frames fast.
+    ``converged`` is False (with a warning in ``refined.warnings``) when the first round
+    reaches ``max_iterations`` before its convergence test.
 
     ``motion_jacobians`` (F, 6, n_joints): d(deviation)/d(joints) of each frame's robot
     motion. When given, the prior is joint-space, ``d_i ~ N(0, sigma_q^2 J_i J_i^T)``
@@ -120,6 +180,9 @@ def refine_with_fk_errors(
     r0 = pb.model(D).residuals(x)
     s_px = max(float(np.sqrt(r0 @ r0 / max(len(r0) - len(x), 1))), 1e-3)
     n_eval = 1
+    iterations = 0
+    initial_cost = cost = 0.0
+    first_round_converged = False
     S = np.eye(len(x))
     U = np.tile(np.eye(6), (F, 1, 1))
     G_inv = None
@@ -132,45 +195,37 @@ def refine_with_fk_errors(
             info = np.tile(np.diag([s_px**2 / s_rot**2] * 3 + [s_px**2 / s_pos**2] * 3), (F, 1, 1))
         else:
             info = G_inv * (s_px**2 / s_q**2)
-        lam = 1e-3
+        damping = Damping(lam=1e-3, lam_min=1e-12, max_tries=12)
         cost, r, dcur = pb.cost(x, D, info)
-        for _ in range(max_iterations if round_ == 0 else later_iterations):
-            Jg, Jd, _ = pb.linearise(x, D)
-            N = len(Jd)
-            Jg3 = Jg.reshape(N, 2, -1)
-            r2 = r.reshape(N, 2)
-            Hgg = Jg.T @ Jg
-            bg = Jg.T @ r
-            U = pb.sums(np.einsum("nki,nkj->nij", Jd, Jd)) + info
-            W = pb.sums(np.einsum("nkp,nkj->npj", Jg3, Jd))  # (F, P, 6)
-            bd = pb.sums(np.einsum("nki,nk->ni", Jd, r2)) + np.einsum("fij,fj->fi", info, dcur)  # (F, 6)
-            improved = False
-            for _ in range(12):
-                Ud = U + lam * np.einsum("fii->fi", U)[:, :, None] * np.eye(6)[None]
-                Ui = np.linalg.inv(Ud)
-                WUi = np.einsum("fpj,fjk->fpk", W, Ui)
-                S = Hgg - np.einsum("fpk,fqk->pq", WUi, W)
-                rhs = bg - np.einsum("fpk,fk->p", WUi, bd)
-                Sd = S + lam * np.diag(np.maximum(np.diag(Hgg), 1e-12))
-                try:
-                    dg = -np.linalg.solve(Sd, rhs)
-                except np.linalg.LinAlgError:
-                    lam *= 10
-                    continue
-                dd = -np.einsum("fij,fj->fi", Ui, bd + np.einsum("fpj,p->fj", W, dg))
+        if round_ == 0:
+            initial_cost = cost
+        cap = max_iterations if round_ == 0 else later_iterations
+        round_converged = False
+        for _ in range(cap):
+            iterations += 1
+            ne = pb.normal_equations(x, D, r, dcur, info)
+
+            def attempt(
+                lam: float, ne: SchurSystem = ne, x: Array = x, D: Array = D, info: Array = info
+            ) -> tuple[tuple[Array, Array, Array, Array], float]:
+                dg, dd = ne.step(lam)
                 D_new = D @ se3.exp6(dd)
-                x_new = x + dg
-                c_new, r_new, d_new = pb.cost(x_new, D_new, info)
-                n_eval += 1
-                if np.isfinite(c_new) and c_new <= cost:
-                    small = cost - c_new <= 1e-10 * max(cost, 1e-300)
-                    x, D, cost, r, dcur = x_new, D_new, c_new, r_new, d_new
-                    lam = max(lam / 10, 1e-12)
-                    improved = True
-                    break
-                lam *= 10
-            if not improved or small:
+                c_new, r_new, d_new = pb.cost(x + dg, D_new, info)
+                return (x + dg, D_new, r_new, d_new), c_new
+
+            found = damped_search(damping, cost, attempt)
+            n_eval += found.n_evaluations
+            U = ne.U
+            S = ne.schur if ne.schur.size else S  # the Schur complement of the last step tried (damping included)
+            if found.candidate is None:  # no damped step lowers the cost: a minimum
+                round_converged = True
                 break
+            small = small_decrease(cost, found.cost)
+            (x, D, r, dcur), cost = found.candidate, found.cost
+            if small:
+                round_converged = True
+                break
+        first_round_converged = first_round_converged if round_ else round_converged
         # EM update of the variance components (deviation estimates plus their posterior variance)
         d = se3.log6(D)
         cov_d = s_px**2 * np.linalg.inv(U)  # (F, 6, 6), undamped at the last linearisation
@@ -192,8 +247,14 @@ def refine_with_fk_errors(
         cov = np.asarray(s_px**2 * np.linalg.inv(S), dtype=np.float64)
     except np.linalg.LinAlgError as exc:
         raise SolveError("the joint solve is singular: the poses do not constrain every unknown") from exc
+    n_obs = max(len(data.object_points_m), 1)
+    # converged: the first EM round, the one that iterates to convergence, met its test within max_iterations
+    # (the later generalised-EM rounds take later_iterations steps each by design, not against a cap)
+    converged = first_round_converged
+    stats = SolverStats(converged, iterations, 0.5 * initial_cost / n_obs, 0.5 * cost / n_obs, n_eval)
+    warnings = () if converged else (iteration_cap_warning("the FK-error solve", max_iterations, stats),)
     refined = make_result(
-        data, rigid.unknowns(x), rigid.residuals(x), rigid.param_names, cov, cov, s_px**2, n_eval
+        data, rigid.unknowns(x), rigid.residuals(x), rigid.param_names, cov, cov, s_px**2, stats, warnings
     )  # rigid-chain residuals: what a user predicts with FK at run time
     d = se3.log6(D)
     if G_inv is not None and motion_jacobians is not None:  # per-axis equivalent of sigma_q^2 J J^T

@@ -19,7 +19,7 @@ from exocal.geometry.projection import INTRINSIC_NAMES, K_dist_from_vector, intr
 from exocal.geometry.se3 import Array
 from exocal.handeye import closed_form as handeye
 from exocal.handeye import diagnostics
-from exocal.handeye.chain import ChainData, ChainModel, RefineResult, Unknowns, refine
+from exocal.handeye.chain import MAX_ITERATIONS, ChainData, ChainModel, RefineResult, Unknowns, refine
 from exocal.handeye.fk_errors import fk_excess_statistic, fk_F_dofs, motion_jacobians, refine_with_fk_errors
 from exocal.vision import intrinsics, pnp
 from exocal.vision.detect import BoardObservation
@@ -55,7 +55,8 @@ class SolveOptions:
     min_corners: int = 8
     use_frames: Sequence[int] | None = None
     reject_outliers: bool = True
-    model_fk_errors: bool = True  # per-frame robot FK deviations with estimated sigmas (exocal.fk_refine)
+    model_fk_errors: bool = True  # per-frame robot FK deviations with estimated sigmas (handeye.fk_errors)
+    max_iterations: int | None = None  # iteration cap of each joint solve (None: each solver's default)
 
 
 @dataclass
@@ -97,6 +98,24 @@ class SolveOutcome:
     fk_sigma_rot_deg: float | None = None
     fk_sigma_joint_rad: float | None = None  # with joint positions: the estimated joint-space sigma
     warnings: list[str] = field(default_factory=list)
+
+    @property
+    def converged(self) -> bool:
+        """The final joint solve met its convergence test (False: it stopped at its iteration cap)."""
+        return self.refined.converged
+
+    @property
+    def iterations(self) -> int:
+        return self.refined.iterations
+
+    @property
+    def initial_cost_per_obs(self) -> float:
+        """0.5 * squared residual [px^2] per corner at the start of the final solve."""
+        return self.refined.initial_cost_per_obs
+
+    @property
+    def final_cost_per_obs(self) -> float:
+        return self.refined.final_cost_per_obs
 
     @property
     def mounts(self) -> tuple[str, str]:
@@ -224,21 +243,24 @@ def solve_chain(
 
     u = Unknowns(init.T_cam_in_mount, init.T_board_in_mount, intrinsics_vector(K, dist), scale0)
     try:
-        u, used, outliers = _fit_with_outliers(obs, B, candidates, u, free_scale, options.reject_outliers)
+        u, used, outliers = _fit_with_outliers(
+            obs, B, candidates, u, free_scale, options.reject_outliers, options.max_iterations or MAX_ITERATIONS
+        )
     except SolveError:
         _check_camera_moved(candidates, B, T_pnp)
         raise
     if len(outliers) >= MIN_POSES:
         _check_camera_moved(candidates, B, T_pnp)
     data = chain_data([obs[i] for i in used], [B[i] for i in used])
-    final = refine(data, u, free_intr, free_scale, loss="linear")
+    cap = {} if options.max_iterations is None else {"max_iterations": options.max_iterations}
+    final = refine(data, u, free_intr, free_scale, loss="linear", **cap)
     fk = None
     fk_F = fk_excess_statistic(final, [obs[i] for i in used])
     if options.model_fk_errors and fk_F > stats.f.ppf(1.0 - FK_TEST_ALPHA, *fk_F_dofs(final, len(used))):
         jac = None
         if robot is not None and joint_positions is not None and all(joint_positions[i] is not None for i in used):
             jac = motion_jacobians(robot, [np.asarray(joint_positions[i]) for i in used], options.mode)
-        fk = refine_with_fk_errors(data, final.unknowns, free_intr, free_scale, motion_jacobians=jac)
+        fk = refine_with_fk_errors(data, final.unknowns, free_intr, free_scale, motion_jacobians=jac, **cap)
         final = fk.refined
     u = final.unknowns
     for k, i in enumerate(used):
@@ -293,13 +315,14 @@ def _fit_with_outliers(
     u: Unknowns,
     free_scale: bool,
     reject: bool,
+    max_iterations: int = MAX_ITERATIONS,
 ) -> tuple[Unknowns, list[int], dict[int, float]]:
     """Robust (Cauchy) solves with the frames above the outlier threshold excluded, until stable."""
     used = list(candidates)
     outliers: dict[int, float] = {}
     for _ in range(4):
         data = chain_data([obs[i] for i in used], [B[i] for i in used])
-        u = refine(data, u, (), free_scale, loss="cauchy", f_scale_px=1.0).unknowns
+        u = refine(data, u, (), free_scale, loss="cauchy", f_scale_px=1.0, max_iterations=max_iterations).unknowns
         if not reject:
             break
         rms_all = dict(
@@ -357,7 +380,7 @@ def _check_camera_moved(candidates: list[int], B: dict[int, Array], T_pnp: dict[
 
 
 def _warnings(out: SolveOutcome, obs: dict, B: dict, T_used: list[Array]) -> list[str]:
-    w = diagnostics.motion_report(T_used).warnings()
+    w = list(out.refined.warnings) + diagnostics.motion_report(T_used).warnings()
     spec = next(iter(obs.values())).board
     fk_pos, fk_rot = out.fk_sigma_pos_mm, out.fk_sigma_rot_deg
     if fk_pos is not None and fk_rot is not None and (fk_pos > FK_WARN_MM or fk_rot > FK_WARN_DEG):

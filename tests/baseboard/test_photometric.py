@@ -140,3 +140,13 @@ def test_lens_distortion_is_modelled() -> None:
     err_edge = se3.pose_error(se3.invert(T0), se3.invert(T_off))[0]
     assert fit.converged and err < DISTORTED_CAM_TOL_MM and err < 0.5 * err_edge
     assert err_ignored > 3 * err
+
+
+def test_fit_reports_its_costs_and_an_iteration_cap(blurred: tuple[np.ndarray, Patch]) -> None:
+    T0, patch = blurred
+    fit = fit_board_pose(patch.gray, patch.origin_px, T0, K_TRUE, np.zeros(5), SPEC)
+    assert fit.converged and fit.final_cost_per_obs < fit.initial_cost_per_obs
+    assert fit.final_cost_per_obs == pytest.approx(0.5 * fit.rms_dn**2, rel=1e-9)
+    capped = fit_board_pose(patch.gray, patch.origin_px, T0, K_TRUE, np.zeros(5), SPEC, max_iterations=1)
+    assert not capped.converged and capped.iterations == 1
+    assert fit.final_cost_per_obs <= capped.final_cost_per_obs < capped.initial_cost_per_obs

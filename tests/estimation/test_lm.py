@@ -4,7 +4,16 @@ import numpy as np
 import pytest
 from scipy.optimize import least_squares
 
-from exocal.estimation.lm import levenberg_marquardt, point_weights, robust_cost
+from exocal.estimation.lm import (
+    Damping,
+    accepts,
+    damped_search,
+    levenberg_marquardt,
+    marquardt_diagonal,
+    marquardt_step,
+    point_weights,
+    robust_cost,
+)
 
 AGREE_TOL = 1e-6
 
@@ -56,3 +65,46 @@ def test_weights_and_cost():
     assert robust_cost(r, "cauchy", 5.0) == pytest.approx(0.5 * 25 * np.log(2.0))
     with pytest.raises(ValueError, match="loss"):
         point_weights(r, "huber", 1.0)
+
+
+def test_iteration_cap_is_reported_as_not_converged():
+    fun, jac, _ = _problem(np.random.default_rng(0))
+    x0 = np.array([1.0, -0.5, 0.0])
+    capped = levenberg_marquardt(fun, jac, x0, max_iterations=1)
+    assert not capped.converged and capped.iterations == 1
+    assert capped.cost < capped.initial_cost  # it did take a step
+    full = levenberg_marquardt(fun, jac, x0)
+    assert full.converged and 1 < full.iterations < 100
+    assert full.initial_cost == pytest.approx(capped.initial_cost) and full.cost < capped.cost
+
+
+def test_marquardt_step_is_the_damped_normal_equation_solve():
+    rng = np.random.default_rng(2)
+    J = rng.normal(size=(20, 4)) * [1.0, 1e3, 1e-3, 10.0]  # columns of very different units
+    r = rng.normal(size=20)
+    A, g = J.T @ J, J.T @ r
+    for lam in (0.0, 1e-3, 10.0):
+        expected = -np.linalg.solve(A + lam * np.diag(np.diag(A)), g)
+        np.testing.assert_allclose(marquardt_step(A, g, lam), expected, rtol=1e-9)
+    np.testing.assert_allclose(marquardt_diagonal(A), np.diag(np.diag(A)))
+    batched = marquardt_diagonal(np.stack([A, 2 * A]))
+    np.testing.assert_allclose(batched[1], 2 * np.diag(np.diag(A)))
+
+
+def test_damped_search_accepts_the_first_step_that_does_not_raise_the_cost():
+    tried = []
+
+    def attempt(lam: float) -> tuple[float, float]:
+        tried.append(lam)
+        if lam < 0.5:
+            raise np.linalg.LinAlgError("singular")
+        return lam, 3.0 if lam < 5.0 else 1.0  # only heavily damped steps lower the cost below 2
+
+    damping = Damping(lam=0.1, lam_min=1e-3, max_tries=5)
+    found = damped_search(damping, 2.0, attempt)
+    assert tried == pytest.approx([0.1, 1.0, 10.0])
+    assert found.candidate == pytest.approx(10.0) and found.cost == 1.0 and found.n_evaluations == 2
+    assert damping.lam == pytest.approx(1.0)  # accepted: ten times less damping next
+    none = damped_search(Damping(lam=1.0, max_tries=3), 0.5, attempt)  # nothing reaches 0.5
+    assert none.candidate is None and none.cost == 0.5 and none.n_evaluations == 3
+    assert accepts(1.0, 1.0) and not accepts(1.0, float("nan")) and not accepts(1.0, 1.0 + 1e-12)

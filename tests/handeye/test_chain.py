@@ -135,3 +135,21 @@ def test_covariance_matches_monte_carlo(mode: str) -> None:
             pred = np.sqrt(np.trace(cov[sl, sl]))
             ratio = mc / pred
             assert MC_RATIO[0] < ratio < MC_RATIO[1], f"{mode} {name} {part}: Monte-Carlo / predicted = {ratio:.2f}"
+
+
+def test_a_solve_stopped_at_its_iteration_cap_says_so() -> None:
+    rng = np.random.default_rng(3)
+    sc = synth.make_scene(rng, 8, "eye_to_hand")
+    data = _data(sc, 0.1, rng)
+    dT = se3.make_T(se3.rotvec_to_R([0.03, -0.02, 0.02]), [0.01, -0.008, 0.012])
+    init = Unknowns(sc.T_cam_in_mount @ dT, sc.T_board_in_mount, intrinsics_vector(sc.K, sc.dist), 1.0)
+    capped = refine(data, init, max_iterations=1)
+    assert not capped.converged and capped.iterations == 1
+    assert len(capped.warnings) == 1 and "max_iterations=1" in capped.warnings[0]
+    assert "--" not in capped.warnings[0]  # names the parameter, not a command-line flag
+    assert capped.final_cost_per_obs < capped.initial_cost_per_obs
+    full = refine(data, init)
+    assert full.converged and full.warnings == () and 1 < full.iterations < 100
+    assert full.initial_cost_per_obs == pytest.approx(capped.initial_cost_per_obs)
+    # at the solution, 0.5 * |r|^2 per corner is half the squared RMS
+    assert full.final_cost_per_obs == pytest.approx(0.5 * full.rms_px**2, rel=1e-9)

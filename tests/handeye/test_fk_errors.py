@@ -143,3 +143,15 @@ def test_joint_space_prior_recovers_the_joint_noise_level():
     assert out.fk_sigma_joint_rad is not None and 1e-4 < out.fk_sigma_joint_rad < 3e-4
     rigid = solve_chain(obs, Th, synth.SIZE, SolveOptions(model_fk_errors=False))
     assert se3.pose_error(out.T_cam_in_mount, T_A)[0] < se3.pose_error(rigid.T_cam_in_mount, T_A)[0]
+
+
+def test_fk_solve_stopped_at_its_iteration_cap_says_so():
+    s, obs, Th = _fk_noisy(0, 12)
+    data = chain_data(obs, [chain_motion(T, "eye_to_hand") for T in Th])
+    init = Unknowns(s.T_cam_in_mount, s.T_board_in_mount, intrinsics_vector(s.K, np.zeros(5)), 1.0)
+    capped = refine_with_fk_errors(data, init, max_iterations=1)
+    assert not capped.converged and any("max_iterations=1" in w for w in capped.refined.warnings)
+    full = refine_with_fk_errors(data, init)
+    assert full.converged and full.refined.warnings == ()
+    assert full.iterations > capped.iterations
+    assert full.final_cost_per_obs < full.initial_cost_per_obs

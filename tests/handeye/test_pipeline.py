@@ -219,3 +219,12 @@ def test_frame_reject_reasons(scene: synth.Scene) -> None:
     assert out.frames[3].reject_reason == "excluded by --use-frames"
     assert out.used == [i for i in range(N_FRAMES) if i not in (1, 2, 3)]
     assert se3.pose_error(out.T_cam_in_mount, scene.T_cam_in_mount)[0] < TOL[scene.mode][0]
+
+
+def test_outcome_reports_convergence_and_a_capped_solve(scene: synth.Scene, solved: SolveOutcome) -> None:
+    assert solved.converged and solved.iterations >= 1
+    assert solved.final_cost_per_obs <= solved.initial_cost_per_obs
+    assert not any("iteration cap" in w for w in solved.warnings)
+    capped = _solve(scene, max_iterations=1, model_fk_errors=False)
+    assert not capped.converged and capped.iterations == 1
+    assert any("iteration cap (max_iterations=1)" in w for w in capped.warnings)
