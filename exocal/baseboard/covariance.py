@@ -28,22 +28,23 @@ Real rigs add print and mount tolerances that no image can show.
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 
 from exocal.baseboard.station import T_cam_in_base
 from exocal.estimation.uncertainty import propagate_pose
-from exocal.geometry import conventions, se3
+from exocal.geometry import se3
 from exocal.geometry.se3 import Array
+from exocal.vision.pnp import pnp_jacobian
 
 
-def cluster_covariance(
+def corner_cluster_covariance(
     T_board_in_cam: Array, obj: Array, K: Array, dist: Array, residuals_px: Array, clusters: np.ndarray
 ) -> Array:
-    """(6, 6) cluster-robust covariance of ``[rvec, tvec]`` (sandwich, small-sample corrected)."""
-    rvec, tvec = conventions.T_to_rvec_tvec(T_board_in_cam)
-    _, jac = cv2.projectPoints(obj.reshape(-1, 1, 3), rvec, tvec, K, dist)
-    J = jac[:, :6].reshape(-1, 2, 6)  # (N, 2, 6)
+    """(6, 6) covariance of OpenCV's ``[rvec, tvec]`` of a pooled PnP, cluster-robust with one cluster per
+    physical corner (``clusters`` (N,) labels of the (N, 3) [m] points ``obj``): the sandwich with a
+    ``G / (G - 6)`` small-sample correction. Not the per-frame CR2 of the hand-eye chain
+    (:func:`exocal.estimation.uncertainty.cr2_cluster_covariance`)."""
+    J = pnp_jacobian(T_board_in_cam, obj, K, dist)  # (N, 2, 6)
     r = np.asarray(residuals_px, dtype=np.float64).reshape(-1, 2)
     bread = np.linalg.inv(np.einsum("nij,nik->jk", J, J))
     score = np.einsum("nij,ni->nj", J, r)  # (N, 6): J_i^T r_i
@@ -53,21 +54,13 @@ def cluster_covariance(
     meat = per_cluster.T @ per_cluster
     g = len(uniq)
     correction = g / max(g - 6, 1)
-    return correction * bread @ meat @ bread
+    return np.asarray(correction * bread @ meat @ bread, dtype=np.float64)
 
 
 def static_covariance(T_board_in_cam: Array, obj: Array, K: Array, dist: Array, sigma_px: float) -> Array:
     """(6, 6) covariance of ``[rvec, tvec]`` from a ``sigma_px`` error on each of the (N, 3) [m] corners once."""
-    rvec, tvec = conventions.T_to_rvec_tvec(T_board_in_cam)
-    _, jac = cv2.projectPoints(obj.reshape(-1, 1, 3), rvec, tvec, K, dist)
-    J = jac[:, :6]
-    return sigma_px**2 * np.linalg.inv(J.T @ J)
-
-
-def tangent_cov(T: Array, cov_rt: Array) -> Array:
-    rvec, tvec = conventions.T_to_rvec_tvec(T)
-    params = np.concatenate([rvec.ravel(), tvec.ravel()])
-    return propagate_pose(lambda p: se3.T_from_rotvec_t(p[:3], p[3:]), params, cov_rt)
+    J = pnp_jacobian(T_board_in_cam, obj, K, dist).reshape(-1, 6)
+    return np.asarray(sigma_px**2 * np.linalg.inv(J.T @ J), dtype=np.float64)
 
 
 def cam_in_base_cov(T_board_in_base: Array, T_board_in_cam: Array, cov6_board_in_cam: Array) -> Array:

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from exocal import boards
-from exocal.baseboard.covariance import cam_in_base_cov, cluster_covariance, static_covariance, tangent_cov
+from exocal.baseboard.covariance import cam_in_base_cov, corner_cluster_covariance, static_covariance
 from exocal.baseboard.history import FrameEstimate, PoseHistory, estimate_frame
 from exocal.baseboard.mean_image import MeanImageCorners, mean_image_corners
 from exocal.baseboard.photometric import PhotometricFit, fit_board_pose
@@ -35,7 +35,7 @@ from exocal.geometry import conventions
 from exocal.geometry.se3 import Array
 from exocal.schema import BoardSpec
 from exocal.vision.detect import BoardObservation
-from exocal.vision.pnp import PnPResult, pnp_covariance, project, solve_pnp
+from exocal.vision.pnp import PnPResult, pnp_covariance, project, rvec_tvec_cov_to_tangent, solve_pnp
 
 #: Markers smaller than this [px] decode unreliably (720p scene cameras fail on the 3x3 board).
 MIN_MARKER_PX = 20.0
@@ -140,13 +140,13 @@ def pooled_solve(
         cov_ind = cov_noise = fit.cov6
     else:
         cov_ind = pnp_covariance(T, obj, Km, d, residuals)
-        cov_robust = tangent_cov(T, cluster_covariance(T, obj, Km, d, residuals, keys))
+        cov_robust = rvec_tvec_cov_to_tangent(T, corner_cluster_covariance(T, obj, Km, d, residuals, keys))
         # never report less than the independent-corner covariance (the robust one is noisier with few clusters)
         cov_noise = cov_robust if np.trace(cov_robust[3:, 3:]) >= np.trace(cov_ind[3:, 3:]) else cov_ind
     _, first = np.unique(keys, return_index=True)
     sharp = method == "mean_image" and fit is not None  # the fit found too little blur to bias edge corners
     floor = STATIC_CORNER_PX["sharp" if sharp else method] if static_corner_px is None else static_corner_px
-    cov_static = tangent_cov(T, static_covariance(T, obj[first], Km, d, floor))
+    cov_static = rvec_tvec_cov_to_tangent(T, static_covariance(T, obj[first], Km, d, floor))
     return PooledPose(
         T_board_in_cam=T,
         rms_px=float(np.sqrt(np.mean(np.sum(residuals**2, axis=1)))),

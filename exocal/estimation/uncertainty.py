@@ -76,3 +76,25 @@ def residual_sigma2(residuals: ArrayLike, n_params: int) -> float:
     r = np.asarray(residuals, dtype=np.float64).reshape(-1)
     dof = max(len(r) - n_params, 1)
     return float(r @ r / dof)
+
+
+def cr2_cluster_covariance(J: Array, r: Array, clusters: np.ndarray, JtJ_inv: Array) -> Array:
+    """(P, P) CR2 cluster-robust covariance of a least-squares solution (Bell & McCaffrey's bias-reduced sandwich).
+
+    ``J`` (M, P) and ``r`` (M,) at the solution, ``clusters`` (M,) labels (one per
+    residual). Each cluster's residuals are corrected by ``(I - H_gg)^(-1/2)`` with
+    ``H_gg = J_g (J^T J)^-1 J_g^T`` (its leverage), computed in the rank-P form.
+    """
+    L = np.linalg.cholesky(JtJ_inv)
+    meat = np.zeros_like(JtJ_inv)
+    order = np.argsort(clusters, kind="stable")
+    labels, starts = np.unique(clusters[order], return_index=True)
+    for k in range(len(labels)):
+        idx = order[starts[k] : starts[k + 1] if k + 1 < len(labels) else len(order)]
+        Jg, rg = J[idx], r[idx]
+        Q, sv, _ = np.linalg.svd(Jg @ L, full_matrices=False)  # H_gg = Q diag(sv^2) Q^T
+        h = np.clip(sv**2, 0.0, 1.0 - 1e-6)
+        rg_adj = rg + Q @ ((1.0 / np.sqrt(1.0 - h) - 1.0) * (Q.T @ rg))
+        g = Jg.T @ rg_adj
+        meat += np.outer(g, g)
+    return np.asarray(JtJ_inv @ meat @ JtJ_inv, dtype=np.float64)

@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike
 
 from exocal.errors import SolveError
 from exocal.estimation.lm import levenberg_marquardt
-from exocal.estimation.uncertainty import residual_sigma2
+from exocal.estimation.uncertainty import cr2_cluster_covariance, residual_sigma2
 from exocal.geometry import se3
 from exocal.geometry.projection import INTRINSIC_NAMES, project_camera_points
 from exocal.geometry.se3 import Array
@@ -216,7 +216,7 @@ def refine(
     except np.linalg.LinAlgError as exc:
         raise SolveError(singular) from exc
     cov_ind = np.asarray(s2 * JtJ_inv, dtype=np.float64)
-    cov = cluster_covariance(J, r, np.repeat(data.frame_index, 2), JtJ_inv)
+    cov = cr2_cluster_covariance(J, r, np.repeat(data.frame_index, 2), JtJ_inv)
     n_obs = max(len(data.object_points_m), 1)
     stats = SolverStats(sol.converged, sol.iterations, sol.initial_cost / n_obs, sol.cost / n_obs, sol.n_evaluations)
     warnings = () if sol.converged else (iteration_cap_warning("the joint solve", max_iterations, stats),)
@@ -285,25 +285,3 @@ def make_result(
         final_cost_per_obs=stats.final_cost_per_obs,
         warnings=warnings,
     )
-
-
-def cluster_covariance(J: Array, r: Array, clusters: np.ndarray, JtJ_inv: Array) -> Array:
-    """(P, P) CR2 cluster-robust covariance of a least-squares solution.
-
-    ``J`` (M, P) and ``r`` (M,) at the solution, ``clusters`` (M,) labels (one per
-    residual). Each cluster's residuals are corrected by ``(I - H_gg)^(-1/2)`` with
-    ``H_gg = J_g (J^T J)^-1 J_g^T`` (its leverage), computed in the rank-P form.
-    """
-    L = np.linalg.cholesky(JtJ_inv)
-    meat = np.zeros_like(JtJ_inv)
-    order = np.argsort(clusters, kind="stable")
-    labels, starts = np.unique(clusters[order], return_index=True)
-    for k in range(len(labels)):
-        idx = order[starts[k] : starts[k + 1] if k + 1 < len(labels) else len(order)]
-        Jg, rg = J[idx], r[idx]
-        Q, sv, _ = np.linalg.svd(Jg @ L, full_matrices=False)  # H_gg = Q diag(sv^2) Q^T
-        h = np.clip(sv**2, 0.0, 1.0 - 1e-6)
-        rg_adj = rg + Q @ ((1.0 / np.sqrt(1.0 - h) - 1.0) * (Q.T @ rg))
-        g = Jg.T @ rg_adj
-        meat += np.outer(g, g)
-    return np.asarray(JtJ_inv @ meat @ JtJ_inv, dtype=np.float64)

@@ -77,16 +77,31 @@ def solve_pnp(
     return PnPResult(T, rms, res, alt, pnp_covariance(T, obj, K, dist, res) if covariance else None)
 
 
-def pnp_covariance(T_board_in_cam: Array, obj: Array, K: Array, dist: Array, residuals_px: Array) -> Array:
-    """(6, 6) covariance of the pose from the Gauss-Newton normal equations, sigma from residuals."""
+def pnp_jacobian(T_board_in_cam: ArrayLike, object_points_m: ArrayLike, K: ArrayLike, dist: ArrayLike) -> Array:
+    """(N, 2, 6) derivative of the projected (N, 3) [m] board points [px] with respect to OpenCV's
+    ``[rvec (3) rad, tvec (3) m]`` of ``T_board_in_cam`` (the one PnP Jacobian: ``cv2.projectPoints``)."""
     rvec, tvec = conventions.T_to_rvec_tvec(T_board_in_cam)
-    _, jac = cv2.projectPoints(obj.reshape(-1, 1, 3), rvec, tvec, K, dist)
-    J = jac[:, :6]  # d(u, v) / d(rvec, tvec)
+    obj = np.asarray(object_points_m, dtype=np.float64).reshape(-1, 1, 3)
+    Km, d = np.asarray(K, dtype=np.float64), np.asarray(dist, dtype=np.float64)
+    _, jac = cv2.projectPoints(obj, rvec, tvec, Km, d)
+    return np.asarray(jac[:, :6], dtype=np.float64).reshape(-1, 2, 6)
+
+
+def rvec_tvec_cov_to_tangent(T_board_in_cam: ArrayLike, cov_rvec_tvec: ArrayLike) -> Array:
+    """(6, 6) covariance of ``[rvec, tvec]`` -> the pose tangent ``[rot rad, pos m]`` of
+    :func:`exocal.estimation.uncertainty.pose_tangent` (first order)."""
+    rvec, tvec = conventions.T_to_rvec_tvec(T_board_in_cam)
+    params = np.concatenate([rvec.ravel(), tvec.ravel()])
+    return propagate_pose(lambda p: se3.T_from_rotvec_t(p[:3], p[3:]), params, np.asarray(cov_rvec_tvec))
+
+
+def pnp_covariance(T_board_in_cam: Array, obj: Array, K: Array, dist: Array, residuals_px: Array) -> Array:
+    """(6, 6) tangent covariance of the pose from the Gauss-Newton normal equations, sigma from residuals
+    (every corner independent)."""
+    J = pnp_jacobian(T_board_in_cam, obj, K, dist).reshape(-1, 6)
     s2 = residual_sigma2(residuals_px, 6)
     try:
         cov_rt = s2 * np.linalg.inv(J.T @ J)
     except np.linalg.LinAlgError:
-        cov_rt = np.full((6, 6), np.inf)
-        return cov_rt
-    params = np.concatenate([rvec.ravel(), tvec.ravel()])
-    return propagate_pose(lambda p: se3.T_from_rotvec_t(p[:3], p[3:]), params, cov_rt)
+        return np.full((6, 6), np.inf)
+    return rvec_tvec_cov_to_tangent(T_board_in_cam, cov_rt)

@@ -78,3 +78,25 @@ def test_residual_sigma2_is_unbiased_ssr_over_dof() -> None:
     rng = np.random.default_rng(2)
     big = rng.normal(0, 0.3, 200_000)
     assert abs(residual_sigma2(big, 6) / 0.09 - 1.0) < 0.01  # 1 % for 2e5 samples (sd ~0.3 %)
+
+
+def test_cr2_cluster_covariance_matches_the_explicit_formula() -> None:
+    """CR2 (Bell & McCaffrey): residuals of cluster g corrected by (I - H_gg)^(-1/2), then the sandwich."""
+    from exocal.estimation.uncertainty import cr2_cluster_covariance
+
+    rng = np.random.default_rng(5)
+    J = rng.normal(size=(40, 3))
+    r = rng.normal(size=40)
+    clusters = np.repeat(np.arange(10), 4)
+    rng.shuffle(clusters)  # labels need not be sorted
+    JtJ_inv = np.linalg.inv(J.T @ J)
+    meat = np.zeros((3, 3))
+    for g in range(10):
+        idx = clusters == g
+        H = J[idx] @ JtJ_inv @ J[idx].T
+        w, V = np.linalg.eigh(np.eye(idx.sum()) - H)
+        adj = V @ np.diag(1.0 / np.sqrt(w)) @ V.T @ r[idx]
+        s = J[idx].T @ adj
+        meat += np.outer(s, s)
+    expected = JtJ_inv @ meat @ JtJ_inv
+    np.testing.assert_allclose(cr2_cluster_covariance(J, r, clusters, JtJ_inv), expected, rtol=1e-9)

@@ -112,3 +112,25 @@ def test_covariance_matches_monte_carlo(scene: synth.Scene) -> None:
     # per axis too (position along the ray is the weak direction)
     ratio_axes = np.std(e, axis=0) / np.sqrt(np.diag(cov))
     assert np.all((ratio_axes > MC_RATIO[0]) & (ratio_axes < MC_RATIO[1])), ratio_axes
+
+
+#: Central differences of ~1e3 px projections at a 1e-7 step: rounding ~1e-5 px per unit; analytic ~exact.
+PNP_JAC_FD_STEP = 1e-7
+PNP_JAC_ATOL = 2e-3
+
+
+def test_pnp_jacobian_matches_finite_differences(scene: synth.Scene) -> None:
+    from exocal.geometry import conventions
+
+    X = boards.geometry(scene.board).all_corners
+    T = scene.T_board_in_cam[0]
+    J = pnp.pnp_jacobian(T, X, scene.K, scene.dist)
+    assert J.shape == (len(X), 2, 6)
+    rvec, tvec = conventions.T_to_rvec_tvec(T)
+    p0 = np.concatenate([rvec.ravel(), tvec.ravel()])
+    for k in range(6):
+        d = np.zeros(6)
+        d[k] = PNP_JAC_FD_STEP
+        plus = pnp.project(X, se3.T_from_rotvec_t((p0 + d)[:3], (p0 + d)[3:]), scene.K, scene.dist)
+        minus = pnp.project(X, se3.T_from_rotvec_t((p0 - d)[:3], (p0 - d)[3:]), scene.K, scene.dist)
+        np.testing.assert_allclose(J[:, :, k], (plus - minus) / (2 * PNP_JAC_FD_STEP), atol=PNP_JAC_ATOL)
