@@ -12,6 +12,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
+from exocal.cli.flags import with_flags
 from exocal.errors import ExocalError
 
 console = Console()
@@ -29,7 +30,8 @@ def error_boundary(fn: F) -> F:
         try:
             return fn(*args, **kwargs)
         except ExocalError as exc:
-            err_console.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
+            # core messages name parameters; the command line shows the flags that set them
+            err_console.print(f"[bold red]error:[/] {escape(with_flags(str(exc)))}", highlight=False, soft_wrap=True)
             raise typer.Exit(1) from None
         except ValidationError as exc:
             from exocal.schema.json_io import validation_message
@@ -41,7 +43,7 @@ def error_boundary(fn: F) -> F:
 
 
 def warn(message: str) -> None:
-    err_console.print(f"[bold yellow]warning:[/] {escape(message)}", highlight=False, soft_wrap=True)
+    err_console.print(f"[bold yellow]warning:[/] {escape(with_flags(message))}", highlight=False, soft_wrap=True)
 
 
 def progress(items: Iterable[T], description: str, total: int | None = None) -> Iterator[T]:
