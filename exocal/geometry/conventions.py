@@ -5,9 +5,6 @@
   (x right, y up, looking along -z): ``R_cv = R_mj @ diag(1, -1, -1)``.
 * MuJoCo quaternions are (w, x, y, z).
 * MuJoCo pinhole: ``principal_pixel = [(W-1)/2 - cx, (H-1)/2 - cy]``.
-* OpenCV's GridBoard object frame (origin at the top-left corner of the first
-  marker, x right, y down, z into the print) vs the exocal board frame
-  (origin at the centre of the marker area, y up, z out of the print).
 
 Pure numpy: this module never imports mujoco.
 """
@@ -51,20 +48,8 @@ def mj_quat_wxyz_from_R(R: ArrayLike) -> Array:
     return se3.R_to_quat_wxyz(R)
 
 
-def R_from_mj_quat_wxyz(q_wxyz: ArrayLike) -> Array:
-    return se3.quat_wxyz_to_R(q_wxyz)
-
-
 def mj_principal_pixel(K: ArrayLike, image_size: tuple[int, int]) -> tuple[float, float]:
     """MuJoCo camera ``principal_pixel`` for an OpenCV K and (width, height) [px]."""
     K = np.asarray(K, dtype=np.float64)
     w, h = image_size
     return (w - 1) / 2.0 - float(K[0, 2]), (h - 1) / 2.0 - float(K[1, 2])
-
-
-def T_cvboard_in_board(width_m: float, height_m: float) -> Array:
-    """Pose of OpenCV's GridBoard object frame in the exocal board frame.
-
-    ``width_m``/``height_m`` are the extents of the marker area [m].
-    """
-    return se3.make_T(np.diag([1.0, -1.0, -1.0]), [-width_m / 2.0, height_m / 2.0, 0.0])

@@ -52,16 +52,6 @@ class ChainData:
     def n_frames(self) -> int:
         return len(self.B)
 
-    def subset(self, frames: np.ndarray) -> ChainData:
-        """Only the given frame numbers (renumbered 0..len(frames)-1)."""
-        frames = np.asarray(frames, dtype=np.int64)
-        remap = -np.ones(self.n_frames, dtype=np.int64)
-        remap[frames] = np.arange(len(frames))
-        mask = remap[self.frame_index] >= 0
-        return ChainData(
-            self.object_points_m[mask], self.image_points_px[mask], remap[self.frame_index[mask]], self.B[frames]
-        )
-
 
 @dataclass(frozen=True)
 class Unknowns:

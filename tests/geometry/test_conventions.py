@@ -67,7 +67,7 @@ def test_mj_quaternion_is_wxyz() -> None:
     R = se3.rotvec_to_R([0.0, 0.0, np.pi / 2])
     q = conventions.mj_quat_wxyz_from_R(R)
     np.testing.assert_allclose(q, [np.sqrt(0.5), 0, 0, np.sqrt(0.5)], atol=TOL)
-    np.testing.assert_allclose(conventions.R_from_mj_quat_wxyz(q), R, atol=TOL)
+    np.testing.assert_allclose(se3.quat_wxyz_to_R(q), R, atol=TOL)
 
 
 def test_mj_principal_pixel() -> None:
@@ -78,10 +78,11 @@ def test_mj_principal_pixel() -> None:
 
 
 @pytest.mark.parametrize("name", ["large-6x6", "hand-4x2", "coarse-3x3-arm1"])
-def test_T_cvboard_in_board_maps_gridboard_objpoints_to_exocal_corners(name: str) -> None:
+def test_gridboard_objpoints_map_to_exocal_corners(name: str) -> None:
     spec = boards.load_board(name)
     width_m, height_m = boards.extent_m(spec)
-    T = conventions.T_cvboard_in_board(width_m, height_m)
+    # OpenCV's GridBoard frame: origin at the first marker's top-left corner, x right, y down, z into the print
+    T = se3.make_T(np.diag([1.0, -1.0, -1.0]), [-width_m / 2.0, height_m / 2.0, 0.0])
     assert se3.is_rigid(T)
     grid = boards.cv_grid_board(spec)
     obj = np.asarray(grid.getObjPoints(), dtype=np.float64)  # (N, 4, 3) [m] in OpenCV's board frame

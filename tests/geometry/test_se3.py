@@ -6,6 +6,7 @@ import itertools
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from exocal.geometry import se3
 
@@ -86,17 +87,15 @@ def test_quaternion_orders(poses: list[np.ndarray]) -> None:
     for T in poses:
         R = T[:3, :3]
         q_wxyz = se3.R_to_quat_wxyz(R)
-        q_xyzw = se3.R_to_quat_xyzw(R)
-        assert q_wxyz[0] >= 0 and q_xyzw[3] >= 0  # canonical hemisphere
+        assert q_wxyz[0] >= 0  # canonical hemisphere
         assert np.linalg.norm(q_wxyz) == pytest.approx(1.0, abs=TOL)
-        np.testing.assert_allclose(q_wxyz, q_xyzw[[3, 0, 1, 2]], atol=TOL)
+        q_xyzw = Rotation.from_matrix(R).as_quat()  # scipy's order
+        np.testing.assert_allclose(q_wxyz, np.sign(q_xyzw[3]) * q_xyzw[[3, 0, 1, 2]], atol=TOL)
         np.testing.assert_allclose(se3.quat_wxyz_to_R(q_wxyz), R, atol=TOL)
-        np.testing.assert_allclose(se3.quat_xyzw_to_R(q_xyzw), R, atol=TOL)
         np.testing.assert_allclose(se3.quat_wxyz_to_R(-q_wxyz), R, atol=TOL)  # q and -q are one rotation
     # 90 deg about x: w = cos 45, x = sin 45
     s = np.sqrt(0.5)
     np.testing.assert_allclose(se3.R_to_quat_wxyz(se3.rotvec_to_R([np.pi / 2, 0, 0])), [s, s, 0, 0], atol=TOL)
-    np.testing.assert_allclose(se3.R_to_quat_xyzw(se3.rotvec_to_R([np.pi / 2, 0, 0])), [s, 0, 0, s], atol=TOL)
 
 
 def _Rx(a: float) -> np.ndarray:

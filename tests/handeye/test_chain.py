@@ -97,22 +97,11 @@ def test_refine_recovers_truth_from_perturbed_init(mode: str) -> None:
 
 def test_refine_needs_three_frames() -> None:
     sc = synth.make_scene(np.random.default_rng(4), 4)
-    data = _data(sc, 0.0, np.random.default_rng(0)).subset(np.array([0, 2]))
+    obs = synth.observations(sc, np.random.default_rng(0), 0.0)
+    data = chain_data([obs[0], obs[2]], [handeye.chain_motion(sc.T_hand_in_world[k], sc.mode) for k in (0, 2)])  # type: ignore[list-item]
     assert data.n_frames == 2
     with pytest.raises(SolveError, match=">= 3 usable poses, got 2"):
         refine(data, _truth(sc))
-
-
-def test_subset_renumbers_frames() -> None:
-    sc = synth.make_scene(np.random.default_rng(5), 5)
-    data = _data(sc, 0.0, np.random.default_rng(0))
-    sub = data.subset(np.array([1, 3, 4]))
-    assert sub.n_frames == 3
-    assert sorted(set(sub.frame_index.tolist())) == [0, 1, 2]
-    np.testing.assert_array_equal(sub.B[1], data.B[3])
-    np.testing.assert_array_equal(
-        sub.image_points_px[sub.frame_index == 1], data.image_points_px[data.frame_index == 3]
-    )
 
 
 @pytest.mark.parametrize("mode", MODES)
