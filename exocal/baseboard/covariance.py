@@ -3,7 +3,7 @@
 Honest uncertainty: corners of the same static scene share most of their error across
 frames (same board, same camera, same rendering/print defects; only sensor noise is new
 each frame). A covariance that treats the ``n_frames x n_corners`` points as independent is
-over-confident by up to ``sqrt(n_frames)``. :func:`exocal.pool.pooled_solve` therefore uses a
+over-confident by up to ``sqrt(n_frames)``. :func:`exocal.baseboard.pooled.pooled_solve` therefore uses a
 cluster-robust (sandwich) covariance with one cluster per physical corner (marker id and
 corner index): errors of one corner may be correlated arbitrarily across frames, corners
 are independent of each other. With independent per-frame noise it reduces to the usual
@@ -11,7 +11,7 @@ estimate; with fully repeated errors it is ``n_frames`` times larger in variance
 
 Errors shared by all frames that look like a small change of the board pose (rendering,
 print, detector) leave little trace in the residuals. A floor covers them: a static corner
-error of :data:`exocal.pool.STATIC_CORNER_PX` per corner, independent between corners and
+error of :data:`exocal.baseboard.pooled.STATIC_CORNER_PX` per corner, independent between corners and
 identical in every frame, i.e. the covariance of ONE frame's corners at that sigma, added to the
 above. The values are calibrated, not derived (bench/bench_pool.py, YAM sim, err/sigma ~1):
 

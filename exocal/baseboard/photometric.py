@@ -6,7 +6,7 @@ half a pixel already lets the neighbouring edges into that window, and every cor
 by a few hundredths of a pixel, the same way in every frame: ~1 mm of camera position
 (bench/bench_pool.py, "0.5 px lens blur"). No amount of pooling removes it.
 
-Here the board's known print is rendered into the image instead (:mod:`exocal.board_render`:
+Here the board's known print is rendered into the image instead (:mod:`exocal.boards.render`:
 each pixel integrates the print over its area), a Gaussian blur of fitted width stands in for
 the lens, and a gain and offset
 that vary linearly over the board stand in for the lighting. The board pose (6 DoF) and the
@@ -17,7 +17,7 @@ Neighbouring edges are part of the model, so they bias nothing. Lens distortion 
 exactly: the sample grid is undistorted once.
 
 The fit refines a pose that is already good (within ~1 px): the mean-image corner PnP of
-:mod:`exocal.mean_image`.
+:mod:`exocal.baseboard.mean_image`.
 """
 
 from __future__ import annotations

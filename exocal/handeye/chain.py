@@ -1,6 +1,6 @@
 """Joint refinement: every corner of every frame through the robot chain.
 
-For frame i with robot motion ``B_i`` (:func:`exocal.handeye.chain_motion`), a
+For frame i with robot motion ``B_i`` (:func:`exocal.handeye.closed_form.chain_motion`), a
 board corner ``X`` (board frame, spec size) is predicted at
 
     ``uv = project(K, dist, inv(A) @ B_i @ C @ (s * X))``
@@ -245,7 +245,7 @@ def make_result(
 ) -> RefineResult:
     """A :class:`RefineResult` from residuals (2N,) [px] and the parameter covariance at ``u``.
 
-    The pose covariances are expressed in :func:`exocal.uncertainty.pose_tangent` form:
+    The pose covariances are expressed in :func:`exocal.estimation.uncertainty.pose_tangent` form:
     ``t = t0 + R0 v`` makes the position block ``R0 cov_v R0^T``.
     """
     G_A, G_C = np.eye(6), np.eye(6)

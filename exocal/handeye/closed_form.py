@@ -1,6 +1,6 @@
 """Closed-form hand-eye initialisation (OpenCV's 7 methods), for both modes.
 
-Notation for one frame i (both modes share one chain, see :mod:`exocal.refine`):
+Notation for one frame i (both modes share one chain, see :mod:`exocal.handeye.chain`):
 
 * eye_to_hand: ``T_board_in_cam_i = inv(T_cam_in_world) @ T_hand_in_world_i @ T_board_in_hand``
 * eye_in_hand: ``T_board_in_cam_i = inv(T_cam_in_hand) @ inv(T_hand_in_world_i) @ T_board_in_world``

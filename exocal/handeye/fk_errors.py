@@ -1,6 +1,6 @@
 """Joint refinement that models robot FK errors: each frame's hand pose may deviate a little.
 
-The rigid chain (:mod:`exocal.refine`) treats the robot's forward kinematics as
+The rigid chain (:mod:`exocal.handeye.chain`) treats the robot's forward kinematics as
 exact, so FK errors (encoder offsets, elasticity, model errors) leak into the
 intrinsics and the camera pose. Here frame i's robot motion is ``B_i Exp(d_i)``
 with a per-frame deviation ``d_i = [rot (3) rad, pos (3) m]`` and a Gaussian

@@ -168,7 +168,7 @@ def solve_chain(
     """Everything after detection. ``observations[i]`` is None where the board was not found.
 
     ``joint_positions`` (per frame, [rad]) and ``robot``, when given, shape the prior of
-    the robot FK errors in joint space (see :func:`exocal.fk_refine.refine_with_fk_errors`).
+    the robot FK errors in joint space (see :func:`exocal.handeye.fk_errors.refine_with_fk_errors`).
     """
     n = len(observations)
     frames = [FrameOutcome(i, 0 if o is None else o.n_corners, False) for i, o in enumerate(observations)]

@@ -1,4 +1,4 @@
-"""exocal.lm: the normal-equation Levenberg-Marquardt agrees with scipy's least_squares."""
+"""estimation.lm: the normal-equation LM agrees with scipy's least_squares; the shared step and acceptance rule."""
 
 import numpy as np
 import pytest

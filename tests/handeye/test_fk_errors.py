@@ -1,4 +1,4 @@
-"""exocal.fk_refine: joint solve with per-pose robot FK deviations (synthetic scenes, known truth)."""
+"""handeye.fk_errors: joint solve with per-pose robot FK deviations (synthetic scenes, known truth)."""
 
 from pathlib import Path
 
