@@ -12,7 +12,6 @@ from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-from exocal.cli.flags import with_flags
 from exocal.errors import ExocalError
 
 console = Console()
@@ -30,8 +29,7 @@ def error_boundary(fn: F) -> F:
         try:
             return fn(*args, **kwargs)
         except ExocalError as exc:
-            # core messages name parameters; the command line shows the flags that set them
-            err_console.print(f"[bold red]error:[/] {escape(with_flags(str(exc)))}", highlight=False, soft_wrap=True)
+            err_console.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
             raise typer.Exit(1) from None
         except ValidationError as exc:
             from exocal.schema.json_io import validation_message
@@ -43,7 +41,7 @@ def error_boundary(fn: F) -> F:
 
 
 def warn(message: str) -> None:
-    err_console.print(f"[bold yellow]warning:[/] {escape(with_flags(message))}", highlight=False, soft_wrap=True)
+    err_console.print(f"[bold yellow]warning:[/] {escape(message)}", highlight=False, soft_wrap=True)
 
 
 def progress(items: Iterable[T], description: str, total: int | None = None) -> Iterator[T]:

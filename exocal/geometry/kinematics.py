@@ -141,7 +141,7 @@ def get_robot_model(name: str) -> DHArm:
     if name not in ROBOT_MODELS:
         raise ExocalError(
             f"unknown robot model '{name}': expected one of {', '.join(ROBOT_MODELS)} "
-            "(or any MJCF: robot_xml with its hand_body)"
+            "(or any MJCF: `robot_xml` with its `hand_body`)"
         )
     return ROBOT_MODELS[name]()
 

@@ -226,7 +226,7 @@ class SolverStats:
 
 def iteration_cap_warning(what: str, max_iterations: int, stats: SolverStats) -> str:
     return (
-        f"{what} stopped at its iteration cap (max_iterations={max_iterations}) before converging "
+        f"{what} stopped at its iteration cap (`max_iterations` = {max_iterations}) before converging "
         f"(cost per corner {stats.initial_cost_per_obs:.4g} -> {stats.final_cost_per_obs:.4g} px^2): "
         "the result may not be the minimum"
     )

@@ -176,7 +176,7 @@ def solve_chain(
     candidates: list[int] = []
     for f, o in zip(frames, observations, strict=True):
         if f.index not in allowed:
-            f.reject_reason = "excluded by use_frames"
+            f.reject_reason = "excluded by `use_frames`"
         elif o is None or o.n_corners == 0:
             f.reject_reason = "board not detected"
         elif o.n_corners < options.min_corners:
@@ -195,7 +195,7 @@ def solve_chain(
     intr_rms = None
     if fix:
         if options.K_hint is None:
-            raise SolveError("fix_intrinsics needs K_hint: K in capture.json camera.K (or an intrinsics file)")
+            raise SolveError("`fix_intrinsics` needs K: capture.json camera.K (or an intrinsics file)")
         K = np.asarray(options.K_hint, dtype=np.float64)
         dist = np.zeros(5) if options.dist_hint is None else np.asarray(options.dist_hint, dtype=np.float64)
     else:
@@ -374,7 +374,7 @@ def _check_camera_moved(candidates: list[int], B: dict[int, Array], T_pnp: dict[
             f"the camera appears to have moved between frame {a} and frame {b}: frames {candidates[0]}..{a} and "
             f"{b}..{candidates[-1]} each fit one camera pose (board position consistency {left:.1f} mm and "
             f"{right:.1f} mm) but together disagree by {whole:.1f} mm; recapture, or solve one group with "
-            f"use_frames {candidates[0]}-{a} (or {b}-{candidates[-1]})",
+            f"`use_frames` {candidates[0]}-{a} (or {b}-{candidates[-1]})",
             split_after=a,
         )
 

@@ -134,7 +134,7 @@ def test_a_solve_stopped_at_its_iteration_cap_says_so() -> None:
     init = Unknowns(sc.T_cam_in_mount @ dT, sc.T_board_in_mount, intrinsics_vector(sc.K, sc.dist), 1.0)
     capped = refine(data, init, max_iterations=1)
     assert not capped.converged and capped.iterations == 1
-    assert len(capped.warnings) == 1 and "max_iterations=1" in capped.warnings[0]
+    assert len(capped.warnings) == 1 and "`max_iterations` = 1" in capped.warnings[0]
     assert "--" not in capped.warnings[0]  # names the parameter, not a command-line flag
     assert capped.final_cost_per_obs < capped.initial_cost_per_obs
     full = refine(data, init)

@@ -150,7 +150,7 @@ def test_fk_solve_stopped_at_its_iteration_cap_says_so():
     data = chain_data(obs, [chain_motion(T, "eye_to_hand") for T in Th])
     init = Unknowns(s.T_cam_in_mount, s.T_board_in_mount, intrinsics_vector(s.K, np.zeros(5)), 1.0)
     capped = refine_with_fk_errors(data, init, max_iterations=1)
-    assert not capped.converged and any("max_iterations=1" in w for w in capped.refined.warnings)
+    assert not capped.converged and any("`max_iterations` = 1" in w for w in capped.refined.warnings)
     full = refine_with_fk_errors(data, init)
     assert full.converged and full.refined.warnings == ()
     assert full.iterations > capped.iterations

@@ -182,7 +182,7 @@ def test_fixed_intrinsics_from_K_hint(scene: synth.Scene) -> None:
 
 
 def test_fix_intrinsics_without_K_is_refused(scene: synth.Scene) -> None:
-    with pytest.raises(SolveError, match="fix_intrinsics needs K"):
+    with pytest.raises(SolveError, match="`fix_intrinsics` needs K"):
         _solve(scene, fix_intrinsics=True)
 
 
@@ -216,7 +216,7 @@ def test_frame_reject_reasons(scene: synth.Scene) -> None:
     out = solve_chain(obs, scene.T_hand_in_world, synth.SIZE, opts)
     assert out.frames[1].reject_reason == "board not detected" and out.frames[1].n_corners == 0
     assert out.frames[2].reject_reason == "only 4 corners (need >= 8)"
-    assert out.frames[3].reject_reason == "excluded by use_frames"
+    assert out.frames[3].reject_reason == "excluded by `use_frames`"
     assert out.used == [i for i in range(N_FRAMES) if i not in (1, 2, 3)]
     assert se3.pose_error(out.T_cam_in_mount, scene.T_cam_in_mount)[0] < TOL[scene.mode][0]
 
@@ -227,4 +227,4 @@ def test_outcome_reports_convergence_and_a_capped_solve(scene: synth.Scene, solv
     assert not any("iteration cap" in w for w in solved.warnings)
     capped = _solve(scene, max_iterations=1, model_fk_errors=False)
     assert not capped.converged and capped.iterations == 1
-    assert any("iteration cap (max_iterations=1)" in w for w in capped.warnings)
+    assert any("iteration cap (`max_iterations` = 1)" in w for w in capped.warnings)

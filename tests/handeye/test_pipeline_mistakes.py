@@ -26,7 +26,7 @@ def test_camera_moved_mid_capture_is_named_with_the_split():
     s, obs = _moved_scene()
     with pytest.raises(CameraMovedError, match="moved between frame 9 and frame 10") as exc:
         solve_chain(obs, s.T_hand_in_world, synth.SIZE, SolveOptions())
-    assert "use_frames 0-9" in str(exc.value) and "--" not in str(exc.value)
+    assert "`use_frames` 0-9" in str(exc.value) and "--" not in str(exc.value)
     assert exc.value.data["split_after"] == 9
 
 

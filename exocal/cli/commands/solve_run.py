@@ -10,7 +10,6 @@ from rich.markup import escape
 from rich.table import Table
 
 from exocal import boards
-from exocal.cli.flags import with_flags
 from exocal.cli.ui import console, progress, warn
 from exocal.errors import DetectionError, ExocalError
 from exocal.files.capture_folder import Capture, load_capture, read_image
@@ -271,7 +270,7 @@ def _print(result: CalibrationResult, outcome: SolveOutcome, out: Path) -> None:
     console.print(t)
     for f in result.frames:
         if not f.used:
-            console.print(f"  frame {escape(f.image)}: {escape(with_flags(f.reject_reason or ''))}", highlight=False)
+            console.print(f"  frame {escape(f.image)}: {escape(f.reject_reason or '')}", highlight=False)
     for w in result.warnings:
         warn(w)
     console.print(f"wrote {out / 'calibration.json'}")
