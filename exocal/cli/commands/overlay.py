@@ -32,13 +32,17 @@ def write_overlay(
 
         size = tuple(cap.manifest.camera.image_size)
         q = np.asarray(fr.joint_positions)
-        T_A, T_C = calibration.chain_transforms(cal)
+        T_cam_in_mount, T_board_in_mount = calibration.poses_in_mounts(cal)
         K = np.asarray(cal.K)
         e2h = cal.mode == "eye_to_hand"
-        kw = {"T_board_in_hand": T_C} if e2h else {"mode": "eye_in_hand", "T_board_in_world": T_C, "T_cam_in_hand": T_A}
+        kw = (
+            {"T_board_in_hand": T_board_in_mount}
+            if e2h
+            else {"mode": "eye_in_hand", "T_board_in_world": T_board_in_mount, "T_cam_in_hand": T_cam_in_mount}
+        )
         scene = RobotScene(board=cap.board, **kw)  # type: ignore[arg-type]
         try:
-            T_cam = T_A if e2h else cap.T_hand_in_world[k] @ T_A
+            T_cam = T_cam_in_mount if e2h else cap.T_hand_in_world[k] @ T_cam_in_mount
             render = scene.render_view(q, T_cam, K, size)
             mask = scene.segmentation(q, T_cam, K, size)
         finally:

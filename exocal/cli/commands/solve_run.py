@@ -13,7 +13,7 @@ from exocal import boards
 from exocal.cli.commands.capture_detect import detect_capture
 from exocal.cli.commands.overlay import write_overlay
 from exocal.cli.commands.verify_run import verify_frames
-from exocal.cli.ui import console, progress, warn
+from exocal.cli.ui import cli_text, console, progress, warn
 from exocal.errors import ExocalError, SolveError
 from exocal.files.capture_folder import Capture, load_capture, read_image
 from exocal.geometry import kinematics
@@ -119,7 +119,7 @@ def run_solve(
 
 
 def _sim_gate(result: CalibrationResult) -> int:
-    pos, rot = result.T_cam_world_pos_err_mm, result.T_cam_world_rot_err_deg
+    pos, rot, _ = calibration.sim_errors(result)
     if pos is None or rot is None:
         return 0
     if pos > SIM_GATE_MM or rot > SIM_GATE_DEG:
@@ -170,9 +170,9 @@ def _write_pictures(
         written["aruco_reproject_check.png"] = report.write_png(out / "aruco_reproject_check.png", pic, verdict)
     else:
         pic = img
-    T_A, T_C = outcome.T_A, outcome.T_C
+    T_board_in_mount = outcome.T_board_in_mount
     e2h = outcome.mode == "eye_to_hand"
-    boards_world = [(cap.T_hand_in_world[i] @ T_C) if e2h else T_C for i in outcome.used]
+    boards_world = [(cap.T_hand_in_world[i] @ T_board_in_mount) if e2h else T_board_in_mount for i in outcome.used]
     pose_name = "T_cam_in_world (camera in the robot base)" if e2h else "T_cam_in_hand (camera in the flange)"
     summary = summary_image(
         pic,
@@ -180,9 +180,9 @@ def _write_pictures(
         [f.rms_px for f in outcome.frames],
         [f.used for f in outcome.frames],
         None,
-        T_A if e2h else None,
+        outcome.T_cam_in_mount if e2h else None,
         np.array([T[:3, 3] for T in boards_world]).reshape(-1, 3),
-        T_A,
+        outcome.T_cam_in_mount,
         pose_name,
         [f"{len(outcome.used)} poses, RMS {outcome.rms_px:.3f} px", f"mode {outcome.mode}"],
     )
@@ -217,17 +217,16 @@ def _print(result: CalibrationResult, outcome: SolveOutcome, out: Path) -> None:
         t.add_row("robot FK errors", f"not significant (F = {outcome.fk_test_F:.2f}): rigid chain")
     if result.board_scale_sigma is not None:
         t.add_row("board scale", f"{result.board_scale * 100:.2f} % +/- {result.board_scale_sigma * 100:.2f} %")
-    if result.T_cam_world_pos_err_mm is not None:
-        t.add_row(
-            "\\[sim] camera error vs truth",
-            f"{result.T_cam_world_pos_err_mm:.3f} mm / {_fmt(result.T_cam_world_rot_err_deg, '.4f')} deg",
-        )
-        t.add_row("\\[sim] board-in-hand error", f"{_fmt(result.T_hand_board_pos_err_mm, '.3f')} mm")
+    cam_pos, cam_rot, board_pos = calibration.sim_errors(result)
+    if cam_pos is not None:
+        t.add_row("\\[sim] camera error vs truth", f"{cam_pos:.3f} mm / {_fmt(cam_rot, '.4f')} deg")
+        board_in = "hand" if result.mode == "eye_to_hand" else "world"
+        t.add_row(f"\\[sim] board-in-{board_in} error", f"{_fmt(board_pos, '.3f')} mm")
         t.add_row("\\[sim] fx error", f"{_fmt(result.fx_err_pct, '.4f')} %")
     console.print(t)
     for f in result.frames:
         if not f.used:
-            console.print(f"  frame {escape(f.image)}: {escape(f.reject_reason or '')}", highlight=False)
+            console.print(f"  frame {escape(f.image)}: {escape(cli_text(f.reject_reason or ''))}", highlight=False)
     for w in result.warnings:
         warn(w)
     console.print(f"wrote {out / 'calibration.json'}")
