@@ -126,7 +126,8 @@ def pose_panel(T: Array | None, pose_name: str, extra: Sequence[str]) -> np.ndar
     lines = list(extra)
     if T is not None:
         t = T[:3, 3]
-        q = se3.R_to_quat_xyzw(T[:3, :3])
+        w, x, y, z = se3.R_to_quat_wxyz(T[:3, :3])
+        q = (x, y, z, w)  # printed xyzw (ROS order)
         rpy = np.degrees(se3.R_to_rpy(T[:3, :3]))
         lines = [
             f"xyz [m]       {t[0]:+.4f} {t[1]:+.4f} {t[2]:+.4f}",
