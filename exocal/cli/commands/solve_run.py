@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 from pathlib import Path
 
@@ -41,8 +42,9 @@ def simulate_capture(folder: Path, poses: Path | None, seed: int, sensor_noise_d
     rng = np.random.default_rng(seed)
     scene = RobotScene()
     try:
-        bar = iter(progress(range(len(q)), "rendering sim capture", total=len(q)))
-        write_sim_capture(folder, scene, q, rng, sigma_dn=sensor_noise_dn, progress=lambda _i: next(bar, None))
+        # closed here, not by the garbage collector at exit (which printed "Exception ignored")
+        with contextlib.closing(progress(range(len(q)), "rendering sim capture", total=len(q))) as bar:
+            write_sim_capture(folder, scene, q, rng, sigma_dn=sensor_noise_dn, progress=lambda _i: next(bar, None))
     finally:
         scene.close()
     return folder
