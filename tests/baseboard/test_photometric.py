@@ -9,7 +9,7 @@ from synth import K_TRUE, board_image_in_camera
 
 from exocal import boards
 from exocal.baseboard.mean_image import Patch, crop_patch
-from exocal.baseboard.photometric import _Problem, fit_board_pose
+from exocal.baseboard.photometric import PhotometricModel, fit_board_pose
 from exocal.geometry import conventions, se3
 from exocal.vision.detect import detect_boards, to_gray
 from exocal.vision.pnp import solve_pnp
@@ -100,7 +100,7 @@ def test_converges_from_a_start_a_pixel_off(blurred: tuple[np.ndarray, Patch]) -
 @pytest.mark.slow
 def test_pose_jacobian_matches_finite_differences(blurred: tuple[np.ndarray, Patch]) -> None:
     _, patch = blurred
-    problem = _Problem(patch.gray.astype(float), patch.origin_px, T_BOARD_IN_CAM, K_TRUE, np.zeros(5), SPEC)
+    problem = PhotometricModel(patch.gray.astype(float), patch.origin_px, T_BOARD_IN_CAM, K_TRUE, np.zeros(5), SPEC)
     blur = np.array([LENS_BLUR_PX**2, 0.05])  # [lens variance px^2, pixel spread]
     ev = problem.evaluate(T_BOARD_IN_CAM, blur)
     J = problem.jacobian(T_BOARD_IN_CAM, blur, ev)
@@ -108,7 +108,7 @@ def test_pose_jacobian_matches_finite_differences(blurred: tuple[np.ndarray, Pat
     def predicted(x: np.ndarray) -> np.ndarray:  # the model at fixed gain/offset; x: [rot, pos, blur]
         T = se3.make_T(T_BOARD_IN_CAM[:3, :3] @ se3.rotvec_to_R(x[:3]), T_BOARD_IN_CAM[:3, 3] + x[3:6])
         m = problem.evaluate(T, blur + x[6:]).model[problem.mask]
-        return problem._design(m) @ ev.coef
+        return problem.design(m) @ ev.coef
 
     # steps large enough that cv2.remap's 1/32-texel position rounding does not dominate the differences
     steps = [1e-3] * 3 + [3e-5] * 3 + [1e-3, 1e-3]
@@ -146,3 +146,13 @@ def test_lens_distortion_is_modelled() -> None:
     err_edge = se3.pose_error(se3.invert(T0), se3.invert(T_off))[0]
     assert fit.converged and err < DISTORTED_CAM_TOL_MM and err < 0.5 * err_edge
     assert err_ignored > 3 * err
+
+
+def test_fit_reports_its_costs_and_an_iteration_cap(blurred: tuple[np.ndarray, Patch]) -> None:
+    T0, patch = blurred
+    fit = fit_board_pose(patch.gray, patch.origin_px, T0, K_TRUE, np.zeros(5), SPEC)
+    assert fit.converged and fit.final_cost_per_obs < fit.initial_cost_per_obs
+    assert fit.final_cost_per_obs == pytest.approx(0.5 * fit.rms_dn**2, rel=1e-9)
+    capped = fit_board_pose(patch.gray, patch.origin_px, T0, K_TRUE, np.zeros(5), SPEC, max_iterations=1)
+    assert not capped.converged and capped.iterations == 1
+    assert fit.final_cost_per_obs <= capped.final_cost_per_obs < capped.initial_cost_per_obs

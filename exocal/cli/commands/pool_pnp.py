@@ -116,9 +116,11 @@ def overlay_writer(
         est.image_points_px,
         axis_length_m=0.5 * edge,
     )
-    n_markers = len(est.corner_keys) // 4
+    n_markers, n_expected = len(est.corner_keys) // 4, len(arm.board.ids)
+    if arm.board.kind == "charuco":  # its points are chessboard corners: count those
+        n_markers, n_expected = len(est.corner_keys), len(boards.geometry(arm.board).points)
     verdict = detection_verdict(
-        n_markers, len(arm.board.ids), est.marker_px, res.pooled.rms_px, what=f"{arm.side} arm '{arm.name}'"
+        n_markers, n_expected, est.marker_px, res.pooled.rms_px, what=f"{arm.side} arm '{arm.name}'"
     )
     size = "-" if est.marker_px is None else f"{est.marker_px:.0f} px"
     caption = [
