@@ -53,10 +53,6 @@ def mj_quat_wxyz_from_R(R: ArrayLike) -> Array:
     return se3.R_to_quat_wxyz(R)
 
 
-def R_from_mj_quat_wxyz(q_wxyz: ArrayLike) -> Array:
-    return se3.quat_wxyz_to_R(q_wxyz)
-
-
 def mj_principal_pixel(K: ArrayLike, image_size: tuple[int, int]) -> tuple[float, float]:
     """MuJoCo camera ``principal_pixel`` for an OpenCV K and (width, height) [px]."""
     K = np.asarray(K, dtype=np.float64)

@@ -41,7 +41,7 @@ def _image(path: Path, k: int) -> None:
 
 
 def _pose_yaml(path: Path, T: np.ndarray) -> None:
-    q = [float(v) for v in se3.R_to_quat_xyzw(T[:3, :3])]
+    q = [float(v) for v in np.roll(se3.R_to_quat_wxyz(T[:3, :3]), -1)]  # x, y, z, w
     x, y, z = (float(v) for v in T[:3, 3])
     path.write_text(f"x: {x!r}\ny: {y!r}\nz: {z!r}\nqx: {q[0]!r}\nqy: {q[1]!r}\nqz: {q[2]!r}\nqw: {q[3]!r}\n")
 
