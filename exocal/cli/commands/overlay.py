@@ -11,16 +11,22 @@ from exocal.errors import ExocalError
 from exocal.files.capture_folder import Capture
 from exocal.handeye import result as calibration
 from exocal.report import pictures as report
+from exocal.report.verdict import Verdict
 from exocal.schema import CalibrationResult
 
 
-def write_overlay(cap: Capture, cal: CalibrationResult, k: int, img: np.ndarray, path: Path) -> None:
-    """MuJoCo render at the calibrated camera over captured frame k (needs joint positions + a known model)."""
+def write_overlay(
+    cap: Capture, cal: CalibrationResult, k: int, img: np.ndarray, path: Path, verdict: Verdict
+) -> Verdict | None:
+    """MuJoCo render at the calibrated camera over captured frame k (needs joint positions + a known model).
+
+    Returns the verdict written on it, or None when the picture was skipped (with a warning).
+    """
     fr = cap.manifest.frames[k]
     model = cap.manifest.robot.model if cap.manifest.robot else "panda"
     if fr.joint_positions is None or model != "panda":
         warn(f"{path.name} skipped: the frame has no joint_positions or the robot is not the built-in panda")
-        return
+        return None
     try:
         from exocal.sim.scene import RobotScene
 
@@ -43,10 +49,10 @@ def write_overlay(cap: Capture, cal: CalibrationResult, k: int, img: np.ndarray,
             scene.close()
         title = f"{cap.image_paths[k].name}: render at the calibrated camera (yellow: robot outline)"
         pic = report.overlay_image(img, render, mask, title)
-        if cap.ground_truth is not None:
-            pic = report.side_by_side(pic, img)
-        report.write_png(path, pic)
+        pic = report.side_by_side(pic, img, ("render over the frame", "captured frame alone"))
+        return report.write_png(path, pic, verdict)
     except ExocalError as exc:
         warn(f"{path.name} skipped: {exc}")
     except Exception as exc:  # the picture is optional: no EGL, no display, ...
         warn(f"{path.name} skipped: rendering failed ({type(exc).__name__}: {exc})")
+    return None
