@@ -80,8 +80,8 @@ def draw_marks(
     _arrow(draw, (x0 - off, cy), (x0 - off, cy - ln), 2 * lw, head)
     draw.text((x0 - off, cy - ln - off), "y", fill=0, font=font, anchor="mb")
     draw.text((x0, y1 + _px(5.0, dpi)), "mount: glue inside the dashed line, keep its white border", fill=0, font=font)
-    if free_below_px < key_space_px(dpi):
-        return False
+    if spec.kind != "grid" or free_below_px < key_space_px(dpi):
+        return False  # the key maps a grid's marker ids (a ChArUco print's squares carry their own ids)
     _draw_key(draw, spec, (x0, y1 + _px(11.0, dpi)), _px(KEY_MM, dpi), dpi, font, lw)
     return True
 

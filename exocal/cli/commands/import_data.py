@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import itertools
-from collections.abc import Generator
 from pathlib import Path
-from typing import cast
 
 import typer
 
@@ -71,7 +69,7 @@ def register(app: typer.Typer) -> None:
                 )
         elif mode is None or board is None or spec is None:
             raise ExocalError("poses-folder needs --mode (eye_to_hand | eye_in_hand) and --board (preset or JSON)")
-        bar = cast(Generator[int, None, None], progress(itertools.count(), "linking" if link else "copying images"))
+        bar = progress(itertools.count(), "linking images" if link else "copying images")
 
         def step(_i: int) -> None:
             next(bar, None)

@@ -110,9 +110,9 @@ def parse_pose(
 ) -> Pose:
     """Interpret parsed pose-file content; errors name ``path`` and what was expected."""
     if pose_format not in POSE_FORMATS:
-        raise InputFileError(path, f"unknown pose format '{pose_format}': expected one of {', '.join(POSE_FORMATS)}")
+        raise InputFileError(path, f"`pose_format` '{pose_format}': expected one of {', '.join(POSE_FORMATS)}")
     if quat_order is not None and quat_order not in QUAT_ORDERS:
-        raise InputFileError(path, f"unknown quaternion order '{quat_order}': expected one of {', '.join(QUAT_ORDERS)}")
+        raise InputFileError(path, f"`quat_order` '{quat_order}': expected one of {', '.join(QUAT_ORDERS)}")
     if isinstance(data, dict):
         return _from_mapping(data, path, pose_format, quat_order, position_scale)
     if isinstance(data, list | tuple):
@@ -168,12 +168,16 @@ def _from_numbers(v: list[float], path: Path, pose_format: str, quat_order: str 
         raise InputFileError(path, f"expected a 4x4 matrix (16 numbers, row-major), found {n} numbers")
     if n == 7 and (pose_format == "xyz-quat" or quat_order is not None):
         if quat_order is None:
-            raise InputFileError(path, "7 numbers x y z + quaternion: state the quaternion order (xyzw or wxyz)")
+            raise InputFileError(
+                path, "7 numbers x y z + quaternion: state the quaternion order, `quat_order` xyzw or wxyz"
+            )
         q = v[3:] if quat_order == "xyzw" else [*v[4:], v[3]]
         return _from_xyz_quat(v[:3], q, path, scale)
     if n == 7:
         raise InputFileError(
-            path, "7 numbers are either x y z + quaternion or 7 joint positions: state the pose format and quat order"
+            path,
+            "7 numbers are either x y z + quaternion or 7 joint positions: state `quat_order` (xyzw or wxyz) "
+            "or `pose_format` joints",
         )
     raise InputFileError(path, f"expected {_LAYOUTS}; found {n} numbers")
 
@@ -187,7 +191,8 @@ def _from_xyz_quat(xyz: list[float], q_xyzw: list[float], path: Path, scale: flo
             f"quaternion (x, y, z, w) = {np.round(q, 6).tolist()} is not unit length: norm {norm:.6f} "
             f"(off by {abs(norm - 1.0):.2e}; expected within {UNIT_QUAT_TOL:g})",
         )
-    return Pose(T_hand_in_world=se3.make_T(se3.quat_xyzw_to_R(q / norm), np.asarray(xyz, dtype=np.float64) * scale))
+    q_wxyz = np.roll(q / norm, 1)  # (x, y, z, w) -> (w, x, y, z)
+    return Pose(T_hand_in_world=se3.make_T(se3.quat_wxyz_to_R(q_wxyz), np.asarray(xyz, dtype=np.float64) * scale))
 
 
 def _matrix(v: list[float], path: Path, scale: float) -> Array:

@@ -24,7 +24,7 @@ def _write(path: Path, text: str) -> Path:
 
 
 def _xyzw(T: np.ndarray) -> np.ndarray:
-    return se3.R_to_quat_xyzw(T[:3, :3])
+    return np.roll(se3.R_to_quat_wxyz(T[:3, :3]), -1)  # (w, x, y, z) -> (x, y, z, w)
 
 
 def test_matrix_layouts_round_trip(tmp_path: Path, T: np.ndarray) -> None:
