@@ -382,3 +382,20 @@ def test_nonsense_numbers_are_refused_before_solving(
     _one_line_error(res, expect)
     _clean_exit(res)
     assert not out.exists()
+
+
+def test_workers_option_checked_and_one_process_gives_the_same_solve(
+    solved: tuple[Path, object], capture: Path, tmp_path: Path
+) -> None:
+    """--workers 1 (no pool) solves exactly as the default pool of detection workers; -1 is refused."""
+    _one_line_error(
+        runner.invoke(app, ["solve", str(capture), "--out", str(tmp_path / "x"), "--workers", "-1"]), "--workers"
+    )
+    out, res = solved
+    assert res.exit_code == 0, res.output  # type: ignore[attr-defined]
+    res1 = runner.invoke(app, ["solve", str(capture), "--out", str(tmp_path / "one"), "--workers", "1"])
+    assert res1.exit_code == 0, res1.output
+    a = load_model(CalibrationResult, out / "calibration.json")
+    b = load_model(CalibrationResult, tmp_path / "one" / "calibration.json")
+    np.testing.assert_array_equal(np.asarray(a.T_cam_world), np.asarray(b.T_cam_world))
+    assert a.rms_reprojection_px == b.rms_reprojection_px
