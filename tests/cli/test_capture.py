@@ -178,6 +178,7 @@ def test_capture_solves_to_sim_accuracy(tmp_path):
     assert res["T_cam_world_rot_err_deg"] <= SIM_CAM_ROT_TOL_DEG
 
 
+@pytest.mark.slow
 def test_manual_capture_sends_no_command(tmp_path, monkeypatch):
     from exocal.robot import sim_bridge
 
@@ -200,6 +201,7 @@ def test_manual_capture_sends_no_command(tmp_path, monkeypatch):
     assert bridges[0].received() == []  # read-only link: nothing was ever published
 
 
+@pytest.mark.slow
 def test_capture_serves_the_preview_of_each_captured_frame(tmp_path, monkeypatch):
     from exocal.cli.preview_server import PreviewState
 

@@ -187,6 +187,7 @@ CHARUCO_BASE = {
 }  # fmt: skip
 
 
+@pytest.mark.slow
 def test_pool_pnp_with_a_charuco_base_board(tmp_path: Path) -> None:
     from exocal.schema import BoardSpec
 

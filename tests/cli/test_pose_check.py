@@ -4,6 +4,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 from typer.testing import CliRunner
 
 from exocal.cli.app import app
@@ -41,6 +42,7 @@ def test_check_with_too_few_visible_poses(tmp_path):
     assert r.exit_code == 1 and "need >= 3" in r.output
 
 
+@pytest.mark.slow
 def test_render_test_with_poses_prints_the_prediction(tmp_path):
     out = tmp_path / "rt.png"
     r = runner.invoke(app, ["render-test", "--poses", EXAMPLE, "--out", str(out)])

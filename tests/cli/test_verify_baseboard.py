@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 from board_images import write_intrinsics
 from station_scenes import STATION, make_folder
 from typer.testing import CliRunner
@@ -30,6 +31,7 @@ def _pool(tmp_path: Path, arm: str = "arm1") -> Path:
     return out / "pool_pnp.json"
 
 
+@pytest.mark.slow
 def test_pool_result_passes_on_held_out_frames_and_fails_when_moved(tmp_path: Path) -> None:
     pool = _pool(tmp_path)
     held = make_folder(tmp_path / "held", n=3, seed=7)
@@ -50,6 +52,7 @@ def test_pool_result_passes_on_held_out_frames_and_fails_when_moved(tmp_path: Pa
     assert all(f["err_mm"] > 0.8 * MOVED_MM for f in v["frames"])
 
 
+@pytest.mark.slow
 def test_bimanual_result_verifies_each_arm(tmp_path: Path) -> None:
     fit = make_folder(tmp_path / "fit", n=4, seed=2)
     out = tmp_path / "bm"
@@ -64,6 +67,7 @@ def test_bimanual_result_verifies_each_arm(tmp_path: Path) -> None:
         assert v["passed"] and v["n_frames"] == 2
 
 
+@pytest.mark.slow
 def test_held_out_folder_without_images_is_a_clear_error(tmp_path: Path) -> None:
     pool = _pool(tmp_path)
     empty = tmp_path / "empty"
