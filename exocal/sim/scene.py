@@ -1,4 +1,4 @@
-"""The simulated calibration scene: a Panda (or any MJCF) with a board, a camera, and a renderer.
+"""The simulated calibration scene: a Panda (or any MJCF or URDF) with a board, a camera, and a renderer.
 
 eye_to_hand: the board is mounted on the hand at ``T_board_in_hand`` and the
 scene camera is fixed in the world. eye_in_hand: the board is fixed in the
@@ -260,10 +260,14 @@ def _robot_spec(robot_xml: str | None, hand_body: str | None) -> tuple[mujoco.Mj
         return spec, spec.body(HAND_BODY), lambda model, j: True
     if not hand_body:
         raise ExocalError(f"--robot-xml {robot_xml} needs --hand-body NAME (the body to mount the board on)")
+    if not Path(robot_xml).is_file():
+        raise InputFileError(robot_xml, "cannot load MJCF/URDF: file not found")
     try:
         spec = mujoco.MjSpec.from_file(str(robot_xml))
     except (ValueError, OSError) as exc:
         raise InputFileError(robot_xml, f"cannot load MJCF: {str(exc).splitlines()[0]}") from exc
+    spec.compiler.fusestatic = False  # URDF: keep links joined by fixed joints (the hand) as bodies
+    spec.compiler.discardvisual = False  # URDF defaults to discarding non-colliding geoms: the board is one
     hand = spec.body(hand_body)
     if hand is None:
         names = [b.name for b in spec.bodies if b.name]
