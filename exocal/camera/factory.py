@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from pathlib import Path
 from typing import Literal
 
 from exocal.camera.base import Camera
@@ -34,8 +35,11 @@ def open_camera(
     sim_joints: Callable[[], Array] | None = None,
     board: BoardSpec | None = None,
     mode: Literal["eye_to_hand", "eye_in_hand"] = "eye_to_hand",
+    robot_xml: Path | None = None,
+    hand_body: str | None = None,
 ) -> Camera:
-    """Open the camera ``spec`` names; ``sim`` needs ``sim_joints`` (the simulated robot's joints) and ``board``."""
+    """Open the camera ``spec`` names; ``sim`` needs ``sim_joints`` (the simulated robot's joints) and ``board``
+    (and renders ``robot_xml``, a URDF/MJCF with the board on ``hand_body``, instead of the Panda when given)."""
     check_camera_spec(spec)
     kind, _, arg = spec.strip().partition(":")
     if kind == "opencv":
@@ -59,4 +63,4 @@ def open_camera(
         raise CameraError(f"camera '{spec}': expected sim or sim:<scale> with a number, e.g. sim:0.5") from None
     from exocal.camera.sim_camera import SceneCamera
 
-    return SceneCamera(sim_joints, board, mode=mode, scale=scale)
+    return SceneCamera(sim_joints, board, mode=mode, scale=scale, robot_xml=robot_xml, hand_body=hand_body)

@@ -9,6 +9,7 @@ follower is when the frame is grabbed. ``SCALE`` (default 1) scales the default
 from __future__ import annotations
 
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -25,6 +26,8 @@ class SceneCamera:
         board: BoardSpec,
         mode: Literal["eye_to_hand", "eye_in_hand"] = "eye_to_hand",
         scale: float = 1.0,
+        robot_xml: Path | None = None,
+        hand_body: str | None = None,
     ) -> None:
         from exocal.sim import camera as simcam
         from exocal.sim.scene import PandaScene
@@ -33,7 +36,8 @@ class SceneCamera:
             raise CameraError(f"camera 'sim:{scale}': expected a scale in [0.05, 1], got {scale}")
         self.name = "sim" if scale == 1.0 else f"sim:{scale:g}"
         cam = simcam.DEFAULT_CAMERA if scale == 1.0 else simcam.DEFAULT_CAMERA.scaled(scale)
-        self.scene: Any = PandaScene(board=board, camera=cam, mode=mode)
+        xml = None if robot_xml is None else str(robot_xml)
+        self.scene: Any = PandaScene(board=board, camera=cam, mode=mode, robot_xml=xml, hand_body=hand_body)
         self._cam = cam
         self._joints = joints_rad
 

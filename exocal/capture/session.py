@@ -13,6 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -69,10 +70,11 @@ class CaptureSession:
         mode: Mode,
         camera_name: str,
         image_size: tuple[int, int],
-        model: kinematics.DHArm,
+        model: kinematics.RobotModel,
         intrinsics_K: list[list[float]] | None = None,
         intrinsics_dist: list[float] | None = None,
         existing: CaptureManifest | None = None,
+        robot_fields: dict[str, Any] | None = None,
         warn: Callable[[str], None] | None = None,
     ) -> None:
         self.out_dir = Path(out_dir)
@@ -88,7 +90,7 @@ class CaptureSession:
                 mode=mode,
                 board=board_ref,
                 camera=CameraInfo(name=camera_name, image_size=image_size, K=intrinsics_K, dist=intrinsics_dist),
-                robot=RobotInfo(model=model.name, joint_names=list(model.joint_names)),
+                robot=RobotInfo(model=model.name, joint_names=list(model.joint_names), **(robot_fields or {})),
                 frames=[],
             )
 
@@ -99,7 +101,7 @@ class CaptureSession:
         board: BoardSpec,
         mode: Mode,
         image_size: tuple[int, int],
-        model: kinematics.DHArm,
+        model: kinematics.RobotModel,
     ) -> None:
         where = self.out_dir / MANIFEST
         from exocal import boards

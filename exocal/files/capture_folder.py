@@ -77,6 +77,12 @@ def _robot_for(manifest: CaptureManifest, mpath: Path) -> RobotModel:
         raise InputFileError(
             mpath, "field 'robot': frames give only joint_positions, so the robot model is needed (e.g. \"panda\")"
         )
+    if manifest.robot.description is not None and manifest.robot.model not in kinematics.ROBOT_MODELS:
+        raise InputFileError(
+            mpath,
+            f"field 'robot.description': the FK of {manifest.robot.model} comes from the robot description "
+            f"{manifest.robot.description}; load it (exocal.sim.description.DescriptionArm) and pass it as robot",
+        )
     try:
         return kinematics.get_robot_model(manifest.robot.model)
     except Exception as exc:

@@ -49,14 +49,14 @@ class SimBridge:
 
     def __init__(
         self,
-        model: kinematics.DHArm | None = None,
+        model: kinematics.RobotModel | None = None,
         q0_rad: ArrayLike | None = None,
         tau_s: float = 0.05,
         state_rate_hz: float = 125.0,
         state_topic: str = DEFAULT_STATE_TOPIC,
         command_topic: str = DEFAULT_COMMAND_TOPIC,
     ) -> None:
-        self.model = model or kinematics.panda()
+        self.model: kinematics.RobotModel = model if model is not None else kinematics.panda()
         self.n = len(self.model.joint_names)
         q0 = np.asarray(READY_Q_RAD if q0_rad is None else q0_rad, dtype=np.float64).reshape(-1)
         kinematics.check_joint_limits(self.model, q0, "simulated robot start")

@@ -97,8 +97,22 @@ class CameraInfo(Lenient):
 
 
 class RobotInfo(Lenient):
+    """The robot of a capture. Optional fields beyond SPEC 4's ``model``/``joint_names`` (all explicit):
+
+    * ``description``, ``base_link``, ``hand_link``: the URDF/MJCF file the FK of ``joint_positions``
+      comes from (a path relative to the capture folder, or absolute) and the two links of the chain.
+    * ``pose_source``: where ``T_hand_in_world`` came from: ``"fk"`` (the model's FK of the measured
+      joints) or ``"tf"`` (the robot's TF tree, from ``tf_parent_frame`` to ``tf_child_frame``).
+    """
+
     model: str
     joint_names: list[str] | None = None
+    description: str | None = None
+    base_link: str | None = None
+    hand_link: str | None = None
+    pose_source: Literal["fk", "tf"] | None = None
+    tf_parent_frame: str | None = None
+    tf_child_frame: str | None = None
 
 
 class FrameRecord(Lenient):

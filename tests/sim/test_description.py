@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from panda_urdf import panda_urdf
 
 from exocal.errors import InputFileError
 from exocal.geometry import kinematics
@@ -17,7 +18,6 @@ from exocal.sim.panda_model import build_panda_spec
 from exocal.sim.scene import PandaScene
 from exocal.sim.yam import default_robot_xml
 from exocal.vision import detect
-from panda_urdf import panda_urdf
 
 PANDA_URDF = Path(__file__).resolve().parents[1] / "data" / "panda.urdf"
 URDF_FK_TOL = 1e-9  # [m] and rotation entries: the URDF is written from the DH table with exact floats

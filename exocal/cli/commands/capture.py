@@ -12,8 +12,8 @@ import typer
 from exocal import boards
 from exocal.cli import ui
 from exocal.cli.commands import drive_poses as dp
+from exocal.cli.commands import robot_options as ro
 from exocal.errors import ExocalError
-from exocal.geometry import kinematics
 from exocal.motion import trajectory
 from exocal.schema import Mode
 
@@ -73,6 +73,9 @@ def register(app: typer.Typer) -> None:
         namespace: dp.Namespace = "",
         joint_names: dp.JointNames = None,
         robot: dp.Robot = None,
+        urdf: ro.Urdf = None,
+        base_link: ro.BaseLink = None,
+        hand_link: ro.HandLink = None,
         stale_s: dp.StaleS = 0.5,
     ) -> None:
         """Capture a calibration folder: at each settled pose a fresh frame, the measured joints and FK."""
@@ -102,9 +105,9 @@ def register(app: typer.Typer) -> None:
             raise ExocalError("--poses POSES.json is required (or use --manual, or --camera folder:<dir> to import)")
         q_poses = None
         if poses is not None:
-            model, q_poses = dp.load_poses(poses, robot)
+            model, q_poses = dp.load_poses(poses, robot, urdf, base_link, hand_link)
         else:
-            model = kinematics.get_robot_model(robot or "panda")
+            model = ro.resolve_robot(robot, urdf, base_link, hand_link)
         existing = check_output(out, resume)
         settings = dp.drive_settings(duration, max_velocity, rate, state_timeout, settle_tol, settle_timeout)
         opts = dp.LinkOptions(
@@ -122,6 +125,7 @@ def register(app: typer.Typer) -> None:
                 cam.name,
                 cam.image_size,
                 model,
+                robot_fields=ro.description_fields(model),
                 intrinsics_K=hint.K if hint else None,
                 intrinsics_dist=hint.dist if hint else None,
                 existing=existing,
@@ -146,7 +150,9 @@ def register(app: typer.Typer) -> None:
                 stack.callback(early.close)
             link, bridge = stack.enter_context(dp.open_link(config, opts, model, read_only=manual))
             if early is None:
-                cam = open_camera(camera, sim_joints=bridge.measured_q, board=spec, mode=the_mode)
+                cam = open_camera(
+                    camera, sim_joints=bridge.measured_q, board=spec, mode=the_mode, robot_xml=urdf, hand_body=hand_link
+                )
                 stack.callback(cam.close)
             else:
                 cam = early

@@ -12,6 +12,7 @@ import numpy as np
 import typer
 
 from exocal.cli import ui
+from exocal.cli.commands import robot_options as ro
 from exocal.errors import ExocalError
 from exocal.geometry import kinematics
 from exocal.motion import trajectory
@@ -76,11 +77,11 @@ def drive_settings(
     return s
 
 
-def link_config(opts: LinkOptions, model: kinematics.DHArm) -> Any:
+def link_config(opts: LinkOptions, model: kinematics.RobotModel) -> Any:
     from exocal.robot.config import LinkConfig, resolve_joint_names
 
-    try:
-        names = resolve_joint_names(opts.joint_names or model.name, len(model.joint_names))
+    try:  # default: the model's own joint names (panda_joint1.., or a description's)
+        names = resolve_joint_names(opts.joint_names, len(model.joint_names)) if opts.joint_names else model.joint_names
     except ValueError as exc:
         raise ExocalError(str(exc)) from None
     if not opts.stale_s > 0:
@@ -99,7 +100,7 @@ def link_config(opts: LinkOptions, model: kinematics.DHArm) -> Any:
 
 @contextlib.contextmanager
 def open_link(
-    config: Any, opts: LinkOptions, model: kinematics.DHArm, read_only: bool = False
+    config: Any, opts: LinkOptions, model: kinematics.RobotModel, read_only: bool = False
 ) -> Iterator[tuple[Any, Any]]:
     """(connected RosbridgeLink, SimBridge or None); the simulated robot starts first with --sim."""
     from dataclasses import replace
@@ -130,12 +131,19 @@ def open_link(
             bridge.stop()
 
 
-def load_poses(path: Path, robot: str | None) -> tuple[kinematics.DHArm, np.ndarray]:
-    """Robot model and (m, n) poses [rad], all checked against the model's joint count and limits."""
+def load_poses(
+    path: Path,
+    robot: str | None,
+    urdf: Path | None = None,
+    base_link: str | None = None,
+    hand_link: str | None = None,
+) -> tuple[kinematics.RobotModel, np.ndarray]:
+    """Robot model (--robot, --urdf or the list's) and (m, n) poses [rad], checked against its joints and limits."""
+    from exocal.cli.commands.robot_options import resolve_robot
     from exocal.robot.driver import check_poses
 
     pl = io.load_model(PoseList, path)
-    model = kinematics.get_robot_model(robot or pl.robot)
+    model = resolve_robot(robot, urdf, base_link, hand_link, default=pl.robot)
     if len(pl.joint_names) != len(model.joint_names):
         raise ExocalError(
             f"{path}: joint_names lists {len(pl.joint_names)} joints, {model.name} has {len(model.joint_names)}"
@@ -179,6 +187,9 @@ def register(app: typer.Typer) -> None:
         namespace: Namespace = "",
         joint_names: JointNames = None,
         robot: Robot = None,
+        urdf: ro.Urdf = None,
+        base_link: ro.BaseLink = None,
+        hand_link: ro.HandLink = None,
         stale_s: StaleS = 0.5,
         check: Annotated[
             bool, typer.Option("--check", help="Only predict the calibration quality of POSES; exit 1 if poor.")
@@ -190,7 +201,7 @@ def register(app: typer.Typer) -> None:
         """Drive the arm through POSES with smooth, velocity-limited moves, starting from the measured joints."""
         from exocal.robot.driver import PoseDriver
 
-        model, q_poses = load_poses(poses, robot)
+        model, q_poses = load_poses(poses, robot, urdf, base_link, hand_link)
         if check:
             from exocal.cli.commands.pose_check import check_pose_list
 

@@ -94,7 +94,10 @@ def run_solve(
 ) -> int:
     """Solve a capture folder into ``out``; exit code (1: held-out verify failed, or with ``sim_gate``
     the error against the simulator's truth exceeds SIM_GATE_MM / SIM_GATE_DEG)."""
-    cap = load_capture(capture_dir)
+    from exocal.cli.commands.robot_options import manifest_robot
+
+    described = manifest_robot(capture_dir)  # robot.description: FK of a URDF/MJCF robot (MuJoCo)
+    cap = load_capture(capture_dir, robot=described)
     cam = cap.manifest.camera
     n = len(cap.image_paths)
     held = holdout_indices(n, holdout)
@@ -119,7 +122,7 @@ def run_solve(
         (int(cam.image_size[0]), int(cam.image_size[1])),
         options,
         joints,
-        robot_model(cap),  # type: ignore[arg-type]
+        described if described is not None else robot_model(cap),  # type: ignore[arg-type]
     )
     for i in held:
         outcome.frames[i].reject_reason = "held out for verification"
