@@ -7,7 +7,8 @@ else is ignored) on 127.0.0.1 and behaves like the Franka/GELLO follower: it cop
 stamp is older than 0.5 s (a missing stamp is filled with "now", as rosbridge does), and
 its joints follow the commanded positions with a first-order lag. The measured state is
 published as ``sensor_msgs/JointState`` at ``state_rate_hz`` (>= 100 Hz) with the model's
-joint names. Runs on its own asyncio loop in a background thread.
+joint names, and the arm's TF tree (exocal.robot.sim_tf) on ``/tf`` at the same rate and on
+``/tf_static`` (at subscribe and once a second). Runs on its own asyncio loop in a background thread.
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ from exocal.errors import RobotLinkError
 from exocal.geometry import kinematics
 from exocal.geometry.se3 import Array
 from exocal.robot.config import DEFAULT_COMMAND_TOPIC, DEFAULT_STATE_TOPIC, JOINT_STATE_TYPE
+from exocal.robot.sim_tf import moving_edges, static_edges, tf_message
+from exocal.robot.tf_listener import TF_STATIC_TOPIC, TF_TOPIC
 
 #: The "ready" pose of a Panda (n,) [rad]: a safe, non-singular start.
 READY_Q_RAD = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
@@ -69,6 +72,9 @@ class SimBridge:
         self.port = 0
         self.commands: list[ReceivedCommand] = []
         self.publish_state = True  # False: stop publishing state (stale-state tests)
+        self.publish_tf = True  # False: stop publishing /tf (stale-TF tests)
+        self._t_static = 0.0
+        self._tasks: set[asyncio.Future[None]] = set()
         self._q = q0.copy()
         self._target = q0.copy()
         self._lock = threading.Lock()
@@ -177,6 +183,10 @@ class SimBridge:
             return
         if op == "subscribe" and isinstance(topic, str):
             subs.add(topic)
+            if topic == TF_STATIC_TOPIC:  # latched: a new subscriber gets the static tree at once
+                task = asyncio.ensure_future(self._send_static_tf(ws))
+                self._tasks.add(task)
+                task.add_done_callback(self._tasks.discard)
         elif op == "unsubscribe" and isinstance(topic, str):
             subs.discard(topic)
         elif op == "publish" and topic == self.command_topic:
@@ -209,6 +219,24 @@ class SimBridge:
         self._q = self._q + a * (self._target - self._q)
         self._t_last = now
 
+    async def _send_static_tf(self, ws: Any) -> None:
+        text = json.dumps({"op": "publish", "topic": TF_STATIC_TOPIC, "msg": tf_message(static_edges(self.model))})
+        with contextlib.suppress(Exception):
+            await ws.send(text)
+
+    async def _publish_tf(self, q: Array, wall_s: float, now_s: float) -> None:
+        """/tf from the joints (stamped with the wall clock); /tf_static again once a second."""
+        text = json.dumps({"op": "publish", "topic": TF_TOPIC, "msg": tf_message(moving_edges(self.model, q, wall_s))})
+        resend_static = now_s - self._t_static >= 1.0
+        if resend_static:
+            self._t_static = now_s
+        for ws, topics in list(self._subs.items()):
+            if TF_TOPIC in topics:
+                with contextlib.suppress(Exception):
+                    await ws.send(text)
+            if resend_static and TF_STATIC_TOPIC in topics:
+                await self._send_static_tf(ws)
+
     async def _tick(self) -> None:
         period = 1.0 / self.state_rate_hz
         self._t_last = time.monotonic()
@@ -218,6 +246,8 @@ class SimBridge:
             with self._lock:
                 self._advance(now)
                 q = self._q.copy()
+            if self.publish_tf:
+                await self._publish_tf(q, time.time(), now)
             if self.publish_state:
                 wall = time.time()
                 state = {
