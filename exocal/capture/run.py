@@ -6,6 +6,7 @@ the measured joints are read right after it, while the arm holds still.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -14,8 +15,12 @@ from numpy.typing import ArrayLike
 from exocal.camera.base import Camera
 from exocal.camera.folder_camera import FolderCamera
 from exocal.capture.session import CaptureSession, FrameNote
+from exocal.geometry.se3 import Array
 from exocal.robot.base import fresh_state
 from exocal.robot.driver import DriveOutcome, PoseDriver, Prompt, SettleReport
+
+#: A hand pose source other than FK: (the frame's wall-clock time [Unix s], label) -> T_hand_in_world (4, 4) [m].
+HandPose = Callable[[float, str], Array]
 
 #: Warn when the median marker edge is smaller than this [px] (detection gets unreliable).
 MIN_MARKER_PX = 20.0
@@ -42,15 +47,19 @@ def capture_driven(
     prompt: Prompt | None,
     on_frame: Callable[[FrameNote], None] | None = None,
     on_report: Callable[[SettleReport], None] | None = None,
+    hand_pose: HandPose | None = None,
 ) -> DriveOutcome:
-    """Drive to ``poses`` ((index, q (n,) [rad])) and record a frame at each settled pose."""
+    """Drive to ``poses`` ((index, q (n,) [rad])) and record a frame at each settled pose
+    (its hand pose from ``hand_pose``, e.g. TF, when given, else the FK of the measured joints)."""
 
     def grab(report: SettleReport) -> None:
         if on_report is not None:
             on_report(report)
         frame = camera.grab()
+        t_frame = time.time()
         st = fresh_state(driver.link, f"after grabbing the frame of pose {report.index}")
-        note = session.record(report.index, frame, st.positions_rad)
+        T = None if hand_pose is None else hand_pose(t_frame, f"pose {report.index}")
+        note = session.record(report.index, frame, st.positions_rad, T)
         if on_frame is not None:
             on_frame(note)
 
@@ -63,6 +72,7 @@ def capture_manual(
     session: CaptureSession,
     prompt: Prompt,
     on_frame: Callable[[FrameNote], None] | None = None,
+    hand_pose: HandPose | None = None,
 ) -> int:
     """The user moves the arm (no command is sent); Enter records a frame once the arm is still, q ends."""
     n = 0
@@ -78,8 +88,10 @@ def capture_manual(
             continue
         driver.wait_still(index)
         frame = camera.grab()
+        t_frame = time.time()
         st = fresh_state(driver.link, f"after grabbing frame {index}")
-        note = session.record(index, frame, st.positions_rad)
+        T = None if hand_pose is None else hand_pose(t_frame, f"frame {index}")
+        note = session.record(index, frame, st.positions_rad, T)
         n += 1
         if on_frame is not None:
             on_frame(note)

@@ -126,11 +126,17 @@ class CaptureSession:
     def next_free_index(self) -> int:
         return max(self.captured, default=-1) + 1
 
-    def record(self, index: int, frame_bgr: np.ndarray, q_rad: ArrayLike) -> FrameNote:
-        """Write frame ``index`` (H, W, 3) BGR with measured joints (n,) [rad] and rewrite the manifest."""
+    def record(
+        self, index: int, frame_bgr: np.ndarray, q_rad: ArrayLike, T_hand_in_world: ArrayLike | None = None
+    ) -> FrameNote:
+        """Write frame ``index`` (H, W, 3) BGR with measured joints (n,) [rad] and rewrite the manifest.
+
+        ``T_hand_in_world`` (4, 4) [m], when given (e.g. from TF), is recorded instead of the model's FK.
+        """
         import cv2
 
         q = kinematics.check_joint_count(self.model, q_rad, f"measured joints of frame {index}")
+        T_hand = self.model.T_hand_in_world(q) if T_hand_in_world is None else np.asarray(T_hand_in_world, np.float64)
         w, h = self.manifest.camera.image_size
         if frame_bgr.shape[:2] != (h, w):
             raise ExocalError(f"frame {index}: camera gave {frame_bgr.shape[1]}x{frame_bgr.shape[0]}, expected {w}x{h}")
@@ -146,7 +152,7 @@ class CaptureSession:
         io.atomic_write_with(self.out_dir / image, write)
         rec = FrameRecord(
             image=image,
-            T_hand_in_world=self.model.T_hand_in_world(q).tolist(),
+            T_hand_in_world=T_hand.tolist(),
             joint_positions=q.tolist(),
             stamp=datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%S.%fZ"),
         )

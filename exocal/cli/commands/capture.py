@@ -76,6 +76,7 @@ def register(app: typer.Typer) -> None:
         urdf: ro.Urdf = None,
         base_link: ro.BaseLink = None,
         hand_link: ro.HandLink = None,
+        pose_source: ro.PoseSource = "joints",
         stale_s: dp.StaleS = 0.5,
     ) -> None:
         """Capture a calibration folder: at each settled pose a fresh frame, the measured joints and FK."""
@@ -103,6 +104,9 @@ def register(app: typer.Typer) -> None:
             raise ExocalError("--camera folder:<dir> imports images with their joints.json: drop --poses/--manual")
         if not (manual or folder) and poses is None:
             raise ExocalError("--poses POSES.json is required (or use --manual, or --camera folder:<dir> to import)")
+        tf_frames = ro.parse_pose_source(pose_source)
+        if folder and tf_frames is not None:
+            raise ExocalError("--camera folder:<dir> imports recorded joints: drop --pose-source tf:...")
         q_poses = None
         if poses is not None:
             model, q_poses = dp.load_poses(poses, robot, urdf, base_link, hand_link)
@@ -125,7 +129,7 @@ def register(app: typer.Typer) -> None:
                 cam.name,
                 cam.image_size,
                 model,
-                robot_fields=ro.description_fields(model),
+                robot_fields={**ro.description_fields(model), **ro.pose_source_fields(tf_frames)},
                 intrinsics_K=hint.K if hint else None,
                 intrinsics_dist=hint.dist if hint else None,
                 existing=existing,
@@ -163,8 +167,13 @@ def register(app: typer.Typer) -> None:
                 on_frame = _with_ground_truth(out, scene)
             driver = PoseDriver(link, model, settings, notify=lambda m: ui.console.print(m, highlight=False))
             driver.wait_first_state()
+            hand_pose = None
+            if tf_frames is not None:
+                hand_pose = stack.enter_context(dp.open_tf(link.config, tf_frames, stale_s, settle_timeout))
             if manual:
-                n = capture_run.capture_manual(driver, cam, session, dp.console_prompt, on_frame=on_frame)
+                n = capture_run.capture_manual(
+                    driver, cam, session, dp.console_prompt, on_frame=on_frame, hand_pose=hand_pose
+                )
                 status = "done"
             else:
                 assert q_poses is not None
@@ -181,6 +190,7 @@ def register(app: typer.Typer) -> None:
                     None if auto else dp.console_prompt,
                     on_frame=on_frame,
                     on_report=dp.print_report,
+                    hand_pose=hand_pose,
                 )
                 n, status = len(outcome.reports), outcome.status
         ui.console.print(

@@ -131,6 +131,21 @@ def open_link(
             bridge.stop()
 
 
+@contextlib.contextmanager
+def open_tf(config: Any, frames: tuple[str, str], stale_s: float, timeout_s: float) -> Iterator[Any]:
+    """A connected TF hand-pose source (``TfPoseSource.T_hand_in_world``) on the link's rosbridge."""
+    from exocal.robot.tf_listener import TfPoseSource, TfSettings
+
+    src = TfPoseSource(TfSettings(frames[0], frames[1], stale_s=stale_s, timeout_s=timeout_s), config.host, config.port)
+    try:
+        src.connect(config.timeout_s)
+        pose = src.wait_for_pose(config.timeout_s)
+        ui.console.print(f"hand poses from TF: {' -> '.join(pose.chain)}", highlight=False)
+        yield src.T_hand_in_world
+    finally:
+        src.close()
+
+
 def load_poses(
     path: Path,
     robot: str | None,

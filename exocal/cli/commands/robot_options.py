@@ -82,3 +82,32 @@ def manifest_robot(folder: Path, urdf: Path | None = None) -> Any:
             mpath, f"field 'robot.joint_names': {r.joint_names} do not match {path}: {list(model.joint_names)}"
         )
     return model
+
+
+PoseSource = Annotated[
+    str,
+    typer.Option(
+        "--pose-source",
+        help="Hand poses: joints (FK of the measured joints) | tf:PARENT:CHILD (the robot's /tf tree, "
+        "taken when still and within --stale-s of the frame).",
+    ),
+]
+
+
+def parse_pose_source(text: str) -> tuple[str, str] | None:
+    """None for ``joints``; (parent, child) frame ids for ``tf:PARENT:CHILD``."""
+    t = text.strip()
+    if t in ("joints", "fk"):
+        return None
+    kind, _, rest = t.partition(":")
+    parent, _, child = rest.partition(":")
+    if kind != "tf" or not parent.strip() or not child.strip() or ":" in child:
+        raise ExocalError(f"--pose-source '{text}': expected joints or tf:PARENT:CHILD (e.g. tf:world:panda_hand)")
+    return parent.strip(), child.strip()
+
+
+def pose_source_fields(frames: tuple[str, str] | None) -> dict[str, str]:
+    """capture.json ``robot`` fields saying where ``T_hand_in_world`` came from."""
+    if frames is None:
+        return {"pose_source": "fk"}
+    return {"pose_source": "tf", "tf_parent_frame": frames[0], "tf_child_frame": frames[1]}

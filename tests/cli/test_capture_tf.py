@@ -1,0 +1,90 @@
+"""`exocal capture --pose-source tf:PARENT:CHILD`: hand poses from the simulated arm's TF tree over rosbridge."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from exocal.cli.app import app
+from exocal.geometry import kinematics
+from exocal.schema import CalibrationResult, CaptureManifest
+from exocal.schema import json_io as io
+
+runner = CliRunner()
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "panda_calib_poses.json"
+FAST = ["--max-velocity", "10.0", "--duration", "0.05", "--sim-lag", "0.005", "--settle-tol", "0.002"]
+MODEL = kinematics.panda()
+TF_FK_TOL = 1e-9  # the still TF pose vs the FK of the joints read after the same frame [m, rotation entries]
+SAME_CALIBRATION_M = 1e-6  # the issue's target: TF-sourced = joint-sourced calibration
+
+
+def _poses(tmp_path: Path, n: int) -> Path:
+    body = json.loads(EXAMPLE.read_text())
+    body["poses"] = body["poses"][:n]
+    p = tmp_path / "poses.json"
+    p.write_text(json.dumps(body))
+    return p
+
+
+def _capture(tmp_path: Path, out: Path, n: int, *extra: str):  # type: ignore[no-untyped-def]
+    args = ["capture", "--out", str(out), "--poses", str(_poses(tmp_path, n)), "--camera", "sim:0.5", "--sim"]
+    return runner.invoke(app, [*args, "--auto", *FAST, *extra])
+
+
+@pytest.mark.slow
+def test_tf_sourced_capture_gives_the_joint_sourced_calibration(tmp_path):
+    out = tmp_path / "tf"
+    r = _capture(tmp_path, out, 10, "--pose-source", "tf:world:panda_hand")
+    assert r.exit_code == 0, r.output
+    assert "hand poses from TF: world -> panda_link0 -> " in r.output
+    m = io.load_model(CaptureManifest, out / "capture.json")
+    assert m.robot is not None
+    assert (m.robot.pose_source, m.robot.tf_parent_frame, m.robot.tf_child_frame) == ("tf", "world", "panda_hand")
+    for f in m.frames:
+        assert np.allclose(f.T_hand_in_world, MODEL.T_hand_in_world(f.joint_positions), atol=TF_FK_TOL)
+    # the same frames with the FK of the joints as hand poses
+    joints = tmp_path / "joints"
+    shutil.copytree(out, joints)
+    raw = json.loads((joints / "capture.json").read_text())
+    for f in raw["frames"]:
+        f["T_hand_in_world"] = MODEL.T_hand_in_world(f["joint_positions"]).tolist()
+    (joints / "capture.json").write_text(json.dumps(raw))
+    cals = []
+    for cap in (out, joints):
+        r = runner.invoke(app, ["solve", str(cap), "--out", str(tmp_path / f"sol_{cap.name}")])
+        assert r.exit_code == 0, r.output
+        cals.append(io.load_model(CalibrationResult, tmp_path / f"sol_{cap.name}" / "calibration.json"))
+    for name in ("T_cam_world", "T_hand_board"):
+        a, b = (np.asarray(getattr(c, name)) for c in cals)
+        assert np.linalg.norm(a[:3, 3] - b[:3, 3]) < SAME_CALIBRATION_M
+        assert np.abs(a[:3, :3] - b[:3, :3]).max() < SAME_CALIBRATION_M
+    assert cals[0].T_cam_world_pos_err_mm is not None and cals[0].T_cam_world_pos_err_mm < 0.5
+
+
+def test_default_capture_records_fk_as_pose_source(tmp_path):
+    out = tmp_path / "cap"
+    r = _capture(tmp_path, out, 1)
+    assert r.exit_code == 0, r.output
+    m = io.load_model(CaptureManifest, out / "capture.json")
+    assert m.robot is not None and m.robot.pose_source == "fk" and m.robot.tf_child_frame is None
+
+
+@pytest.mark.parametrize(
+    ("source", "message"),
+    [
+        ("tf:world", "expected joints or tf:PARENT:CHILD"),
+        ("odom:world:hand", "expected joints or tf:PARENT:CHILD"),
+        ("tf:world:tool0", "TF lookup child frame 'tool0' is unknown; frames: "),
+    ],
+)
+def test_bad_pose_source(tmp_path, source, message):
+    out = tmp_path / "cap"
+    r = _capture(tmp_path, out, 1, "--pose-source", source, "--timeout", "1")
+    assert r.exit_code == 1
+    assert message in r.output.replace("\n", " ")
+    assert not (out / "capture.json").exists()
