@@ -8,7 +8,8 @@ stamp is older than 0.5 s (a missing stamp is filled with "now", as rosbridge do
 its joints follow the commanded positions with a first-order lag. The measured state is
 published as ``sensor_msgs/JointState`` at ``state_rate_hz`` (>= 100 Hz) with the model's
 joint names, and the arm's TF tree (exocal.robot.sim_tf) on ``/tf`` at the same rate and on
-``/tf_static`` (at subscribe and once a second). Runs on its own asyncio loop in a background thread.
+``/tf_static`` (at subscribe and once a second). It also hosts a FollowJointTrajectory controller
+on ``action`` (exocal.robot.sim_fjt). Runs on its own asyncio loop in a background thread.
 """
 
 from __future__ import annotations
@@ -29,6 +30,8 @@ from exocal.errors import RobotLinkError
 from exocal.geometry import kinematics
 from exocal.geometry.se3 import Array
 from exocal.robot.config import DEFAULT_COMMAND_TOPIC, DEFAULT_STATE_TOPIC, JOINT_STATE_TYPE
+from exocal.robot.fjt_client import DEFAULT_ACTION
+from exocal.robot.sim_fjt import SimTrajectoryServer
 from exocal.robot.sim_tf import moving_edges, static_edges, tf_message
 from exocal.robot.tf_listener import TF_STATIC_TOPIC, TF_TOPIC
 
@@ -58,6 +61,7 @@ class SimBridge:
         state_rate_hz: float = 125.0,
         state_topic: str = DEFAULT_STATE_TOPIC,
         command_topic: str = DEFAULT_COMMAND_TOPIC,
+        action: str = DEFAULT_ACTION,
     ) -> None:
         self.model: kinematics.RobotModel = model if model is not None else kinematics.panda()
         self.n = len(self.model.joint_names)
@@ -75,6 +79,7 @@ class SimBridge:
         self.publish_tf = True  # False: stop publishing /tf (stale-TF tests)
         self._t_static = 0.0
         self._tasks: set[asyncio.Future[None]] = set()
+        self.fjt = SimTrajectoryServer(tuple(self.model.joint_names), action)  # FollowJointTrajectory goals
         self._q = q0.copy()
         self._target = q0.copy()
         self._lock = threading.Lock()
@@ -175,6 +180,8 @@ class SimBridge:
             pass
         finally:
             self._subs.pop(ws, None)
+            with self._lock:
+                self.fjt.drop(ws, time.monotonic())
 
     def _on_message(self, ws: Any, msg: dict[str, Any]) -> None:
         op, topic = msg.get("op"), msg.get("topic")
@@ -184,13 +191,16 @@ class SimBridge:
         if op == "subscribe" and isinstance(topic, str):
             subs.add(topic)
             if topic == TF_STATIC_TOPIC:  # latched: a new subscriber gets the static tree at once
-                task = asyncio.ensure_future(self._send_static_tf(ws))
-                self._tasks.add(task)
-                task.add_done_callback(self._tasks.discard)
+                self._spawn(self._send_static_tf(ws))
         elif op == "unsubscribe" and isinstance(topic, str):
             subs.discard(topic)
         elif op == "publish" and topic == self.command_topic:
             self._on_command(msg.get("msg") or {})
+        elif self.fjt.handles(msg):
+            with self._lock:
+                now = time.monotonic()
+                self._advance(now)
+                self._send_later(self.fjt.on_message(ws, msg, now))
         # advertise / unadvertise / status / anything else: nothing to do
 
     def _on_command(self, body: dict[str, Any]) -> None:
@@ -219,6 +229,19 @@ class SimBridge:
         self._q = self._q + a * (self._target - self._q)
         self._t_last = now
 
+    def _spawn(self, coro: Any) -> None:
+        task = asyncio.ensure_future(coro)
+        self._tasks.add(task)
+        task.add_done_callback(self._tasks.discard)
+
+    def _send_later(self, replies: list[tuple[Any, str]]) -> None:
+        async def send(ws: Any, text: str) -> None:
+            with contextlib.suppress(Exception):
+                await ws.send(text)
+
+        for ws, text in replies:
+            self._spawn(send(ws, text))
+
     async def _send_static_tf(self, ws: Any) -> None:
         text = json.dumps({"op": "publish", "topic": TF_STATIC_TOPIC, "msg": tf_message(static_edges(self.model))})
         with contextlib.suppress(Exception):
@@ -246,6 +269,10 @@ class SimBridge:
             with self._lock:
                 self._advance(now)
                 q = self._q.copy()
+                self._send_later(self.fjt.step(now))
+                q_traj = self.fjt.target(now)
+                if q_traj is not None:  # a running FollowJointTrajectory goal drives the follower
+                    self._target = q_traj
             if self.publish_tf:
                 await self._publish_tf(q, time.time(), now)
             if self.publish_state:

@@ -12,6 +12,7 @@ import typer
 from exocal import boards
 from exocal.cli import ui
 from exocal.cli.commands import drive_poses as dp
+from exocal.cli.commands import driver_options as do
 from exocal.cli.commands import robot_options as ro
 from exocal.errors import ExocalError
 from exocal.motion import trajectory
@@ -77,6 +78,9 @@ def register(app: typer.Typer) -> None:
         base_link: ro.BaseLink = None,
         hand_link: ro.HandLink = None,
         pose_source: ro.PoseSource = "joints",
+        driver_kind: do.Driver = do.GELLO,
+        action: do.Action = do.DEFAULT_ACTION,
+        action_protocol: do.ActionProtocol = "ros2",
         stale_s: dp.StaleS = 0.5,
     ) -> None:
         """Capture a calibration folder: at each settled pose a fresh frame, the measured joints and FK."""
@@ -84,7 +88,6 @@ def register(app: typer.Typer) -> None:
         from exocal.camera.folder_camera import FolderCamera
         from exocal.capture import run as capture_run
         from exocal.capture.session import CaptureSession, check_output
-        from exocal.robot.driver import PoseDriver
 
         # --- validate everything before anything is opened, moved or written ---------------------
         if mode not in ("eye_to_hand", "eye_in_hand"):
@@ -105,6 +108,7 @@ def register(app: typer.Typer) -> None:
         if not (manual or folder) and poses is None:
             raise ExocalError("--poses POSES.json is required (or use --manual, or --camera folder:<dir> to import)")
         tf_frames = ro.parse_pose_source(pose_source)
+        fjt = do.check_driver(driver_kind, action_protocol)
         if folder and tf_frames is not None:
             raise ExocalError("--camera folder:<dir> imports recorded joints: drop --pose-source tf:...")
         q_poses = None
@@ -152,7 +156,9 @@ def register(app: typer.Typer) -> None:
             early = None if sim_cam else open_camera(camera)  # a real camera must work before the arm moves
             if early is not None:
                 stack.callback(early.close)
-            link, bridge = stack.enter_context(dp.open_link(config, opts, model, read_only=manual))
+            link, bridge = stack.enter_context(
+                dp.open_link(config, opts, model, read_only=manual or fjt, action=action)
+            )
             if early is None:
                 cam = open_camera(
                     camera, sim_joints=bridge.measured_q, board=spec, mode=the_mode, robot_xml=urdf, hand_body=hand_link
@@ -165,7 +171,12 @@ def register(app: typer.Typer) -> None:
             scene = getattr(cam, "scene", None)
             if scene is not None:  # the simulated camera: its ground truth goes beside capture.json
                 on_frame = _with_ground_truth(out, scene)
-            driver = PoseDriver(link, model, settings, notify=lambda m: ui.console.print(m, highlight=False))
+            notify = lambda m: ui.console.print(m, highlight=False)  # noqa: E731
+            driver = stack.enter_context(
+                do.make_driver(
+                    do.GELLO if manual else driver_kind, link, model, settings, action, action_protocol, notify
+                )
+            )
             driver.wait_first_state()
             hand_pose = None
             if tf_frames is not None:

@@ -12,6 +12,7 @@ import numpy as np
 import typer
 
 from exocal.cli import ui
+from exocal.cli.commands import driver_options as do
 from exocal.cli.commands import robot_options as ro
 from exocal.errors import ExocalError
 from exocal.geometry import kinematics
@@ -100,7 +101,11 @@ def link_config(opts: LinkOptions, model: kinematics.RobotModel) -> Any:
 
 @contextlib.contextmanager
 def open_link(
-    config: Any, opts: LinkOptions, model: kinematics.RobotModel, read_only: bool = False
+    config: Any,
+    opts: LinkOptions,
+    model: kinematics.RobotModel,
+    read_only: bool = False,
+    action: str = do.DEFAULT_ACTION,
 ) -> Iterator[tuple[Any, Any]]:
     """(connected RosbridgeLink, SimBridge or None); the simulated robot starts first with --sim."""
     from dataclasses import replace
@@ -117,6 +122,7 @@ def open_link(
                 tau_s=opts.sim_lag_s,
                 state_topic=config.state_topic_full,
                 command_topic=config.command_topic_full,
+                action=action,
             )
             port = bridge.start()
             config = replace(config, host="127.0.0.1", port=port)
@@ -205,6 +211,9 @@ def register(app: typer.Typer) -> None:
         urdf: ro.Urdf = None,
         base_link: ro.BaseLink = None,
         hand_link: ro.HandLink = None,
+        driver: do.Driver = do.GELLO,
+        action: do.Action = do.DEFAULT_ACTION,
+        action_protocol: do.ActionProtocol = "ros2",
         stale_s: StaleS = 0.5,
         check: Annotated[
             bool, typer.Option("--check", help="Only predict the calibration quality of POSES; exit 1 if poor.")
@@ -214,7 +223,6 @@ def register(app: typer.Typer) -> None:
         ] = None,
     ) -> None:
         """Drive the arm through POSES with smooth, velocity-limited moves, starting from the measured joints."""
-        from exocal.robot.driver import PoseDriver
 
         model, q_poses = load_poses(poses, robot, urdf, base_link, hand_link)
         if check:
@@ -226,11 +234,15 @@ def register(app: typer.Typer) -> None:
             host, port, timeout, state_topic, command_topic, namespace, joint_names, stale_s, sim, sim_lag
         )
         config = link_config(opts, model)
-        with open_link(config, opts, model) as (link, _bridge):
-            driver = PoseDriver(link, model, settings, notify=lambda m: ui.console.print(m, highlight=False))
-            st = driver.wait_first_state()
+        fjt = do.check_driver(driver, action_protocol)
+        notify = lambda m: ui.console.print(m, highlight=False)  # noqa: E731
+        with (
+            open_link(config, opts, model, read_only=fjt, action=action) as (link, _bridge),
+            do.make_driver(driver, link, model, settings, action, action_protocol, notify) as the_driver,
+        ):
+            st = the_driver.wait_first_state()
             ui.console.print(f"measured start: {np.round(st.positions_rad, 3).tolist()} rad", highlight=False)
-            out = driver.run(
+            out = the_driver.run(
                 list(enumerate(q_poses)), auto=auto, prompt=None if auto else console_prompt, on_settled=print_report
             )
         worst = max((r.error_rad for r in out.reports), default=0.0)
