@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from bench import bench_pool, bench_solve
+from bench import bench_pool, bench_robots, bench_solve
 
 
 def main() -> None:
@@ -14,6 +14,7 @@ def main() -> None:
     bench_solve.main()
     sys.argv = [sys.argv[0]]
     bench_pool.main()
+    bench_robots.main()
 
 
 if __name__ == "__main__":
