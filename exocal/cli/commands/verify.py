@@ -27,6 +27,7 @@ def register(app: typer.Typer) -> None:
         import numpy as np
 
         from exocal.baseboard.verify import base_board_calibration
+        from exocal.cli.commands.robot_options import manifest_robot
         from exocal.cli.commands.solve_run import detect_all
         from exocal.cli.commands.verify_run import verify_frames
         from exocal.files.capture_folder import load_capture
@@ -49,7 +50,7 @@ def register(app: typer.Typer) -> None:
         cal = load_model(CalibrationResult, calibration)
         if station is not None and arm is not None:
             cal = base_board_calibration(cal, station, arm)
-        cap = load_capture(held_out)
+        cap = load_capture(held_out, robot=manifest_robot(held_out))
         m = cap.manifest
         check_compatible(cal, m.camera.image_size, cap.board.name, cap.board.ids, m.mode, str(cap.manifest_path))
         obs, _ = detect_all(cap, 0.0, np.random.default_rng(0))
