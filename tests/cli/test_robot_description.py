@@ -98,3 +98,13 @@ def test_bad_robot_options(tmp_path, extra, message):
     r = runner.invoke(app, ["drive-poses", str(_poses(tmp_path, 1)), "--sim", "--auto", *extra])
     assert r.exit_code == 1
     assert message in r.output
+
+
+@pytest.mark.slow
+def test_render_test_with_a_urdf_robot(tmp_path):
+    out = tmp_path / "rt.png"
+    args = ["render-test", "--pose-index", "2", "--robot-xml", str(URDF), "--hand-body", "panda_hand"]
+    r = runner.invoke(app, [*args, "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "found 16/16 markers of even-larger-4x4" in " ".join(r.output.split())
+    assert out.is_file()

@@ -43,7 +43,7 @@ def register(app: typer.Typer) -> None:
             None, "--poses", help="Pose list (exocal.poses/1) for --pose-index; also predicts its calibration quality."
         ),
         board: str = typer.Option("even-larger-4x4", "--board", help="Board preset or BoardSpec JSON."),
-        robot_xml: Path | None = typer.Option(None, "--robot-xml", help="Render this MJCF instead of the Panda."),
+        robot_xml: Path | None = typer.Option(None, "--robot-xml", help="Render this MJCF or URDF, not the Panda."),
         hand_body: str | None = typer.Option(None, "--hand-body", help="Body of --robot-xml carrying the board."),
         out: Path = typer.Option(Path("render_test.png"), "--out", help="Output PNG with the detection overlay."),
         viewer: bool = typer.Option(
