@@ -33,7 +33,7 @@ def urdf_vs_builtin() -> None:
     from exocal.sim.capture import load_pose_list
     from exocal.sim.description import DescriptionArm
     from exocal.sim.noise import add_sensor_noise
-    from exocal.sim.scene import PandaScene
+    from exocal.sim.scene import RobotScene
 
     q = np.asarray(load_pose_list(POSES).poses)
     print(f"\n## URDF robot vs built-in Panda: joint-only solve, sim ({len(q)} poses, 2 DN + 0.5 px), {SEEDS} seeds")
@@ -41,7 +41,7 @@ def urdf_vs_builtin() -> None:
         ("built-in Panda (DH)", None, None, kinematics.panda()),
         ("tests/data/panda.urdf", str(URDF), "panda_hand", DescriptionArm(URDF, "panda_link0", "panda_hand")),
     ):
-        with PandaScene(robot_xml=xml, hand_body=hand) as scene:
+        with RobotScene(robot_xml=xml, hand_body=hand) as scene:
             imgs = [scene.render(qi) for qi in q]
             T_cam = scene.camera.T_cam_in_world.copy()
             board = scene.board

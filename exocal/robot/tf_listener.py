@@ -81,11 +81,11 @@ class TfSettings:
     def check(self) -> None:
         for name, v in (("stale_s", self.stale_s), ("still_window_s", self.still_window_s)):
             if not v > 0:
-                raise ExocalError(f"TF settings {name}: expected a positive number of seconds, got {v}")
+                raise ExocalError(f"TF settings `{name}`: expected a positive number of seconds, got {v}")
         if not self.parent or not self.child:
             raise ExocalError(f"TF pose source: expected parent and child frames, got '{self.parent}', '{self.child}'")
         if not self.timeout_s > 0:
-            raise ExocalError(f"TF settings timeout_s: expected a positive number of seconds, got {self.timeout_s}")
+            raise ExocalError(f"TF settings `timeout_s`: expected a positive number of seconds, got {self.timeout_s}")
 
 
 @dataclass(frozen=True)
@@ -211,7 +211,7 @@ class TfPoseSource:
                 why = f": {self._error}" if self._error else ""
                 raise RobotLinkError(
                     f"no {self.where} from {TF_TOPIC}/{TF_STATIC_TOPIC} at {self.url} within {timeout_s:.1f} s{why} "
-                    "(see --pose-source)"
+                    "(see `pose_source`)"
                 )
             self.sleep(0.01)
         return sample.pose

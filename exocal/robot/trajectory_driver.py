@@ -86,7 +86,7 @@ class TrajectoryDriver(PoseDriver):
                 self.client.cancel(goal)
                 raise RobotLinkError(
                     f"pose {label}: no trajectory result within {self.s.settle_timeout_s:.1f} s after its end; "
-                    "cancelled the goal (see --settle-timeout)"
+                    "cancelled the goal (see `settle_timeout_s`)"
                 )
             self.sleep(dt)
         if not goal.succeeded:
@@ -114,6 +114,6 @@ class TrajectoryDriver(PoseDriver):
                 raise RobotLinkError(
                     f"pose {label}: the arm did not settle within {self.s.settle_timeout_s:.1f} s after its goal: "
                     f"{self.model.joint_names[j]} is {np.degrees(err[j]):.2f} deg from the target "
-                    f"(--settle-tol {np.degrees(self.s.settle_tol_rad):.2f} deg)"
+                    f"(`settle_tol_rad` {np.degrees(self.s.settle_tol_rad):.2f} deg)"
                 )
             self.sleep(dt)

@@ -75,7 +75,7 @@ class DescriptionArm:
         names = [b.name for b in spec.bodies if b.name]
         for role, link in (("base_link", base_link), ("hand_link", hand_link)):
             if link not in names and not (role == "base_link" and link == "world"):
-                raise InputFileError(self.path, f"{role}: no link '{link}'; links: {', '.join(names)}")
+                raise InputFileError(self.path, f"`{role}`: no link '{link}'; links: {', '.join(names)}")
         _strip_geometry(spec)
         try:
             self._m: Any = spec.compile()
@@ -102,7 +102,7 @@ class DescriptionArm:
         while b != self._base_id:
             if b <= 0:
                 raise InputFileError(
-                    self.path, f"hand_link '{self.hand_link}' is not below base_link '{self.base_link}' in the tree"
+                    self.path, f"`hand_link` '{self.hand_link}' is not below `base_link` '{self.base_link}' in the tree"
                 )
             chain.append(b)
             b = int(self._m.body_parentid[b])

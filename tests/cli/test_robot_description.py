@@ -91,7 +91,7 @@ def test_drive_poses_with_a_urdf_robot(tmp_path):
         (["--urdf", str(URDF), "--base-link", "panda_link0"], "needs --hand-link"),
         (["--hand-link", "panda_hand"], "need --urdf FILE"),
         (["--robot", "fr3", *LINKS], "exclude each other"),
-        (["--urdf", str(URDF), "--base-link", "panda_link0", "--hand-link", "tool0"], "hand_link: no link 'tool0'"),
+        (["--urdf", str(URDF), "--base-link", "panda_link0", "--hand-link", "tool0"], "--hand-link: no link 'tool0'"),
     ],
 )
 def test_bad_robot_options(tmp_path, extra, message):

@@ -15,7 +15,7 @@ from exocal.schema import json_io as io
 from exocal.sim.camera import DEFAULT_CAMERA
 from exocal.sim.description import DescriptionArm
 from exocal.sim.panda_model import build_panda_spec
-from exocal.sim.scene import PandaScene
+from exocal.sim.scene import RobotScene
 from exocal.sim.yam import default_robot_xml
 from exocal.vision import detect
 
@@ -73,7 +73,7 @@ def test_mjcf_panda_and_yam(tmp_path):
         np.testing.assert_allclose(arm.T_hand_in_world(q), dh.T_hand_in_world(q), atol=XML_FK_TOL)
     yam = DescriptionArm(default_robot_xml(), "world", "link_6")
     assert yam.joint_names == tuple(f"joint{i}" for i in range(1, 7))
-    with PandaScene(camera=DEFAULT_CAMERA.scaled(0.25), robot_xml=str(default_robot_xml()), hand_body="link_6") as s:
+    with RobotScene(camera=DEFAULT_CAMERA.scaled(0.25), robot_xml=str(default_robot_xml()), hand_body="link_6") as s:
         for _ in range(10):
             q = _random_q(yam, rng)
             np.testing.assert_allclose(yam.T_hand_in_world(q), s.T_hand_in_world(q), atol=1e-12)
@@ -90,9 +90,9 @@ def test_bad_descriptions(tmp_path):
     bad.write_text("<robot name='x'><link name='a'>")
     with pytest.raises(InputFileError, match="cannot load the robot description"):
         DescriptionArm(bad, "a", "b")
-    with pytest.raises(InputFileError, match=r"hand_link: no link 'gripper'; links: .*panda_hand"):
+    with pytest.raises(InputFileError, match=r"`hand_link`: no link 'gripper'; links: .*panda_hand"):
         DescriptionArm(PANDA_URDF, "panda_link0", "gripper")
-    with pytest.raises(InputFileError, match="is not below base_link"):
+    with pytest.raises(InputFileError, match="is not below `base_link`"):
         DescriptionArm(PANDA_URDF, "panda_hand", "panda_link3")
     arm = DescriptionArm(PANDA_URDF, "panda_link0", "panda_hand")
     with pytest.raises(Exception, match="expected 7 joints"):
@@ -104,7 +104,7 @@ def test_scene_renders_a_urdf_robot():
     """The sim with the URDF Panda: same board pose as the built-in Panda, and the board is detected."""
     q = np.array(io.load_model(PoseList, "examples/panda_calib_poses.json").poses[0])
     cam = DEFAULT_CAMERA.scaled(0.5)
-    with PandaScene(camera=cam, robot_xml=str(PANDA_URDF), hand_body="panda_hand") as s, PandaScene(camera=cam) as p:
+    with RobotScene(camera=cam, robot_xml=str(PANDA_URDF), hand_body="panda_hand") as s, RobotScene(camera=cam) as p:
         assert s.joint_names == kinematics.panda().joint_names
         np.testing.assert_allclose(s.T_board_in_world_at(q), p.T_board_in_world_at(q), atol=URDF_FK_TOL)
         obs, _ = detect.detect_board(s.render(q), s.board)
