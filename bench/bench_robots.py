@@ -54,7 +54,7 @@ def urdf_vs_builtin() -> None:
                 o, _ = detect.detect_board(add_sensor_noise(im, rng, 2.0, 0.5), board)
                 obs.append(o if o.n_corners else None)
             out = solve_chain(obs, Th, (1920, 1080), SolveOptions(), joint_positions=list(q), robot=model)
-            errs.append(se3.pose_error(out.T_A, T_cam))
+            errs.append(se3.pose_error(out.T_cam_in_mount, T_cam))
         p, r = np.mean(errs, axis=0)
         print(f"  {label:<22s}: camera {p:.4f} mm / {r:.5f} deg (mean), worst {max(e[0] for e in errs):.4f} mm")
 

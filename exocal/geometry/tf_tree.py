@@ -55,7 +55,8 @@ def transform_from_xyz_quat_xyzw(xyz_m: ArrayLike, quat_xyzw: ArrayLike) -> Arra
     t = np.asarray(xyz_m, dtype=np.float64).reshape(3)
     if not np.all(np.isfinite(t)):
         raise ExocalError(f"transform translation: expected finite numbers [m], got {t.tolist()}")
-    return se3.make_T(se3.quat_xyzw_to_R(q / n), t)
+    x, y, z, w = q / n
+    return se3.make_T(se3.quat_wxyz_to_R([w, x, y, z]), t)
 
 
 class TfTree:

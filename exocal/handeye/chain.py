@@ -1,15 +1,17 @@
 """Joint refinement: every corner of every frame through the robot chain.
 
-For frame i with robot motion ``B_i`` (:func:`exocal.handeye.chain_motion`), a
+For frame i with robot motion ``B_i`` (:func:`exocal.handeye.closed_form.chain_motion`), a
 board corner ``X`` (board frame, spec size) is predicted at
 
     ``uv = project(K, dist, inv(A) @ B_i @ C @ (s * X))``
 
-and Levenberg-Marquardt (:mod:`exocal.lm`) minimises the pixel residuals over ``A``
-(camera in its fixed frame), ``C`` (board in its fixed frame), optionally the
+and Levenberg-Marquardt (:mod:`exocal.estimation.lm`) minimises the pixel residuals over ``A``
+(the camera in its *mount*, the frame it is fixed to: world for eye_to_hand, hand for eye_in_hand),
+``C`` (the board in its mount: hand for eye_to_hand, world for eye_in_hand), optionally the
 intrinsics ``[fx, fy, cx, cy, k1, k2, p1, p2, k3]`` and the board print scale
 ``s``. Poses are parametrised locally, ``R = R0 Exp(w)``, ``t = t0 + R0 v``,
-with an analytic Jacobian.
+with an analytic Jacobian. ``A`` / ``B`` / ``C`` are the names of this maths only: the results
+call them ``T_cam_in_mount`` and ``T_board_in_mount``.
 
 Uncertainty: the reported covariance is cluster-robust with one cluster per
 frame (CR2, Bell & McCaffrey's bias-reduced sandwich). Errors within a frame are
@@ -31,7 +33,7 @@ from numpy.typing import ArrayLike
 
 from exocal.errors import SolveError
 from exocal.estimation.lm import levenberg_marquardt
-from exocal.estimation.uncertainty import residual_sigma2
+from exocal.estimation.uncertainty import cr2_cluster_covariance, residual_sigma2
 from exocal.geometry import se3
 from exocal.geometry.projection import INTRINSIC_NAMES, project_camera_points
 from exocal.geometry.se3 import Array
@@ -50,21 +52,11 @@ class ChainData:
     def n_frames(self) -> int:
         return len(self.B)
 
-    def subset(self, frames: np.ndarray) -> ChainData:
-        """Only the given frame numbers (renumbered 0..len(frames)-1)."""
-        frames = np.asarray(frames, dtype=np.int64)
-        remap = -np.ones(self.n_frames, dtype=np.int64)
-        remap[frames] = np.arange(len(frames))
-        mask = remap[self.frame_index] >= 0
-        return ChainData(
-            self.object_points_m[mask], self.image_points_px[mask], remap[self.frame_index[mask]], self.B[frames]
-        )
-
 
 @dataclass(frozen=True)
 class Unknowns:
-    T_A: Array  # (4, 4)
-    T_C: Array  # (4, 4)
+    T_cam_in_mount: Array  # (4, 4) [m] ``A``: the camera in the frame it is fixed to
+    T_board_in_mount: Array  # (4, 4) [m] ``C``: the board in the frame it is fixed to
     intrinsics: Array  # (9,) see INTRINSIC_NAMES
     board_scale: float = 1.0
 
@@ -78,35 +70,22 @@ class RefineResult:
     param_names: tuple[str, ...]
     cov_params: Array  # (P, P) at the solution (local parametrisation, re-centred), frame-clustered CR2
     cov_params_independent: Array  # (P, P) s^2 (J^T J)^-1: every corner independent
-    cov_A: Array  # (6, 6) tangent [rot rad, pos m] of T_A (uncertainty.pose_tangent)
-    cov_C: Array  # (6, 6) tangent of T_C
+    cov_cam_in_mount: Array  # (6, 6) tangent [rot rad, pos m] of T_cam_in_mount (uncertainty.pose_tangent)
+    cov_board_in_mount: Array  # (6, 6) tangent of T_board_in_mount
     sigma2_px2: float
     n_evaluations: int
-
-
-def _hat(w: Array) -> Array:
-    """(N, 3) -> (N, 3, 3) skew matrices, ``hat(a) @ b = a x b``."""
-    w = np.atleast_2d(w)
-    z = np.zeros(len(w))
-    return np.stack(
-        [np.stack([z, -w[:, 2], w[:, 1]], 1), np.stack([w[:, 2], z, -w[:, 0]], 1), np.stack([-w[:, 1], w[:, 0], z], 1)],
-        1,
-    )
-
-
-def right_jacobian(w: ArrayLike) -> Array:
-    """(3, 3) right Jacobian of SO(3): ``Exp(w + d) ~ Exp(w) Exp(Jr(w) d)``."""
-    w = np.asarray(w, dtype=np.float64).reshape(3)
-    th = float(np.linalg.norm(w))
-    W = _hat(w)[0]
-    if th < 1e-8:
-        return np.eye(3) - 0.5 * W
-    return np.eye(3) - (1 - np.cos(th)) / th**2 * W + (th - np.sin(th)) / th**3 * (W @ W)
+    converged: bool  # the solver stopped by its convergence test, not at its iteration cap
+    iterations: int
+    initial_cost_per_obs: float  # 0.5 * sum of (robustified) squared residuals [px^2] per corner, at the start
+    final_cost_per_obs: float  # the same at the solution
+    warnings: tuple[str, ...] = ()  # e.g. the iteration cap was reached
 
 
 #: Largest condition number of the column-normalised normal matrix (measured: <= 1e7 on healthy captures
 #: with free intrinsics and scale, ~1e16 when all rotations share one axis).
 MAX_CONDITION = 1e12
+#: Iteration cap of the joint solve (healthy captures converge in ~5-20).
+MAX_ITERATIONS = 100
 
 
 class ChainModel:
@@ -117,8 +96,8 @@ class ChainModel:
         self.init = init
         self.free_intrinsics = tuple(free_intrinsics)
         self.free_scale = free_scale
-        names = [f"A.w{a}" for a in "xyz"] + [f"A.v{a}" for a in "xyz"]
-        names += [f"C.w{a}" for a in "xyz"] + [f"C.v{a}" for a in "xyz"]
+        names = [f"cam.w{a}" for a in "xyz"] + [f"cam.v{a}" for a in "xyz"]
+        names += [f"board.w{a}" for a in "xyz"] + [f"board.v{a}" for a in "xyz"]
         names += [INTRINSIC_NAMES[i] for i in self.free_intrinsics]
         names += ["board_scale"] if free_scale else []
         self.param_names = tuple(names)
@@ -129,14 +108,14 @@ class ChainModel:
 
     def unknowns(self, x: ArrayLike) -> Unknowns:
         x = np.asarray(x, dtype=np.float64)
-        A0, C0 = self.init.T_A, self.init.T_C
-        T_A = se3.make_T(A0[:3, :3] @ se3.rotvec_to_R(x[0:3]), A0[:3, 3] + A0[:3, :3] @ x[3:6])
-        T_C = se3.make_T(C0[:3, :3] @ se3.rotvec_to_R(x[6:9]), C0[:3, 3] + C0[:3, :3] @ x[9:12])
+        A0, C0 = self.init.T_cam_in_mount, self.init.T_board_in_mount
+        A = se3.make_T(A0[:3, :3] @ se3.rotvec_to_R(x[0:3]), A0[:3, 3] + A0[:3, :3] @ x[3:6])
+        C = se3.make_T(C0[:3, :3] @ se3.rotvec_to_R(x[6:9]), C0[:3, 3] + C0[:3, :3] @ x[9:12])
         intr = self.init.intrinsics.copy()
         k = 12 + len(self.free_intrinsics)
         intr[list(self.free_intrinsics)] = x[12:k]
         s = float(x[k]) if self.free_scale else self.init.board_scale
-        return Unknowns(T_A, T_C, intr, s)
+        return Unknowns(A, C, intr, s)
 
     def x0(self) -> Array:
         x = np.zeros(self.n_params)
@@ -145,18 +124,19 @@ class ChainModel:
             x[-1] = self.init.board_scale
         return x
 
-    def _points(self, u: Unknowns) -> tuple[Array, Array, Array]:
+    def points(self, u: Unknowns) -> tuple[Array, Array, Array]:
+        """(scaled board points (N, 3) [m], robot motion rotations (N, 3, 3), camera-frame points (N, 3) [m])."""
         d = self.data
         Xs = u.board_scale * d.object_points_m
-        X_fixed = Xs @ u.T_C[:3, :3].T + u.T_C[:3, 3]
+        X_fixed = Xs @ u.T_board_in_mount[:3, :3].T + u.T_board_in_mount[:3, 3]
         RB = d.B[d.frame_index, :3, :3]
         W = np.einsum("nij,nj->ni", RB, X_fixed) + d.B[d.frame_index, :3, 3]
-        P = (W - u.T_A[:3, 3]) @ u.T_A[:3, :3]
+        P = (W - u.T_cam_in_mount[:3, 3]) @ u.T_cam_in_mount[:3, :3]
         return Xs, RB, P
 
     def residuals(self, x: ArrayLike) -> Array:
         u = self.unknowns(x)
-        _, _, P = self._points(u)
+        _, _, P = self.points(u)
         if np.any(P[:, 2] <= 1e-6):
             return np.full(2 * len(P), 1e6)
         return (project_camera_points(P, u.intrinsics).uv_px - self.data.image_points_px).reshape(-1)
@@ -164,17 +144,17 @@ class ChainModel:
     def jacobian(self, x: ArrayLike) -> Array:
         x = np.asarray(x, dtype=np.float64)
         u = self.unknowns(x)
-        Xs, RB, P = self._points(u)
+        Xs, RB, P = self.points(u)
         proj = project_camera_points(P, u.intrinsics)
         n = len(P)
-        RA = u.T_A[:3, :3]
+        RA = u.T_cam_in_mount[:3, :3]
         M = np.einsum("ji,njk->nik", RA, RB)  # R_A^T R_B
         dP = np.zeros((n, 3, self.n_params))
-        dP[:, :, 0:3] = _hat(P) @ right_jacobian(x[0:3])
+        dP[:, :, 0:3] = se3.hat(P) @ se3.so3_right_jacobian(x[0:3])
         dP[:, :, 3:6] = -se3.rotvec_to_R(x[0:3]).T
-        MC = M @ u.T_C[:3, :3]
-        dP[:, :, 6:9] = -(MC @ _hat(Xs)) @ right_jacobian(x[6:9])
-        dP[:, :, 9:12] = M @ self.init.T_C[:3, :3]
+        MC = M @ u.T_board_in_mount[:3, :3]
+        dP[:, :, 6:9] = -(MC @ se3.hat(Xs)) @ se3.so3_right_jacobian(x[6:9])
+        dP[:, :, 9:12] = M @ self.init.T_board_in_mount[:3, :3]
         J = proj.d_uv_d_P @ dP
         k = 12 + len(self.free_intrinsics)
         J[:, :, 12:k] = proj.d_uv_d_intr[:, :, list(self.free_intrinsics)]
@@ -191,12 +171,19 @@ def refine(
     free_scale: bool = False,
     loss: str = "linear",
     f_scale_px: float = 1.0,
+    max_iterations: int = MAX_ITERATIONS,
 ) -> RefineResult:
-    """Solve, re-centre on the solution, and return the covariance there."""
+    """Solve, re-centre on the solution, and return the covariance there.
+
+    A solve that reaches ``max_iterations`` before its convergence test is returned with
+    ``converged=False`` and a warning that says so.
+    """
     if data.n_frames < 3:
         raise SolveError(f"the joint solve needs >= 3 usable poses, got {data.n_frames}")
     model = ChainModel(data, init, free_intrinsics, free_scale)
-    sol = levenberg_marquardt(model.residuals, model.jacobian, model.x0(), loss=loss, f_scale=f_scale_px)
+    sol = levenberg_marquardt(
+        model.residuals, model.jacobian, model.x0(), loss=loss, f_scale=f_scale_px, max_iterations=max_iterations
+    )
     if not np.all(np.isfinite(sol.x)):
         raise SolveError("the joint solve diverged (non-finite parameters)")
     u = model.unknowns(sol.x)
@@ -219,8 +206,30 @@ def refine(
     except np.linalg.LinAlgError as exc:
         raise SolveError(singular) from exc
     cov_ind = np.asarray(s2 * JtJ_inv, dtype=np.float64)
-    cov = cluster_covariance(J, r, np.repeat(data.frame_index, 2), JtJ_inv)
-    return make_result(data, u, r, centred.param_names, cov, cov_ind, s2, sol.n_evaluations)
+    cov = cr2_cluster_covariance(J, r, np.repeat(data.frame_index, 2), JtJ_inv)
+    n_obs = max(len(data.object_points_m), 1)
+    stats = SolverStats(sol.converged, sol.iterations, sol.initial_cost / n_obs, sol.cost / n_obs, sol.n_evaluations)
+    warnings = () if sol.converged else (iteration_cap_warning("the joint solve", max_iterations, stats),)
+    return make_result(data, u, r, centred.param_names, cov, cov_ind, s2, stats, warnings)
+
+
+@dataclass(frozen=True)
+class SolverStats:
+    """How a solve ended (cost: 0.5 * sum of squared residuals [px^2] per corner)."""
+
+    converged: bool
+    iterations: int
+    initial_cost_per_obs: float
+    final_cost_per_obs: float
+    n_evaluations: int
+
+
+def iteration_cap_warning(what: str, max_iterations: int, stats: SolverStats) -> str:
+    return (
+        f"{what} stopped at its iteration cap (`max_iterations` = {max_iterations}) before converging "
+        f"(cost per corner {stats.initial_cost_per_obs:.4g} -> {stats.final_cost_per_obs:.4g} px^2): "
+        "the result may not be the minimum"
+    )
 
 
 def make_result(
@@ -231,16 +240,17 @@ def make_result(
     cov: Array,
     cov_ind: Array,
     sigma2_px2: float,
-    n_evaluations: int,
+    stats: SolverStats,
+    warnings: tuple[str, ...] = (),
 ) -> RefineResult:
     """A :class:`RefineResult` from residuals (2N,) [px] and the parameter covariance at ``u``.
 
-    The pose covariances are expressed in :func:`exocal.uncertainty.pose_tangent` form:
+    The pose covariances are expressed in :func:`exocal.estimation.uncertainty.pose_tangent` form:
     ``t = t0 + R0 v`` makes the position block ``R0 cov_v R0^T``.
     """
     G_A, G_C = np.eye(6), np.eye(6)
-    G_A[3:, 3:] = u.T_A[:3, :3]
-    G_C[3:, 3:] = u.T_C[:3, :3]
+    G_A[3:, 3:] = u.T_cam_in_mount[:3, :3]
+    G_C[3:, 3:] = u.T_board_in_mount[:3, :3]
     res = r.reshape(-1, 2)
     sq = np.sum(res**2, axis=1)
     frame_rms = np.sqrt(
@@ -255,30 +265,13 @@ def make_result(
         param_names=param_names,
         cov_params=cov,
         cov_params_independent=cov_ind,
-        cov_A=G_A @ cov[0:6, 0:6] @ G_A.T,
-        cov_C=G_C @ cov[6:12, 6:12] @ G_C.T,
+        cov_cam_in_mount=G_A @ cov[0:6, 0:6] @ G_A.T,
+        cov_board_in_mount=G_C @ cov[6:12, 6:12] @ G_C.T,
         sigma2_px2=sigma2_px2,
-        n_evaluations=n_evaluations,
+        n_evaluations=stats.n_evaluations,
+        converged=stats.converged,
+        iterations=stats.iterations,
+        initial_cost_per_obs=stats.initial_cost_per_obs,
+        final_cost_per_obs=stats.final_cost_per_obs,
+        warnings=warnings,
     )
-
-
-def cluster_covariance(J: Array, r: Array, clusters: np.ndarray, JtJ_inv: Array) -> Array:
-    """(P, P) CR2 cluster-robust covariance of a least-squares solution.
-
-    ``J`` (M, P) and ``r`` (M,) at the solution, ``clusters`` (M,) labels (one per
-    residual). Each cluster's residuals are corrected by ``(I - H_gg)^(-1/2)`` with
-    ``H_gg = J_g (J^T J)^-1 J_g^T`` (its leverage), computed in the rank-P form.
-    """
-    L = np.linalg.cholesky(JtJ_inv)
-    meat = np.zeros_like(JtJ_inv)
-    order = np.argsort(clusters, kind="stable")
-    labels, starts = np.unique(clusters[order], return_index=True)
-    for k in range(len(labels)):
-        idx = order[starts[k] : starts[k + 1] if k + 1 < len(labels) else len(order)]
-        Jg, rg = J[idx], r[idx]
-        Q, sv, _ = np.linalg.svd(Jg @ L, full_matrices=False)  # H_gg = Q diag(sv^2) Q^T
-        h = np.clip(sv**2, 0.0, 1.0 - 1e-6)
-        rg_adj = rg + Q @ ((1.0 / np.sqrt(1.0 - h) - 1.0) * (Q.T @ rg))
-        g = Jg.T @ rg_adj
-        meat += np.outer(g, g)
-    return np.asarray(JtJ_inv @ meat @ JtJ_inv, dtype=np.float64)

@@ -58,7 +58,8 @@ def _stamp(stamp_s: float | None) -> dict[str, int]:
 
 
 def _xyzw(T: Array) -> list[float]:
-    return [float(v) for v in se3.R_to_quat_xyzw(T[:3, :3])]
+    w, x, y, z = (float(v) for v in se3.R_to_quat_wxyz(T[:3, :3]))
+    return [x, y, z, w]
 
 
 def tf_message(edges: list[StampedTransform], stamp_s: float | None = None) -> dict[str, Any]:

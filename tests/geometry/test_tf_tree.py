@@ -85,7 +85,8 @@ def test_quaternion_xyzw_and_spread():
     rng = np.random.default_rng(SEED)
     for _ in range(20):
         T = se3.random_pose(rng, 1.0)
-        q = se3.R_to_quat_xyzw(T[:3, :3])
+        w, x, y, z = se3.R_to_quat_wxyz(T[:3, :3])
+        q = np.array([x, y, z, w])  # ROS order
         np.testing.assert_allclose(transform_from_xyz_quat_xyzw(T[:3, 3], 2.0 * q), T, atol=1e-12)
     T0 = se3.random_pose(rng, 1.0)
     T1 = T0 @ se3.make_T(se3.rpy_to_R([0.0, 0.0, 0.01]), [0.001, 0.0, 0.0])
