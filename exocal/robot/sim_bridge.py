@@ -269,10 +269,10 @@ class SimBridge:
             with self._lock:
                 self._advance(now)
                 q = self._q.copy()
-                self._send_later(self.fjt.step(now))
-                q_traj = self.fjt.target(now)
+                q_traj = self.fjt.target(now)  # past the last point's time: exactly the last point
                 if q_traj is not None:  # a running FollowJointTrajectory goal drives the follower
                     self._target = q_traj
+                self._send_later(self.fjt.step(now))  # then the goal may end (the target stays)
             if self.publish_tf:
                 await self._publish_tf(q, time.time(), now)
             if self.publish_state:
