@@ -12,6 +12,7 @@ import importlib
 import typer
 
 from exocal import __version__
+from exocal.cli.help_text import tidy_help
 
 COMMAND_MODULES = [
     "print_board",
@@ -22,6 +23,8 @@ COMMAND_MODULES = [
     "pool_pnp",
     "bimanual",
     "verify",
+    "export",
+    "publish",
     "schema_export",
 ]
 
@@ -49,6 +52,7 @@ def _root(
 
 for _name in COMMAND_MODULES:
     importlib.import_module(f"exocal.cli.commands.{_name}").register(app)
+tidy_help(app)  # units in brackets stay visible; flags show no <bool>
 
 
 def main() -> None:

@@ -8,6 +8,12 @@ stamp is older than 0.5 s (a missing stamp is filled with "now", as rosbridge do
 its joints follow the commanded positions with a first-order lag. The measured state is
 published as ``sensor_msgs/JointState`` at ``state_rate_hz`` (>= 100 Hz) with the model's
 joint names. Runs on its own asyncio loop in a background thread.
+
+Other topics are relayed as rosbridge does: a ``publish`` goes to every subscriber of its topic,
+and the last message of a topic advertised ``latch: true`` is sent to later subscribers while its
+publisher stays connected (``/tf_static`` from ``exocal publish``). ``time_scale`` > 1 runs the
+simulated follower that many times faster than real time (a quick rehearsal;
+:func:`rehearsal_settings` compresses the driver's timing to match).
 """
 
 from __future__ import annotations
@@ -18,7 +24,7 @@ import json
 import math
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -28,6 +34,7 @@ from exocal.errors import RobotLinkError
 from exocal.geometry import kinematics
 from exocal.geometry.se3 import Array
 from exocal.robot.config import DEFAULT_COMMAND_TOPIC, DEFAULT_STATE_TOPIC, JOINT_STATE_TYPE
+from exocal.robot.driver import DriveSettings
 
 #: The "ready" pose of a Panda (n,) [rad]: a safe, non-singular start.
 READY_Q_RAD = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
@@ -55,6 +62,7 @@ class SimBridge:
         state_rate_hz: float = 125.0,
         state_topic: str = DEFAULT_STATE_TOPIC,
         command_topic: str = DEFAULT_COMMAND_TOPIC,
+        time_scale: float = 1.0,
     ) -> None:
         self.model = model or kinematics.panda()
         self.n = len(self.model.joint_names)
@@ -62,6 +70,9 @@ class SimBridge:
         kinematics.check_joint_limits(self.model, q0, "simulated robot start")
         if state_rate_hz < 100:
             raise ValueError(f"state_rate_hz: expected >= 100 Hz, got {state_rate_hz}")
+        if not (math.isfinite(time_scale) and time_scale > 0):
+            raise RobotLinkError(f"--time-scale: expected a positive factor, got {time_scale}")
+        self.time_scale = float(time_scale)
         self.tau_s = float(tau_s)
         self.state_rate_hz = float(state_rate_hz)
         self.state_topic = state_topic
@@ -77,6 +88,10 @@ class SimBridge:
         self._ready = threading.Event()
         self._stop_evt: asyncio.Event | None = None
         self._subs: dict[Any, set[str]] = {}  # connection -> subscribed topics
+        self._latching: dict[Any, set[str]] = {}  # connection -> topics it advertised latched
+        self._latched: dict[str, tuple[Any, dict[str, Any]]] = {}  # topic -> (publisher, last message)
+        self.published: list[tuple[str, dict[str, Any]]] = []  # (topic, msg) of every relayed publish
+        self._tasks: set[asyncio.Task[None]] = set()
         self._error: BaseException | None = None
         self._t_last = time.monotonic()
 
@@ -169,6 +184,9 @@ class SimBridge:
             pass
         finally:
             self._subs.pop(ws, None)
+            self._latching.pop(ws, None)
+            for topic in [t for t, (pub, _m) in self._latched.items() if pub is ws]:
+                del self._latched[topic]  # a latched message lives as long as its publisher
 
     def _on_message(self, ws: Any, msg: dict[str, Any]) -> None:
         op, topic = msg.get("op"), msg.get("topic")
@@ -177,11 +195,42 @@ class SimBridge:
             return
         if op == "subscribe" and isinstance(topic, str):
             subs.add(topic)
+            if topic in self._latched:
+                self._send(ws, topic, self._latched[topic][1])
         elif op == "unsubscribe" and isinstance(topic, str):
             subs.discard(topic)
+        elif op == "advertise" and isinstance(topic, str) and msg.get("latch"):
+            self._latching.setdefault(ws, set()).add(topic)
+        elif op == "unadvertise" and isinstance(topic, str):
+            self._latching.get(ws, set()).discard(topic)
+            if self._latched.get(topic, (None,))[0] is ws:
+                del self._latched[topic]
         elif op == "publish" and topic == self.command_topic:
             self._on_command(msg.get("msg") or {})
-        # advertise / unadvertise / status / anything else: nothing to do
+        elif op == "publish" and isinstance(topic, str):
+            self._relay(ws, topic, msg.get("msg") or {}, bool(msg.get("latch")))
+        # status / anything else: nothing to do
+
+    def _relay(self, ws: Any, topic: str, body: dict[str, Any], latch: bool) -> None:
+        with self._lock:
+            self.published.append((topic, body))
+        if latch or topic in self._latching.get(ws, set()):
+            self._latched[topic] = (ws, body)
+        for other, topics in list(self._subs.items()):
+            if topic in topics:
+                self._send(other, topic, body)
+
+    def _send(self, ws: Any, topic: str, body: dict[str, Any]) -> None:
+        """Queue one message to ``ws`` (called on the server's loop)."""
+        text = json.dumps({"op": "publish", "topic": topic, "msg": body})
+
+        async def send() -> None:
+            with contextlib.suppress(Exception):
+                await ws.send(text)
+
+        task = asyncio.get_running_loop().create_task(send())
+        self._tasks.add(task)
+        task.add_done_callback(self._tasks.discard)
 
     def _on_command(self, body: dict[str, Any]) -> None:
         now = time.monotonic()
@@ -204,7 +253,7 @@ class SimBridge:
                 self._target = q
 
     def _advance(self, now: float) -> None:
-        dt = max(0.0, now - self._t_last)
+        dt = max(0.0, now - self._t_last) * self.time_scale
         a = 1.0 - math.exp(-dt / self.tau_s) if self.tau_s > 0 else 1.0
         self._q = self._q + a * (self._target - self._q)
         self._t_last = now
@@ -235,4 +284,22 @@ class SimBridge:
             await asyncio.sleep(max(0.0, period - (time.monotonic() - now)))
 
 
-__all__ = ["JOINT_STATE_TYPE", "READY_Q_RAD", "ReceivedCommand", "SimBridge"]
+def rehearsal_settings(settings: DriveSettings, time_scale: float) -> DriveSettings:
+    """The driver's timing for a simulated robot running ``time_scale`` times faster than real time.
+
+    Moves, settle timeouts and the stillness window shrink by the factor and the speed limit grows by
+    it, so the same trajectories play back faster; the command rate (>= 50 Hz) is kept.
+    """
+    if not (math.isfinite(time_scale) and time_scale > 0):
+        raise RobotLinkError(f"--time-scale: expected a positive factor, got {time_scale}")
+    k = float(time_scale)
+    return replace(
+        settings,
+        max_velocity_rad_s=settings.max_velocity_rad_s * k,
+        min_duration_s=settings.min_duration_s / k,
+        settle_timeout_s=settings.settle_timeout_s / k if k < 1 else settings.settle_timeout_s,
+        still_window_s=max(settings.still_window_s / k, 0.03),  # >= a few state messages
+    )
+
+
+__all__ = ["JOINT_STATE_TYPE", "READY_Q_RAD", "ReceivedCommand", "SimBridge", "rehearsal_settings"]

@@ -34,6 +34,8 @@ from exocal.schema.models import (
     RobotInfo,
     StationConfig,
     Strict,
+    TransformExport,
+    TransformRecord,
     VerifyFrame,
     VerifyResult,
 )
@@ -68,6 +70,8 @@ __all__ = [
     "RobotInfo",
     "StationConfig",
     "Strict",
+    "TransformExport",
+    "TransformRecord",
     "VerifyFrame",
     "VerifyResult",
 ]

@@ -119,7 +119,11 @@ def report(model: BimanualResult, out: Path) -> None:
         )
     for w in model.warnings:
         warn(w)
-    console.print(f"wrote {out}")
+    from exocal.cli.commands.pool_pnp import written_files
+    from exocal.cli.pose_text import print_transforms
+    from exocal.files.result_frames import result_transforms
+
+    print_transforms(result_transforms(model), written_files(out, "bimanual.json", list(model.arms)))
 
 
 def register(app: typer.Typer) -> None:

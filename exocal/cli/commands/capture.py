@@ -44,18 +44,39 @@ def register(app: typer.Typer) -> None:
     @app.command("capture")
     @ui.error_boundary
     def capture(
-        out: Annotated[Path, typer.Option("--out", help="Capture folder to write (capture.json + frames/).")],
+        out: Annotated[
+            Path,
+            typer.Option("--out", help="Capture folder to write (capture.json + frames/).", rich_help_panel=dp.OUTPUT),
+        ],
         camera: Annotated[
             str,
-            typer.Option("--camera", help="opencv:<index|path|url> | realsense[:serial] | folder:<dir> | sim[:scale]"),
+            typer.Option(
+                "--camera",
+                help="opencv:<index|path|url> | realsense[:serial] | folder:<dir> | sim[:scale]",
+                rich_help_panel=dp.CAMERA,
+            ),
         ],
-        poses: Annotated[Path | None, typer.Option("--poses", help="Pose list JSON to drive through.")] = None,
+        poses: Annotated[
+            Path | None, typer.Option("--poses", help="Pose list JSON to drive through.", rich_help_panel=dp.MOTION)
+        ] = None,
         manual: Annotated[
-            bool, typer.Option("--manual", help="Move the arm by hand; Enter captures (no command is sent).")
+            bool,
+            typer.Option(
+                "--manual",
+                help="Move the arm by hand; Enter captures (no command is sent).",
+                rich_help_panel=dp.MOTION,
+            ),
         ] = False,
-        resume: Annotated[bool, typer.Option("--resume", help="Continue an interrupted capture in --out.")] = False,
-        board: Annotated[str, typer.Option("--board", help="Board preset name or BoardSpec JSON.")] = "even-larger-4x4",
-        mode: Annotated[str, typer.Option("--mode", help="eye_to_hand | eye_in_hand")] = "eye_to_hand",
+        resume: Annotated[
+            bool,
+            typer.Option("--resume", help="Continue an interrupted capture in --out.", rich_help_panel=dp.OUTPUT),
+        ] = False,
+        board: Annotated[
+            str, typer.Option("--board", help="Board preset name or BoardSpec JSON.", rich_help_panel=dp.CAMERA)
+        ] = "even-larger-4x4",
+        mode: Annotated[
+            str, typer.Option("--mode", help="eye_to_hand | eye_in_hand", rich_help_panel=dp.CAMERA)
+        ] = "eye_to_hand",
         auto: dp.Auto = False,
         duration: dp.Duration = trajectory.DEFAULT_MIN_DURATION_S,
         max_velocity: dp.MaxVel = trajectory.DEFAULT_MAX_VELOCITY_RAD_S,
@@ -65,6 +86,7 @@ def register(app: typer.Typer) -> None:
         settle_timeout: dp.SettleTimeout = 10.0,
         sim: dp.Sim = False,
         sim_lag: dp.SimLag = 0.05,
+        time_scale: dp.TimeScale = 1.0,
         host: dp.Host = "localhost",
         port: dp.Port = 9090,
         timeout: dp.Timeout = 5.0,
@@ -106,9 +128,11 @@ def register(app: typer.Typer) -> None:
         else:
             model = kinematics.get_robot_model(robot or "panda")
         existing = check_output(out, resume)
-        settings = dp.drive_settings(duration, max_velocity, rate, state_timeout, settle_tol, settle_timeout)
+        settings = dp.drive_settings(
+            duration, max_velocity, rate, state_timeout, settle_tol, settle_timeout, time_scale, sim
+        )
         opts = dp.LinkOptions(
-            host, port, timeout, state_topic, command_topic, namespace, joint_names, stale_s, sim, sim_lag
+            host, port, timeout, state_topic, command_topic, namespace, joint_names, stale_s, sim, sim_lag, time_scale
         )
         config = dp.link_config(opts, model)
 
@@ -174,7 +198,7 @@ def register(app: typer.Typer) -> None:
                     auto,
                     None if auto else dp.console_prompt,
                     on_frame=on_frame,
-                    on_report=dp.print_report,
+                    on_report=dp.PoseProgress(len(todo), time_scale),
                 )
                 n, status = len(outcome.reports), outcome.status
         ui.console.print(

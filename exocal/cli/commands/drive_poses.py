@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterator
+import time
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
@@ -20,28 +21,72 @@ from exocal.schema import json_io as io
 
 # --- options shared with `exocal capture` ---------------------------------------------------
 
-Auto = Annotated[bool, typer.Option("--auto", help="Run all poses without asking (else Enter/b/q at each pose).")]
-Duration = Annotated[float, typer.Option("--duration", help="Minimum duration of each move [s].")]
+ROBOT, MOTION, SIM, CAMERA, OUTPUT = "Robot link", "Motion", "Simulated robot", "Camera", "Output"
+
+Auto = Annotated[
+    bool,
+    typer.Option("--auto", help="Run all poses without asking (else Enter/b/q at each pose).", rich_help_panel=MOTION),
+]
+Duration = Annotated[
+    float, typer.Option("--duration", help="Minimum duration of each move [s].", rich_help_panel=MOTION)
+]
 MaxVel = Annotated[
-    float, typer.Option("--max-velocity", help="Joint speed limit [rad/s]; moves last longer to respect it.")
+    float,
+    typer.Option(
+        "--max-velocity", help="Joint speed limit [rad/s]; moves last longer to respect it.", rich_help_panel=MOTION
+    ),
 ]
-Rate = Annotated[float, typer.Option("--rate", help="Command rate [Hz] (>= 50).")]
-StateTimeout = Annotated[float, typer.Option("--state-timeout", help="Wait this long for the first joint state [s].")]
-SettleTol = Annotated[float, typer.Option("--settle-tol", help="A pose is reached within this joint error [rad].")]
-SettleTimeout = Annotated[float, typer.Option("--settle-timeout", help="Give up settling after this long [s].")]
-Sim = Annotated[bool, typer.Option("--sim", help="Drive a simulated robot in-process (no hardware needed).")]
-SimLag = Annotated[float, typer.Option("--sim-lag", help="Time constant of the simulated follower [s].")]
-Host = Annotated[str, typer.Option("--host", help="rosbridge host.")]
-Port = Annotated[int, typer.Option("--port", help="rosbridge port.")]
-Timeout = Annotated[float, typer.Option("--timeout", help="rosbridge connect timeout [s].")]
-StateTopic = Annotated[str, typer.Option("--state-topic", help="Measured sensor_msgs/JointState topic.")]
-CommandTopic = Annotated[str, typer.Option("--command-topic", help="Command sensor_msgs/JointState topic.")]
-Namespace = Annotated[str, typer.Option("--namespace", help="Prefix for both topics, e.g. /left.")]
+Rate = Annotated[float, typer.Option("--rate", help="Command rate [Hz] (>= 50).", rich_help_panel=MOTION)]
+StateTimeout = Annotated[
+    float,
+    typer.Option("--state-timeout", help="Wait this long for the first joint state [s].", rich_help_panel=ROBOT),
+]
+SettleTol = Annotated[
+    float,
+    typer.Option("--settle-tol", help="A pose is reached within this joint error [rad].", rich_help_panel=MOTION),
+]
+SettleTimeout = Annotated[
+    float, typer.Option("--settle-timeout", help="Give up settling after this long [s].", rich_help_panel=MOTION)
+]
+Sim = Annotated[
+    bool,
+    typer.Option("--sim", help="Drive a simulated robot in-process (no hardware needed).", rich_help_panel=SIM),
+]
+SimLag = Annotated[
+    float, typer.Option("--sim-lag", help="Time constant of the simulated follower [s].", rich_help_panel=SIM)
+]
+TimeScale = Annotated[
+    float,
+    typer.Option(
+        "--time-scale",
+        help="[--sim] Run the simulated robot this many times faster than real time (a quick rehearsal).",
+        rich_help_panel=SIM,
+    ),
+]
+Host = Annotated[str, typer.Option("--host", help="rosbridge host.", rich_help_panel=ROBOT)]
+Port = Annotated[int, typer.Option("--port", help="rosbridge port.", rich_help_panel=ROBOT)]
+Timeout = Annotated[float, typer.Option("--timeout", help="rosbridge connect timeout [s].", rich_help_panel=ROBOT)]
+StateTopic = Annotated[
+    str, typer.Option("--state-topic", help="Measured sensor_msgs/JointState topic.", rich_help_panel=ROBOT)
+]
+CommandTopic = Annotated[
+    str, typer.Option("--command-topic", help="Command sensor_msgs/JointState topic.", rich_help_panel=ROBOT)
+]
+Namespace = Annotated[
+    str, typer.Option("--namespace", help="Prefix for both topics, e.g. /left.", rich_help_panel=ROBOT)
+]
 JointNames = Annotated[
-    str | None, typer.Option("--joint-names", help="panda | fr3 | comma list (default: the robot model's).")
+    str | None,
+    typer.Option("--joint-names", help="panda | fr3 | comma list (default: the robot model's).", rich_help_panel=ROBOT),
 ]
-Robot = Annotated[str | None, typer.Option("--robot", help="Robot model: panda | fr3 (default: the pose list's).")]
-StaleS = Annotated[float, typer.Option("--stale-s", help="Stop when no joint state arrived for this long [s].")]
+Robot = Annotated[
+    str | None,
+    typer.Option("--robot", help="Robot model: panda | fr3 (default: the pose list's).", rich_help_panel=ROBOT),
+]
+StaleS = Annotated[
+    float,
+    typer.Option("--stale-s", help="Stop when no joint state arrived for this long [s].", rich_help_panel=ROBOT),
+]
 
 
 @dataclass(frozen=True)
@@ -56,12 +101,22 @@ class LinkOptions:
     stale_s: float = 0.5
     sim: bool = False
     sim_lag_s: float = 0.05
+    time_scale: float = 1.0
 
 
 def drive_settings(
-    duration: float, max_velocity: float, rate: float, state_timeout: float, settle_tol: float, settle_timeout: float
+    duration: float,
+    max_velocity: float,
+    rate: float,
+    state_timeout: float,
+    settle_tol: float,
+    settle_timeout: float,
+    time_scale: float = 1.0,
+    sim: bool = False,
 ) -> Any:
+    """The driver's settings from the options; with ``--sim --time-scale`` its timing is compressed to match."""
     from exocal.robot.driver import DriveSettings
+    from exocal.robot.sim_bridge import rehearsal_settings
 
     s = DriveSettings(
         max_velocity_rad_s=max_velocity,
@@ -73,6 +128,10 @@ def drive_settings(
         still_tol_rad=min(0.002, settle_tol / 2),
     )
     s.check()
+    if time_scale != 1.0:
+        if not sim:
+            raise ExocalError(f"--time-scale {time_scale:g} applies to the simulated robot only: add --sim")
+        s = rehearsal_settings(s, time_scale)
     return s
 
 
@@ -116,10 +175,14 @@ def open_link(
                 tau_s=opts.sim_lag_s,
                 state_topic=config.state_topic_full,
                 command_topic=config.command_topic_full,
+                time_scale=opts.time_scale,
             )
             port = bridge.start()
             config = replace(config, host="127.0.0.1", port=port)
-            ui.console.print(f"simulated robot ({model.name}) listening on ws://127.0.0.1:{port}", highlight=False)
+            scale = f", {opts.time_scale:g}x real time" if opts.time_scale != 1 else ""
+            ui.console.print(
+                f"simulated robot ({model.name}{scale}) listening on ws://127.0.0.1:{port}", highlight=False
+            )
         link = RosbridgeLink(config, read_only=read_only)
         link.connect(config.timeout_s)
         yield link, bridge
@@ -149,12 +212,35 @@ def console_prompt(text: str) -> str:
     return ui.console.input(f"[bold]{escape(text)}[/] ")
 
 
-def print_report(r: Any) -> None:
-    ui.console.print(
-        f"pose {r.index}: reached, max error [bold]{np.degrees(r.error_rad):.3f} deg[/] ({r.worst_joint}); "
-        f"moved {r.segment_s:.1f} s, settled {r.settle_s:.2f} s",
-        highlight=False,
-    )
+def format_duration(seconds: float) -> str:
+    s = max(0, round(seconds))
+    return f"{s // 3600}h{s % 3600 // 60:02d}m" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
+
+
+class PoseProgress:
+    """``pose k/N`` and an ETA (mean time per pose so far times the poses left) for each settled pose."""
+
+    def __init__(self, total: int, time_scale: float = 1.0, clock: Callable[[], float] = time.monotonic) -> None:
+        self.total, self.time_scale, self.clock = total, time_scale, clock
+        self.t0 = clock()
+        self.done = 0
+
+    def line(self, r: Any) -> str:
+        self.done += 1
+        elapsed = self.clock() - self.t0
+        left = max(0, self.total - self.done)
+        eta = elapsed / self.done * left
+        real = ""
+        if self.time_scale != 1.0 and left:
+            real = f" (~{format_duration(eta * self.time_scale)} at real speed)"
+        return (
+            f"pose {self.done}/{self.total} (#{r.index}) reached, max error "
+            f"[bold]{np.degrees(r.error_rad):.3f} deg[/] ({r.worst_joint}); moved {r.segment_s:.1f} s, "
+            f"settled {r.settle_s:.2f} s; " + (f"ETA {format_duration(eta)}{real}" if left else "last pose")
+        )
+
+    def __call__(self, r: Any) -> None:
+        ui.console.print(self.line(r), highlight=False)
 
 
 def register(app: typer.Typer) -> None:
@@ -171,6 +257,7 @@ def register(app: typer.Typer) -> None:
         settle_timeout: SettleTimeout = 10.0,
         sim: Sim = False,
         sim_lag: SimLag = 0.05,
+        time_scale: TimeScale = 1.0,
         host: Host = "localhost",
         port: Port = 9090,
         timeout: Timeout = 5.0,
@@ -181,10 +268,16 @@ def register(app: typer.Typer) -> None:
         robot: Robot = None,
         stale_s: StaleS = 0.5,
         check: Annotated[
-            bool, typer.Option("--check", help="Only predict the calibration quality of POSES; exit 1 if poor.")
+            bool,
+            typer.Option(
+                "--check", help="Only predict the calibration quality of POSES; exit 1 if poor.", rich_help_panel=OUTPUT
+            ),
         ] = False,
         calibration: Annotated[
-            Path | None, typer.Option("--calibration", help="[--check] Use this station's calibration.json setup.")
+            Path | None,
+            typer.Option(
+                "--calibration", help="[--check] Use this station's calibration.json setup.", rich_help_panel=OUTPUT
+            ),
         ] = None,
     ) -> None:
         """Drive the arm through POSES with smooth, velocity-limited moves, starting from the measured joints."""
@@ -195,9 +288,11 @@ def register(app: typer.Typer) -> None:
             from exocal.cli.commands.pose_check import check_pose_list
 
             raise typer.Exit(0 if check_pose_list(model, q_poses, str(poses), calibration) else 1)
-        settings = drive_settings(duration, max_velocity, rate, state_timeout, settle_tol, settle_timeout)
+        settings = drive_settings(
+            duration, max_velocity, rate, state_timeout, settle_tol, settle_timeout, time_scale, sim
+        )
         opts = LinkOptions(
-            host, port, timeout, state_topic, command_topic, namespace, joint_names, stale_s, sim, sim_lag
+            host, port, timeout, state_topic, command_topic, namespace, joint_names, stale_s, sim, sim_lag, time_scale
         )
         config = link_config(opts, model)
         with open_link(config, opts, model) as (link, _bridge):
@@ -205,7 +300,10 @@ def register(app: typer.Typer) -> None:
             st = driver.wait_first_state()
             ui.console.print(f"measured start: {np.round(st.positions_rad, 3).tolist()} rad", highlight=False)
             out = driver.run(
-                list(enumerate(q_poses)), auto=auto, prompt=None if auto else console_prompt, on_settled=print_report
+                list(enumerate(q_poses)),
+                auto=auto,
+                prompt=None if auto else console_prompt,
+                on_settled=PoseProgress(len(q_poses), time_scale),
             )
         worst = max((r.error_rad for r in out.reports), default=0.0)
         ui.console.print(

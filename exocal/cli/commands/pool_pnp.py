@@ -180,12 +180,22 @@ def write_pool_outputs(
     return model
 
 
+def written_files(out: Path, result_name: str, arms: list[str]) -> list[Path]:
+    """The files a pool-pnp / bimanual run wrote into ``out``."""
+    names = [result_name, "calibration_results.json", *(f"overlay_{a}.png" for a in arms)]
+    return [out / n for n in names if (out / n).is_file()]
+
+
 def report(results: dict[str, PoolPnpResult], out: Path) -> None:
+    from exocal.cli.pose_text import print_transforms
+    from exocal.files.result_frames import result_transforms
+
     console.print(arm_table(results))
     for r in results.values():
         for w in r.warnings:
             warn(f"{r.arm}: {w}")
-    console.print(f"wrote {out}")
+    transforms = [t for r in results.values() for t in result_transforms(r)]
+    print_transforms(transforms, written_files(out, "pool_pnp.json", list(results)))
 
 
 def register(app: typer.Typer) -> None:

@@ -138,9 +138,12 @@ def run_solve(
         from exocal.cli.commands.verify_run import verify_frames
 
         verify_code = verify_frames(result, cap, held, out / "holdout", obs)
-    _write_pictures(cap, outcome, result, obs, out)
+    written = _write_pictures(cap, outcome, result, obs, out)
     save_model(result, out / "calibration.json")
-    _print(result, outcome, out)
+    written.insert(0, out / "calibration.json")
+    if held:
+        written += sorted(p for p in (out / "holdout").iterdir() if p.is_file())
+    _print(result, outcome, written)
     return max(verify_code, _sim_gate(result) if sim_gate else 0)
 
 
@@ -159,7 +162,9 @@ def _sim_gate(result: CalibrationResult) -> int:
 
 def _write_pictures(
     cap: Capture, outcome: SolveOutcome, result: CalibrationResult, obs: list[BoardObservation | None], out: Path
-) -> None:
+) -> list[Path]:
+    """Writes the check pictures; returns the paths written."""
+    written: list[Path] = []
     size = tuple(cap.manifest.camera.image_size)
     # the used frame with the median residual: a typical frame
     used = sorted(outcome.used, key=lambda i: outcome.frames[i].rms_px or 0.0)
@@ -180,6 +185,7 @@ def _write_pictures(
             axis_length_m=0.5 * boards.extent_m(cap.board)[0],
         )
         report.write_png(out / "aruco_reproject_check.png", pic)
+        written.append(out / "aruco_reproject_check.png")
     else:
         pic = img
     T_A, T_C = outcome.T_A, outcome.T_C
@@ -196,16 +202,21 @@ def _write_pictures(
         boards_world,
         f"exocal solve: {len(outcome.used)} poses, RMS {outcome.rms_px:.3f} px",
     )
-    write_overlay(cap, result, k, img, out / "mujoco_overlay_check.png")
+    written.append(out / "calibrate_output.png")
+    if write_overlay(cap, result, k, img, out / "mujoco_overlay_check.png"):
+        written.append(out / "mujoco_overlay_check.png")
+    return written
 
 
-def write_overlay(cap: Capture, cal: CalibrationResult, k: int, img: np.ndarray, path: Path) -> None:
-    """MuJoCo render at the calibrated camera over captured frame k (needs joint positions + a known model)."""
+def write_overlay(cap: Capture, cal: CalibrationResult, k: int, img: np.ndarray, path: Path) -> bool:
+    """MuJoCo render at the calibrated camera over captured frame k (needs joint positions + a known model).
+
+    True when the picture was written (it is optional: a warning says why it was skipped)."""
     fr = cap.manifest.frames[k]
     model = cap.manifest.robot.model if cap.manifest.robot else "panda"
     if fr.joint_positions is None or model != "panda":
         warn(f"{path.name} skipped: the frame has no joint_positions or the robot is not the built-in panda")
-        return
+        return False
     try:
         from exocal.sim.scene import PandaScene
 
@@ -227,17 +238,19 @@ def write_overlay(cap: Capture, cal: CalibrationResult, k: int, img: np.ndarray,
         if cap.ground_truth is not None:
             pic = report.side_by_side(pic, img)
         report.write_png(path, pic)
+        return True
     except ExocalError as exc:
         warn(f"{path.name} skipped: {exc}")
     except Exception as exc:  # the picture is optional: no EGL, no display, ...
         warn(f"{path.name} skipped: rendering failed ({type(exc).__name__}: {exc})")
+    return False
 
 
 def _fmt(v: float | None, spec: str) -> str:
     return "-" if v is None else format(v, spec)
 
 
-def _print(result: CalibrationResult, outcome: SolveOutcome, out: Path) -> None:
+def _print(result: CalibrationResult, outcome: SolveOutcome, written: list[Path]) -> None:
     t = Table(title="exocal solve", show_header=True)
     t.add_column("quantity")
     t.add_column("value", justify="right")
@@ -270,4 +283,7 @@ def _print(result: CalibrationResult, outcome: SolveOutcome, out: Path) -> None:
             console.print(f"  frame {escape(f.image)}: {escape(f.reject_reason or '')}", highlight=False)
     for w in result.warnings:
         warn(w)
-    console.print(f"wrote {out / 'calibration.json'}")
+    from exocal.cli.pose_text import print_transforms
+    from exocal.files.result_frames import result_transforms
+
+    print_transforms(result_transforms(result), written)

@@ -1,0 +1,35 @@
+"""The answer on screen: a pose as xyz [m], quaternion xyzw and rpy [deg], with its frames named."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from rich.markup import escape
+
+from exocal.cli.ui import console
+from exocal.files.result_frames import FrameTransform, xyz_quat_rpy
+
+
+def pose_lines(t: FrameTransform) -> list[str]:
+    """Three lines: which pose, then its numbers."""
+    xyz, q, rpy = xyz_quat_rpy(t.T_child_in_parent)
+    deg = np.degrees(rpy)
+    return [
+        f"{t.child} in {t.parent} (T_child_in_parent):",
+        "  xyz [m]        " + " ".join(f"{v:+.5f}" for v in xyz),
+        "  quat xyzw      " + " ".join(f"{v:+.6f}" for v in q),
+        "  rpy [deg]      " + " ".join(f"{v:+.3f}" for v in deg) + "  (fixed-axis roll x, pitch y, yaw z)",
+    ]
+
+
+def print_transforms(transforms: Sequence[FrameTransform], written: Sequence[Path]) -> None:
+    """The poses, then every file written."""
+    for t in transforms:
+        for line in pose_lines(t):
+            console.print(escape(line), highlight=False)
+    if written:
+        console.print("wrote:", highlight=False)
+        for p in written:
+            console.print(f"  {escape(str(p))}", highlight=False)
