@@ -37,12 +37,28 @@ class PosePlan:
     sigma_camera: Sigma | None  # predicted 1-sigma of the camera pose (None: too few poses)
     sigma_board: Sigma | None
     motion: diagnostics.MotionReport | None
+    rotation_axis_world: Array | None = None  # (3,) the one axis all rotations share (None: not degenerate)
+
+    def unconstrained(self) -> str | None:
+        """Why the prediction is meaningless, or None: all hand rotations are about one axis."""
+        if self.rotation_axis_world is None:
+            return None
+        d = self.rotation_axis_world
+        k = int(np.argmax(np.abs(d)))
+        return (
+            f"unconstrained: all rotations are about one axis (near the world {'xyz'[k]} axis, "
+            f"direction [{d[0]:+.2f}, {d[1]:+.2f}, {d[2]:+.2f}])"
+        )
 
     def verdict(self) -> tuple[bool, list[str]]:
         """(good enough, messages naming what is missing)."""
         msgs: list[str] = []
-        if self.sigma_camera is None:
+        if self.sigma_camera is None and self.rotation_axis_world is None:
             return False, [f"only {len(self.visible)} poses show the whole board: need >= 3 (aim for 15+)"]
+        why = self.unconstrained()
+        if why is not None:
+            return False, [f"{why}; add poses that rotate the hand about axes across it"]
+        assert self.sigma_camera is not None
         if self.motion is not None:
             msgs.extend(self.motion.warnings())
         s = self.sigma_camera
@@ -54,6 +70,21 @@ class PosePlan:
                 f"{diagnostics.axis_name(self.motion.weakest_axis_world)}"
             )
         return ok, msgs
+
+
+def single_rotation_axis(T_hand_in_world: Sequence[Array], ratio: float = diagnostics.MIN_AXIS_RATIO) -> Array | None:
+    """(3,) the world direction every relative hand rotation is about, when they all share one axis; else None.
+
+    The sign is chosen so that the largest component is positive (the same axis from any pose list order).
+    """
+    R = np.stack([np.asarray(T)[:3, :3] for T in T_hand_in_world])
+    R_mean = se3.mean_rotation(R)
+    rv = np.stack([se3.R_to_rotvec(Ri @ R_mean.T) for Ri in R])  # (N, 3) [rad] axes in the world frame
+    w, V = np.linalg.eigh(rv.T @ rv)
+    if w[-1] <= 0 or w[-2] / w[-1] >= ratio:
+        return None
+    d = V[:, -1]
+    return d if d[int(np.argmax(np.abs(d)))] > 0 else -d
 
 
 def plan(
@@ -90,6 +121,7 @@ def plan(
         Bs.append(B)
     if len(visible) < 3:
         return PosePlan(visible, hidden, None, None, None)
+    axis = single_rotation_axis([T_hand_in_world[i] for i in visible])
     data = ChainData(
         np.tile(X, (len(Bs), 1)), np.zeros((len(X) * len(Bs), 2)), np.repeat(np.arange(len(Bs)), len(X)), np.stack(Bs)
     )
@@ -98,7 +130,9 @@ def plan(
     try:
         cov = corner_noise_px**2 * np.linalg.inv(J.T @ J)
     except np.linalg.LinAlgError:
-        return PosePlan(visible, hidden, None, None, diagnostics.motion_report([T_hand_in_world[i] for i in visible]))
+        return PosePlan(
+            visible, hidden, None, None, diagnostics.motion_report([T_hand_in_world[i] for i in visible]), axis
+        )
     G = np.eye(6)
     G[3:, 3:] = T_A[:3, :3]
     Gc = np.eye(6)
@@ -109,4 +143,5 @@ def plan(
         sigma_from_cov(G @ cov[:6, :6] @ G.T),
         sigma_from_cov(Gc @ cov[6:12, 6:12] @ Gc.T),
         diagnostics.motion_report([T_hand_in_world[i] for i in visible]),
+        axis,
     )

@@ -1,6 +1,7 @@
 """`drive-poses --check`, `render-test --poses` and `render-test --viewer` (issue: catch lab mistakes)."""
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +33,13 @@ def test_check_of_a_degenerate_list_fails_and_names_the_axis(tmp_path):
     r = runner.invoke(app, ["drive-poses", str(_poses(tmp_path, poses)), "--check"])
     assert r.exit_code == 1
     assert "not good enough" in r.output
-    assert "rotate the hand about the world" in r.output.replace("\n", " ")
+    text = " ".join(r.output.split())
+    assert "unconstrained: all rotations are about one axis (near the world" in text
+    assert " deg" not in text.split("camera pose 1-sigma")[1].split("board-in-hand")[0]  # no meaningless sigma
+    # render-test --poses names the same axis (its FK is MuJoCo's, not the DH model's)
+    rt = runner.invoke(app, ["render-test", "--poses", str(_poses(tmp_path, poses)), "--out", str(tmp_path / "r.png")])
+    axis = re.search(r"all rotations are about one axis \((near the world . axis, direction \[[^\]]*\])\)", text)
+    assert axis is not None and axis.group(1) in " ".join(rt.output.split()), rt.output
 
 
 def test_check_with_too_few_visible_poses(tmp_path):

@@ -44,3 +44,20 @@ def test_degenerate_list_names_missing_axis_and_too_few():
     assert not ok and any("rotat" in m for m in msgs)
     ok2, msgs2 = planning.plan(s.T_hand_in_world[:2], s.T_A, s.T_C, s.K, synth.SIZE, s.board).verdict()
     assert not ok2 and "need >= 3" in msgs2[0]
+
+
+def test_single_rotation_axis_is_found_with_a_stable_sign() -> None:
+    from exocal.geometry import se3
+    from exocal.handeye.planning import single_rotation_axis
+
+    rng = np.random.default_rng(3)
+    axis = np.array([0.3, -0.4, 0.866])
+    axis /= np.linalg.norm(axis)
+    base = se3.random_pose(rng)
+    Ts = [se3.make_T(se3.rotvec_to_R(axis * a), rng.normal(size=3)) @ base for a in np.linspace(-0.5, 0.5, 7)]
+    d = single_rotation_axis(Ts)
+    assert d is not None and abs(abs(d @ axis) - 1.0) < 1e-9 and d[2] > 0
+    d_rev = single_rotation_axis(Ts[::-1])
+    assert d_rev is not None and np.allclose(d, d_rev, atol=1e-9)
+    two_axes = Ts + [se3.make_T(se3.rotvec_to_R([0.4, 0.0, 0.0]), np.zeros(3)) @ base]
+    assert single_rotation_axis(two_axes) is None

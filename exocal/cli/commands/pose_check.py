@@ -46,7 +46,11 @@ def check_pose_list(
     t.add_column("quantity")
     t.add_column("value", justify="right")
     t.add_row("poses showing the whole board", f"{len(p.visible)} / {len(q_poses)}")
-    if p.sigma_camera is not None and p.sigma_board is not None:
+    why = p.unconstrained()
+    if why is not None:
+        t.add_row("camera pose 1-sigma", why)
+        t.add_row("board-in-hand 1-sigma", "unconstrained")
+    elif p.sigma_camera is not None and p.sigma_board is not None:
         t.add_row("camera pose 1-sigma", f"{p.sigma_camera.pos_mm:.3f} mm / {p.sigma_camera.rot_deg:.4f} deg")
         t.add_row("board-in-hand 1-sigma", f"{p.sigma_board.pos_mm:.3f} mm / {p.sigma_board.rot_deg:.4f} deg")
     if p.motion is not None:
