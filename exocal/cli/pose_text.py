@@ -28,8 +28,8 @@ def print_transforms(transforms: Sequence[FrameTransform], written: Sequence[Pat
     """The poses, then every file written."""
     for t in transforms:
         for line in pose_lines(t):
-            console.print(escape(line), highlight=False)
+            console.print(escape(line), highlight=False, soft_wrap=True)
     if written:
         console.print("wrote:", highlight=False)
         for p in written:
-            console.print(f"  {escape(str(p))}", highlight=False)
+            console.print(f"  {escape(str(p))}", highlight=False, soft_wrap=True)

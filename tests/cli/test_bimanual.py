@@ -58,6 +58,12 @@ def test_bimanual_places_right_base_in_left_base(both_dir: Path, tmp_path: Path)
     assert {p.name for p in out.iterdir()} == {
         "bimanual.json", "calibration_results.json", "overlay_arm1.png", "overlay_arm2.png"
     }  # fmt: skip
+    # on screen: the camera in the left base and the right base in the left base (a TF tree), the files written
+    assert "scene_optical_frame in arm2_arm_base (T_child_in_parent):" in r.output
+    assert "arm1_arm_base in arm2_arm_base (T_child_in_parent):" in r.output
+    assert "xyz [m]        " + " ".join(f"{v:+.5f}" for v in T_rl[:3, 3]) in r.output
+    listed = [ln.strip() for ln in r.output.split("wrote:")[1].splitlines() if ln.strip()]
+    assert sorted(listed) == sorted(str(p) for p in out.iterdir())
 
 
 def test_missing_board_fails_unless_allow_partial(tmp_path: Path) -> None:

@@ -125,3 +125,30 @@ def test_no_bridge_is_a_clear_error(tmp_path):
     )
     assert r.exit_code == 1
     assert f"could not connect to rosbridge at ws://127.0.0.1:{port}" in r.output
+
+
+def test_time_scale_rehearsal_prints_progress_and_eta(tmp_path):
+    r = runner.invoke(app, ["drive-poses", str(write_poses(tmp_path)), "--sim", "--auto", "--time-scale", "4", *FAST])
+    assert r.exit_code == 0, r.output
+    text = " ".join(r.output.split())
+    assert "4x real time" in text
+    assert "pose 1/3, ETA" in text and "pose 2/3, ETA" in text and "at real speed" in text
+    assert "pose 3/3, all done" in text and "done: 3 moves" in text
+
+
+def test_time_scale_needs_sim(tmp_path):
+    r = runner.invoke(app, ["drive-poses", str(write_poses(tmp_path)), "--auto", "--time-scale", "4"])
+    assert r.exit_code == 1 and "--time-scale 4 applies to the simulated robot only: add --sim" in r.output
+
+
+def test_pose_progress_eta_is_the_mean_time_per_pose_times_the_poses_left():
+    from types import SimpleNamespace
+
+    from exocal.cli.commands.drive_poses import PoseProgress
+
+    now = [100.0]
+    prog = PoseProgress(5, clock=lambda: now[0])  # rich markup in the line: [bold]...[/]
+    rep = SimpleNamespace(index=7, error_rad=0.001, worst_joint="panda_joint1", segment_s=1.0, settle_s=0.1)
+    now[0] = 130.0  # two poses in 30 s: 15 s each, 3 left -> 45 s
+    prog.line(rep)
+    assert "pose 2/5[/], ETA 0m45s" in prog.line(rep)

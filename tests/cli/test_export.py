@@ -1,4 +1,4 @@
-"""`exocal export` via CliRunner: files written atomically, the pose on screen, one-line errors, nothing half-written."""
+"""`exocal export` via CliRunner: atomic files, the pose on screen, one-line errors, nothing half-written."""
 
 from __future__ import annotations
 

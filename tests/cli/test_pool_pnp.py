@@ -63,6 +63,12 @@ def test_pool_pnp_on_a_folder_writes_all_outputs(frames_dir: Path, tmp_path: Pat
     overlay = cv2.imread(str(out / "overlay_arm2.png"))
     assert overlay is not None and overlay.shape == (SIZE[1], SIZE[0], 3)
     assert sorted(p.name for p in out.iterdir()) == ["calibration_results.json", "overlay_arm2.png", "pool_pnp.json"]
+    # the answer on screen, below the table: the pose with its frames, then every file written
+    assert "cam0_optical_frame in arm2_arm_base (T_child_in_parent):" in r.output
+    assert "xyz [m]        " + " ".join(f"{v:+.5f}" for v in T[:3, 3]) in r.output
+    assert "quat xyzw      " + " ".join(f"{v:+.6f}" for v in se3.R_to_quat_xyzw(T[:3, :3])) in r.output
+    listed = [ln.strip() for ln in r.output.split("wrote:")[1].splitlines() if ln.strip()]
+    assert sorted(listed) == sorted(str(p) for p in out.iterdir())
 
 
 def test_pooling_choice_is_honoured_and_checked(frames_dir: Path, tmp_path: Path) -> None:

@@ -174,3 +174,22 @@ def test_solve_sim_end_to_end(tmp_path: Path) -> None:
     assert cal.T_cam_world_rot_err_deg is not None and cal.T_cam_world_rot_err_deg < SIM_ROT_TOL_DEG
     assert (out / "sim_capture" / "capture.json").is_file() and (out / "sim_capture" / "ground_truth.json").is_file()
     assert (out / "aruco_reproject_check.png").is_file() and (out / "calibrate_output.png").is_file()
+
+
+def test_solve_prints_the_pose_and_every_file_written(solved: tuple[Path, object]) -> None:
+    out, res = solved
+    text = res.output  # type: ignore[attr-defined]
+    cal = load_model(CalibrationResult, out / "calibration.json")
+    T = np.asarray(cal.T_cam_world)
+    from exocal.geometry import se3
+
+    assert "camera_optical_frame in world (T_child_in_parent):" in text
+    assert "xyz [m]        " + " ".join(f"{v:+.5f}" for v in T[:3, 3]) in text
+    assert "quat xyzw      " + " ".join(f"{v:+.6f}" for v in se3.R_to_quat_xyzw(T[:3, :3])) in text
+    assert "rpy [deg]      " + " ".join(f"{v:+.3f}" for v in np.degrees(se3.R_to_rpy(T[:3, :3]))) in text
+    listed = [ln.strip() for ln in text.split("wrote:")[1].splitlines() if ln.strip()]
+    assert listed[0] == str(out / "calibration.json")
+    assert str(out / "calibrate_output.png") in listed and str(out / "aruco_reproject_check.png") in listed
+    for p in listed:
+        assert Path(p).is_file(), p
+    assert text.index("RMS reprojection") < text.index("camera_optical_frame in world")  # below the table

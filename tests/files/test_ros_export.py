@@ -181,5 +181,5 @@ def test_load_result_tells_the_formats_apart(tmp_path) -> None:
         assert type(result_frames.load_result(p)) is type(res)
     bad = tmp_path / "station.json"
     bad.write_text('{"format": "exocal.station/1"}')
-    with pytest.raises(ExocalError, match="not an exocal result: format 'exocal.station/1'"):
+    with pytest.raises(ExocalError, match=r"not an exocal result: format 'exocal\.station/1'"):
         result_frames.load_result(bad)

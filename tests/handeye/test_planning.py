@@ -59,5 +59,5 @@ def test_single_rotation_axis_is_found_with_a_stable_sign() -> None:
     assert d is not None and abs(abs(d @ axis) - 1.0) < 1e-9 and d[2] > 0
     d_rev = single_rotation_axis(Ts[::-1])
     assert d_rev is not None and np.allclose(d, d_rev, atol=1e-9)
-    two_axes = Ts + [se3.make_T(se3.rotvec_to_R([0.4, 0.0, 0.0]), np.zeros(3)) @ base]
+    two_axes = [*Ts, se3.make_T(se3.rotvec_to_R([0.4, 0.0, 0.0]), np.zeros(3)) @ base]
     assert single_rotation_axis(two_axes) is None

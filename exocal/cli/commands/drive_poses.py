@@ -234,9 +234,9 @@ class PoseProgress:
         if self.time_scale != 1.0 and left:
             real = f" (~{format_duration(eta * self.time_scale)} at real speed)"
         return (
-            f"pose {self.done}/{self.total} (#{r.index}) reached, max error "
-            f"[bold]{np.degrees(r.error_rad):.3f} deg[/] ({r.worst_joint}); moved {r.segment_s:.1f} s, "
-            f"settled {r.settle_s:.2f} s; " + (f"ETA {format_duration(eta)}{real}" if left else "last pose")
+            f"pose {r.index}: reached, max error [bold]{np.degrees(r.error_rad):.3f} deg[/] ({r.worst_joint}); "
+            f"moved {r.segment_s:.1f} s, settled {r.settle_s:.2f} s; [bold]pose {self.done}/{self.total}[/], "
+            + (f"ETA {format_duration(eta)}{real}" if left else "all done")
         )
 
     def __call__(self, r: Any) -> None:

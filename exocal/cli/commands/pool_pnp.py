@@ -203,7 +203,9 @@ def register(app: typer.Typer) -> None:
     @error_boundary
     def pool_pnp(
         out: Out,
-        station: Annotated[Path, typer.Option("--station", help="Station config JSON (SPEC section 6).")],
+        station: Annotated[
+            Path, typer.Option("--station", help="Station config JSON (exocal.station/1, see docs/formats.md).")
+        ],
         arm: Annotated[str, typer.Option("--arm", help="Arm name in the station.")],
         source: Source = None,
         intrinsics: Intrinsics = None,

@@ -1,0 +1,83 @@
+"""--help reads right: every bracketed unit in an option's help is shown, flags show no type, capture and
+drive-poses group their options into panels."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+import typer.main
+from typer.testing import CliRunner
+
+from exocal.cli.app import app
+
+runner = CliRunner()
+WIDE = {"COLUMNS": "400", "TERMINAL_WIDTH": "400"}
+UNIT = re.compile(r"\[[^\]\s]+\]")  # [s], [m], [rad/s], [px], [--sim] ...
+COMMANDS = sorted(typer.main.get_command(app).commands)  # type: ignore[attr-defined]
+
+
+def _help(name: str) -> str:
+    r = runner.invoke(app, [name, "--help"], env=WIDE)
+    assert r.exit_code == 0, r.output
+    return " ".join(r.output.split())
+
+
+def _raw_help(name: str) -> list[tuple[str, str, bool]]:
+    cmd = typer.main.get_command(app).commands[name]  # type: ignore[attr-defined]
+    out = []
+    for p in cmd.params:
+        text = (p.help or "").replace("\\[", "[")
+        out.append((p.opts[0], text, bool(getattr(p, "is_flag", False))))
+    return out
+
+
+def test_units_in_brackets_survive_in_every_commands_help() -> None:
+    checked = 0
+    for name in COMMANDS:
+        shown = _help(name)
+        for opt, text, _flag in _raw_help(name):
+            for unit in UNIT.findall(text):
+                assert unit in shown, f"{name} {opt}: '{unit}' missing from --help"
+                checked += 1
+    assert checked >= 20  # the check ran over many units
+
+
+def test_duration_shows_seconds() -> None:
+    assert "Minimum duration of each move [s]." in _help("drive-poses")
+
+
+@pytest.mark.parametrize("name", COMMANDS)
+def test_no_bool_metavar(name: str) -> None:
+    assert "<bool>" not in _help(name)
+
+
+def _panels(output: str) -> dict[str, str]:
+    """option -> the panel whose box lists it."""
+    where, panel = {}, ""
+    for line in output.splitlines():
+        m = re.match(r"\s*╭─ ([A-Za-z ]+?) ─", line)
+        if m:
+            panel = m.group(1)
+        opt = re.match(r"\s*│\s*\*?\s*(--[a-z][a-z-]*)", line)
+        if opt:
+            where.setdefault(opt.group(1), panel)
+    return where
+
+
+@pytest.mark.parametrize("name", ["capture", "drive-poses"])
+def test_options_are_grouped_into_panels(name: str) -> None:
+    r = runner.invoke(app, [name, "--help"], env=WIDE)
+    where = _panels(r.output)
+    assert where["--host"] == where["--port"] == where["--state-topic"] == "Robot link", where
+    assert where["--duration"] == where["--max-velocity"] == where["--auto"] == "Motion", where
+    assert where["--sim"] == where["--time-scale"] == "Simulated robot", where
+    if name == "capture":
+        assert where["--out"] == where["--resume"] == "Output" and where["--camera"] == "Camera", where
+    else:
+        assert where["--check"] == "Output", where
+
+
+def test_no_help_mentions_a_spec_users_do_not_have() -> None:
+    for name in COMMANDS:
+        assert "SPEC" not in _help(name), name
