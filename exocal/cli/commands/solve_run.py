@@ -36,11 +36,12 @@ def simulate_capture(folder: Path, poses: Path | None, seed: int, sensor_noise_d
     q = np.asarray(pose_list.poses, dtype=np.float64)
     rng = np.random.default_rng(seed)
     scene = PandaScene()
+    bar = progress(range(len(q)), "rendering sim capture", total=len(q))
     try:
-        bar = iter(progress(range(len(q)), "rendering sim capture", total=len(q)))
         write_sim_capture(folder, scene, q, rng, sigma_dn=sensor_noise_dn, progress=lambda _i: next(bar, None))
     finally:
         scene.close()
+        bar.close()  # type: ignore[attr-defined]  # end the bar now, not at interpreter shutdown
     return folder
 
 
