@@ -8,10 +8,12 @@ export PYOPENGL_PLATFORM ?= egl
 .PHONY: demo test check bench boards schema sysdeps clean
 
 $(BIN)/.installed: pyproject.toml
+	@echo "== setting up $(VENV): exocal and its dependencies (a few minutes the first time)"
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e '.[dev]'
+	$(BIN)/python -m pip install --upgrade pip
+	$(BIN)/python -m pip install -e '.[dev]'
 	@touch $@
+	@echo "== installed: run exocal as $(BIN)/exocal, or 'source $(BIN)/activate' and then exocal"
 
 # Debian packages, installed only when missing: Mesa's EGL for offscreen MuJoCo rendering on the CPU
 # (required), poppler's pdftoppm to rasterise the printed boards in a test (optional: skipped without it).
@@ -33,7 +35,10 @@ sysdeps:
 	fi
 
 demo: sysdeps $(BIN)/.installed
+	@echo "== exocal solve --sim: render the simulated Panda, solve, compare with the truth"
 	$(BIN)/exocal solve --sim --out runs/demo
+	@echo "== next: $(BIN)/exocal --help, docs/workflow.md; export the pose for ROS with"
+	@echo "   $(BIN)/exocal export runs/demo/calibration.json --to static-tf --out runs/demo/camera_tf.sh"
 
 test: sysdeps $(BIN)/.installed
 	$(BIN)/python -m pytest -q

@@ -1,4 +1,4 @@
-"""Station config (SPEC section 6) -> per-arm boards and ``T_board_in_base``; bimanual composition.
+"""Station config (docs/formats.md) -> per-arm boards and ``T_board_in_base``; bimanual composition.
 
 A station lists the arms of one rig, each with a base board on a 3D-printed mount at a
 known pose ``board_in_base`` in that arm's base frame. ``mirror_x: true`` is a mount

@@ -31,7 +31,7 @@ HEADER_MM = 30.0  # text block at the top
 QUIET_MM = 6.0  # white gap between the marker area and the text / ruler
 FOOTER_MM = 16.0  # check ruler with its labels at the bottom
 RULER_MM = 100  # length of the check ruler [mm]
-TOLERANCE_MM = 0.5  # caliper tolerance printed on the page (SPEC reference: +/- 0.5 mm)
+TOLERANCE_MM = 0.5  # caliper tolerance printed on the page (the lab procedure: +/- 0.5 mm)
 MIN_DPI, MAX_DPI = 150, 2400
 
 

@@ -1,6 +1,6 @@
 """Board presets, object points in the exocal board frame, and id-collision checks.
 
-Board frame (SPEC section 2): origin at the centre of the marker area, x along
+Board frame (docs/formats.md): origin at the centre of the marker area, x along
 the printed rows to the right, y up the printed image, z out of the printed
 face. Marker corners are listed in ArUco order: top-left, top-right,
 bottom-right, bottom-left as printed.
@@ -83,7 +83,7 @@ def check_board(spec: BoardSpec) -> None:
 
 
 def check_disjoint(boards: dict[str, BoardSpec]) -> None:
-    """Refuse boards in one station or capture that share marker ids (SPEC section 3)."""
+    """Refuse boards in one station or capture that share marker ids (docs/formats.md)."""
     names = list(boards)
     for i, a in enumerate(names):
         for b in names[i + 1 :]:

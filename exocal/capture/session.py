@@ -1,4 +1,4 @@
-"""A capture folder being written (SPEC section 4), one frame at a time, crash-safe.
+"""A capture folder being written (docs/formats.md), one frame at a time, crash-safe.
 
 Each frame is written as ``frames/NNN.png`` (NNN = pose index) through a temp file and a
 rename, then the whole ``capture.json`` is rewritten atomically, so an interrupted run

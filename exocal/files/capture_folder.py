@@ -1,4 +1,4 @@
-"""Loading a capture folder (SPEC section 4): manifest, board, robot poses, images."""
+"""Loading a capture folder (docs/formats.md): manifest, board, robot poses, images."""
 
 from __future__ import annotations
 

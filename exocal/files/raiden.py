@@ -1,4 +1,4 @@
-"""raiden-compatible ``calibration_results.json`` (SPEC section 7).
+"""raiden-compatible ``calibration_results.json`` (docs/formats.md).
 
 Per camera: ``type`` "exoskeleton", ``intrinsics`` (``camera_matrix``, ``distortion_coeffs``,
 ``image_size``, ``source``), ``num_poses_used`` and ``extrinsics`` holding the camera POSE in

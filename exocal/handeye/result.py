@@ -1,4 +1,4 @@
-"""calibration.json (SPEC section 5): building it from a solve, and predicting through it."""
+"""calibration.json (docs/formats.md): building it from a solve, and predicting through it."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Settings of a rosbridge robot link (SPEC section 8) and the mapping of measured joint states."""
+"""Settings of a rosbridge robot link (docs/formats.md) and the mapping of measured joint states."""
 
 from __future__ import annotations
 

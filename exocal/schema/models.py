@@ -1,9 +1,9 @@
-"""Pydantic v2 models: the one schema of every exocal file (SPEC sections 3-7).
+"""Pydantic v2 models: the one schema of every exocal file (docs/formats.md).
 
 Files hold metres and radians; fields in other units say so in their names
 (``_mm``, ``_deg``, ``_px``). Every top-level model carries a ``format`` (or
 ``schema_version``) string. ``CaptureManifest`` ignores unknown fields because
-SPEC section 4 allows other tools to add them; every other model forbids them.
+docs/formats.md (capture folder) allows other tools to add them; every other model forbids them.
 """
 
 from __future__ import annotations
@@ -60,7 +60,7 @@ class Lenient(BaseModel):
     model_config = ConfigDict(extra="ignore")
 
 
-# --- boards (SPEC 3) ---------------------------------------------------------------
+# --- boards --------------------------------------------------------------------------
 
 
 class BoardSpec(Strict):
@@ -86,7 +86,7 @@ class CameraIntrinsics(Strict):
     image_size: ImageSize
 
 
-# --- capture folder (SPEC 4) ---------------------------------------------------------
+# --- capture folder --------------------------------------------------------------------
 
 
 class CameraInfo(Lenient):
@@ -141,7 +141,7 @@ class PoseList(Strict):
     poses: list[list[float]]
 
 
-# --- calibration.json (SPEC 5) -------------------------------------------------------
+# --- calibration.json ------------------------------------------------------------------
 
 
 class PoseSigma(Strict):
@@ -191,7 +191,7 @@ class CalibrationResult(Strict):
     warnings: list[str] = Field(default_factory=list)
 
 
-# --- station config (SPEC 6) ---------------------------------------------------------
+# --- station config --------------------------------------------------------------------
 
 
 class PoseXyzRpy(Strict):
@@ -259,7 +259,7 @@ class BimanualResult(Strict):
     warnings: list[str] = Field(default_factory=list)
 
 
-# --- raiden-compatible export (SPEC 7) -----------------------------------------------
+# --- raiden-compatible export ----------------------------------------------------------
 
 
 class RaidenIntrinsics(Strict):

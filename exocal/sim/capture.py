@@ -1,4 +1,4 @@
-"""Simulated capture folders (SPEC section 4) with their ground truth, and pose lists."""
+"""Simulated capture folders (docs/formats.md) with their ground truth, and pose lists."""
 
 from __future__ import annotations
 

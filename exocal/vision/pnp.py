@@ -1,6 +1,6 @@
 """Planar PnP: both IPPE solutions, LM refinement, the one facing the camera, covariance.
 
-Poses are ``T_board_in_cam`` (board frame of SPEC section 2, OpenCV camera).
+Poses are ``T_board_in_cam`` (board frame of docs/frames.md, OpenCV camera).
 """
 
 from __future__ import annotations

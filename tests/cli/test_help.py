@@ -81,3 +81,14 @@ def test_options_are_grouped_into_panels(name: str) -> None:
 def test_no_help_mentions_a_spec_users_do_not_have() -> None:
     for name in COMMANDS:
         assert "SPEC" not in _help(name), name
+
+
+def test_tidy_param_is_idempotent() -> None:
+    from types import SimpleNamespace
+
+    from exocal.cli.help_text import tidy_param
+
+    p = SimpleNamespace(help="Wait [s].", is_flag=True, metavar=None)
+    tidy_param(p)
+    tidy_param(p)
+    assert p.help == "Wait \\[s]." and p.metavar == ""

@@ -169,6 +169,21 @@ EXAMPLES: dict[str, dict[str, Any]] = {
             }
         ],
     },
+    "transforms": {
+        "format": "exocal.transforms/1",
+        "exocal_version": "0.1.0",
+        "source": "runs/x/calibration.json",
+        "child_convention": "optical",
+        "transforms": [
+            {
+                "parent": "world",
+                "child": "camera_optical_frame",
+                "xyz_m": [1.31, 0.74, 0.83],
+                "quat_xyzw": [-0.359032, -0.748353, 0.502851, 0.241257],
+                "rpy_rad": [-1.958, 0.0, 2.247],
+            }
+        ],
+    },
 }
 
 

@@ -28,7 +28,7 @@ def _on_frame(note: Any) -> None:
 
 
 def _with_ground_truth(out: Path, scene: Any) -> Any:
-    """on_frame that also writes the simulator's ground_truth.json (SPEC 4) once the folder exists."""
+    """on_frame that also writes the simulator's ground_truth.json (docs/formats.md) once the folder exists."""
     from exocal.schema import json_io as io
     from exocal.sim.capture import ground_truth
 
