@@ -67,6 +67,8 @@ def test_capture_writes_a_valid_folder(tmp_path):
     m = check_folder(out, poses)
     assert [f.image for f in m.frames] == ["frames/000.png", "frames/001.png", "frames/002.png"]
     assert "captured frames/002.png" in r.output
+    text = " ".join(r.output.split())
+    assert "pose 1/3, ETA" in text and "pose 3/3, all done" in text  # progress with an ETA at every pose
     assert sorted(p.name for p in (out / "frames").iterdir()) == ["000.png", "001.png", "002.png"]  # no temp left
     gt = io.load_model(GroundTruth, out / "ground_truth.json")  # the simulator's truth beside the capture
     assert gt.mode == "eye_to_hand" and gt.T_cam_in_world is not None
