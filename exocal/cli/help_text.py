@@ -12,7 +12,7 @@ from typing import Any
 
 import typer
 from rich.markup import escape
-from typer.core import TyperCommand
+from typer.core import TyperCommand, TyperGroup
 
 
 def tidy_param(param: Any) -> None:
@@ -35,11 +35,21 @@ class TidyCommand(TyperCommand):
         return params
 
 
+class TidyGroup(TyperGroup):
+    def get_params(self, ctx: Any) -> list[Any]:
+        params = super().get_params(ctx)
+        for p in params:
+            tidy_param(p)
+        return params
+
+
 def tidy_help(app: typer.Typer) -> None:
-    """Give every registered command (without its own class) the tidy help."""
+    """Give the app and every registered command (without its own class) the tidy help."""
+    if not isinstance(app.info.cls, type):
+        app.info.cls = TidyGroup
     for cmd in app.registered_commands:
         if cmd.cls is None or cmd.cls is TyperCommand:
             cmd.cls = TidyCommand
 
 
-__all__: list[Any] = ["TidyCommand", "tidy_help", "tidy_param"]
+__all__: list[Any] = ["TidyCommand", "TidyGroup", "tidy_help", "tidy_param"]

@@ -52,6 +52,11 @@ def test_no_bool_metavar(name: str) -> None:
     assert "<bool>" not in _help(name)
 
 
+def test_no_bool_metavar_on_the_root_help() -> None:
+    r = runner.invoke(app, ["--help"], env=WIDE)
+    assert r.exit_code == 0 and "--version" in r.output and "<bool>" not in r.output
+
+
 def _panels(output: str) -> dict[str, str]:
     """option -> the panel whose box lists it."""
     where, panel = {}, ""
