@@ -9,6 +9,7 @@ roslibpy's reconnect attempts and refuses every later command.
 from __future__ import annotations
 
 import contextlib
+import socket
 import threading
 import time
 from typing import Any
@@ -52,6 +53,28 @@ def _socket_open(ros: Any) -> bool:
     return state is None or open_state is None or state == open_state
 
 
+def probe(host: str, port: int, timeout_s: float) -> None:
+    """Fail at once on a refused or unresolvable address (roslibpy would retry for the whole timeout)."""
+    url, where = f"ws://{host}:{port}", f"{host}:{port}"
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s):
+            pass
+    except ConnectionRefusedError:
+        raise RobotLinkError(
+            f"could not connect to rosbridge at {url}: connection refused by {where} "
+            "(nothing listens there); is rosbridge_server running? (see --host, --port)"
+        ) from None
+    except socket.gaierror as exc:
+        raise RobotLinkError(
+            f"could not connect to rosbridge at {url}: unknown host '{host}' ({exc}); see --host"
+        ) from None
+    except OSError as exc:  # timeout, unreachable network: same message as roslibpy's timeout
+        raise RobotLinkError(
+            f"could not connect to rosbridge at {url} within {timeout_s:.1f} s ({exc}); "
+            "is rosbridge_server running there? (see --host, --port, --timeout)"
+        ) from None
+
+
 class RosbridgeLink:
     """Measured joints from ``config.state_topic``; commands to ``config.command_topic``."""
 
@@ -82,12 +105,17 @@ class RosbridgeLink:
             return False
         return True
 
+    def _probe(self, timeout_s: float) -> None:
+        probe(self.config.host, self.config.port, timeout_s)
+
     def connect(self, timeout_s: float) -> None:
         import roslibpy
 
+        t0 = time.monotonic()
+        self._probe(timeout_s)
         try:
             self._ros = make_ros(self.config.host, self.config.port, self.config.transport)
-            self._ros.run(timeout=timeout_s)
+            self._ros.run(timeout=max(0.1, timeout_s - (time.monotonic() - t0)))  # one timeout for both
         except (roslibpy.core.RosTimeoutError, OSError) as exc:
             if self._ros is not None:
                 stop_reconnecting(self._ros)

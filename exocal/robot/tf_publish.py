@@ -8,6 +8,7 @@ latched publisher lives as long as the connection: :meth:`StaticTfPublisher.clos
 from __future__ import annotations
 
 import contextlib
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -63,11 +64,13 @@ class StaticTfPublisher:
     def connect(self, timeout_s: float) -> None:
         import roslibpy
 
-        from exocal.robot.rosbridge import make_ros, stop_reconnecting
+        from exocal.robot.rosbridge import make_ros, probe, stop_reconnecting
 
+        t0 = time.monotonic()
+        probe(self.host, self.port, timeout_s)  # a refused port fails at once, naming host and port
         try:
             self._ros = make_ros(self.host, self.port, self.transport)
-            self._ros.run(timeout=timeout_s)
+            self._ros.run(timeout=max(0.1, timeout_s - (time.monotonic() - t0)))
         except (roslibpy.core.RosTimeoutError, OSError) as exc:
             if self._ros is not None:
                 stop_reconnecting(self._ros)

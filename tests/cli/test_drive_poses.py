@@ -120,11 +120,12 @@ def test_no_bridge_is_a_clear_error(tmp_path):
             "--port",
             str(port),
             "--timeout",
-            "0.5",
+            "30",  # a refused port must fail at once, not after the timeout
         ],
     )
     assert r.exit_code == 1
     assert f"could not connect to rosbridge at ws://127.0.0.1:{port}" in r.output
+    assert f"connection refused by 127.0.0.1:{port}" in r.output
 
 
 def test_time_scale_rehearsal_prints_progress_and_eta(tmp_path):

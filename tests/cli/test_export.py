@@ -86,3 +86,10 @@ def test_existing_output_is_replaced_whole(tmp_path: Path) -> None:
     text = out.read_text()
     assert text.count("static_transform_publisher") == 2 and "old" not in text
     assert "arm1_arm_base in arm2_arm_base" in r.output
+
+
+def test_out_under_a_file_is_refused_before_loading(tmp_path: Path) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    r = runner.invoke(app, ["export", str(tmp_path / "missing.json"), "--to", "json", "--out", str(blocker / "t.json")])
+    assert r.exit_code == 1 and f"--out {blocker / 't.json'}" in r.output and "exists and is not a folder" in r.output

@@ -76,7 +76,8 @@ def test_publish_to_a_closed_port_is_a_one_line_error(tmp_path: Path) -> None:
     probe = SimBridge()
     port = probe.start()
     probe.stop()
-    r = runner.invoke(app, ["publish", str(src), "--host", "127.0.0.1", "--port", str(port), "--timeout", "0.5"])
+    r = runner.invoke(app, ["publish", str(src), "--host", "127.0.0.1", "--port", str(port), "--timeout", "30"])
     assert r.exit_code == 1
     lines = [ln for ln in r.output.splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith(f"error: could not connect to rosbridge at ws://127.0.0.1:{port}")
+    assert f"connection refused by 127.0.0.1:{port}" in lines[0]

@@ -45,7 +45,7 @@ def register(app: typer.Typer) -> None:
         from exocal.cli.pose_text import print_transforms
         from exocal.errors import ExocalError
         from exocal.files import result_frames, ros_export
-        from exocal.schema.json_io import atomic_write_text
+        from exocal.schema.json_io import atomic_write_text, check_output_folder
 
         if to not in ros_export.FORMATS:
             raise ExocalError(f"--to '{to}': expected one of {', '.join(ros_export.FORMATS)}")
@@ -57,6 +57,7 @@ def register(app: typer.Typer) -> None:
             raise ExocalError(f"--out {out}: is a folder; expected a file name")
         if out.exists() and out.resolve() == result.resolve():
             raise ExocalError(f"--out {out}: would overwrite the result it exports")
+        check_output_folder(out.parent, f"--out {out}")  # its folder is writable, before any work
         res = result_frames.load_result(result)
         transforms = result_frames.result_transforms(res, parent, child, child_convention)  # type: ignore[arg-type]
         text = ros_export.render(transforms, to, str(result), child_convention)
