@@ -71,7 +71,7 @@ class SimBridge:
         if state_rate_hz < 100:
             raise ValueError(f"state_rate_hz: expected >= 100 Hz, got {state_rate_hz}")
         if not (math.isfinite(time_scale) and time_scale > 0):
-            raise RobotLinkError(f"--time-scale: expected a positive factor, got {time_scale}")
+            raise RobotLinkError(f"`time_scale`: expected a positive factor, got {time_scale}")
         self.time_scale = float(time_scale)
         self.tau_s = float(tau_s)
         self.state_rate_hz = float(state_rate_hz)
@@ -291,7 +291,7 @@ def rehearsal_settings(settings: DriveSettings, time_scale: float) -> DriveSetti
     it, so the same trajectories play back faster; the command rate (>= 50 Hz) is kept.
     """
     if not (math.isfinite(time_scale) and time_scale > 0):
-        raise RobotLinkError(f"--time-scale: expected a positive factor, got {time_scale}")
+        raise RobotLinkError(f"`time_scale`: expected a positive factor, got {time_scale}")
     k = float(time_scale)
     return replace(
         settings,

@@ -77,7 +77,7 @@ class StaticTfPublisher:
             self._ros = None
             raise RobotLinkError(
                 f"could not connect to rosbridge at {self.url} within {timeout_s:.1f} s ({exc}); "
-                "is rosbridge_server running there? (see --host, --port, --timeout)"
+                "is rosbridge_server running there? (see `host`, `port`, `timeout_s`)"
             ) from None
         self._topic = roslibpy.Topic(self._ros, self.topic_name, TF_MESSAGE_TYPE, latch=True, reconnect_on_close=False)
         self._topic.advertise()
