@@ -1,6 +1,6 @@
 """Joint refinement that models robot FK errors: each frame's hand pose may deviate a little.
 
-The rigid chain (:mod:`exocal.refine`) treats the robot's forward kinematics as
+The rigid chain (:mod:`exocal.handeye.chain`) treats the robot's forward kinematics as
 exact, so FK errors (encoder offsets, elasticity, model errors) leak into the
 intrinsics and the camera pose. Here frame i's robot motion is ``B_i Exp(d_i)``
 with a per-frame deviation ``d_i = [rot (3) rad, pos (3) m]`` and a Gaussian
@@ -19,14 +19,22 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from exocal.errors import SolveError
+from exocal.estimation.lm import Damping, damped_search, marquardt_diagonal, small_decrease
 from exocal.geometry import se3
 from exocal.geometry.kinematics import RobotModel
 from exocal.geometry.projection import K_dist_from_vector, project_camera_points
 from exocal.geometry.se3 import Array
-from exocal.handeye.chain import ChainData, ChainModel, RefineResult, Unknowns, _hat, make_result
+from exocal.handeye.chain import (
+    ChainData,
+    ChainModel,
+    RefineResult,
+    SolverStats,
+    Unknowns,
+    iteration_cap_warning,
+    make_result,
+)
 from exocal.vision.detect import BoardObservation
 from exocal.vision.pnp import solve_pnp
 
@@ -51,21 +59,27 @@ class FKRefineResult:
     deviation_rot_deg: Array  # (F,)
     sigma_fk_joint_rad: float | None = None  # with a joint-space prior: the estimated joint sigma
 
+    @property
+    def converged(self) -> bool:
+        return self.refined.converged
 
-def _exp6(d: Array) -> Array:
-    """(F, 6) [rot, pos] -> (F, 4, 4) with R = Exp(rot), t = pos."""
-    out = np.tile(np.eye(4), (len(d), 1, 1))
-    out[:, :3, :3] = Rotation.from_rotvec(d[:, :3]).as_matrix()
-    out[:, :3, 3] = d[:, 3:]
-    return out
+    @property
+    def iterations(self) -> int:
+        return self.refined.iterations
+
+    @property
+    def initial_cost_per_obs(self) -> float:
+        """0.5 * (pixel SSR + deviation prior) [px^2] per corner at the start."""
+        return self.refined.initial_cost_per_obs
+
+    @property
+    def final_cost_per_obs(self) -> float:
+        return self.refined.final_cost_per_obs
 
 
-def _log6(T: Array) -> Array:
-    """(F, 4, 4) -> (F, 6) [rotvec, t]."""
-    return np.concatenate([Rotation.from_matrix(T[:, :3, :3]).as_rotvec(), T[:, :3, 3]], axis=1)
+class DeviationModel:
+    """The chain with per-frame robot motion deviations ``B_i Exp(d_i)``: cost, linearisation, per-frame sums."""
 
-
-class _Problem:
     def __init__(self, data: ChainData, init: Unknowns, free_intr: tuple[int, ...], free_scale: bool) -> None:
         self.data = data
         self.init = init
@@ -84,7 +98,7 @@ class _Problem:
     def cost(self, x: Array, D: Array, info: Array) -> tuple[float, Array, Array]:
         """Pixel SSR plus the prior ``sum_i d_i^T info_i d_i`` (info (F, 6, 6) in px^2 per unit^2)."""
         r = self.model(D).residuals(x)
-        d = _log6(D)
+        d = se3.log6(D)
         return float(r @ r + np.einsum("fi,fij,fj->", d, info, d)), r, d
 
     def linearise(self, x: Array, D: Array) -> tuple[Array, Array, Array]:
@@ -92,16 +106,48 @@ class _Problem:
         m = self.model(D)
         Jg = m.jacobian(x)
         u = m.unknowns(x)
-        Xs, RB, P = m._points(u)
-        X_link = Xs @ u.T_C[:3, :3].T + u.T_C[:3, 3]
-        M = np.einsum("ji,njk->nik", u.T_A[:3, :3], RB)  # R_A^T R_B'
-        dP = np.concatenate([-(M @ _hat(X_link)), M], axis=2)  # (N, 3, 6): right perturbation of B'
+        Xs, RB, P = m.points(u)
+        X_link = Xs @ u.T_board_in_mount[:3, :3].T + u.T_board_in_mount[:3, 3]
+        M = np.einsum("ji,njk->nik", u.T_cam_in_mount[:3, :3], RB)  # R_A^T R_B'
+        dP = se3.point_right_jacobian(M, X_link)  # (N, 3, 6): right perturbation of B'
         Jd = project_camera_points(P, u.intrinsics).d_uv_d_P @ dP
         return Jg, Jd, P
 
     def sums(self, per_point: Array) -> Array:
         """Sum (N, ...) per-point arrays over each frame -> (F, ...)."""
         return np.add.reduceat(per_point, self.starts, axis=0)
+
+    def normal_equations(self, x: Array, D: Array, r: Array, d: Array, info: Array) -> SchurSystem:
+        """The Gauss-Newton normal equations at x, D (residuals r (2N,), deviations d (F, 6), prior info)."""
+        Jg, Jd, _ = self.linearise(x, D)
+        N = len(Jd)
+        Jg3 = Jg.reshape(N, 2, -1)
+        U = self.sums(np.einsum("nki,nkj->nij", Jd, Jd)) + info
+        W = self.sums(np.einsum("nkp,nkj->npj", Jg3, Jd))  # (F, P, 6)
+        bd = self.sums(np.einsum("nki,nk->ni", Jd, r.reshape(N, 2))) + np.einsum("fij,fj->fi", info, d)  # (F, 6)
+        return SchurSystem(Jg.T @ Jg, Jg.T @ r, U, W, bd)
+
+
+@dataclass
+class SchurSystem:
+    """Normal equations of globals (P) and per-frame deviations (F x 6): ``[[Hgg, W^T], [W, U]]``."""
+
+    Hgg: Array  # (P, P)
+    bg: Array  # (P,)
+    U: Array  # (F, 6, 6) per-frame deviation blocks (prior included)
+    W: Array  # (F, P, 6) globals x deviations
+    bd: Array  # (F, 6)
+    schur: Array = dataclasses.field(default_factory=lambda: np.zeros((0, 0)))  # (P, P) of the last step
+
+    def step(self, lam: float) -> tuple[Array, Array]:
+        """Marquardt-damped step (globals (P,), deviations (F, 6)), the deviations eliminated per frame."""
+        Ui = np.linalg.inv(self.U + lam * marquardt_diagonal(self.U))
+        WUi = np.einsum("fpj,fjk->fpk", self.W, Ui)
+        self.schur = self.Hgg - np.einsum("fpk,fqk->pq", WUi, self.W)
+        rhs = self.bg - np.einsum("fpk,fk->p", WUi, self.bd)
+        dg = -np.linalg.solve(self.schur + lam * marquardt_diagonal(self.Hgg), rhs)
+        dd = -np.einsum("fij,fj->fi", Ui, self.bd + np.einsum("fpj,p->fj", self.W, dg))
+        return dg, dd
 
 
 def refine_with_fk_errors(
@@ -118,13 +164,15 @@ def refine_with_fk_errors(
 
     The first EM round iterates to convergence; later rounds (generalised EM) take
     ``later_iterations`` damped Gauss-Newton steps each, which keeps 500 frames fast.
+    ``converged`` is False (with a warning in ``refined.warnings``) when the first round
+    reaches ``max_iterations`` before its convergence test.
 
     ``motion_jacobians`` (F, 6, n_joints): d(deviation)/d(joints) of each frame's robot
     motion. When given, the prior is joint-space, ``d_i ~ N(0, sigma_q^2 J_i J_i^T)``
     with one estimated joint sigma [rad] (errors of the joint readings and of the model
     seen as joint offsets); else per-axis ``diag(sigma_rot^2, sigma_pos^2)``.
     """
-    pb = _Problem(data, init, free_intrinsics, free_scale)
+    pb = DeviationModel(data, init, free_intrinsics, free_scale)
     F = data.n_frames
     x = ChainModel(data, init, free_intrinsics, free_scale).x0()
     D = np.tile(np.eye(4), (F, 1, 1))
@@ -132,6 +180,9 @@ def refine_with_fk_errors(
     r0 = pb.model(D).residuals(x)
     s_px = max(float(np.sqrt(r0 @ r0 / max(len(r0) - len(x), 1))), 1e-3)
     n_eval = 1
+    iterations = 0
+    initial_cost = cost = 0.0
+    first_round_converged = False
     S = np.eye(len(x))
     U = np.tile(np.eye(6), (F, 1, 1))
     G_inv = None
@@ -144,47 +195,39 @@ def refine_with_fk_errors(
             info = np.tile(np.diag([s_px**2 / s_rot**2] * 3 + [s_px**2 / s_pos**2] * 3), (F, 1, 1))
         else:
             info = G_inv * (s_px**2 / s_q**2)
-        lam = 1e-3
+        damping = Damping(lam=1e-3, lam_min=1e-12, max_tries=12)
         cost, r, dcur = pb.cost(x, D, info)
-        for _ in range(max_iterations if round_ == 0 else later_iterations):
-            Jg, Jd, _ = pb.linearise(x, D)
-            N = len(Jd)
-            Jg3 = Jg.reshape(N, 2, -1)
-            r2 = r.reshape(N, 2)
-            Hgg = Jg.T @ Jg
-            bg = Jg.T @ r
-            U = pb.sums(np.einsum("nki,nkj->nij", Jd, Jd)) + info
-            W = pb.sums(np.einsum("nkp,nkj->npj", Jg3, Jd))  # (F, P, 6)
-            bd = pb.sums(np.einsum("nki,nk->ni", Jd, r2)) + np.einsum("fij,fj->fi", info, dcur)  # (F, 6)
-            improved = False
-            for _ in range(12):
-                Ud = U + lam * np.einsum("fii->fi", U)[:, :, None] * np.eye(6)[None]
-                Ui = np.linalg.inv(Ud)
-                WUi = np.einsum("fpj,fjk->fpk", W, Ui)
-                S = Hgg - np.einsum("fpk,fqk->pq", WUi, W)
-                rhs = bg - np.einsum("fpk,fk->p", WUi, bd)
-                Sd = S + lam * np.diag(np.maximum(np.diag(Hgg), 1e-12))
-                try:
-                    dg = -np.linalg.solve(Sd, rhs)
-                except np.linalg.LinAlgError:
-                    lam *= 10
-                    continue
-                dd = -np.einsum("fij,fj->fi", Ui, bd + np.einsum("fpj,p->fj", W, dg))
-                D_new = D @ _exp6(dd)
-                x_new = x + dg
-                c_new, r_new, d_new = pb.cost(x_new, D_new, info)
-                n_eval += 1
-                if np.isfinite(c_new) and c_new <= cost:
-                    small = cost - c_new <= 1e-10 * max(cost, 1e-300)
-                    x, D, cost, r, dcur = x_new, D_new, c_new, r_new, d_new
-                    lam = max(lam / 10, 1e-12)
-                    improved = True
-                    break
-                lam *= 10
-            if not improved or small:
+        if round_ == 0:
+            initial_cost = cost
+        cap = max_iterations if round_ == 0 else later_iterations
+        round_converged = False
+        for _ in range(cap):
+            iterations += 1
+            ne = pb.normal_equations(x, D, r, dcur, info)
+
+            def attempt(
+                lam: float, ne: SchurSystem = ne, x: Array = x, D: Array = D, info: Array = info
+            ) -> tuple[tuple[Array, Array, Array, Array], float]:
+                dg, dd = ne.step(lam)
+                D_new = D @ se3.exp6(dd)
+                c_new, r_new, d_new = pb.cost(x + dg, D_new, info)
+                return (x + dg, D_new, r_new, d_new), c_new
+
+            found = damped_search(damping, cost, attempt)
+            n_eval += found.n_evaluations
+            U = ne.U
+            S = ne.schur if ne.schur.size else S  # the Schur complement of the last step tried (damping included)
+            if found.candidate is None:  # no damped step lowers the cost: a minimum
+                round_converged = True
                 break
+            small = small_decrease(cost, found.cost)
+            (x, D, r, dcur), cost = found.candidate, found.cost
+            if small:
+                round_converged = True
+                break
+        first_round_converged = first_round_converged if round_ else round_converged
         # EM update of the variance components (deviation estimates plus their posterior variance)
-        d = _log6(D)
+        d = se3.log6(D)
         cov_d = s_px**2 * np.linalg.inv(U)  # (F, 6, 6), undamped at the last linearisation
         s_px = max(float(np.sqrt(r @ r / max(len(r) - len(x), 1))), 1e-3)
         if G_inv is not None:
@@ -204,10 +247,16 @@ def refine_with_fk_errors(
         cov = np.asarray(s_px**2 * np.linalg.inv(S), dtype=np.float64)
     except np.linalg.LinAlgError as exc:
         raise SolveError("the joint solve is singular: the poses do not constrain every unknown") from exc
+    n_obs = max(len(data.object_points_m), 1)
+    # converged: the first EM round, the one that iterates to convergence, met its test within max_iterations
+    # (the later generalised-EM rounds take later_iterations steps each by design, not against a cap)
+    converged = first_round_converged
+    stats = SolverStats(converged, iterations, 0.5 * initial_cost / n_obs, 0.5 * cost / n_obs, n_eval)
+    warnings = () if converged else (iteration_cap_warning("the FK-error solve", max_iterations, stats),)
     refined = make_result(
-        data, rigid.unknowns(x), rigid.residuals(x), rigid.param_names, cov, cov, s_px**2, n_eval
+        data, rigid.unknowns(x), rigid.residuals(x), rigid.param_names, cov, cov, s_px**2, stats, warnings
     )  # rigid-chain residuals: what a user predicts with FK at run time
-    d = _log6(D)
+    d = se3.log6(D)
     if G_inv is not None and motion_jacobians is not None:  # per-axis equivalent of sigma_q^2 J J^T
         diag = np.einsum("fik,fik->fi", motion_jacobians, motion_jacobians).mean(axis=0) * s_q**2
         s_rot, s_pos = float(np.sqrt(diag[:3].mean())), float(np.sqrt(diag[3:].mean()))
@@ -230,7 +279,7 @@ def motion_jacobians(robot: RobotModel, joints_rad: Sequence[Array], mode: str, 
         q = np.asarray(q, dtype=np.float64)
         B_inv = se3.invert(chain_motion(robot.T_hand_in_world(q), mode))
         steps = np.stack([B_inv @ chain_motion(robot.T_hand_in_world(q + eps_rad * e), mode) for e in np.eye(len(q))])
-        out.append((_log6(steps) / eps_rad).T)
+        out.append((se3.log6(steps) / eps_rad).T)
     return np.stack(out)
 
 

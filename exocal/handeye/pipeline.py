@@ -19,7 +19,7 @@ from exocal.geometry.projection import INTRINSIC_NAMES, K_dist_from_vector, intr
 from exocal.geometry.se3 import Array
 from exocal.handeye import closed_form as handeye
 from exocal.handeye import diagnostics
-from exocal.handeye.chain import ChainData, ChainModel, RefineResult, Unknowns, refine
+from exocal.handeye.chain import MAX_ITERATIONS, ChainData, ChainModel, RefineResult, Unknowns, refine
 from exocal.handeye.fk_errors import fk_excess_statistic, fk_F_dofs, motion_jacobians, refine_with_fk_errors
 from exocal.vision import intrinsics, pnp
 from exocal.vision.detect import BoardObservation
@@ -55,7 +55,8 @@ class SolveOptions:
     min_corners: int = 8
     use_frames: Sequence[int] | None = None
     reject_outliers: bool = True
-    model_fk_errors: bool = True  # per-frame robot FK deviations with estimated sigmas (exocal.fk_refine)
+    model_fk_errors: bool = True  # per-frame robot FK deviations with estimated sigmas (handeye.fk_errors)
+    max_iterations: int | None = None  # iteration cap of each joint solve (None: each solver's default)
 
 
 @dataclass
@@ -70,15 +71,20 @@ class FrameOutcome:
 
 @dataclass
 class SolveOutcome:
+    """The solved chain. The camera and the board are each rigidly fixed to a *mount*, the frame
+    named by :meth:`mounts`: eye_to_hand ``T_cam_in_mount = T_cam_in_world`` and
+    ``T_board_in_mount = T_board_in_hand``; eye_in_hand ``T_cam_in_mount = T_cam_in_hand`` and
+    ``T_board_in_mount = T_board_in_world``."""
+
     mode: str
-    T_A: Array  # eye_to_hand: T_cam_in_world; eye_in_hand: T_cam_in_hand
-    T_C: Array  # eye_to_hand: T_board_in_hand; eye_in_hand: T_board_in_world
+    T_cam_in_mount: Array  # (4, 4) [m] camera in its mount (world: eye_to_hand, hand: eye_in_hand)
+    T_board_in_mount: Array  # (4, 4) [m] board in its mount (hand: eye_to_hand, world: eye_in_hand)
     K: Array
     dist: Array
     board_scale: float
     board_scale_sigma: float | None
-    sigma_A: Sigma
-    sigma_C: Sigma
+    sigma_cam_in_mount: Sigma
+    sigma_board_in_mount: Sigma
     intrinsics_sigma: dict[str, float]
     refined: RefineResult
     frames: list[FrameOutcome]
@@ -92,6 +98,29 @@ class SolveOutcome:
     fk_sigma_rot_deg: float | None = None
     fk_sigma_joint_rad: float | None = None  # with joint positions: the estimated joint-space sigma
     warnings: list[str] = field(default_factory=list)
+
+    @property
+    def converged(self) -> bool:
+        """The final joint solve met its convergence test (False: it stopped at its iteration cap)."""
+        return self.refined.converged
+
+    @property
+    def iterations(self) -> int:
+        return self.refined.iterations
+
+    @property
+    def initial_cost_per_obs(self) -> float:
+        """0.5 * squared residual [px^2] per corner at the start of the final solve."""
+        return self.refined.initial_cost_per_obs
+
+    @property
+    def final_cost_per_obs(self) -> float:
+        return self.refined.final_cost_per_obs
+
+    @property
+    def mounts(self) -> tuple[str, str]:
+        """(frame the camera is fixed to, frame the board is fixed to): ("world", "hand") or ("hand", "world")."""
+        return ("world", "hand") if self.mode == "eye_to_hand" else ("hand", "world")
 
     @property
     def rms_px(self) -> float:
@@ -139,7 +168,7 @@ def solve_chain(
     """Everything after detection. ``observations[i]`` is None where the board was not found.
 
     ``joint_positions`` (per frame, [rad]) and ``robot``, when given, shape the prior of
-    the robot FK errors in joint space (see :func:`exocal.fk_refine.refine_with_fk_errors`).
+    the robot FK errors in joint space (see :func:`exocal.handeye.fk_errors.refine_with_fk_errors`).
     """
     n = len(observations)
     frames = [FrameOutcome(i, 0 if o is None else o.n_corners, False) for i, o in enumerate(observations)]
@@ -147,7 +176,7 @@ def solve_chain(
     candidates: list[int] = []
     for f, o in zip(frames, observations, strict=True):
         if f.index not in allowed:
-            f.reject_reason = "excluded by --use-frames"
+            f.reject_reason = "excluded by `use_frames`"
         elif o is None or o.n_corners == 0:
             f.reject_reason = "board not detected"
         elif o.n_corners < options.min_corners:
@@ -166,7 +195,7 @@ def solve_chain(
     intr_rms = None
     if fix:
         if options.K_hint is None:
-            raise SolveError("--fix-intrinsics needs K in capture.json camera.K (or an intrinsics file)")
+            raise SolveError("`fix_intrinsics` needs K: capture.json camera.K (or an intrinsics file)")
         K = np.asarray(options.K_hint, dtype=np.float64)
         dist = np.zeros(5) if options.dist_hint is None else np.asarray(options.dist_hint, dtype=np.float64)
     else:
@@ -212,23 +241,26 @@ def solve_chain(
         () if fix else (0, 1, 2, 3, *(4 + k for k in intrinsics.DIST_MODELS[options.dist_model]))
     )
 
-    u = Unknowns(init.T_A, init.T_C, intrinsics_vector(K, dist), scale0)
+    u = Unknowns(init.T_cam_in_mount, init.T_board_in_mount, intrinsics_vector(K, dist), scale0)
     try:
-        u, used, outliers = _fit_with_outliers(obs, B, candidates, u, free_scale, options.reject_outliers)
+        u, used, outliers = _fit_with_outliers(
+            obs, B, candidates, u, free_scale, options.reject_outliers, options.max_iterations or MAX_ITERATIONS
+        )
     except SolveError:
         _check_camera_moved(candidates, B, T_pnp)
         raise
     if len(outliers) >= MIN_POSES:
         _check_camera_moved(candidates, B, T_pnp)
     data = chain_data([obs[i] for i in used], [B[i] for i in used])
-    final = refine(data, u, free_intr, free_scale, loss="linear")
+    cap = {} if options.max_iterations is None else {"max_iterations": options.max_iterations}
+    final = refine(data, u, free_intr, free_scale, loss="linear", **cap)
     fk = None
     fk_F = fk_excess_statistic(final, [obs[i] for i in used])
     if options.model_fk_errors and fk_F > stats.f.ppf(1.0 - FK_TEST_ALPHA, *fk_F_dofs(final, len(used))):
         jac = None
         if robot is not None and joint_positions is not None and all(joint_positions[i] is not None for i in used):
             jac = motion_jacobians(robot, [np.asarray(joint_positions[i]) for i in used], options.mode)
-        fk = refine_with_fk_errors(data, final.unknowns, free_intr, free_scale, motion_jacobians=jac)
+        fk = refine_with_fk_errors(data, final.unknowns, free_intr, free_scale, motion_jacobians=jac, **cap)
         final = fk.refined
     u = final.unknowns
     for k, i in enumerate(used):
@@ -251,14 +283,14 @@ def solve_chain(
     K_out, dist_out = K_dist_from_vector(u.intrinsics)
     out = SolveOutcome(
         mode=options.mode,
-        T_A=u.T_A,
-        T_C=u.T_C,
+        T_cam_in_mount=u.T_cam_in_mount,
+        T_board_in_mount=u.T_board_in_mount,
         K=K_out,
         dist=dist_out,
         board_scale=u.board_scale,
         board_scale_sigma=scale_sigma,
-        sigma_A=sigma_from_cov(final.cov_A),
-        sigma_C=sigma_from_cov(final.cov_C),
+        sigma_cam_in_mount=sigma_from_cov(final.cov_cam_in_mount),
+        sigma_board_in_mount=sigma_from_cov(final.cov_board_in_mount),
         intrinsics_sigma=intr_sigma,
         refined=final,
         frames=frames,
@@ -283,13 +315,14 @@ def _fit_with_outliers(
     u: Unknowns,
     free_scale: bool,
     reject: bool,
+    max_iterations: int = MAX_ITERATIONS,
 ) -> tuple[Unknowns, list[int], dict[int, float]]:
     """Robust (Cauchy) solves with the frames above the outlier threshold excluded, until stable."""
     used = list(candidates)
     outliers: dict[int, float] = {}
     for _ in range(4):
         data = chain_data([obs[i] for i in used], [B[i] for i in used])
-        u = refine(data, u, (), free_scale, loss="cauchy", f_scale_px=1.0).unknowns
+        u = refine(data, u, (), free_scale, loss="cauchy", f_scale_px=1.0, max_iterations=max_iterations).unknowns
         if not reject:
             break
         rms_all = dict(
@@ -341,13 +374,13 @@ def _check_camera_moved(candidates: list[int], B: dict[int, Array], T_pnp: dict[
             f"the camera appears to have moved between frame {a} and frame {b}: frames {candidates[0]}..{a} and "
             f"{b}..{candidates[-1]} each fit one camera pose (board position consistency {left:.1f} mm and "
             f"{right:.1f} mm) but together disagree by {whole:.1f} mm; recapture, or solve one group with "
-            f"--use-frames {candidates[0]}-{a} (or {b}-{candidates[-1]})",
+            f"`use_frames` {candidates[0]}-{a} (or {b}-{candidates[-1]})",
             split_after=a,
         )
 
 
 def _warnings(out: SolveOutcome, obs: dict, B: dict, T_used: list[Array]) -> list[str]:
-    w = diagnostics.motion_report(T_used).warnings()
+    w = list(out.refined.warnings) + diagnostics.motion_report(T_used).warnings()
     spec = next(iter(obs.values())).board
     fk_pos, fk_rot = out.fk_sigma_pos_mm, out.fk_sigma_rot_deg
     if fk_pos is not None and fk_rot is not None and (fk_pos > FK_WARN_MM or fk_rot > FK_WARN_DEG):
@@ -364,9 +397,10 @@ def _warnings(out: SolveOutcome, obs: dict, B: dict, T_used: list[Array]) -> lis
     scale_msg = diagnostics.board_scale_warning(out.board_scale, out.board_scale_sigma, spec.marker_length_m)
     if scale_msg:
         w.append(scale_msg)
-    if out.sigma_A.pos_mm > 1.0 or out.sigma_A.rot_deg > 0.1:
+    s_cam = out.sigma_cam_in_mount
+    if s_cam.pos_mm > 1.0 or s_cam.rot_deg > 0.1:
         w.append(
-            f"large uncertainty of the camera pose: {out.sigma_A.pos_mm:.2f} mm / {out.sigma_A.rot_deg:.3f} deg "
+            f"large uncertainty of the camera pose: {s_cam.pos_mm:.2f} mm / {s_cam.rot_deg:.3f} deg "
             "(1 sigma); add poses spread over the field of view with more rotation"
         )
     outl = [f.index for f in out.frames if f.reject_reason and f.reject_reason.startswith("outlier")]

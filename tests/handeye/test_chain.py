@@ -11,7 +11,7 @@ from exocal.estimation.uncertainty import numeric_jacobian, pose_tangent
 from exocal.geometry import se3
 from exocal.geometry.projection import intrinsics_vector
 from exocal.handeye import closed_form as handeye
-from exocal.handeye.chain import ChainData, ChainModel, Unknowns, refine, right_jacobian
+from exocal.handeye.chain import ChainData, ChainModel, Unknowns, refine
 from exocal.handeye.pipeline import chain_data
 
 MODES = ("eye_to_hand", "eye_in_hand")
@@ -34,7 +34,7 @@ def _data(scene: synth.Scene, noise_px: float, rng: np.random.Generator) -> Chai
 
 
 def _truth(scene: synth.Scene) -> Unknowns:
-    return Unknowns(scene.T_A, scene.T_C, intrinsics_vector(scene.K, scene.dist), scene.scale)
+    return Unknowns(scene.T_cam_in_mount, scene.T_board_in_mount, intrinsics_vector(scene.K, scene.dist), scene.scale)
 
 
 @pytest.fixture(scope="module", params=MODES)
@@ -45,7 +45,7 @@ def scene(request: pytest.FixtureRequest) -> synth.Scene:
 def test_jacobian_matches_finite_differences_for_every_parameter(scene: synth.Scene) -> None:
     rng = np.random.default_rng(1)
     data = _data(scene, 0.2, rng)
-    init = Unknowns(scene.T_A, scene.T_C, intrinsics_vector(scene.K, DIST_TRUE), 1.0)
+    init = Unknowns(scene.T_cam_in_mount, scene.T_board_in_mount, intrinsics_vector(scene.K, DIST_TRUE), 1.0)
     model = ChainModel(data, init, ALL_INTRINSICS, free_scale=True)
     assert model.n_params == 12 + 9 + 1
     assert model.param_names[-1] == "board_scale" and "k3" in model.param_names
@@ -74,23 +74,6 @@ def test_jacobian_with_fixed_intrinsics_and_scale(scene: synth.Scene) -> None:
     np.testing.assert_allclose(model.jacobian(x), J_fd, rtol=0, atol=FD_TOL * np.abs(J_fd).max() + FD_ABS_TOL)
 
 
-@pytest.mark.parametrize("theta", [0.0, 1e-9, 0.3, 1.5, 3.0])
-def test_right_jacobian_property(theta: float) -> None:
-    rng = np.random.default_rng(int(theta * 100))
-    axis = rng.normal(size=3)
-    w = theta * axis / np.linalg.norm(axis)
-    Jr = right_jacobian(w)
-    for _ in range(5):
-        d = rng.normal(size=3) * 1e-6
-        lhs = se3.rotvec_to_R(w + d)
-        rhs = se3.rotvec_to_R(w) @ se3.rotvec_to_R(Jr @ d)
-        # first order exact: the remainder is O(|d|^2) ~ 1e-12
-        assert np.abs(lhs - rhs).max() < 1e-10
-        # and the identity is not trivially satisfied: without Jr the error is first order (unless w = 0)
-        if theta > 0.1:
-            assert np.abs(lhs - se3.rotvec_to_R(w) @ se3.rotvec_to_R(d)).max() > 1e-8
-
-
 @pytest.mark.parametrize("mode", MODES)
 def test_refine_recovers_truth_from_perturbed_init(mode: str) -> None:
     rng = np.random.default_rng(3)
@@ -98,38 +81,27 @@ def test_refine_recovers_truth_from_perturbed_init(mode: str) -> None:
     data = _data(sc, 0.0, rng)
     dT = se3.make_T(se3.rotvec_to_R([0.03, -0.02, 0.02]), [0.01, -0.008, 0.012])
     intr0 = intrinsics_vector(sc.K, DIST_TRUE) + np.array([15, -12, 8, -6, 0.02, -0.01, 0.0005, 0.0005, 0.0])
-    init = Unknowns(sc.T_A @ dT, sc.T_C @ se3.invert(dT), intr0, 1.0)
+    init = Unknowns(sc.T_cam_in_mount @ dT, sc.T_board_in_mount @ se3.invert(dT), intr0, 1.0)
     res = refine(data, init, ALL_INTRINSICS, free_scale=True)
     u = res.unknowns
-    pos_A, rot_A = se3.pose_error(u.T_A, sc.T_A)
-    pos_C, rot_C = se3.pose_error(u.T_C, sc.T_C)
+    pos_A, rot_A = se3.pose_error(u.T_cam_in_mount, sc.T_cam_in_mount)
+    pos_C, rot_C = se3.pose_error(u.T_board_in_mount, sc.T_board_in_mount)
     assert pos_A < RECOVER_POS_TOL_M * 1000 and pos_C < RECOVER_POS_TOL_M * 1000
     assert rot_A < RECOVER_ROT_TOL_DEG and rot_C < RECOVER_ROT_TOL_DEG
     assert abs(u.intrinsics[0] / sc.K[0, 0] - 1) < RECOVER_REL_TOL
     assert abs(u.board_scale / 0.97 - 1) < RECOVER_REL_TOL
     assert res.rms_px < 1e-6
     assert res.frame_rms_px.shape == (8,)
-    assert res.cov_params.shape == (22, 22) and res.cov_A.shape == res.cov_C.shape == (6, 6)
+    assert res.cov_params.shape == (22, 22) and res.cov_cam_in_mount.shape == res.cov_board_in_mount.shape == (6, 6)
 
 
 def test_refine_needs_three_frames() -> None:
     sc = synth.make_scene(np.random.default_rng(4), 4)
-    data = _data(sc, 0.0, np.random.default_rng(0)).subset(np.array([0, 2]))
+    obs = synth.observations(sc, np.random.default_rng(0), 0.0)
+    data = chain_data([obs[0], obs[2]], [handeye.chain_motion(sc.T_hand_in_world[k], sc.mode) for k in (0, 2)])  # type: ignore[list-item]
     assert data.n_frames == 2
     with pytest.raises(SolveError, match=">= 3 usable poses, got 2"):
         refine(data, _truth(sc))
-
-
-def test_subset_renumbers_frames() -> None:
-    sc = synth.make_scene(np.random.default_rng(5), 5)
-    data = _data(sc, 0.0, np.random.default_rng(0))
-    sub = data.subset(np.array([1, 3, 4]))
-    assert sub.n_frames == 3
-    assert sorted(set(sub.frame_index.tolist())) == [0, 1, 2]
-    np.testing.assert_array_equal(sub.B[1], data.B[3])
-    np.testing.assert_array_equal(
-        sub.image_points_px[sub.frame_index == 1], data.image_points_px[data.frame_index == 3]
-    )
 
 
 @pytest.mark.parametrize("mode", MODES)
@@ -140,10 +112,10 @@ def test_covariance_matches_monte_carlo(mode: str) -> None:
     errs_A, errs_C, covs_A, covs_C = [], [], [], []
     for seed in range(MC_SEEDS):
         res = refine(_data(sc, MC_NOISE_PX, np.random.default_rng(1000 + seed)), truth, free, free_scale=True)
-        errs_A.append(pose_tangent(sc.T_A, res.unknowns.T_A))
-        errs_C.append(pose_tangent(sc.T_C, res.unknowns.T_C))
-        covs_A.append(res.cov_A)
-        covs_C.append(res.cov_C)
+        errs_A.append(pose_tangent(sc.T_cam_in_mount, res.unknowns.T_cam_in_mount))
+        errs_C.append(pose_tangent(sc.T_board_in_mount, res.unknowns.T_board_in_mount))
+        covs_A.append(res.cov_cam_in_mount)
+        covs_C.append(res.cov_board_in_mount)
     for name, errs, covs in (("A", errs_A, covs_A), ("C", errs_C, covs_C)):
         e = np.array(errs)
         cov = np.mean(covs, axis=0)
@@ -152,3 +124,21 @@ def test_covariance_matches_monte_carlo(mode: str) -> None:
             pred = np.sqrt(np.trace(cov[sl, sl]))
             ratio = mc / pred
             assert MC_RATIO[0] < ratio < MC_RATIO[1], f"{mode} {name} {part}: Monte-Carlo / predicted = {ratio:.2f}"
+
+
+def test_a_solve_stopped_at_its_iteration_cap_says_so() -> None:
+    rng = np.random.default_rng(3)
+    sc = synth.make_scene(rng, 8, "eye_to_hand")
+    data = _data(sc, 0.1, rng)
+    dT = se3.make_T(se3.rotvec_to_R([0.03, -0.02, 0.02]), [0.01, -0.008, 0.012])
+    init = Unknowns(sc.T_cam_in_mount @ dT, sc.T_board_in_mount, intrinsics_vector(sc.K, sc.dist), 1.0)
+    capped = refine(data, init, max_iterations=1)
+    assert not capped.converged and capped.iterations == 1
+    assert len(capped.warnings) == 1 and "`max_iterations` = 1" in capped.warnings[0]
+    assert "--" not in capped.warnings[0]  # names the parameter, not a command-line flag
+    assert capped.final_cost_per_obs < capped.initial_cost_per_obs
+    full = refine(data, init)
+    assert full.converged and full.warnings == () and 1 < full.iterations < 100
+    assert full.initial_cost_per_obs == pytest.approx(capped.initial_cost_per_obs)
+    # at the solution, 0.5 * |r|^2 per corner is half the squared RMS
+    assert full.final_cost_per_obs == pytest.approx(0.5 * full.rms_px**2, rel=1e-9)
