@@ -106,3 +106,11 @@ def T_from_xyz_quat_xyzw(xyz, q) -> np.ndarray:
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = R, xyz
     return T
+
+
+def quat_xyzw(R) -> np.ndarray:
+    """ROS quaternion x, y, z, w (w >= 0) of a rotation matrix, by scipy (independent of exocal)."""
+    from scipy.spatial.transform import Rotation
+
+    q = Rotation.from_matrix(np.asarray(R, dtype=np.float64)).as_quat()
+    return q if q[3] >= 0 else -q

@@ -29,7 +29,7 @@ from pydantic import BaseModel, ValidationError
 
 from exocal.errors import ExocalError, InputFileError
 from exocal.files.raiden import base_frame_name
-from exocal.geometry import se3
+from exocal.geometry import conventions, se3
 from exocal.geometry.se3 import Array
 from exocal.schema import BimanualResult, CalibrationResult, PoolPnpResult
 from exocal.schema.json_io import load_json, validation_message
@@ -134,4 +134,4 @@ def _bimanual(
 def xyz_quat_rpy(T_child_in_parent: Array) -> tuple[Array, Array, Array]:
     """(xyz (3,) [m], quaternion xyzw (4,) with w >= 0, fixed-axis roll-pitch-yaw (3,) [rad])."""
     T = np.asarray(T_child_in_parent, dtype=np.float64)
-    return T[:3, 3].copy(), se3.R_to_quat_xyzw(T[:3, :3]), se3.R_to_rpy(T[:3, :3])
+    return T[:3, 3].copy(), conventions.ros_quat_xyzw_from_R(T[:3, :3]), se3.R_to_rpy(T[:3, :3])

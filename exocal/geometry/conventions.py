@@ -3,7 +3,7 @@
 * OpenCV rvec/tvec of ``solvePnP`` = ``T_object_in_cam``.
 * OpenCV camera frame (x right, y down, z forward) vs MuJoCo camera frame
   (x right, y up, looking along -z): ``R_cv = R_mj @ diag(1, -1, -1)``.
-* MuJoCo quaternions are (w, x, y, z).
+* MuJoCo quaternions are (w, x, y, z); ROS quaternions are (x, y, z, w).
 * MuJoCo pinhole: ``principal_pixel = [(W-1)/2 - cx, (H-1)/2 - cy]``.
 
 Pure numpy: this module never imports mujoco.
@@ -42,6 +42,12 @@ def T_cvcam_from_mjcam(T_mjcam_in_world: ArrayLike) -> Array:
 def T_mjcam_from_cvcam(T_cvcam_in_world: ArrayLike) -> Array:
     """Pose of the MuJoCo camera frame from the pose of an OpenCV camera frame."""
     return T_cvcam_from_mjcam(T_cvcam_in_world)  # the flip is its own inverse
+
+
+def ros_quat_xyzw_from_R(R: ArrayLike) -> Array:
+    """ROS (tf2, URDF tools, easy_handeye) quaternion order x, y, z, w, with w >= 0."""
+    q_wxyz = se3.R_to_quat_wxyz(R)  # w >= 0 already
+    return q_wxyz[[1, 2, 3, 0]]
 
 
 def mj_quat_wxyz_from_R(R: ArrayLike) -> Array:

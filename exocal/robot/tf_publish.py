@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from exocal.errors import RobotLinkError
-from exocal.geometry import se3
+from exocal.geometry import conventions
 from exocal.geometry.se3 import Array
 
 TF_STATIC_TOPIC = "/tf_static"
@@ -35,7 +35,7 @@ def tf_message(transforms: Sequence[StaticTransform]) -> dict[str, Any]:
     out = []
     for t in transforms:
         T = np.asarray(t.T_child_in_parent, dtype=np.float64)
-        q = se3.R_to_quat_xyzw(T[:3, :3])
+        q = conventions.ros_quat_xyzw_from_R(T[:3, :3])
         out.append(
             {
                 "header": {"frame_id": t.parent},

@@ -9,6 +9,7 @@ import cv2
 import numpy as np
 import pytest
 from board_images import SIZE, synthetic_image, write_intrinsics
+from result_samples import quat_xyzw
 from station_scenes import (
     ARM1,
     ARM2,
@@ -66,7 +67,7 @@ def test_pool_pnp_on_a_folder_writes_all_outputs(frames_dir: Path, tmp_path: Pat
     # the answer on screen, below the table: the pose with its frames, then every file written
     assert "cam0_optical_frame in arm2_arm_base (T_child_in_parent):" in r.output
     assert "xyz [m]        " + " ".join(f"{v:+.5f}" for v in T[:3, 3]) in r.output
-    assert "quat xyzw      " + " ".join(f"{v:+.6f}" for v in se3.R_to_quat_xyzw(T[:3, :3])) in r.output
+    assert "quat xyzw      " + " ".join(f"{v:+.6f}" for v in quat_xyzw(T[:3, :3])) in r.output
     listed = [ln.strip() for ln in r.output.split("wrote:")[1].splitlines() if ln.strip()]
     assert sorted(listed) == sorted(str(p) for p in out.iterdir())
 

@@ -183,11 +183,13 @@ def test_solve_prints_the_pose_and_every_file_written(solved: tuple[Path, object
     text = res.output  # type: ignore[attr-defined]
     cal = load_model(CalibrationResult, out / "calibration.json")
     T = np.asarray(cal.T_cam_world)
+    from result_samples import quat_xyzw
+
     from exocal.geometry import se3
 
     assert "camera_optical_frame in world (T_child_in_parent):" in text
     assert "xyz [m]        " + " ".join(f"{v:+.5f}" for v in T[:3, 3]) in text
-    assert "quat xyzw      " + " ".join(f"{v:+.6f}" for v in se3.R_to_quat_xyzw(T[:3, :3])) in text
+    assert "quat xyzw      " + " ".join(f"{v:+.6f}" for v in quat_xyzw(T[:3, :3])) in text
     assert "rpy [deg]      " + " ".join(f"{v:+.3f}" for v in np.degrees(se3.R_to_rpy(T[:3, :3]))) in text
     listed = [ln.strip() for ln in text.split("wrote:")[1].splitlines() if ln.strip()]
     assert listed[0] == str(out / "calibration.json")

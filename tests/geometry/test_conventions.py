@@ -112,3 +112,17 @@ def test_docs_frames_worked_example() -> None:
     np.testing.assert_allclose(p_world, [[0.55, -0.086, 0.442]], atol=TOL)
     uv = pnp.project(corners, T_board_in_cam, K, np.zeros(5))
     np.testing.assert_allclose(uv, [[468, 476], [548, 476], [548, 556], [468, 556]], atol=PX_TOL)
+
+
+def test_ros_quaternion_is_xyzw_with_nonnegative_w():
+    from scipy.spatial.transform import Rotation
+
+    from exocal.geometry import conventions, se3
+
+    rng = np.random.default_rng(11)
+    for _ in range(50):
+        R = se3.random_pose(rng)[:3, :3]
+        q = conventions.ros_quat_xyzw_from_R(R)
+        assert q[3] >= 0
+        np.testing.assert_allclose(Rotation.from_quat(q).as_matrix(), R, atol=1e-12)  # scipy's order is x, y, z, w
+    np.testing.assert_allclose(conventions.ros_quat_xyzw_from_R(np.eye(3)), [0, 0, 0, 1])
