@@ -114,3 +114,35 @@ def test_load_pose_list_errors(tmp_path):
     p.write_text(json.dumps(dict(good, format="exocal.poses/9")))
     with pytest.raises(InputFileError, match="field 'format'"):
         load_pose_list(p)
+
+
+EIH_EXAMPLE = Path("examples/panda_eye_in_hand_poses.json")
+HOLDOUT_EXAMPLE = Path("examples/panda_holdout_poses.json")
+
+
+def test_eye_in_hand_example_sees_the_whole_board_and_is_well_conditioned() -> None:
+    from exocal import boards
+    from exocal.handeye import planning
+    from exocal.sim.scene import DEFAULT_BOARD, DEFAULT_T_BOARD_IN_WORLD, DEFAULT_T_CAM_IN_HAND
+    from exocal.vision import detect
+
+    arm = kinematics.panda()
+    q = np.asarray(load_pose_list(EIH_EXAMPLE).poses)
+    board = boards.load_board(DEFAULT_BOARD)
+    Th = [arm.T_hand_in_world(qi) for qi in q]
+    p = planning.plan(
+        Th, DEFAULT_T_CAM_IN_HAND, DEFAULT_T_BOARD_IN_WORLD, DEFAULT_CAMERA.K, DEFAULT_CAMERA.image_size, board,
+        mode="eye_in_hand",
+    )  # fmt: skip
+    assert len(q) == 16 and p.visible == list(range(16)) and p.verdict() == (True, [])
+    with RobotScene(mode="eye_in_hand") as scene:  # the rendered wrist view of two poses shows every marker
+        for i in (0, len(q) - 1):
+            obs, _ = detect.detect_board(scene.render(q[i]), scene.board)
+            assert len(obs.ids) == len(board.ids), i
+
+
+def test_holdout_example_differs_from_the_calibration_list() -> None:
+    calib = np.asarray(load_pose_list(Path("examples/panda_calib_poses.json")).poses)
+    held = np.asarray(load_pose_list(HOLDOUT_EXAMPLE).poses)
+    assert len(held) == 6
+    assert min(np.abs(a - b).max() for a in calib for b in held) > 0.25  # [rad] no held-out pose is a calibration pose
