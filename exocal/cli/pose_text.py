@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -24,12 +24,17 @@ def pose_lines(t: FrameTransform) -> list[str]:
     ]
 
 
-def print_transforms(transforms: Sequence[FrameTransform], written: Sequence[Path]) -> None:
-    """The poses, then every file written."""
+def print_transforms(
+    transforms: Sequence[FrameTransform], written: Sequence[Path], notes: Mapping[Path, str] | None = None
+) -> None:
+    """The poses, then every file written (with its note after ': ', e.g. a picture's verdict)."""
     for t in transforms:
         for line in pose_lines(t):
             console.print(escape(line), highlight=False, soft_wrap=True)
     if written:
         console.print("wrote:", highlight=False)
         for p in written:
-            console.print(f"  {escape(str(p))}", highlight=False, soft_wrap=True)
+            note = (notes or {}).get(p)
+            console.print(
+                f"  {escape(str(p))}" + (f": {escape(note)}" if note else ""), highlight=False, soft_wrap=True
+            )

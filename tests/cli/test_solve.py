@@ -65,6 +65,8 @@ def test_solve_writes_calibration_and_pictures(solved: tuple[Path, object], capt
         img = cv2.imread(str(out / name))
         assert img is not None and img.size > 0, name
     assert "wrote" in res.output and "calibration.json" in res.output  # type: ignore[attr-defined]
+    text = " ".join(res.output.split())  # type: ignore[attr-defined]
+    assert "calibrate_output.png: PASS: RMS" in text and "fail > 2 px" in text
 
 
 def test_holdout_writes_verify(capture: Path, tmp_path: Path) -> None:
@@ -191,7 +193,7 @@ def test_solve_prints_the_pose_and_every_file_written(solved: tuple[Path, object
     assert "xyz [m]        " + " ".join(f"{v:+.5f}" for v in T[:3, 3]) in text
     assert "quat xyzw      " + " ".join(f"{v:+.6f}" for v in quat_xyzw(T[:3, :3])) in text
     assert "rpy [deg]      " + " ".join(f"{v:+.3f}" for v in np.degrees(se3.R_to_rpy(T[:3, :3]))) in text
-    listed = [ln.strip() for ln in text.split("wrote:")[1].splitlines() if ln.strip()]
+    listed = [ln.strip().split(": ")[0] for ln in text.split("wrote:")[1].splitlines() if ln.strip()]
     assert listed[0] == str(out / "calibration.json")
     assert str(out / "calibrate_output.png") in listed and str(out / "aruco_reproject_check.png") in listed
     for p in listed:

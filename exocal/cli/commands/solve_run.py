@@ -21,14 +21,14 @@ from exocal.handeye import result as calibration
 from exocal.handeye.frames import fit_frames, holdout_indices
 from exocal.handeye.pipeline import MIN_POSES, SolveOptions, SolveOutcome, solve_chain
 from exocal.report import pictures as report
+from exocal.report.summary import summary_image
+from exocal.report.verdict import SIM_GATE_DEG, SIM_GATE_MM, Verdict, solve_verdict
 from exocal.schema import CalibrationResult
 from exocal.schema.json_io import save_model
 from exocal.vision.batch import with_corner_noise
 from exocal.vision.detect import CORNER_REFINE, BoardObservation
 
 EXAMPLE_POSES = Path(__file__).resolve().parents[3] / "examples" / "panda_calib_poses.json"
-SIM_GATE_MM = 1.0
-SIM_GATE_DEG = 0.1
 
 
 def simulate_capture(folder: Path, poses: Path | None, seed: int, sensor_noise_dn: float) -> Path:
@@ -111,12 +111,13 @@ def run_solve(
     out.mkdir(parents=True, exist_ok=True)
     if held:
         verify_code = verify_frames(result, cap, held, out / "holdout", obs)
-    written = _write_pictures(cap, outcome, result, obs, out)
+    verdicts = _write_pictures(cap, outcome, result, obs, out)
     save_model(result, out / "calibration.json")
-    written.insert(0, out / "calibration.json")
+    written = [out / "calibration.json", *(out / name for name in verdicts)]
     if held:
         written += sorted(p for p in (out / "holdout").iterdir() if p.is_file())
-    _print(result, outcome, written)
+    notes = {out / name: v.text for name, v in verdicts.items()}
+    _print(result, outcome, written, notes)
     return max(verify_code, _sim_gate(result) if sim_gate else 0)
 
 
@@ -133,11 +134,23 @@ def _sim_gate(result: CalibrationResult) -> int:
     return 0
 
 
+def picture_verdict(result: CalibrationResult) -> Verdict:
+    """The verdict every picture of this solve carries."""
+    return solve_verdict(
+        result.rms_reprojection_px,
+        result.n_poses_used,
+        sum(not f.used and f.reject_reason != "held out for verification" for f in result.frames),
+        result.warnings,
+        (result.T_cam_world_pos_err_mm, result.T_cam_world_rot_err_deg),
+    )
+
+
 def _write_pictures(
     cap: Capture, outcome: SolveOutcome, result: CalibrationResult, obs: list[BoardObservation | None], out: Path
-) -> list[Path]:
-    """Writes the check pictures; returns the paths written."""
-    written: list[Path] = []
+) -> dict[str, Verdict]:
+    """aruco_reproject_check.png, calibrate_output.png, mujoco_overlay_check.png; their verdicts by file name."""
+    verdict = picture_verdict(result)
+    written: dict[str, Verdict] = {}
     size = tuple(cap.manifest.camera.image_size)
     # the used frame with the median residual: a typical frame
     used = sorted(outcome.used, key=lambda i: outcome.frames[i].rms_px or 0.0)
@@ -157,27 +170,29 @@ def _write_pictures(
             outcome.dist,
             axis_length_m=0.5 * boards.extent_m(cap.board)[0],
         )
-        report.write_png(out / "aruco_reproject_check.png", pic)
-        written.append(out / "aruco_reproject_check.png")
+        written["aruco_reproject_check.png"] = report.write_png(out / "aruco_reproject_check.png", pic, verdict)
     else:
         pic = img
     T_board_in_mount = outcome.T_board_in_mount
     e2h = outcome.mode == "eye_to_hand"
     boards_world = [(cap.T_hand_in_world[i] @ T_board_in_mount) if e2h else T_board_in_mount for i in outcome.used]
-    report.summary_figure(
-        out / "calibrate_output.png",
+    pose_name = "T_cam_in_world (camera in the robot base)" if e2h else "T_cam_in_hand (camera in the flange)"
+    summary = summary_image(
         pic,
         cap.image_names(),
         [f.rms_px for f in outcome.frames],
         [f.used for f in outcome.frames],
-        outcome.refined.residuals_px,
+        None,
         outcome.T_cam_in_mount if e2h else None,
-        boards_world,
-        f"exocal solve: {len(outcome.used)} poses, RMS {outcome.rms_px:.3f} px",
+        np.array([T[:3, 3] for T in boards_world]).reshape(-1, 3),
+        outcome.T_cam_in_mount,
+        pose_name,
+        [f"{len(outcome.used)} poses, RMS {outcome.rms_px:.3f} px", f"mode {outcome.mode}"],
     )
-    written.append(out / "calibrate_output.png")
-    if write_overlay(cap, result, k, img, out / "mujoco_overlay_check.png"):
-        written.append(out / "mujoco_overlay_check.png")
+    written["calibrate_output.png"] = report.write_png(out / "calibrate_output.png", summary, verdict)
+    v = write_overlay(cap, result, k, img, out / "mujoco_overlay_check.png", verdict)
+    if v is not None:
+        written["mujoco_overlay_check.png"] = v
     return written
 
 
@@ -185,7 +200,9 @@ def _fmt(v: float | None, spec: str) -> str:
     return "-" if v is None else format(v, spec)
 
 
-def _print(result: CalibrationResult, outcome: SolveOutcome, written: list[Path]) -> None:
+def _print(
+    result: CalibrationResult, outcome: SolveOutcome, written: list[Path], notes: dict[Path, str] | None = None
+) -> None:
     t = Table(title="exocal solve", show_header=True)
     t.add_column("quantity")
     t.add_column("value", justify="right")
@@ -220,4 +237,4 @@ def _print(result: CalibrationResult, outcome: SolveOutcome, written: list[Path]
     from exocal.cli.pose_text import print_transforms
     from exocal.files.result_frames import result_transforms
 
-    print_transforms(result_transforms(result), written)
+    print_transforms(result_transforms(result), written, notes)
