@@ -1,7 +1,7 @@
 """What the print page shows around the marker area (never on it): the mounting outline, the board
 frame's origin and axes, and a key with each marker's id.
 
-The board frame (SPEC section 2): origin at the centre of the marker area, x to the right, y up
+The board frame (docs/frames.md): origin at the centre of the marker area, x to the right, y up
 (towards the top of the page), z out of the print. The outline sits ``MOUNT_MM`` outside the
 marker area: glue the print flat inside it and keep the white border free.
 """

@@ -28,7 +28,7 @@ def build_result(
     truth: GroundTruth | None = None,
 ) -> CalibrationResult:
     e2h = out.mode == "eye_to_hand"
-    # SPEC section 5 field names: eye_to_hand T_cam_world / T_hand_board, eye_in_hand T_cam_hand / T_world_board
+    # calibration.json field names (docs/formats.md): eye_to_hand T_cam_world / T_hand_board, eye_in_hand T_cam_hand / T_world_board
     cam_field, board_field = ("T_cam_world", "T_hand_board") if e2h else ("T_cam_hand", "T_world_board")
     fields: dict[str, object] = {cam_field: _m(out.T_cam_in_mount), board_field: _m(out.T_board_in_mount)}
     if truth is not None:
