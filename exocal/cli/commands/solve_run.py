@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 from pathlib import Path
 
@@ -40,12 +41,12 @@ def simulate_capture(folder: Path, poses: Path | None, seed: int, sensor_noise_d
     q = np.asarray(pose_list.poses, dtype=np.float64)
     rng = np.random.default_rng(seed)
     scene = RobotScene()
-    bar = progress(range(len(q)), "rendering sim capture", total=len(q))
     try:
-        write_sim_capture(folder, scene, q, rng, sigma_dn=sensor_noise_dn, progress=lambda _i: next(bar, None))
+        # closed here, not by the garbage collector at exit (which printed "Exception ignored")
+        with contextlib.closing(progress(range(len(q)), "rendering sim capture", total=len(q))) as bar:
+            write_sim_capture(folder, scene, q, rng, sigma_dn=sensor_noise_dn, progress=lambda _i: next(bar, None))
     finally:
         scene.close()
-        bar.close()  # type: ignore[attr-defined]  # end the bar now, not at interpreter shutdown
     return folder
 
 
