@@ -1,9 +1,9 @@
-"""Pydantic v2 models: the one schema of every exocal file (SPEC sections 3-7).
+"""Pydantic v2 models: the one schema of every exocal file (docs/formats.md).
 
 Files hold metres and radians; fields in other units say so in their names
 (``_mm``, ``_deg``, ``_px``). Every top-level model carries a ``format`` (or
 ``schema_version``) string. ``CaptureManifest`` ignores unknown fields because
-SPEC section 4 allows other tools to add them; every other model forbids them.
+docs/formats.md (capture folder) allows other tools to add them; every other model forbids them.
 """
 
 from __future__ import annotations
@@ -71,7 +71,7 @@ class Lenient(BaseModel):
     model_config = ConfigDict(extra="ignore")
 
 
-# --- boards (SPEC 3) ---------------------------------------------------------------
+# --- boards --------------------------------------------------------------------------
 
 
 class BoardSpec(Strict):
@@ -97,7 +97,7 @@ class CameraIntrinsics(Strict):
     image_size: ImageSize
 
 
-# --- capture folder (SPEC 4) ---------------------------------------------------------
+# --- capture folder --------------------------------------------------------------------
 
 
 class CameraInfo(Lenient):
@@ -166,7 +166,7 @@ class PoseList(Strict):
     poses: list[list[FiniteFloat]]
 
 
-# --- calibration.json (SPEC 5) -------------------------------------------------------
+# --- calibration.json ------------------------------------------------------------------
 
 
 class PoseSigma(Strict):
@@ -231,7 +231,7 @@ class CalibrationResult(Strict):
         return self
 
 
-# --- station config (SPEC 6) ---------------------------------------------------------
+# --- station config --------------------------------------------------------------------
 
 
 class PoseXyzRpy(Strict):
@@ -299,7 +299,7 @@ class BimanualResult(Strict):
     warnings: list[str] = Field(default_factory=list)
 
 
-# --- raiden-compatible export (SPEC 7) -----------------------------------------------
+# --- raiden-compatible export ----------------------------------------------------------
 
 
 class RaidenIntrinsics(Strict):
@@ -333,6 +333,29 @@ class RaidenCalibrationResults(Strict):
     cameras: dict[str, RaidenCamera]
     quality_metrics: dict[str, float | int | str | None]
     bimanual_transform: RaidenBimanualTransform | None
+
+
+# --- exports for ROS (exocal export) -------------------------------------------------
+
+
+class TransformRecord(Strict):
+    """One transform of an export: the child frame's pose in the parent frame (``T_child_in_parent``)."""
+
+    parent: str
+    child: str
+    xyz_m: tuple[float, float, float]
+    quat_xyzw: tuple[float, float, float, float]
+    rpy_rad: tuple[float, float, float]  # fixed-axis roll (x), pitch (y), yaw (z), as in URDF/ROS
+
+
+class TransformExport(Strict):
+    """``exocal export --to json``: the transforms a robot stack loads (quaternions x, y, z, w)."""
+
+    format: Literal["exocal.transforms/1"] = "exocal.transforms/1"
+    exocal_version: str
+    source: str
+    child_convention: Literal["optical", "link"]
+    transforms: list[TransformRecord] = Field(min_length=1)
 
 
 # --- verify ---------------------------------------------------------------------------
@@ -379,4 +402,5 @@ FILE_MODELS: dict[str, type[BaseModel]] = {
     "bimanual": BimanualResult,
     "calibration_results_raiden": RaidenCalibrationResults,
     "verify": VerifyResult,
+    "transforms": TransformExport,
 }
