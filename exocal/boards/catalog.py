@@ -13,6 +13,8 @@ PRESET_USES: dict[str, str] = {
     "large-6x6": "36 small markers on one plate: close-range views (e.g. an eye-in-hand camera)",
     "coarse-3x3-arm1": "base board of arm1 for `pool-pnp` / `bimanual` (examples/station_*.json)",
     "coarse-3x3-arm2": "base board of arm2 for `bimanual`; shares ids with even-larger-4x4, never together",
+    "charuco-5x7-36mm": "ChArUco board of industrial_calibration's public ABB data (print on A3)",
+    "charuco-a4-6x8-25mm": "ChArUco hand board that prints on A4 (`solve --sim --board`, real captures)",
 }
 
 

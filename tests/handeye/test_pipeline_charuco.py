@@ -33,7 +33,7 @@ def test_recovers_camera_from_chessboard_corners(scene: synth.Scene) -> None:
     obs = synth.observations(scene, np.random.default_rng(1), NOISE_PX)
     assert obs[0] is not None and obs[0].points_per_id == 1 and obs[0].n_corners == 35
     out = _solve(scene, obs)
-    pos_mm, rot_deg = se3.pose_error(out.T_A, scene.T_A)
+    pos_mm, rot_deg = se3.pose_error(out.T_cam_in_mount, scene.T_cam_in_mount)
     assert pos_mm < POS_TOL_MM and rot_deg < ROT_TOL_DEG, (pos_mm, rot_deg)
     assert abs(out.board_scale - 1.0) < SCALE_TOL and len(out.used) == 16
 
