@@ -102,7 +102,7 @@ def plan(
 
     ``T_cam_in_mount`` / ``T_board_in_mount``: camera and board in their mounts (see ``SolveOutcome``).
     """
-    X = boards.geometry(board).all_corners
+    X = boards.geometry(board).points
     intr = intrinsics_vector(K, np.zeros(5))
     visible, hidden, Bs = [], {}, []
     w, h = image_size

@@ -32,15 +32,19 @@ from exocal.vision.detect import CORNER_REFINE, BoardObservation
 EXAMPLE_POSES = Path(__file__).resolve().parents[3] / "examples" / "panda_calib_poses.json"
 
 
-def simulate_capture(folder: Path, poses: Path | None, seed: int, sensor_noise_dn: float) -> Path:
-    """Render the simulated Panda over a pose list into a capture folder; returns the folder."""
+def simulate_capture(
+    folder: Path, poses: Path | None, seed: int, sensor_noise_dn: float, board: str | None = None
+) -> Path:
+    """Render the simulated Panda (hand board ``board``: a preset or spec path) over a pose list into a
+    capture folder; returns the folder."""
+    from exocal import boards
     from exocal.sim.capture import load_pose_list, write_sim_capture
     from exocal.sim.scene import RobotScene
 
     pose_list = load_pose_list(poses or EXAMPLE_POSES)
     q = np.asarray(pose_list.poses, dtype=np.float64)
     rng = np.random.default_rng(seed)
-    scene = RobotScene()
+    scene = RobotScene(board=None if board is None else boards.load_board(board))
     try:
         # closed here, not by the garbage collector at exit (which printed "Exception ignored")
         with contextlib.closing(progress(range(len(q)), "rendering sim capture", total=len(q))) as bar:
@@ -173,6 +177,7 @@ def _write_pictures(
             outcome.K,
             outcome.dist,
             axis_length_m=0.5 * boards.extent_m(cap.board)[0],
+            marker_quads=cap.board.kind != "charuco",
         )
         written["aruco_reproject_check.png"] = report.write_png(out / "aruco_reproject_check.png", pic, verdict)
     else:
