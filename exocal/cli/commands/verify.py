@@ -26,6 +26,7 @@ def register(app: typer.Typer) -> None:
         """Predict held-out frames through the calibrated chain; exit 0 within thresholds, 1 otherwise."""
         from exocal.baseboard.verify import base_board_calibration
         from exocal.cli.commands.capture_detect import detect_capture
+        from exocal.cli.commands.robot_options import manifest_robot
         from exocal.cli.commands.verify_run import verify_frames
         from exocal.files.capture_folder import load_capture
         from exocal.handeye.verify import check_compatible
@@ -48,7 +49,7 @@ def register(app: typer.Typer) -> None:
         cal = load_model(CalibrationResult, calibration)
         if station is not None and arm is not None:
             cal = base_board_calibration(cal, station, arm)
-        cap = load_capture(held_out)
+        cap = load_capture(held_out, robot=manifest_robot(held_out))
         m = cap.manifest
         check_compatible(cal, m.camera.image_size, cap.board.name, cap.board.ids, m.mode, str(cap.manifest_path))
         obs = detect_capture(cap)
