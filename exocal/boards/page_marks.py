@@ -1,7 +1,7 @@
 """What the print page shows around the marker area (never on it): the mounting outline, the board
 frame's origin and axes, and a key with each marker's id.
 
-The board frame (SPEC section 2): origin at the centre of the marker area, x to the right, y up
+The board frame (docs/frames.md): origin at the centre of the marker area, x to the right, y up
 (towards the top of the page), z out of the print. The outline sits ``MOUNT_MM`` outside the
 marker area: glue the print flat inside it and keep the white border free.
 """
@@ -80,8 +80,8 @@ def draw_marks(
     _arrow(draw, (x0 - off, cy), (x0 - off, cy - ln), 2 * lw, head)
     draw.text((x0 - off, cy - ln - off), "y", fill=0, font=font, anchor="mb")
     draw.text((x0, y1 + _px(5.0, dpi)), "mount: glue inside the dashed line, keep its white border", fill=0, font=font)
-    if spec.kind != "grid" or free_below_px < key_space_px(dpi):
-        return False  # the key maps a grid's marker ids (a ChArUco print's squares carry their own ids)
+    if free_below_px < key_space_px(dpi):
+        return False
     _draw_key(draw, spec, (x0, y1 + _px(11.0, dpi)), _px(KEY_MM, dpi), dpi, font, lw)
     return True
 

@@ -1,4 +1,4 @@
-"""A capture folder being written (SPEC section 4), one frame at a time, crash-safe.
+"""A capture folder being written (docs/formats.md), one frame at a time, crash-safe.
 
 Each frame is written as ``frames/NNN.png`` (NNN = pose index) through a temp file and a
 rename, then the whole ``capture.json`` is rewritten atomically, so an interrupted run
@@ -13,6 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -70,10 +71,11 @@ class CaptureSession:
         mode: Mode,
         camera_name: str,
         image_size: tuple[int, int],
-        model: kinematics.DHArm,
+        model: kinematics.RobotModel,
         intrinsics_K: list[list[float]] | None = None,
         intrinsics_dist: list[float] | None = None,
         existing: CaptureManifest | None = None,
+        robot_fields: dict[str, Any] | None = None,
         warn: Callable[[str], None] | None = None,
     ) -> None:
         self.out_dir = Path(out_dir)
@@ -89,7 +91,7 @@ class CaptureSession:
                 mode=mode,
                 board=board_ref,
                 camera=CameraInfo(name=camera_name, image_size=image_size, K=intrinsics_K, dist=intrinsics_dist),
-                robot=RobotInfo(model=model.name, joint_names=list(model.joint_names)),
+                robot=RobotInfo(model=model.name, joint_names=list(model.joint_names), **(robot_fields or {})),
                 frames=[],
             )
 
@@ -100,7 +102,7 @@ class CaptureSession:
         board: BoardSpec,
         mode: Mode,
         image_size: tuple[int, int],
-        model: kinematics.DHArm,
+        model: kinematics.RobotModel,
     ) -> None:
         where = self.out_dir / MANIFEST
         from exocal import boards
@@ -125,11 +127,17 @@ class CaptureSession:
     def next_free_index(self) -> int:
         return max(self.captured, default=-1) + 1
 
-    def record(self, index: int, frame_bgr: np.ndarray, q_rad: ArrayLike) -> FrameNote:
-        """Write frame ``index`` (H, W, 3) BGR with measured joints (n,) [rad] and rewrite the manifest."""
+    def record(
+        self, index: int, frame_bgr: np.ndarray, q_rad: ArrayLike, T_hand_in_world: ArrayLike | None = None
+    ) -> FrameNote:
+        """Write frame ``index`` (H, W, 3) BGR with measured joints (n,) [rad] and rewrite the manifest.
+
+        ``T_hand_in_world`` (4, 4) [m], when given (e.g. from TF), is recorded instead of the model's FK.
+        """
         import cv2
 
         q = kinematics.check_joint_count(self.model, q_rad, f"measured joints of frame {index}")
+        T_hand = self.model.T_hand_in_world(q) if T_hand_in_world is None else np.asarray(T_hand_in_world, np.float64)
         w, h = self.manifest.camera.image_size
         if frame_bgr.shape[:2] != (h, w):
             raise ExocalError(f"frame {index}: camera gave {frame_bgr.shape[1]}x{frame_bgr.shape[0]}, expected {w}x{h}")
@@ -145,7 +153,7 @@ class CaptureSession:
         io.atomic_write_with(self.out_dir / image, write)
         rec = FrameRecord(
             image=image,
-            T_hand_in_world=self.model.T_hand_in_world(q).tolist(),
+            T_hand_in_world=T_hand.tolist(),
             joint_positions=q.tolist(),
             stamp=datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%S.%fZ"),
         )

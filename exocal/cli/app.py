@@ -12,9 +12,10 @@ import importlib
 
 import typer
 from typer import _click as click  # typer's own click (its classes are what TyperGroup takes)
-from typer.core import TyperCommand, TyperGroup
+from typer.core import TyperCommand
 
 from exocal import __version__
+from exocal.cli.help_text import TidyGroup, tidy_help
 
 #: command name -> (module in exocal.cli.commands, the short help ``exocal --help`` lists)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -45,6 +46,14 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "verify",
         "Predict held-out frames through the calibrated chain; exit 0 within thresholds, 1 otherwise.",
     ),
+    "export": (
+        "export",
+        "Write the result's transforms (child pose in parent) as a static TF command, launch file, URDF or YAML.",
+    ),
+    "publish": (
+        "publish",
+        "Publish the result's transforms as tf2_msgs/TFMessage on /tf_static (latched) over rosbridge.",
+    ),
     "schema": ("schema_export", "Export JSON Schemas of every exocal file format to OUT."),
     "import": (
         "import_data",
@@ -58,12 +67,13 @@ def load_command(name: str) -> click.Command:
     """The click command ``name`` built from its module's ``register`` (imports the module)."""
     sub = typer.Typer(add_completion=False, pretty_exceptions_enable=False)
     importlib.import_module(f"exocal.cli.commands.{COMMANDS[name][0]}").register(sub)
+    tidy_help(sub)  # units in brackets stay visible; flags show no <bool>
     cmd = typer.main.get_command(sub)
     cmd.name = name
     return cmd
 
 
-class LazyGroup(TyperGroup):
+class LazyGroup(TidyGroup):
     """The root group: real commands are built on first use; listings show a light stand-in."""
 
     def list_commands(self, ctx: click.Context) -> list[str]:

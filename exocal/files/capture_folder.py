@@ -1,4 +1,4 @@
-"""Loading a capture folder (SPEC section 4): manifest, board, robot poses, images."""
+"""Loading a capture folder (docs/formats.md): manifest, board, robot poses, images."""
 
 from __future__ import annotations
 
@@ -80,6 +80,12 @@ def _robot_for(manifest: CaptureManifest, mpath: Path) -> RobotModel:
     if manifest.robot is None:
         raise InputFileError(
             mpath, "field 'robot': frames give only joint_positions, so the robot model is needed (e.g. \"panda\")"
+        )
+    if manifest.robot.description is not None and manifest.robot.model not in kinematics.ROBOT_MODELS:
+        raise InputFileError(
+            mpath,
+            f"field 'robot.description': the FK of {manifest.robot.model} comes from the robot description "
+            f"{manifest.robot.description}; load it (exocal.sim.description.DescriptionArm) and pass it as robot",
         )
     try:
         return kinematics.get_robot_model(manifest.robot.model)

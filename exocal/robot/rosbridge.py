@@ -53,6 +53,28 @@ def _socket_open(ros: Any) -> bool:
     return state is None or open_state is None or state == open_state
 
 
+def probe(host: str, port: int, timeout_s: float) -> None:
+    """Fail at once on a refused or unresolvable address (roslibpy would retry for the whole timeout)."""
+    url, where = f"ws://{host}:{port}", f"{host}:{port}"
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s):
+            pass
+    except ConnectionRefusedError:
+        raise RobotLinkError(
+            f"could not connect to rosbridge at {url}: connection refused by {where} "
+            "(nothing listens there); is rosbridge_server running? (see `host`, `port`)"
+        ) from None
+    except socket.gaierror as exc:
+        raise RobotLinkError(
+            f"could not connect to rosbridge at {url}: unknown host '{host}' ({exc}); see `host`"
+        ) from None
+    except OSError as exc:  # timeout, unreachable network: same message as roslibpy's timeout
+        raise RobotLinkError(
+            f"could not connect to rosbridge at {url} within {timeout_s:.1f} s ({exc}); "
+            "is rosbridge_server running there? (see `host`, `port`, `timeout_s`)"
+        ) from None
+
+
 class RosbridgeLink:
     """Measured joints from ``config.state_topic``; commands to ``config.command_topic``."""
 
@@ -84,25 +106,7 @@ class RosbridgeLink:
         return True
 
     def _probe(self, timeout_s: float) -> None:
-        """Fail at once on a refused or unresolvable address (roslibpy would retry for the whole timeout)."""
-        where = f"{self.config.host}:{self.config.port}"
-        try:
-            with socket.create_connection((self.config.host, self.config.port), timeout=timeout_s):
-                pass
-        except ConnectionRefusedError:
-            raise RobotLinkError(
-                f"could not connect to rosbridge at {self.url}: connection refused by {where} "
-                "(nothing listens there); is rosbridge_server running? (see `host`, `port`)"
-            ) from None
-        except socket.gaierror as exc:
-            raise RobotLinkError(
-                f"could not connect to rosbridge at {self.url}: unknown host '{self.config.host}' ({exc}); see `host`"
-            ) from None
-        except OSError as exc:  # timeout, unreachable network: same message as roslibpy's timeout
-            raise RobotLinkError(
-                f"could not connect to rosbridge at {self.url} within {timeout_s:.1f} s ({exc}); "
-                "is rosbridge_server running there? (see `host`, `port`, `timeout_s`)"
-            ) from None
+        probe(self.config.host, self.config.port, timeout_s)
 
     def connect(self, timeout_s: float) -> None:
         import roslibpy

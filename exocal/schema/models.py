@@ -1,9 +1,9 @@
-"""Pydantic v2 models: the one schema of every exocal file (SPEC sections 3-7).
+"""Pydantic v2 models: the one schema of every exocal file (docs/formats.md).
 
 Files hold metres and radians; fields in other units say so in their names
 (``_mm``, ``_deg``, ``_px``). Every top-level model carries a ``format`` (or
 ``schema_version``) string. ``CaptureManifest`` ignores unknown fields because
-SPEC section 4 allows other tools to add them; every other model forbids them.
+docs/formats.md (capture folder) allows other tools to add them; every other model forbids them.
 """
 
 from __future__ import annotations
@@ -80,7 +80,7 @@ class Lenient(BaseModel):
     model_config = ConfigDict(extra="ignore")
 
 
-# --- boards (SPEC 3) ---------------------------------------------------------------
+# --- boards --------------------------------------------------------------------------
 
 
 _GRID_FIELDS = ("markers_x", "markers_y", "marker_separation_m")
@@ -166,7 +166,7 @@ class CameraIntrinsics(Strict):
     image_size: ImageSize
 
 
-# --- capture folder (SPEC 4) ---------------------------------------------------------
+# --- capture folder --------------------------------------------------------------------
 
 
 class CameraInfo(Lenient):
@@ -177,8 +177,22 @@ class CameraInfo(Lenient):
 
 
 class RobotInfo(Lenient):
+    """The robot of a capture. Optional fields beyond SPEC 4's ``model``/``joint_names`` (all explicit):
+
+    * ``description``, ``base_link``, ``hand_link``: the URDF/MJCF file the FK of ``joint_positions``
+      comes from (a path relative to the capture folder, or absolute) and the two links of the chain.
+    * ``pose_source``: where ``T_hand_in_world`` came from: ``"fk"`` (the model's FK of the measured
+      joints) or ``"tf"`` (the robot's TF tree, from ``tf_parent_frame`` to ``tf_child_frame``).
+    """
+
     model: str
     joint_names: list[str] | None = None
+    description: str | None = None
+    base_link: str | None = None
+    hand_link: str | None = None
+    pose_source: Literal["fk", "tf"] | None = None
+    tf_parent_frame: str | None = None
+    tf_child_frame: str | None = None
 
 
 class FrameRecord(Lenient):
@@ -221,7 +235,7 @@ class PoseList(Strict):
     poses: list[list[FiniteFloat]]
 
 
-# --- calibration.json (SPEC 5) -------------------------------------------------------
+# --- calibration.json ------------------------------------------------------------------
 
 
 class PoseSigma(Strict):
@@ -287,7 +301,7 @@ class CalibrationResult(Strict):
         return self
 
 
-# --- station config (SPEC 6) ---------------------------------------------------------
+# --- station config --------------------------------------------------------------------
 
 
 class PoseXyzRpy(Strict):
@@ -355,7 +369,7 @@ class BimanualResult(Strict):
     warnings: list[str] = Field(default_factory=list)
 
 
-# --- raiden-compatible export (SPEC 7) -----------------------------------------------
+# --- raiden-compatible export ----------------------------------------------------------
 
 
 class RaidenIntrinsics(Strict):
@@ -389,6 +403,29 @@ class RaidenCalibrationResults(Strict):
     cameras: dict[str, RaidenCamera]
     quality_metrics: dict[str, float | int | str | None]
     bimanual_transform: RaidenBimanualTransform | None
+
+
+# --- exports for ROS (exocal export) -------------------------------------------------
+
+
+class TransformRecord(Strict):
+    """One transform of an export: the child frame's pose in the parent frame (``T_child_in_parent``)."""
+
+    parent: str
+    child: str
+    xyz_m: tuple[float, float, float]
+    quat_xyzw: tuple[float, float, float, float]
+    rpy_rad: tuple[float, float, float]  # fixed-axis roll (x), pitch (y), yaw (z), as in URDF/ROS
+
+
+class TransformExport(Strict):
+    """``exocal export --to json``: the transforms a robot stack loads (quaternions x, y, z, w)."""
+
+    format: Literal["exocal.transforms/1"] = "exocal.transforms/1"
+    exocal_version: str
+    source: str
+    child_convention: Literal["optical", "link"]
+    transforms: list[TransformRecord] = Field(min_length=1)
 
 
 # --- verify ---------------------------------------------------------------------------
@@ -435,4 +472,5 @@ FILE_MODELS: dict[str, type[BaseModel]] = {
     "bimanual": BimanualResult,
     "calibration_results_raiden": RaidenCalibrationResults,
     "verify": VerifyResult,
+    "transforms": TransformExport,
 }

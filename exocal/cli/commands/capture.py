@@ -12,8 +12,9 @@ import typer
 from exocal import boards
 from exocal.cli import ui
 from exocal.cli.commands import drive_poses as dp
+from exocal.cli.commands import driver_options as do
+from exocal.cli.commands import robot_options as ro
 from exocal.errors import ExocalError
-from exocal.geometry import kinematics
 from exocal.motion import trajectory
 from exocal.schema import Mode
 
@@ -28,7 +29,7 @@ def _on_frame(note: Any) -> None:
 
 
 def _with_ground_truth(out: Path, scene: Any) -> Any:
-    """on_frame that also writes the simulator's ground_truth.json (SPEC 4) once the folder exists."""
+    """on_frame that also writes the simulator's ground_truth.json (docs/formats.md) once the folder exists."""
     from exocal.schema import json_io as io
     from exocal.sim.capture import ground_truth
 
@@ -58,18 +59,39 @@ def register(app: typer.Typer) -> None:
     @app.command("capture")
     @ui.error_boundary
     def capture(
-        out: Annotated[Path, typer.Option("--out", help="Capture folder to write (capture.json + frames/).")],
+        out: Annotated[
+            Path,
+            typer.Option("--out", help="Capture folder to write (capture.json + frames/).", rich_help_panel=dp.OUTPUT),
+        ],
         camera: Annotated[
             str,
-            typer.Option("--camera", help="opencv:<index|path|url> | realsense[:serial] | folder:<dir> | sim[:scale]"),
+            typer.Option(
+                "--camera",
+                help="opencv:<index|path|url> | realsense[:serial] | folder:<dir> | sim[:scale]",
+                rich_help_panel=dp.CAMERA,
+            ),
         ],
-        poses: Annotated[Path | None, typer.Option("--poses", help="Pose list JSON to drive through.")] = None,
+        poses: Annotated[
+            Path | None, typer.Option("--poses", help="Pose list JSON to drive through.", rich_help_panel=dp.MOTION)
+        ] = None,
         manual: Annotated[
-            bool, typer.Option("--manual", help="Move the arm by hand; Enter captures (no command is sent).")
+            bool,
+            typer.Option(
+                "--manual",
+                help="Move the arm by hand; Enter captures (no command is sent).",
+                rich_help_panel=dp.MOTION,
+            ),
         ] = False,
-        resume: Annotated[bool, typer.Option("--resume", help="Continue an interrupted capture in --out.")] = False,
-        board: Annotated[str, typer.Option("--board", help="Board preset name or BoardSpec JSON.")] = "even-larger-4x4",
-        mode: Annotated[str, typer.Option("--mode", help="eye_to_hand | eye_in_hand")] = "eye_to_hand",
+        resume: Annotated[
+            bool,
+            typer.Option("--resume", help="Continue an interrupted capture in --out.", rich_help_panel=dp.OUTPUT),
+        ] = False,
+        board: Annotated[
+            str, typer.Option("--board", help="Board preset name or BoardSpec JSON.", rich_help_panel=dp.CAMERA)
+        ] = "even-larger-4x4",
+        mode: Annotated[
+            str, typer.Option("--mode", help="eye_to_hand | eye_in_hand", rich_help_panel=dp.CAMERA)
+        ] = "eye_to_hand",
         auto: dp.Auto = False,
         duration: dp.Duration = trajectory.DEFAULT_MIN_DURATION_S,
         max_velocity: dp.MaxVel = trajectory.DEFAULT_MAX_VELOCITY_RAD_S,
@@ -79,6 +101,7 @@ def register(app: typer.Typer) -> None:
         settle_timeout: dp.SettleTimeout = 10.0,
         sim: dp.Sim = False,
         sim_lag: dp.SimLag = 0.05,
+        time_scale: dp.TimeScale = 1.0,
         host: dp.Host = "localhost",
         port: dp.Port = 9090,
         timeout: dp.Timeout = 5.0,
@@ -87,6 +110,13 @@ def register(app: typer.Typer) -> None:
         namespace: dp.Namespace = "",
         joint_names: dp.JointNames = None,
         robot: dp.Robot = None,
+        urdf: ro.Urdf = None,
+        base_link: ro.BaseLink = None,
+        hand_link: ro.HandLink = None,
+        pose_source: ro.PoseSource = "joints",
+        driver_kind: do.Driver = do.GELLO,
+        action: do.Action = do.DEFAULT_ACTION,
+        action_protocol: do.ActionProtocol = "ros2",
         stale_s: dp.StaleS = 0.5,
         preview_port: Annotated[
             int | None,
@@ -98,7 +128,6 @@ def register(app: typer.Typer) -> None:
         from exocal.camera.folder_camera import FolderCamera
         from exocal.capture import run as capture_run
         from exocal.capture.session import CaptureSession, check_output
-        from exocal.robot.driver import PoseDriver
 
         # --- validate everything before anything is opened, moved or written ---------------------
         if mode not in ("eye_to_hand", "eye_in_hand"):
@@ -118,15 +147,21 @@ def register(app: typer.Typer) -> None:
             raise ExocalError("--camera folder:<dir> imports images with their joints.json: drop --poses/--manual")
         if not (manual or folder) and poses is None:
             raise ExocalError("--poses POSES.json is required (or use --manual, or --camera folder:<dir> to import)")
+        tf_frames = ro.parse_pose_source(pose_source)
+        fjt = do.check_driver(driver_kind, action_protocol)
+        if folder and tf_frames is not None:
+            raise ExocalError("--camera folder:<dir> imports recorded joints: drop --pose-source tf:...")
         q_poses = None
         if poses is not None:
-            model, q_poses = dp.load_poses(poses, robot)
+            model, q_poses = dp.load_poses(poses, robot, urdf, base_link, hand_link)
         else:
-            model = kinematics.get_robot_model(robot or "panda")
+            model = ro.resolve_robot(robot, urdf, base_link, hand_link)
         existing = check_output(out, resume)
-        settings = dp.drive_settings(duration, max_velocity, rate, state_timeout, settle_tol, settle_timeout)
+        settings = dp.drive_settings(
+            duration, max_velocity, rate, state_timeout, settle_tol, settle_timeout, time_scale, sim
+        )
         opts = dp.LinkOptions(
-            host, port, timeout, state_topic, command_topic, namespace, joint_names, stale_s, sim, sim_lag
+            host, port, timeout, state_topic, command_topic, namespace, joint_names, stale_s, sim, sim_lag, time_scale
         )
         config = dp.link_config(opts, model)
 
@@ -140,6 +175,7 @@ def register(app: typer.Typer) -> None:
                 cam.name,
                 cam.image_size,
                 model,
+                robot_fields={**ro.description_fields(model), **ro.pose_source_fields(tf_frames)},
                 intrinsics_K=hint.K if hint else None,
                 intrinsics_dist=hint.dist if hint else None,
                 existing=existing,
@@ -162,9 +198,13 @@ def register(app: typer.Typer) -> None:
             early = None if sim_cam else open_camera(camera)  # a real camera must work before the arm moves
             if early is not None:
                 stack.callback(early.close)
-            link, bridge = stack.enter_context(dp.open_link(config, opts, model, read_only=manual))
+            link, bridge = stack.enter_context(
+                dp.open_link(config, opts, model, read_only=manual or fjt, action=action)
+            )
             if early is None:
-                cam = open_camera(camera, sim_joints=bridge.measured_q, board=spec, mode=the_mode)
+                cam = open_camera(
+                    camera, sim_joints=bridge.measured_q, board=spec, mode=the_mode, robot_xml=urdf, hand_body=hand_link
+                )
                 stack.callback(cam.close)
             else:
                 cam = early
@@ -175,10 +215,20 @@ def register(app: typer.Typer) -> None:
             scene = getattr(cam, "scene", None)
             if scene is not None:  # the simulated camera: its ground truth goes beside capture.json
                 on_frame = _with_ground_truth(out, scene)
-            driver = PoseDriver(link, model, settings, notify=lambda m: ui.console.print(m, highlight=False))
+            notify = lambda m: ui.console.print(m, highlight=False)  # noqa: E731
+            driver = stack.enter_context(
+                do.make_driver(
+                    do.GELLO if manual else driver_kind, link, model, settings, action, action_protocol, notify
+                )
+            )
             driver.wait_first_state()
+            hand_pose = None
+            if tf_frames is not None:
+                hand_pose = stack.enter_context(dp.open_tf(link.config, tf_frames, stale_s, settle_timeout))
             if manual:
-                n = capture_run.capture_manual(driver, cam, session, dp.console_prompt, on_frame=on_frame)
+                n = capture_run.capture_manual(
+                    driver, cam, session, dp.console_prompt, on_frame=on_frame, hand_pose=hand_pose
+                )
                 status = "done"
             else:
                 assert q_poses is not None
@@ -194,7 +244,8 @@ def register(app: typer.Typer) -> None:
                     auto,
                     None if auto else dp.console_prompt,
                     on_frame=on_frame,
-                    on_report=dp.print_report,
+                    on_report=dp.PoseProgress(len(todo), time_scale),
+                    hand_pose=hand_pose,
                 )
                 n, status = len(outcome.reports), outcome.status
         ui.console.print(
