@@ -6,15 +6,15 @@ from __future__ import annotations
 import re
 
 import pytest
-import typer.main
 from typer.testing import CliRunner
 
-from exocal.cli.app import app
+from exocal.cli.app import COMMANDS as COMMAND_TABLE
+from exocal.cli.app import app, load_command
 
 runner = CliRunner()
 WIDE = {"COLUMNS": "400", "TERMINAL_WIDTH": "400"}
 UNIT = re.compile(r"\[[^\]\s]+\]")  # [s], [m], [rad/s], [px], [--sim] ...
-COMMANDS = sorted(typer.main.get_command(app).commands)  # type: ignore[attr-defined]
+COMMANDS = sorted(COMMAND_TABLE)  # every command (the root group builds them lazily)
 
 
 def _help(name: str) -> str:
@@ -24,7 +24,7 @@ def _help(name: str) -> str:
 
 
 def _raw_help(name: str) -> list[tuple[str, str, bool]]:
-    cmd = typer.main.get_command(app).commands[name]  # type: ignore[attr-defined]
+    cmd = load_command(name)
     out = []
     for p in cmd.params:
         text = (p.help or "").replace("\\[", "[")
