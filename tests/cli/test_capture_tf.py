@@ -66,6 +66,7 @@ def test_tf_sourced_capture_gives_the_joint_sourced_calibration(tmp_path):
     assert cals[0].T_cam_world_pos_err_mm is not None and cals[0].T_cam_world_pos_err_mm < 0.5
 
 
+@pytest.mark.slow
 def test_default_capture_records_fk_as_pose_source(tmp_path):
     out = tmp_path / "cap"
     r = _capture(tmp_path, out, 1)

@@ -35,6 +35,7 @@ def test_drive_poses_with_trajectory_goals(tmp_path, protocol):
     assert "done: 2 moves, 2 commands" in r.output  # one goal per pose
 
 
+@pytest.mark.slow
 def test_capture_with_trajectory_goals_and_tf_poses(tmp_path):
     out = tmp_path / "cap"
     args = ["capture", "--out", str(out), "--poses", str(_poses(tmp_path, 3)), "--camera", "sim:0.25", "--sim"]

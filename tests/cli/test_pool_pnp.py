@@ -163,6 +163,7 @@ def fake_live(monkeypatch: pytest.MonkeyPatch) -> FakeCamera:
     return cam
 
 
+@pytest.mark.slow
 def test_live_panel_pools_after_c_and_saves_on_y(fake_live: FakeCamera, tmp_path: Path) -> None:
     out = tmp_path / "live"
     intr = write_intrinsics(tmp_path / "i.json")

@@ -27,6 +27,7 @@ def test_check_of_the_example_list_is_good_enough():
     assert "20 / 20" in r.output and "good enough" in r.output
 
 
+@pytest.mark.slow
 def test_check_of_a_degenerate_list_fails_and_names_the_axis(tmp_path):
     base = json.loads(Path(EXAMPLE).read_text())["poses"][0]
     # only joint 7 turns: all rotations share one axis

@@ -120,6 +120,7 @@ EIH_EXAMPLE = Path("examples/panda_eye_in_hand_poses.json")
 HOLDOUT_EXAMPLE = Path("examples/panda_holdout_poses.json")
 
 
+@pytest.mark.slow
 def test_eye_in_hand_example_sees_the_whole_board_and_is_well_conditioned() -> None:
     from exocal import boards
     from exocal.handeye import planning
