@@ -18,9 +18,11 @@ from exocal.geometry.kinematics import RobotModel
 from exocal.geometry.projection import INTRINSIC_NAMES, K_dist_from_vector, intrinsics_vector
 from exocal.geometry.se3 import Array
 from exocal.handeye import closed_form as handeye
-from exocal.handeye import diagnostics
+from exocal.handeye import diagnostics, model_selection, outliers
 from exocal.handeye.chain import ChainData, ChainModel, RefineResult, Unknowns, refine
-from exocal.handeye.fk_errors import fk_excess_statistic, fk_F_dofs, motion_jacobians, refine_with_fk_errors
+from exocal.handeye.fk_errors import fk_excess_statistic, fk_F_dofs, motion_jacobians
+from exocal.handeye.model_selection import Candidate, Selection
+from exocal.handeye.outliers import OutlierRule
 from exocal.vision import intrinsics, pnp
 from exocal.vision.detect import BoardObservation
 
@@ -48,14 +50,17 @@ class SolveOptions:
     mode: str = "eye_to_hand"
     K_hint: Array | None = None  # (3, 3)
     dist_hint: Array | None = None  # (5,)
-    fix_intrinsics: bool | None = None  # None: fixed when K_hint is given
-    dist_model: str = "full"
-    board_scale: float | None = None  # fixed measured scale; None: estimate (unless assume_exact_board)
-    assume_exact_board: bool = False
+    # None in the next four: chosen by held-out prediction (exocal.handeye.model_selection)
+    fix_intrinsics: bool | None = None  # True: keep K_hint; False: refine it
+    dist_model: str | None = None  # distortion model of refined intrinsics (intrinsics.DIST_MODELS)
+    model_fk_errors: bool | None = None  # per-pose robot FK deviations (True) or the rigid chain (False)
+    estimate_board_scale: bool = False  # True: the print scale is free (else chosen, unless fixed below)
+    board_scale: float | None = None  # fixed measured scale
+    assume_exact_board: bool = False  # fixed at 1
     min_corners: int = 8
     use_frames: Sequence[int] | None = None
     reject_outliers: bool = True
-    model_fk_errors: bool = True  # per-frame robot FK deviations with estimated sigmas (exocal.fk_refine)
+    force: bool = False  # return an unusable solve (with a warning) instead of raising
 
 
 @dataclass
@@ -91,6 +96,9 @@ class SolveOutcome:
     fk_sigma_pos_mm: float | None = None  # estimated robot FK error per pose (1 sigma per axis)
     fk_sigma_rot_deg: float | None = None
     fk_sigma_joint_rad: float | None = None  # with joint positions: the estimated joint-space sigma
+    model: Candidate | None = None  # the model of the final fit
+    selection: Selection | None = None  # held-out scores of the candidates (None: too few frames or one model)
+    outlier_rule: OutlierRule | None = None
     warnings: list[str] = field(default_factory=list)
 
     @property
@@ -138,8 +146,10 @@ def solve_chain(
 ) -> SolveOutcome:
     """Everything after detection. ``observations[i]`` is None where the board was not found.
 
-    ``joint_positions`` (per frame, [rad]) and ``robot``, when given, shape the prior of
-    the robot FK errors in joint space (see :func:`exocal.fk_refine.refine_with_fk_errors`).
+    The model (rigid chain or per-pose FK errors, given or refined intrinsics, free or
+    fixed print scale) is chosen by k-fold held-out prediction among those the options
+    leave open (:mod:`exocal.handeye.model_selection`). ``joint_positions`` (per frame,
+    [rad]) and ``robot``, when given, shape the prior of the robot FK errors in joint space.
     """
     n = len(observations)
     frames = [FrameOutcome(i, 0 if o is None else o.n_corners, False) for i, o in enumerate(observations)]
@@ -160,89 +170,63 @@ def solve_chain(
             f"corners (need >= {MIN_POSES}); add poses where the whole board is visible"
         )
     obs: dict[int, BoardObservation] = {i: o for i in candidates if (o := observations[i]) is not None}
-
-    # intrinsics
-    fix = options.fix_intrinsics if options.fix_intrinsics is not None else options.K_hint is not None
-    intr_rms = None
-    if fix:
-        if options.K_hint is None:
-            raise SolveError("--fix-intrinsics needs K in capture.json camera.K (or an intrinsics file)")
-        K = np.asarray(options.K_hint, dtype=np.float64)
-        dist = np.zeros(5) if options.dist_hint is None else np.asarray(options.dist_hint, dtype=np.float64)
-    else:
-        views = spread(candidates)
-        fit = intrinsics.calibrate(
-            [obs[i].object_points_m for i in views],
-            [obs[i].image_points_px for i in views],
-            image_size,
-            options.dist_model,
-            options.K_hint,
-        )
-        K, dist, intr_rms = fit.K, fit.dist, fit.rms_px
-
-    # per-frame PnP; markers whose corners disagree with their own frame's PnP are dropped
-    pnp_res = {
-        i: pnp.solve_pnp(obs[i].object_points_m, obs[i].image_points_px, K, dist, covariance=False) for i in candidates
-    }
-    norms = np.concatenate([np.linalg.norm(r.residuals_px, axis=1) for r in pnp_res.values()])
-    thr = max(MARKER_OUTLIER_FACTOR * float(np.median(norms)), MARKER_OUTLIER_MIN_PX)
-    n_dropped = 0
-    T_pnp: dict[int, Array] = {}
-    for i in candidates:
-        r = pnp_res[i]
-        bad = np.linalg.norm(r.residuals_px, axis=1).reshape(-1, 4).max(axis=1) > thr
-        if bad.any() and (~bad).sum() >= MIN_MARKERS_KEPT:
-            keep = np.repeat(~bad, 4)
-            o = obs[i]
-            obs[i] = BoardObservation(
-                o.board, o.ids[~bad], o.object_points_m[keep], o.image_points_px[keep], o.marker_px
-            )
-            frames[i].n_corners = obs[i].n_corners
-            n_dropped += int(bad.sum())
-            r = pnp.solve_pnp(obs[i].object_points_m, obs[i].image_points_px, K, dist, covariance=False)
-        T_pnp[i] = r.T_board_in_cam
-        frames[i].pnp_rms_px = r.rms_px
+    K, dist, intr_rms = _initial_intrinsics(obs, candidates, image_size, options)
+    T_pnp, n_dropped = _pnp_and_glitches(obs, candidates, K, dist, frames)
     B = {i: handeye.chain_motion(np.asarray(T_hand_in_world[i]), options.mode) for i in candidates}
-
     init_frames = spread(candidates)
     init = handeye.best_closed_form([B[i] for i in init_frames], [T_pnp[i] for i in init_frames])
-    free_scale = options.board_scale is None and not options.assume_exact_board
+    scale_choice = _scale_choice(options)
     scale0 = 1.0 if options.board_scale is None else float(options.board_scale)
-    free_intr: tuple[int, ...] = (
-        () if fix else (0, 1, 2, 3, *(4 + k for k in intrinsics.DIST_MODELS[options.dist_model]))
-    )
-
     u = Unknowns(init.T_A, init.T_C, intrinsics_vector(K, dist), scale0)
+    pnp_rms = [frames[i].pnp_rms_px or 0.0 for i in candidates]
+    warnings: list[str] = []
     try:
-        u, used, outliers = _fit_with_outliers(obs, B, candidates, u, free_scale, options.reject_outliers)
+        u, used, _ = _fit_with_outliers(obs, B, candidates, u, scale_choice is not False, options.reject_outliers)
     except SolveError:
         _check_camera_moved(candidates, B, T_pnp)
+        _check_pairing(obs, B, candidates, T_pnp, u.intrinsics, options, warnings)
         raise
-    if len(outliers) >= MIN_POSES:
+    prelim_rms = float(np.sqrt(np.mean(frames_rms(u, [obs[i] for i in used], [B[i] for i in used]) ** 2)))
+    if len(used) < len(candidates) // 2 or outliers.unusable_reason(prelim_rms, pnp_rms, 0.0, 0.0):
         _check_camera_moved(candidates, B, T_pnp)
-    data = chain_data([obs[i] for i in used], [B[i] for i in used])
-    final = refine(data, u, free_intr, free_scale, loss="linear")
-    fk = None
-    fk_F = fk_excess_statistic(final, [obs[i] for i in used])
-    if options.model_fk_errors and fk_F > stats.f.ppf(1.0 - FK_TEST_ALPHA, *fk_F_dofs(final, len(used))):
-        jac = None
-        if robot is not None and joint_positions is not None and all(joint_positions[i] is not None for i in used):
-            jac = motion_jacobians(robot, [np.asarray(joint_positions[i]) for i in used], options.mode)
-        fk = refine_with_fk_errors(data, final.unknowns, free_intr, free_scale, motion_jacobians=jac)
-        final = fk.refined
-    u = final.unknowns
-    for k, i in enumerate(used):
-        frames[i].used = True
-        frames[i].rms_px = float(final.frame_rms_px[k])
-    out_rms: list[float] = (
-        frames_rms(u, [obs[i] for i in outliers], [B[i] for i in outliers]).tolist() if outliers else []
+        _check_pairing(obs, B, candidates, T_pnp, u.intrinsics, options, warnings)
+    elif len(candidates) - len(used) >= MIN_POSES:
+        _check_camera_moved(candidates, B, T_pnp)
+
+    jac_all = None
+    if robot is not None and joint_positions is not None and all(joint_positions[i] is not None for i in candidates):
+        jac_all = {
+            i: j
+            for i, j in zip(
+                candidates,
+                motion_jacobians(robot, [np.asarray(joint_positions[i]) for i in candidates], options.mode),
+                strict=True,
+            )
+        }
+    base, fk_choices = model_selection.candidates(
+        options.K_hint is not None, options.fix_intrinsics, options.dist_model, options.model_fk_errors, scale_choice
     )
-    for i, rms in zip(outliers, out_rms, strict=True):
-        frames[i].rms_px = rms
-        frames[i].reject_reason = (
-            f"outlier: chain residual {frames[i].rms_px:.1f} px vs median "
-            f"{float(np.median(final.frame_rms_px)):.2f} px (image paired with the wrong robot pose?)"
-        )
+    selection, chosen, fitted, fk_F = _select(obs, B, used, u, base, fk_choices, jac_all, scale0)
+    # the outlier verdict under the chosen model, over every usable frame; refit once if it changes
+    rms_all = frames_rms(fitted.refined.unknowns, [obs[i] for i in candidates], [B[i] for i in candidates])
+    rule = outliers.outlier_rule(rms_all) if options.reject_outliers else None
+    new_used = [i for i, r in zip(candidates, rms_all, strict=True) if rule is None or r <= rule.threshold_px]
+    if new_used != used and len(new_used) >= MIN_POSES:
+        used = new_used
+        data = chain_data([obs[i] for i in used], [B[i] for i in used])
+        jac = None if jac_all is None else np.stack([jac_all[i] for i in used])
+        fitted = model_selection.fit(data, fitted.refined.unknowns, chosen, jac if chosen.fk_errors else None)
+        rms_all = frames_rms(fitted.refined.unknowns, [obs[i] for i in candidates], [B[i] for i in candidates])
+    final, fk = fitted.refined, fitted.fk
+    u = final.unknowns
+    for i, r in zip(candidates, rms_all, strict=True):
+        frames[i].rms_px = float(r)
+        if i in used:
+            frames[i].used = True
+        elif rule is not None:
+            frames[i].reject_reason = rule.reason(float(r))
+    for k, i in enumerate(used):
+        frames[i].rms_px = float(final.frame_rms_px[k])
 
     names = final.param_names
     sd = np.sqrt(np.clip(np.diag(final.cov_params), 0, None))
@@ -271,9 +255,148 @@ def solve_chain(
         fk_sigma_pos_mm=None if fk is None else fk.sigma_fk_pos_mm,
         fk_sigma_rot_deg=None if fk is None else fk.sigma_fk_rot_deg,
         fk_sigma_joint_rad=None if fk is None else fk.sigma_fk_joint_rad,
+        model=chosen,
+        selection=selection,
+        outlier_rule=rule,
     )
+    out.warnings.extend(warnings)
     out.warnings.extend(_warnings(out, obs, B, [np.asarray(T_hand_in_world[i]) for i in used]))
+    if selection is not None:
+        has_dist = options.dist_hint is not None and bool(np.any(np.asarray(options.dist_hint) != 0))
+        k_msg = model_selection.given_K_warning(selection, has_dist)
+        out.warnings.extend([k_msg] if k_msg else [])
+    reason = outliers.unusable_reason(out.rms_px, pnp_rms, out.sigma_A.pos_mm, out.sigma_A.rot_deg)
+    if reason:
+        if not options.force:
+            raise outliers.UnusableSolveError(reason + "; nothing written (force writes it anyway)")
+        out.warnings.append(reason + " (written because forced)")
     return out
+
+
+def _scale_choice(options: SolveOptions) -> bool | None:
+    """Board scale free (True), fixed (False) or chosen by held-out prediction (None)."""
+    if options.board_scale is not None or options.assume_exact_board:
+        return False
+    return True if options.estimate_board_scale else None
+
+
+def _initial_intrinsics(
+    obs: dict[int, BoardObservation], candidates: list[int], image_size: tuple[int, int], options: SolveOptions
+) -> tuple[Array, Array, float | None]:
+    """(K, dist, calibration RMS or None): the given K, else calibrateCamera over spread frames."""
+    if options.K_hint is not None:
+        dist = np.zeros(5) if options.dist_hint is None else np.asarray(options.dist_hint, dtype=np.float64)
+        return np.asarray(options.K_hint, dtype=np.float64), dist, None
+    if options.fix_intrinsics:
+        raise SolveError("--fix-intrinsics needs K in capture.json camera.K (or an intrinsics file)")
+    views = spread(candidates)
+    fit = intrinsics.calibrate(
+        [obs[i].object_points_m for i in views],
+        [obs[i].image_points_px for i in views],
+        image_size,
+        options.dist_model or "full",
+        None,
+    )
+    return fit.K, fit.dist, fit.rms_px
+
+
+def _pnp_and_glitches(
+    obs: dict[int, BoardObservation], candidates: list[int], K: Array, dist: Array, frames: list[FrameOutcome]
+) -> tuple[dict[int, Array], int]:
+    """Per-frame PnP; markers whose corners disagree with their own frame's PnP are dropped (in ``obs``)."""
+    pnp_res = {
+        i: pnp.solve_pnp(obs[i].object_points_m, obs[i].image_points_px, K, dist, covariance=False) for i in candidates
+    }
+    norms = np.concatenate([np.linalg.norm(r.residuals_px, axis=1) for r in pnp_res.values()])
+    thr = max(MARKER_OUTLIER_FACTOR * float(np.median(norms)), MARKER_OUTLIER_MIN_PX)
+    n_dropped = 0
+    T_pnp: dict[int, Array] = {}
+    for i in candidates:
+        r = pnp_res[i]
+        bad = np.linalg.norm(r.residuals_px, axis=1).reshape(-1, 4).max(axis=1) > thr
+        if bad.any() and (~bad).sum() >= MIN_MARKERS_KEPT:
+            keep = np.repeat(~bad, 4)
+            o = obs[i]
+            obs[i] = BoardObservation(
+                o.board, o.ids[~bad], o.object_points_m[keep], o.image_points_px[keep], o.marker_px
+            )
+            frames[i].n_corners = obs[i].n_corners
+            n_dropped += int(bad.sum())
+            r = pnp.solve_pnp(obs[i].object_points_m, obs[i].image_points_px, K, dist, covariance=False)
+        T_pnp[i] = r.T_board_in_cam
+        frames[i].pnp_rms_px = r.rms_px
+    return T_pnp, n_dropped
+
+
+def _select(
+    obs: dict[int, BoardObservation],
+    B: dict[int, Array],
+    used: list[int],
+    u: Unknowns,
+    base: list[Candidate],
+    fk_choices: list[bool],
+    jac_all: dict[int, Array] | None,
+    fixed_scale: float,
+) -> tuple[Selection | None, Candidate, model_selection.Fit, float | None]:
+    """(selection or None, chosen model, its fit, F statistic of the FK test or None)."""
+    data = chain_data([obs[i] for i in used], [B[i] for i in used])
+    jac = None if jac_all is None else np.stack([jac_all[i] for i in used])
+    if len(used) >= model_selection.MIN_FRAMES and (len(base) > 1 or len(fk_choices) > 1):
+        selection, fitted = model_selection.select(data, u, base, fk_choices, jac, fixed_scale=fixed_scale)
+        fk_F = None
+        if not selection.chosen.fk_errors:
+            fk_F = fk_excess_statistic(fitted.refined, [obs[i] for i in used])
+        return selection, selection.chosen, fitted, fk_F
+    # too few frames to compare models by folds: the first allowed model, FK errors by an F test
+    c = next((b for b in base if b.intrinsics != model_selection.GIVEN or len(base) == 1), base[0])
+    if len(fk_choices) == 1 and fk_choices[0]:
+        c = Candidate(True, c.intrinsics, c.free_scale)
+    fitted = model_selection.fit(data, u, c, jac if c.fk_errors else None, fixed_scale)
+    if c.fk_errors:
+        return None, c, fitted, None
+    fk_F = fk_excess_statistic(fitted.refined, [obs[i] for i in used])
+    if len(fk_choices) > 1 and fk_F > stats.f.ppf(1.0 - FK_TEST_ALPHA, *fk_F_dofs(fitted.refined, len(used))):
+        c = Candidate(True, c.intrinsics, c.free_scale)
+        fitted = model_selection.fit(data, fitted.refined.unknowns, c, jac)
+    return None, c, fitted, fk_F
+
+
+def _check_pairing(
+    obs: dict[int, BoardObservation],
+    B: dict[int, Array],
+    candidates: list[int],
+    T_pnp: dict[int, Array],
+    intr: Array,
+    options: SolveOptions,
+    warnings: list[str],
+) -> None:
+    """Raise PairingShiftError (a warning when forced) when a whole-capture shift of the pairing fits far better."""
+    pos = {i: k for k, i in enumerate(candidates)}
+
+    def fit_rms(pairs: list[tuple[int, int]]) -> float:
+        p = [(i, j) for i, j in pairs if i in pos and j in pos]
+        if len(p) < MIN_POSES:
+            return float("inf")
+        o = [obs[i] for i, _ in p]
+        b = [B[j] for _, j in p]
+        try:
+            est = handeye.best_closed_form(b, [T_pnp[i] for i, _ in p])
+            u0 = Unknowns(est.T_A, est.T_C, intr, 1.0)
+            u1 = refine(chain_data(o, b), u0, (), False, loss="cauchy", f_scale_px=1.0).unknowns
+        except SolveError:
+            return float("inf")
+        return float(np.median(frames_rms(u1, o, b)))
+
+    bad_rms_px = fit_rms([(i, i) for i in candidates])
+    shift = outliers.pairing_shift(
+        len(candidates), lambda pr: fit_rms([(candidates[a], candidates[b]) for a, b in pr]), bad_rms_px
+    )
+    if shift is None:
+        return
+    msg = outliers.shift_message(shift, bad_rms_px)
+    if not options.force:
+        raise outliers.PairingShiftError(msg + "; nothing written (force solves the pairing as recorded)")
+    warnings.append(msg)
 
 
 def _fit_with_outliers(
@@ -286,7 +409,7 @@ def _fit_with_outliers(
 ) -> tuple[Unknowns, list[int], dict[int, float]]:
     """Robust (Cauchy) solves with the frames above the outlier threshold excluded, until stable."""
     used = list(candidates)
-    outliers: dict[int, float] = {}
+    rejected: dict[int, float] = {}
     for _ in range(4):
         data = chain_data([obs[i] for i in used], [B[i] for i in used])
         u = refine(data, u, (), free_scale, loss="cauchy", f_scale_px=1.0).unknowns
@@ -299,18 +422,18 @@ def _fit_with_outliers(
                 strict=True,
             )
         )
-        thr = diagnostics.outlier_threshold_px(np.array([rms_all[i] for i in used]))
+        thr = outliers.outlier_rule(np.array([rms_all[i] for i in used])).threshold_px
         new_out = {i: r for i, r in rms_all.items() if r > thr}
-        if set(new_out) == set(outliers):
+        if set(new_out) == set(rejected):
             break
-        outliers = new_out
-        used = [i for i in candidates if i not in outliers]
+        rejected = new_out
+        used = [i for i in candidates if i not in rejected]
         if len(used) < MIN_POSES:
             raise SolveError(
-                f"too few consistent poses: {len(outliers)} of {len(candidates)} frames disagree with the robot "
+                f"too few consistent poses: {len(rejected)} of {len(candidates)} frames disagree with the robot "
                 "poses; check that each image is paired with the joint state measured at that moment"
             )
-    return u, used, outliers
+    return u, used, rejected
 
 
 def _check_camera_moved(candidates: list[int], B: dict[int, Array], T_pnp: dict[int, Array]) -> None:

@@ -1,0 +1,305 @@
+"""Choose the solve model by held-out prediction: k-fold over the frames, warm-started fits.
+
+A candidate model is a choice of: rigid robot chain or per-pose FK errors
+(:mod:`exocal.handeye.fk_errors`); the given intrinsics fixed or refined with a
+distortion model; the board print scale free or fixed. Each candidate is fitted
+on all frames, then on each of ``k`` folds' training frames (starting from the
+all-frames solution, so a fold costs a few iterations), and scored by the RMS
+[px] of the rigid-chain prediction of the frames it did not see: what a user
+predicts at run time from the robot's FK. The chosen model is the simplest
+(fewest parameters) whose held-out RMS is within ``TIE_TOLERANCE`` of the best.
+
+Search (greedy, each fit warm-started from the previous one): every intrinsics choice
+with the first scale choice; the other scale choices for the best of them; then the
+FK-error model on the best ``FK_SHORTLIST`` rigid candidates (those fits cost the most).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from exocal.errors import SolveError
+from exocal.estimation.lm import levenberg_marquardt
+from exocal.geometry.se3 import Array
+from exocal.handeye.chain import ChainData, ChainModel, RefineResult, Unknowns, refine
+from exocal.handeye.fk_errors import FKRefineResult, refine_with_fk_errors
+from exocal.vision import intrinsics
+
+#: Number of folds of the held-out score.
+FOLDS = 4
+#: Fewer usable frames than this: no selection (the fold fits would be too weak to compare models).
+MIN_FRAMES = 8
+#: A simpler model is chosen when its held-out RMS is within this fraction of the best.
+TIE_TOLERANCE = 0.02
+#: The FK-error model is tried on this many of the best rigid candidates.
+FK_SHORTLIST = 1
+#: Fold fits start at the all-frames solution: fewer iterations and EM rounds suffice.
+FOLD_MAX_ITERATIONS = 30
+FOLD_REL_TOL = 1e-6
+FOLD_EM_ROUNDS = 4
+#: Intrinsics choice meaning "keep the given K and distortion fixed".
+GIVEN = "given"
+
+
+@dataclass(frozen=True)
+class Candidate:
+    fk_errors: bool
+    intrinsics: str  # GIVEN, or the distortion model of refined intrinsics (intrinsics.DIST_MODELS)
+    free_scale: bool
+
+    @property
+    def free_intrinsics(self) -> tuple[int, ...]:
+        if self.intrinsics == GIVEN:
+            return ()
+        return (0, 1, 2, 3, *(4 + k for k in intrinsics.DIST_MODELS[self.intrinsics]))
+
+    @property
+    def n_global_params(self) -> int:
+        return 12 + len(self.free_intrinsics) + int(self.free_scale)
+
+    @property
+    def label(self) -> str:
+        robot = "per-pose FK errors" if self.fk_errors else "rigid chain"
+        intr = "given K fixed" if self.intrinsics == GIVEN else f"K refined ({self.intrinsics} distortion)"
+        scale = "scale free" if self.free_scale else "scale fixed"
+        return f"{robot}, {intr}, {scale}"
+
+
+@dataclass(frozen=True)
+class CandidateScore:
+    candidate: Candidate
+    heldout_rms_px: float  # inf when a fold fit failed
+    in_sample_rms_px: float
+    heldout_frame_rms_px: Array  # (F,) each frame's RMS when it was held out (frames in fit order)
+
+
+@dataclass(frozen=True)
+class Fit:
+    refined: RefineResult
+    fk: FKRefineResult | None
+
+
+@dataclass(frozen=True)
+class Selection:
+    scores: list[CandidateScore]  # every candidate tried, in the order tried
+    chosen: Candidate
+    n_folds: int
+
+    def score_of(self, c: Candidate) -> CandidateScore | None:
+        return next((s for s in self.scores if s.candidate == c), None)
+
+    @property
+    def chosen_score(self) -> CandidateScore:
+        s = self.score_of(self.chosen)
+        if s is None:
+            raise SolveError("internal: the chosen model has no score")
+        return s
+
+
+def fit(
+    data: ChainData, u0: Unknowns, c: Candidate, motion_jacobians: Array | None = None, fixed_scale: float = 1.0
+) -> Fit:
+    """Fit one candidate from ``u0`` (linear loss); a fixed-scale candidate uses ``fixed_scale``."""
+    u0 = _with_intrinsics_model(u0, c)
+    if not c.free_scale:
+        u0 = Unknowns(u0.T_A, u0.T_C, u0.intrinsics, fixed_scale)
+    rigid = refine(data, u0, c.free_intrinsics, c.free_scale, loss="linear")
+    if not c.fk_errors:
+        return Fit(rigid, None)
+    fk = refine_with_fk_errors(data, rigid.unknowns, c.free_intrinsics, c.free_scale, motion_jacobians=motion_jacobians)
+    return Fit(fk.refined, fk)
+
+
+def fold_fit(data: ChainData, u0: Unknowns, c: Candidate, motion_jacobians: Array | None = None) -> Unknowns:
+    """A fold's fit from the all-frames solution ``u0``: the solution only (no covariance), looser tolerances."""
+    m = ChainModel(data, u0, c.free_intrinsics, c.free_scale)
+    sol = levenberg_marquardt(m.residuals, m.jacobian, m.x0(), max_iterations=FOLD_MAX_ITERATIONS, rel_tol=FOLD_REL_TOL)
+    if not np.all(np.isfinite(sol.x)):
+        raise SolveError("a fold's solve diverged")
+    u = m.unknowns(sol.x)
+    if not c.fk_errors:
+        return u
+    fk = refine_with_fk_errors(
+        data, u, c.free_intrinsics, c.free_scale, em_rounds=FOLD_EM_ROUNDS, motion_jacobians=motion_jacobians
+    )
+    return fk.refined.unknowns
+
+
+def _with_intrinsics_model(u: Unknowns, c: Candidate) -> Unknowns:
+    """Zero the distortion coefficients the candidate's model keeps out."""
+    if c.intrinsics == GIVEN:
+        return u
+    intr = u.intrinsics.copy()
+    free = set(intrinsics.DIST_MODELS[c.intrinsics])
+    for k in range(5):
+        if k not in free:
+            intr[4 + k] = 0.0
+    return Unknowns(u.T_A, u.T_C, intr, u.board_scale)
+
+
+def folds(n_frames: int, k: int = FOLDS) -> list[np.ndarray]:
+    """Frame numbers of each fold's held-out set: every k-th frame (frame i in fold i mod k)."""
+    return [np.arange(f, n_frames, k) for f in range(min(k, n_frames))]
+
+
+def predict_rms(data: ChainData, u: Unknowns) -> tuple[float, Array, Array]:
+    """Rigid-chain prediction of ``data`` under ``u``: (RMS [px], (F,) frame RMS, (F,) corner counts)."""
+    m = ChainModel(data, u, (), False)
+    sq = np.sum(m.residuals(m.x0()).reshape(-1, 2) ** 2, axis=1)
+    n = np.bincount(data.frame_index, minlength=data.n_frames)
+    frame_ss = np.bincount(data.frame_index, sq, data.n_frames)
+    return float(np.sqrt(sq.mean())), np.sqrt(frame_ss / np.maximum(n, 1)), n.astype(np.float64)
+
+
+def heldout(
+    data: ChainData, full: Fit, c: Candidate, k: int = FOLDS, motion_jacobians: Array | None = None
+) -> tuple[float, Array]:
+    """(pooled held-out RMS [px], (F,) per-frame held-out RMS) of candidate ``c`` over ``k`` folds."""
+    ss = 0.0
+    count = 0
+    frame_rms = np.full(data.n_frames, np.inf)
+    for test in folds(data.n_frames, k):
+        train = np.setdiff1d(np.arange(data.n_frames), test)
+        jac = None if motion_jacobians is None else motion_jacobians[train]
+        try:
+            u = fold_fit(data.subset(train), full.refined.unknowns, c, jac)
+        except (SolveError, np.linalg.LinAlgError):
+            return float("inf"), frame_rms
+        _, rms_f, n_f = predict_rms(data.subset(test), u)
+        frame_rms[test] = rms_f
+        ss += float(np.sum(rms_f**2 * n_f))
+        count += int(n_f.sum())
+    return float(np.sqrt(ss / max(count, 1))), frame_rms
+
+
+def candidates(
+    has_K: bool,
+    fix_intrinsics: bool | None,
+    dist_model: str | None,
+    fk_errors: bool | None,
+    free_scale: bool | None,
+) -> tuple[list[Candidate], list[bool]]:
+    """(rigid candidates, FK choices) allowed by the forced options (None: choose)."""
+    if fix_intrinsics is True:
+        intr = [GIVEN]
+    else:
+        refined = [dist_model] if dist_model is not None else ["k1k2", "full"]
+        intr = ([GIVEN] if has_K and fix_intrinsics is None else []) + refined
+    scales = [True, False] if free_scale is None else [free_scale]
+    fks = [False, True] if fk_errors is None else [fk_errors]
+    base = [Candidate(False, i, s) for i in intr for s in scales]
+    return base, fks
+
+
+def select(
+    data: ChainData,
+    u0: Unknowns,
+    base: Sequence[Candidate],
+    fk_choices: Sequence[bool],
+    motion_jacobians: Array | None = None,
+    k: int = FOLDS,
+    fixed_scale: float = 1.0,
+) -> tuple[Selection, Fit]:
+    """Fit and score the candidates by ``k``-fold held-out RMS; (selection, all-frames fit of the chosen one)."""
+    scores: list[CandidateScore] = []
+    fits: dict[Candidate, Fit] = {}
+    error: SolveError | None = None
+
+    def run(c: Candidate, start: Unknowns) -> None:
+        nonlocal error
+        jac = motion_jacobians if c.fk_errors else None
+        try:
+            f = fit(data, start, c, jac, fixed_scale)
+        except SolveError as exc:
+            error = exc
+            return
+        fits[c] = f
+        h, per = heldout(data, f, c, k, jac)
+        scores.append(CandidateScore(c, h, f.refined.rms_px, per))
+
+    def start_for(c: Candidate, prev: Candidate | None) -> Unknowns:
+        u = fits[prev].refined.unknowns if prev in fits else u0
+        return u if c.intrinsics != GIVEN else Unknowns(u.T_A, u.T_C, u0.intrinsics, u.board_scale)
+
+    def best(pool: Sequence[Candidate]) -> Candidate | None:
+        ok = [s for s in scores if s.candidate in pool]
+        return min(ok, key=lambda s: s.heldout_rms_px).candidate if ok else None
+
+    # greedy: each intrinsics choice at the first scale choice, the other scale choices for the best of
+    # them, then the FK-error model on the best rigid one
+    rigid: list[Candidate] = []
+    if False in fk_choices:
+        first_scale = base[0].free_scale
+        prev: Candidate | None = None
+        for c in [b for b in base if b.free_scale == first_scale]:
+            run(c, start_for(c, prev))
+            prev = c if c in fits else prev
+        top = best(base)
+        for c in [b for b in base if top is not None and b.intrinsics == top.intrinsics and b != top]:
+            run(c, start_for(c, top))
+        rigid = [s.candidate for s in sorted(scores, key=lambda s: s.heldout_rms_px)]
+    if True in fk_choices:
+        for c in rigid[:FK_SHORTLIST] if rigid else list(base):
+            fc = Candidate(True, c.intrinsics, c.free_scale)
+            run(fc, start_for(fc, c))
+    if not fits:
+        raise error or SolveError("every candidate model failed to solve")
+    chosen = choose(scores)
+    return Selection(scores, chosen, k), fits[chosen]
+
+
+def choose(scores: Sequence[CandidateScore]) -> Candidate:
+    """The simplest candidate within TIE_TOLERANCE of the best held-out RMS."""
+    finite = [s for s in scores if np.isfinite(s.heldout_rms_px)]
+    if not finite:
+        return scores[0].candidate
+    best = min(s.heldout_rms_px for s in finite)
+    near = [s for s in finite if s.heldout_rms_px <= best * (1.0 + TIE_TOLERANCE)]
+    return min(
+        near, key=lambda s: (int(s.candidate.fk_errors), s.candidate.n_global_params, s.heldout_rms_px)
+    ).candidate
+
+
+#: The given K "loses clearly" when its best held-out RMS is this many times the chosen model's.
+GIVEN_K_LOSES = 1.25
+
+
+def _best(scores: Sequence[CandidateScore], given: bool) -> CandidateScore | None:
+    pick = [s for s in scores if (s.candidate.intrinsics == GIVEN) == given and np.isfinite(s.heldout_rms_px)]
+    return min(pick, key=lambda s: s.heldout_rms_px) if pick else None
+
+
+def summary(sel: Selection) -> str:
+    """One line: which model won and by how much ("refined the given K: held-out 2.1 px vs 8.4 px with it fixed")."""
+    c = sel.chosen_score
+    h = c.heldout_rms_px
+    given, refined = _best(sel.scores, True), _best(sel.scores, False)
+    if given is not None and refined is not None:
+        if c.candidate.intrinsics == GIVEN:
+            head = f"kept the given K: held-out {h:.2f} px vs {refined.heldout_rms_px:.2f} px refined"
+        else:
+            head = f"refined the given K: held-out {h:.2f} px vs {given.heldout_rms_px:.2f} px with it fixed"
+    else:
+        others = [s for s in sel.scores if s.candidate != c.candidate and np.isfinite(s.heldout_rms_px)]
+        nxt = min(others, key=lambda s: s.heldout_rms_px) if others else None
+        head = f"held-out {h:.2f} px" + (f" vs {nxt.heldout_rms_px:.2f} px next best" if nxt else "")
+    return f"{head} ({c.candidate.label}; {sel.n_folds}-fold, {len(sel.scores)} models tried)"
+
+
+def given_K_warning(sel: Selection, has_dist: bool) -> str | None:
+    """A warning when the given intrinsics predict held-out frames clearly worse than refined ones."""
+    given, c = _best(sel.scores, True), sel.chosen_score
+    if given is None or c.candidate.intrinsics == GIVEN or given.heldout_rms_px < GIVEN_K_LOSES * c.heldout_rms_px:
+        return None
+    cause = (
+        "the K file gives no lens distortion (likely the cause: most lenses need k1, k2)"
+        if not has_dist
+        else "the K file may be from another resolution, focus or zoom setting"
+    )
+    return (
+        f"the given camera K predicts held-out frames at {given.heldout_rms_px:.2f} px vs {c.heldout_rms_px:.2f} px "
+        f"with K refined: {cause}; the solve refined it"
+    )

@@ -1,0 +1,108 @@
+"""Outlier frames on a robust scale, whole-capture pairing shifts, and unusable solves.
+
+A frame is an outlier when its chain RMS is above ``median + OUTLIER_MADS x s`` where
+``s = 1.4826 x MAD`` of the per-frame chain RMS under the chosen model (and above
+``OUTLIER_MEDIAN_FACTOR x median`` and ``OUTLIER_MIN_PX``), so no frame below the
+median is ever rejected and the verdict does not hinge on one solve's details.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from exocal.errors import SolveError
+from exocal.geometry.se3 import Array
+
+OUTLIER_MADS = 5.0
+OUTLIER_MEDIAN_FACTOR = 2.0
+OUTLIER_MIN_PX = 1.0
+#: A solve is unusable when its RMS exceeds this many times the median per-frame PnP RMS (what the
+#: detections allow) and UNUSABLE_MIN_PX, or its camera pose 1-sigma exceeds these.
+UNUSABLE_RMS_FACTOR = 10.0
+UNUSABLE_MIN_PX = 5.0
+UNUSABLE_SIGMA_MM = 100.0
+UNUSABLE_SIGMA_DEG = 5.0
+#: Whole-capture shifts tried when the fit is bad; one is reported when it fits this much better.
+PAIRING_SHIFTS = (1, -1, 2, -2)
+PAIRING_GAIN = 5.0
+
+
+class UnusableSolveError(SolveError):
+    """The solve converged to something no one should use (RMS far above the detections, huge sigma)."""
+
+
+class PairingShiftError(SolveError):
+    """Every image fits the robot pose ``shift`` frames later (earlier when negative) far better."""
+
+
+@dataclass(frozen=True)
+class OutlierRule:
+    median_px: float
+    scale_px: float  # 1.4826 x MAD of the per-frame RMS
+    threshold_px: float
+
+    def reason(self, rms_px: float) -> str:
+        return (
+            f"outlier: chain residual {rms_px:.1f} px > {self.threshold_px:.2f} px (median {self.median_px:.2f} px "
+            f"+ {OUTLIER_MADS:.0f} x robust scale {self.scale_px:.2f} px; image paired with the wrong robot pose?)"
+        )
+
+
+def outlier_rule(frame_rms_px: Array) -> OutlierRule:
+    """The robust threshold over (F,) per-frame chain RMS [px]."""
+    r = np.asarray(frame_rms_px, dtype=np.float64)
+    r = r[np.isfinite(r)]
+    med = float(np.median(r))
+    s = 1.4826 * float(np.median(np.abs(r - med)))
+    thr = max(med + OUTLIER_MADS * s, OUTLIER_MEDIAN_FACTOR * med, OUTLIER_MIN_PX)
+    return OutlierRule(med, s, thr)
+
+
+def unusable_reason(
+    rms_px: float, pnp_rms_px: Sequence[float], sigma_pos_mm: float, sigma_rot_deg: float
+) -> str | None:
+    """Why a solve is unusable, or None."""
+    floor = float(np.median(pnp_rms_px)) if len(pnp_rms_px) else 0.0
+    limit = max(UNUSABLE_RMS_FACTOR * floor, UNUSABLE_MIN_PX)
+    if not np.isfinite(rms_px) or rms_px > limit:
+        return (
+            f"the solve is unusable: RMS {rms_px:.1f} px, while each frame alone fits its board to {floor:.2f} px "
+            f"(median PnP RMS; limit {limit:.1f} px): the robot poses do not explain the images"
+        )
+    if sigma_pos_mm > UNUSABLE_SIGMA_MM or sigma_rot_deg > UNUSABLE_SIGMA_DEG:
+        return (
+            f"the solve is unusable: camera pose 1-sigma {sigma_pos_mm:.0f} mm / {sigma_rot_deg:.1f} deg "
+            f"(limit {UNUSABLE_SIGMA_MM:.0f} mm / {UNUSABLE_SIGMA_DEG:.0f} deg): the poses do not constrain it"
+        )
+    return None
+
+
+def pairing_shift(n_frames: int, fit_rms: Callable[[list[tuple[int, int]]], float], bad_rms_px: float) -> int | None:
+    """A whole-capture shift s for which pairing image i with robot pose i + s fits PAIRING_GAIN x better.
+
+    ``fit_rms(pairs)`` solves with (image frame, robot frame) pairs and returns the chain RMS [px]
+    (inf when the solve fails).
+    """
+    best: tuple[float, int] | None = None
+    for s in PAIRING_SHIFTS:
+        pairs = [(i, i + s) for i in range(n_frames) if 0 <= i + s < n_frames]
+        if len(pairs) < 3:
+            continue
+        rms = fit_rms(pairs)
+        if np.isfinite(rms) and (best is None or rms < best[0]):
+            best = (rms, s)
+    if best is not None and best[0] * PAIRING_GAIN < bad_rms_px:
+        return best[1]
+    return None
+
+
+def shift_message(shift: int, rms_px: float) -> str:
+    side = "later" if shift > 0 else "earlier"
+    return (
+        f"images look paired with the robot pose {abs(shift)} {side} (RMS {rms_px:.1f} px as recorded): "
+        "every image matches the joint state recorded "
+        f"{abs(shift)} frame(s) {side}; fix the pairing in capture.json (a buffered camera delivers old images)"
+    )
