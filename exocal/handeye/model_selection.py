@@ -105,7 +105,7 @@ def fit(
     """Fit one candidate from ``u0`` (linear loss); a fixed-scale candidate uses ``fixed_scale``."""
     u0 = _with_intrinsics_model(u0, c)
     if not c.free_scale:
-        u0 = Unknowns(u0.T_A, u0.T_C, u0.intrinsics, fixed_scale)
+        u0 = Unknowns(u0.T_cam_in_mount, u0.T_board_in_mount, u0.intrinsics, fixed_scale)
     rigid = refine(data, u0, c.free_intrinsics, c.free_scale, loss="linear")
     if not c.fk_errors:
         return Fit(rigid, None)
@@ -137,7 +137,7 @@ def _with_intrinsics_model(u: Unknowns, c: Candidate) -> Unknowns:
     for k in range(5):
         if k not in free:
             intr[4 + k] = 0.0
-    return Unknowns(u.T_A, u.T_C, intr, u.board_scale)
+    return Unknowns(u.T_cam_in_mount, u.T_board_in_mount, intr, u.board_scale)
 
 
 def folds(n_frames: int, k: int = FOLDS) -> list[np.ndarray]:
@@ -222,7 +222,9 @@ def select(
 
     def start_for(c: Candidate, prev: Candidate | None) -> Unknowns:
         u = fits[prev].refined.unknowns if prev in fits else u0
-        return u if c.intrinsics != GIVEN else Unknowns(u.T_A, u.T_C, u0.intrinsics, u.board_scale)
+        if c.intrinsics != GIVEN:
+            return u
+        return Unknowns(u.T_cam_in_mount, u.T_board_in_mount, u0.intrinsics, u.board_scale)
 
     def best(pool: Sequence[Candidate]) -> Candidate | None:
         ok = [s for s in scores if s.candidate in pool]

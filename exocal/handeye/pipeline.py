@@ -75,15 +75,20 @@ class FrameOutcome:
 
 @dataclass
 class SolveOutcome:
+    """The solved chain. The camera and the board are each rigidly fixed to a *mount*, the frame
+    named by :meth:`mounts`: eye_to_hand ``T_cam_in_mount = T_cam_in_world`` and
+    ``T_board_in_mount = T_board_in_hand``; eye_in_hand ``T_cam_in_mount = T_cam_in_hand`` and
+    ``T_board_in_mount = T_board_in_world``."""
+
     mode: str
-    T_A: Array  # eye_to_hand: T_cam_in_world; eye_in_hand: T_cam_in_hand
-    T_C: Array  # eye_to_hand: T_board_in_hand; eye_in_hand: T_board_in_world
+    T_cam_in_mount: Array  # (4, 4) [m] camera in its mount (world: eye_to_hand, hand: eye_in_hand)
+    T_board_in_mount: Array  # (4, 4) [m] board in its mount (hand: eye_to_hand, world: eye_in_hand)
     K: Array
     dist: Array
     board_scale: float
     board_scale_sigma: float | None
-    sigma_A: Sigma
-    sigma_C: Sigma
+    sigma_cam_in_mount: Sigma
+    sigma_board_in_mount: Sigma
     intrinsics_sigma: dict[str, float]
     refined: RefineResult
     frames: list[FrameOutcome]
@@ -100,6 +105,11 @@ class SolveOutcome:
     selection: Selection | None = None  # held-out scores of the candidates (None: too few frames or one model)
     outlier_rule: OutlierRule | None = None
     warnings: list[str] = field(default_factory=list)
+
+    @property
+    def mounts(self) -> tuple[str, str]:
+        """(frame the camera is fixed to, frame the board is fixed to): ("world", "hand") or ("hand", "world")."""
+        return ("world", "hand") if self.mode == "eye_to_hand" else ("hand", "world")
 
     @property
     def rms_px(self) -> float:
@@ -177,7 +187,7 @@ def solve_chain(
     init = handeye.best_closed_form([B[i] for i in init_frames], [T_pnp[i] for i in init_frames])
     scale_choice = _scale_choice(options)
     scale0 = 1.0 if options.board_scale is None else float(options.board_scale)
-    u = Unknowns(init.T_A, init.T_C, intrinsics_vector(K, dist), scale0)
+    u = Unknowns(init.T_cam_in_mount, init.T_board_in_mount, intrinsics_vector(K, dist), scale0)
     pnp_rms = [frames[i].pnp_rms_px or 0.0 for i in candidates]
     warnings: list[str] = []
     try:
@@ -235,14 +245,14 @@ def solve_chain(
     K_out, dist_out = K_dist_from_vector(u.intrinsics)
     out = SolveOutcome(
         mode=options.mode,
-        T_A=u.T_A,
-        T_C=u.T_C,
+        T_cam_in_mount=u.T_cam_in_mount,
+        T_board_in_mount=u.T_board_in_mount,
         K=K_out,
         dist=dist_out,
         board_scale=u.board_scale,
         board_scale_sigma=scale_sigma,
-        sigma_A=sigma_from_cov(final.cov_A),
-        sigma_C=sigma_from_cov(final.cov_C),
+        sigma_cam_in_mount=sigma_from_cov(final.cov_cam_in_mount),
+        sigma_board_in_mount=sigma_from_cov(final.cov_board_in_mount),
         intrinsics_sigma=intr_sigma,
         refined=final,
         frames=frames,
@@ -265,7 +275,8 @@ def solve_chain(
         has_dist = options.dist_hint is not None and bool(np.any(np.asarray(options.dist_hint) != 0))
         k_msg = model_selection.given_K_warning(selection, has_dist)
         out.warnings.extend([k_msg] if k_msg else [])
-    reason = outliers.unusable_reason(out.rms_px, pnp_rms, out.sigma_A.pos_mm, out.sigma_A.rot_deg)
+    s_cam = out.sigma_cam_in_mount
+    reason = outliers.unusable_reason(out.rms_px, pnp_rms, s_cam.pos_mm, s_cam.rot_deg)
     if reason:
         if not options.force:
             raise outliers.UnusableSolveError(reason + "; nothing written (force writes it anyway)")
@@ -381,7 +392,7 @@ def _check_pairing(
         b = [B[j] for _, j in p]
         try:
             est = handeye.best_closed_form(b, [T_pnp[i] for i, _ in p])
-            u0 = Unknowns(est.T_A, est.T_C, intr, 1.0)
+            u0 = Unknowns(est.T_cam_in_mount, est.T_board_in_mount, intr, 1.0)
             u1 = refine(chain_data(o, b), u0, (), False, loss="cauchy", f_scale_px=1.0).unknowns
         except SolveError:
             return float("inf")
@@ -487,9 +498,10 @@ def _warnings(out: SolveOutcome, obs: dict, B: dict, T_used: list[Array]) -> lis
     scale_msg = diagnostics.board_scale_warning(out.board_scale, out.board_scale_sigma, spec.marker_length_m)
     if scale_msg:
         w.append(scale_msg)
-    if out.sigma_A.pos_mm > 1.0 or out.sigma_A.rot_deg > 0.1:
+    s_cam = out.sigma_cam_in_mount
+    if s_cam.pos_mm > 1.0 or s_cam.rot_deg > 0.1:
         w.append(
-            f"large uncertainty of the camera pose: {out.sigma_A.pos_mm:.2f} mm / {out.sigma_A.rot_deg:.3f} deg "
+            f"large uncertainty of the camera pose: {s_cam.pos_mm:.2f} mm / {s_cam.rot_deg:.3f} deg "
             "(1 sigma); add poses spread over the field of view with more rotation"
         )
     outl = [f.index for f in out.frames if f.reject_reason and f.reject_reason.startswith("outlier")]
