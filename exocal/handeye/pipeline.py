@@ -14,15 +14,17 @@ from scipy import stats
 
 from exocal.errors import SolveError
 from exocal.estimation.uncertainty import Sigma, sigma_from_cov
+from exocal.geometry import se3
 from exocal.geometry.kinematics import RobotModel
 from exocal.geometry.projection import INTRINSIC_NAMES, K_dist_from_vector, intrinsics_vector
 from exocal.geometry.se3 import Array
 from exocal.handeye import closed_form as handeye
-from exocal.handeye import diagnostics, model_selection, outliers
+from exocal.handeye import diagnostics, gate, model_selection, outliers
 from exocal.handeye.chain import ChainData, ChainModel, RefineResult, Unknowns, refine
 from exocal.handeye.fk_errors import fk_excess_statistic, fk_F_dofs, motion_jacobians
 from exocal.handeye.model_selection import Candidate, Selection
 from exocal.handeye.outliers import OutlierRule
+from exocal.schema import VerifyThresholds
 from exocal.vision import intrinsics, pnp
 from exocal.vision.detect import BoardObservation
 
@@ -104,6 +106,7 @@ class SolveOutcome:
     model: Candidate | None = None  # the model of the final fit
     selection: Selection | None = None  # held-out scores of the candidates (None: too few frames or one model)
     outlier_rule: OutlierRule | None = None
+    verify_thresholds: VerifyThresholds | None = None  # the default gate of verify for this calibration
     warnings: list[str] = field(default_factory=list)
 
     @property
@@ -269,6 +272,7 @@ def solve_chain(
         selection=selection,
         outlier_rule=rule,
     )
+    out.verify_thresholds = _gate(out, obs, B)
     out.warnings.extend(warnings)
     out.warnings.extend(_warnings(out, obs, B, [np.asarray(T_hand_in_world[i]) for i in used]))
     if selection is not None:
@@ -282,6 +286,32 @@ def solve_chain(
             raise outliers.UnusableSolveError(reason + "; nothing written (force writes it anyway)")
         out.warnings.append(reason + " (written because forced)")
     return out
+
+
+def _gate(out: SolveOutcome, obs: dict[int, BoardObservation], B: dict[int, Array]) -> VerifyThresholds:
+    """Verify's default thresholds from the in-sample frames under the final model (see exocal.handeye.gate).
+
+    The propagated 1-sigma is the RMS over the used corners of the predicted-pixel sigma, ``diag(J cov J^T)``
+    with the solve's parameter covariance (so camera, board and intrinsics correlations are kept)."""
+    u = out.refined.unknowns
+    errs, dists = [], []
+    for i in out.used:
+        o = obs[i]
+        T_pred = se3.invert(u.T_cam_in_mount) @ B[i] @ u.T_board_in_mount
+        T_meas = pnp.solve_pnp(u.board_scale * o.object_points_m, o.image_points_px, out.K, out.dist).T_board_in_cam
+        errs.append(se3.pose_error(T_pred, T_meas)[0])
+        dists.append(float(np.linalg.norm(T_meas[:3, 3])))
+    c = out.model
+    free_intr, free_scale = (c.free_intrinsics, c.free_scale) if c is not None else ((), False)
+    m = ChainModel(chain_data([obs[i] for i in out.used], [B[i] for i in out.used]), u, free_intr, free_scale)
+    J = m.jacobian(m.x0())
+    cov = out.refined.cov_params
+    sigma_px = 0.0
+    if cov.shape == (J.shape[1], J.shape[1]):
+        var = np.einsum("ij,jk,ik->i", J, cov, J)
+        sigma_px = float(np.sqrt(max(2.0 * float(np.mean(var)), 0.0)))
+    rms = [out.frames[i].rms_px or 0.0 for i in out.used]
+    return gate.default_thresholds(rms, errs, sigma_px, float(np.median(dists)), float(out.K[0, 0]))
 
 
 def _scale_choice(options: SolveOptions) -> bool | None:
@@ -354,19 +384,18 @@ def _select(
     jac = None if jac_all is None else np.stack([jac_all[i] for i in used])
     if len(used) >= model_selection.MIN_FRAMES and (len(base) > 1 or len(fk_choices) > 1):
         selection, fitted = model_selection.select(data, u, base, fk_choices, jac, fixed_scale=fixed_scale)
-        fk_F = None
-        if not selection.chosen.fk_errors:
-            fk_F = fk_excess_statistic(fitted.refined, [obs[i] for i in used])
-        return selection, selection.chosen, fitted, fk_F
+        return selection, selection.chosen, fitted, fk_excess_statistic(fitted.refined, [obs[i] for i in used])
     # too few frames to compare models by folds: the first allowed model, FK errors by an F test
     c = next((b for b in base if b.intrinsics != model_selection.GIVEN or len(base) == 1), base[0])
     if len(fk_choices) == 1 and fk_choices[0]:
         c = Candidate(True, c.intrinsics, c.free_scale)
     fitted = model_selection.fit(data, u, c, jac if c.fk_errors else None, fixed_scale)
-    if c.fk_errors:
-        return None, c, fitted, None
     fk_F = fk_excess_statistic(fitted.refined, [obs[i] for i in used])
-    if len(fk_choices) > 1 and fk_F > stats.f.ppf(1.0 - FK_TEST_ALPHA, *fk_F_dofs(fitted.refined, len(used))):
+    if (
+        not c.fk_errors
+        and len(fk_choices) > 1
+        and fk_F > stats.f.ppf(1.0 - FK_TEST_ALPHA, *fk_F_dofs(fitted.refined, len(used)))
+    ):
         c = Candidate(True, c.intrinsics, c.free_scale)
         fitted = model_selection.fit(data, fitted.refined.unknowns, c, jac)
     return None, c, fitted, fk_F

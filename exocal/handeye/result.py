@@ -10,9 +10,10 @@ from exocal import __version__
 from exocal.geometry import se3
 from exocal.geometry.projection import intrinsics_vector, project_camera_points
 from exocal.geometry.se3 import Array
+from exocal.handeye import model_selection
 from exocal.handeye.closed_form import chain_motion
 from exocal.handeye.pipeline import SolveOutcome
-from exocal.schema import BoardSpec, CalibrationResult, FrameResult, GroundTruth, PoseSigma
+from exocal.schema import BoardSpec, CalibrationResult, FrameResult, GroundTruth, ModelScore, ModelSelection, PoseSigma
 
 
 def _m(T: Array) -> list[list[float]]:
@@ -71,9 +72,34 @@ def build_result(
         robot_fk_sigma_mm=out.fk_sigma_pos_mm,
         robot_fk_sigma_deg=out.fk_sigma_rot_deg,
         robot_fk_sigma_joint_rad=out.fk_sigma_joint_rad,
+        model_selection=model_selection_record(out),
+        outlier_threshold_px=None if out.outlier_rule is None else out.outlier_rule.threshold_px,
+        verify_thresholds=out.verify_thresholds,
         frames=frames,
         warnings=list(out.warnings),
         **fields,  # type: ignore[arg-type]
+    )
+
+
+def model_selection_record(out: SolveOutcome) -> ModelSelection | None:
+    """calibration.json's record of the candidate models and their held-out scores."""
+    sel = out.selection
+    if sel is None:
+        return None
+    return ModelSelection(
+        n_folds=sel.n_folds,
+        summary=model_selection.summary(sel),
+        candidates=[
+            ModelScore(
+                robot="fk_errors" if s.candidate.fk_errors else "rigid",
+                intrinsics=s.candidate.intrinsics,
+                board_scale="free" if s.candidate.free_scale else "fixed",
+                heldout_rms_px=float(s.heldout_rms_px) if np.isfinite(s.heldout_rms_px) else None,
+                in_sample_rms_px=s.in_sample_rms_px,
+                chosen=s.candidate == sel.chosen,
+            )
+            for s in sel.scores
+        ],
     )
 
 

@@ -23,6 +23,27 @@ DEFAULT_MAX_RMS_PX = 2.0
 DEFAULT_MAX_ERR_MM = 3.0
 
 
+def thresholds(
+    cal: CalibrationResult, max_rms_px: float | None, max_err_mm: float | None
+) -> tuple[float, float, str, float | None]:
+    """(max RMS [px], max 3D error [mm], where they came from, reference distance [m] or None): the given
+    values, else the calibration's own gate (``verify_thresholds``), else DEFAULT_MAX_RMS_PX / _ERR_MM."""
+    own = cal.verify_thresholds
+    ref = own.reference_distance_m if own is not None and max_err_mm is None else None
+    parts = []
+    if max_rms_px is None:
+        max_rms_px = own.max_rms_px if own is not None else DEFAULT_MAX_RMS_PX
+    else:
+        parts.append("RMS given")
+    if max_err_mm is None:
+        max_err_mm = own.max_err_mm if own is not None else DEFAULT_MAX_ERR_MM
+    else:
+        parts.append("3D error given")
+    if len(parts) < 2:
+        parts.append(own.basis if own is not None else "fixed defaults (the calibration records no gate)")
+    return float(max_rms_px), float(max_err_mm), "; ".join(parts), ref
+
+
 @dataclass(frozen=True)
 class FrameCheck:
     frame: VerifyFrame
@@ -60,7 +81,10 @@ def check_frame(
     T_hand_in_world: Array,
     max_rms_px: float,
     max_err_mm: float,
+    reference_distance_m: float | None = None,
 ) -> FrameCheck:
+    """One held-out frame. With ``reference_distance_m``, a frame farther away than it gets a 3D error
+    limit scaled by its distance (3D errors of extrapolated board poses grow with the distance)."""
     if obs is None or obs.n_corners < 4:
         vf = VerifyFrame(
             image=name,
@@ -88,8 +112,11 @@ def check_frame(
     reasons = []
     if rms > max_rms_px:
         reasons.append(f"RMS {rms:.2f} px > {max_rms_px} px")
-    if err_mm > max_err_mm:
-        reasons.append(f"3D error {err_mm:.2f} mm > {max_err_mm} mm")
+    limit_mm = max_err_mm
+    if reference_distance_m:
+        limit_mm *= max(1.0, float(np.linalg.norm(T_meas[:3, 3])) / reference_distance_m)
+    if err_mm > limit_mm:
+        reasons.append(f"3D error {err_mm:.2f} mm > {limit_mm:.2f} mm")
     vf = VerifyFrame(
         image=name,
         rms_px=rms,

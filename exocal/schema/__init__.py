@@ -22,6 +22,8 @@ from exocal.schema.models import (
     Matrix3,
     Matrix4,
     Mode,
+    ModelScore,
+    ModelSelection,
     PoolPnpResult,
     PoseList,
     PoseSigma,
@@ -36,6 +38,7 @@ from exocal.schema.models import (
     Strict,
     VerifyFrame,
     VerifyResult,
+    VerifyThresholds,
 )
 
 __all__ = [
@@ -56,6 +59,8 @@ __all__ = [
     "Matrix3",
     "Matrix4",
     "Mode",
+    "ModelScore",
+    "ModelSelection",
     "PoolPnpResult",
     "PoseList",
     "PoseSigma",
@@ -70,4 +75,5 @@ __all__ = [
     "Strict",
     "VerifyFrame",
     "VerifyResult",
+    "VerifyThresholds",
 ]

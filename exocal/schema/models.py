@@ -161,6 +161,32 @@ class FrameResult(Strict):
     reject_reason: str | None = None
 
 
+class ModelScore(Strict):
+    """One candidate solve model and how well it predicted frames left out of its fit."""
+
+    robot: Literal["rigid", "fk_errors"]  # rigid chain, or per-pose robot FK errors
+    intrinsics: str  # "given" (the capture's K fixed) or the distortion model of refined intrinsics
+    board_scale: Literal["free", "fixed"]
+    heldout_rms_px: float | None  # k-fold held-out reprojection RMS (None: a fold failed to solve)
+    in_sample_rms_px: float
+    chosen: bool
+
+
+class ModelSelection(Strict):
+    n_folds: int  # frame i is held out in fold i mod n_folds (of the frames used)
+    summary: str  # one line: which model won, by how much
+    candidates: list[ModelScore]
+
+
+class VerifyThresholds(Strict):
+    """Default gate of ``exocal verify`` for this calibration, derived from the calibration itself."""
+
+    max_rms_px: float
+    max_err_mm: float  # at reference_distance_m; a farther frame's limit grows with its distance
+    reference_distance_m: float | None = None  # median board distance of the calibration's frames
+    basis: str  # how they were derived
+
+
 class CalibrationResult(Strict):
     schema_version: Literal["exocal.calibration/1"] = "exocal.calibration/1"
     exocal_version: str
@@ -191,6 +217,9 @@ class CalibrationResult(Strict):
     robot_fk_sigma_mm: float | None = None  # estimated FK error per pose, 1 sigma per axis (None: rigid model)
     robot_fk_sigma_deg: float | None = None
     robot_fk_sigma_joint_rad: float | None = None  # FK errors seen as joint errors, 1 sigma (needs joints)
+    model_selection: ModelSelection | None = None  # None: one model was forced, or too few frames to compare
+    outlier_threshold_px: float | None = None  # frames with a chain RMS above it were rejected
+    verify_thresholds: VerifyThresholds | None = None
     frames: list[FrameResult]
     warnings: list[str] = Field(default_factory=list)
 
@@ -327,6 +356,7 @@ class VerifyResult(Strict):
     n_frames: int
     n_failed: int
     passed: bool
+    threshold_basis: str | None = None  # where the thresholds came from (the calibration, an option, a default)
     frames: list[VerifyFrame]
 
 

@@ -37,17 +37,29 @@ def register(app: typer.Typer) -> None:
         noise_px: float = typer.Option(0.0, "--noise-px", help="[--sim] Extra Gaussian corner noise [px]."),
         sensor_noise_dn: float = typer.Option(2.0, "--sensor-noise", help="[--sim] Image noise sigma [DN]."),
         fix_intrinsics: bool | None = typer.Option(
-            None, "--fix-intrinsics/--refine-intrinsics", help="Keep capture K fixed (default when K is given)."
+            None,
+            "--fix-intrinsics/--refine-intrinsics",
+            help="Keep capture K fixed / refine it (default: chosen by held-out prediction).",
         ),
-        dist_model: str = typer.Option("full", "--dist-model", help="none | k1 | k1k2 | k1k2p1p2 | full"),
+        dist_model: str | None = typer.Option(
+            None, "--dist-model", help="none | k1 | k1k2 | k1k2p1p2 | full (default: chosen by held-out prediction)"
+        ),
         board_scale: float | None = typer.Option(None, "--board-scale", help="Measured print scale (fixes it)."),
         assume_exact_board: bool = typer.Option(False, "--assume-exact-board", help="Do not estimate the scale."),
+        estimate_board_scale: bool = typer.Option(
+            False, "--estimate-board-scale", help="Always estimate the print scale (default: chosen)."
+        ),
         use_frames: str | None = typer.Option(None, "--use-frames", help="Only these frames, e.g. '0-9,12'."),
         holdout: float = typer.Option(0, "--holdout", help="Keep N frames (or a fraction < 1) out; verify on them."),
         min_corners: int = typer.Option(8, "--min-corners", help="Frames with fewer corners are rejected."),
         corner_refine: str = typer.Option("edge", "--corner-refine", help="edge (edge fits, default) | subpix"),
-        rigid_robot: bool = typer.Option(
-            False, "--rigid-robot", help="Trust the robot's FK exactly (default: model per-pose FK errors)."
+        fk_errors: bool | None = typer.Option(
+            None,
+            "--fk-errors/--rigid-robot",
+            help="Model per-pose robot FK errors / trust the FK exactly (default: chosen by held-out prediction).",
+        ),
+        force: bool = typer.Option(
+            False, "--force", help="Write an unusable solve (or one with shifted image pairing) anyway."
         ),
     ) -> None:
         """Solve camera and board poses (and intrinsics) from a capture folder."""
@@ -61,7 +73,8 @@ def register(app: typer.Typer) -> None:
             raise ExocalError(f"--out {out}: exists and is not a folder")
         from exocal.vision.intrinsics import dist_model_flags
 
-        dist_model_flags(dist_model)  # refuse an unknown --dist-model up front (also when intrinsics are fixed)
+        if dist_model is not None:
+            dist_model_flags(dist_model)  # refuse an unknown --dist-model up front (also when intrinsics are fixed)
         options = SolveOptions(
             fix_intrinsics=fix_intrinsics,
             dist_model=dist_model,
@@ -69,7 +82,9 @@ def register(app: typer.Typer) -> None:
             assume_exact_board=assume_exact_board,
             min_corners=min_corners,
             use_frames=parse_frames(use_frames),
-            model_fk_errors=not rigid_robot,
+            model_fk_errors=fk_errors,
+            estimate_board_scale=estimate_board_scale,
+            force=force,
         )
         if sim:
             capture = simulate_capture(out / "sim_capture", poses, seed, sensor_noise_dn)

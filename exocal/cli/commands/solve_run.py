@@ -257,8 +257,11 @@ def _print(result: CalibrationResult, outcome: SolveOutcome, out: Path) -> None:
         )
         if result.robot_fk_sigma_joint_rad is not None:
             t.add_row("  as joint error (est.)", f"{np.degrees(result.robot_fk_sigma_joint_rad):.4f} deg per joint")
-    elif outcome.fk_test_F is not None:
+    elif outcome.fk_test_F is not None and result.model_selection is None:
         t.add_row("robot FK errors", f"not significant (F = {outcome.fk_test_F:.2f}): rigid chain")
+    if result.verify_thresholds is not None:
+        v = result.verify_thresholds
+        t.add_row("verify gate (default)", f"{v.max_rms_px:.2f} px / {v.max_err_mm:.2f} mm")
     if result.board_scale_sigma is not None:
         t.add_row("board scale", f"{result.board_scale * 100:.2f} % +/- {result.board_scale_sigma * 100:.2f} %")
     cam_pos, cam_rot, board_pos = calibration.sim_errors(result)
@@ -268,6 +271,8 @@ def _print(result: CalibrationResult, outcome: SolveOutcome, out: Path) -> None:
         t.add_row(f"\\[sim] board-in-{board_in} error", f"{_fmt(board_pos, '.3f')} mm")
         t.add_row("\\[sim] fx error", f"{_fmt(result.fx_err_pct, '.4f')} %")
     console.print(t)
+    if result.model_selection is not None:
+        console.print(f"model: {escape(result.model_selection.summary)}", highlight=False)
     for f in result.frames:
         if not f.used:
             console.print(f"  frame {escape(f.image)}: {escape(f.reject_reason or '')}", highlight=False)

@@ -16,8 +16,14 @@ def register(app: typer.Typer) -> None:
         calibration: Path = typer.Argument(..., help="calibration.json written by `exocal solve`."),
         held_out: Path = typer.Argument(..., help="Capture folder of frames the solve did not see."),
         out: Path = typer.Option(..., "--out", help="Output folder for verify.json and the check images."),
-        max_rms_px: float = typer.Option(2.0, "--max-rms-px", help="Per-frame RMS threshold [px]."),
-        max_err_mm: float = typer.Option(3.0, "--max-err-mm", help="Per-frame 3D board position threshold [mm]."),
+        max_rms_px: float | None = typer.Option(
+            None, "--max-rms-px", help="Per-frame RMS threshold [px] (default: the calibration's own gate, else 2)."
+        ),
+        max_err_mm: float | None = typer.Option(
+            None,
+            "--max-err-mm",
+            help="Per-frame 3D board position threshold [mm] (default: the calibration's own gate, else 3).",
+        ),
         station: Path | None = typer.Option(
             None, "--station", help="Wrist verify: station config giving the base board pose (with --arm)."
         ),
@@ -68,7 +74,9 @@ def _format_of(path: Path) -> str | None:
     return None
 
 
-def _verify_base_boards(path: Path, fmt: str, held_out: Path, out: Path, max_rms_px: float, max_err_mm: float) -> int:
+def _verify_base_boards(
+    path: Path, fmt: str, held_out: Path, out: Path, max_rms_px: float | None, max_err_mm: float | None
+) -> int:
     """Scene camera from pool_pnp.json (one arm) or bimanual.json (each arm, in OUT/<arm>/)."""
     import numpy as np
 

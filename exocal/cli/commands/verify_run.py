@@ -23,14 +23,18 @@ def verify_frames(
     indices: Sequence[int],
     out: Path,
     obs: Sequence[BoardObservation | None],
-    max_rms_px: float = verify.DEFAULT_MAX_RMS_PX,
-    max_err_mm: float = verify.DEFAULT_MAX_ERR_MM,
+    max_rms_px: float | None = None,
+    max_err_mm: float | None = None,
     calibration_name: str = "calibration.json",
 ) -> int:
-    """Check frames ``indices`` of ``cap``; writes verify.json + pictures in ``out``; 0 = pass, 1 = fail."""
+    """Check frames ``indices`` of ``cap``; writes verify.json + pictures in ``out``; 0 = pass, 1 = fail.
+
+    Thresholds left None come from the calibration (its verify_thresholds), else verify's defaults."""
+    max_rms_px, max_err_mm, basis, ref_m = verify.thresholds(cal, max_rms_px, max_err_mm)
     names = cap.image_names()
     checks = [
-        verify.check_frame(cal, names[i], obs[i], cap.T_hand_in_world[i], max_rms_px, max_err_mm) for i in indices
+        verify.check_frame(cal, names[i], obs[i], cap.T_hand_in_world[i], max_rms_px, max_err_mm, ref_m)
+        for i in indices
     ]
     rms, med, mx, n_failed = verify.summarize(checks)
     result = VerifyResult(
@@ -45,6 +49,7 @@ def verify_frames(
         n_frames=len(checks),
         n_failed=n_failed,
         passed=n_failed == 0 and len(checks) > 0,
+        threshold_basis=basis,
         frames=[c.frame for c in checks],
     )
     out.mkdir(parents=True, exist_ok=True)
@@ -103,6 +108,7 @@ def _print(result: VerifyResult, out: Path) -> None:
     summary = "-" if result.rms_px is None else f"{result.rms_px:.3f} px"
     console.print(
         f"held-out frames: {result.n_frames}, failed: {result.n_failed}, overall RMS {summary}, "
-        f"thresholds {result.max_rms_px} px / {result.max_err_mm} mm; wrote {out / 'verify.json'}",
+        f"thresholds {result.max_rms_px:.2f} px / {result.max_err_mm:.2f} mm ({result.threshold_basis}); "
+        f"wrote {out / 'verify.json'}",
         highlight=False,
     )

@@ -1,0 +1,51 @@
+"""Default thresholds of ``exocal verify`` from the calibration itself.
+
+A held-out frame of a good calibration predicts about as well as the frames it was
+fitted on, plus the uncertainty of the calibrated camera pose. The gate is
+
+    ``max_rms_px = GATE_FACTOR x worst in-sample frame RMS + GATE_SIGMAS x propagated 1-sigma [px]``
+    ``max_err_mm = GATE_FACTOR x worst in-sample frame 3D error + GATE_SIGMAS x propagated 1-sigma [mm]``
+
+where a frame's 3D error is the distance between the board pose predicted through the
+chain and the frame's own PnP, and the propagated 1-sigma is the predicted-pixel sigma
+of the solve's covariance (RMS over the corners), seen in millimetres at the median board
+distance (``sigma_px x distance / fx``). A held-out frame farther than that median
+distance gets the mm limit scaled by its distance over the median (extrapolated 3D errors
+grow with the distance).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from exocal.schema import VerifyThresholds
+
+GATE_FACTOR = 2.0
+GATE_SIGMAS = 3.0
+#: Floors: sub-pixel / sub-millimetre gates would fail on rounding alone.
+GATE_MIN_PX = 0.5
+GATE_MIN_MM = 0.5
+
+
+def default_thresholds(
+    frame_rms_px: Sequence[float],
+    frame_err_mm: Sequence[float],
+    sigma_px: float,
+    distance_m: float,
+    fx_px: float,
+) -> VerifyThresholds:
+    """The gate from the in-sample frames (RMS [px], 3D error [mm]) and the propagated 1-sigma [px]."""
+    worst_px = float(np.max(frame_rms_px))
+    worst_mm = float(np.max(frame_err_mm))
+    sig_px = float(sigma_px)
+    sig_mm = sig_px * distance_m * 1000.0 / fx_px
+    max_px = max(GATE_FACTOR * worst_px + GATE_SIGMAS * sig_px, GATE_MIN_PX)
+    max_mm = max(GATE_FACTOR * worst_mm + GATE_SIGMAS * sig_mm, GATE_MIN_MM)
+    basis = (
+        f"from the calibration: {GATE_FACTOR:g} x the worst in-sample frame ({worst_px:.2f} px / {worst_mm:.2f} mm) "
+        f"+ {GATE_SIGMAS:g} x the propagated prediction 1-sigma ({sig_px:.2f} px / {sig_mm:.2f} mm); "
+        f"the mm limit grows with the distance beyond {distance_m:.2f} m"
+    )
+    return VerifyThresholds(max_rms_px=max_px, max_err_mm=max_mm, reference_distance_m=distance_m, basis=basis)
