@@ -213,8 +213,8 @@ def select(
         jac = motion_jacobians if c.fk_errors else None
         try:
             f = fit(data, start, c, jac, fixed_scale)
-        except SolveError as exc:
-            error = exc
+        except (SolveError, np.linalg.LinAlgError) as exc:
+            error = exc if isinstance(exc, SolveError) else SolveError(f"{c.label}: the solve failed ({exc})")
             return
         fits[c] = f
         h, per = heldout(data, f, c, k, jac)

@@ -111,7 +111,7 @@ def check_frame(
     err_mm, rot_deg = se3.pose_error(T_pred, T_meas)
     reasons = []
     if rms > max_rms_px:
-        reasons.append(f"RMS {rms:.2f} px > {max_rms_px} px")
+        reasons.append(f"RMS {rms:.2f} px > {max_rms_px:.2f} px")
     limit_mm = max_err_mm
     if reference_distance_m:
         limit_mm *= max(1.0, float(np.linalg.norm(T_meas[:3, 3])) / reference_distance_m)

@@ -68,7 +68,7 @@ def test_moved_camera_fails_and_names_the_frames(files: tuple[Path, Path], tmp_p
     line = next(ln for ln in res.output.splitlines() if ln.startswith("failed frames:"))
     for i in HELD:
         assert f"frames/{i:03d}.png (" in line
-    assert "3D error" in line and "mm > 3.0 mm" in line
+    assert "3D error" in line and " mm > " in line  # limits from the calibration itself
 
 
 def test_thresholds_are_options(files: tuple[Path, Path], tmp_path: Path) -> None:

@@ -56,7 +56,8 @@ def test_recovers_camera_and_board(scene: synth.Scene, solved: SolveOutcome) -> 
     assert e @ np.linalg.solve(solved.refined.cov_cam_in_mount, e) < CHI2_6DOF_MAX
     assert solved.used == list(range(N_FRAMES))
     assert all(f.used and f.reject_reason is None and f.rms_px is not None for f in solved.frames)
-    assert abs(solved.board_scale - 1) < SCALE_TOL and solved.board_scale_sigma is not None
+    assert abs(solved.board_scale - 1) < SCALE_TOL
+    assert (solved.board_scale_sigma is not None) == solved.model.free_scale
     assert solved.model is not None and solved.model.intrinsics in ("k1k2", "full")  # chosen by held-out RMS
     names = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
     assert set(solved.intrinsics_sigma) == set(names[: 6 if solved.model.intrinsics == "k1k2" else 9])

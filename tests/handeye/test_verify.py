@@ -73,7 +73,7 @@ def test_camera_moved_5_mm_fails_with_the_error_size(setup: tuple) -> None:
     assert med is not None and abs(med - SHIFT_M * 1000) < 1.0  # the 3D error is the shift
     for c in checks:
         assert c.frame.err_mm is not None and abs(c.frame.err_mm - 5.0) < 1.0
-        assert c.frame.reason is not None and f"3D error {c.frame.err_mm:.2f} mm > {MAX_MM} mm" in c.frame.reason
+        assert c.frame.reason is not None and f"3D error {c.frame.err_mm:.2f} mm > {MAX_MM:.2f} mm" in c.frame.reason
 
 
 def test_camera_turned_half_a_degree_fails(setup: tuple) -> None:
@@ -87,7 +87,9 @@ def test_camera_turned_half_a_degree_fails(setup: tuple) -> None:
     # 0.5 deg at ~1.1 m moves the board ~10 mm sideways: ~12 px
     assert rms is not None and rms > 5 * MAX_RMS
     for c in checks:
-        assert c.frame.rms_px is not None and f"RMS {c.frame.rms_px:.2f} px > {MAX_RMS} px" in (c.frame.reason or "")
+        assert c.frame.rms_px is not None and f"RMS {c.frame.rms_px:.2f} px > {MAX_RMS:.2f} px" in (
+            c.frame.reason or ""
+        )
         assert c.frame.across_ray_mm is not None and c.frame.across_ray_mm > 5.0
 
 
@@ -199,3 +201,34 @@ def test_wrist_verify_refuses_bad_inputs() -> None:
         base_board_calibration(cal.model_copy(update={"mode": "eye_to_hand"}), EXAMPLES / "station_single.json", "arm1")
     with pytest.raises(StationError, match="unknown arm 'arm9'; this station has arms: arm1"):
         base_board_calibration(cal, EXAMPLES / "station_single.json", "arm9")
+
+
+def _own_gate(cal: CalibrationResult, sc: synth.Scene, obs: list[BoardObservation | None]) -> list[verify.FrameCheck]:
+    """Checks at the calibration's own default thresholds (what `exocal verify` uses without options)."""
+    max_px, max_mm, basis, ref_m = verify.thresholds(cal, None, None)
+    assert basis.startswith("from the calibration") and ref_m is not None
+    return [
+        verify.check_frame(cal, f"held/{k}.png", o, sc.T_hand_in_world[N_FIT + k], max_px, max_mm, ref_m)
+        for k, o in enumerate(obs)
+    ]
+
+
+def test_the_calibrations_own_gate_passes_good_and_fails_moved_or_turned(setup: tuple) -> None:
+    sc, cal, held = setup
+    gate = cal.verify_thresholds
+    assert gate is not None and gate.max_rms_px < MAX_RMS and gate.max_err_mm < MAX_MM  # tighter than the defaults
+    assert all(c.frame.passed for c in _own_gate(cal, sc, held))
+    d = np.array([1.0, -1.0, 0.5]) / np.linalg.norm([1.0, -1.0, 0.5]) * SHIFT_M
+    assert not any(c.frame.passed for c in _own_gate(_moved(cal, se3.make_T(np.eye(3), d)), sc, held))
+    c = np.asarray(cal.T_cam_world)[:3, 3]
+    turn = se3.make_T(se3.rotvec_to_R(np.radians(TURN_DEG) * np.array([0.0, 0.0, 1.0])), [0, 0, 0])
+    about_cam = se3.make_T(np.eye(3), c) @ turn @ se3.make_T(np.eye(3), -c)
+    assert not any(c.frame.passed for c in _own_gate(_moved(cal, about_cam), sc, held))
+
+
+def test_explicit_thresholds_override_the_calibrations_gate(setup: tuple) -> None:
+    _, cal, _ = setup
+    px, mm, basis, ref_m = verify.thresholds(cal, 7.0, 9.0)
+    assert (px, mm, ref_m) == (7.0, 9.0, None) and "given" in basis
+    px, mm, basis, _ = verify.thresholds(cal.model_copy(update={"verify_thresholds": None}), None, None)
+    assert (px, mm) == (MAX_RMS, MAX_MM) and "fixed defaults" in basis

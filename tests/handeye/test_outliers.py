@@ -1,0 +1,88 @@
+"""Robust outlier rule, whole-capture pairing shifts and unusable solves (synthetic scenes)."""
+
+import numpy as np
+import pytest
+import synth
+
+from exocal.geometry import se3
+from exocal.handeye import outliers
+from exocal.handeye.outliers import PairingShiftError, UnusableSolveError
+from exocal.handeye.pipeline import SolveOptions, solve_chain
+
+NOISE_PX = 0.15
+POS_TOL_MM = 0.5
+
+
+def test_rule_never_rejects_below_the_median_and_states_its_threshold():
+    rms = np.array([1.4, 2.6, 2.8, 2.84, 2.9, 3.0, 3.1, 3.3, 9.0])
+    rule = outliers.outlier_rule(rms)
+    assert rule.median_px == pytest.approx(2.9)
+    assert rule.threshold_px >= rule.median_px * outliers.OUTLIER_MEDIAN_FACTOR
+    assert rule.threshold_px == pytest.approx(max(rule.median_px + outliers.OUTLIER_MADS * rule.scale_px, 5.8))
+    assert [r for r in rms if r > rule.threshold_px] == [9.0]
+    assert "9.0 px > " in rule.reason(9.0) and "median 2.90 px" in rule.reason(9.0)
+    assert outliers.outlier_rule(np.full(8, 0.01)).threshold_px == outliers.OUTLIER_MIN_PX  # sub-pixel frames stay
+
+
+def test_outlier_verdicts_are_the_same_across_folds():
+    """Three mis-paired frames are rejected in every 4-fold training set that holds them, and nothing else."""
+    rng = np.random.default_rng(6)
+    s = synth.make_scene(rng, 20)
+    obs = synth.observations(s, rng, NOISE_PX)
+    Th = list(s.T_hand_in_world)
+    Th[3], Th[11], Th[17] = Th[12], Th[2], Th[6]
+    for fold in range(4):
+        train = [i for i in range(20) if i % 4 != fold]
+        out = solve_chain(obs, Th, synth.SIZE, SolveOptions(use_frames=train))
+        rejected = {f.index for f in out.frames if f.reject_reason and f.reject_reason.startswith("outlier")}
+        assert rejected == {3, 11, 17} & set(train), fold
+
+
+def _shifted(shift: int, n: int = 16):
+    """Image i shows the board at robot pose i + shift (a buffered camera): pair image i with pose i."""
+    rng = np.random.default_rng(21)
+    s = synth.make_scene(rng, n + 4)
+    obs = synth.observations(s, rng, NOISE_PX)
+    return s, [obs[i + shift] for i in range(2, n + 2)], [s.T_hand_in_world[i] for i in range(2, n + 2)]
+
+
+@pytest.mark.parametrize("shift", [1, -1, 2])
+def test_whole_capture_pairing_shift_is_named(shift):
+    _, obs, Th = _shifted(shift)
+    with pytest.raises(PairingShiftError) as exc:
+        solve_chain(obs, Th, synth.SIZE, SolveOptions())
+    side = "later" if shift > 0 else "earlier"  # image i shows the board at robot pose i + shift
+    assert f"images look paired with the robot pose {abs(shift)} {side}" in str(exc.value)
+
+
+def test_forced_pairing_shift_solves_as_recorded_with_a_warning():
+    _, obs, Th = _shifted(1)
+    out = solve_chain(obs, Th, synth.SIZE, SolveOptions(force=True))
+    assert any("images look paired with the robot pose 1" in w for w in out.warnings)
+
+
+def test_correctly_paired_capture_raises_nothing():
+    s, obs, Th = _shifted(0)
+    out = solve_chain(obs, Th, synth.SIZE, SolveOptions())
+    assert se3.pose_error(out.T_cam_in_mount, s.T_cam_in_mount)[0] < POS_TOL_MM
+    assert not any("paired" in w for w in out.warnings)
+
+
+def test_unusable_reason_names_the_limits():
+    assert outliers.unusable_reason(1.0, [0.3] * 5, 0.1, 0.01) is None
+    msg = outliers.unusable_reason(295.0, [0.3] * 5, 0.1, 0.01)
+    assert msg is not None and "RMS 295.0 px" in msg and "0.30 px" in msg
+    msg = outliers.unusable_reason(1.0, [0.3] * 5, 2000.0, 0.01)
+    assert msg is not None and "2000 mm" in msg
+
+
+def test_random_pairing_is_unusable_unless_forced():
+    rng = np.random.default_rng(8)
+    s = synth.make_scene(rng, 16)
+    obs = synth.observations(s, rng, NOISE_PX)
+    Th = [s.T_hand_in_world[i] for i in rng.permutation(16)]
+    with pytest.raises((UnusableSolveError, PairingShiftError)) as exc:
+        solve_chain(obs, Th, synth.SIZE, SolveOptions(reject_outliers=False))
+    assert "unusable" in str(exc.value) or "paired" in str(exc.value)
+    out = solve_chain(obs, Th, synth.SIZE, SolveOptions(reject_outliers=False, force=True))
+    assert any("unusable" in w for w in out.warnings)
