@@ -20,7 +20,15 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from exocal.geometry import se3
+from exocal.geometry.projection import K_dist_from_vector
+from exocal.geometry.se3 import Array
+from exocal.handeye.chain import ChainModel, RefineResult
+from exocal.handeye.model_selection import Candidate
+from exocal.handeye.observations import chain_data
 from exocal.schema import VerifyThresholds
+from exocal.vision import pnp
+from exocal.vision.detect import BoardObservation
 
 GATE_FACTOR = 2.0
 GATE_SIGMAS = 3.0
@@ -49,3 +57,32 @@ def default_thresholds(
         f"the mm limit grows with the distance beyond {distance_m:.2f} m"
     )
     return VerifyThresholds(max_rms_px=max_px, max_err_mm=max_mm, reference_distance_m=distance_m, basis=basis)
+
+
+def gate_of_solve(
+    final: RefineResult,
+    model: Candidate,
+    obs: Sequence[BoardObservation],
+    B: Sequence[Array],
+    frame_rms_px: Sequence[float],
+) -> VerifyThresholds:
+    """The gate of a solve from its used frames (``obs``, robot motions ``B``, chain RMS per frame).
+
+    The propagated 1-sigma is the RMS over the used corners of the predicted-pixel sigma, ``diag(J cov J^T)``
+    with the solve's parameter covariance (so camera, board and intrinsics correlations are kept)."""
+    u = final.unknowns
+    K, dist = K_dist_from_vector(u.intrinsics)
+    errs, dists = [], []
+    for o, b in zip(obs, B, strict=True):
+        T_pred = se3.invert(u.T_cam_in_mount) @ b @ u.T_board_in_mount
+        T_meas = pnp.solve_pnp(u.board_scale * o.object_points_m, o.image_points_px, K, dist).T_board_in_cam
+        errs.append(se3.pose_error(T_pred, T_meas)[0])
+        dists.append(float(np.linalg.norm(T_meas[:3, 3])))
+    m = ChainModel(chain_data(obs, B), u, model.free_intrinsics, model.free_scale)
+    J = m.jacobian(m.x0())
+    cov = final.cov_params
+    sigma_px = 0.0
+    if cov.shape == (J.shape[1], J.shape[1]):
+        var = np.einsum("ij,jk,ik->i", J, cov, J)
+        sigma_px = float(np.sqrt(max(2.0 * float(np.mean(var)), 0.0)))
+    return default_thresholds(frame_rms_px, errs, sigma_px, float(np.median(dists)), float(K[0, 0]))

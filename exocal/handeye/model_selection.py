@@ -20,13 +20,16 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import stats
 
 from exocal.errors import SolveError
 from exocal.estimation.lm import levenberg_marquardt
 from exocal.geometry.se3 import Array
 from exocal.handeye.chain import ChainData, ChainModel, RefineResult, Unknowns, refine
-from exocal.handeye.fk_errors import FKRefineResult, refine_with_fk_errors
+from exocal.handeye.fk_errors import FKRefineResult, fk_excess_statistic, fk_F_dofs, refine_with_fk_errors
+from exocal.handeye.observations import chain_data
 from exocal.vision import intrinsics
+from exocal.vision.detect import BoardObservation
 
 #: Number of folds of the held-out score.
 FOLDS = 4
@@ -40,6 +43,8 @@ FK_SHORTLIST = 1
 FOLD_MAX_ITERATIONS = 30
 FOLD_REL_TOL = 1e-6
 FOLD_EM_ROUNDS = 4
+#: Significance level of the test for robot FK errors when there are too few frames for folds.
+FK_TEST_ALPHA = 1e-3
 #: Intrinsics choice meaning "keep the given K and distortion fixed".
 GIVEN = "given"
 
@@ -265,43 +270,33 @@ def choose(scores: Sequence[CandidateScore]) -> Candidate:
     ).candidate
 
 
-#: The given K "loses clearly" when its best held-out RMS is this many times the chosen model's.
-GIVEN_K_LOSES = 1.25
-
-
-def _best(scores: Sequence[CandidateScore], given: bool) -> CandidateScore | None:
-    pick = [s for s in scores if (s.candidate.intrinsics == GIVEN) == given and np.isfinite(s.heldout_rms_px)]
-    return min(pick, key=lambda s: s.heldout_rms_px) if pick else None
-
-
-def summary(sel: Selection) -> str:
-    """One line: which model won and by how much ("refined the given K: held-out 2.1 px vs 8.4 px with it fixed")."""
-    c = sel.chosen_score
-    h = c.heldout_rms_px
-    given, refined = _best(sel.scores, True), _best(sel.scores, False)
-    if given is not None and refined is not None:
-        if c.candidate.intrinsics == GIVEN:
-            head = f"kept the given K: held-out {h:.2f} px vs {refined.heldout_rms_px:.2f} px refined"
-        else:
-            head = f"refined the given K: held-out {h:.2f} px vs {given.heldout_rms_px:.2f} px with it fixed"
-    else:
-        others = [s for s in sel.scores if s.candidate != c.candidate and np.isfinite(s.heldout_rms_px)]
-        nxt = min(others, key=lambda s: s.heldout_rms_px) if others else None
-        head = f"held-out {h:.2f} px" + (f" vs {nxt.heldout_rms_px:.2f} px next best" if nxt else "")
-    return f"{head} ({c.candidate.label}; {sel.n_folds}-fold, {len(sel.scores)} models tried)"
-
-
-def given_K_warning(sel: Selection, has_dist: bool) -> str | None:
-    """A warning when the given intrinsics predict held-out frames clearly worse than refined ones."""
-    given, c = _best(sel.scores, True), sel.chosen_score
-    if given is None or c.candidate.intrinsics == GIVEN or given.heldout_rms_px < GIVEN_K_LOSES * c.heldout_rms_px:
-        return None
-    cause = (
-        "the K file gives no lens distortion (likely the cause: most lenses need k1, k2)"
-        if not has_dist
-        else "the K file may be from another resolution, focus or zoom setting"
-    )
-    return (
-        f"the given camera K predicts held-out frames at {given.heldout_rms_px:.2f} px vs {c.heldout_rms_px:.2f} px "
-        f"with K refined: {cause}; the solve refined it"
-    )
+def select_or_test(
+    obs: dict[int, BoardObservation],
+    B: dict[int, Array],
+    used: list[int],
+    u: Unknowns,
+    base: list[Candidate],
+    fk_choices: list[bool],
+    jac_all: dict[int, Array] | None,
+    fixed_scale: float,
+) -> tuple[Selection | None, Candidate, Fit, float | None]:
+    """(selection or None, chosen model, its fit, F statistic of the FK test or None)."""
+    data = chain_data([obs[i] for i in used], [B[i] for i in used])
+    jac = None if jac_all is None else np.stack([jac_all[i] for i in used])
+    if len(used) >= MIN_FRAMES and (len(base) > 1 or len(fk_choices) > 1):
+        selection, fitted = select(data, u, base, fk_choices, jac, fixed_scale=fixed_scale)
+        return selection, selection.chosen, fitted, fk_excess_statistic(fitted.refined, [obs[i] for i in used])
+    # too few frames to compare models by folds: the first allowed model, FK errors by an F test
+    c = next((b for b in base if b.intrinsics != GIVEN or len(base) == 1), base[0])
+    if len(fk_choices) == 1 and fk_choices[0]:
+        c = Candidate(True, c.intrinsics, c.free_scale)
+    fitted = fit(data, u, c, jac if c.fk_errors else None, fixed_scale)
+    fk_F = fk_excess_statistic(fitted.refined, [obs[i] for i in used])
+    if (
+        not c.fk_errors
+        and len(fk_choices) > 1
+        and fk_F > stats.f.ppf(1.0 - FK_TEST_ALPHA, *fk_F_dofs(fitted.refined, len(used)))
+    ):
+        c = Candidate(True, c.intrinsics, c.free_scale)
+        fitted = fit(data, fitted.refined.unknowns, c, jac)
+    return None, c, fitted, fk_F

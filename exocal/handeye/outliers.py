@@ -15,6 +15,9 @@ import numpy as np
 
 from exocal.errors import SolveError
 from exocal.geometry.se3 import Array
+from exocal.handeye.chain import Unknowns, refine
+from exocal.handeye.observations import chain_data, frames_rms
+from exocal.vision.detect import BoardObservation
 
 OUTLIER_MADS = 5.0
 OUTLIER_MEDIAN_FACTOR = 2.0
@@ -28,6 +31,10 @@ UNUSABLE_SIGMA_DEG = 5.0
 #: Whole-capture shifts tried when the fit is bad; one is reported when it fits this much better.
 PAIRING_SHIFTS = (1, -1, 2, -2)
 PAIRING_GAIN = 5.0
+
+
+#: Fewer consistent frames than this: the capture cannot be solved.
+MIN_CONSISTENT_POSES = 3
 
 
 class UnusableSolveError(SolveError):
@@ -106,3 +113,40 @@ def shift_message(shift: int, rms_px: float) -> str:
         "every image matches the joint state recorded "
         f"{abs(shift)} frame(s) {side}; fix the pairing in capture.json (a buffered camera delivers old images)"
     )
+
+
+def fit_excluding_outliers(
+    obs: dict[int, BoardObservation],
+    B: dict[int, Array],
+    candidates: list[int],
+    u: Unknowns,
+    free_scale: bool,
+    reject: bool,
+) -> tuple[Unknowns, list[int], dict[int, float]]:
+    """Robust (Cauchy) solves with the frames above the outlier threshold excluded, until stable."""
+    used = list(candidates)
+    rejected: dict[int, float] = {}
+    for _ in range(4):
+        data = chain_data([obs[i] for i in used], [B[i] for i in used])
+        u = refine(data, u, (), free_scale, loss="cauchy", f_scale_px=1.0).unknowns
+        if not reject:
+            break
+        rms_all = dict(
+            zip(
+                candidates,
+                frames_rms(u, [obs[i] for i in candidates], [B[i] for i in candidates]).tolist(),
+                strict=True,
+            )
+        )
+        thr = outlier_rule(np.array([rms_all[i] for i in used])).threshold_px
+        new_out = {i: r for i, r in rms_all.items() if r > thr}
+        if set(new_out) == set(rejected):
+            break
+        rejected = new_out
+        used = [i for i in candidates if i not in rejected]
+        if len(used) < MIN_CONSISTENT_POSES:
+            raise SolveError(
+                f"too few consistent poses: {len(rejected)} of {len(candidates)} frames disagree with the robot "
+                "poses; check that each image is paired with the joint state measured at that moment"
+            )
+    return u, used, rejected

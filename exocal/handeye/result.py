@@ -10,7 +10,7 @@ from exocal import __version__
 from exocal.geometry import se3
 from exocal.geometry.projection import intrinsics_vector, project_camera_points
 from exocal.geometry.se3 import Array
-from exocal.handeye import model_selection
+from exocal.handeye import model_report
 from exocal.handeye.closed_form import chain_motion
 from exocal.handeye.pipeline import SolveOutcome
 from exocal.schema import BoardSpec, CalibrationResult, FrameResult, GroundTruth, ModelScore, ModelSelection, PoseSigma
@@ -88,7 +88,7 @@ def model_selection_record(out: SolveOutcome) -> ModelSelection | None:
         return None
     return ModelSelection(
         n_folds=sel.n_folds,
-        summary=model_selection.summary(sel),
+        summary=model_report.summary(sel),
         candidates=[
             ModelScore(
                 robot="fk_errors" if s.candidate.fk_errors else "rigid",

@@ -12,7 +12,7 @@ from exocal.geometry import se3
 from exocal.geometry.projection import intrinsics_vector
 from exocal.handeye import closed_form as handeye
 from exocal.handeye.chain import ChainData, ChainModel, Unknowns, refine
-from exocal.handeye.pipeline import chain_data
+from exocal.handeye.observations import chain_data
 
 MODES = ("eye_to_hand", "eye_in_hand")
 ALL_INTRINSICS = tuple(range(9))

@@ -11,7 +11,8 @@ from exocal.geometry.projection import intrinsics_vector
 from exocal.handeye.chain import Unknowns
 from exocal.handeye.closed_form import chain_motion
 from exocal.handeye.fk_errors import DeviationModel, refine_with_fk_errors
-from exocal.handeye.pipeline import SolveOptions, chain_data, solve_chain
+from exocal.handeye.observations import chain_data
+from exocal.handeye.pipeline import SolveOptions, solve_chain
 
 FK_POS_M = 0.5e-3  # per-pose hand position error (1 sigma per axis)
 FK_ROT_RAD = np.radians(0.03)

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import synth
 
+from exocal.handeye import model_report
 from exocal.handeye import model_selection as ms
 from exocal.handeye.model_selection import Candidate, CandidateScore
 from exocal.handeye.pipeline import SolveOptions, solve_chain
@@ -50,8 +51,12 @@ def test_a_given_K_without_distortion_is_refined_and_the_cause_named(distorted):
     out = solve_chain(obs, s.T_hand_in_world, synth.SIZE, SolveOptions(K_hint=s.K))
     assert out.model is not None and out.model.intrinsics != ms.GIVEN and out.selection is not None
     given = [x for x in out.selection.scores if x.candidate.intrinsics == ms.GIVEN]
-    assert given and min(x.heldout_rms_px for x in given) > ms.GIVEN_K_LOSES * out.selection.chosen_score.heldout_rms_px
-    line = ms.summary(out.selection)
+    assert (
+        given
+        and min(x.heldout_rms_px for x in given)
+        > model_report.GIVEN_K_LOSES * out.selection.chosen_score.heldout_rms_px
+    )
+    line = model_report.summary(out.selection)
     assert line.startswith("refined the given K: held-out") and "with it fixed" in line
     assert any("no lens distortion" in w for w in out.warnings)
     assert out.rms_px < 2 * NOISE_PX * np.sqrt(2)

@@ -7,7 +7,8 @@ from typer.testing import CliRunner
 
 from exocal.cli.app import app
 from exocal.geometry import se3
-from exocal.handeye.pipeline import CameraMovedError, SolveOptions, solve_chain
+from exocal.handeye.mistakes import CameraMovedError
+from exocal.handeye.pipeline import SolveOptions, solve_chain
 
 POS_TOL_MM = 0.5
 

@@ -1,0 +1,50 @@
+"""What the model selection says to the user: the one-line summary, and the warning when the given K loses."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from exocal.handeye.model_selection import GIVEN, CandidateScore, Selection
+
+#: The given K "loses clearly" when its best held-out RMS is this many times the chosen model's.
+GIVEN_K_LOSES = 1.25
+
+
+def _best(scores: Sequence[CandidateScore], given: bool) -> CandidateScore | None:
+    pick = [s for s in scores if (s.candidate.intrinsics == GIVEN) == given and np.isfinite(s.heldout_rms_px)]
+    return min(pick, key=lambda s: s.heldout_rms_px) if pick else None
+
+
+def summary(sel: Selection) -> str:
+    """One line: which model won and by how much ("refined the given K: held-out 2.1 px vs 8.4 px with it fixed")."""
+    c = sel.chosen_score
+    h = c.heldout_rms_px
+    given, refined = _best(sel.scores, True), _best(sel.scores, False)
+    if given is not None and refined is not None:
+        if c.candidate.intrinsics == GIVEN:
+            head = f"kept the given K: held-out {h:.2f} px vs {refined.heldout_rms_px:.2f} px refined"
+        else:
+            head = f"refined the given K: held-out {h:.2f} px vs {given.heldout_rms_px:.2f} px with it fixed"
+    else:
+        others = [s for s in sel.scores if s.candidate != c.candidate and np.isfinite(s.heldout_rms_px)]
+        nxt = min(others, key=lambda s: s.heldout_rms_px) if others else None
+        head = f"held-out {h:.2f} px" + (f" vs {nxt.heldout_rms_px:.2f} px next best" if nxt else "")
+    return f"{head} ({c.candidate.label}; {sel.n_folds}-fold, {len(sel.scores)} models tried)"
+
+
+def given_K_warning(sel: Selection, has_dist: bool) -> str | None:
+    """A warning when the given intrinsics predict held-out frames clearly worse than refined ones."""
+    given, c = _best(sel.scores, True), sel.chosen_score
+    if given is None or c.candidate.intrinsics == GIVEN or given.heldout_rms_px < GIVEN_K_LOSES * c.heldout_rms_px:
+        return None
+    cause = (
+        "the K file gives no lens distortion (likely the cause: most lenses need k1, k2)"
+        if not has_dist
+        else "the K file may be from another resolution, focus or zoom setting"
+    )
+    return (
+        f"the given camera K predicts held-out frames at {given.heldout_rms_px:.2f} px vs {c.heldout_rms_px:.2f} px "
+        f"with K refined: {cause}; the solve refined it"
+    )
