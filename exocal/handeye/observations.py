@@ -95,13 +95,10 @@ def pnp_and_glitches(
     rms: dict[int, float] = {}
     for i in candidates:
         r = pnp_res[i]
-        bad = np.linalg.norm(r.residuals_px, axis=1).reshape(-1, 4).max(axis=1) > thr
-        if bad.any() and (~bad).sum() >= MIN_MARKERS_KEPT:
-            keep = np.repeat(~bad, 4)
-            o = obs[i]
-            obs[i] = BoardObservation(
-                o.board, o.ids[~bad], o.object_points_m[keep], o.image_points_px[keep], o.marker_px
-            )
+        o = obs[i]
+        bad = np.linalg.norm(r.residuals_px, axis=1).reshape(-1, o.points_per_id).max(axis=1) > thr
+        if bad.any() and (~bad).sum() * o.points_per_id >= 4 * MIN_MARKERS_KEPT:
+            obs[i] = o.subset(~bad)
             n_dropped += int(bad.sum())
             r = pnp.solve_pnp(obs[i].object_points_m, obs[i].image_points_px, K, dist, covariance=False)
         T_pnp[i] = r.T_board_in_cam

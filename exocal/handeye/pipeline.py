@@ -151,20 +151,7 @@ def solve_chain(
     )
     T_pnp, pnp_rms_of, n_dropped = pnp_and_glitches(obs, candidates, K, dist)
     for i in candidates:
-<<<<<<< HEAD
         frames[i].n_corners, frames[i].pnp_rms_px = obs[i].n_corners, pnp_rms_of[i]
-=======
-        r = pnp_res[i]
-        o = obs[i]
-        bad = np.linalg.norm(r.residuals_px, axis=1).reshape(-1, o.points_per_id).max(axis=1) > thr
-        if bad.any() and (~bad).sum() * o.points_per_id >= 4 * MIN_MARKERS_KEPT:
-            obs[i] = o.subset(~bad)
-            frames[i].n_corners = obs[i].n_corners
-            n_dropped += int(bad.sum())
-            r = pnp.solve_pnp(obs[i].object_points_m, obs[i].image_points_px, K, dist, covariance=False)
-        T_pnp[i] = r.T_board_in_cam
-        frames[i].pnp_rms_px = r.rms_px
->>>>>>> h-charuco
     B = {i: handeye.chain_motion(np.asarray(T_hand_in_world[i]), options.mode) for i in candidates}
     init_frames = spread(candidates)
     init = handeye.best_closed_form([B[i] for i in init_frames], [T_pnp[i] for i in init_frames])
