@@ -28,6 +28,24 @@ VARIANTS = [
     ("exocal --rigid-robot", {"model_fk_errors": False}),
     ("exocal --rigid-robot --refine-intrinsics", {"model_fk_errors": False, "fix_intrinsics": False}),
 ]
+#: Every single model the default chooses among, forced by flags (robot x intrinsics x print scale).
+FORCED = [
+    (
+        f"forced {'--fk-errors' if fk else '--rigid-robot'} "
+        + ("--fix-intrinsics" if intr == "given" else f"--refine-intrinsics --dist-model {intr}")
+        + (" --estimate-board-scale" if free else " --assume-exact-board"),
+        {
+            "model_fk_errors": fk,
+            "fix_intrinsics": intr == "given",
+            "dist_model": None if intr == "given" else intr,
+            "estimate_board_scale": free,
+            "assume_exact_board": not free,
+        },
+    )
+    for fk in (False, True)
+    for intr in ("given", "k1k2", "full")
+    for free in (True, False)
+]
 #: The issue-13 targets for exocal's defaults, and industrial_calibration's own test bars (in-sample).
 TARGETS = {"in_sample_rms_px": 1.0, "heldout_rms_px": 1.5, "heldout_centre_mm": 3.0}
 IC_BARS = {"in_sample_rms_px": 1.5, "in_sample_pnp_pos_mm": 6.0, "in_sample_pnp_rot_deg": 1.5}
@@ -70,7 +88,9 @@ def median_pnp_rms(det: Detections) -> float:
     return float(np.median(rms))
 
 
-def run_all(capture: Path, detectors: list[str], k: int = K_FOLDS) -> list[tuple[Metrics, float, float]]:
+def run_all(
+    capture: Path, detectors: list[str], k: int = K_FOLDS, forced: bool = False
+) -> list[tuple[Metrics, float, float]]:
     """(metrics, median PnP RMS of the detections, seconds) of every method on every detector."""
     rows = []
     for name in detectors:
@@ -83,6 +103,8 @@ def run_all(capture: Path, detectors: list[str], k: int = K_FOLDS) -> list[tuple
         fitters = [("exocal default", exocal_fitter())]
         if name == "exocal":  # the solver's own alternatives (flags), for comparison with the defaults
             fitters += [(label, exocal_fitter(SolveOptions(**kw))) for label, kw in VARIANTS]
+        if forced:  # every single model the default chooses among
+            fitters += [(label, exocal_fitter(SolveOptions(**kw))) for label, kw in FORCED]  # type: ignore[arg-type]
         fitters += [("rigid chain, given K", baselines.rigid_fitter)]
         fitters += [(f"OpenCV {m}", baselines.closed_form_fitter(m)) for m in ALL_METHODS]
         for label, fit in fitters:
@@ -126,9 +148,30 @@ def targets_line(m: Metrics) -> str:
     return f"exocal defaults on {m.detections}: " + "; ".join(checks)
 
 
+def default_vs_best(rows: list[tuple[Metrics, float, float]], detections: str) -> str:
+    """The default's held-out RMS against the best single forced model's (and the plain rigid fit's)."""
+    mine = [m for m, _, _ in rows if m.detections == detections]
+    secs = {m.method: t / (K_FOLDS + 1) for m, _, t in rows if m.detections == detections}
+    default = next((m for m in mine if m.method == "exocal default"), None)
+    forced = [m for m in mine if m.method.startswith("forced")]
+    plain = next((m for m in mine if m.method == "rigid chain, given K"), None)
+    if default is None:
+        return f"{detections}: no default row"
+    text = f"{detections}: default held-out {default.heldout_rms_px:.3f} px ({secs[default.method]:.2f} s per solve)"
+    if forced:
+        best = min(forced, key=lambda m: m.heldout_rms_px)
+        ratio = default.heldout_rms_px / best.heldout_rms_px
+        text += f"; best forced model {best.method}: {best.heldout_rms_px:.3f} px (default / best {ratio:.3f})"
+    if plain is not None:
+        ratio = default.heldout_rms_px / plain.heldout_rms_px
+        text += f"; plain rigid fit {plain.heldout_rms_px:.3f} px (default / plain {ratio:.2f})"
+    return text
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--detectors", default=",".join(DETECTORS), help=f"comma list of {', '.join(DETECTORS)}")
+    ap.add_argument("--forced", action="store_true", help="also every single model the default chooses among")
     args = ap.parse_args()
     print("\n## Real data: industrial_calibration ABB ChArUco (16 poses, static camera)\n")
     if not ABB.is_dir():
@@ -144,11 +187,13 @@ def main() -> None:
         except Exception as exc:
             print(f"`exocal solve` (defaults) failed: {type(exc).__name__}: {exc}")
         t0 = time.perf_counter()
-        rows = run_all(capture, args.detectors.split(","))
+        rows = run_all(capture, args.detectors.split(","), forced=args.forced)
         print(table(rows))
         for m, _, _ in rows:
             if m.method == "exocal default":
                 print(targets_line(m))
+        for det_name in dict.fromkeys(m.detections for m, _, _ in rows):
+            print(default_vs_best(rows, det_name))
         print(f"(cross-validation of all methods: {time.perf_counter() - t0:.0f} s)")
 
 

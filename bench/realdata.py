@@ -210,7 +210,7 @@ def exocal_fitter(options: SolveOptions | None = None) -> Fitter:
             use_frames=train,
         )
         out = solve_chain(det.obs, det.T_hand_in_world, det.image_size, opts, det.joint_positions or None)
-        return Fit(out.T_A, out.T_C, out.K, out.dist, out.board_scale, list(out.used))
+        return Fit(out.T_cam_in_mount, out.T_board_in_mount, out.K, out.dist, out.board_scale, list(out.used))
 
     return fit
 

@@ -39,7 +39,7 @@ def closed_form_fitter(method: str) -> Fitter:
     def fit(det: Detections, train: list[int]) -> Fit:
         K, dist = _given(det)
         est = handeye.closed_form(method, [det.B(i) for i in train], _pnp_poses(det, train, K, dist))
-        return Fit(est.T_A, est.T_C, K, dist)
+        return Fit(est.T_cam_in_mount, est.T_board_in_mount, K, dist)
 
     return fit
 
@@ -62,6 +62,6 @@ def rigid_fitter(det: Detections, train: list[int]) -> Fit:
             r.append((pnp.project(o.object_points_m, A_inv @ Bi @ C, K, dist) - o.image_points_px).ravel())
         return np.concatenate(r)
 
-    x0 = np.concatenate([np.concatenate(se3.T_to_rotvec_t(init.T_A)), np.concatenate(se3.T_to_rotvec_t(init.T_C))])
+    x0 = np.concatenate([np.concatenate(se3.T_to_rotvec_t(init.T_cam_in_mount)), np.concatenate(se3.T_to_rotvec_t(init.T_board_in_mount))])
     sol = least_squares(residuals, x0, method="lm", x_scale="jac")
     return Fit(_pose(sol.x[:6]), _pose(sol.x[6:]), K, dist)

@@ -22,6 +22,9 @@ from exocal.vision.detect import BoardObservation
 OUTLIER_MADS = 5.0
 OUTLIER_MEDIAN_FACTOR = 2.0
 OUTLIER_MIN_PX = 1.0
+#: The pre-fit before the model is chosen (given or initial intrinsics, robust loss) excludes only gross
+#: outliers (mis-paired images), at this multiple of the median; the verdict is the chosen model's.
+PREFIT_MEDIAN_FACTOR = 4.0
 #: A solve is unusable when its RMS exceeds this many times the median per-frame PnP RMS (what the
 #: detections allow) and UNUSABLE_MIN_PX, or its camera pose 1-sigma exceeds these.
 UNUSABLE_RMS_FACTOR = 10.0
@@ -58,13 +61,13 @@ class OutlierRule:
         )
 
 
-def outlier_rule(frame_rms_px: Array) -> OutlierRule:
+def outlier_rule(frame_rms_px: Array, median_factor: float = OUTLIER_MEDIAN_FACTOR) -> OutlierRule:
     """The robust threshold over (F,) per-frame chain RMS [px]."""
     r = np.asarray(frame_rms_px, dtype=np.float64)
     r = r[np.isfinite(r)]
     med = float(np.median(r))
     s = 1.4826 * float(np.median(np.abs(r - med)))
-    thr = max(med + OUTLIER_MADS * s, OUTLIER_MEDIAN_FACTOR * med, OUTLIER_MIN_PX)
+    thr = max(med + OUTLIER_MADS * s, median_factor * med, OUTLIER_MIN_PX)
     return OutlierRule(med, s, thr)
 
 
@@ -138,7 +141,7 @@ def fit_excluding_outliers(
                 strict=True,
             )
         )
-        thr = outlier_rule(np.array([rms_all[i] for i in used])).threshold_px
+        thr = outlier_rule(np.array([rms_all[i] for i in used]), PREFIT_MEDIAN_FACTOR).threshold_px
         new_out = {i: r for i, r in rms_all.items() if r > thr}
         if set(new_out) == set(rejected):
             break

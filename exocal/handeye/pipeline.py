@@ -6,6 +6,7 @@ Pure: takes per-frame board observations and robot poses, returns a
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -17,7 +18,7 @@ from exocal.geometry.kinematics import RobotModel
 from exocal.geometry.projection import INTRINSIC_NAMES, K_dist_from_vector, intrinsics_vector
 from exocal.geometry.se3 import Array
 from exocal.handeye import closed_form as handeye
-from exocal.handeye import diagnostics, gate, mistakes, model_report, model_selection, outliers
+from exocal.handeye import diagnostics, gate, marker_scale, mistakes, model_report, model_selection, outliers
 from exocal.handeye.chain import RefineResult, Unknowns
 from exocal.handeye.fk_errors import motion_jacobians
 from exocal.handeye.model_selection import Candidate, Selection
@@ -56,6 +57,7 @@ class SolveOptions:
     use_frames: Sequence[int] | None = None
     reject_outliers: bool = True
     force: bool = False  # return an unusable solve (with a warning) instead of raising
+    estimate_marker_scale: bool = True  # marker size vs pitch (exocal.handeye.marker_scale), grid boards
 
 
 @dataclass
@@ -100,6 +102,8 @@ class SolveOutcome:
     selection: Selection | None = None  # held-out scores of the candidates (None: too few frames or one model)
     outlier_rule: OutlierRule | None = None
     verify_thresholds: VerifyThresholds | None = None  # the default gate of verify for this calibration
+    marker_scale: float | None = None  # measured marker size / spec, about each marker's centre (None: as spec)
+    marker_scale_sigma: float | None = None
     warnings: list[str] = field(default_factory=list)
 
     @property
@@ -150,6 +154,14 @@ def solve_chain(
         obs, candidates, image_size, options.K_hint, options.dist_hint, options.fix_intrinsics, options.dist_model
     )
     T_pnp, pnp_rms_of, n_dropped = pnp_and_glitches(obs, candidates, K, dist)
+    m_scale = marker_scale.estimate([obs[i] for i in candidates], K, dist) if options.estimate_marker_scale else None
+    if m_scale is not None and m_scale.significant:  # solve with the measured marker size
+        for i in candidates:
+            o = obs[i]
+            obs[i] = dataclasses.replace(
+                o, object_points_m=marker_scale.rescale_markers(o.object_points_m, m_scale.ratio)
+            )
+        T_pnp, pnp_rms_of, _ = pnp_and_glitches(obs, candidates, K, dist)
     for i in candidates:
         frames[i].n_corners, frames[i].pnp_rms_px = obs[i].n_corners, pnp_rms_of[i]
     B = {i: handeye.chain_motion(np.asarray(T_hand_in_world[i]), options.mode) for i in candidates}
@@ -243,6 +255,10 @@ def solve_chain(
     )
     used_obs, used_B = [obs[i] for i in used], [B[i] for i in used]
     out.verify_thresholds = gate.gate_of_solve(final, chosen, used_obs, used_B, [frames[i].rms_px or 0.0 for i in used])
+    if m_scale is not None and m_scale.significant:
+        out.marker_scale, out.marker_scale_sigma = m_scale.ratio, m_scale.sigma
+        b = used_obs[0].board
+        warnings.append(marker_scale.warning(m_scale, b.marker_length_m, b.marker_separation_m or 0.0, out.board_scale))
     out.warnings.extend(warnings)
     out.warnings.extend(_warnings(out, obs, B, [np.asarray(T_hand_in_world[i]) for i in used]))
     if selection is not None:

@@ -12,6 +12,7 @@ from exocal.geometry.projection import intrinsics_vector, project_camera_points
 from exocal.geometry.se3 import Array
 from exocal.handeye import model_report
 from exocal.handeye.closed_form import chain_motion
+from exocal.handeye.marker_scale import rescale_markers
 from exocal.handeye.pipeline import SolveOutcome
 from exocal.schema import BoardSpec, CalibrationResult, FrameResult, GroundTruth, ModelScore, ModelSelection, PoseSigma
 
@@ -72,6 +73,8 @@ def build_result(
         robot_fk_sigma_mm=out.fk_sigma_pos_mm,
         robot_fk_sigma_deg=out.fk_sigma_rot_deg,
         robot_fk_sigma_joint_rad=out.fk_sigma_joint_rad,
+        marker_scale=out.marker_scale,
+        marker_scale_sigma=out.marker_scale_sigma,
         model_selection=model_selection_record(out),
         outlier_threshold_px=None if out.outlier_rule is None else out.outlier_rule.threshold_px,
         verify_thresholds=out.verify_thresholds,
@@ -126,8 +129,16 @@ def T_board_in_cam(cal: CalibrationResult, T_hand_in_world: Array) -> Array:
     return se3.invert(T_cam_in_mount) @ B @ T_board_in_mount
 
 
+def board_points(cal: CalibrationResult, object_points_m: Array) -> Array:
+    """(N, 3) [m] spec board points as printed: the measured marker size (grid marker corners), the print scale."""
+    X = np.asarray(object_points_m, dtype=np.float64)
+    if cal.marker_scale is not None and cal.board.kind == "grid" and len(X) % 4 == 0:
+        X = rescale_markers(X, cal.marker_scale)
+    return cal.board_scale * X
+
+
 def predict_pixels(cal: CalibrationResult, T_hand_in_world: Array, object_points_m: Array) -> Array:
-    """(N, 2) [px] predicted corners of board points (spec size, scaled by ``board_scale``)."""
+    """(N, 2) [px] predicted corners of board points (spec size; printed as :func:`board_points`)."""
     T = T_board_in_cam(cal, T_hand_in_world)
-    P = se3.transform_points(T, cal.board_scale * np.asarray(object_points_m))
+    P = se3.transform_points(T, board_points(cal, object_points_m))
     return project_camera_points(P, intrinsics_vector(cal.K, cal.dist)).uv_px

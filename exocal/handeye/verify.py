@@ -103,7 +103,8 @@ def check_frame(
     rms = float(np.sqrt(np.mean(np.sum(d**2, axis=1))))
     T_pred = calibration.T_board_in_cam(cal, T_hand_in_world)
     K, dist = np.asarray(cal.K), np.asarray(cal.dist)
-    T_meas = pnp.solve_pnp(cal.board_scale * obs.object_points_m, obs.image_points_px, K, dist).T_board_in_cam
+    X = calibration.board_points(cal, obs.object_points_m)
+    T_meas = pnp.solve_pnp(X, obs.image_points_px, K, dist).T_board_in_cam
     delta = T_pred[:3, 3] - T_meas[:3, 3]
     ray = T_meas[:3, 3] / np.linalg.norm(T_meas[:3, 3])
     along = float(delta @ ray)

@@ -280,6 +280,8 @@ class CalibrationResult(Strict):
     board: BoardSpec
     board_scale: float = 1.0
     board_scale_sigma: float | None = None
+    marker_scale: float | None = None  # grid boards: measured marker size / spec about each marker centre (None: spec)
+    marker_scale_sigma: float | None = None
     uncertainty: dict[str, PoseSigma]
     intrinsics_sigma_px: dict[str, float] | None = None
     robot_fk_sigma_mm: float | None = None  # estimated FK error per pose, 1 sigma per axis (None: rigid model)
