@@ -174,3 +174,39 @@ def test_solve_sim_end_to_end(tmp_path: Path) -> None:
     assert cal.T_cam_world_rot_err_deg is not None and cal.T_cam_world_rot_err_deg < SIM_ROT_TOL_DEG
     assert (out / "sim_capture" / "capture.json").is_file() and (out / "sim_capture" / "ground_truth.json").is_file()
     assert (out / "aruco_reproject_check.png").is_file() and (out / "calibrate_output.png").is_file()
+
+
+def test_solve_reports_the_chosen_model_and_the_gate(solved: tuple[Path, object]) -> None:
+    out, res = solved
+    assert res.exit_code == 0, res.output  # type: ignore[attr-defined]
+    cal = load_model(CalibrationResult, out / "calibration.json")
+    sel = cal.model_selection
+    assert sel is not None and sel.n_folds == 4 and sum(c.chosen for c in sel.candidates) == 1
+    assert all(c.heldout_rms_px is not None for c in sel.candidates)
+    assert "model: kept the given K" in res.output or "model: refined the given K" in res.output  # type: ignore[attr-defined]
+    assert cal.verify_thresholds is not None and cal.verify_thresholds.basis.startswith("from the calibration")
+
+
+def _shifted_capture(capture: Path, tmp_path: Path) -> Path:
+    """Every image paired with the previous frame's robot pose (image i shows pose i + 1)."""
+    folder = _copy(capture, tmp_path)
+
+    def shift(m: dict) -> None:
+        poses = [f["T_hand_in_world"] for f in m["frames"]]
+        for k, f in enumerate(m["frames"]):
+            f["T_hand_in_world"] = poses[k - 1] if k else poses[-1]
+
+    synth.edit_manifest(folder, shift)
+    return folder
+
+
+def test_shifted_pairing_exits_1_and_force_writes_it(capture: Path, tmp_path: Path) -> None:
+    folder = _shifted_capture(capture, tmp_path)
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["solve", str(folder), "--out", str(out)])
+    _one_line_error(res, "images look paired with the robot pose 1 later")
+    assert not (out / "calibration.json").exists()
+    res = runner.invoke(app, ["solve", str(folder), "--out", str(out), "--force"])
+    assert (out / "calibration.json").is_file(), res.output
+    cal = load_model(CalibrationResult, out / "calibration.json")
+    assert any("images look paired with the robot pose 1 later" in w for w in cal.warnings)
