@@ -118,6 +118,10 @@ def overlay_image(
     return out
 
 
+#: Resolution of calibrate_output.png.
+SUMMARY_DPI = 80
+
+
 def side_by_side(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     h = min(a.shape[0], b.shape[0])
     rs = [cv2.resize(x, (int(x.shape[1] * h / x.shape[0]), h)) for x in (a, b)]
@@ -143,7 +147,12 @@ def summary_figure(
 
     fig, ax = plt.subplots(2, 2, figsize=(16, 10))
     fig.suptitle(title)
-    ax[0, 0].imshow(cv2.cvtColor(detection_image_bgr, cv2.COLOR_BGR2RGB))
+    # the panel is ~8 in wide at SUMMARY_DPI: a full-resolution image only costs resampling time
+    img = detection_image_bgr
+    panel_px = int(8 * SUMMARY_DPI)
+    if img.shape[1] > panel_px:
+        img = cv2.resize(img, (panel_px, round(img.shape[0] * panel_px / img.shape[1])), interpolation=cv2.INTER_AREA)
+    ax[0, 0].imshow(cv2.cvtColor(img, cv2.COLOR_BGR2RGB))
     ax[0, 0].set_title("detections and predicted corners")
     ax[0, 0].axis("off")
     vals = [v if v is not None else 0.0 for v in frame_rms_px]
@@ -184,5 +193,5 @@ def summary_figure(
     a.legend(loc="best", fontsize=8)
     a.grid(True, alpha=0.3)
     fig.tight_layout()
-    io.atomic_write_with(path, lambda tmp: fig.savefig(tmp, dpi=80))
+    io.atomic_write_with(path, lambda tmp: fig.savefig(tmp, dpi=SUMMARY_DPI))
     plt.close(fig)
