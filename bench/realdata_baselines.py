@@ -62,6 +62,11 @@ def rigid_fitter(det: Detections, train: list[int]) -> Fit:
             r.append((pnp.project(o.object_points_m, A_inv @ Bi @ C, K, dist) - o.image_points_px).ravel())
         return np.concatenate(r)
 
-    x0 = np.concatenate([np.concatenate(se3.T_to_rotvec_t(init.T_cam_in_mount)), np.concatenate(se3.T_to_rotvec_t(init.T_board_in_mount))])
+    x0 = np.concatenate(
+        [
+            np.concatenate(se3.T_to_rotvec_t(init.T_cam_in_mount)),
+            np.concatenate(se3.T_to_rotvec_t(init.T_board_in_mount)),
+        ]
+    )
     sol = least_squares(residuals, x0, method="lm", x_scale="jac")
     return Fit(_pose(sol.x[:6]), _pose(sol.x[6:]), K, dist)
