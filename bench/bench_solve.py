@@ -206,10 +206,62 @@ def print_scale() -> None:
     print(f"  camera error ratio (97 % / 100 %): {res[0.97] / max(res[1.0], 1e-9):.2f}")
 
 
+def model_selection_vs_forced(imgs, Th, truth, board, joint_noise_rad: float = 0.0, seed: int = 0) -> None:  # type: ignore[no-untyped-def]
+    """4-fold held-out RMS of the default (model chosen by held-out prediction) vs every single forced model,
+    on one noise draw of the simulated capture (bench.realdata's scorer)."""
+    from bench.bench_realdata import FORCED
+    from bench.realdata import Detections, cross_validate, exocal_fitter
+    from exocal.geometry.kinematics import panda
+
+    rng = np.random.default_rng(seed)
+    obs = _detect(imgs, board, rng)
+    q_rec = [q + rng.normal(0, joint_noise_rad, 7) for q in _POSES_Q] if joint_noise_rad else list(_POSES_Q)
+    arm = panda()
+    det = Detections(
+        f"sim (joint noise {joint_noise_rad} rad)",
+        "eye_to_hand",
+        obs,
+        [arm.T_hand_in_world(q) for q in q_rec],
+        (1920, 1080),
+        None,
+        None,
+        q_rec,
+    )
+    rows = [("default", SolveOptions())] + [
+        (label, SolveOptions(**kw))  # type: ignore[arg-type]
+        for label, kw in FORCED
+        if "--fix-intrinsics" not in label  # the sim capture gives no K
+    ]
+    print(f"\n## model selection vs forced models, {det.label}, {len(Th)} poses, 4-fold held-out RMS")
+    scores = {}
+    for label, opts in rows:
+        t0 = time.perf_counter()
+        m = cross_validate(det, exocal_fitter(opts), label)
+        scores[label] = m.heldout_rms_px
+        print(f"  {label:<80s} {m.heldout_rms_px:.4f} px ({(time.perf_counter() - t0) / 5:.2f} s per solve)")
+    best = min((v, k) for k, v in scores.items() if k != "default")
+    out = solve_chain(obs, det.T_hand_in_world, (1920, 1080), SolveOptions(), joint_positions=q_rec, robot=arm)
+    pos, rot = se3.pose_error(out.T_cam_in_mount, truth[0])
+    print(
+        f"  default / best forced ({best[1]}): {scores['default'] / best[0]:.3f}; the default's model on all "
+        f"frames: {out.model.label if out.model else '-'}, camera error {pos:.4f} mm / {rot:.5f} deg"
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--trials", type=int, default=30)
+    ap.add_argument("--only", default=None, help="run one part: accuracy | selection")
     args = ap.parse_args()
+    if args.only == "accuracy":
+        imgs, Th, truth, board = _clean_renders()
+        accuracy_vs_opencv(imgs, Th, truth, board)
+        return
+    if args.only == "selection":
+        imgs, Th, truth, board = _clean_renders()
+        model_selection_vs_forced(imgs, Th, truth, board)
+        model_selection_vs_forced(imgs, Th, truth, board, joint_noise_rad=2e-4)
+        return
     imgs, Th, truth, board = _clean_renders()
     accuracy_vs_opencv(imgs, Th, truth, board)
     accuracy_vs_opencv(imgs, Th, truth, board, sigma_dn=6.0, blur=1.0, joint_noise_rad=2e-4)
@@ -218,6 +270,8 @@ def main() -> None:
     honest_sigma(args.trials, joint_noise_rad=2e-4)
     speed()
     print_scale()
+    model_selection_vs_forced(imgs, Th, truth, board)
+    model_selection_vs_forced(imgs, Th, truth, board, joint_noise_rad=2e-4)
 
 
 if __name__ == "__main__":
