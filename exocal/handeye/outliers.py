@@ -27,7 +27,7 @@ OUTLIER_MIN_PX = 1.0
 PREFIT_MEDIAN_FACTOR = 4.0
 #: A solve is unusable when its RMS exceeds this many times the median per-frame PnP RMS (what the
 #: detections allow) and UNUSABLE_MIN_PX, or its camera pose 1-sigma exceeds these.
-UNUSABLE_RMS_FACTOR = 10.0
+UNUSABLE_RMS_FACTOR = 20.0
 UNUSABLE_MIN_PX = 5.0
 UNUSABLE_SIGMA_MM = 100.0
 UNUSABLE_SIGMA_DEG = 5.0
