@@ -1,6 +1,6 @@
 """``sim[:SCALE]``: the MuJoCo scene camera, rendering the robot at its CURRENT measured joints.
 
-The joints come from a callable (``exocal capture --sim`` passes the simulated robot's
+The joints come from a callable (a simulated capture passes the simulated robot's
 ``SimBridge.measured_q``), so each frame shows the arm exactly where the simulated
 follower is when the frame is grabbed. ``SCALE`` (default 1) scales the default
 1920x1080 camera (e.g. ``sim:0.5`` for a quick dry run).
@@ -27,13 +27,13 @@ class SceneCamera:
         scale: float = 1.0,
     ) -> None:
         from exocal.sim import camera as simcam
-        from exocal.sim.scene import PandaScene
+        from exocal.sim.scene import RobotScene
 
         if not 0.05 <= scale <= 1.0:
             raise CameraError(f"camera 'sim:{scale}': expected a scale in [0.05, 1], got {scale}")
         self.name = "sim" if scale == 1.0 else f"sim:{scale:g}"
         cam = simcam.DEFAULT_CAMERA if scale == 1.0 else simcam.DEFAULT_CAMERA.scaled(scale)
-        self.scene: Any = PandaScene(board=board, camera=cam, mode=mode)
+        self.scene: Any = RobotScene(board=board, camera=cam, mode=mode)
         self._cam = cam
         self._joints = joints_rad
 

@@ -88,12 +88,8 @@ def R_to_quat_wxyz(R: ArrayLike) -> Array:
 
 
 def quat_xyzw_to_R(q_xyzw: ArrayLike) -> Array:
+    """(3, 3) rotation of a unit quaternion in (x, y, z, w) order (ROS, scipy)."""
     return Rotation.from_quat(np.asarray(q_xyzw, dtype=np.float64).reshape(4)).as_matrix()
-
-
-def R_to_quat_xyzw(R: ArrayLike) -> Array:
-    q = Rotation.from_matrix(np.asarray(R, dtype=np.float64)).as_quat()
-    return q if q[3] >= 0 else -q
 
 
 def rpy_to_R(rpy_rad: ArrayLike) -> Array:

@@ -1,6 +1,6 @@
 """Joint refinement: every corner of every frame through the robot chain.
 
-For frame i with robot motion ``B_i`` (:func:`exocal.handeye.chain_motion`), a
+For frame i with robot motion ``B_i`` (:func:`exocal.handeye.closed_form.chain_motion`), a
 board corner ``X`` (board frame, spec size) is predicted at
 
     ``uv = project(K, dist, inv(A) @ B_i @ C @ (s * X))``
@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike
 
 from exocal.errors import SolveError
 from exocal.estimation.lm import levenberg_marquardt
-from exocal.estimation.uncertainty import residual_sigma2
+from exocal.estimation.uncertainty import cr2_cluster_covariance, residual_sigma2
 from exocal.geometry import se3
 from exocal.geometry.projection import INTRINSIC_NAMES, project_camera_points
 from exocal.geometry.se3 import Array
@@ -53,7 +53,7 @@ class ChainData:
         return len(self.B)
 
     def subset(self, frames: np.ndarray) -> ChainData:
-        """Only the given frame numbers (renumbered 0..len(frames)-1)."""
+        """Only the given frame numbers (renumbered 0..len(frames)-1): the folds of the model selection."""
         frames = np.asarray(frames, dtype=np.int64)
         remap = -np.ones(self.n_frames, dtype=np.int64)
         remap[frames] = np.arange(len(frames))
@@ -84,11 +84,18 @@ class RefineResult:
     cov_board_in_mount: Array  # (6, 6) tangent of T_board_in_mount
     sigma2_px2: float
     n_evaluations: int
+    converged: bool  # the solver stopped by its convergence test, not at its iteration cap
+    iterations: int
+    initial_cost_per_obs: float  # 0.5 * sum of (robustified) squared residuals [px^2] per corner, at the start
+    final_cost_per_obs: float  # the same at the solution
+    warnings: tuple[str, ...] = ()  # e.g. the iteration cap was reached
 
 
 #: Largest condition number of the column-normalised normal matrix (measured: <= 1e7 on healthy captures
 #: with free intrinsics and scale, ~1e16 when all rotations share one axis).
 MAX_CONDITION = 1e12
+#: Iteration cap of the joint solve (healthy captures converge in ~5-20).
+MAX_ITERATIONS = 100
 
 
 class ChainModel:
@@ -174,12 +181,19 @@ def refine(
     free_scale: bool = False,
     loss: str = "linear",
     f_scale_px: float = 1.0,
+    max_iterations: int = MAX_ITERATIONS,
 ) -> RefineResult:
-    """Solve, re-centre on the solution, and return the covariance there."""
+    """Solve, re-centre on the solution, and return the covariance there.
+
+    A solve that reaches ``max_iterations`` before its convergence test is returned with
+    ``converged=False`` and a warning that says so.
+    """
     if data.n_frames < 3:
         raise SolveError(f"the joint solve needs >= 3 usable poses, got {data.n_frames}")
     model = ChainModel(data, init, free_intrinsics, free_scale)
-    sol = levenberg_marquardt(model.residuals, model.jacobian, model.x0(), loss=loss, f_scale=f_scale_px)
+    sol = levenberg_marquardt(
+        model.residuals, model.jacobian, model.x0(), loss=loss, f_scale=f_scale_px, max_iterations=max_iterations
+    )
     if not np.all(np.isfinite(sol.x)):
         raise SolveError("the joint solve diverged (non-finite parameters)")
     u = model.unknowns(sol.x)
@@ -202,8 +216,30 @@ def refine(
     except np.linalg.LinAlgError as exc:
         raise SolveError(singular) from exc
     cov_ind = np.asarray(s2 * JtJ_inv, dtype=np.float64)
-    cov = cluster_covariance(J, r, np.repeat(data.frame_index, 2), JtJ_inv)
-    return make_result(data, u, r, centred.param_names, cov, cov_ind, s2, sol.n_evaluations)
+    cov = cr2_cluster_covariance(J, r, np.repeat(data.frame_index, 2), JtJ_inv)
+    n_obs = max(len(data.object_points_m), 1)
+    stats = SolverStats(sol.converged, sol.iterations, sol.initial_cost / n_obs, sol.cost / n_obs, sol.n_evaluations)
+    warnings = () if sol.converged else (iteration_cap_warning("the joint solve", max_iterations, stats),)
+    return make_result(data, u, r, centred.param_names, cov, cov_ind, s2, stats, warnings)
+
+
+@dataclass(frozen=True)
+class SolverStats:
+    """How a solve ended (cost: 0.5 * sum of squared residuals [px^2] per corner)."""
+
+    converged: bool
+    iterations: int
+    initial_cost_per_obs: float
+    final_cost_per_obs: float
+    n_evaluations: int
+
+
+def iteration_cap_warning(what: str, max_iterations: int, stats: SolverStats) -> str:
+    return (
+        f"{what} stopped at its iteration cap (`max_iterations` = {max_iterations}) before converging "
+        f"(cost per corner {stats.initial_cost_per_obs:.4g} -> {stats.final_cost_per_obs:.4g} px^2): "
+        "the result may not be the minimum"
+    )
 
 
 def make_result(
@@ -214,11 +250,12 @@ def make_result(
     cov: Array,
     cov_ind: Array,
     sigma2_px2: float,
-    n_evaluations: int,
+    stats: SolverStats,
+    warnings: tuple[str, ...] = (),
 ) -> RefineResult:
     """A :class:`RefineResult` from residuals (2N,) [px] and the parameter covariance at ``u``.
 
-    The pose covariances are expressed in :func:`exocal.uncertainty.pose_tangent` form:
+    The pose covariances are expressed in :func:`exocal.estimation.uncertainty.pose_tangent` form:
     ``t = t0 + R0 v`` makes the position block ``R0 cov_v R0^T``.
     """
     G_A, G_C = np.eye(6), np.eye(6)
@@ -241,27 +278,10 @@ def make_result(
         cov_cam_in_mount=G_A @ cov[0:6, 0:6] @ G_A.T,
         cov_board_in_mount=G_C @ cov[6:12, 6:12] @ G_C.T,
         sigma2_px2=sigma2_px2,
-        n_evaluations=n_evaluations,
+        n_evaluations=stats.n_evaluations,
+        converged=stats.converged,
+        iterations=stats.iterations,
+        initial_cost_per_obs=stats.initial_cost_per_obs,
+        final_cost_per_obs=stats.final_cost_per_obs,
+        warnings=warnings,
     )
-
-
-def cluster_covariance(J: Array, r: Array, clusters: np.ndarray, JtJ_inv: Array) -> Array:
-    """(P, P) CR2 cluster-robust covariance of a least-squares solution.
-
-    ``J`` (M, P) and ``r`` (M,) at the solution, ``clusters`` (M,) labels (one per
-    residual). Each cluster's residuals are corrected by ``(I - H_gg)^(-1/2)`` with
-    ``H_gg = J_g (J^T J)^-1 J_g^T`` (its leverage), computed in the rank-P form.
-    """
-    L = np.linalg.cholesky(JtJ_inv)
-    meat = np.zeros_like(JtJ_inv)
-    order = np.argsort(clusters, kind="stable")
-    labels, starts = np.unique(clusters[order], return_index=True)
-    for k in range(len(labels)):
-        idx = order[starts[k] : starts[k + 1] if k + 1 < len(labels) else len(order)]
-        Jg, rg = J[idx], r[idx]
-        Q, sv, _ = np.linalg.svd(Jg @ L, full_matrices=False)  # H_gg = Q diag(sv^2) Q^T
-        h = np.clip(sv**2, 0.0, 1.0 - 1e-6)
-        rg_adj = rg + Q @ ((1.0 / np.sqrt(1.0 - h) - 1.0) * (Q.T @ rg))
-        g = Jg.T @ rg_adj
-        meat += np.outer(g, g)
-    return np.asarray(JtJ_inv @ meat @ JtJ_inv, dtype=np.float64)

@@ -85,7 +85,7 @@ def check_camera_moved(candidates: list[int], B: dict[int, Array], T_pnp: dict[i
             f"the camera appears to have moved between frame {a} and frame {b}: frames {candidates[0]}..{a} and "
             f"{b}..{candidates[-1]} each fit one camera pose (board position consistency {left:.1f} mm and "
             f"{right:.1f} mm) but together disagree by {whole:.1f} mm; recapture, or solve one group with "
-            f"--use-frames {candidates[0]}-{a} (or {b}-{candidates[-1]})",
+            f"`use_frames` {candidates[0]}-{a} (or {b}-{candidates[-1]})",
             split_after=a,
         )
 

@@ -105,16 +105,24 @@ class Selection:
 
 
 def fit(
-    data: ChainData, u0: Unknowns, c: Candidate, motion_jacobians: Array | None = None, fixed_scale: float = 1.0
+    data: ChainData,
+    u0: Unknowns,
+    c: Candidate,
+    motion_jacobians: Array | None = None,
+    fixed_scale: float = 1.0,
+    max_iterations: int | None = None,
 ) -> Fit:
     """Fit one candidate from ``u0`` (linear loss); a fixed-scale candidate uses ``fixed_scale``."""
     u0 = _with_intrinsics_model(u0, c)
     if not c.free_scale:
         u0 = Unknowns(u0.T_cam_in_mount, u0.T_board_in_mount, u0.intrinsics, fixed_scale)
-    rigid = refine(data, u0, c.free_intrinsics, c.free_scale, loss="linear")
+    cap = {} if max_iterations is None else {"max_iterations": max_iterations}
+    rigid = refine(data, u0, c.free_intrinsics, c.free_scale, loss="linear", **cap)
     if not c.fk_errors:
         return Fit(rigid, None)
-    fk = refine_with_fk_errors(data, rigid.unknowns, c.free_intrinsics, c.free_scale, motion_jacobians=motion_jacobians)
+    fk = refine_with_fk_errors(
+        data, rigid.unknowns, c.free_intrinsics, c.free_scale, motion_jacobians=motion_jacobians, **cap
+    )
     return Fit(fk.refined, fk)
 
 
@@ -207,6 +215,7 @@ def select(
     motion_jacobians: Array | None = None,
     k: int = FOLDS,
     fixed_scale: float = 1.0,
+    max_iterations: int | None = None,
 ) -> tuple[Selection, Fit]:
     """Fit and score the candidates by ``k``-fold held-out RMS; (selection, all-frames fit of the chosen one)."""
     scores: list[CandidateScore] = []
@@ -217,7 +226,7 @@ def select(
         nonlocal error
         jac = motion_jacobians if c.fk_errors else None
         try:
-            f = fit(data, start, c, jac, fixed_scale)
+            f = fit(data, start, c, jac, fixed_scale, max_iterations)
         except (SolveError, np.linalg.LinAlgError) as exc:
             error = exc if isinstance(exc, SolveError) else SolveError(f"{c.label}: the solve failed ({exc})")
             return
@@ -279,18 +288,21 @@ def select_or_test(
     fk_choices: list[bool],
     jac_all: dict[int, Array] | None,
     fixed_scale: float,
+    max_iterations: int | None = None,
 ) -> tuple[Selection | None, Candidate, Fit, float | None]:
     """(selection or None, chosen model, its fit, F statistic of the FK test or None)."""
     data = chain_data([obs[i] for i in used], [B[i] for i in used])
     jac = None if jac_all is None else np.stack([jac_all[i] for i in used])
     if len(used) >= MIN_FRAMES and (len(base) > 1 or len(fk_choices) > 1):
-        selection, fitted = select(data, u, base, fk_choices, jac, fixed_scale=fixed_scale)
+        selection, fitted = select(
+            data, u, base, fk_choices, jac, fixed_scale=fixed_scale, max_iterations=max_iterations
+        )
         return selection, selection.chosen, fitted, fk_excess_statistic(fitted.refined, [obs[i] for i in used])
     # too few frames to compare models by folds: the first allowed model, FK errors by an F test
     c = next((b for b in base if b.intrinsics != GIVEN or len(base) == 1), base[0])
     if len(fk_choices) == 1 and fk_choices[0]:
         c = Candidate(True, c.intrinsics, c.free_scale)
-    fitted = fit(data, u, c, jac if c.fk_errors else None, fixed_scale)
+    fitted = fit(data, u, c, jac if c.fk_errors else None, fixed_scale, max_iterations)
     fk_F = fk_excess_statistic(fitted.refined, [obs[i] for i in used])
     if (
         not c.fk_errors
@@ -298,5 +310,5 @@ def select_or_test(
         and fk_F > stats.f.ppf(1.0 - FK_TEST_ALPHA, *fk_F_dofs(fitted.refined, len(used)))
     ):
         c = Candidate(True, c.intrinsics, c.free_scale)
-        fitted = fit(data, fitted.refined.unknowns, c, jac)
+        fitted = fit(data, fitted.refined.unknowns, c, jac, fixed_scale, max_iterations)
     return None, c, fitted, fk_F

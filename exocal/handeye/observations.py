@@ -65,7 +65,7 @@ def initial_intrinsics(
         dist = np.zeros(5) if dist_hint is None else np.asarray(dist_hint, dtype=np.float64)
         return np.asarray(K_hint, dtype=np.float64), dist, None
     if fix_intrinsics:
-        raise SolveError("--fix-intrinsics needs K in capture.json camera.K (or an intrinsics file)")
+        raise SolveError("`fix_intrinsics` needs K: capture.json camera.K (or an intrinsics file)")
     views = spread(candidates)
     fit = intrinsics.calibrate(
         [obs[i].object_points_m for i in views],

@@ -15,7 +15,7 @@ import numpy as np
 
 from exocal.errors import SolveError
 from exocal.geometry.se3 import Array
-from exocal.handeye.chain import Unknowns, refine
+from exocal.handeye.chain import MAX_ITERATIONS, Unknowns, refine
 from exocal.handeye.observations import chain_data, frames_rms
 from exocal.vision.detect import BoardObservation
 
@@ -125,13 +125,14 @@ def fit_excluding_outliers(
     u: Unknowns,
     free_scale: bool,
     reject: bool,
+    max_iterations: int = MAX_ITERATIONS,
 ) -> tuple[Unknowns, list[int], dict[int, float]]:
     """Robust (Cauchy) solves with the frames above the outlier threshold excluded, until stable."""
     used = list(candidates)
     rejected: dict[int, float] = {}
     for _ in range(4):
         data = chain_data([obs[i] for i in used], [B[i] for i in used])
-        u = refine(data, u, (), free_scale, loss="cauchy", f_scale_px=1.0).unknowns
+        u = refine(data, u, (), free_scale, loss="cauchy", f_scale_px=1.0, max_iterations=max_iterations).unknowns
         if not reject:
             break
         rms_all = dict(

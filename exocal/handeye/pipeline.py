@@ -58,6 +58,7 @@ class SolveOptions:
     reject_outliers: bool = True
     force: bool = False  # return an unusable solve (with a warning) instead of raising
     estimate_marker_scale: bool = True  # marker size vs pitch (exocal.handeye.marker_scale), grid boards
+    max_iterations: int | None = None  # iteration cap of each all-frames joint solve (None: each solver's default)
 
 
 @dataclass
@@ -107,6 +108,24 @@ class SolveOutcome:
     warnings: list[str] = field(default_factory=list)
 
     @property
+    def converged(self) -> bool:
+        """The final joint solve met its convergence test (False: it stopped at its iteration cap)."""
+        return self.refined.converged
+
+    @property
+    def iterations(self) -> int:
+        return self.refined.iterations
+
+    @property
+    def initial_cost_per_obs(self) -> float:
+        """0.5 * squared residual [px^2] per corner at the start of the final solve."""
+        return self.refined.initial_cost_per_obs
+
+    @property
+    def final_cost_per_obs(self) -> float:
+        return self.refined.final_cost_per_obs
+
+    @property
     def mounts(self) -> tuple[str, str]:
         """(frame the camera is fixed to, frame the board is fixed to): ("world", "hand") or ("hand", "world")."""
         return ("world", "hand") if self.mode == "eye_to_hand" else ("hand", "world")
@@ -137,7 +156,7 @@ def solve_chain(
     candidates: list[int] = []
     for f, o in zip(frames, observations, strict=True):
         if f.index not in allowed:
-            f.reject_reason = "excluded by --use-frames"
+            f.reject_reason = "excluded by `use_frames`"
         elif o is None or o.n_corners == 0:
             f.reject_reason = "board not detected"
         elif o.n_corners < options.min_corners:
@@ -200,7 +219,9 @@ def solve_chain(
     base, fk_choices = model_selection.candidates(
         options.K_hint is not None, options.fix_intrinsics, options.dist_model, options.model_fk_errors, scale_choice
     )
-    selection, chosen, fitted, fk_F = model_selection.select_or_test(obs, B, used, u, base, fk_choices, jac_all, scale0)
+    selection, chosen, fitted, fk_F = model_selection.select_or_test(
+        obs, B, used, u, base, fk_choices, jac_all, scale0, options.max_iterations
+    )
     # the outlier verdict under the chosen model, over every usable frame; refit once if it changes
     rms_all = frames_rms(fitted.refined.unknowns, [obs[i] for i in candidates], [B[i] for i in candidates])
     rule = outliers.outlier_rule(rms_all) if options.reject_outliers else None
@@ -209,7 +230,9 @@ def solve_chain(
         used = new_used
         data = chain_data([obs[i] for i in used], [B[i] for i in used])
         jac = None if jac_all is None else np.stack([jac_all[i] for i in used])
-        fitted = model_selection.fit(data, fitted.refined.unknowns, chosen, jac if chosen.fk_errors else None)
+        fitted = model_selection.fit(
+            data, fitted.refined.unknowns, chosen, jac if chosen.fk_errors else None, scale0, options.max_iterations
+        )
         rms_all = frames_rms(fitted.refined.unknowns, [obs[i] for i in candidates], [B[i] for i in candidates])
     final, fk = fitted.refined, fitted.fk
     u = final.unknowns
@@ -282,7 +305,7 @@ def _scale_choice(options: SolveOptions) -> bool | None:
 
 
 def _warnings(out: SolveOutcome, obs: dict, B: dict, T_used: list[Array]) -> list[str]:
-    w = diagnostics.motion_report(T_used).warnings()
+    w = list(out.refined.warnings) + diagnostics.motion_report(T_used).warnings()
     spec = next(iter(obs.values())).board
     fk_pos, fk_rot = out.fk_sigma_pos_mm, out.fk_sigma_rot_deg
     if fk_pos is not None and fk_rot is not None and (fk_pos > FK_WARN_MM or fk_rot > FK_WARN_DEG):

@@ -232,3 +232,21 @@ def test_explicit_thresholds_override_the_calibrations_gate(setup: tuple) -> Non
     assert (px, mm, ref_m) == (7.0, 9.0, None) and "given" in basis
     px, mm, basis, _ = verify.thresholds(cal.model_copy(update={"verify_thresholds": None}), None, None)
     assert (px, mm) == (MAX_RMS, MAX_MM) and "fixed defaults" in basis
+
+
+def test_verify_frames_builds_the_verify_result(setup: tuple) -> None:
+    sc, cal, held = setup
+    names = [f"held/{k}.png" for k in range(len(held))]
+    Ts = sc.T_hand_in_world[N_FIT:]
+    v = verify.verify_frames(cal, names, held, Ts, MAX_RMS, MAX_MM, "cal.json", "caps/held")
+    rms, med, mx, n_failed = verify.summarize(_check(cal, sc, held))
+    r = v.result
+    assert r.passed and r.n_frames == len(held) and r.n_failed == n_failed == 0
+    assert (r.rms_px, r.median_err_mm, r.max_frame_err_mm) == (rms, med, mx)
+    assert (r.calibration, r.capture, r.max_rms_px, r.max_err_mm) == ("cal.json", "caps/held", MAX_RMS, MAX_MM)
+    assert [f.image for f in r.frames] == names and [c.frame for c in v.checks] == r.frames
+    moved = verify.verify_frames(_moved(cal, se3.make_T(np.eye(3), [SHIFT_M, 0, 0])), names, held, Ts)
+    assert not moved.result.passed and moved.result.n_failed > 0
+    assert not verify.verify_frames(cal, [], [], []).result.passed  # nothing checked: no pass
+    with pytest.raises(ExocalError, match="got 1 names, 0 observations and 0 hand poses"):
+        verify.verify_frames(cal, ["a.png"], [], [])
