@@ -92,6 +92,12 @@ def quat_xyzw_to_R(q_xyzw: ArrayLike) -> Array:
     return Rotation.from_quat(np.asarray(q_xyzw, dtype=np.float64).reshape(4)).as_matrix()
 
 
+def R_to_quat_xyzw(R: ArrayLike) -> Array:
+    """(4,) unit quaternion (x, y, z, w) of a rotation, w >= 0."""
+    q = Rotation.from_matrix(np.asarray(R, dtype=np.float64)).as_quat()
+    return np.asarray(q if q[3] >= 0 else -q, dtype=np.float64)
+
+
 def rpy_to_R(rpy_rad: ArrayLike) -> Array:
     """Extrinsic x-y-z roll/pitch/yaw [rad]: ``R = Rz(yaw) @ Ry(pitch) @ Rx(roll)``."""
     return Rotation.from_euler("xyz", np.asarray(rpy_rad, dtype=np.float64).reshape(3)).as_matrix()
