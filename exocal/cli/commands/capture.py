@@ -12,8 +12,9 @@ import typer
 from exocal import boards
 from exocal.cli import ui
 from exocal.cli.commands import drive_poses as dp
+from exocal.cli.commands import driver_options as do
+from exocal.cli.commands import robot_options as ro
 from exocal.errors import ExocalError
-from exocal.geometry import kinematics
 from exocal.motion import trajectory
 from exocal.schema import Mode
 
@@ -38,6 +39,20 @@ def _with_ground_truth(out: Path, scene: Any) -> Any:
         _on_frame(note)
 
     return on_frame
+
+
+def _with_preview(stack: contextlib.ExitStack, cam: Any, spec: Any, port: int) -> Any:
+    """The camera wrapped so every captured frame also shows on the preview page served until capture ends."""
+    from exocal.cli.commands.preview import intrinsics_for
+    from exocal.cli.preview_loop import PublishingCamera
+    from exocal.cli.preview_server import PreviewServer, PreviewState
+    from exocal.preview.live import PreviewProcessor
+
+    K, dist, known = intrinsics_for(cam, None)
+    state = PreviewState(cam.name, spec.name or "board")
+    server = stack.enter_context(PreviewServer(state, port))
+    ui.console.print(f"[bold]preview[/] of the captured frames at {server.url}", highlight=False)
+    return PublishingCamera(cam, PreviewProcessor(spec, K, dist), state, known)
 
 
 def register(app: typer.Typer) -> None:
@@ -73,14 +88,24 @@ def register(app: typer.Typer) -> None:
         namespace: dp.Namespace = "",
         joint_names: dp.JointNames = None,
         robot: dp.Robot = None,
+        urdf: ro.Urdf = None,
+        base_link: ro.BaseLink = None,
+        hand_link: ro.HandLink = None,
+        pose_source: ro.PoseSource = "joints",
+        driver_kind: do.Driver = do.GELLO,
+        action: do.Action = do.DEFAULT_ACTION,
+        action_protocol: do.ActionProtocol = "ros2",
         stale_s: dp.StaleS = 0.5,
+        preview_port: Annotated[
+            int | None,
+            typer.Option("--preview-port", help="Also serve the live preview page (exocal preview) on this port."),
+        ] = None,
     ) -> None:
         """Capture a calibration folder: at each settled pose a fresh frame, the measured joints and FK."""
         from exocal.camera import open_camera
         from exocal.camera.folder_camera import FolderCamera
         from exocal.capture import run as capture_run
         from exocal.capture.session import CaptureSession, check_output
-        from exocal.robot.driver import PoseDriver
 
         # --- validate everything before anything is opened, moved or written ---------------------
         if mode not in ("eye_to_hand", "eye_in_hand"):
@@ -100,11 +125,15 @@ def register(app: typer.Typer) -> None:
             raise ExocalError("--camera folder:<dir> imports images with their joints.json: drop --poses/--manual")
         if not (manual or folder) and poses is None:
             raise ExocalError("--poses POSES.json is required (or use --manual, or --camera folder:<dir> to import)")
+        tf_frames = ro.parse_pose_source(pose_source)
+        fjt = do.check_driver(driver_kind, action_protocol)
+        if folder and tf_frames is not None:
+            raise ExocalError("--camera folder:<dir> imports recorded joints: drop --pose-source tf:...")
         q_poses = None
         if poses is not None:
-            model, q_poses = dp.load_poses(poses, robot)
+            model, q_poses = dp.load_poses(poses, robot, urdf, base_link, hand_link)
         else:
-            model = kinematics.get_robot_model(robot or "panda")
+            model = ro.resolve_robot(robot, urdf, base_link, hand_link)
         existing = check_output(out, resume)
         settings = dp.drive_settings(duration, max_velocity, rate, state_timeout, settle_tol, settle_timeout)
         opts = dp.LinkOptions(
@@ -122,6 +151,7 @@ def register(app: typer.Typer) -> None:
                 cam.name,
                 cam.image_size,
                 model,
+                robot_fields={**ro.description_fields(model), **ro.pose_source_fields(tf_frames)},
                 intrinsics_K=hint.K if hint else None,
                 intrinsics_dist=hint.dist if hint else None,
                 existing=existing,
@@ -144,21 +174,37 @@ def register(app: typer.Typer) -> None:
             early = None if sim_cam else open_camera(camera)  # a real camera must work before the arm moves
             if early is not None:
                 stack.callback(early.close)
-            link, bridge = stack.enter_context(dp.open_link(config, opts, model, read_only=manual))
+            link, bridge = stack.enter_context(
+                dp.open_link(config, opts, model, read_only=manual or fjt, action=action)
+            )
             if early is None:
-                cam = open_camera(camera, sim_joints=bridge.measured_q, board=spec, mode=the_mode)
+                cam = open_camera(
+                    camera, sim_joints=bridge.measured_q, board=spec, mode=the_mode, robot_xml=urdf, hand_body=hand_link
+                )
                 stack.callback(cam.close)
             else:
                 cam = early
+            if preview_port is not None:
+                cam = _with_preview(stack, cam, spec, preview_port)
             session = make_session(cam)
             on_frame = _on_frame
             scene = getattr(cam, "scene", None)
             if scene is not None:  # the simulated camera: its ground truth goes beside capture.json
                 on_frame = _with_ground_truth(out, scene)
-            driver = PoseDriver(link, model, settings, notify=lambda m: ui.console.print(m, highlight=False))
+            notify = lambda m: ui.console.print(m, highlight=False)  # noqa: E731
+            driver = stack.enter_context(
+                do.make_driver(
+                    do.GELLO if manual else driver_kind, link, model, settings, action, action_protocol, notify
+                )
+            )
             driver.wait_first_state()
+            hand_pose = None
+            if tf_frames is not None:
+                hand_pose = stack.enter_context(dp.open_tf(link.config, tf_frames, stale_s, settle_timeout))
             if manual:
-                n = capture_run.capture_manual(driver, cam, session, dp.console_prompt, on_frame=on_frame)
+                n = capture_run.capture_manual(
+                    driver, cam, session, dp.console_prompt, on_frame=on_frame, hand_pose=hand_pose
+                )
                 status = "done"
             else:
                 assert q_poses is not None
@@ -175,6 +221,7 @@ def register(app: typer.Typer) -> None:
                     None if auto else dp.console_prompt,
                     on_frame=on_frame,
                     on_report=dp.print_report,
+                    hand_pose=hand_pose,
                 )
                 n, status = len(outcome.reports), outcome.status
         ui.console.print(
