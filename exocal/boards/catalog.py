@@ -13,6 +13,8 @@ PRESET_USES: dict[str, str] = {
     "large-6x6": "36 small markers on one plate: close-range views (e.g. an eye-in-hand camera)",
     "coarse-3x3-arm1": "base board of arm1 for `pool-pnp` / `bimanual` (examples/station_*.json)",
     "coarse-3x3-arm2": "base board of arm2 for `bimanual`; shares ids with even-larger-4x4, never together",
+    "charuco-5x7-36mm": "ChArUco hand board (industrial_calibration's 5x7 target): chessboard corners for `solve`",
+    "charuco-a4-6x8-25mm": "ChArUco board that fits an A4 page: chessboard corners for `solve`",
 }
 
 
@@ -38,7 +40,9 @@ def preset_rows() -> list[PresetRow]:
                 name,
                 PRESET_USES.get(name, "(no description)"),
                 spec.dictionary,
-                f"{spec.markers_x} x {spec.markers_y}",
+                f"{spec.markers_x} x {spec.markers_y}"
+                if spec.kind == "grid"
+                else f"{spec.squares_x} x {spec.squares_y} squares",
                 spec.marker_length_m * 1000.0,
                 (w * 1000.0, h * 1000.0),
                 ids,
