@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from bench import bench_pool, bench_realdata, bench_robots, bench_solve
+from bench import bench_charuco, bench_pool, bench_realdata, bench_robots, bench_solve
 
 
 def main() -> None:
@@ -15,6 +15,9 @@ def main() -> None:
     sys.argv = [sys.argv[0]]
     bench_pool.main()
     bench_robots.main()
+    sys.argv = [sys.argv[0]]
+    bench_charuco.main()
+    sys.argv = [sys.argv[0]]
     bench_realdata.main()
 
 

@@ -41,7 +41,7 @@ def _image(path: Path, k: int) -> None:
 
 
 def _pose_yaml(path: Path, T: np.ndarray) -> None:
-    q = [float(v) for v in se3.R_to_quat_xyzw(T[:3, :3])]
+    q = [float(v) for v in np.roll(se3.R_to_quat_wxyz(T[:3, :3]), -1)]  # x, y, z, w
     x, y, z = (float(v) for v in T[:3, 3])
     path.write_text(f"x: {x!r}\ny: {y!r}\nz: {z!r}\nqx: {q[0]!r}\nqy: {q[1]!r}\nqz: {q[2]!r}\nqw: {q[3]!r}\n")
 
@@ -222,6 +222,15 @@ def test_existing_output_is_refused_first(tmp_path: Path) -> None:
     code, text = _run("industrial-calibration", tmp_path / "nope.yaml", "--out", out)
     assert code == 1 and "already exists" in text and "nothing was written" in text
     assert [p.name for p in out.iterdir()] == ["keep.txt"]
+
+
+def test_output_under_a_file_is_refused(tmp_path: Path) -> None:
+    src = make_ic(tmp_path / "ic")
+    blocker = tmp_path / "notes.txt"
+    blocker.write_text("keep")
+    code, text = _run("industrial-calibration", src, "--out", blocker / "cap")
+    assert code == 1 and f"--out {blocker / 'cap'}" in text and "is a file, not a folder" in text, text
+    assert blocker.read_text() == "keep"
 
 
 @pytest.mark.parametrize(

@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import itertools
-from collections.abc import Generator
 from pathlib import Path
-from typing import cast
 
 import typer
 
@@ -51,11 +49,12 @@ def register(app: typer.Typer) -> None:
         from exocal.files import importers
         from exocal.files.importers.staging import check_out
         from exocal.schema import CameraIntrinsics
-        from exocal.schema.json_io import load_model
+        from exocal.schema.json_io import check_output_folder, load_model
 
         if fmt not in importers.FORMATS:
             raise ExocalError(f"unknown import format '{fmt}': expected one of {', '.join(importers.FORMATS)}")
-        check_out(out)  # before any reading
+        check_out(out)  # before any reading: nothing is overwritten, and the folder can be written
+        check_output_folder(out, f"--out {out}")
         if position_units not in ("m", "mm"):
             raise ExocalError(f"--position-units '{position_units}': expected m or mm")
         intr = load_model(CameraIntrinsics, intrinsics) if intrinsics is not None else None
@@ -70,7 +69,7 @@ def register(app: typer.Typer) -> None:
                 )
         elif mode is None or board is None or spec is None:
             raise ExocalError("poses-folder needs --mode (eye_to_hand | eye_in_hand) and --board (preset or JSON)")
-        bar = cast(Generator[int, None, None], progress(itertools.count(), "linking" if link else "copying images"))
+        bar = progress(itertools.count(), "linking images" if link else "copying images")
 
         def step(_i: int) -> None:
             next(bar, None)

@@ -116,9 +116,11 @@ def overlay_writer(
         est.image_points_px,
         axis_length_m=0.5 * edge,
     )
-    n_markers = len(est.corner_keys) // 4
+    n_markers, n_expected = len(est.corner_keys) // 4, len(arm.board.ids)
+    if arm.board.kind == "charuco":  # its points are chessboard corners: count those
+        n_markers, n_expected = len(est.corner_keys), len(boards.geometry(arm.board).points)
     verdict = detection_verdict(
-        n_markers, len(arm.board.ids), est.marker_px, res.pooled.rms_px, what=f"{arm.side} arm '{arm.name}'"
+        n_markers, n_expected, est.marker_px, res.pooled.rms_px, what=f"{arm.side} arm '{arm.name}'"
     )
     size = "-" if est.marker_px is None else f"{est.marker_px:.0f} px"
     caption = [
@@ -203,12 +205,22 @@ def write_pool_outputs(
     return model
 
 
+def written_files(out: Path, result_name: str, arms: list[str]) -> list[Path]:
+    """The files a pool-pnp / bimanual run wrote into ``out``."""
+    names = [result_name, "calibration_results.json", *(f"overlay_{a}.png" for a in arms)]
+    return [out / n for n in names if (out / n).is_file()]
+
+
 def report(results: dict[str, PoolPnpResult], out: Path) -> None:
+    from exocal.cli.pose_text import print_transforms
+    from exocal.files.result_frames import result_transforms
+
     console.print(arm_table(results))
     for r in results.values():
         for w in r.warnings:
             warn(f"{r.arm}: {w}")
-    console.print(f"wrote {out}")
+    transforms = [t for r in results.values() for t in result_transforms(r)]
+    print_transforms(transforms, written_files(out, "pool_pnp.json", list(results)))
 
 
 def register(app: typer.Typer) -> None:
@@ -216,7 +228,9 @@ def register(app: typer.Typer) -> None:
     @error_boundary
     def pool_pnp(
         out: Out,
-        station: Annotated[Path, typer.Option("--station", help="Station config JSON (SPEC section 6).")],
+        station: Annotated[
+            Path, typer.Option("--station", help="Station config JSON (exocal.station/1, see docs/formats.md).")
+        ],
         arm: Annotated[str, typer.Option("--arm", help="Arm name in the station.")],
         source: Source = None,
         intrinsics: Intrinsics = None,

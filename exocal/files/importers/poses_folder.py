@@ -90,7 +90,7 @@ def import_poses_folder(
     """Images + pose files in ``source`` (poses in ``options.poses_dir`` if given) to a capture at ``out``."""
     source = Path(source)
     if options.mode not in MODES:
-        raise ExocalError(f"mode '{options.mode}': expected one of {', '.join(MODES)}")
+        raise ExocalError(f"`mode` '{options.mode}': expected one of {', '.join(MODES)}")
     pairs = pair_files(source, Path(options.poses_dir or source), {p.resolve() for p in options.ignore})
     frames: list[ImportFrame] = []
     for image, pose_file in pairs:
@@ -98,7 +98,9 @@ def import_poses_folder(
             read_pose_data(pose_file), pose_file, options.pose_format, options.quat_order, options.position_scale
         )
         if pose.joint_positions is not None and options.robot is None:
-            raise InputFileError(pose_file, "holds joint positions: name the robot model (e.g. panda) to compute FK")
+            raise InputFileError(
+                pose_file, "holds joint positions: name the robot model, `robot` (e.g. panda), to compute FK"
+            )
         frames.append(ImportFrame(image, pose, pose_file))
     size, warnings = scan_images([f.image for f in frames])
     intr = options.intrinsics

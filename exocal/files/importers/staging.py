@@ -129,7 +129,7 @@ def validate_manifest(data: dict[str, Any], source: Path) -> CaptureManifest:
         raise InputFileError(source, f"board: {exc}") from exc
     if any(f.T_hand_in_world is None for f in manifest.frames):
         if manifest.robot is None:
-            raise InputFileError(source, "poses are joint positions: the robot model is needed (e.g. panda)")
+            raise InputFileError(source, "poses are joint positions: the robot model is needed, `robot` (e.g. panda)")
         model = kinematics.get_robot_model(manifest.robot.model)
         for f in manifest.frames:
             if f.joint_positions is not None:
