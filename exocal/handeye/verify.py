@@ -24,6 +24,27 @@ DEFAULT_MAX_RMS_PX = 2.0
 DEFAULT_MAX_ERR_MM = 3.0
 
 
+def thresholds(
+    cal: CalibrationResult, max_rms_px: float | None, max_err_mm: float | None
+) -> tuple[float, float, str, float | None]:
+    """(max RMS [px], max 3D error [mm], where they came from, reference distance [m] or None): the given
+    values, else the calibration's own gate (``verify_thresholds``), else DEFAULT_MAX_RMS_PX / _ERR_MM."""
+    own = cal.verify_thresholds
+    ref = own.reference_distance_m if own is not None and max_err_mm is None else None
+    parts = []
+    if max_rms_px is None:
+        max_rms_px = own.max_rms_px if own is not None else DEFAULT_MAX_RMS_PX
+    else:
+        parts.append("RMS given")
+    if max_err_mm is None:
+        max_err_mm = own.max_err_mm if own is not None else DEFAULT_MAX_ERR_MM
+    else:
+        parts.append("3D error given")
+    if len(parts) < 2:
+        parts.append(own.basis if own is not None else "fixed defaults (the calibration records no gate)")
+    return float(max_rms_px), float(max_err_mm), "; ".join(parts), ref
+
+
 @dataclass(frozen=True)
 class FrameCheck:
     frame: VerifyFrame
@@ -61,7 +82,10 @@ def check_frame(
     T_hand_in_world: Array,
     max_rms_px: float,
     max_err_mm: float,
+    reference_distance_m: float | None = None,
 ) -> FrameCheck:
+    """One held-out frame. With ``reference_distance_m``, a frame farther away than it gets a 3D error
+    limit scaled by its distance (3D errors of extrapolated board poses grow with the distance)."""
     if obs is None or obs.n_corners < 4:
         vf = VerifyFrame(
             image=name,
@@ -80,7 +104,8 @@ def check_frame(
     rms = float(np.sqrt(np.mean(np.sum(d**2, axis=1))))
     T_pred = calibration.T_board_in_cam(cal, T_hand_in_world)
     K, dist = np.asarray(cal.K), np.asarray(cal.dist)
-    T_meas = pnp.solve_pnp(cal.board_scale * obs.object_points_m, obs.image_points_px, K, dist).T_board_in_cam
+    X = calibration.board_points(cal, obs.object_points_m)
+    T_meas = pnp.solve_pnp(X, obs.image_points_px, K, dist).T_board_in_cam
     delta = T_pred[:3, 3] - T_meas[:3, 3]
     ray = T_meas[:3, 3] / np.linalg.norm(T_meas[:3, 3])
     along = float(delta @ ray)
@@ -88,9 +113,12 @@ def check_frame(
     err_mm, rot_deg = se3.pose_error(T_pred, T_meas)
     reasons = []
     if rms > max_rms_px:
-        reasons.append(f"RMS {rms:.2f} px > {max_rms_px} px")
-    if err_mm > max_err_mm:
-        reasons.append(f"3D error {err_mm:.2f} mm > {max_err_mm} mm")
+        reasons.append(f"RMS {rms:.2f} px > {max_rms_px:.2f} px")
+    limit_mm = max_err_mm
+    if reference_distance_m:
+        limit_mm *= max(1.0, float(np.linalg.norm(T_meas[:3, 3])) / reference_distance_m)
+    if err_mm > limit_mm:
+        reasons.append(f"3D error {err_mm:.2f} mm > {limit_mm:.2f} mm")
     vf = VerifyFrame(
         image=name,
         rms_px=rms,
@@ -128,22 +156,24 @@ def verify_frames(
     names: Sequence[str],
     observations: Sequence[BoardObservation | None],
     T_hand_in_world: Sequence[Array],
-    max_rms_px: float = DEFAULT_MAX_RMS_PX,
-    max_err_mm: float = DEFAULT_MAX_ERR_MM,
+    max_rms_px: float | None = None,
+    max_err_mm: float | None = None,
     calibration_name: str = "calibration.json",
     capture_name: str = "<capture>",
 ) -> Verification:
     """Check every frame (``names``, ``observations``, (4, 4) ``T_hand_in_world`` [m] in step) against ``cal``.
 
-    Passes when at least one frame was checked and none failed the ``max_rms_px`` / ``max_err_mm`` thresholds.
+    Passes when at least one frame was checked and none failed the ``max_rms_px`` / ``max_err_mm`` thresholds;
+    a threshold left None is the calibration's own gate (:func:`thresholds`).
     """
+    max_rms_px, max_err_mm, basis, ref_m = thresholds(cal, max_rms_px, max_err_mm)
     if not len(names) == len(observations) == len(T_hand_in_world):
         raise ExocalError(
             f"verify needs one observation and one hand pose per frame: got {len(names)} names, "
             f"{len(observations)} observations and {len(T_hand_in_world)} hand poses"
         )
     checks = [
-        check_frame(cal, n, o, T, max_rms_px, max_err_mm)
+        check_frame(cal, n, o, T, max_rms_px, max_err_mm, ref_m)
         for n, o, T in zip(names, observations, T_hand_in_world, strict=True)
     ]
     rms, med, mx, n_failed = summarize(checks)
@@ -159,6 +189,7 @@ def verify_frames(
         n_frames=len(checks),
         n_failed=n_failed,
         passed=n_failed == 0 and len(checks) > 0,
+        threshold_basis=basis,
         frames=[c.frame for c in checks],
     )
     return Verification(result, checks)
