@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from exocal.errors import RobotLinkError
+from exocal.robot.connection import RosConnection
 
 Protocol_ = Literal["ros1", "ros2"]
 ROS2_ACTION_TYPE = "control_msgs/action/FollowJointTrajectory"
@@ -101,61 +102,36 @@ class RosbridgeTrajectoryClient:
         if protocol not in ("ros1", "ros2"):
             raise RobotLinkError(f"trajectory protocol '{protocol}': expected ros1 or ros2")
         self.host, self.port, self.action, self.protocol, self.transport = host, port, action, protocol, transport
-        self._ros: Any = None
+        self._conn = RosConnection(host, port, transport)
         self._client: Any = None
         self._topics: dict[str, Any] = {}
         self._goals: dict[str, GoalHandle] = {}
-        self._lost = False
         self._n = 0
 
     @property
     def url(self) -> str:
-        return f"ws://{self.host}:{self.port}"
+        return self._conn.url
 
     @property
     def is_connected(self) -> bool:
-        from exocal.robot.rosbridge import _socket_open
-
-        if self._ros is None or self._lost or not self._ros.is_connected:
-            return False
-        if not _socket_open(self._ros):  # closing handshake started: lost, before roslibpy's close event
-            self._on_close()
-            return False
-        return True
+        return self._conn.is_connected
 
     def connect(self, timeout_s: float) -> None:
         import roslibpy
 
-        from exocal.robot.rosbridge import make_ros, stop_reconnecting
+        def failure(exc: str) -> str:
+            return f"could not connect to rosbridge at {self.url} for {self.action} within {timeout_s:.1f} s ({exc})"
 
-        try:
-            self._ros = make_ros(self.host, self.port, self.transport)
-            self._ros.run(timeout=timeout_s)
-        except (roslibpy.core.RosTimeoutError, OSError) as exc:
-            if self._ros is not None:
-                stop_reconnecting(self._ros)
-            self._ros = None
-            raise RobotLinkError(
-                f"could not connect to rosbridge at {self.url} for {self.action} within {timeout_s:.1f} s ({exc})"
-            ) from None
-        self._ros.on("close", self._on_close)
+        self._conn.open(timeout_s, failure)
         if self.protocol == "ros2":
-            self._client = roslibpy.ActionClient(self._ros, self.action, ROS2_ACTION_TYPE, reconnect_on_close=False)
+            self._client = roslibpy.ActionClient(
+                self._conn.ros, self.action, ROS2_ACTION_TYPE, reconnect_on_close=False
+            )
             return
         base = self.action.rstrip("/")
         for key, typ in (("goal", ROS1_GOAL_TYPE), ("cancel", GOAL_ID_TYPE)):
-            t = roslibpy.Topic(self._ros, f"{base}/{key}", typ, reconnect_on_close=False)
-            t.advertise()
-            self._topics[key] = t
-        result = roslibpy.Topic(self._ros, f"{base}/result", ROS1_RESULT_TYPE, reconnect_on_close=False)
-        result.subscribe(self._on_ros1_result)
-        self._topics["result"] = result
-
-    def _on_close(self, *_args: Any) -> None:
-        from exocal.robot.rosbridge import stop_reconnecting
-
-        self._lost = True
-        stop_reconnecting(self._ros)
+            self._topics[key] = self._conn.advertise(f"{base}/{key}", typ)
+        self._topics["result"] = self._conn.subscribe(f"{base}/result", ROS1_RESULT_TYPE, self._on_ros1_result)
 
     def send(self, joint_names: Sequence[str], positions_rad: ArrayLike, times_s: ArrayLike) -> GoalHandle:
         import roslibpy
@@ -222,16 +198,4 @@ class RosbridgeTrajectoryClient:
                 self._topics["cancel"].publish(roslibpy.Message({"stamp": {"secs": 0, "nsecs": 0}, "id": goal.goal_id}))
 
     def close(self) -> None:
-        from exocal.robot.rosbridge import stop_reconnecting
-
-        ros, self._ros = self._ros, None
-        if ros is None:
-            return
-        stop_reconnecting(ros)
-        if ros.is_connected and not self._lost:
-            for key, t in self._topics.items():
-                with contextlib.suppress(Exception):
-                    t.unsubscribe() if key == "result" else t.unadvertise()
-            with contextlib.suppress(Exception):
-                ros.close(timeout=2.0)
-        self._lost = True
+        self._conn.close()

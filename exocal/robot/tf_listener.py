@@ -23,6 +23,7 @@ import time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 from exocal.errors import ExocalError, RobotLinkError
@@ -34,6 +35,7 @@ from exocal.geometry.tf_tree import (
     pose_spread,
     transform_from_xyz_quat_xyzw,
 )
+from exocal.robot.connection import RosConnection
 
 TF_MESSAGE_TYPE = "tf2_msgs/TFMessage"
 TF_TOPIC = "/tf"
@@ -109,19 +111,17 @@ class TfPoseSource:
         settings.check()
         self.s = settings
         self.host, self.port, self.transport = host, port, transport
+        self._conn = RosConnection(host, port, transport)
         self.clock, self.sleep = clock, sleep
         self.tree = TfTree()
         self._history: deque[TfSample] = deque()
         self._last_recv: float | None = None
         self._error: str | None = None
         self._lock = threading.Lock()
-        self._ros: Any = None
-        self._topics: list[Any] = []
-        self._lost = False
 
     @property
     def url(self) -> str:
-        return f"ws://{self.host}:{self.port}"
+        return self._conn.url
 
     @property
     def where(self) -> str:
@@ -158,7 +158,7 @@ class TfPoseSource:
     # --- the pose ---------------------------------------------------------------------
 
     def _check_alive(self, label: str) -> None:
-        if self._lost:
+        if self._conn.lost:
             raise RobotLinkError(f"{label}: lost the rosbridge connection at {self.url} ({self.where})")
         now = self.clock()
         if self._last_recv is None:
@@ -223,45 +223,12 @@ class TfPoseSource:
     # --- connection -------------------------------------------------------------------
 
     def connect(self, timeout_s: float) -> None:
-        import roslibpy
+        def failure(exc: str) -> str:
+            return f"could not connect to rosbridge at {self.url} for TF within {timeout_s:.1f} s ({exc})"
 
-        from exocal.robot.rosbridge import make_ros, stop_reconnecting
-
-        try:
-            self._ros = make_ros(self.host, self.port, self.transport)
-            self._ros.run(timeout=timeout_s)
-        except (roslibpy.core.RosTimeoutError, OSError) as exc:
-            if self._ros is not None:
-                stop_reconnecting(self._ros)
-            self._ros = None
-            raise RobotLinkError(
-                f"could not connect to rosbridge at {self.url} for TF within {timeout_s:.1f} s ({exc})"
-            ) from None
-        self._ros.on("close", self._on_close)
+        self._conn.open(timeout_s, failure)
         for name, static in ((TF_STATIC_TOPIC, True), (TF_TOPIC, False)):
-            topic = roslibpy.Topic(self._ros, name, TF_MESSAGE_TYPE, reconnect_on_close=False)
-            topic.subscribe(lambda m, st=static: self.on_tf(m, st))
-            self._topics.append(topic)
-
-    def _on_close(self, *_args: Any) -> None:
-        from exocal.robot.rosbridge import stop_reconnecting
-
-        self._lost = True
-        stop_reconnecting(self._ros)
+            self._conn.subscribe(name, TF_MESSAGE_TYPE, partial(self.on_tf, static=static))
 
     def close(self) -> None:
-        import contextlib
-
-        from exocal.robot.rosbridge import stop_reconnecting
-
-        ros, self._ros = self._ros, None
-        if ros is None:
-            return
-        stop_reconnecting(ros)
-        if ros.is_connected and not self._lost:
-            for topic in self._topics:
-                with contextlib.suppress(Exception):
-                    topic.unsubscribe()
-            with contextlib.suppress(Exception):
-                ros.close(timeout=2.0)
-        self._lost = True
+        self._conn.close()

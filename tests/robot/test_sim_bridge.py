@@ -11,8 +11,9 @@ from command_stream import max_window_speed
 from exocal.errors import RobotLinkError
 from exocal.geometry import kinematics
 from exocal.robot.config import JOINT_STATE_TYPE, LinkConfig
+from exocal.robot.connection import make_ros, stop_reconnecting
 from exocal.robot.driver import DriveSettings, PoseDriver
-from exocal.robot.rosbridge import RosbridgeLink, make_ros, stop_reconnecting
+from exocal.robot.rosbridge import RosbridgeLink
 from exocal.robot.sim_bridge import SimBridge
 
 MODEL = kinematics.panda()

@@ -1,0 +1,150 @@
+"""One rosbridge connection (roslibpy, imported lazily): set-up, topics, "lost for good", close.
+
+Shared by :class:`~exocal.robot.rosbridge.RosbridgeLink`, the FollowJointTrajectory client
+(:mod:`exocal.robot.fjt_client`) and the TF listener (:mod:`exocal.robot.tf_listener`), each of which
+holds its own :class:`RosConnection`.
+
+Safety: roslibpy queues messages sent while disconnected and replays them after a reconnect, so on
+the first close event (or as soon as the websocket leaves the OPEN state) a connection marks itself
+lost for good, stops roslibpy's reconnect attempts, and its owner refuses every later command.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import socket
+import time
+from collections.abc import Callable
+from typing import Any
+
+from exocal.errors import RobotLinkError
+
+
+def make_ros(host: str, port: int, transport: str | None) -> Any:
+    """A ``roslibpy.Ros`` on ``transport`` (2.1+ kwarg; older roslibpy only has its default transport)."""
+    import roslibpy
+
+    if transport is None:
+        return roslibpy.Ros(host=host, port=port)
+    try:
+        return roslibpy.Ros(host=host, port=port, transport=transport)
+    except TypeError:  # roslibpy < 2.1: no transport kwarg
+        return roslibpy.Ros(host=host, port=port)
+
+
+def stop_reconnecting(ros: Any) -> None:
+    """Keep roslibpy from reconnecting (and replaying queued messages) after a lost connection."""
+    factory = getattr(ros, "factory", None)
+    if factory is None:
+        return
+    if hasattr(factory, "stopTrying"):  # twisted ReconnectingClientFactory
+        factory.stopTrying()
+    if hasattr(factory, "_stop"):  # roslibpy asyncio factory
+        factory._stop = True
+
+
+def socket_open(ros: Any) -> bool:
+    """False as soon as the websocket left the OPEN state (autobahn protocol state, when visible)."""
+    proto = getattr(getattr(ros, "factory", None), "_proto", None)
+    state = getattr(proto, "state", None)
+    open_state = getattr(proto, "STATE_OPEN", None)
+    return state is None or open_state is None or state == open_state
+
+
+class RosConnection:
+    """``ws://host:port`` through roslibpy; the topics it made are closed with it."""
+
+    def __init__(self, host: str, port: int, transport: str | None) -> None:
+        self.host, self.port, self.transport = host, port, transport
+        self.ros: Any = None
+        self.lost = False
+        self._topics: list[tuple[Any, str]] = []  # (topic, the op that undoes it)
+
+    @property
+    def url(self) -> str:
+        return f"ws://{self.host}:{self.port}"
+
+    @property
+    def is_connected(self) -> bool:
+        if self.ros is None or self.lost or not self.ros.is_connected:
+            return False
+        if not socket_open(self.ros):  # closing handshake started: lost, even before roslibpy's close event
+            self.mark_lost()
+            return False
+        return True
+
+    def mark_lost(self, *_args: Any) -> None:
+        """Lost for good (roslibpy's close event): no reconnect, no replay."""
+        self.lost = True
+        stop_reconnecting(self.ros)
+
+    def probe(self, timeout_s: float) -> None:
+        """Fail at once on a refused or unresolvable address (roslibpy would retry for the whole timeout)."""
+        where = f"{self.host}:{self.port}"
+        try:
+            with socket.create_connection((self.host, self.port), timeout=timeout_s):
+                pass
+        except ConnectionRefusedError:
+            raise RobotLinkError(
+                f"could not connect to rosbridge at {self.url}: connection refused by {where} "
+                "(nothing listens there); is rosbridge_server running? (see `host`, `port`)"
+            ) from None
+        except socket.gaierror as exc:
+            raise RobotLinkError(
+                f"could not connect to rosbridge at {self.url}: unknown host '{self.host}' ({exc}); see `host`"
+            ) from None
+        except OSError as exc:  # timeout, unreachable network: the same message as roslibpy's timeout
+            raise RobotLinkError(
+                f"could not connect to rosbridge at {self.url} within {timeout_s:.1f} s ({exc}); "
+                "is rosbridge_server running there? (see `host`, `port`, `timeout_s`)"
+            ) from None
+
+    def open(self, timeout_s: float, failure: Callable[[str], str], probe: bool = False) -> None:
+        """Connect within ``timeout_s`` (one budget for the ``probe`` and roslibpy); RobotLinkError
+        with ``failure(reason)`` when that fails."""
+        import roslibpy
+
+        t0 = time.monotonic()
+        if probe:
+            self.probe(timeout_s)
+        try:
+            self.ros = make_ros(self.host, self.port, self.transport)
+            self.ros.run(timeout=max(0.1, timeout_s - (time.monotonic() - t0)) if probe else timeout_s)
+        except (roslibpy.core.RosTimeoutError, OSError) as exc:
+            if self.ros is not None:
+                stop_reconnecting(self.ros)
+            self.ros = None
+            raise RobotLinkError(failure(str(exc))) from None
+        self.ros.on("close", self.mark_lost)
+
+    def _topic(self, name: str, msg_type: str, undo: str, **kw: Any) -> Any:
+        import roslibpy
+
+        topic = roslibpy.Topic(self.ros, name, msg_type, reconnect_on_close=False, **kw)
+        self._topics.append((topic, undo))
+        return topic
+
+    def subscribe(self, name: str, msg_type: str, callback: Callable[[Any], None], **kw: Any) -> Any:
+        topic = self._topic(name, msg_type, "unsubscribe", **kw)
+        topic.subscribe(callback)
+        return topic
+
+    def advertise(self, name: str, msg_type: str, **kw: Any) -> Any:
+        topic = self._topic(name, msg_type, "unadvertise", **kw)
+        topic.advertise()
+        return topic
+
+    def close(self) -> None:
+        """Undo the topics (newest first) and close, unless already lost; lost for good afterwards."""
+        ros, self.ros = self.ros, None
+        if ros is None:
+            return
+        stop_reconnecting(ros)
+        if ros.is_connected and not self.lost:
+            for topic, undo in reversed(self._topics):
+                with contextlib.suppress(Exception):  # closing a dead socket must not hide the real error
+                    getattr(topic, undo)()
+            with contextlib.suppress(Exception):
+                ros.close(timeout=2.0)
+        self._topics.clear()
+        self.lost = True
