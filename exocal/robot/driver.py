@@ -82,6 +82,29 @@ def check_poses(model: kinematics.RobotModel, poses: Sequence[Sequence[float]], 
     return np.stack([kinematics.check_joint_limits(model, q, f"{where}: pose {i}") for i, q in enumerate(poses)])
 
 
+class StillWindow:
+    """The measured states of the last ``keep_s`` [s] (by stamp): their time span and joint motion."""
+
+    def __init__(self, keep_s: float) -> None:
+        self.keep_s = keep_s
+        self.states: list[JointState] = []
+
+    def add(self, st: JointState) -> None:
+        """Add ``st`` if newer than the last one, and drop the states older than ``keep_s`` before it."""
+        if not self.states or st.stamp_s > self.states[-1].stamp_s:
+            self.states.append(st)
+        self.states = [h for h in self.states if h.stamp_s >= st.stamp_s - self.keep_s]
+
+    @property
+    def span_s(self) -> float:
+        return self.states[-1].stamp_s - self.states[0].stamp_s
+
+    @property
+    def motion_rad(self) -> float:
+        """The largest joint's peak-to-peak range over the window [rad]."""
+        return float(np.ptp(np.stack([h.positions_rad for h in self.states]), axis=0).max())
+
+
 class PoseDriver:
     """Moves ``link`` to targets; ``notify`` gets one-line progress messages (no printing here)."""
 
@@ -150,52 +173,58 @@ class PoseDriver:
         if delay > 0:
             self.sleep(delay)
 
-    def _settle(self, label: int, target: Array, t_seg: float) -> SettleReport:
+    def _settle(self, label: int, target: Array, t_seg: float, hold: bool = True) -> SettleReport:
+        """Until the measured joints are within ``settle_tol`` of ``target`` and still.
+
+        ``hold``: keep commanding ``target`` on the streaming schedule (the follower drops a stale
+        stream); otherwise only watch (a trajectory controller holds the goal's end itself).
+        """
         dt = 1.0 / self.s.rate_hz
         t0 = self.clock()
-        history: list[JointState] = []
+        window = StillWindow(self.s.still_window_s + dt)
         due = t0 + dt  # the segment's last command went out at about t0
         while True:
-            self._wait_until(due)
+            if hold:
+                self._wait_until(due)
             st = self._fresh(label, "settling")
-            due = max(due, self.clock()) + dt  # the same schedule shift as while moving
-            self._send(target, label)  # keep the follower's command stream fresh while holding
-            if not history or st.stamp_s > history[-1].stamp_s:
-                history.append(st)
-            history = [h for h in history if h.stamp_s >= st.stamp_s - self.s.still_window_s - dt]
+            if hold:
+                due = max(due, self.clock()) + dt  # the same schedule shift as while moving
+                self._send(target, label)  # keep the follower's command stream fresh while holding
+            window.add(st)
             err = np.abs(st.positions_rad - target)
-            span = history[-1].stamp_s - history[0].stamp_s
-            motion = np.ptp(np.stack([h.positions_rad for h in history]), axis=0).max()
-            if err.max() <= self.s.settle_tol_rad and span >= self.s.still_window_s and motion <= self.s.still_tol_rad:
-                j = int(np.argmax(err))
+            j = int(np.argmax(err))
+            if err.max() <= self.s.settle_tol_rad and self._still(window):
                 return SettleReport(
                     label, target, st, float(err[j]), self.model.joint_names[j], t_seg, self.clock() - t0
                 )
             if self.clock() - t0 > self.s.settle_timeout_s:
-                j = int(np.argmax(err))
                 raise RobotLinkError(
-                    f"pose {label}: the arm did not settle within {self.s.settle_timeout_s:.1f} s: "
+                    f"pose {label}: the arm did not settle within {self.s.settle_timeout_s:.1f} s"
+                    f"{'' if hold else ' after its goal'}: "
                     f"{self.model.joint_names[j]} is {np.degrees(err[j]):.2f} deg from the target "
-                    f"(`settle_tol_rad` {np.degrees(self.s.settle_tol_rad):.2f} deg); stopped publishing"
+                    f"(`settle_tol_rad` {np.degrees(self.s.settle_tol_rad):.2f} deg)"
+                    f"{'; stopped publishing' if hold else ''}"
                 )
+            if not hold:
+                self.sleep(dt)
+
+    def _still(self, window: StillWindow) -> bool:
+        return window.span_s >= self.s.still_window_s and window.motion_rad <= self.s.still_tol_rad
 
     def wait_still(self, label: int) -> JointState:
         """Watch (no commands) until the measured joints are still over ``still_window_s`` (manual mode)."""
         dt = 1.0 / self.s.rate_hz
         t0 = self.clock()
-        history: list[JointState] = []
+        window = StillWindow(self.s.still_window_s + dt)
         while True:
             st = self._fresh(label, "waiting for the arm to stop")
-            if not history or st.stamp_s > history[-1].stamp_s:
-                history.append(st)
-            history = [h for h in history if h.stamp_s >= st.stamp_s - self.s.still_window_s - dt]
-            motion = np.ptp(np.stack([h.positions_rad for h in history]), axis=0).max()
-            if history[-1].stamp_s - history[0].stamp_s >= self.s.still_window_s and motion <= self.s.still_tol_rad:
+            window.add(st)
+            if self._still(window):
                 return st
             if self.clock() - t0 > self.s.settle_timeout_s:
                 raise RobotLinkError(
                     f"pose {label}: the arm did not hold still within {self.s.settle_timeout_s:.1f} s "
-                    f"(moved {np.degrees(motion):.2f} deg in {self.s.still_window_s:.1f} s)"
+                    f"(moved {np.degrees(window.motion_rad):.2f} deg in {self.s.still_window_s:.1f} s)"
                 )
             self.sleep(dt)
 

@@ -25,9 +25,8 @@ from numpy.typing import ArrayLike
 
 from exocal.errors import RobotLinkError
 from exocal.geometry import kinematics
-from exocal.geometry.se3 import Array
 from exocal.motion import trajectory
-from exocal.robot.base import JointState, RobotLink
+from exocal.robot.base import RobotLink
 from exocal.robot.driver import DriveSettings, PoseDriver, SettleReport
 from exocal.robot.fjt_client import GoalHandle, TrajectoryClient
 
@@ -69,7 +68,7 @@ class TrajectoryDriver(PoseDriver):
         t0 = self.clock()
         self._watch(label, goal, t0 + float(times[-1]) + self.s.settle_timeout_s)
         t_seg = self.clock() - t0
-        return self._settle_quietly(label, target, t_seg)
+        return self._settle(label, target, t_seg, hold=False)  # no commands: the controller holds the goal
 
     def _watch(self, label: int, goal: GoalHandle, deadline_s: float) -> None:
         """Until the result: the state must stay fresh; stop (cancel) on any problem."""
@@ -91,29 +90,3 @@ class TrajectoryDriver(PoseDriver):
             self.sleep(dt)
         if not goal.succeeded:
             raise RobotLinkError(f"pose {label}: the trajectory controller did not reach the pose ({goal.error})")
-
-    def _settle_quietly(self, label: int, target: Array, t_seg: float) -> SettleReport:
-        """Like PoseDriver's settle check, without sending anything: within settle_tol and still."""
-        dt = 1.0 / self.s.rate_hz
-        t0 = self.clock()
-        history: list[JointState] = []
-        while True:
-            st = self._fresh(label, "settling")
-            if not history or st.stamp_s > history[-1].stamp_s:
-                history.append(st)
-            history = [h for h in history if h.stamp_s >= st.stamp_s - self.s.still_window_s - dt]
-            err = np.abs(st.positions_rad - target)
-            span = history[-1].stamp_s - history[0].stamp_s
-            motion = np.ptp(np.stack([h.positions_rad for h in history]), axis=0).max()
-            j = int(np.argmax(err))
-            if err.max() <= self.s.settle_tol_rad and span >= self.s.still_window_s and motion <= self.s.still_tol_rad:
-                return SettleReport(
-                    label, target, st, float(err[j]), self.model.joint_names[j], t_seg, self.clock() - t0
-                )
-            if self.clock() - t0 > self.s.settle_timeout_s:
-                raise RobotLinkError(
-                    f"pose {label}: the arm did not settle within {self.s.settle_timeout_s:.1f} s after its goal: "
-                    f"{self.model.joint_names[j]} is {np.degrees(err[j]):.2f} deg from the target "
-                    f"(`settle_tol_rad` {np.degrees(self.s.settle_tol_rad):.2f} deg)"
-                )
-            self.sleep(dt)
