@@ -7,45 +7,21 @@ import time
 import numpy as np
 import pytest
 from command_stream import max_window_speed
+from sim_arm import FAST, MODEL, POSES, Q_START, link_config
 
 from exocal.errors import RobotLinkError
-from exocal.geometry import kinematics
 from exocal.robot.config import JOINT_STATE_TYPE, LinkConfig
 from exocal.robot.connection import make_ros, stop_reconnecting
 from exocal.robot.driver import DriveSettings, PoseDriver
 from exocal.robot.rosbridge import RosbridgeLink
-from exocal.robot.sim_bridge import SimBridge
 
-MODEL = kinematics.panda()
-Q_START = np.array([0.21, -0.43, 0.17, -2.05, 0.12, 1.93, 0.61])  # non-trivial initial measured joints [rad]
-POSES = [
-    np.array([0.45, -0.30, 0.05, -1.90, 0.00, 1.80, 0.75]),
-    np.array([0.05, -0.60, 0.30, -2.25, 0.25, 2.05, 0.45]),
-]
-FAST = DriveSettings(
-    max_velocity_rad_s=1.5,
-    min_duration_s=0.1,
-    rate_hz=100.0,
-    settle_tol_rad=0.005,
-    settle_timeout_s=3.0,
-    still_window_s=0.1,
-)
 STEP_TOL = 1e-9  # [rad]
 FIRST_CMD_TOL = 1e-6  # [rad]
 MAX_TICKS_AFTER_DROP = 10  # commands the driver may still hand to the socket while it closes (0.1 s at 100 Hz)
 
 
-@pytest.fixture
-def sim():
-    bridge = SimBridge(model=MODEL, q0_rad=Q_START, tau_s=0.01)
-    bridge.start()
-    yield bridge
-    bridge.stop()
-
-
 def connect(sim, **kw):
-    cfg = LinkConfig(joint_names=MODEL.joint_names, host="127.0.0.1", port=sim.port, **kw)
-    link = RosbridgeLink(cfg)
+    link = RosbridgeLink(link_config(sim.port, **kw))
     link.connect(5.0)
     return link
 
@@ -182,7 +158,7 @@ def closed_local_port():
 
 def test_refused_connection_fails_at_once_naming_host_and_port():
     port = closed_local_port()
-    link = RosbridgeLink(LinkConfig(joint_names=MODEL.joint_names, host="127.0.0.1", port=port))
+    link = RosbridgeLink(link_config(port))
     t0 = time.monotonic()
     with pytest.raises(RobotLinkError, match=rf"connection refused by 127\.0\.0\.1:{port}"):
         link.connect(30.0)

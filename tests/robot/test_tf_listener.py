@@ -6,16 +6,14 @@ import time
 
 import numpy as np
 import pytest
+from sim_arm import MODEL, Q_START
 
 from exocal.errors import RobotLinkError
-from exocal.geometry import kinematics, se3
+from exocal.geometry import se3
 from exocal.geometry.tf_tree import StampedTransform
-from exocal.robot.sim_bridge import SimBridge
 from exocal.robot.sim_tf import hand_frame, moving_edges, static_edges, tf_message
 from exocal.robot.tf_listener import TfPoseSource, TfSettings, parse_tf_message
 
-MODEL = kinematics.panda()
-Q = np.array([0.21, -0.43, 0.17, -2.05, 0.12, 1.93, 0.61])
 TF_FK_TOL = 1e-12  # TF chain (JSON floats, quaternions) vs FK [m] and rotation entries
 SETTINGS = TfSettings(parent="world", child="panda_hand", stale_s=0.5, still_window_s=0.2, timeout_s=0.5)
 
@@ -64,14 +62,14 @@ def test_pose_only_when_still_and_fresh():
         src.pose_when_still(0.0, "frame 3")
     wall = 5000.0
     for k in range(30):  # moving: 0.01 rad per 10 ms on joint 1
-        _feed(src, clock, Q + np.array([0.01 * k, 0, 0, 0, 0, 0, 0]), wall)
+        _feed(src, clock, Q_START + np.array([0.01 * k, 0, 0, 0, 0, 0, 0]), wall)
     pose, why = src.still_pose(wall)
     assert pose is None and "the hand moved" in why
     for _ in range(25):  # still for 0.25 s
-        _feed(src, clock, Q, wall)
+        _feed(src, clock, Q_START, wall)
     pose, why = src.still_pose(wall)
     assert pose is not None, why
-    np.testing.assert_allclose(pose.T_child_in_parent, MODEL.T_hand_in_world(Q), atol=TF_FK_TOL)
+    np.testing.assert_allclose(pose.T_child_in_parent, MODEL.T_hand_in_world(Q_START), atol=TF_FK_TOL)
     # a stamp far from the frame time: not fresh (clocks apart)
     pose, why = src.still_pose(wall + 2.0)
     assert pose is None and "clocks synchronised" in why
@@ -85,7 +83,7 @@ def test_waits_for_stillness_then_times_out():
     clock = FakeClock()
     src = _source(clock, stale_s=5.0)
     src.on_tf(tf_message(static_edges(MODEL)), static=True)
-    _feed(src, clock, Q, 1.0)
+    _feed(src, clock, Q_START, 1.0)
     with pytest.raises(RobotLinkError, match=r"frame 7: no still, fresh TF .* within 0.5 s: less than 0.20 s"):
         src.pose_when_still(1.0, "frame 7")  # a single pose, no more /tf: never a full still window
 
@@ -100,14 +98,6 @@ def test_parse_errors_and_ros2_stamps():
     src = _source(FakeClock())
     src.on_tf({"transforms": [{"header": {}}]})
     assert src.latest() is None and src._error is not None
-
-
-@pytest.fixture
-def sim():
-    bridge = SimBridge(model=MODEL, q0_rad=Q, tau_s=0.01)
-    bridge.start()
-    yield bridge
-    bridge.stop()
 
 
 def test_tf_from_the_sim_bridge_over_roslibpy(sim):

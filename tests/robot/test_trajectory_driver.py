@@ -7,46 +7,24 @@ import time
 
 import numpy as np
 import pytest
+from sim_arm import FAST, MODEL, POSES, Q_START, link_config
 
 from exocal.errors import RobotLinkError
-from exocal.geometry import kinematics
-from exocal.robot.config import LinkConfig
-from exocal.robot.driver import DriveSettings
 from exocal.robot.fjt_client import RosbridgeTrajectoryClient, trajectory_goal
 from exocal.robot.rosbridge import RosbridgeLink
-from exocal.robot.sim_bridge import SimBridge
 from exocal.robot.trajectory_driver import TrajectoryDriver
 
-MODEL = kinematics.panda()
-Q_START = np.array([0.21, -0.43, 0.17, -2.05, 0.12, 1.93, 0.61])
-POSES = [
-    np.array([0.45, -0.30, 0.05, -1.90, 0.00, 1.80, 0.75]),
-    np.array([0.05, -0.60, 0.30, -2.25, 0.25, 2.05, 0.45]),
-]
-SETTINGS = DriveSettings(
-    max_velocity_rad_s=1.5, min_duration_s=0.1, rate_hz=100.0, settle_tol_rad=0.005, settle_timeout_s=3.0,
-    still_window_s=0.1,
-)  # fmt: skip
 FAR = np.array([1.2, 0.3, -0.6, -1.2, 0.8, 2.6, -0.4])  # a long move (> 1 s at 1.5 rad/s)
 START_TOL = 1e-3  # [rad] first trajectory point vs the measured state (the arm is still at the start)
 STEP_TOL = 1e-9  # [rad] above max_velocity / rate between points
 
 
-@pytest.fixture
-def sim():
-    bridge = SimBridge(model=MODEL, q0_rad=Q_START, tau_s=0.01)
-    bridge.start()
-    yield bridge
-    bridge.stop()
-
-
 def _driver(sim, protocol):  # type: ignore[no-untyped-def]
-    cfg = LinkConfig(joint_names=MODEL.joint_names, host="127.0.0.1", port=sim.port)
-    link = RosbridgeLink(cfg, read_only=True)
+    link = RosbridgeLink(link_config(sim.port), read_only=True)
     link.connect(5.0)
     client = RosbridgeTrajectoryClient("127.0.0.1", sim.port, protocol=protocol)
     client.connect(5.0)
-    return TrajectoryDriver(link, MODEL, SETTINGS, client), link, client
+    return TrajectoryDriver(link, MODEL, FAST, client), link, client
 
 
 @pytest.mark.parametrize("protocol", ["ros2", "ros1"])
@@ -60,8 +38,8 @@ def test_drives_the_poses_with_trajectory_goals(sim, protocol):
         link.close()
     assert out.status == "done" and len(out.reports) == 2
     for r, q in zip(out.reports, POSES, strict=True):
-        assert r.error_rad <= SETTINGS.settle_tol_rad
-        np.testing.assert_allclose(r.state.positions_rad, q, atol=SETTINGS.settle_tol_rad)
+        assert r.error_rad <= FAST.settle_tol_rad
+        np.testing.assert_allclose(r.state.positions_rad, q, atol=FAST.settle_tol_rad)
     goals = sim.fjt.goals
     assert [g.status for g in goals] == ["succeeded", "succeeded"] and all(
         g.ros1 == (protocol == "ros1") for g in goals
@@ -71,8 +49,8 @@ def test_drives_the_poses_with_trajectory_goals(sim, protocol):
     for g, q in zip(goals, POSES, strict=True):
         np.testing.assert_array_equal(g.positions_rad[-1], q)
         steps = np.abs(np.diff(g.positions_rad, axis=0)).max()
-        assert steps <= SETTINGS.max_velocity_rad_s / SETTINGS.rate_hz + STEP_TOL
-        np.testing.assert_allclose(np.diff(g.times_s), 1.0 / SETTINGS.rate_hz, atol=1e-9)
+        assert steps <= FAST.max_velocity_rad_s / FAST.rate_hz + STEP_TOL
+        np.testing.assert_allclose(np.diff(g.times_s), 1.0 / FAST.rate_hz, atol=1e-9)
     assert all(h.succeeded for h in driver.goals)
 
 

@@ -1,0 +1,31 @@
+"""The simulated Panda the robot tests drive over rosbridge: start joints, two poses, fast settings."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from exocal.geometry import kinematics
+from exocal.robot.config import LinkConfig
+from exocal.robot.driver import DriveSettings
+
+MODEL = kinematics.panda()
+Q_START = np.array([0.21, -0.43, 0.17, -2.05, 0.12, 1.93, 0.61])  # non-trivial initial measured joints [rad]
+POSES = [
+    np.array([0.45, -0.30, 0.05, -1.90, 0.00, 1.80, 0.75]),
+    np.array([0.05, -0.60, 0.30, -2.25, 0.25, 2.05, 0.45]),
+]
+FAST = DriveSettings(
+    max_velocity_rad_s=1.5,
+    min_duration_s=0.1,
+    rate_hz=100.0,
+    settle_tol_rad=0.005,
+    settle_timeout_s=3.0,
+    still_window_s=0.1,
+)
+
+
+def link_config(port: int, **kw: Any) -> LinkConfig:
+    """The Panda's joints over the loopback rosbridge at ``port``."""
+    return LinkConfig(joint_names=MODEL.joint_names, host="127.0.0.1", port=port, **kw)
