@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from sim_cli import FAST, first_poses
 from typer.testing import CliRunner
 
 from exocal.cli.app import app
@@ -16,23 +17,13 @@ from exocal.schema import CalibrationResult, CaptureManifest
 from exocal.schema import json_io as io
 
 runner = CliRunner()
-EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "panda_calib_poses.json"
-FAST = ["--max-velocity", "10.0", "--duration", "0.05", "--sim-lag", "0.005", "--settle-tol", "0.002"]
 MODEL = kinematics.panda()
 TF_FK_TOL = 1e-9  # the still TF pose vs the FK of the joints read after the same frame [m, rotation entries]
 SAME_CALIBRATION_M = 1e-6  # the target: TF-sourced = joint-sourced calibration
 
 
-def _poses(tmp_path: Path, n: int) -> Path:
-    body = json.loads(EXAMPLE.read_text())
-    body["poses"] = body["poses"][:n]
-    p = tmp_path / "poses.json"
-    p.write_text(json.dumps(body))
-    return p
-
-
 def _capture(tmp_path: Path, out: Path, n: int, *extra: str):  # type: ignore[no-untyped-def]
-    args = ["capture", "--out", str(out), "--poses", str(_poses(tmp_path, n)), "--camera", "sim:0.5", "--sim"]
+    args = ["capture", "--out", str(out), "--poses", str(first_poses(tmp_path, n)), "--camera", "sim:0.5", "--sim"]
     return runner.invoke(app, [*args, "--auto", *FAST, *extra])
 
 

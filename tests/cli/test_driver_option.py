@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-
 import pytest
+from sim_cli import FAST, first_poses
 from typer.testing import CliRunner
 
 from exocal.cli.app import app
@@ -13,22 +11,12 @@ from exocal.schema import CaptureManifest
 from exocal.schema import json_io as io
 
 runner = CliRunner()
-EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "panda_calib_poses.json"
-FAST = ["--max-velocity", "10.0", "--duration", "0.05", "--sim-lag", "0.005", "--settle-tol", "0.002"]
 FJT = ["--driver", "follow-joint-trajectory"]
-
-
-def _poses(tmp_path: Path, n: int) -> Path:
-    body = json.loads(EXAMPLE.read_text())
-    body["poses"] = body["poses"][:n]
-    p = tmp_path / "poses.json"
-    p.write_text(json.dumps(body))
-    return p
 
 
 @pytest.mark.parametrize("protocol", ["ros2", "ros1"])
 def test_drive_poses_with_trajectory_goals(tmp_path, protocol):
-    args = ["drive-poses", str(_poses(tmp_path, 2)), "--sim", "--auto", *FAST, *FJT, "--action-protocol", protocol]
+    args = ["drive-poses", str(first_poses(tmp_path, 2)), "--sim", "--auto", *FAST, *FJT, "--action-protocol", protocol]
     r = runner.invoke(app, [*args, "--action", "/arm/follow_joint_trajectory"])
     assert r.exit_code == 0, r.output
     assert f"FollowJointTrajectory goals to /arm/follow_joint_trajectory ({protocol})" in r.output
@@ -37,7 +25,7 @@ def test_drive_poses_with_trajectory_goals(tmp_path, protocol):
 
 def test_capture_with_trajectory_goals_and_tf_poses(tmp_path):
     out = tmp_path / "cap"
-    args = ["capture", "--out", str(out), "--poses", str(_poses(tmp_path, 3)), "--camera", "sim:0.25", "--sim"]
+    args = ["capture", "--out", str(out), "--poses", str(first_poses(tmp_path, 3)), "--camera", "sim:0.25", "--sim"]
     r = runner.invoke(app, [*args, "--auto", *FAST, *FJT, "--pose-source", "tf:world:panda_hand"])
     assert r.exit_code == 0, r.output
     m = io.load_model(CaptureManifest, out / "capture.json")
@@ -52,6 +40,6 @@ def test_capture_with_trajectory_goals_and_tf_poses(tmp_path):
     ],
 )
 def test_bad_driver_options(tmp_path, extra, message):
-    r = runner.invoke(app, ["drive-poses", str(_poses(tmp_path, 1)), "--sim", "--auto", *extra])
+    r = runner.invoke(app, ["drive-poses", str(first_poses(tmp_path, 1)), "--sim", "--auto", *extra])
     assert r.exit_code == 1
     assert message in r.output

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from sim_cli import FAST, first_poses
 from typer.testing import CliRunner
 
 from exocal.cli.app import app
@@ -17,26 +18,16 @@ from exocal.schema import json_io as io
 runner = CliRunner()
 ROOT = Path(__file__).resolve().parents[2]
 URDF = ROOT / "tests" / "data" / "panda.urdf"
-EXAMPLE = ROOT / "examples" / "panda_calib_poses.json"
 LINKS = ["--urdf", str(URDF), "--base-link", "panda_link0", "--hand-link", "panda_hand"]
-FAST = ["--max-velocity", "10.0", "--duration", "0.05", "--sim-lag", "0.005", "--settle-tol", "0.002"]
 FK_TOL = 1e-9  # URDF FK vs the DH Panda
 SIM_POS_TOL_MM = 0.5  # camera position error vs the simulator's truth (a 10-frame half-size capture)
 SIM_ROT_TOL_DEG = 0.05
 
 
-def _poses(tmp_path: Path, n: int) -> Path:
-    body = json.loads(EXAMPLE.read_text())
-    body["poses"] = body["poses"][:n]
-    p = tmp_path / "poses.json"
-    p.write_text(json.dumps(body))
-    return p
-
-
 @pytest.mark.slow
 def test_joint_only_capture_of_a_urdf_robot_solves(tmp_path):
     out = tmp_path / "cap"
-    args = ["capture", "--out", str(out), "--poses", str(_poses(tmp_path, 10)), "--camera", "sim:0.5", "--sim"]
+    args = ["capture", "--out", str(out), "--poses", str(first_poses(tmp_path, 10)), "--camera", "sim:0.5", "--sim"]
     r = runner.invoke(app, [*args, "--auto", *FAST, *LINKS])
     assert r.exit_code == 0, r.output
     m = io.load_model(CaptureManifest, out / "capture.json")
@@ -80,7 +71,7 @@ def test_solve_refuses_a_moved_description(tmp_path):
 
 
 def test_drive_poses_with_a_urdf_robot(tmp_path):
-    r = runner.invoke(app, ["drive-poses", str(_poses(tmp_path, 2)), "--sim", "--auto", *FAST, *LINKS])
+    r = runner.invoke(app, ["drive-poses", str(first_poses(tmp_path, 2)), "--sim", "--auto", *FAST, *LINKS])
     assert r.exit_code == 0, r.output
     assert "done: 2 moves" in r.output
 
@@ -95,7 +86,7 @@ def test_drive_poses_with_a_urdf_robot(tmp_path):
     ],
 )
 def test_bad_robot_options(tmp_path, extra, message):
-    r = runner.invoke(app, ["drive-poses", str(_poses(tmp_path, 1)), "--sim", "--auto", *extra])
+    r = runner.invoke(app, ["drive-poses", str(first_poses(tmp_path, 1)), "--sim", "--auto", *extra])
     assert r.exit_code == 1
     assert message in r.output
 
