@@ -4,40 +4,27 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from board_images import SIZE, K, synthetic_image
-from station_scenes import (
-    ARM1,
-    ARM2,
-    POS_TOL_MM,
-    ROT_TOL_DEG,
-    STATION,
-    T_ARM1_BOARD_IN_CAM,
-    T_ARM2_BOARD_IN_CAM,
-    truth_cam_in_base,
-)
+from board_images import synthetic_image
+from station_scenes import POS_TOL_MM, ROT_TOL_DEG, STATION, station_tracker, truth_cam_in_base, views
 
 from exocal.baseboard.bimanual import bimanual_pose, solve_bimanual
 from exocal.baseboard.station import load_station
 from exocal.baseboard.tracker import PoolOptions, Tracker
 from exocal.errors import SolveError
 from exocal.geometry import se3
-from exocal.schema import CameraIntrinsics
-
-INTRINSICS = CameraIntrinsics(K=K.tolist(), dist=[0.0] * 5, image_size=SIZE)
 
 
-def fed_tracker(views: list, n: int = 3) -> Tracker:
-    station = load_station(STATION)
-    tr = Tracker(list(station.arms.values()), INTRINSICS, 30, PoolOptions(pooling="corner_union"))
+def fed_tracker(shown: list, n: int = 3) -> Tracker:
+    tr = station_tracker(options=PoolOptions(pooling="corner_union"))
     rng = np.random.default_rng(0)
     for i in range(n):
-        tr.add(f"f{i}", synthetic_image(views, rng))
+        tr.add(f"f{i}", synthetic_image(shown, rng))
     return tr
 
 
 def test_right_base_in_left_base_matches_the_truth() -> None:
     left, right = load_station(STATION).left_right()
-    tr = fed_tracker([(ARM1, T_ARM1_BOARD_IN_CAM), (ARM2, T_ARM2_BOARD_IN_CAM)])
+    tr = fed_tracker(views())
     pose = solve_bimanual(tr, left, right, 3)
     assert set(pose.results) == {"arm1", "arm2"} and pose.missing == []
     truth = truth_cam_in_base(left.name) @ se3.invert(truth_cam_in_base(right.name))
@@ -48,7 +35,7 @@ def test_right_base_in_left_base_matches_the_truth() -> None:
 
 def test_one_unseen_arm_is_reported_and_no_relative_pose_is_made() -> None:
     left, right = load_station(STATION).left_right()
-    tr = fed_tracker([(ARM1, T_ARM1_BOARD_IN_CAM)], n=2)
+    tr = fed_tracker(views(("arm1",)), n=2)
     pose = solve_bimanual(tr, left, right, 3)
     assert set(pose.results) == {"arm1"} and pose.T_right_base_in_left_base is None
     assert len(pose.missing) == 1 and "arm 'arm2'" in pose.missing[0] and "2 frames read" in pose.missing[0]

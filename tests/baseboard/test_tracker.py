@@ -4,30 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from board_images import SIZE, K, synthetic_image
-from station_scenes import (
-    ARM1,
-    ARM2,
-    POS_TOL_MM,
-    ROT_TOL_DEG,
-    STATION,
-    T_ARM1_BOARD_IN_CAM,
-    T_ARM2_BOARD_IN_CAM,
-    truth_cam_in_base,
-)
+from board_images import K, synthetic_image
+from station_scenes import POS_TOL_MM, ROT_TOL_DEG, station_tracker, truth_cam_in_base, views
 
-from exocal.baseboard.station import load_station
 from exocal.baseboard.tracker import PoolOptions, Tracker, check_image_size
 from exocal.errors import ExocalError, InputFileError, SolveError
 from exocal.geometry import se3
 from exocal.schema import CameraIntrinsics
 
-INTRINSICS = CameraIntrinsics(K=K.tolist(), dist=[0.0] * 5, image_size=SIZE)
-
 
 def tracker(options: PoolOptions | None = None, history: int = 30) -> Tracker:
-    station = load_station(STATION)
-    return Tracker(list(station.arms.values()), INTRINSICS, history, options or PoolOptions(), "intr.json")
+    return station_tracker(history, options, "intr.json")
 
 
 def test_pool_options_name_the_parameter_and_choices() -> None:
@@ -51,7 +38,7 @@ def test_check_image_size_names_both_sizes() -> None:
 def test_tracker_pools_both_arms_and_keeps_the_best_frame() -> None:
     rng = np.random.default_rng(0)
     tr = tracker(PoolOptions(pooling="mean_image"))
-    images = [synthetic_image([(ARM1, T_ARM1_BOARD_IN_CAM), (ARM2, T_ARM2_BOARD_IN_CAM)], rng) for _ in range(3)]
+    images = [synthetic_image(views(), rng) for _ in range(3)]
     ests = [tr.add(f"f{i}", img) for i, img in enumerate(images)]
     assert tr.n_frames == 3 and all(set(e) == {"arm1", "arm2"} for e in ests)
     for name in ("arm1", "arm2"):
@@ -73,7 +60,7 @@ def test_tracker_refuses_a_wrong_size_and_names_an_unseen_board() -> None:
     with pytest.raises(InputFileError, match=r"intr.json: intrinsics are for 800x600 images but frame .big. is"):
         tr.add("big", np.zeros((700, 900, 3), np.uint8))
     assert tr.n_frames == 0
-    est = tr.add("only-arm1", synthetic_image([(ARM1, T_ARM1_BOARD_IN_CAM)], rng))
+    est = tr.add("only-arm1", synthetic_image(views(("arm1",)), rng))
     assert est["arm1"] is not None and est["arm2"] is None
     assert tr.poolers["arm1"].history.frames[0].patch is None  # corner_union keeps no patches
     with pytest.raises(SolveError, match=r"board 'coarse-3x3-arm2' of arm 'arm2' \(ids 226..234\).* 1 frames read"):

@@ -10,16 +10,13 @@ import numpy as np
 import pytest
 from board_images import SIZE, synthetic_image, write_intrinsics
 from station_scenes import (
-    ARM1,
-    ARM2,
     POS_TOL_MM,
     ROT_TOL_DEG,
     STATION,
-    T_ARM1_BOARD_IN_CAM,
-    T_ARM2_BOARD_IN_CAM,
     edited_station,
     make_folder,
     truth_cam_in_base,
+    views,
 )
 from typer.testing import CliRunner
 
@@ -138,7 +135,7 @@ class FakeCamera:
 
     def grab(self) -> np.ndarray:
         self.grabs += 1
-        return synthetic_image([(ARM1, T_ARM1_BOARD_IN_CAM), (ARM2, T_ARM2_BOARD_IN_CAM)], self.rng)
+        return synthetic_image(views(), self.rng)
 
     def intrinsics_hint(self) -> None:
         return None
