@@ -6,8 +6,8 @@ from command_stream import max_window_speed
 
 from exocal.errors import ExocalError, RobotLinkError
 from exocal.geometry import kinematics
-from exocal.robot.base import FakeRobotLink
-from exocal.robot.driver import DriveSettings, PoseDriver, check_poses
+from exocal.robot.base import FakeRobotLink, JointState
+from exocal.robot.driver import DriveSettings, PoseDriver, StillWindow, check_poses
 
 MODEL = kinematics.panda()
 Q_START = np.array([0.21, -0.43, 0.17, -2.05, 0.12, 1.93, 0.61])  # non-trivial measured start [rad]
@@ -179,3 +179,11 @@ def test_a_stalled_sender_shifts_its_schedule_instead_of_catching_up():
     assert report.segment_s > planned_s + 10 * 0.15  # the stalls really delayed the sender (schedule shifted)
     assert np.array_equal(cmds[-1], target)
     assert report.error_rad <= settings.settle_tol_rad
+
+
+def test_still_window_keeps_newer_states_of_its_span_only():
+    w = StillWindow(keep_s=0.1)
+    for t, q0 in ((0.0, 0.0), (0.05, 0.02), (0.05, 9.0), (0.12, 0.01), (0.16, 0.015)):
+        w.add(JointState(np.array([q0, 0.0]), t))  # the repeated stamp 0.05 is not newer: ignored
+    assert [st.stamp_s for st in w.states] == [0.12, 0.16]  # 0.0 and 0.05 are older than 0.16 - 0.1
+    assert w.span_s == pytest.approx(0.04) and w.motion_rad == pytest.approx(0.005)

@@ -1,0 +1,90 @@
+"""RosConnection with a fake roslibpy.Ros: lost for good on a closing socket, close undoes topics newest first."""
+
+from __future__ import annotations
+
+import pytest
+
+from exocal.errors import RobotLinkError
+from exocal.robot.connection import RosConnection, socket_open
+
+
+class FakeProto:
+    STATE_OPEN = 1
+
+    def __init__(self) -> None:
+        self.state = 1
+
+
+class FakeFactory:
+    def __init__(self) -> None:
+        self._proto = FakeProto()
+        self._stop = False
+
+
+class FakeRos:
+    def __init__(self) -> None:
+        self.factory = FakeFactory()
+        self.is_connected = True
+        self.closed = False
+
+    def close(self, timeout: float) -> None:
+        self.closed = True
+
+
+class FakeTopic:
+    def __init__(self, name: str, log: list[str], fail: bool = False) -> None:
+        self.name, self.log, self.fail = name, log, fail
+
+    def unsubscribe(self) -> None:
+        self.log.append(f"unsubscribe {self.name}")
+
+    def unadvertise(self) -> None:
+        self.log.append(f"unadvertise {self.name}")
+        if self.fail:
+            raise RuntimeError("socket gone")
+
+
+def connected() -> tuple[RosConnection, FakeRos]:
+    conn = RosConnection("127.0.0.1", 9090, "asyncio")
+    conn.ros = FakeRos()
+    return conn, conn.ros
+
+
+def test_a_closing_socket_is_lost_for_good_and_stops_reconnects() -> None:
+    conn, ros = connected()
+    assert conn.is_connected and socket_open(ros) and conn.url == "ws://127.0.0.1:9090"
+    ros.factory._proto.state = 2  # closing handshake started
+    assert not conn.is_connected and conn.lost and ros.factory._stop
+    ros.factory._proto.state = 1  # even if the socket came back: lost for good
+    assert not conn.is_connected
+
+
+def test_close_undoes_topics_newest_first_and_an_error_does_not_stop_it() -> None:
+    conn, ros = connected()
+    log: list[str] = []
+    conn._topics = [(FakeTopic("state", log), "unsubscribe"), (FakeTopic("cmd", log, fail=True), "unadvertise")]
+    conn.close()
+    assert log == ["unadvertise cmd", "unsubscribe state"]
+    assert ros.closed and conn.lost and conn.ros is None and not conn.is_connected
+    conn.close()  # twice is fine
+
+
+def test_close_after_a_lost_connection_sends_nothing() -> None:
+    conn, ros = connected()
+    log: list[str] = []
+    conn._topics = [(FakeTopic("state", log), "unsubscribe")]
+    conn.mark_lost()
+    conn.close()
+    assert log == [] and not ros.closed and ros.factory._stop
+
+
+def test_refused_probe_names_host_and_port() -> None:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    conn = RosConnection("127.0.0.1", port, "asyncio")
+    with pytest.raises(RobotLinkError, match=rf"connection refused by 127\.0\.0\.1:{port}"):
+        conn.open(2.0, lambda why: f"never used: {why}", probe=True)
+    assert conn.ros is None
