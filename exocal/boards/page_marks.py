@@ -1,7 +1,7 @@
 """What the print page shows around the marker area (never on it): the mounting outline, the board
 frame's origin and axes, and a key with each marker's id.
 
-The board frame (SPEC section 2): origin at the centre of the marker area, x to the right, y up
+The board frame (docs/frames.md): origin at the centre of the marker area, x to the right, y up
 (towards the top of the page), z out of the print. The outline sits ``MOUNT_MM`` outside the
 marker area: glue the print flat inside it and keep the white border free.
 """
@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from PIL import ImageDraw, ImageFont
 
+from exocal.boards.spec import extent_m, geometry
 from exocal.schema import BoardSpec
 
 MOUNT_MM = 4.0  # mounting outline distance outside the marker area [mm]
@@ -85,6 +86,21 @@ def draw_marks(
     return True
 
 
+def _key_layout(spec: BoardSpec) -> tuple[int, int, dict[tuple[int, int], int]]:
+    """(columns, rows, (column, row) -> marker id) of the key: the marker grid, or a ChArUco board's
+    squares (the empty ones are its black squares)."""
+    if spec.kind == "charuco":
+        sx, sy, length = int(spec.squares_x or 1), int(spec.squares_y or 1), float(spec.square_length_m or 1.0)
+        w, h = extent_m(spec)
+        at = {}
+        for marker_id, c in geometry(spec).corners_by_id.items():
+            x, y = c[:, 0].mean(), c[:, 1].mean()
+            at[(int((x + w / 2) // length), int((h / 2 - y) // length))] = marker_id
+        return sx, sy, at
+    nx, ny = int(spec.markers_x or 1), int(spec.markers_y or 1)
+    return nx, ny, {(k % nx, k // nx): i for k, i in enumerate(spec.ids)}
+
+
 def _draw_key(
     draw: ImageDraw.ImageDraw,
     spec: BoardSpec,
@@ -95,7 +111,7 @@ def _draw_key(
     lw: int,
 ) -> None:
     """A small map of the board: each marker's id in its place, the origin and the axes."""
-    nx, ny = spec.markers_x, spec.markers_y
+    nx, ny, at = _key_layout(spec)
     cell = max(_px(4.0, dpi), (height_px - _px(8.0, dpi)) // ny)
     kx, ky = top_left
     ky += _px(6.0, dpi)
@@ -110,7 +126,8 @@ def _draw_key(
             )
             draw.rectangle(box, outline=0, width=lw)
             mid = ((box[0] + box[2]) // 2, (box[1] + box[3]) // 2)
-            draw.text(mid, str(spec.ids[r * nx + c]), fill=0, font=font, anchor="mm")
+            if (c, r) in at:
+                draw.text(mid, str(at[(c, r)]), fill=0, font=font, anchor="mm")
     ox, oy = kx + nx * cell // 2, ky + ny * cell // 2
     rad = _px(1.0, dpi)
     draw.ellipse((ox - rad, oy - rad, ox + rad, oy + rad), fill=0)

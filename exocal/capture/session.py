@@ -1,4 +1,4 @@
-"""A capture folder being written (SPEC section 4), one frame at a time, crash-safe.
+"""A capture folder being written (docs/formats.md), one frame at a time, crash-safe.
 
 Each frame is written as ``frames/NNN.png`` (NNN = pose index) through a temp file and a
 rename, then the whole ``capture.json`` is rewritten atomically, so an interrupted run
@@ -142,7 +142,7 @@ class CaptureSession:
         if frame_bgr.shape[:2] != (h, w):
             raise ExocalError(f"frame {index}: camera gave {frame_bgr.shape[1]}x{frame_bgr.shape[0]}, expected {w}x{h}")
         obs, det = detect.detect_board(frame_bgr, self.board)
-        n_markers = len(obs.ids)
+        n_markers = obs.n_markers
         miss = None if n_markers else detect.describe_miss(det, self.board)
         image = f"{FRAMES_DIR}/{index:03d}.png"
 

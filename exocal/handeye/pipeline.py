@@ -67,6 +67,7 @@ class FrameOutcome:
     rms_px: float | None = None
     pnp_rms_px: float | None = None
     reject_reason: str | None = None
+    n_markers_added: int = 0  # markers refineDetectedMarkers recovered (checked against the board)
 
 
 @dataclass
@@ -171,7 +172,10 @@ def solve_chain(
     the robot FK errors in joint space (see :func:`exocal.handeye.fk_errors.refine_with_fk_errors`).
     """
     n = len(observations)
-    frames = [FrameOutcome(i, 0 if o is None else o.n_corners, False) for i, o in enumerate(observations)]
+    frames = [
+        FrameOutcome(i, 0 if o is None else o.n_corners, False, n_markers_added=0 if o is None else o.n_markers_added)
+        for i, o in enumerate(observations)
+    ]
     allowed = set(range(n)) if options.use_frames is None else set(options.use_frames)
     candidates: list[int] = []
     for f, o in zip(frames, observations, strict=True):
@@ -219,13 +223,10 @@ def solve_chain(
     T_pnp: dict[int, Array] = {}
     for i in candidates:
         r = pnp_res[i]
-        bad = np.linalg.norm(r.residuals_px, axis=1).reshape(-1, 4).max(axis=1) > thr
-        if bad.any() and (~bad).sum() >= MIN_MARKERS_KEPT:
-            keep = np.repeat(~bad, 4)
-            o = obs[i]
-            obs[i] = BoardObservation(
-                o.board, o.ids[~bad], o.object_points_m[keep], o.image_points_px[keep], o.marker_px
-            )
+        o = obs[i]
+        bad = np.linalg.norm(r.residuals_px, axis=1).reshape(-1, o.points_per_id).max(axis=1) > thr
+        if bad.any() and (~bad).sum() * o.points_per_id >= 4 * MIN_MARKERS_KEPT:
+            obs[i] = o.subset(~bad)
             frames[i].n_corners = obs[i].n_corners
             n_dropped += int(bad.sum())
             r = pnp.solve_pnp(obs[i].object_points_m, obs[i].image_points_px, K, dist, covariance=False)
@@ -390,11 +391,16 @@ def _warnings(out: SolveOutcome, obs: dict, B: dict, T_used: list[Array]) -> lis
             "offset and that each image is taken after the arm settled; the solve models these errors"
         )
     if out.n_markers_dropped:
+        what = "chessboard corners that disagree" if spec.kind == "charuco" else "markers whose corners disagree"
         w.append(
-            f"dropped {out.n_markers_dropped} markers whose corners disagree with their own frame's PnP "
+            f"dropped {out.n_markers_dropped} {what} with their own frame's PnP "
             "(a detection glitch: glare, blur or occlusion at a marker edge)"
         )
-    scale_msg = diagnostics.board_scale_warning(out.board_scale, out.board_scale_sigma, spec.marker_length_m)
+    if spec.kind == "charuco" and spec.square_length_m is not None:
+        check_m, feature = spec.square_length_m, "a black square"
+    else:
+        check_m, feature = spec.marker_length_m, "a marker"
+    scale_msg = diagnostics.board_scale_warning(out.board_scale, out.board_scale_sigma, check_m, feature)
     if scale_msg:
         w.append(scale_msg)
     s_cam = out.sigma_cam_in_mount

@@ -51,6 +51,28 @@ def socket_open(ros: Any) -> bool:
     return state is None or open_state is None or state == open_state
 
 
+def probe(host: str, port: int, timeout_s: float) -> None:
+    """Fail at once on a refused or unresolvable address (roslibpy would retry for the whole timeout)."""
+    url, where = f"ws://{host}:{port}", f"{host}:{port}"
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s):
+            pass
+    except ConnectionRefusedError:
+        raise RobotLinkError(
+            f"could not connect to rosbridge at {url}: connection refused by {where} "
+            "(nothing listens there); is rosbridge_server running? (see `host`, `port`)"
+        ) from None
+    except socket.gaierror as exc:
+        raise RobotLinkError(
+            f"could not connect to rosbridge at {url}: unknown host '{host}' ({exc}); see `host`"
+        ) from None
+    except OSError as exc:  # timeout, unreachable network: the same message as roslibpy's timeout
+        raise RobotLinkError(
+            f"could not connect to rosbridge at {url} within {timeout_s:.1f} s ({exc}); "
+            "is rosbridge_server running there? (see `host`, `port`, `timeout_s`)"
+        ) from None
+
+
 class RosConnection:
     """``ws://host:port`` through roslibpy; the topics it made are closed with it."""
 
@@ -78,38 +100,17 @@ class RosConnection:
         self.lost = True
         stop_reconnecting(self.ros)
 
-    def probe(self, timeout_s: float) -> None:
-        """Fail at once on a refused or unresolvable address (roslibpy would retry for the whole timeout)."""
-        where = f"{self.host}:{self.port}"
-        try:
-            with socket.create_connection((self.host, self.port), timeout=timeout_s):
-                pass
-        except ConnectionRefusedError:
-            raise RobotLinkError(
-                f"could not connect to rosbridge at {self.url}: connection refused by {where} "
-                "(nothing listens there); is rosbridge_server running? (see `host`, `port`)"
-            ) from None
-        except socket.gaierror as exc:
-            raise RobotLinkError(
-                f"could not connect to rosbridge at {self.url}: unknown host '{self.host}' ({exc}); see `host`"
-            ) from None
-        except OSError as exc:  # timeout, unreachable network: the same message as roslibpy's timeout
-            raise RobotLinkError(
-                f"could not connect to rosbridge at {self.url} within {timeout_s:.1f} s ({exc}); "
-                "is rosbridge_server running there? (see `host`, `port`, `timeout_s`)"
-            ) from None
-
-    def open(self, timeout_s: float, failure: Callable[[str], str], probe: bool = False) -> None:
+    def open(self, timeout_s: float, failure: Callable[[str], str], check_port: bool = False) -> None:
         """Connect within ``timeout_s`` (one budget for the ``probe`` and roslibpy); RobotLinkError
-        with ``failure(reason)`` when that fails."""
+        with ``failure(reason)`` when that fails; ``check_port``: :func:`probe` first."""
         import roslibpy
 
         t0 = time.monotonic()
-        if probe:
-            self.probe(timeout_s)
+        if check_port:
+            probe(self.host, self.port, timeout_s)
         try:
             self.ros = make_ros(self.host, self.port, self.transport)
-            self.ros.run(timeout=max(0.1, timeout_s - (time.monotonic() - t0)) if probe else timeout_s)
+            self.ros.run(timeout=max(0.1, timeout_s - (time.monotonic() - t0)) if check_port else timeout_s)
         except (roslibpy.core.RosTimeoutError, OSError) as exc:
             if self.ros is not None:
                 stop_reconnecting(self.ros)

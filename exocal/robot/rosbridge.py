@@ -52,7 +52,7 @@ class RosbridgeLink:
                 "is rosbridge_server running there? (see `host`, `port`, `timeout_s`)"
             )
 
-        self._conn.open(timeout_s, failure, probe=True)
+        self._conn.open(timeout_s, failure, check_port=True)
         self._conn.subscribe(self.config.state_topic_full, JOINT_STATE_TYPE, self._on_state, queue_length=1)
         if self.read_only:
             return

@@ -1,17 +1,26 @@
-"""Pydantic v2 models: the one schema of every exocal file (SPEC sections 3-7).
+"""Pydantic v2 models: the one schema of every exocal file (docs/formats.md).
 
 Files hold metres and radians; fields in other units say so in their names
 (``_mm``, ``_deg``, ``_px``). Every top-level model carries a ``format`` (or
 ``schema_version``) string. ``CaptureManifest`` ignores unknown fields because
-SPEC section 4 allows other tools to add them; every other model forbids them.
+docs/formats.md (capture folder) allows other tools to add them; every other model forbids them.
 """
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, FiniteFloat, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    FiniteFloat,
+    SerializerFunctionWrapHandler,
+    model_serializer,
+    model_validator,
+)
 
 from exocal.geometry import se3
 
@@ -71,18 +80,78 @@ class Lenient(BaseModel):
     model_config = ConfigDict(extra="ignore")
 
 
-# --- boards (SPEC 3) ---------------------------------------------------------------
+# --- boards --------------------------------------------------------------------------
+
+
+_GRID_FIELDS = ("markers_x", "markers_y", "marker_separation_m")
+_CHARUCO_FIELDS = ("squares_x", "squares_y", "square_length_m", "legacy_pattern")
+
+
+def _default_ids(data: dict[str, Any]) -> list[int]:
+    """ChArUco boards: 0..N-1 (OpenCV's CharucoBoard order); grid boards must list theirs."""
+    if (
+        data.get("kind") == "charuco"
+        and isinstance(data.get("squares_x"), int)
+        and isinstance(data.get("squares_y"), int)
+    ):
+        return list(range(data["squares_x"] * data["squares_y"] // 2))
+    return []
 
 
 class BoardSpec(Strict):
+    """A printed board: an ArUco GridBoard (``kind="grid"``, the default) or a ChArUco board.
+
+    Grid boards need ``markers_x``, ``markers_y``, ``marker_separation_m`` and ``ids``;
+    ChArUco boards need ``squares_x``, ``squares_y``, ``square_length_m`` and may give
+    ``ids`` (default 0..N-1, N = squares_x * squares_y // 2) and ``legacy_pattern``.
+    Fields of the other kind are refused; dumps leave them (and ``kind`` of grid boards) out.
+    """
+
     format: Literal["exocal.board/1"] = "exocal.board/1"
+    kind: Literal["grid", "charuco"] = "grid"
     name: str | None = None
     dictionary: str
-    markers_x: int = Field(gt=0)
-    markers_y: int = Field(gt=0)
+    markers_x: int | None = Field(default=None, gt=0, description="grid: markers per printed row")
+    markers_y: int | None = Field(default=None, gt=0, description="grid: marker rows")
+    squares_x: int | None = Field(default=None, ge=2, description="charuco: chessboard squares per printed row")
+    squares_y: int | None = Field(default=None, ge=2, description="charuco: chessboard square rows")
+    square_length_m: float | None = Field(default=None, gt=0, description="charuco: chessboard square edge")
     marker_length_m: float = Field(gt=0)
-    marker_separation_m: float = Field(ge=0)
-    ids: list[int]
+    marker_separation_m: float | None = Field(default=None, ge=0, description="grid: gap between markers")
+    legacy_pattern: bool = Field(default=False, description="charuco: OpenCV's pre-4.6 layout of even-row boards")
+    ids: list[int] = Field(
+        default_factory=_default_ids,
+        description="marker ids; grid: row-major, top-left first (required); charuco: default 0..N-1",
+    )
+
+    @model_validator(mode="after")
+    def _fields_of_kind(self) -> BoardSpec:
+        given = self.model_fields_set
+        own: tuple[str, ...]
+        other: tuple[str, ...]
+        if self.kind == "grid":
+            own, other = (*_GRID_FIELDS, "ids"), _CHARUCO_FIELDS
+        else:
+            own, other = ("squares_x", "squares_y", "square_length_m"), _GRID_FIELDS
+        missing = [f for f in own if f not in given or getattr(self, f) is None]
+        if missing:
+            raise ValueError(f"a {self.kind} board needs {', '.join(missing)}")
+        foreign = [f for f in other if f in given]
+        if foreign:
+            raise ValueError(f"{', '.join(foreign)} belong to the other board kind, not to a {self.kind} board")
+        if self.square_length_m is not None and self.marker_length_m >= self.square_length_m:
+            raise ValueError(
+                f"marker_length_m ({self.marker_length_m}) must be smaller than "
+                f"square_length_m ({self.square_length_m})"
+            )
+        return self
+
+    @model_serializer(mode="wrap")
+    def _drop_other_kind(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        out: dict[str, Any] = handler(self)
+        for f in (*_CHARUCO_FIELDS, "kind") if self.kind == "grid" else _GRID_FIELDS:
+            out.pop(f, None)
+        return out
 
 
 # --- intrinsics ----------------------------------------------------------------------
@@ -97,7 +166,7 @@ class CameraIntrinsics(Strict):
     image_size: ImageSize
 
 
-# --- capture folder (SPEC 4) ---------------------------------------------------------
+# --- capture folder --------------------------------------------------------------------
 
 
 class CameraInfo(Lenient):
@@ -166,7 +235,7 @@ class PoseList(Strict):
     poses: list[list[FiniteFloat]]
 
 
-# --- calibration.json (SPEC 5) -------------------------------------------------------
+# --- calibration.json ------------------------------------------------------------------
 
 
 class PoseSigma(Strict):
@@ -184,6 +253,7 @@ class FrameResult(Strict):
     rms_px: float | None = None
     n_corners: int = 0
     reject_reason: str | None = None
+    n_markers_added: int = Field(default=0, description="markers recovered by refineDetectedMarkers (board-checked)")
 
 
 class CalibrationResult(Strict):
@@ -231,7 +301,7 @@ class CalibrationResult(Strict):
         return self
 
 
-# --- station config (SPEC 6) ---------------------------------------------------------
+# --- station config --------------------------------------------------------------------
 
 
 class PoseXyzRpy(Strict):
@@ -299,7 +369,7 @@ class BimanualResult(Strict):
     warnings: list[str] = Field(default_factory=list)
 
 
-# --- raiden-compatible export (SPEC 7) -----------------------------------------------
+# --- raiden-compatible export ----------------------------------------------------------
 
 
 class RaidenIntrinsics(Strict):
@@ -333,6 +403,29 @@ class RaidenCalibrationResults(Strict):
     cameras: dict[str, RaidenCamera]
     quality_metrics: dict[str, float | int | str | None]
     bimanual_transform: RaidenBimanualTransform | None
+
+
+# --- exports for ROS (exocal export) -------------------------------------------------
+
+
+class TransformRecord(Strict):
+    """One transform of an export: the child frame's pose in the parent frame (``T_child_in_parent``)."""
+
+    parent: str
+    child: str
+    xyz_m: tuple[float, float, float]
+    quat_xyzw: tuple[float, float, float, float]
+    rpy_rad: tuple[float, float, float]  # fixed-axis roll (x), pitch (y), yaw (z), as in URDF/ROS
+
+
+class TransformExport(Strict):
+    """``exocal export --to json``: the transforms a robot stack loads (quaternions x, y, z, w)."""
+
+    format: Literal["exocal.transforms/1"] = "exocal.transforms/1"
+    exocal_version: str
+    source: str
+    child_convention: Literal["optical", "link"]
+    transforms: list[TransformRecord] = Field(min_length=1)
 
 
 # --- verify ---------------------------------------------------------------------------
@@ -379,4 +472,5 @@ FILE_MODELS: dict[str, type[BaseModel]] = {
     "bimanual": BimanualResult,
     "calibration_results_raiden": RaidenCalibrationResults,
     "verify": VerifyResult,
+    "transforms": TransformExport,
 }

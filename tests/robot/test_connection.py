@@ -86,5 +86,5 @@ def test_refused_probe_names_host_and_port() -> None:
         port = s.getsockname()[1]
     conn = RosConnection("127.0.0.1", port, "asyncio")
     with pytest.raises(RobotLinkError, match=rf"connection refused by 127\.0\.0\.1:{port}"):
-        conn.open(2.0, lambda why: f"never used: {why}", probe=True)
+        conn.open(2.0, lambda why: f"never used: {why}", check_port=True)
     assert conn.ros is None

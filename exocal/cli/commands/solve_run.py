@@ -32,15 +32,19 @@ from exocal.vision.detect import CORNER_REFINE, BoardObservation
 EXAMPLE_POSES = Path(__file__).resolve().parents[3] / "examples" / "panda_calib_poses.json"
 
 
-def simulate_capture(folder: Path, poses: Path | None, seed: int, sensor_noise_dn: float) -> Path:
-    """Render the simulated Panda over a pose list into a capture folder; returns the folder."""
+def simulate_capture(
+    folder: Path, poses: Path | None, seed: int, sensor_noise_dn: float, board: str | None = None
+) -> Path:
+    """Render the simulated Panda (hand board ``board``: a preset or spec path) over a pose list into a
+    capture folder; returns the folder."""
+    from exocal import boards
     from exocal.sim.capture import load_pose_list, write_sim_capture
     from exocal.sim.scene import RobotScene
 
     pose_list = load_pose_list(poses or EXAMPLE_POSES)
     q = np.asarray(pose_list.poses, dtype=np.float64)
     rng = np.random.default_rng(seed)
-    scene = RobotScene()
+    scene = RobotScene(board=None if board is None else boards.load_board(board))
     try:
         # closed here, not by the garbage collector at exit (which printed "Exception ignored")
         with contextlib.closing(progress(range(len(q)), "rendering sim capture", total=len(q))) as bar:
@@ -117,9 +121,11 @@ def run_solve(
         verify_code = verify_frames(result, cap, held, out / "holdout", obs)
     verdicts = _write_pictures(cap, outcome, result, obs, out)
     save_model(result, out / "calibration.json")
-    _print(result, outcome, out)
-    for name, v in verdicts.items():
-        console.print(f"wrote {out / name}: {escape(v.text)}", highlight=False, soft_wrap=True)
+    written = [out / "calibration.json", *(out / name for name in verdicts)]
+    if held:
+        written += sorted(p for p in (out / "holdout").iterdir() if p.is_file())
+    notes = {out / name: v.text for name, v in verdicts.items()}
+    _print(result, outcome, written, notes)
     return max(verify_code, _sim_gate(result) if sim_gate else 0)
 
 
@@ -171,6 +177,7 @@ def _write_pictures(
             outcome.K,
             outcome.dist,
             axis_length_m=0.5 * boards.extent_m(cap.board)[0],
+            marker_quads=cap.board.kind != "charuco",
         )
         written["aruco_reproject_check.png"] = report.write_png(out / "aruco_reproject_check.png", pic, verdict)
     else:
@@ -202,7 +209,9 @@ def _fmt(v: float | None, spec: str) -> str:
     return "-" if v is None else format(v, spec)
 
 
-def _print(result: CalibrationResult, outcome: SolveOutcome, out: Path) -> None:
+def _print(
+    result: CalibrationResult, outcome: SolveOutcome, written: list[Path], notes: dict[Path, str] | None = None
+) -> None:
     t = Table(title="exocal solve", show_header=True)
     t.add_column("quantity")
     t.add_column("value", justify="right")
@@ -234,4 +243,7 @@ def _print(result: CalibrationResult, outcome: SolveOutcome, out: Path) -> None:
             console.print(f"  frame {escape(f.image)}: {escape(cli_text(f.reject_reason or ''))}", highlight=False)
     for w in result.warnings:
         warn(w)
-    console.print(f"wrote {out / 'calibration.json'}")
+    from exocal.cli.pose_text import print_transforms
+    from exocal.files.result_frames import result_transforms
+
+    print_transforms(result_transforms(result), written, notes)
