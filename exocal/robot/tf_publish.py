@@ -7,8 +7,6 @@ latched publisher lives as long as the connection: :meth:`StaticTfPublisher.clos
 
 from __future__ import annotations
 
-import contextlib
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -18,6 +16,7 @@ import numpy as np
 from exocal.errors import RobotLinkError
 from exocal.geometry import conventions
 from exocal.geometry.se3 import Array
+from exocal.robot.connection import RosConnection
 
 TF_STATIC_TOPIC = "/tf_static"
 TF_MESSAGE_TYPE = "tf2_msgs/TFMessage"
@@ -54,37 +53,26 @@ class StaticTfPublisher:
 
     def __init__(self, host: str, port: int, topic: str = TF_STATIC_TOPIC, transport: str | None = "asyncio") -> None:
         self.host, self.port, self.topic_name, self.transport = host, port, topic, transport
-        self._ros: Any = None
+        self._conn = RosConnection(host, port, transport)
         self._topic: Any = None
 
     @property
     def url(self) -> str:
-        return f"ws://{self.host}:{self.port}"
+        return self._conn.url
 
     def connect(self, timeout_s: float) -> None:
-        import roslibpy
-
-        from exocal.robot.connection import make_ros, probe, stop_reconnecting
-
-        t0 = time.monotonic()
-        probe(self.host, self.port, timeout_s)  # a refused port fails at once, naming host and port
-        try:
-            self._ros = make_ros(self.host, self.port, self.transport)
-            self._ros.run(timeout=max(0.1, timeout_s - (time.monotonic() - t0)))
-        except (roslibpy.core.RosTimeoutError, OSError) as exc:
-            if self._ros is not None:
-                stop_reconnecting(self._ros)
-            self._ros = None
-            raise RobotLinkError(
+        def failure(exc: str) -> str:
+            return (
                 f"could not connect to rosbridge at {self.url} within {timeout_s:.1f} s ({exc}); "
                 "is rosbridge_server running there? (see `host`, `port`, `timeout_s`)"
-            ) from None
-        self._topic = roslibpy.Topic(self._ros, self.topic_name, TF_MESSAGE_TYPE, latch=True, reconnect_on_close=False)
-        self._topic.advertise()
+            )
+
+        self._conn.open(timeout_s, failure, check_port=True)  # a refused port fails at once, naming host and port
+        self._topic = self._conn.advertise(self.topic_name, TF_MESSAGE_TYPE, latch=True)
 
     @property
     def is_connected(self) -> bool:
-        return self._ros is not None and bool(self._ros.is_connected)
+        return self._conn.is_connected
 
     def publish(self, transforms: Sequence[StaticTransform]) -> None:
         import roslibpy
@@ -94,13 +82,4 @@ class StaticTfPublisher:
         self._topic.publish(roslibpy.Message(tf_message(transforms)))
 
     def close(self) -> None:
-        from exocal.robot.connection import stop_reconnecting
-
-        ros, self._ros = self._ros, None
-        if ros is None:
-            return
-        stop_reconnecting(ros)
-        with contextlib.suppress(Exception):  # closing a dead socket must not hide the real error
-            if ros.is_connected and self._topic is not None:
-                self._topic.unadvertise()
-            ros.close(timeout=2.0)
+        self._conn.close()
