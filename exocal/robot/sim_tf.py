@@ -14,8 +14,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from exocal.geometry import kinematics, se3
-from exocal.geometry.se3 import Array
 from exocal.geometry.tf_tree import StampedTransform
+from exocal.robot.tf_publish import transform_msg
 
 WORLD_FRAME = "world"
 
@@ -57,25 +57,11 @@ def _stamp(stamp_s: float | None) -> dict[str, int]:
     return {"secs": ns // 1_000_000_000, "nsecs": ns % 1_000_000_000}
 
 
-def _xyzw(T: Array) -> list[float]:
-    w, x, y, z = (float(v) for v in se3.R_to_quat_wxyz(T[:3, :3]))
-    return [x, y, z, w]
-
-
 def tf_message(edges: list[StampedTransform], stamp_s: float | None = None) -> dict[str, Any]:
     """A TFMessage body; static edges are stamped ``stamp_s`` (their stamp is ignored by listeners)."""
-    transforms = []
-    for e in edges:
-        x, y, z, w = _xyzw(e.T_child_in_parent)
-        t = e.T_child_in_parent[:3, 3]
-        transforms.append(
-            {
-                "header": {"stamp": _stamp(e.stamp_s if e.stamp_s is not None else stamp_s), "frame_id": e.parent},
-                "child_frame_id": e.child,
-                "transform": {
-                    "translation": {"x": float(t[0]), "y": float(t[1]), "z": float(t[2])},
-                    "rotation": {"x": x, "y": y, "z": z, "w": w},
-                },
-            }
-        )
-    return {"transforms": transforms}
+    stamps = [_stamp(e.stamp_s if e.stamp_s is not None else stamp_s) for e in edges]
+    return {
+        "transforms": [
+            transform_msg(e.parent, e.child, e.T_child_in_parent, st) for e, st in zip(edges, stamps, strict=True)
+        ]
+    }

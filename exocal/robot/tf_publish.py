@@ -17,9 +17,7 @@ from exocal.errors import RobotLinkError
 from exocal.geometry import conventions
 from exocal.geometry.se3 import Array
 from exocal.robot.connection import RosConnection
-
-TF_STATIC_TOPIC = "/tf_static"
-TF_MESSAGE_TYPE = "tf2_msgs/TFMessage"
+from exocal.robot.tf_listener import TF_MESSAGE_TYPE, TF_STATIC_TOPIC
 
 
 @dataclass(frozen=True)
@@ -29,23 +27,26 @@ class StaticTransform:
     T_child_in_parent: Array  # (4, 4) [m]
 
 
+def transform_msg(
+    parent: str, child: str, T_child_in_parent: Array, stamp: dict[str, int] | None = None
+) -> dict[str, Any]:
+    """One ``geometry_msgs/TransformStamped`` as rosbridge JSON (T (4, 4) [m]); no ``stamp``: rosbridge fills it."""
+    T = np.asarray(T_child_in_parent, dtype=np.float64)
+    q = conventions.ros_quat_xyzw_from_R(T[:3, :3])
+    header: dict[str, Any] = {"frame_id": parent} if stamp is None else {"stamp": stamp, "frame_id": parent}
+    return {
+        "header": header,
+        "child_frame_id": child,
+        "transform": {
+            "translation": {"x": float(T[0, 3]), "y": float(T[1, 3]), "z": float(T[2, 3])},
+            "rotation": {"x": float(q[0]), "y": float(q[1]), "z": float(q[2]), "w": float(q[3])},
+        },
+    }
+
+
 def tf_message(transforms: Sequence[StaticTransform]) -> dict[str, Any]:
     """A ``tf2_msgs/TFMessage`` as rosbridge JSON (no header stamp: rosbridge fills it)."""
-    out = []
-    for t in transforms:
-        T = np.asarray(t.T_child_in_parent, dtype=np.float64)
-        q = conventions.ros_quat_xyzw_from_R(T[:3, :3])
-        out.append(
-            {
-                "header": {"frame_id": t.parent},
-                "child_frame_id": t.child,
-                "transform": {
-                    "translation": {"x": float(T[0, 3]), "y": float(T[1, 3]), "z": float(T[2, 3])},
-                    "rotation": {"x": float(q[0]), "y": float(q[1]), "z": float(q[2]), "w": float(q[3])},
-                },
-            }
-        )
-    return {"transforms": out}
+    return {"transforms": [transform_msg(t.parent, t.child, t.T_child_in_parent) for t in transforms]}
 
 
 class StaticTfPublisher:
