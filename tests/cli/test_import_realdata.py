@@ -35,13 +35,13 @@ pytestmark = [
 IC_RESIDUAL_FIGURE = 1.5
 IC_PNP_POS_MM = 6.0
 IC_PNP_ROT_DEG = 1.5
-#: Bars backed by the measurements in docs/benchmarks.md ("Real data"), default solve on exocal's ChArUco
-#: corners, 2026-12-16: RMS 2.51 px over the 12 frames kept, 4-fold held-out RMS 7.24 px, held-out board
-#: centre vs PnP 8.32 mm (mean). Issue 13's targets (1.0 px, 1.5 px, 3 mm) are NOT met by these defaults
-#: (issue 14 changes them): tighten these bars when the defaults improve.
-SOLVE_RMS_PX = 3.0
-HELDOUT_RMS_PX = 8.0
-HELDOUT_CENTRE_MM = 10.0
+#: Bars backed by the measurements in docs/benchmarks.md ("Real data"), default solve (model selection by
+#: held-out prediction) on exocal's ChArUco corners, 2026-12-16: RMS 1.14 px over all 16 frames, 4-fold
+#: held-out RMS 1.38 px, held-out board centre vs PnP 1.37 mm (mean). The held-out bars are issue 13's
+#: targets (1.5 px, 3 mm); its in-sample target of 1.0 px is not met yet (1.14 px), so that bar is 1.3 px.
+SOLVE_RMS_PX = 1.3
+HELDOUT_RMS_PX = 1.5
+HELDOUT_CENTRE_MM = 3.0
 
 runner = CliRunner()
 
