@@ -6,11 +6,11 @@ Pure: takes per-frame board observations and robot poses, returns a
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import stats
 
 from exocal.errors import SolveError
 from exocal.estimation.uncertainty import Sigma, sigma_from_cov
@@ -18,20 +18,22 @@ from exocal.geometry.kinematics import RobotModel
 from exocal.geometry.projection import INTRINSIC_NAMES, K_dist_from_vector, intrinsics_vector
 from exocal.geometry.se3 import Array
 from exocal.handeye import closed_form as handeye
-from exocal.handeye import diagnostics
-from exocal.handeye.chain import MAX_ITERATIONS, ChainData, ChainModel, RefineResult, Unknowns, refine
-from exocal.handeye.fk_errors import fk_excess_statistic, fk_F_dofs, motion_jacobians, refine_with_fk_errors
-from exocal.vision import intrinsics, pnp
+from exocal.handeye import diagnostics, gate, marker_scale, mistakes, model_report, model_selection, outliers
+from exocal.handeye.chain import RefineResult, Unknowns
+from exocal.handeye.fk_errors import motion_jacobians
+from exocal.handeye.model_selection import Candidate, Selection
+from exocal.handeye.observations import (
+    chain_data,
+    frames_rms,
+    initial_intrinsics,
+    pnp_and_glitches,
+    spread,
+)
+from exocal.handeye.outliers import OutlierRule
+from exocal.schema import VerifyThresholds
 from exocal.vision.detect import BoardObservation
 
 MIN_POSES = 3
-#: Frames used for the closed-form initial guess and the initial intrinsics (evenly spread).
-MAX_INIT_FRAMES = 40
-#: A marker is dropped when a corner is this many times the median PnP corner residual away from
-#: its own frame's PnP (and more than MARKER_OUTLIER_MIN_PX): a detection glitch, not robot error.
-MARKER_OUTLIER_FACTOR = 8.0
-MARKER_OUTLIER_MIN_PX = 0.2
-MIN_MARKERS_KEPT = 2
 #: Warn when the estimated per-pose FK error exceeds these (1 sigma per axis).
 FK_WARN_MM = 0.5
 FK_WARN_DEG = 0.05
@@ -39,24 +41,24 @@ FK_WARN_DEG = 0.05
 FK_TEST_ALPHA = 1e-3
 
 
-class CameraMovedError(SolveError):
-    """The frames split into two groups that each fit a different camera pose."""
-
-
 @dataclass(frozen=True)
 class SolveOptions:
     mode: str = "eye_to_hand"
     K_hint: Array | None = None  # (3, 3)
     dist_hint: Array | None = None  # (5,)
-    fix_intrinsics: bool | None = None  # None: fixed when K_hint is given
-    dist_model: str = "full"
-    board_scale: float | None = None  # fixed measured scale; None: estimate (unless assume_exact_board)
-    assume_exact_board: bool = False
+    # None in the next four: chosen by held-out prediction (exocal.handeye.model_selection)
+    fix_intrinsics: bool | None = None  # True: keep K_hint; False: refine it
+    dist_model: str | None = None  # distortion model of refined intrinsics (intrinsics.DIST_MODELS)
+    model_fk_errors: bool | None = None  # per-pose robot FK deviations (True) or the rigid chain (False)
+    estimate_board_scale: bool = False  # True: the print scale is free (else chosen, unless fixed below)
+    board_scale: float | None = None  # fixed measured scale
+    assume_exact_board: bool = False  # fixed at 1
     min_corners: int = 8
     use_frames: Sequence[int] | None = None
     reject_outliers: bool = True
-    model_fk_errors: bool = True  # per-frame robot FK deviations with estimated sigmas (handeye.fk_errors)
-    max_iterations: int | None = None  # iteration cap of each joint solve (None: each solver's default)
+    force: bool = False  # return an unusable solve (with a warning) instead of raising
+    estimate_marker_scale: bool = True  # marker size vs pitch (exocal.handeye.marker_scale), grid boards
+    max_iterations: int | None = None  # iteration cap of each all-frames joint solve (None: each solver's default)
 
 
 @dataclass
@@ -98,6 +100,12 @@ class SolveOutcome:
     fk_sigma_pos_mm: float | None = None  # estimated robot FK error per pose (1 sigma per axis)
     fk_sigma_rot_deg: float | None = None
     fk_sigma_joint_rad: float | None = None  # with joint positions: the estimated joint-space sigma
+    model: Candidate | None = None  # the model of the final fit
+    selection: Selection | None = None  # held-out scores of the candidates (None: too few frames or one model)
+    outlier_rule: OutlierRule | None = None
+    verify_thresholds: VerifyThresholds | None = None  # the default gate of verify for this calibration
+    marker_scale: float | None = None  # measured marker size / spec, about each marker's centre (None: as spec)
+    marker_scale_sigma: float | None = None
     warnings: list[str] = field(default_factory=list)
 
     @property
@@ -128,36 +136,6 @@ class SolveOutcome:
         return self.refined.rms_px
 
 
-def chain_data(obs: Sequence[BoardObservation], B: Sequence[Array]) -> ChainData:
-    return ChainData(
-        object_points_m=np.concatenate([o.object_points_m for o in obs]),
-        image_points_px=np.concatenate([o.image_points_px for o in obs]),
-        frame_index=np.concatenate([np.full(o.n_corners, k) for k, o in enumerate(obs)]),
-        B=np.stack(B),
-    )
-
-
-def frame_rms(u: Unknowns, obs: BoardObservation, B: Array) -> float:
-    """Chain RMS [px] of one frame under a solution."""
-    return float(frames_rms(u, [obs], [B])[0])
-
-
-def frames_rms(u: Unknowns, obs: Sequence[BoardObservation], B: Sequence[Array]) -> Array:
-    """(F,) chain RMS [px] of each frame under a solution (one vectorised evaluation)."""
-    data = chain_data(obs, B)
-    m = ChainModel(data, u, (), False)
-    sq = np.sum(m.residuals(m.x0()).reshape(-1, 2) ** 2, axis=1)
-    n = np.bincount(data.frame_index, minlength=len(obs))
-    return np.sqrt(np.bincount(data.frame_index, sq, len(obs)) / np.maximum(n, 1))
-
-
-def spread(indices: Sequence[int], k: int = MAX_INIT_FRAMES) -> list[int]:
-    """At most ``k`` of ``indices``, evenly spread."""
-    if len(indices) <= k:
-        return list(indices)
-    return [indices[round(j)] for j in np.linspace(0, len(indices) - 1, k)]
-
-
 def solve_chain(
     observations: Sequence[BoardObservation | None],
     T_hand_in_world: Sequence[Array],
@@ -168,8 +146,10 @@ def solve_chain(
 ) -> SolveOutcome:
     """Everything after detection. ``observations[i]`` is None where the board was not found.
 
-    ``joint_positions`` (per frame, [rad]) and ``robot``, when given, shape the prior of
-    the robot FK errors in joint space (see :func:`exocal.handeye.fk_errors.refine_with_fk_errors`).
+    The model (rigid chain or per-pose FK errors, given or refined intrinsics, free or
+    fixed print scale) is chosen by k-fold held-out prediction among those the options
+    leave open (:mod:`exocal.handeye.model_selection`). ``joint_positions`` (per frame,
+    [rad]) and ``robot``, when given, shape the prior of the robot FK errors in joint space.
     """
     n = len(observations)
     frames = [
@@ -193,89 +173,81 @@ def solve_chain(
             f"corners (need >= {MIN_POSES}); add poses where the whole board is visible"
         )
     obs: dict[int, BoardObservation] = {i: o for i in candidates if (o := observations[i]) is not None}
-
-    # intrinsics
-    fix = options.fix_intrinsics if options.fix_intrinsics is not None else options.K_hint is not None
-    intr_rms = None
-    if fix:
-        if options.K_hint is None:
-            raise SolveError("`fix_intrinsics` needs K: capture.json camera.K (or an intrinsics file)")
-        K = np.asarray(options.K_hint, dtype=np.float64)
-        dist = np.zeros(5) if options.dist_hint is None else np.asarray(options.dist_hint, dtype=np.float64)
-    else:
-        views = spread(candidates)
-        fit = intrinsics.calibrate(
-            [obs[i].object_points_m for i in views],
-            [obs[i].image_points_px for i in views],
-            image_size,
-            options.dist_model,
-            options.K_hint,
-        )
-        K, dist, intr_rms = fit.K, fit.dist, fit.rms_px
-
-    # per-frame PnP; markers whose corners disagree with their own frame's PnP are dropped
-    pnp_res = {
-        i: pnp.solve_pnp(obs[i].object_points_m, obs[i].image_points_px, K, dist, covariance=False) for i in candidates
-    }
-    norms = np.concatenate([np.linalg.norm(r.residuals_px, axis=1) for r in pnp_res.values()])
-    thr = max(MARKER_OUTLIER_FACTOR * float(np.median(norms)), MARKER_OUTLIER_MIN_PX)
-    n_dropped = 0
-    T_pnp: dict[int, Array] = {}
+    K, dist, intr_rms = initial_intrinsics(
+        obs, candidates, image_size, options.K_hint, options.dist_hint, options.fix_intrinsics, options.dist_model
+    )
+    T_pnp, pnp_rms_of, n_dropped = pnp_and_glitches(obs, candidates, K, dist)
+    m_scale = marker_scale.estimate([obs[i] for i in candidates], K, dist) if options.estimate_marker_scale else None
+    if m_scale is not None and m_scale.significant:  # solve with the measured marker size
+        for i in candidates:
+            o = obs[i]
+            obs[i] = dataclasses.replace(
+                o, object_points_m=marker_scale.rescale_markers(o.object_points_m, m_scale.ratio)
+            )
+        T_pnp, pnp_rms_of, _ = pnp_and_glitches(obs, candidates, K, dist)
     for i in candidates:
-        r = pnp_res[i]
-        o = obs[i]
-        bad = np.linalg.norm(r.residuals_px, axis=1).reshape(-1, o.points_per_id).max(axis=1) > thr
-        if bad.any() and (~bad).sum() * o.points_per_id >= 4 * MIN_MARKERS_KEPT:
-            obs[i] = o.subset(~bad)
-            frames[i].n_corners = obs[i].n_corners
-            n_dropped += int(bad.sum())
-            r = pnp.solve_pnp(obs[i].object_points_m, obs[i].image_points_px, K, dist, covariance=False)
-        T_pnp[i] = r.T_board_in_cam
-        frames[i].pnp_rms_px = r.rms_px
+        frames[i].n_corners, frames[i].pnp_rms_px = obs[i].n_corners, pnp_rms_of[i]
     B = {i: handeye.chain_motion(np.asarray(T_hand_in_world[i]), options.mode) for i in candidates}
-
     init_frames = spread(candidates)
     init = handeye.best_closed_form([B[i] for i in init_frames], [T_pnp[i] for i in init_frames])
-    free_scale = options.board_scale is None and not options.assume_exact_board
+    scale_choice = _scale_choice(options)
     scale0 = 1.0 if options.board_scale is None else float(options.board_scale)
-    free_intr: tuple[int, ...] = (
-        () if fix else (0, 1, 2, 3, *(4 + k for k in intrinsics.DIST_MODELS[options.dist_model]))
-    )
-
     u = Unknowns(init.T_cam_in_mount, init.T_board_in_mount, intrinsics_vector(K, dist), scale0)
+    pnp_rms = [frames[i].pnp_rms_px or 0.0 for i in candidates]
+    warnings: list[str] = []
     try:
-        u, used, outliers = _fit_with_outliers(
-            obs, B, candidates, u, free_scale, options.reject_outliers, options.max_iterations or MAX_ITERATIONS
+        u, used, _ = outliers.fit_excluding_outliers(
+            obs, B, candidates, u, scale_choice is not False, options.reject_outliers
         )
     except SolveError:
-        _check_camera_moved(candidates, B, T_pnp)
+        mistakes.check_camera_moved(candidates, B, T_pnp)
+        mistakes.check_pairing(obs, B, candidates, T_pnp, u.intrinsics, options.force, warnings)
         raise
-    if len(outliers) >= MIN_POSES:
-        _check_camera_moved(candidates, B, T_pnp)
-    data = chain_data([obs[i] for i in used], [B[i] for i in used])
-    cap = {} if options.max_iterations is None else {"max_iterations": options.max_iterations}
-    final = refine(data, u, free_intr, free_scale, loss="linear", **cap)
-    fk = None
-    fk_F = fk_excess_statistic(final, [obs[i] for i in used])
-    if options.model_fk_errors and fk_F > stats.f.ppf(1.0 - FK_TEST_ALPHA, *fk_F_dofs(final, len(used))):
-        jac = None
-        if robot is not None and joint_positions is not None and all(joint_positions[i] is not None for i in used):
-            jac = motion_jacobians(robot, [np.asarray(joint_positions[i]) for i in used], options.mode)
-        fk = refine_with_fk_errors(data, final.unknowns, free_intr, free_scale, motion_jacobians=jac, **cap)
-        final = fk.refined
-    u = final.unknowns
-    for k, i in enumerate(used):
-        frames[i].used = True
-        frames[i].rms_px = float(final.frame_rms_px[k])
-    out_rms: list[float] = (
-        frames_rms(u, [obs[i] for i in outliers], [B[i] for i in outliers]).tolist() if outliers else []
+    prelim_rms = float(np.sqrt(np.mean(frames_rms(u, [obs[i] for i in used], [B[i] for i in used]) ** 2)))
+    if len(used) < len(candidates) // 2 or outliers.unusable_reason(prelim_rms, pnp_rms, 0.0, 0.0):
+        mistakes.check_camera_moved(candidates, B, T_pnp)
+        mistakes.check_pairing(obs, B, candidates, T_pnp, u.intrinsics, options.force, warnings)
+    elif len(candidates) - len(used) >= MIN_POSES:
+        mistakes.check_camera_moved(candidates, B, T_pnp)
+
+    jac_all = None
+    if robot is not None and joint_positions is not None and all(joint_positions[i] is not None for i in candidates):
+        jac_all = {
+            i: j
+            for i, j in zip(
+                candidates,
+                motion_jacobians(robot, [np.asarray(joint_positions[i]) for i in candidates], options.mode),
+                strict=True,
+            )
+        }
+    base, fk_choices = model_selection.candidates(
+        options.K_hint is not None, options.fix_intrinsics, options.dist_model, options.model_fk_errors, scale_choice
     )
-    for i, rms in zip(outliers, out_rms, strict=True):
-        frames[i].rms_px = rms
-        frames[i].reject_reason = (
-            f"outlier: chain residual {frames[i].rms_px:.1f} px vs median "
-            f"{float(np.median(final.frame_rms_px)):.2f} px (image paired with the wrong robot pose?)"
+    selection, chosen, fitted, fk_F = model_selection.select_or_test(
+        obs, B, used, u, base, fk_choices, jac_all, scale0, options.max_iterations
+    )
+    # the outlier verdict under the chosen model, over every usable frame; refit once if it changes
+    rms_all = frames_rms(fitted.refined.unknowns, [obs[i] for i in candidates], [B[i] for i in candidates])
+    rule = outliers.outlier_rule(rms_all) if options.reject_outliers else None
+    new_used = [i for i, r in zip(candidates, rms_all, strict=True) if rule is None or r <= rule.threshold_px]
+    if new_used != used and len(new_used) >= MIN_POSES:
+        used = new_used
+        data = chain_data([obs[i] for i in used], [B[i] for i in used])
+        jac = None if jac_all is None else np.stack([jac_all[i] for i in used])
+        fitted = model_selection.fit(
+            data, fitted.refined.unknowns, chosen, jac if chosen.fk_errors else None, scale0, options.max_iterations
         )
+        rms_all = frames_rms(fitted.refined.unknowns, [obs[i] for i in candidates], [B[i] for i in candidates])
+    final, fk = fitted.refined, fitted.fk
+    u = final.unknowns
+    for i, r in zip(candidates, rms_all, strict=True):
+        frames[i].rms_px = float(r)
+        if i in used:
+            frames[i].used = True
+        elif rule is not None:
+            frames[i].reject_reason = rule.reason(float(r))
+    for k, i in enumerate(used):
+        frames[i].rms_px = float(final.frame_rms_px[k])
 
     names = final.param_names
     sd = np.sqrt(np.clip(np.diag(final.cov_params), 0, None))
@@ -304,80 +276,36 @@ def solve_chain(
         fk_sigma_pos_mm=None if fk is None else fk.sigma_fk_pos_mm,
         fk_sigma_rot_deg=None if fk is None else fk.sigma_fk_rot_deg,
         fk_sigma_joint_rad=None if fk is None else fk.sigma_fk_joint_rad,
+        model=chosen,
+        selection=selection,
+        outlier_rule=rule,
     )
+    used_obs, used_B = [obs[i] for i in used], [B[i] for i in used]
+    out.verify_thresholds = gate.gate_of_solve(final, chosen, used_obs, used_B, [frames[i].rms_px or 0.0 for i in used])
+    if m_scale is not None and m_scale.significant:
+        out.marker_scale, out.marker_scale_sigma = m_scale.ratio, m_scale.sigma
+        b = used_obs[0].board
+        warnings.append(marker_scale.warning(m_scale, b.marker_length_m, b.marker_separation_m or 0.0, out.board_scale))
+    out.warnings.extend(warnings)
     out.warnings.extend(_warnings(out, obs, B, [np.asarray(T_hand_in_world[i]) for i in used]))
+    if selection is not None:
+        has_dist = options.dist_hint is not None and bool(np.any(np.asarray(options.dist_hint) != 0))
+        k_msg = model_report.given_K_warning(selection, has_dist)
+        out.warnings.extend([k_msg] if k_msg else [])
+    s_cam = out.sigma_cam_in_mount
+    reason = outliers.unusable_reason(out.rms_px, pnp_rms, s_cam.pos_mm, s_cam.rot_deg)
+    if reason:
+        if not options.force:
+            raise outliers.UnusableSolveError(reason + "; nothing written (force writes it anyway)")
+        out.warnings.append(reason + " (written because forced)")
     return out
 
 
-def _fit_with_outliers(
-    obs: dict[int, BoardObservation],
-    B: dict[int, Array],
-    candidates: list[int],
-    u: Unknowns,
-    free_scale: bool,
-    reject: bool,
-    max_iterations: int = MAX_ITERATIONS,
-) -> tuple[Unknowns, list[int], dict[int, float]]:
-    """Robust (Cauchy) solves with the frames above the outlier threshold excluded, until stable."""
-    used = list(candidates)
-    outliers: dict[int, float] = {}
-    for _ in range(4):
-        data = chain_data([obs[i] for i in used], [B[i] for i in used])
-        u = refine(data, u, (), free_scale, loss="cauchy", f_scale_px=1.0, max_iterations=max_iterations).unknowns
-        if not reject:
-            break
-        rms_all = dict(
-            zip(
-                candidates,
-                frames_rms(u, [obs[i] for i in candidates], [B[i] for i in candidates]).tolist(),
-                strict=True,
-            )
-        )
-        thr = diagnostics.outlier_threshold_px(np.array([rms_all[i] for i in used]))
-        new_out = {i: r for i, r in rms_all.items() if r > thr}
-        if set(new_out) == set(outliers):
-            break
-        outliers = new_out
-        used = [i for i in candidates if i not in outliers]
-        if len(used) < MIN_POSES:
-            raise SolveError(
-                f"too few consistent poses: {len(outliers)} of {len(candidates)} frames disagree with the robot "
-                "poses; check that each image is paired with the joint state measured at that moment"
-            )
-    return u, used, outliers
-
-
-def _check_camera_moved(candidates: list[int], B: dict[int, Array], T_pnp: dict[int, Array]) -> None:
-    """Raise CameraMovedError when a split k | k+1 gives two self-consistent groups but the whole is not."""
-    n = len(candidates)
-    if n < 2 * MIN_POSES:
-        return
-
-    def score(idx: list[int]) -> float:
-        return handeye.chain_consistency_mm(
-            handeye.best_closed_form([B[i] for i in idx], [T_pnp[i] for i in idx]),
-            [B[i] for i in idx],
-            [T_pnp[i] for i in idx],
-        )
-
-    whole = score(candidates)
-    best: tuple[float, int, float, float] | None = None
-    for k in range(MIN_POSES, n - MIN_POSES + 1):
-        left, right = score(candidates[:k]), score(candidates[k:])
-        if best is None or max(left, right) < best[0]:
-            best = (max(left, right), k, left, right)
-    if best is None:
-        return
-    worst_side, k, left, right = best
-    if whole > 5.0 * max(worst_side, 0.2):
-        a, b = candidates[k - 1], candidates[k]
-        raise CameraMovedError(
-            f"the camera appears to have moved between frame {a} and frame {b}: frames {candidates[0]}..{a} and "
-            f"{b}..{candidates[-1]} each fit one camera pose (board position consistency {left:.1f} mm and "
-            f"{right:.1f} mm) but together disagree by {whole:.1f} mm; recapture, or solve one group with "
-            f"`use_frames` {candidates[0]}-{a} (or {b}-{candidates[-1]})",
-            split_after=a,
-        )
+def _scale_choice(options: SolveOptions) -> bool | None:
+    """Board scale free (True), fixed (False) or chosen by held-out prediction (None)."""
+    if options.board_scale is not None or options.assume_exact_board:
+        return False
+    return True if options.estimate_board_scale else None
 
 
 def _warnings(out: SolveOutcome, obs: dict, B: dict, T_used: list[Array]) -> list[str]:
@@ -412,20 +340,10 @@ def _warnings(out: SolveOutcome, obs: dict, B: dict, T_used: list[Array]) -> lis
     outl = [f.index for f in out.frames if f.reject_reason and f.reject_reason.startswith("outlier")]
     for a, b in diagnostics.consecutive_runs(outl):
         if b > a:
-            shift = _pairing_shift(out, obs, B, list(range(a, b + 1)))
+            shift = mistakes.run_pairing_shift(out.refined.unknowns, out.rms_px, obs, B, list(range(a, b + 1)))
             what = f"frames {a}..{b} are consecutive outliers"
             if shift:
                 side = "earlier" if shift < 0 else "later"
                 what += f": they match the robot pose {abs(shift)} frame(s) {side} (off-by-one pairing)"
             w.append(what + "; check the image / joint-state pairing")
     return w
-
-
-def _pairing_shift(out: SolveOutcome, obs: dict, B: dict, run: list[int]) -> int | None:
-    """A shift s in {-1, +1} for which image i fits robot pose i+s much better."""
-    u = out.refined.unknowns
-    for s in (-1, 1):
-        rms = [frame_rms(u, obs[i], B[i + s]) for i in run if (i + s) in B]
-        if rms and len(rms) >= len(run) - 1 and np.median(rms) < 3.0 * max(out.rms_px, 0.1):
-            return s
-    return None

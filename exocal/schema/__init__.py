@@ -22,6 +22,8 @@ from exocal.schema.models import (
     Matrix3,
     Matrix4,
     Mode,
+    ModelScore,
+    ModelSelection,
     PoolPnpResult,
     PoseList,
     PoseSigma,
@@ -38,6 +40,7 @@ from exocal.schema.models import (
     TransformRecord,
     VerifyFrame,
     VerifyResult,
+    VerifyThresholds,
 )
 
 __all__ = [
@@ -58,6 +61,8 @@ __all__ = [
     "Matrix3",
     "Matrix4",
     "Mode",
+    "ModelScore",
+    "ModelSelection",
     "PoolPnpResult",
     "PoseList",
     "PoseSigma",
@@ -74,4 +79,5 @@ __all__ = [
     "TransformRecord",
     "VerifyFrame",
     "VerifyResult",
+    "VerifyThresholds",
 ]
