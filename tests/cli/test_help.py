@@ -36,6 +36,7 @@ def test_units_in_brackets_survive_in_every_commands_help() -> None:
     checked = 0
     for name in COMMANDS:
         shown = _help(name)
+        assert "\\[" not in shown, f"{name}: an escaped bracket shows in --help"
         for opt, text, _flag in _raw_help(name):
             for unit in UNIT.findall(text):
                 assert unit in shown, f"{name} {opt}: '{unit}' missing from --help"

@@ -50,7 +50,7 @@ def register(app: typer.Typer) -> None:
             Path | None, typer.Option("--poses", help="sim only: pose list the simulated arm cycles through.")
         ] = None,
         max_seconds: Annotated[
-            float | None, typer.Option("--max-seconds", help="Stop after this long \\[s] (default: until Ctrl-C).")
+            float | None, typer.Option("--max-seconds", help="Stop after this long [s] (default: until Ctrl-C).")
         ] = None,
         frames: Annotated[int | None, typer.Option("--frames", help="Stop after this many frames.")] = None,
         fps: Annotated[float, typer.Option("--fps", help="Most frames per second to process.")] = 10.0,
