@@ -11,16 +11,14 @@ import pytest
 from board_images import SIZE, synthetic_image, write_intrinsics
 from result_samples import quat_xyzw
 from station_scenes import (
-    ARM1,
-    ARM2,
     POS_TOL_MM,
     ROT_TOL_DEG,
     STATION,
     T_ARM1_BOARD_IN_CAM,
-    T_ARM2_BOARD_IN_CAM,
     edited_station,
     make_folder,
     truth_cam_in_base,
+    views,
 )
 from typer.testing import CliRunner
 
@@ -145,7 +143,7 @@ class FakeCamera:
 
     def grab(self) -> np.ndarray:
         self.grabs += 1
-        return synthetic_image([(ARM1, T_ARM1_BOARD_IN_CAM), (ARM2, T_ARM2_BOARD_IN_CAM)], self.rng)
+        return synthetic_image(views(), self.rng)
 
     def intrinsics_hint(self) -> None:
         return None
