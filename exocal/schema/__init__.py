@@ -4,43 +4,59 @@ Every layer above :mod:`exocal.geometry` may import it. ``json_io`` loads models
 file and field) and saves them atomically (temp file, then rename).
 """
 
-from exocal.schema.models import (
-    FILE_MODELS,
-    ArmConfig,
-    BimanualResult,
+from exocal.schema.board import (
     BoardSpec,
+)
+from exocal.schema.calibration import (
     CalibrationResult,
+    FrameResult,
+    ModelScore,
+    ModelSelection,
+    PoseSigma,
+    VerifyThresholds,
+)
+from exocal.schema.capture import (
     CameraInfo,
     CameraIntrinsics,
     CaptureManifest,
-    DistCoeffs,
     FrameRecord,
-    FrameResult,
     GroundTruth,
+    PoseList,
+    RobotInfo,
+)
+from exocal.schema.common import (
+    DistCoeffs,
     ImageSize,
     Lenient,
     Matrix3,
     Matrix4,
     Mode,
-    ModelScore,
-    ModelSelection,
-    PoolPnpResult,
-    PoseList,
-    PoseSigma,
-    PoseXyzRpy,
+    Strict,
+)
+from exocal.schema.exports import (
+    TransformExport,
+    TransformRecord,
+)
+from exocal.schema.models import (
+    FILE_MODELS,
+)
+from exocal.schema.raiden import (
     RaidenBimanualTransform,
     RaidenCalibrationResults,
     RaidenCamera,
     RaidenExtrinsics,
     RaidenIntrinsics,
-    RobotInfo,
+)
+from exocal.schema.station import (
+    ArmConfig,
+    BimanualResult,
+    PoolPnpResult,
+    PoseXyzRpy,
     StationConfig,
-    Strict,
-    TransformExport,
-    TransformRecord,
+)
+from exocal.schema.verify import (
     VerifyFrame,
     VerifyResult,
-    VerifyThresholds,
 )
 
 __all__ = [
