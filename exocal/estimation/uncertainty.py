@@ -98,3 +98,25 @@ def cr2_cluster_covariance(J: Array, r: Array, clusters: np.ndarray, JtJ_inv: Ar
         g = Jg.T @ rg_adj
         meat += np.outer(g, g)
     return np.asarray(JtJ_inv @ meat @ JtJ_inv, dtype=np.float64)
+
+
+def static_error_covariance(
+    J: Array, labels: np.ndarray, JtJ_inv: Array, sigma: float, A: Array | None = None
+) -> Array:
+    """(P, P) covariance of a least-squares solution from an error that repeats wherever a label repeats.
+
+    ``J`` (M, P) holds the residual rows of ``M / 2`` 2-D observations (x, y interleaved) and ``labels``
+    (M / 2,) names the physical point each one sees (a board corner). Each physical point carries one
+    error ``b_g`` of ``sigma`` per axis (k axes), independent between points but identical in every
+    observation of the point (a corner-fit bias the same in every frame), which moves observation n by
+    ``A_n b_g`` (``A`` (M / 2, 2, k); None: the identity, an error in the image). The solution moves by
+    ``(J^T J)^-1 sum_g S_g b_g`` with ``S_g = sum_n J_n^T A_n`` over the point's observations. Unlike
+    random noise this does not shrink with the number of frames: ``S_g`` grows with them as ``J^T J`` does.
+    """
+    Jr = np.asarray(J, dtype=np.float64).reshape(len(labels), 2, -1)
+    JA = Jr.transpose(0, 2, 1) if A is None else np.einsum("nip,nik->npk", Jr, A)  # (n, P, k)
+    _, inv = np.unique(labels, return_inverse=True)
+    S = np.zeros((int(inv.max()) + 1 if len(inv) else 0, *JA.shape[1:]))
+    np.add.at(S, inv, JA)
+    S2 = S.transpose(1, 0, 2).reshape(JA.shape[1], -1)  # (P, G k)
+    return np.asarray(sigma**2 * JtJ_inv @ (S2 @ S2.T) @ JtJ_inv, dtype=np.float64)

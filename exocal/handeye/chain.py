@@ -22,6 +22,15 @@ blur or print defects shift every corner of a marker alike; the textbook
 textbook 0.48-0.92, CR2 0.88-1.34; with 2e-4 rad joint noise textbook 8-11
 (over-confident), CR2 0.93-1.18. The textbook covariance stays available as
 ``cov_params_independent``.
+
+A static floor is added (:func:`static_floor`): corner-fit errors that are the same in every frame
+(blur letting neighbouring edges into a corner fit, texture filtering, print defects) leave the
+residuals small and do not average away over frames, so neither covariance above sees them; with
+hundreds of frames both shrink as ``1/sqrt(N)`` below the error they leave. The floor gives every
+physical board corner one error of :data:`STATIC_CORNER_PX` per axis (in its board plane, so it turns
+with the board), identical in every frame and independent between corners, propagated through the chain's Jacobian
+(:func:`exocal.estimation.uncertainty.static_error_covariance`, not divided by the number of
+frames). Calibrated on the 1280x720 MuJoCo Panda (bench/bench_sigma_frames.py, docs/benchmarks.md).
 """
 
 from __future__ import annotations
@@ -33,7 +42,7 @@ from numpy.typing import ArrayLike
 
 from exocal.errors import SolveError
 from exocal.estimation.lm import levenberg_marquardt
-from exocal.estimation.uncertainty import cr2_cluster_covariance, residual_sigma2
+from exocal.estimation.uncertainty import cr2_cluster_covariance, residual_sigma2, static_error_covariance
 from exocal.geometry import se3
 from exocal.geometry.projection import INTRINSIC_NAMES, project_camera_points
 from exocal.geometry.se3 import Array
@@ -84,6 +93,9 @@ class RefineResult:
 #: Largest condition number of the column-normalised normal matrix (measured: <= 1e7 on healthy captures
 #: with free intrinsics and scale, ~1e16 when all rotations share one axis).
 MAX_CONDITION = 1e12
+
+#: Static corner-fit error [px, 1 sigma per axis] the same in every frame (see the module docstring).
+STATIC_CORNER_PX = 0.1
 #: Iteration cap of the joint solve (healthy captures converge in ~5-20).
 MAX_ITERATIONS = 100
 
@@ -172,8 +184,10 @@ def refine(
     loss: str = "linear",
     f_scale_px: float = 1.0,
     max_iterations: int = MAX_ITERATIONS,
+    static_corner_px: float | None = None,
 ) -> RefineResult:
-    """Solve, re-centre on the solution, and return the covariance there.
+    """Solve, re-centre on the solution, and return the covariance there (frame-clustered CR2 plus the
+    static floor of ``static_corner_px`` per corner, None: :data:`STATIC_CORNER_PX`; see the module docstring).
 
     A solve that reaches ``max_iterations`` before its convergence test is returned with
     ``converged=False`` and a warning that says so.
@@ -207,10 +221,38 @@ def refine(
         raise SolveError(singular) from exc
     cov_ind = np.asarray(s2 * JtJ_inv, dtype=np.float64)
     cov = cr2_cluster_covariance(J, r, np.repeat(data.frame_index, 2), JtJ_inv)
+    cov = cov + static_floor(centred, x, JtJ_inv, static_corner_px)
     n_obs = max(len(data.object_points_m), 1)
     stats = SolverStats(sol.converged, sol.iterations, sol.initial_cost / n_obs, sol.cost / n_obs, sol.n_evaluations)
     warnings = () if sol.converged else (iteration_cap_warning("the joint solve", max_iterations, stats),)
     return make_result(data, u, r, centred.param_names, cov, cov_ind, s2, stats, warnings)
+
+
+def static_floor(model: ChainModel, x: ArrayLike, JtJ_inv: Array, static_corner_px: float | None = None) -> Array:
+    """(P, P) the covariance of ``model``'s parameters from a static corner error of ``static_corner_px``
+    (None: :data:`STATIC_CORNER_PX`, read at call time), at ``x`` with ``JtJ_inv`` the inverse normal
+    matrix there (see the module docstring).
+
+    The error moves every corner by one common amount towards (or away from) its marker's centre, in
+    the board plane: a marker-size bias, as blur or texture filtering leave in corner fits whatever the
+    view. Its size in metres is ``static_corner_px`` at the median distance of the corners (``z / fx``).
+    Markers are the consecutive groups of 4 corners of :class:`ChainData`; data not in groups of 4 (e.g.
+    chessboard corners) get no floor.
+    """
+    sigma_px = STATIC_CORNER_PX if static_corner_px is None else static_corner_px
+    X = np.asarray(model.data.object_points_m, dtype=np.float64)
+    if sigma_px == 0 or len(X) % 4:
+        return np.zeros_like(JtJ_inv)
+    u = model.unknowns(x)
+    _, RB, P = model.points(u)
+    proj = project_camera_points(P, u.intrinsics)
+    MC = np.einsum("ji,njk->nik", u.T_cam_in_mount[:3, :3], RB) @ u.T_board_in_mount[:3, :3]
+    A = u.board_scale * (proj.d_uv_d_P @ MC[:, :, :2])  # (N, 2, 2): image motion per board-plane metre
+    out = (X.reshape(-1, 4, 3) - X.reshape(-1, 4, 3).mean(axis=1, keepdims=True)).reshape(-1, 3)[:, :2]
+    out /= np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-12)  # (N, 2) away from the marker centre
+    m_per_px = P[:, 2] / float(u.intrinsics[0])  # (N,) [m / px] at each corner's distance
+    A_out = (np.einsum("nij,nj->ni", A, out) * m_per_px[:, None])[:, :, None]  # (N, 2, 1) px per px of growth
+    return static_error_covariance(model.jacobian(x), np.zeros(len(X), dtype=np.int64), JtJ_inv, sigma_px, A_out)
 
 
 @dataclass(frozen=True)

@@ -34,6 +34,7 @@ from exocal.handeye.chain import (
     Unknowns,
     iteration_cap_warning,
     make_result,
+    static_floor,
 )
 from exocal.vision.detect import BoardObservation
 from exocal.vision.pnp import solve_pnp
@@ -244,9 +245,11 @@ def refine_with_fk_errors(
         )
     rigid = ChainModel(data, init, free_intrinsics, free_scale)
     try:
-        cov = np.asarray(s_px**2 * np.linalg.inv(S), dtype=np.float64)
+        S_inv = np.asarray(np.linalg.inv(S), dtype=np.float64)
     except np.linalg.LinAlgError as exc:
         raise SolveError("the joint solve is singular: the poses do not constrain every unknown") from exc
+    # plus the static corner floor (chain.static_floor), through the rigid rows with the FK-aware normal matrix
+    cov = np.asarray(s_px**2 * S_inv + static_floor(rigid, x, S_inv), dtype=np.float64)
     n_obs = max(len(data.object_points_m), 1)
     # converged: the first EM round, the one that iterates to convergence, met its test within max_iterations
     # (the later generalised-EM rounds take later_iterations steps each by design, not against a cap)

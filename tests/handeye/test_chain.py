@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import synth
 
+from exocal import boards
 from exocal.errors import SolveError
 from exocal.estimation.uncertainty import numeric_jacobian, pose_tangent
 from exocal.geometry import se3
@@ -13,6 +14,8 @@ from exocal.geometry.projection import intrinsics_vector
 from exocal.handeye import closed_form as handeye
 from exocal.handeye.chain import ChainData, ChainModel, Unknowns, refine
 from exocal.handeye.pipeline import chain_data
+from exocal.vision import pnp
+from exocal.vision.detect import BoardObservation
 
 MODES = ("eye_to_hand", "eye_in_hand")
 ALL_INTRINSICS = tuple(range(9))
@@ -142,3 +145,48 @@ def test_a_solve_stopped_at_its_iteration_cap_says_so() -> None:
     assert full.initial_cost_per_obs == pytest.approx(capped.initial_cost_per_obs)
     # at the solution, 0.5 * |r|^2 per corner is half the squared RMS
     assert full.final_cost_per_obs == pytest.approx(0.5 * full.rms_px**2, rel=1e-9)
+
+
+STATIC_BIAS_PX = 0.1  # injected marker-size bias [px]: every corner that far out of its marker, in every frame
+# (the size of chain.STATIC_CORNER_PX; passed explicitly so the test does not move with that calibration)
+STATIC_NOISE_PX = 0.05  # plus fresh noise in every frame
+STATIC_FRAMES = (20, 80, 320)
+STATIC_SEEDS = 6
+STATIC_RATIO = (0.5, 2.0)  # RMS camera error / RMS reported sigma
+
+
+def _static_bias_trials(n: int, floor_px: float) -> tuple[float, float]:
+    """(RMS camera position error, RMS reported sigma) [m], eye_to_hand, K unknown, a static bias injected."""
+    errs, sig = [], []
+    for seed in range(STATIC_SEEDS):
+        rng = np.random.default_rng(500 + seed)
+        sc = synth.make_scene(rng, n)
+        X = boards.geometry(sc.board).all_corners
+        out = (X.reshape(-1, 4, 3) - X.reshape(-1, 4, 3).mean(axis=1, keepdims=True)).reshape(-1, 3)
+        grow = out / np.linalg.norm(out, axis=1, keepdims=True) * STATIC_BIAS_PX * rng.choice([-1, 1])
+        obs = [
+            BoardObservation(
+                sc.board,
+                np.array(sc.board.ids),
+                X,
+                pnp.project(X + grow * T[2, 3] / sc.K[0, 0], T, sc.K, sc.dist)
+                + rng.normal(0, STATIC_NOISE_PX, (len(X), 2)),
+            )
+            for T in sc.T_board_in_cam
+        ]
+        data = chain_data(obs, [handeye.chain_motion(T, sc.mode) for T in sc.T_hand_in_world])
+        res = refine(data, _truth(sc), (0, 1, 2, 3), static_corner_px=floor_px)
+        errs.append(np.linalg.norm(res.unknowns.T_cam_in_mount[:3, 3] - sc.T_cam_in_mount[:3, 3]))
+        sig.append(np.sqrt(np.trace(res.cov_cam_in_mount[3:, 3:])))
+    return float(np.sqrt(np.mean(np.square(errs)))), float(np.sqrt(np.mean(np.square(sig))))
+
+
+def test_a_static_marker_bias_keeps_the_sigma_from_shrinking_with_frames() -> None:
+    """A corner bias the same in every frame does not average away: the error stops falling as frames
+    grow, and so must the sigma (the static floor), keeping err/sigma in range; without the floor it does not."""
+    rows = {n: _static_bias_trials(n, STATIC_BIAS_PX) for n in STATIC_FRAMES}
+    for n, (err, sig) in rows.items():
+        assert STATIC_RATIO[0] < err / sig < STATIC_RATIO[1], f"{n} frames: err/sigma = {err / sig:.2f}"
+    assert rows[320][1] > 0.5 * rows[80][1]  # the floor: not the 1/2 of sqrt(80 / 320)
+    err, sig = _static_bias_trials(320, 0.0)  # the test has teeth: without the floor the sigma is over-confident
+    assert err / sig > 1.5 and rows[320][1] > 1.5 * sig, f"without the floor: err/sigma = {err / sig:.2f}"
