@@ -113,11 +113,11 @@ def detect_cache(cache: Path, n: int, variant: str) -> list[BoardObservation | N
 def study(cache: Path, n_frames: int, sizes: list[int]) -> None:
     _, truth = render_cache(cache, n_frames)
     c_true = truth["T_cam_in_world"][:3, 3]
-    shipped = chain.STATIC_CORNER_PX
+    shipped = chain.STATIC_CORNER_FACTOR
     K_true = truth["K"]
     print(
         f"\n## honest sigma vs frames, 1280x720 sim Panda eye_to_hand, {n_frames} rendered frames "
-        f"(joints jittered {JITTER_RAD} rad), disjoint subsets as trials; static floor {shipped} px"
+        f"(joints jittered {JITTER_RAD} rad), disjoint subsets as trials; static floor {shipped} x residual RMS"
     )
     print(
         "| variant | K | frames | trials | camera err RMS [mm] | mean err along ray [mm] "
@@ -134,12 +134,12 @@ def study(cache: Path, n_frames: int, sizes: list[int]) -> None:
                     idx = range(start, start + n)
                     opts = SolveOptions(K_hint=K_true if k_known else None, fix_intrinsics=k_known)
                     for floor in (0.0, shipped):
-                        chain.STATIC_CORNER_PX = floor
+                        chain.STATIC_CORNER_FACTOR = floor
                         out = solve_chain(
                             [obs[i] for i in idx], [truth["T_hand_in_world"][i] for i in idx], (1280, 720), opts
                         )
                         sig[floor].append(out.sigma_cam_in_mount.pos_mm)
-                    chain.STATIC_CORNER_PX = shipped
+                    chain.STATIC_CORNER_FACTOR = shipped
                     e = (out.T_cam_in_mount[:3, 3] - c_true) * 1000
                     ray = out.T_cam_in_mount[:3, 2]  # optical axis in the world
                     errs.append(float(np.linalg.norm(e)))

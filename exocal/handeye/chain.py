@@ -24,13 +24,18 @@ textbook 0.48-0.92, CR2 0.88-1.34; with 2e-4 rad joint noise textbook 8-11
 ``cov_params_independent``.
 
 A static floor is added (:func:`static_floor`): corner-fit errors that are the same in every frame
-(blur letting neighbouring edges into a corner fit, texture filtering, print defects) leave the
-residuals small and do not average away over frames, so neither covariance above sees them; with
-hundreds of frames both shrink as ``1/sqrt(N)`` below the error they leave. The floor gives every
-physical board corner one error of :data:`STATIC_CORNER_PX` per axis (in its board plane, so it turns
-with the board), identical in every frame and independent between corners, propagated through the chain's Jacobian
-(:func:`exocal.estimation.uncertainty.static_error_covariance`, not divided by the number of
-frames). Calibrated on the 1280x720 MuJoCo Panda (bench/bench_sigma_frames.py, docs/benchmarks.md).
+(blur letting neighbouring edges into a corner fit, texture filtering, print defects) do not average
+away over frames, and the part that looks like a change of the camera distance and focal length leaves
+almost nothing in the residuals, so neither covariance above sees it: with hundreds of frames both
+shrink as ``1/sqrt(N)`` below the error it leaves. The floor moves every corner by one common amount
+(1 sigma: :data:`STATIC_CORNER_FACTOR` x the corner residual RMS, which grows with blur as the bias does)
+towards or away from its marker's centre, the same number of pixels in every frame (a marker-size bias),
+propagated through the chain's Jacobian
+(:func:`exocal.estimation.uncertainty.static_error_covariance`, not divided by the number of frames).
+Independent per-corner static errors were tried first: over varied views they average out like noise
+and the CR2 already covers them (synthetic err/sigma 1.08 at 320 frames without any floor).
+Calibrated on the 1280x720 MuJoCo Panda (bench/bench_sigma_frames.py, docs/benchmarks.md): there,
+with K unknown, the camera error sits along the viewing ray and stays the same from 20 to 320 frames.
 """
 
 from __future__ import annotations
@@ -94,8 +99,9 @@ class RefineResult:
 #: with free intrinsics and scale, ~1e16 when all rotations share one axis).
 MAX_CONDITION = 1e12
 
-#: Static corner-fit error [px, 1 sigma per axis] the same in every frame (see the module docstring).
-STATIC_CORNER_PX = 0.1
+#: Static marker-size error (1 sigma) per unit of the solve's corner residual RMS, the same in every
+#: frame (see the module docstring): 0.75 x 0.085 px = 0.064 px on sharp 720p renders, 0.11 px blurred.
+STATIC_CORNER_FACTOR = 0.75
 #: Iteration cap of the joint solve (healthy captures converge in ~5-20).
 MAX_ITERATIONS = 100
 
@@ -187,7 +193,8 @@ def refine(
     static_corner_px: float | None = None,
 ) -> RefineResult:
     """Solve, re-centre on the solution, and return the covariance there (frame-clustered CR2 plus the
-    static floor of ``static_corner_px`` per corner, None: :data:`STATIC_CORNER_PX`; see the module docstring).
+    static floor of ``static_corner_px`` [px], None: :data:`STATIC_CORNER_FACTOR` x the residual RMS; see the
+    module docstring).
 
     A solve that reaches ``max_iterations`` before its convergence test is returned with
     ``converged=False`` and a warning that says so.
@@ -230,8 +237,8 @@ def refine(
 
 def static_floor(model: ChainModel, x: ArrayLike, JtJ_inv: Array, static_corner_px: float | None = None) -> Array:
     """(P, P) the covariance of ``model``'s parameters from a static corner error of ``static_corner_px``
-    (None: :data:`STATIC_CORNER_PX`, read at call time), at ``x`` with ``JtJ_inv`` the inverse normal
-    matrix there (see the module docstring).
+    (None: :data:`STATIC_CORNER_FACTOR`, read at call time, times the corner residual RMS at ``x``), at
+    ``x`` with ``JtJ_inv`` the inverse normal matrix there (see the module docstring).
 
     The error moves every corner by one common amount towards (or away from) its marker's centre, in
     the board plane: a marker-size bias, as blur or texture filtering leave in corner fits whatever the
@@ -239,8 +246,12 @@ def static_floor(model: ChainModel, x: ArrayLike, JtJ_inv: Array, static_corner_
     Markers are the consecutive groups of 4 corners of :class:`ChainData`; data not in groups of 4 (e.g.
     chessboard corners) get no floor.
     """
-    sigma_px = STATIC_CORNER_PX if static_corner_px is None else static_corner_px
     X = np.asarray(model.data.object_points_m, dtype=np.float64)
+    if static_corner_px is None:
+        rms_px = float(np.sqrt(np.mean(np.sum(model.residuals(x).reshape(-1, 2) ** 2, axis=1))))
+        sigma_px = STATIC_CORNER_FACTOR * rms_px
+    else:
+        sigma_px = static_corner_px
     if sigma_px == 0 or len(X) % 4:
         return np.zeros_like(JtJ_inv)
     u = model.unknowns(x)

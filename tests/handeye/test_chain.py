@@ -114,7 +114,8 @@ def test_covariance_matches_monte_carlo(mode: str) -> None:
     free = (0, 1, 2, 3)
     errs_A, errs_C, covs_A, covs_C = [], [], [], []
     for seed in range(MC_SEEDS):
-        res = refine(_data(sc, MC_NOISE_PX, np.random.default_rng(1000 + seed)), truth, free, free_scale=True)
+        data = _data(sc, MC_NOISE_PX, np.random.default_rng(1000 + seed))
+        res = refine(data, truth, free, free_scale=True, static_corner_px=0.0)  # the random part: no static floor
         errs_A.append(pose_tangent(sc.T_cam_in_mount, res.unknowns.T_cam_in_mount))
         errs_C.append(pose_tangent(sc.T_board_in_mount, res.unknowns.T_board_in_mount))
         covs_A.append(res.cov_cam_in_mount)
