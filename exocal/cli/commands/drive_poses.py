@@ -12,6 +12,8 @@ import numpy as np
 import typer
 
 from exocal.cli import ui
+from exocal.cli.commands import driver_options as do
+from exocal.cli.commands import robot_options as ro
 from exocal.errors import ExocalError
 from exocal.geometry import kinematics
 from exocal.motion import trajectory
@@ -76,11 +78,11 @@ def drive_settings(
     return s
 
 
-def link_config(opts: LinkOptions, model: kinematics.DHArm) -> Any:
+def link_config(opts: LinkOptions, model: kinematics.RobotModel) -> Any:
     from exocal.robot.config import LinkConfig, resolve_joint_names
 
-    try:
-        names = resolve_joint_names(opts.joint_names or model.name, len(model.joint_names))
+    try:  # default: the model's own joint names (panda_joint1.., or a description's)
+        names = resolve_joint_names(opts.joint_names, len(model.joint_names)) if opts.joint_names else model.joint_names
     except ValueError as exc:
         raise ExocalError(str(exc)) from None
     if not opts.stale_s > 0:
@@ -99,7 +101,11 @@ def link_config(opts: LinkOptions, model: kinematics.DHArm) -> Any:
 
 @contextlib.contextmanager
 def open_link(
-    config: Any, opts: LinkOptions, model: kinematics.DHArm, read_only: bool = False
+    config: Any,
+    opts: LinkOptions,
+    model: kinematics.RobotModel,
+    read_only: bool = False,
+    action: str = do.DEFAULT_ACTION,
 ) -> Iterator[tuple[Any, Any]]:
     """(connected RosbridgeLink, SimBridge or None); the simulated robot starts first with --sim."""
     from dataclasses import replace
@@ -116,6 +122,7 @@ def open_link(
                 tau_s=opts.sim_lag_s,
                 state_topic=config.state_topic_full,
                 command_topic=config.command_topic_full,
+                action=action,
             )
             port = bridge.start()
             config = replace(config, host="127.0.0.1", port=port)
@@ -130,12 +137,34 @@ def open_link(
             bridge.stop()
 
 
-def load_poses(path: Path, robot: str | None) -> tuple[kinematics.DHArm, np.ndarray]:
-    """Robot model and (m, n) poses [rad], all checked against the model's joint count and limits."""
+@contextlib.contextmanager
+def open_tf(config: Any, frames: tuple[str, str], stale_s: float, timeout_s: float) -> Iterator[Any]:
+    """A connected TF hand-pose source (``TfPoseSource.T_hand_in_world``) on the link's rosbridge."""
+    from exocal.robot.tf_listener import TfPoseSource, TfSettings
+
+    src = TfPoseSource(TfSettings(frames[0], frames[1], stale_s=stale_s, timeout_s=timeout_s), config.host, config.port)
+    try:
+        src.connect(config.timeout_s)
+        pose = src.wait_for_pose(config.timeout_s)
+        ui.console.print(f"hand poses from TF: {' -> '.join(pose.chain)}", highlight=False)
+        yield src.T_hand_in_world
+    finally:
+        src.close()
+
+
+def load_poses(
+    path: Path,
+    robot: str | None,
+    urdf: Path | None = None,
+    base_link: str | None = None,
+    hand_link: str | None = None,
+) -> tuple[kinematics.RobotModel, np.ndarray]:
+    """Robot model (--robot, --urdf or the list's) and (m, n) poses [rad], checked against its joints and limits."""
+    from exocal.cli.commands.robot_options import resolve_robot
     from exocal.robot.driver import check_poses
 
     pl = io.load_model(PoseList, path)
-    model = kinematics.get_robot_model(robot or pl.robot)
+    model = resolve_robot(robot, urdf, base_link, hand_link, default=pl.robot)
     if len(pl.joint_names) != len(model.joint_names):
         raise ExocalError(
             f"{path}: joint_names lists {len(pl.joint_names)} joints, {model.name} has {len(model.joint_names)}"
@@ -179,6 +208,12 @@ def register(app: typer.Typer) -> None:
         namespace: Namespace = "",
         joint_names: JointNames = None,
         robot: Robot = None,
+        urdf: ro.Urdf = None,
+        base_link: ro.BaseLink = None,
+        hand_link: ro.HandLink = None,
+        driver: do.Driver = do.GELLO,
+        action: do.Action = do.DEFAULT_ACTION,
+        action_protocol: do.ActionProtocol = "ros2",
         stale_s: StaleS = 0.5,
         check: Annotated[
             bool, typer.Option("--check", help="Only predict the calibration quality of POSES; exit 1 if poor.")
@@ -188,9 +223,8 @@ def register(app: typer.Typer) -> None:
         ] = None,
     ) -> None:
         """Drive the arm through POSES with smooth, velocity-limited moves, starting from the measured joints."""
-        from exocal.robot.driver import PoseDriver
 
-        model, q_poses = load_poses(poses, robot)
+        model, q_poses = load_poses(poses, robot, urdf, base_link, hand_link)
         if check:
             from exocal.cli.commands.pose_check import check_pose_list
 
@@ -200,11 +234,15 @@ def register(app: typer.Typer) -> None:
             host, port, timeout, state_topic, command_topic, namespace, joint_names, stale_s, sim, sim_lag
         )
         config = link_config(opts, model)
-        with open_link(config, opts, model) as (link, _bridge):
-            driver = PoseDriver(link, model, settings, notify=lambda m: ui.console.print(m, highlight=False))
-            st = driver.wait_first_state()
+        fjt = do.check_driver(driver, action_protocol)
+        notify = lambda m: ui.console.print(m, highlight=False)  # noqa: E731
+        with (
+            open_link(config, opts, model, read_only=fjt, action=action) as (link, _bridge),
+            do.make_driver(driver, link, model, settings, action, action_protocol, notify) as the_driver,
+        ):
+            st = the_driver.wait_first_state()
             ui.console.print(f"measured start: {np.round(st.positions_rad, 3).tolist()} rad", highlight=False)
-            out = driver.run(
+            out = the_driver.run(
                 list(enumerate(q_poses)), auto=auto, prompt=None if auto else console_prompt, on_settled=print_report
             )
         worst = max((r.error_rad for r in out.reports), default=0.0)
