@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from bench import bench_pool, bench_robots, bench_solve
+from bench import bench_load, bench_pool, bench_robots, bench_sigma_frames, bench_solve
 
 
 def main() -> None:
@@ -15,6 +15,8 @@ def main() -> None:
     sys.argv = [sys.argv[0]]
     bench_pool.main()
     bench_robots.main()
+    bench_sigma_frames.main()  # renders 320 frames at 720p once (cached in /tmp), then solves
+    bench_load.main()  # over bench_sigma_frames' renders
 
 
 if __name__ == "__main__":
