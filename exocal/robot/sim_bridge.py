@@ -10,6 +10,12 @@ published as ``sensor_msgs/JointState`` at ``state_rate_hz`` (>= 100 Hz) with th
 joint names, and the arm's TF tree (exocal.robot.sim_tf) on ``/tf`` at the same rate and on
 ``/tf_static`` (at subscribe and once a second). It also hosts a FollowJointTrajectory controller
 on ``action`` (exocal.robot.sim_fjt). Runs on its own asyncio loop in a background thread.
+
+Other topics are relayed as rosbridge does: a ``publish`` goes to every subscriber of its topic,
+and the last message of a topic advertised ``latch: true`` is sent to later subscribers while its
+publisher stays connected (``/tf_static`` from ``exocal publish``). ``time_scale`` > 1 runs the
+simulated follower that many times faster than real time (a quick rehearsal;
+:func:`rehearsal_settings` compresses the driver's timing to match).
 """
 
 from __future__ import annotations
@@ -20,7 +26,7 @@ import json
 import math
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -30,6 +36,7 @@ from exocal.errors import RobotLinkError
 from exocal.geometry import kinematics
 from exocal.geometry.se3 import Array
 from exocal.robot.config import DEFAULT_COMMAND_TOPIC, DEFAULT_STATE_TOPIC, JOINT_STATE_TYPE
+from exocal.robot.driver import DriveSettings
 from exocal.robot.fjt_client import DEFAULT_ACTION
 from exocal.robot.sim_fjt import SimTrajectoryServer
 from exocal.robot.sim_tf import moving_edges, static_edges, tf_message
@@ -62,6 +69,7 @@ class SimBridge:
         state_topic: str = DEFAULT_STATE_TOPIC,
         command_topic: str = DEFAULT_COMMAND_TOPIC,
         action: str = DEFAULT_ACTION,
+        time_scale: float = 1.0,
     ) -> None:
         self.model: kinematics.RobotModel = model if model is not None else kinematics.panda()
         self.n = len(self.model.joint_names)
@@ -69,6 +77,9 @@ class SimBridge:
         kinematics.check_joint_limits(self.model, q0, "simulated robot start")
         if state_rate_hz < 100:
             raise ValueError(f"state_rate_hz: expected >= 100 Hz, got {state_rate_hz}")
+        if not (math.isfinite(time_scale) and time_scale > 0):
+            raise RobotLinkError(f"`time_scale`: expected a positive factor, got {time_scale}")
+        self.time_scale = float(time_scale)
         self.tau_s = float(tau_s)
         self.state_rate_hz = float(state_rate_hz)
         self.state_topic = state_topic
@@ -76,7 +87,7 @@ class SimBridge:
         self.port = 0
         self.commands: list[ReceivedCommand] = []
         self.publish_state = True  # False: stop publishing state (stale-state tests)
-        self.publish_tf = True  # False: stop publishing /tf (stale-TF tests)
+        self.publish_tf = True  # False: no TF of the arm on /tf or /tf_static (stale-TF and relay tests)
         self._t_static = 0.0
         self._tasks: set[asyncio.Future[None]] = set()
         self.fjt = SimTrajectoryServer(tuple(self.model.joint_names), action)  # FollowJointTrajectory goals
@@ -88,6 +99,9 @@ class SimBridge:
         self._ready = threading.Event()
         self._stop_evt: asyncio.Event | None = None
         self._subs: dict[Any, set[str]] = {}  # connection -> subscribed topics
+        self._latching: dict[Any, set[str]] = {}  # connection -> topics it advertised latched
+        self._latched: dict[str, tuple[Any, dict[str, Any]]] = {}  # topic -> (publisher, last message)
+        self.published: list[tuple[str, dict[str, Any]]] = []  # (topic, msg) of every relayed publish
         self._error: BaseException | None = None
         self._t_last = time.monotonic()
 
@@ -182,6 +196,9 @@ class SimBridge:
             self._subs.pop(ws, None)
             with self._lock:
                 self.fjt.drop(ws, time.monotonic())
+            self._latching.pop(ws, None)
+            for topic in [t for t, (pub, _m) in self._latched.items() if pub is ws]:
+                del self._latched[topic]  # a latched message lives as long as its publisher
 
     def _on_message(self, ws: Any, msg: dict[str, Any]) -> None:
         op, topic = msg.get("op"), msg.get("topic")
@@ -190,10 +207,18 @@ class SimBridge:
             return
         if op == "subscribe" and isinstance(topic, str):
             subs.add(topic)
-            if topic == TF_STATIC_TOPIC:  # latched: a new subscriber gets the static tree at once
+            if topic == TF_STATIC_TOPIC and self.publish_tf:  # latched: a new subscriber gets the tree at once
                 self._spawn(self._send_static_tf(ws))
+            if topic in self._latched:
+                self._send(ws, topic, self._latched[topic][1])
         elif op == "unsubscribe" and isinstance(topic, str):
             subs.discard(topic)
+        elif op == "advertise" and isinstance(topic, str) and msg.get("latch"):
+            self._latching.setdefault(ws, set()).add(topic)
+        elif op == "unadvertise" and isinstance(topic, str):
+            self._latching.get(ws, set()).discard(topic)
+            if self._latched.get(topic, (None,))[0] is ws:
+                del self._latched[topic]
         elif op == "publish" and topic == self.command_topic:
             self._on_command(msg.get("msg") or {})
         elif self.fjt.handles(msg):
@@ -201,7 +226,22 @@ class SimBridge:
                 now = time.monotonic()
                 self._advance(now)
                 self._send_later(self.fjt.on_message(ws, msg, now))
-        # advertise / unadvertise / status / anything else: nothing to do
+        elif op == "publish" and isinstance(topic, str):
+            self._relay(ws, topic, msg.get("msg") or {}, bool(msg.get("latch")))
+        # status / anything else: nothing to do
+
+    def _relay(self, ws: Any, topic: str, body: dict[str, Any], latch: bool) -> None:
+        with self._lock:
+            self.published.append((topic, body))
+        if latch or topic in self._latching.get(ws, set()):
+            self._latched[topic] = (ws, body)
+        for other, topics in list(self._subs.items()):
+            if topic in topics:
+                self._send(other, topic, body)
+
+    def _send(self, ws: Any, topic: str, body: dict[str, Any]) -> None:
+        """Queue one message to ``ws`` (called on the server's loop)."""
+        self._send_later([(ws, json.dumps({"op": "publish", "topic": topic, "msg": body}))])
 
     def _on_command(self, body: dict[str, Any]) -> None:
         now = time.monotonic()
@@ -224,7 +264,7 @@ class SimBridge:
                 self._target = q
 
     def _advance(self, now: float) -> None:
-        dt = max(0.0, now - self._t_last)
+        dt = max(0.0, now - self._t_last) * self.time_scale
         a = 1.0 - math.exp(-dt / self.tau_s) if self.tau_s > 0 else 1.0
         self._q = self._q + a * (self._target - self._q)
         self._t_last = now
@@ -292,4 +332,22 @@ class SimBridge:
             await asyncio.sleep(max(0.0, period - (time.monotonic() - now)))
 
 
-__all__ = ["JOINT_STATE_TYPE", "READY_Q_RAD", "ReceivedCommand", "SimBridge"]
+def rehearsal_settings(settings: DriveSettings, time_scale: float) -> DriveSettings:
+    """The driver's timing for a simulated robot running ``time_scale`` times faster than real time.
+
+    Moves, settle timeouts and the stillness window shrink by the factor and the speed limit grows by
+    it, so the same trajectories play back faster; the command rate (>= 50 Hz) is kept.
+    """
+    if not (math.isfinite(time_scale) and time_scale > 0):
+        raise RobotLinkError(f"`time_scale`: expected a positive factor, got {time_scale}")
+    k = float(time_scale)
+    return replace(
+        settings,
+        max_velocity_rad_s=settings.max_velocity_rad_s * k,
+        min_duration_s=settings.min_duration_s / k,
+        settle_timeout_s=settings.settle_timeout_s / k if k < 1 else settings.settle_timeout_s,
+        still_window_s=max(settings.still_window_s / k, 0.03),  # >= a few state messages
+    )
+
+
+__all__ = ["JOINT_STATE_TYPE", "READY_Q_RAD", "ReceivedCommand", "SimBridge", "rehearsal_settings"]

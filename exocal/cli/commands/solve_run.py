@@ -117,9 +117,11 @@ def run_solve(
         verify_code = verify_frames(result, cap, held, out / "holdout", obs)
     verdicts = _write_pictures(cap, outcome, result, obs, out)
     save_model(result, out / "calibration.json")
-    _print(result, outcome, out)
-    for name, v in verdicts.items():
-        console.print(f"wrote {out / name}: {escape(v.text)}", highlight=False, soft_wrap=True)
+    written = [out / "calibration.json", *(out / name for name in verdicts)]
+    if held:
+        written += sorted(p for p in (out / "holdout").iterdir() if p.is_file())
+    notes = {out / name: v.text for name, v in verdicts.items()}
+    _print(result, outcome, written, notes)
     return max(verify_code, _sim_gate(result) if sim_gate else 0)
 
 
@@ -202,7 +204,9 @@ def _fmt(v: float | None, spec: str) -> str:
     return "-" if v is None else format(v, spec)
 
 
-def _print(result: CalibrationResult, outcome: SolveOutcome, out: Path) -> None:
+def _print(
+    result: CalibrationResult, outcome: SolveOutcome, written: list[Path], notes: dict[Path, str] | None = None
+) -> None:
     t = Table(title="exocal solve", show_header=True)
     t.add_column("quantity")
     t.add_column("value", justify="right")
@@ -234,4 +238,7 @@ def _print(result: CalibrationResult, outcome: SolveOutcome, out: Path) -> None:
             console.print(f"  frame {escape(f.image)}: {escape(cli_text(f.reject_reason or ''))}", highlight=False)
     for w in result.warnings:
         warn(w)
-    console.print(f"wrote {out / 'calibration.json'}")
+    from exocal.cli.pose_text import print_transforms
+    from exocal.files.result_frames import result_transforms
+
+    print_transforms(result_transforms(result), written, notes)
