@@ -235,6 +235,17 @@ def refine(
     return make_result(data, u, r, centred.param_names, cov, cov_ind, s2, stats, warnings)
 
 
+def marker_squares(X: Array) -> bool:
+    """Whether the (N, 3) [m] board points are markers: consecutive groups of 4 corners that are squares."""
+    if len(X) == 0 or len(X) % 4:
+        return False
+    G = np.asarray(X, dtype=np.float64).reshape(-1, 4, 3)
+    sides = np.linalg.norm(G - np.roll(G, -1, axis=1), axis=2)  # (M, 4)
+    diags = np.linalg.norm(G[:, :2] - G[:, 2:], axis=2)  # (M, 2)
+    a = sides[:, :1]
+    return bool(np.all(a > 0) and np.allclose(sides, a, rtol=1e-6) and np.allclose(diags, np.sqrt(2) * a, rtol=1e-6))
+
+
 def static_floor(model: ChainModel, x: ArrayLike, JtJ_inv: Array, static_corner_px: float | None = None) -> Array:
     """(P, P) the covariance of ``model``'s parameters from a static corner error of ``static_corner_px``
     (None: :data:`STATIC_CORNER_FACTOR`, read at call time, times the corner residual RMS at ``x``), at
@@ -243,8 +254,8 @@ def static_floor(model: ChainModel, x: ArrayLike, JtJ_inv: Array, static_corner_
     The error moves every corner by one common amount towards (or away from) its marker's centre, in
     the board plane: a marker-size bias, as blur or texture filtering leave in corner fits whatever the
     view. Its size in metres is ``static_corner_px`` at the median distance of the corners (``z / fx``).
-    Markers are the consecutive groups of 4 corners of :class:`ChainData`; data not in groups of 4 (e.g.
-    chessboard corners) get no floor.
+    Markers are the consecutive groups of 4 corners of :class:`ChainData`; data that are not squares in
+    groups of 4 (e.g. ChArUco chessboard corners) get no floor (see :func:`marker_squares`).
     """
     X = np.asarray(model.data.object_points_m, dtype=np.float64)
     if static_corner_px is None:
@@ -252,7 +263,7 @@ def static_floor(model: ChainModel, x: ArrayLike, JtJ_inv: Array, static_corner_
         sigma_px = STATIC_CORNER_FACTOR * rms_px
     else:
         sigma_px = static_corner_px
-    if sigma_px == 0 or len(X) % 4:
+    if sigma_px == 0 or not marker_squares(X):
         return np.zeros_like(JtJ_inv)
     u = model.unknowns(x)
     _, RB, P = model.points(u)

@@ -10,6 +10,7 @@ from exocal.estimation.uncertainty import (
     propagate_pose,
     residual_sigma2,
     sigma_from_cov,
+    static_error_covariance,
 )
 from exocal.geometry import se3
 
@@ -100,3 +101,28 @@ def test_cr2_cluster_covariance_matches_the_explicit_formula() -> None:
         meat += np.outer(s, s)
     expected = JtJ_inv @ meat @ JtJ_inv
     np.testing.assert_allclose(cr2_cluster_covariance(J, r, clusters, JtJ_inv), expected, rtol=1e-9)
+
+
+def test_static_error_covariance_matches_monte_carlo_and_does_not_shrink_with_repeats() -> None:
+    """One error per label, repeated in every observation of it: the exact linear covariance, and
+    repeating every observation k times leaves it unchanged (where independent noise would shrink by k)."""
+    rng = np.random.default_rng(4)
+    n_pts, P, sigma = 30, 4, 0.2
+    labels = np.arange(n_pts) % 10  # 10 physical points, each seen 3 times
+    J = rng.normal(size=(2 * n_pts, P))
+    A = rng.normal(size=(n_pts, 2, 1))  # one scalar error per label, mapped into each observation
+    B = np.linalg.inv(J.T @ J)
+    dx = []
+    for _ in range(4000):
+        b = rng.normal(0, sigma, (10, 1))
+        e = np.einsum("nik,nk->ni", A, b[labels]).reshape(-1)
+        dx.append(B @ J.T @ e)
+    mc = np.cov(np.array(dx).T)
+    pred = static_error_covariance(J, labels, B, sigma, A)
+    assert np.allclose(np.diag(mc), np.diag(pred), rtol=0.1)
+    k = 5
+    Jk, lk, Ak = np.tile(J, (k, 1)), np.tile(labels, k), np.tile(A, (k, 1, 1))
+    rep = static_error_covariance(Jk, lk, np.linalg.inv(Jk.T @ Jk), sigma, Ak)
+    assert np.allclose(rep, pred, rtol=1e-9, atol=1e-15)
+    identity = static_error_covariance(J, labels, B, sigma)  # A = None: a 2-D error in the image
+    assert identity.shape == (P, P) and np.all(np.linalg.eigvalsh(identity) > -1e-15)

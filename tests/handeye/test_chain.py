@@ -12,7 +12,7 @@ from exocal.estimation.uncertainty import numeric_jacobian, pose_tangent
 from exocal.geometry import se3
 from exocal.geometry.projection import intrinsics_vector
 from exocal.handeye import closed_form as handeye
-from exocal.handeye.chain import ChainData, ChainModel, Unknowns, refine
+from exocal.handeye.chain import ChainData, ChainModel, Unknowns, marker_squares, refine
 from exocal.handeye.pipeline import chain_data
 from exocal.vision import pnp
 from exocal.vision.detect import BoardObservation
@@ -191,3 +191,11 @@ def test_a_static_marker_bias_keeps_the_sigma_from_shrinking_with_frames() -> No
     assert rows[320][1] > 0.5 * rows[80][1]  # the floor: not the 1/2 of sqrt(80 / 320)
     err, sig = _static_bias_trials(320, 0.0)  # the test has teeth: without the floor the sigma is over-confident
     assert err / sig > 1.5 and rows[320][1] > 1.5 * sig, f"without the floor: err/sigma = {err / sig:.2f}"
+
+
+def test_the_static_floor_needs_marker_squares() -> None:
+    X = boards.geometry(boards.load_board("even-larger-4x4")).all_corners
+    assert marker_squares(X)
+    assert not marker_squares(X[:-1]) and not marker_squares(X[[1, 0, 2, 3]])  # not 4 each, not in order
+    row = np.array([[0.01 * k, 0.0, 0.0] for k in range(8)])  # chessboard corners along a row
+    assert not marker_squares(row) and not marker_squares(np.zeros((0, 3)))
