@@ -4,7 +4,15 @@ from __future__ import annotations
 
 import sys
 
-from bench import bench_load, bench_pool, bench_robots, bench_sigma_frames, bench_solve
+from bench import (
+    bench_charuco,
+    bench_load,
+    bench_pool,
+    bench_realdata,
+    bench_robots,
+    bench_sigma_frames,
+    bench_solve,
+)
 
 
 def main() -> None:
@@ -15,7 +23,13 @@ def main() -> None:
     sys.argv = [sys.argv[0]]
     bench_pool.main()
     bench_robots.main()
+    sys.argv = [sys.argv[0]]
+    bench_charuco.main()
+    sys.argv = [sys.argv[0]]
+    bench_realdata.main()
+    sys.argv = [sys.argv[0]]
     bench_sigma_frames.main()  # renders 320 frames at 720p once (cached in /tmp), then solves
+    sys.argv = [sys.argv[0]]
     bench_load.main()  # over bench_sigma_frames' renders
 
 

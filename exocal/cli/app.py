@@ -27,6 +27,7 @@ COMMAND_MODULES = [
     "export",
     "publish",
     "schema_export",
+    "import_data",
 ]
 
 app = typer.Typer(

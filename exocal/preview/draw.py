@@ -41,8 +41,11 @@ def annotate_frame(
     """A copy of the frame: detected corners (green quads), the board axes, the numbers in the top-left corner."""
     img = image_bgr.copy()
     scale = max(img.shape[1] / 1280.0, 0.4)
-    pts = np.asarray(stats.image_points_px, dtype=np.float64).reshape(-1, 4, 2)
     th = max(1, round(2 * scale))
+    flat = np.asarray(stats.image_points_px, dtype=np.float64).reshape(-1, 2)
+    for p in flat if not stats.marker_quads else []:  # ChArUco chessboard corners
+        cv2.circle(img, (round(p[0]), round(p[1])), 3 * th, GREEN, th, cv2.LINE_AA)
+    pts = flat.reshape(-1, 4, 2) if stats.marker_quads else np.zeros((0, 4, 2))
     for quad in pts:
         cv2.polylines(img, [np.round(quad).astype(np.int32)], True, GREEN, th, cv2.LINE_AA)
         cv2.circle(img, (round(quad[0, 0]), round(quad[0, 1])), 2 * th, RED, -1, cv2.LINE_AA)

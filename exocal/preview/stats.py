@@ -29,6 +29,7 @@ class FrameStats:
     tilt_y_deg: float | None  # board normal tilt about the camera y axis [deg] (left/right)
     T_board_in_cam: Array | None  # (4, 4)
     image_points_px: Array  # (N, 2) [px] detected corners of the board
+    marker_quads: bool = True  # the corners are marker quads (4 each); False: ChArUco chessboard corners
 
     @property
     def found(self) -> bool:
@@ -92,16 +93,18 @@ def stats_from_observation(
 ) -> FrameStats:
     """The pose numbers of a board observation (pure: no detection)."""
     pts = np.asarray(obs.image_points_px, dtype=np.float64).reshape(-1, 2)
-    n = len(obs.ids)
+    n = obs.n_markers
+    quads = obs.points_per_id == 4
     if len(pts) < MIN_CORNERS:
-        return FrameStats(image_size, n, obs.marker_px, None, None, None, None, None, pts)
+        return FrameStats(image_size, n, obs.marker_px, None, None, None, None, None, pts, quads)
     try:
         res = pnp.solve_pnp(obs.object_points_m, pts, K, dist, covariance=False)
     except ExocalError:
-        return FrameStats(image_size, n, obs.marker_px, None, None, None, None, None, pts)
+        return FrameStats(image_size, n, obs.marker_px, None, None, None, None, None, pts, quads)
     T = res.T_board_in_cam
     tx, ty = board_tilts_deg(T)
-    return FrameStats(image_size, n, obs.marker_px, float(np.linalg.norm(T[:3, 3])), res.rms_px, tx, ty, T, pts)
+    distance_m = float(np.linalg.norm(T[:3, 3]))
+    return FrameStats(image_size, n, obs.marker_px, distance_m, res.rms_px, tx, ty, T, pts, quads)
 
 
 def guess_K(image_size: tuple[int, int]) -> Array:
