@@ -13,7 +13,7 @@ from exocal.geometry import se3
 from exocal.geometry.projection import intrinsics_vector
 from exocal.handeye import closed_form as handeye
 from exocal.handeye.chain import ChainData, ChainModel, Unknowns, marker_squares, refine
-from exocal.handeye.pipeline import chain_data
+from exocal.handeye.observations import chain_data
 from exocal.vision import pnp
 from exocal.vision.detect import BoardObservation
 

@@ -24,11 +24,13 @@ def verify_frames(
     indices: Sequence[int],
     out: Path,
     obs: Sequence[BoardObservation | None],
-    max_rms_px: float = verify.DEFAULT_MAX_RMS_PX,
-    max_err_mm: float = verify.DEFAULT_MAX_ERR_MM,
+    max_rms_px: float | None = None,
+    max_err_mm: float | None = None,
     calibration_name: str = "calibration.json",
 ) -> int:
-    """Check frames ``indices`` of ``cap``; writes verify.json + pictures in ``out``; 0 = pass, 1 = fail."""
+    """Check frames ``indices`` of ``cap``; writes verify.json + pictures in ``out``; 0 = pass, 1 = fail.
+
+    Thresholds left None come from the calibration (its verify_thresholds), else verify's defaults."""
     names = cap.image_names()
     checked = verify.verify_frames(
         cal,
@@ -129,6 +131,7 @@ def _print(result: VerifyResult, out: Path) -> None:
     summary = "-" if result.rms_px is None else f"{result.rms_px:.3f} px"
     console.print(
         f"held-out frames: {result.n_frames}, failed: {result.n_failed}, overall RMS {summary}, "
-        f"thresholds {result.max_rms_px} px / {result.max_err_mm} mm; wrote {out / 'verify.json'}",
+        f"thresholds {result.max_rms_px:.2f} px / {result.max_err_mm:.2f} mm ({result.threshold_basis}); "
+        f"wrote {out / 'verify.json'}",
         highlight=False,
     )
