@@ -7,8 +7,6 @@ latched publisher lives as long as the connection: :meth:`StaticTfPublisher.clos
 
 from __future__ import annotations
 
-import contextlib
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -18,9 +16,8 @@ import numpy as np
 from exocal.errors import RobotLinkError
 from exocal.geometry import conventions
 from exocal.geometry.se3 import Array
-
-TF_STATIC_TOPIC = "/tf_static"
-TF_MESSAGE_TYPE = "tf2_msgs/TFMessage"
+from exocal.robot.connection import RosConnection
+from exocal.robot.tf_listener import TF_MESSAGE_TYPE, TF_STATIC_TOPIC
 
 
 @dataclass(frozen=True)
@@ -30,23 +27,26 @@ class StaticTransform:
     T_child_in_parent: Array  # (4, 4) [m]
 
 
+def transform_msg(
+    parent: str, child: str, T_child_in_parent: Array, stamp: dict[str, int] | None = None
+) -> dict[str, Any]:
+    """One ``geometry_msgs/TransformStamped`` as rosbridge JSON (T (4, 4) [m]); no ``stamp``: rosbridge fills it."""
+    T = np.asarray(T_child_in_parent, dtype=np.float64)
+    q = conventions.ros_quat_xyzw_from_R(T[:3, :3])
+    header: dict[str, Any] = {"frame_id": parent} if stamp is None else {"stamp": stamp, "frame_id": parent}
+    return {
+        "header": header,
+        "child_frame_id": child,
+        "transform": {
+            "translation": {"x": float(T[0, 3]), "y": float(T[1, 3]), "z": float(T[2, 3])},
+            "rotation": {"x": float(q[0]), "y": float(q[1]), "z": float(q[2]), "w": float(q[3])},
+        },
+    }
+
+
 def tf_message(transforms: Sequence[StaticTransform]) -> dict[str, Any]:
     """A ``tf2_msgs/TFMessage`` as rosbridge JSON (no header stamp: rosbridge fills it)."""
-    out = []
-    for t in transforms:
-        T = np.asarray(t.T_child_in_parent, dtype=np.float64)
-        q = conventions.ros_quat_xyzw_from_R(T[:3, :3])
-        out.append(
-            {
-                "header": {"frame_id": t.parent},
-                "child_frame_id": t.child,
-                "transform": {
-                    "translation": {"x": float(T[0, 3]), "y": float(T[1, 3]), "z": float(T[2, 3])},
-                    "rotation": {"x": float(q[0]), "y": float(q[1]), "z": float(q[2]), "w": float(q[3])},
-                },
-            }
-        )
-    return {"transforms": out}
+    return {"transforms": [transform_msg(t.parent, t.child, t.T_child_in_parent) for t in transforms]}
 
 
 class StaticTfPublisher:
@@ -54,37 +54,26 @@ class StaticTfPublisher:
 
     def __init__(self, host: str, port: int, topic: str = TF_STATIC_TOPIC, transport: str | None = "asyncio") -> None:
         self.host, self.port, self.topic_name, self.transport = host, port, topic, transport
-        self._ros: Any = None
+        self._conn = RosConnection(host, port, transport)
         self._topic: Any = None
 
     @property
     def url(self) -> str:
-        return f"ws://{self.host}:{self.port}"
+        return self._conn.url
 
     def connect(self, timeout_s: float) -> None:
-        import roslibpy
-
-        from exocal.robot.rosbridge import make_ros, probe, stop_reconnecting
-
-        t0 = time.monotonic()
-        probe(self.host, self.port, timeout_s)  # a refused port fails at once, naming host and port
-        try:
-            self._ros = make_ros(self.host, self.port, self.transport)
-            self._ros.run(timeout=max(0.1, timeout_s - (time.monotonic() - t0)))
-        except (roslibpy.core.RosTimeoutError, OSError) as exc:
-            if self._ros is not None:
-                stop_reconnecting(self._ros)
-            self._ros = None
-            raise RobotLinkError(
+        def failure(exc: str) -> str:
+            return (
                 f"could not connect to rosbridge at {self.url} within {timeout_s:.1f} s ({exc}); "
                 "is rosbridge_server running there? (see `host`, `port`, `timeout_s`)"
-            ) from None
-        self._topic = roslibpy.Topic(self._ros, self.topic_name, TF_MESSAGE_TYPE, latch=True, reconnect_on_close=False)
-        self._topic.advertise()
+            )
+
+        self._conn.open(timeout_s, failure, check_port=True)  # a refused port fails at once, naming host and port
+        self._topic = self._conn.advertise(self.topic_name, TF_MESSAGE_TYPE, latch=True)
 
     @property
     def is_connected(self) -> bool:
-        return self._ros is not None and bool(self._ros.is_connected)
+        return self._conn.is_connected
 
     def publish(self, transforms: Sequence[StaticTransform]) -> None:
         import roslibpy
@@ -94,13 +83,4 @@ class StaticTfPublisher:
         self._topic.publish(roslibpy.Message(tf_message(transforms)))
 
     def close(self) -> None:
-        from exocal.robot.rosbridge import stop_reconnecting
-
-        ros, self._ros = self._ros, None
-        if ros is None:
-            return
-        stop_reconnecting(ros)
-        with contextlib.suppress(Exception):  # closing a dead socket must not hide the real error
-            if ros.is_connected and self._topic is not None:
-                self._topic.unadvertise()
-            ros.close(timeout=2.0)
+        self._conn.close()
