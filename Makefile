@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: demo test check bench boards schema sysdeps clean
+.PHONY: demo test test-fast check bench boards schema sysdeps clean
 
 $(BIN)/.installed: pyproject.toml
 	@echo "== setting up $(VENV): exocal and its dependencies (a few minutes the first time)"
@@ -40,8 +40,13 @@ demo: sysdeps $(BIN)/.installed
 	@echo "== next: $(BIN)/exocal --help, docs/workflow.md; export the pose for ROS with"
 	@echo "   $(BIN)/exocal export runs/demo/calibration.json --to static-tf --out runs/demo/camera_tf.sh"
 
+# every test (CI runs this); `make test-fast` leaves out the ones marked slow (rendering, end-to-end,
+# real data): under a minute on an idle 2-core machine, for the edit-run loop.
 test: sysdeps $(BIN)/.installed
 	$(BIN)/python -m pytest -q
+
+test-fast: $(BIN)/.installed
+	$(BIN)/python -m pytest -q -m "not slow"
 
 check: $(BIN)/.installed
 	$(BIN)/ruff check exocal tests bench

@@ -12,6 +12,7 @@ from bench import (
     bench_robots,
     bench_sigma_frames,
     bench_solve,
+    bench_speed,
 )
 
 
@@ -27,6 +28,8 @@ def main() -> None:
     bench_charuco.main()
     sys.argv = [sys.argv[0]]
     bench_realdata.main()
+    sys.argv = [sys.argv[0]]
+    bench_speed.main()
     sys.argv = [sys.argv[0]]
     bench_sigma_frames.main()  # renders 320 frames at 720p once (cached in /tmp), then solves
     sys.argv = [sys.argv[0]]

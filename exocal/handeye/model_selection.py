@@ -20,7 +20,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
+from scipy import special
 
 from exocal.errors import SolveError
 from exocal.estimation.lm import levenberg_marquardt
@@ -307,7 +307,7 @@ def select_or_test(
     if (
         not c.fk_errors
         and len(fk_choices) > 1
-        and fk_F > stats.f.ppf(1.0 - FK_TEST_ALPHA, *fk_F_dofs(fitted.refined, len(used)))
+        and fk_F > special.fdtri(*fk_F_dofs(fitted.refined, len(used)), 1.0 - FK_TEST_ALPHA)
     ):
         c = Candidate(True, c.intrinsics, c.free_scale)
         fitted = fit(data, fitted.refined.unknowns, c, jac, fixed_scale, max_iterations)

@@ -59,6 +59,7 @@ def check_folder(out, poses_path):
     return m
 
 
+@pytest.mark.slow
 def test_capture_writes_a_valid_folder(tmp_path):
     poses = write_poses(tmp_path, 3)
     out = tmp_path / "cap"
@@ -80,6 +81,7 @@ def test_capture_writes_a_valid_folder(tmp_path):
     assert (out / "capture.json").read_bytes() == before
 
 
+@pytest.mark.slow
 def test_interrupted_capture_resumes_without_loss_or_duplicates(tmp_path, monkeypatch):
     poses = write_poses(tmp_path, 4)
     out = tmp_path / "cap"
@@ -178,6 +180,7 @@ def test_capture_solves_to_sim_accuracy(tmp_path):
     assert res["T_cam_world_rot_err_deg"] <= SIM_CAM_ROT_TOL_DEG
 
 
+@pytest.mark.slow
 def test_manual_capture_sends_no_command(tmp_path, monkeypatch):
     from exocal.robot import sim_bridge
 
@@ -200,6 +203,7 @@ def test_manual_capture_sends_no_command(tmp_path, monkeypatch):
     assert bridges[0].received() == []  # read-only link: nothing was ever published
 
 
+@pytest.mark.slow
 def test_capture_serves_the_preview_of_each_captured_frame(tmp_path, monkeypatch):
     from exocal.cli.preview_server import PreviewState
 

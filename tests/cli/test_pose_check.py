@@ -5,6 +5,7 @@ import re
 from pathlib import Path
 
 import numpy as np
+import pytest
 from typer.testing import CliRunner
 
 from exocal.cli.app import app
@@ -26,6 +27,7 @@ def test_check_of_the_example_list_is_good_enough():
     assert "20 / 20" in r.output and "good enough" in r.output
 
 
+@pytest.mark.slow
 def test_check_of_a_degenerate_list_fails_and_names_the_axis(tmp_path):
     base = json.loads(Path(EXAMPLE).read_text())["poses"][0]
     # only joint 7 turns: all rotations share one axis
@@ -48,6 +50,7 @@ def test_check_with_too_few_visible_poses(tmp_path):
     assert r.exit_code == 1 and "need >= 3" in r.output
 
 
+@pytest.mark.slow
 def test_render_test_with_poses_prints_the_prediction(tmp_path):
     out = tmp_path / "rt.png"
     r = runner.invoke(app, ["render-test", "--poses", EXAMPLE, "--out", str(out)])
