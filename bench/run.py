@@ -4,7 +4,16 @@ from __future__ import annotations
 
 import sys
 
-from bench import bench_charuco, bench_pool, bench_realdata, bench_robots, bench_solve, bench_speed
+from bench import (
+    bench_charuco,
+    bench_load,
+    bench_pool,
+    bench_realdata,
+    bench_robots,
+    bench_sigma_frames,
+    bench_solve,
+    bench_speed,
+)
 
 
 def main() -> None:
@@ -21,6 +30,10 @@ def main() -> None:
     bench_realdata.main()
     sys.argv = [sys.argv[0]]
     bench_speed.main()
+    sys.argv = [sys.argv[0]]
+    bench_sigma_frames.main()  # renders 320 frames at 720p once (cached in /tmp), then solves
+    sys.argv = [sys.argv[0]]
+    bench_load.main()  # over bench_sigma_frames' renders
 
 
 if __name__ == "__main__":
