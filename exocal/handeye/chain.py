@@ -265,7 +265,10 @@ def static_floor(model: ChainModel, x: ArrayLike, JtJ_inv: Array, static_corner_
     the board plane: a marker-size bias, as blur or texture filtering leave in corner fits whatever the
     view. Its size in metres is ``static_corner_px`` at the median distance of the corners (``z / fx``).
     Markers are the consecutive groups of 4 corners of :class:`ChainData`; data that are not squares in
-    groups of 4 (e.g. ChArUco chessboard corners) get no floor (see :func:`marker_squares`).
+    groups of 4 (e.g. ChArUco chessboard corners) get no floor (see :func:`marker_squares`), and nor does
+    a solve with the intrinsics fixed: there the bias was measured to leave no error of that size
+    (err/sigma 0.07-0.23 with the floor, 0.5-2.4 without, docs/benchmarks.md), while with K free it sits
+    along the viewing ray and the floor keeps err/sigma at 0.7.
     """
     X = np.asarray(model.data.object_points_m, dtype=np.float64)
     if static_corner_px is None:
@@ -273,8 +276,8 @@ def static_floor(model: ChainModel, x: ArrayLike, JtJ_inv: Array, static_corner_
         sigma_px = STATIC_CORNER_FACTOR * rms_px
     else:
         sigma_px = static_corner_px
-    if sigma_px == 0 or not marker_squares(X):
-        return np.zeros_like(JtJ_inv)
+    if sigma_px == 0 or not model.free_intrinsics or not marker_squares(X):
+        return np.zeros_like(JtJ_inv)  # with K fixed the renders show no such error (docs/benchmarks.md)
     u = model.unknowns(x)
     _, RB, P = model.points(u)
     proj = project_camera_points(P, u.intrinsics)

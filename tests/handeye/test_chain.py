@@ -199,3 +199,14 @@ def test_the_static_floor_needs_marker_squares() -> None:
     assert not marker_squares(X[:-1]) and not marker_squares(X[[1, 0, 2, 3]])  # not 4 each, not in order
     row = np.array([[0.01 * k, 0.0, 0.0] for k in range(8)])  # chessboard corners along a row
     assert not marker_squares(row) and not marker_squares(np.zeros((0, 3)))
+
+
+def test_the_static_floor_applies_only_when_the_intrinsics_are_free() -> None:
+    """With K fixed the floor adds nothing (the renders show no such error there); with K free it does."""
+    sc = synth.make_scene(np.random.default_rng(7), 12)
+    obs = synth.observations(sc, np.random.default_rng(8), noise_px=0.05)
+    data = chain_data(obs, [handeye.chain_motion(T, sc.mode) for T in sc.T_hand_in_world])
+    fixed = [refine(data, _truth(sc), (), static_corner_px=px).cov_cam_in_mount for px in (0.0, 0.1)]
+    free = [refine(data, _truth(sc), (0, 1, 2, 3), static_corner_px=px).cov_cam_in_mount for px in (0.0, 0.1)]
+    np.testing.assert_allclose(fixed[1], fixed[0], rtol=1e-12, atol=0)
+    assert np.trace(free[1][3:, 3:]) > 1.05 * np.trace(free[0][3:, 3:])  # +8 % here (12 frames, 0.05 px noise)
