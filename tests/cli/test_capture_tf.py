@@ -66,6 +66,7 @@ def test_default_capture_records_fk_as_pose_source(tmp_path):
     assert m.robot is not None and m.robot.pose_source == "fk" and m.robot.tf_child_frame is None
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("source", "message"),
     [

@@ -51,6 +51,7 @@ def record_bridges(monkeypatch, drop_after_s=None):
     return started
 
 
+@pytest.mark.slow
 def test_auto_runs_all_poses_within_the_speed_limit(tmp_path, monkeypatch):
     bridges = record_bridges(monkeypatch)
     r = runner.invoke(app, ["drive-poses", str(write_poses(tmp_path)), "--sim", "--auto", *FAST])
@@ -64,6 +65,7 @@ def test_auto_runs_all_poses_within_the_speed_limit(tmp_path, monkeypatch):
     assert np.allclose(cmds[-1], POSES[-1], atol=1e-12)
 
 
+@pytest.mark.slow
 def test_interactive_back_and_quit(tmp_path, monkeypatch):
     bridges = record_bridges(monkeypatch)
     r = runner.invoke(app, ["drive-poses", str(write_poses(tmp_path)), "--sim", *FAST], input="\n\nb\nq\n")
@@ -75,6 +77,7 @@ def test_interactive_back_and_quit(tmp_path, monkeypatch):
     assert np.allclose(rec[-1].positions_rad, POSES[0], atol=1e-12)  # last command: back at pose 0, then silence
 
 
+@pytest.mark.slow
 def test_disconnect_mid_segment_exits_non_zero_naming_the_pose(tmp_path, monkeypatch):
     bridges = record_bridges(monkeypatch, drop_after_s=0.6)
     slow = ["--max-velocity", "0.3", "--duration", "2.0", "--sim-lag", "0.01"]

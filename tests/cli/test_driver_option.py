@@ -14,6 +14,7 @@ runner = CliRunner()
 FJT = ["--driver", "follow-joint-trajectory"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("protocol", ["ros2", "ros1"])
 def test_drive_poses_with_trajectory_goals(tmp_path, protocol):
     args = ["drive-poses", str(first_poses(tmp_path, 2)), "--sim", "--auto", *FAST, *FJT, "--action-protocol", protocol]

@@ -36,6 +36,7 @@ def board_folder(path: Path, n: int = 4) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_preview_folder_runs_bounded_and_reports_coverage(tmp_path: Path) -> None:
     folder = board_folder(tmp_path / "imgs")
     intr = write_intrinsics(tmp_path / "intr.json")

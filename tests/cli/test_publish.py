@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 import result_samples
 import roslibpy
 from result_samples import T_from_xyz_quat_xyzw
@@ -27,6 +28,7 @@ def _wait(pred, timeout_s: float = 5.0) -> bool:
     return bool(pred())
 
 
+@pytest.mark.slow
 def test_publish_latches_tf_static_for_a_late_subscriber(tmp_path: Path) -> None:
     res = result_samples.bimanual(np.random.default_rng(0))
     src = tmp_path / "bimanual.json"

@@ -70,6 +70,7 @@ def test_solve_refuses_a_moved_description(tmp_path):
     assert "x.urdf" in r.output and "robot description not found" in r.output
 
 
+@pytest.mark.slow
 def test_drive_poses_with_a_urdf_robot(tmp_path):
     r = runner.invoke(app, ["drive-poses", str(first_poses(tmp_path, 2)), "--sim", "--auto", *FAST, *LINKS])
     assert r.exit_code == 0, r.output

@@ -49,6 +49,7 @@ def _one_line_error(res: object, *parts: str) -> str:
     return err[0]
 
 
+@pytest.mark.slow
 def test_solve_writes_calibration_and_pictures(solved: tuple[Path, object], capture: Path) -> None:
     out, res = solved
     assert res.exit_code == 0, res.output  # type: ignore[attr-defined]
@@ -69,6 +70,7 @@ def test_solve_writes_calibration_and_pictures(solved: tuple[Path, object], capt
     assert "calibrate_output.png: PASS: RMS" in text and "fail > 2 px" in text
 
 
+@pytest.mark.slow
 def test_holdout_writes_verify(capture: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
     res = runner.invoke(app, ["solve", str(capture), "--out", str(out), "--holdout", "2"])
@@ -204,6 +206,7 @@ def _shifted_capture(capture: Path, tmp_path: Path) -> Path:
     return folder
 
 
+@pytest.mark.slow
 def test_shifted_pairing_exits_1_and_force_writes_it(capture: Path, tmp_path: Path) -> None:
     folder = _shifted_capture(capture, tmp_path)
     out = tmp_path / "out"
@@ -357,6 +360,7 @@ def test_read_only_out_by_permissions(capture: Path, previous_out: Path, monkeyp
     assert _snapshot(previous_out) == before
 
 
+@pytest.mark.slow
 def test_a_picture_write_failure_is_one_line_and_leaves_no_temp_file(
     capture: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -441,6 +445,7 @@ def test_nonsense_numbers_are_refused_before_solving(
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_workers_option_checked_and_one_process_gives_the_same_solve(
     solved: tuple[Path, object], capture: Path, tmp_path: Path
 ) -> None:

@@ -42,6 +42,7 @@ def _moved(cal_path: Path, tmp_path: Path) -> Path:
     return p
 
 
+@pytest.mark.slow
 def test_correct_calibration_passes(files: tuple[Path, Path], tmp_path: Path) -> None:
     cal, held = files
     out = tmp_path / "out"

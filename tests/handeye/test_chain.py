@@ -182,6 +182,7 @@ def _static_bias_trials(n: int, floor_px: float) -> tuple[float, float]:
     return float(np.sqrt(np.mean(np.square(errs)))), float(np.sqrt(np.mean(np.square(sig))))
 
 
+@pytest.mark.slow
 def test_a_static_marker_bias_keeps_the_sigma_from_shrinking_with_frames() -> None:
     """A corner bias the same in every frame does not average away: the error stops falling as frames
     grow, and so must the sigma (the static floor), keeping err/sigma in range; without the floor it does not."""

@@ -3,6 +3,7 @@
 from pathlib import Path
 
 import numpy as np
+import pytest
 import synth
 
 from exocal.estimation.uncertainty import numeric_jacobian
@@ -51,6 +52,7 @@ def test_deviation_jacobian_matches_finite_differences():
         assert np.abs(Jn[~rows]).max() == 0.0  # a frame's deviation touches only its own corners
 
 
+@pytest.mark.slow
 def test_fk_errors_are_modelled_better_than_a_rigid_chain():
     errs = {"rigid": [], "fk": []}
     sig = []
@@ -69,6 +71,7 @@ def test_fk_errors_are_modelled_better_than_a_rigid_chain():
     assert 0.5 * np.degrees(FK_ROT_RAD) < rot_deg < 1.5 * np.degrees(FK_ROT_RAD)
 
 
+@pytest.mark.slow
 def test_accurate_robot_keeps_the_rigid_chain():
     """No FK error: the excess test stays near 1 and the rigid chain (more efficient then) is kept."""
     for seed in range(3):
@@ -112,6 +115,7 @@ def test_motion_jacobians_match_small_joint_steps():
         np.testing.assert_allclose(se3.log6((se3.invert(B) @ B2)[None])[0], J[0] @ dq, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_joint_space_prior_recovers_the_joint_noise_level():
     """Robot poses from joints (Panda FK), recorded joints off by 2e-4 rad: the joint sigma is estimated."""
     import json

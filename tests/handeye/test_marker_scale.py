@@ -39,6 +39,7 @@ def test_rescale_keeps_marker_centres():
     np.testing.assert_allclose(marker_scale.rescale_markers(X, 1.0), X)
 
 
+@pytest.mark.slow
 def test_shrunk_markers_are_measured_and_named():
     s, obs = _shrunk(RATIO)
     out = solve_chain(obs, s.T_hand_in_world, synth.SIZE, SolveOptions())
@@ -54,6 +55,7 @@ def test_shrunk_markers_are_measured_and_named():
     assert np.sqrt(np.mean(np.sum((pred - obs[0].image_points_px) ** 2, 1))) < 2 * NOISE_PX * np.sqrt(2)
 
 
+@pytest.mark.slow
 def test_exact_markers_give_no_warning():
     s, obs = _shrunk(1.0)
     out = solve_chain(obs, s.T_hand_in_world, synth.SIZE, SolveOptions())

@@ -46,6 +46,7 @@ def distorted():
     return s, synth.observations(s, rng, NOISE_PX)
 
 
+@pytest.mark.slow
 def test_a_given_K_without_distortion_is_refined_and_the_cause_named(distorted):
     s, obs = distorted
     out = solve_chain(obs, s.T_hand_in_world, synth.SIZE, SolveOptions(K_hint=s.K))
@@ -70,6 +71,7 @@ def test_explicit_options_force_one_model_without_selection(distorted):
     assert not any("no lens distortion" in w for w in out.warnings)  # nothing compared, nothing claimed
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scale", [1.0, 0.97])
 def test_print_scale_warning_only_when_significant_under_the_chosen_model(scale):
     rng = np.random.default_rng(33)

@@ -24,6 +24,7 @@ def test_rule_never_rejects_below_the_median_and_states_its_threshold():
     assert outliers.outlier_rule(np.full(8, 0.01)).threshold_px == outliers.OUTLIER_MIN_PX  # sub-pixel frames stay
 
 
+@pytest.mark.slow
 def test_outlier_verdicts_are_the_same_across_folds():
     """Three mis-paired frames are rejected in every 4-fold training set that holds them, and nothing else."""
     rng = np.random.default_rng(6)
@@ -46,6 +47,7 @@ def _shifted(shift: int, n: int = 16):
     return s, [obs[i + shift] for i in range(2, n + 2)], [s.T_hand_in_world[i] for i in range(2, n + 2)]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("shift", [1, -1, 2])
 def test_whole_capture_pairing_shift_is_named(shift):
     _, obs, Th = _shifted(shift)
@@ -55,6 +57,7 @@ def test_whole_capture_pairing_shift_is_named(shift):
     assert f"images look paired with the robot pose {abs(shift)} {side}" in str(exc.value)
 
 
+@pytest.mark.slow
 def test_forced_pairing_shift_solves_as_recorded_with_a_warning():
     _, obs, Th = _shifted(1)
     out = solve_chain(obs, Th, synth.SIZE, SolveOptions(force=True))
@@ -76,6 +79,7 @@ def test_unusable_reason_names_the_limits():
     assert msg is not None and "2000 mm" in msg
 
 
+@pytest.mark.slow
 def test_random_pairing_is_unusable_unless_forced():
     rng = np.random.default_rng(8)
     s = synth.make_scene(rng, 16)

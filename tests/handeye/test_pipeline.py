@@ -44,6 +44,7 @@ def solved(scene: synth.Scene) -> SolveOutcome:
     return _solve(scene)
 
 
+@pytest.mark.slow
 def test_recovers_camera_and_board(scene: synth.Scene, solved: SolveOutcome) -> None:
     pos_tol, rot_tol = TOL[scene.mode]
     pos, rot = se3.pose_error(solved.T_cam_in_mount, scene.T_cam_in_mount)
@@ -64,6 +65,7 @@ def test_recovers_camera_and_board(scene: synth.Scene, solved: SolveOutcome) -> 
     assert solved.intrinsics_rms_px is not None
 
 
+@pytest.mark.slow
 def test_outlier_frame_is_rejected(scene: synth.Scene) -> None:
     bad = 5
     Th = list(scene.T_hand_in_world)
@@ -78,6 +80,7 @@ def test_outlier_frame_is_rejected(scene: synth.Scene) -> None:
     assert pos < pos_tol and rot < rot_tol
 
 
+@pytest.mark.slow
 def test_off_by_one_run_is_named(scene: synth.Scene) -> None:
     k = 6
     Th = list(scene.T_hand_in_world)
@@ -104,6 +107,7 @@ def _views_about_one_axis(rng: np.random.Generator, wobble_deg: float, n: int = 
     return out
 
 
+@pytest.mark.slow
 def test_rotations_about_one_axis_refused() -> None:
     rng = np.random.default_rng(1)
     sc = synth.scene_from_board_poses(_views_about_one_axis(rng, 0.0))
@@ -111,6 +115,7 @@ def test_rotations_about_one_axis_refused() -> None:
         _solve(sc)
 
 
+@pytest.mark.slow
 def test_nearly_parallel_axes_warned() -> None:
     rng = np.random.default_rng(2)
     sc = synth.scene_from_board_poses(_views_about_one_axis(rng, 2.0))
@@ -118,6 +123,7 @@ def test_nearly_parallel_axes_warned() -> None:
     assert any("degenerate motion" in w and "nearly parallel" in w for w in out.warnings), out.warnings
 
 
+@pytest.mark.slow
 def test_tiny_rotation_warned() -> None:
     rng = np.random.default_rng(3)
     base = se3.make_T(se3.rpy_to_R([np.pi + 0.3, 0.2, 0.0]), [0.0, 0.0, 1.0])
@@ -139,6 +145,7 @@ def scale_scenes() -> tuple[synth.Scene, synth.Scene]:
     return good, dataclasses.replace(good, scale=0.97)
 
 
+@pytest.mark.slow
 def test_board_printed_at_97_percent(scale_scenes: tuple[synth.Scene, synth.Scene]) -> None:
     good, small = scale_scenes
     ref, out = _solve(good), _solve(small)
@@ -154,6 +161,7 @@ def test_board_printed_at_97_percent(scale_scenes: tuple[synth.Scene, synth.Scen
     assert err < 2 * err_ref + 0.05, f"97 % print: {err:.3f} mm vs correct print {err_ref:.3f} mm"
 
 
+@pytest.mark.slow
 def test_fixed_board_scale_and_assume_exact(scale_scenes: tuple[synth.Scene, synth.Scene]) -> None:
     good, small = scale_scenes
     fixed = _solve(small, board_scale=0.97)
@@ -170,6 +178,7 @@ def test_fixed_board_scale_and_assume_exact(scale_scenes: tuple[synth.Scene, syn
     assert se3.pose_error(wrong.T_cam_in_mount, small.T_cam_in_mount)[0] > 3 * E2H_POS_TOL_MM
 
 
+@pytest.mark.slow
 def test_fixed_intrinsics_from_K_hint(scene: synth.Scene) -> None:
     out = _solve(scene, K_hint=scene.K)
     np.testing.assert_array_equal(out.K, scene.K)
@@ -211,6 +220,7 @@ def test_frames_with_too_few_corners(scene: synth.Scene) -> None:
         solve_chain(few, scene.T_hand_in_world[:8], synth.SIZE, SolveOptions(mode=scene.mode))
 
 
+@pytest.mark.slow
 def test_frame_reject_reasons(scene: synth.Scene) -> None:
     obs = synth.observations(scene, np.random.default_rng(0), NOISE_PX)
     obs[1] = None

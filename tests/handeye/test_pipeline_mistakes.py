@@ -31,12 +31,14 @@ def test_camera_moved_mid_capture_is_named_with_the_split():
     assert exc.value.data["split_after"] == 9
 
 
+@pytest.mark.slow
 def test_use_frames_picks_one_group_and_solves_it():
     s, obs = _moved_scene()
     out = solve_chain(obs, s.T_hand_in_world, synth.SIZE, SolveOptions(use_frames=list(range(10))))
     assert se3.pose_error(out.T_cam_in_mount, s.T_cam_in_mount)[0] < POS_TOL_MM
 
 
+@pytest.mark.slow
 def test_a_few_bad_frames_are_not_mistaken_for_a_moved_camera():
     rng = np.random.default_rng(6)
     s = synth.make_scene(rng, 18)
@@ -66,6 +68,7 @@ def test_no_marker_found_lists_what_was_tried(tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_a_glitched_marker_is_dropped_not_the_whole_frame():
     rng = np.random.default_rng(8)
     s = synth.make_scene(rng, 15)

@@ -1,6 +1,7 @@
 """exocal.planning: predicted calibration uncertainty of a pose list (no rendering)."""
 
 import numpy as np
+import pytest
 import synth
 
 from exocal.geometry import se3
@@ -11,6 +12,7 @@ def _scene(n=20, rot=0.35, seed=3):
     return synth.make_scene(np.random.default_rng(seed), n, rot_sigma_rad=rot)
 
 
+@pytest.mark.slow
 def test_good_pose_list_predicts_small_sigma_matching_monte_carlo():
     s = _scene()
     p = planning.plan(

@@ -51,6 +51,7 @@ def _moved(cal: CalibrationResult, T_delta_in_world: np.ndarray) -> CalibrationR
     return cal.model_copy(update={"T_cam_world": (T_delta_in_world @ np.asarray(cal.T_cam_world)).tolist()})
 
 
+@pytest.mark.slow
 def test_correct_calibration_passes(setup: tuple) -> None:
     sc, cal, held = setup
     checks = _check(cal, sc, held)

@@ -37,6 +37,7 @@ def command_array(link):
     return np.stack([q for _, q in link.commands])
 
 
+@pytest.mark.slow
 def test_auto_starts_at_measured_and_respects_velocity_limit():
     link, drv = make()
     out = drv.run(list(enumerate(POSES)), auto=True)
@@ -52,6 +53,7 @@ def test_auto_starts_at_measured_and_respects_velocity_limit():
     assert np.array_equal(cmds[-1], POSES[-1])
 
 
+@pytest.mark.slow
 def test_back_and_quit_keys():
     link, drv = make()
     keys = iter(["", "", "b", "x", "q"])

@@ -35,6 +35,7 @@ def wait_received(sim, n, timeout_s=2.0):
     return sim.received()
 
 
+@pytest.mark.slow
 def test_stream_starts_at_measured_state_and_never_exceeds_velocity_limit(sim):
     link = connect(sim)
     try:
@@ -56,6 +57,7 @@ def test_stream_starts_at_measured_state_and_never_exceeds_velocity_limit(sim):
     assert out.reports[-1].error_rad <= FAST.settle_tol_rad
 
 
+@pytest.mark.slow
 def test_dropped_connection_mid_segment_stops_publishing(sim):
     slow = DriveSettings(max_velocity_rad_s=0.5, min_duration_s=1.5, rate_hz=100.0)
     link = connect(sim)

@@ -100,6 +100,7 @@ def test_parse_errors_and_ros2_stamps():
     assert src.latest() is None and src._error is not None
 
 
+@pytest.mark.slow
 def test_tf_from_the_sim_bridge_over_roslibpy(sim):
     src = TfPoseSource(TfSettings("world", "panda_hand", timeout_s=3.0), host="127.0.0.1", port=sim.port)
     src.connect(5.0)

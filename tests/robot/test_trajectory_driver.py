@@ -27,6 +27,7 @@ def _driver(sim, protocol):  # type: ignore[no-untyped-def]
     return TrajectoryDriver(link, MODEL, FAST, client), link, client
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("protocol", ["ros2", "ros1"])
 def test_drives_the_poses_with_trajectory_goals(sim, protocol):
     driver, link, client = _driver(sim, protocol)
@@ -54,6 +55,7 @@ def test_drives_the_poses_with_trajectory_goals(sim, protocol):
     assert all(h.succeeded for h in driver.goals)
 
 
+@pytest.mark.slow
 def test_stale_state_cancels_the_goal(sim):
     driver, link, client = _driver(sim, "ros2")
     try:

@@ -60,6 +60,7 @@ def test_base_link_other_than_the_root(tmp_path):
     )
 
 
+@pytest.mark.slow
 def test_mjcf_panda_and_yam(tmp_path):
     spec, _ = build_panda_spec("arm")
     xml = tmp_path / "arm.xml"

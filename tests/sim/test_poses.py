@@ -78,6 +78,7 @@ def test_every_example_pose_sees_the_whole_board_at_1080p():
     assert min(sizes) > MIN_MARKER_PX and np.median(sizes) > MIN_MEDIAN_MARKER_PX
 
 
+@pytest.mark.slow
 def test_generator_is_seeded_and_its_poses_pass_its_checks():
     a = gen.generate_calib_poses(np.random.default_rng(5), n=6, n_candidates=1500)
     b = gen.generate_calib_poses(np.random.default_rng(5), n=6, n_candidates=1500)

@@ -40,6 +40,7 @@ def _render(spec_name: str, blur_px: float = 0.4, seed: int = 0) -> tuple[np.nda
     return np.clip(np.rint(img), 0, 255).astype(np.uint8), truth
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["charuco-5x7-36mm", "charuco-a4-6x8-25mm"])
 def test_saddle_corners_on_exact_render(name: str) -> None:
     img, truth = _render(name)
