@@ -23,14 +23,19 @@ ROT_TOL_DEG = 0.3
 
 ARM1 = boards.load_board("coarse-3x3-arm1")
 ARM2 = boards.load_board("coarse-3x3-arm2")
+#: The default hand board: its ids 226..234 are arm2's (the two are never used together).
+HAND = boards.load_board("even-larger-4x4")
 T_ARM1_BOARD_IN_CAM = board_pose(-0.075)
 T_ARM2_BOARD_IN_CAM = board_pose(0.075)
+T_HAND_BOARD_IN_CAM = board_pose(0.09)
 INTRINSICS = CameraIntrinsics(K=K.tolist(), dist=[0.0] * 5, image_size=SIZE)  # board_images' camera
 
 
 def views(arms: tuple[str, ...] = ("arm1", "arm2")) -> list:
-    """(board, T_board_in_cam) of the named arms, for :func:`board_images.synthetic_image`."""
-    return [(ARM1, T_ARM1_BOARD_IN_CAM)] * ("arm1" in arms) + [(ARM2, T_ARM2_BOARD_IN_CAM)] * ("arm2" in arms)
+    """(board, T_board_in_cam) of the named arms (and "hand": the hand board :data:`HAND` where arm2's
+    board would be), for :func:`board_images.synthetic_image`."""
+    shown = [(ARM1, T_ARM1_BOARD_IN_CAM)] * ("arm1" in arms) + [(ARM2, T_ARM2_BOARD_IN_CAM)] * ("arm2" in arms)
+    return shown + [(HAND, T_HAND_BOARD_IN_CAM)] * ("hand" in arms)
 
 
 def station_tracker(

@@ -35,8 +35,9 @@ def solve_bimanual(tracker: Tracker, left: StationArm, right: StationArm, top_k:
     """Pooled solve of every arm whose board was seen; a :class:`SolveError` when neither was."""
     results, missing = {}, []
     for arm in (left, right):
-        if tracker.poolers[arm.name].n_detected == 0:
-            missing.append(board_not_found(arm, tracker.n_frames))
+        pooler = tracker.poolers[arm.name]
+        if pooler.n_detected == 0:
+            missing.append(board_not_found(arm, tracker.n_frames, pooler.n_off_layout))
         else:
             results[arm.name] = tracker.solve(arm.name, top_k)
     if not results:

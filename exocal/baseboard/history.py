@@ -14,6 +14,15 @@ from exocal.geometry.se3 import Array
 from exocal.vision.detect import BoardObservation
 from exocal.vision.pnp import PnPResult, solve_pnp
 
+#: A frame whose single-frame PnP leaves an RMS above this fraction of its marker size [px / px] is not
+#: this board: its ids were seen, but not in its layout (another board sharing the ids, e.g. the hand board
+#: even-larger-4x4 read as coarse-3x3-arm2: 1800-2400 px RMS). A decoded marker's corners lie within about
+#: one bit cell of the truth (1/8 of a 6x6 marker with its border), else its bits would not decode; sim and
+#: synthetic views of the right board fit to 0.04-0.5 px on 20-55 px markers (< 0.03 of a marker).
+MAX_LAYOUT_RMS_FRACTION = 0.25
+#: Marker size [px] assumed when an observation does not carry one (the smallest that decodes reliably).
+FALLBACK_MARKER_PX = 20.0
+
 
 @dataclass(frozen=True)
 class FrameEstimate:
@@ -45,7 +54,8 @@ def estimate_frame(
     gray: np.ndarray | None = None,
 ) -> FrameEstimate | None:
     """Single-frame PnP of an observation; None when fewer than ``min_markers`` markers' worth of corners
-    (4 each; a ChArUco board's chessboard corners count one each) were seen.
+    (4 each; a ChArUco board's chessboard corners count one each) were seen, or when the corners do not
+    fit the board's layout (:func:`fits_layout`).
 
     With the frame's (H, W) ``gray`` image a patch around the board is kept for mean-image pooling.
     """
@@ -56,8 +66,16 @@ def estimate_frame(
         res = solve_pnp(obs.object_points_m, obs.image_points_px, K, dist, covariance=False)
     except SolveError:
         return None
+    if not fits_layout(res, obs.marker_px):
+        return None
     patch = crop_patch(gray, obs.image_points_px, obs.board) if gray is not None else None
     return FrameEstimate(label, keys, obs.object_points_m, obs.image_points_px, res, obs.marker_px, patch)
+
+
+def fits_layout(res: PnPResult, marker_px: float | None) -> bool:
+    """Whether a single-frame PnP fits the board: RMS <= :data:`MAX_LAYOUT_RMS_FRACTION` of a marker."""
+    size = FALLBACK_MARKER_PX if marker_px is None or not np.isfinite(marker_px) else float(marker_px)
+    return bool(np.isfinite(res.rms_px) and res.rms_px <= MAX_LAYOUT_RMS_FRACTION * size)
 
 
 class PoseHistory:

@@ -196,6 +196,7 @@ class ArmPooler:
     pooling: str = "photometric"  # see pooled_solve; all but corner_union keep image patches
     n_seen: int = 0
     n_detected: int = 0
+    n_off_layout: int = 0  # frames with enough of the board's ids whose corners did not fit its layout
     marker_px: list[float] = field(default_factory=list)
     history: PoseHistory = field(init=False)
 
@@ -212,6 +213,8 @@ class ArmPooler:
         if est is not None:
             self.n_detected += 1
             self.history.add(est)
+        elif obs.n_corners >= 4 * self.min_markers:
+            self.n_off_layout += 1
         return est
 
     def solve(self, top_k: int = 10, pooling: str | None = None) -> ArmPoolResult:

@@ -56,12 +56,19 @@ def check_image_size(image: np.ndarray, intrinsics: CameraIntrinsics, label: str
         )
 
 
-def board_not_found(arm: StationArm, n_frames: int) -> str:
-    """The one-line reason an arm cannot be solved: its board was in none of the frames read."""
+def board_not_found(arm: StationArm, n_frames: int, n_off_layout: int = 0) -> str:
+    """The one-line reason an arm cannot be solved: its board was in none of the frames read
+    (``n_off_layout`` of them showed its ids, but not in its layout)."""
     ids = arm.board.ids
+    why = (
+        f"; {n_off_layout} of them show markers with its ids that do not fit its layout "
+        "(another board with the same ids in view, e.g. a hand board)"
+        if n_off_layout
+        else ""
+    )
     return (
         f"board '{arm.board.name}' of arm '{arm.name}' (ids {ids[0]}..{ids[-1]}) "
-        f"was not found in any of the {n_frames} frames read"
+        f"was not found in any of the {n_frames} frames read{why}"
     )
 
 
@@ -110,5 +117,5 @@ class Tracker:
         """The pooled result of arm ``name``; a :class:`SolveError` naming its board when it was never seen."""
         pooler = self.poolers[self.arm(name).name]
         if pooler.n_detected == 0:
-            raise SolveError(board_not_found(self.arm(name), self.n_frames))
+            raise SolveError(board_not_found(self.arm(name), self.n_frames, pooler.n_off_layout))
         return pooler.solve(top_k, pooling)

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from pool_synth import DIST, K, observation
 
-from exocal.baseboard.history import PoseHistory, estimate_frame
+from exocal.baseboard.history import MAX_LAYOUT_RMS_FRACTION, PoseHistory, estimate_frame, fits_layout
+from exocal.vision.pnp import solve_pnp
 
 
 def test_estimate_keeps_a_patch_only_with_the_image() -> None:
@@ -31,3 +34,16 @@ def test_history_drops_the_oldest() -> None:
         assert est is not None
         h.add(est)
     assert [f.label for f in h.frames] == ["b", "c"] and len(h) == 2
+
+
+def test_corners_off_the_board_layout_are_not_this_board() -> None:
+    """Markers with the board's ids in another layout (two markers swapped) give no estimate; a real view does."""
+    rng = np.random.default_rng(2)
+    obs = observation(0.05, rng)
+    assert estimate_frame("real", obs, K, DIST) is not None
+    swapped = obs.image_points_px.reshape(-1, 4, 2)[[1, 0, *range(2, len(obs.ids))]].reshape(-1, 2)
+    wrong = dataclasses.replace(obs, image_points_px=swapped)
+    assert estimate_frame("swapped", wrong, K, DIST) is None
+    res = solve_pnp(wrong.object_points_m, wrong.image_points_px, K, DIST, covariance=False)
+    assert res.rms_px > MAX_LAYOUT_RMS_FRACTION * obs.marker_px and not fits_layout(res, obs.marker_px)
+    assert not fits_layout(res, None)  # the fallback marker size (20 px): still far off

@@ -67,3 +67,19 @@ def test_tracker_refuses_a_wrong_size_and_names_an_unseen_board() -> None:
         tr.solve("arm2", 10)
     with pytest.raises(ExocalError, match="unknown arm 'arm9': this tracker pools arm1, arm2"):
         tr.solve("arm9", 10)
+
+
+def test_hand_board_sharing_arm2_ids_is_not_arm2() -> None:
+    """The hand board even-larger-4x4 carries arm2's ids 226..234 in another layout: arm2 stays unseen."""
+    rng = np.random.default_rng(3)
+    tr = tracker(PoolOptions(pooling="corner_union"))
+    for i in range(2):
+        est = tr.add(f"f{i}", synthetic_image(views(("arm1", "hand")), rng))
+        assert est["arm1"] is not None and est["arm2"] is None
+    arm2 = tr.poolers["arm2"]
+    assert (arm2.n_seen, arm2.n_detected, arm2.n_off_layout, len(arm2.history)) == (2, 0, 2, 0)
+    assert tr.poolers["arm1"].n_off_layout == 0
+    with pytest.raises(SolveError, match=r"arm .arm2. .*2 frames read; 2 of them show markers with its ids that"):
+        tr.solve("arm2", 10)
+    pos, rot = se3.pose_error(tr.solve("arm1", 2).T_cam_in_base, truth_cam_in_base("arm1"))
+    assert pos < POS_TOL_MM and rot < ROT_TOL_DEG

@@ -85,6 +85,25 @@ def test_missing_board_fails_unless_allow_partial(tmp_path: Path) -> None:
     assert not (out / "overlay_arm2.png").exists()
 
 
+@pytest.mark.slow
+def test_allow_partial_with_the_hand_board_in_view_writes_arm1_only(tmp_path: Path) -> None:
+    """The hand board shares arm2's ids (226..234): seen beside arm1's board it is not taken for arm2's."""
+    folder = make_folder(tmp_path / "hand", n=2, arms=("arm1", "hand"))
+    intr = write_intrinsics(tmp_path / "i.json")
+    out = tmp_path / "out"
+    r = run("bimanual", folder, "--station", STATION, "--intrinsics", intr, "--out", out)
+    assert r.exit_code == 1 and "arm 'arm2'" in r.output and "do not fit its layout" in r.output
+    assert not out.exists()
+    r = run("bimanual", folder, "--station", STATION, "--intrinsics", intr, "--out", out, "--allow-partial")
+    assert r.exit_code == 0, r.output
+    res = json.loads((out / "bimanual.json").read_text())
+    assert set(res["arms"]) == {"arm1"} and res["T_right_base_in_left_base"] is None
+    assert any("arm 'arm2'" in w and "do not fit its layout" in w for w in res["warnings"])
+    pos_mm, _ = se3.pose_error(np.array(res["arms"]["arm1"]["T_cam_in_base"]), truth_cam_in_base("arm1"))
+    assert pos_mm < POS_TOL_MM
+    assert not (out / "overlay_arm2.png").exists()
+
+
 def test_no_board_at_all_fails_even_with_allow_partial(tmp_path: Path) -> None:
     empty = make_folder(tmp_path / "none", n=2, arms=())
     out = tmp_path / "out"
