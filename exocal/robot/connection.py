@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import socket
+import threading
 import time
 from collections.abc import Callable
 from typing import Any
@@ -134,6 +135,23 @@ class RosConnection:
         topic = self._topic(name, msg_type, "unadvertise", **kw)
         topic.advertise()
         return topic
+
+    def wait_handed_over(self, timeout_s: float) -> bool:
+        """Block until roslibpy's network thread has run everything queued before this call (e.g. the
+        publish just made: its frame is then in the socket), at most ``timeout_s``; whether it did.
+
+        roslibpy publishes from any thread by queueing the frame onto its event loop (asyncio:
+        ``call_soon_threadsafe``; twisted: ``callFromThread``), which runs the queue in order; a callback
+        queued after the publish (``Ros.call_later(0, ...)``) runs once the frame was handed to the socket.
+        A caller that waits for it never has more than one frame queued: when that thread is starved (a
+        busy, GIL-holding process), frames cannot pile up and then leave back to back.
+        """
+        ros = self.ros
+        if ros is None:
+            return False
+        done = threading.Event()
+        ros.call_later(0, done.set)
+        return done.wait(timeout_s)
 
     def close(self) -> None:
         """Undo the topics (newest first) and close, unless already lost; lost for good afterwards."""

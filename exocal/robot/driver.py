@@ -160,10 +160,11 @@ class PoseDriver:
         for q in seg.positions_rad:
             self._wait_until(due)
             self._fresh(label, "driving to it")
-            sent_at = self.clock()
             self._send(q, label)
+            sent_at = self.clock()  # after the send: a link that returns once its frame left (rosbridge) counts
             # Late (a starved process): shift the rest of the schedule, never catch up. Consecutive
-            # commands are therefore at least dt apart, so no window sees more than its share of steps.
+            # commands are therefore at least dt apart (as they leave, for such a link), so no window sees
+            # more than its share of steps.
             due = max(due, sent_at) + dt
         t_seg = self.clock() - t0
         return self._settle(label, target, t_seg)

@@ -97,6 +97,13 @@ class RosbridgeLink:
         if not self.is_connected:
             raise RobotLinkError(f"lost the connection to rosbridge at {self.url}: command not sent")
         self._command_topic.publish(roslibpy.Message(joint_state_command(self.config.joint_names, q)))
+        # Return only once the frame is in the socket (see RosConnection.wait_handed_over): the driver's
+        # schedule then spaces the frames as they leave this process, not as they were queued.
+        if not self._conn.wait_handed_over(self.stale_s):
+            raise RobotLinkError(
+                f"a command to {self.url} was not handed to the socket within {self.stale_s:.2f} s "
+                "(this process's network thread is starved: machine overloaded); stopped publishing"
+            )
 
     def close(self) -> None:
         self._conn.close()

@@ -322,9 +322,46 @@ def test_command_speed_stays_within_the_limit_under_real_cpu_load():
     # (this is what the driver's schedule guarantees; the old driver's catch-up bursts broke it).
     commanded = max_window_speed([t for t, _ in sent], [p for _, p in sent], LOAD_WINDOW_S)
     assert commanded <= LOAD_VMAX * (1 + 1e-6), commanded
-    # At the receiver the same stream can arrive bunched when the transport thread (roslibpy's, in this
-    # GIL-starved process) or the receiver itself stalls: measured, and reported when above the limit
-    # (0.71 rad/s in one CI run on a loaded 2-core machine); not asserted, it is not the driver's schedule.
+    # At the receiver the stream could arrive bunched when roslibpy's network thread (in this GIL-starved
+    # process) stalled with frames queued (0.71 rad/s in one CI run on a loaded 2-core machine): a send now
+    # returns once its frame is in the socket, so frames leave >= dt apart (asserted with an injected stall
+    # in test_a_stalled_network_thread_does_not_bunch_the_commands). The receiver's own process can still
+    # stamp arrivals late and together under this load: measured, and reported when above the limit.
     received_speed = max_window_speed(times, q, LOAD_WINDOW_S)
     if received_speed > LOAD_VMAX * (LOAD_WINDOW_S + RECV_SLACK_S) / LOAD_WINDOW_S:
         warnings.warn(f"receiver saw {received_speed:.3f} rad/s over a 0.1 s window (transport bunching)", stacklevel=1)
+
+
+STALL_S = 0.06  # roslibpy's network thread stops this long (6 samples at 100 Hz) ...
+STALL_EVERY_S = 0.2  # ... this often, while the driver streams a segment
+
+
+@pytest.mark.slow
+def test_a_stalled_network_thread_does_not_bunch_the_commands(sim):
+    """roslibpy's event-loop thread (which writes the frames to the socket) is stopped for 60 ms every
+    0.2 s during a move: a sender that only queued its frames would see them leave back to back after
+    each stall (a catch-up burst at the receiver). The link returns from a send once the frame is in the
+    socket, so the driver's schedule shifts instead: the receiver's view stays within the limit."""
+    link = connect(sim)
+    ros = link._conn.ros
+    stop = threading.Event()
+
+    def stall() -> None:
+        while not stop.wait(STALL_EVERY_S):
+            ros.call_later(0, lambda: time.sleep(STALL_S))  # runs ON the network thread: it stops there
+
+    staller = threading.Thread(target=stall, daemon=True)
+    try:
+        settings = DriveSettings(max_velocity_rad_s=LOAD_VMAX, min_duration_s=0.1, rate_hz=100.0)
+        drv = PoseDriver(link, MODEL, settings)
+        drv.wait_first_state()
+        staller.start()
+        drv.move_to(0, Q_START + np.array([LOAD_MOVE_RAD, 0, 0, 0, 0, 0, 0]))
+    finally:
+        stop.set()
+        staller.join(5.0)
+        link.close()
+    rec = wait_received(sim, drv.n_commands)
+    assert len(rec) == drv.n_commands and len(rec) >= LOAD_MOVE_RAD * 1.875 / LOAD_VMAX * 100
+    speed = max_window_speed([c.recv_s for c in rec], [c.positions_rad for c in rec], LOAD_WINDOW_S)
+    assert speed <= LOAD_VMAX * (LOAD_WINDOW_S + RECV_SLACK_S) / LOAD_WINDOW_S, speed
