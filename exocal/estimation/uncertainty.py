@@ -120,3 +120,41 @@ def static_error_covariance(
     np.add.at(S, inv, JA)
     S2 = S.transpose(1, 0, 2).reshape(JA.shape[1], -1)  # (P, G k)
     return np.asarray(sigma**2 * JtJ_inv @ (S2 @ S2.T) @ JtJ_inv, dtype=np.float64)
+
+
+#: A pattern whose part outside the model's column space is below this fraction of its norm is not sized.
+MIN_VISIBLE_PATTERN = 1e-6
+
+
+def unmodelled_pattern_covariance(
+    J: Array, r: Array, patterns: Array, clusters: np.ndarray, JtJ_inv: Array, JtJ_inv_fit: Array | None = None
+) -> tuple[Array, Array, Array]:
+    """(P, P) covariance of a least-squares solution from static error patterns the model does not carry,
+    their sizes estimated from the residuals; also (k,) the estimated sizes and (k,) their 1-sigma.
+
+    ``J`` (M, P) and ``r`` (M,) at the solution, ``patterns`` (M, k): how each residual moves per unit
+    of each pattern (e.g. every corner moved out of its marker by one pixel). The part of the patterns
+    the model can absorb (``J``'s column space) leaves no trace in the residuals; the rest does, so the
+    sizes ``theta`` come from regressing the residuals on the patterns with that part removed, and
+    their covariance ``V`` from the residuals of that fit, clustered by ``clusters`` (M,) (frames). A
+    static error of that size moves the solution by ``G theta`` with ``G = JtJ_inv J^T patterns``, the same
+    whatever the number of observations (``G`` does not shrink as ``J`` grows): the returned covariance is
+    ``G (theta theta^T + V) G^T``. ``JtJ_inv_fit`` (default ``JtJ_inv``) is the inverse normal matrix of
+    the model the residuals come from (they differ when ``JtJ_inv`` includes priors, e.g. FK errors).
+    """
+    A = np.asarray(patterns, dtype=np.float64).reshape(len(r), -1)
+    fit_inv = JtJ_inv if JtJ_inv_fit is None else JtJ_inv_fit
+    MA = A - J @ (fit_inv @ (J.T @ A))  # the patterns' part the model cannot absorb
+    # a pattern the model absorbs (almost) entirely leaves no trace to size it by: it gets no size
+    seen = np.linalg.norm(MA, axis=0) > MIN_VISIBLE_PATTERN * np.maximum(np.linalg.norm(A, axis=0), 1e-300)
+    A, MA = A * seen, MA * seen
+    N_inv = np.linalg.pinv(MA.T @ MA, rcond=1e-10, hermitian=True)
+    theta = N_inv @ (MA.T @ r)
+    r_fit = r - MA @ theta
+    _, inv = np.unique(clusters, return_inverse=True)
+    S = np.zeros((int(inv.max()) + 1 if len(inv) else 0, A.shape[1]))
+    np.add.at(S, inv, MA * r_fit[:, None])
+    V = N_inv @ (S.T @ S) @ N_inv
+    G = JtJ_inv @ (J.T @ A)
+    cov = G @ (np.outer(theta, theta) + V) @ G.T
+    return np.asarray(cov, dtype=np.float64), theta, np.sqrt(np.clip(np.diag(V), 0.0, None))

@@ -25,17 +25,21 @@ textbook 0.48-0.92, CR2 0.88-1.34; with 2e-4 rad joint noise textbook 8-11
 
 A static floor is added (:func:`static_floor`): corner-fit errors that are the same in every frame
 (blur letting neighbouring edges into a corner fit, texture filtering, print defects) do not average
-away over frames, and the part that looks like a change of the camera distance and focal length leaves
-almost nothing in the residuals, so neither covariance above sees it: with hundreds of frames both
-shrink as ``1/sqrt(N)`` below the error it leaves. The floor moves every corner by one common amount
-(1 sigma: :data:`STATIC_CORNER_FACTOR` x the corner residual RMS, which grows with blur as the bias does)
-towards or away from its marker's centre, the same number of pixels in every frame (a marker-size bias),
-propagated through the chain's Jacobian
-(:func:`exocal.estimation.uncertainty.static_error_covariance`, not divided by the number of frames).
-Independent per-corner static errors were tried first: over varied views they average out like noise
-and the CR2 already covers them (synthetic err/sigma 1.08 at 320 frames without any floor).
-Calibrated on the 1280x720 MuJoCo Panda (bench/bench_sigma_frames.py, docs/benchmarks.md): there,
-with K unknown, the camera error sits along the viewing ray and stays the same from 20 to 320 frames.
+away over frames, and the part of them the unknowns can absorb (a change of the camera distance, the
+focal length, the print scale) leaves nothing in the residuals, so neither covariance above sees it:
+with hundreds of frames both shrink as ``1/sqrt(N)`` below the error it leaves. The floor takes two such
+patterns the chain does not model: every corner moved out of its marker by one common number of pixels
+(a marker-size bias) and, when the print scale is fixed, the board scaled as a whole (a board-size
+bias). Their sizes are estimated from the residuals (the part of each pattern the unknowns cannot
+absorb shows there), and the solution shift that size implies is propagated through the chain's
+Jacobian without dividing by the number of frames
+(:func:`exocal.estimation.uncertainty.unmodelled_pattern_covariance`). Measured on the 1280x720 MuJoCo
+Panda (bench/bench_sigma_frames.py, docs/benchmarks.md): the data put the marker-size bias at -0.046 px
+(sharp) and -0.10 px (blurred) against -0.044 / -0.096 px measured from the renders' truth, and the two
+patterns together keep err/sigma in range with K given and unknown, where one pattern alone (or a
+fixed multiple of the residual RMS) over-covers with K given (err/sigma 0.1-0.3). Independent per-corner
+static errors were tried first: over varied views they average out like noise and the CR2 already
+covers them (synthetic err/sigma 1.08 at 320 frames without any floor).
 """
 
 from __future__ import annotations
@@ -47,7 +51,12 @@ from numpy.typing import ArrayLike
 
 from exocal.errors import SolveError
 from exocal.estimation.lm import levenberg_marquardt
-from exocal.estimation.uncertainty import cr2_cluster_covariance, residual_sigma2, static_error_covariance
+from exocal.estimation.uncertainty import (
+    cr2_cluster_covariance,
+    residual_sigma2,
+    static_error_covariance,
+    unmodelled_pattern_covariance,
+)
 from exocal.geometry import se3
 from exocal.geometry.projection import INTRINSIC_NAMES, project_camera_points
 from exocal.geometry.se3 import Array
@@ -103,15 +112,13 @@ class RefineResult:
     initial_cost_per_obs: float  # 0.5 * sum of (robustified) squared residuals [px^2] per corner, at the start
     final_cost_per_obs: float  # the same at the solution
     warnings: tuple[str, ...] = ()  # e.g. the iteration cap was reached
+    cov_params_static: Array | None = None  # (P, P) the static floor's part of cov_params (static_floor)
 
 
 #: Largest condition number of the column-normalised normal matrix (measured: <= 1e7 on healthy captures
 #: with free intrinsics and scale, ~1e16 when all rotations share one axis).
 MAX_CONDITION = 1e12
 
-#: Static marker-size error (1 sigma) per unit of the solve's corner residual RMS, the same in every
-#: frame (see the module docstring): 0.75 x 0.085 px = 0.064 px on sharp 720p renders, 0.11 px blurred.
-STATIC_CORNER_FACTOR = 0.75
 #: Iteration cap of the joint solve (healthy captures converge in ~5-20).
 MAX_ITERATIONS = 100
 
@@ -203,8 +210,8 @@ def refine(
     static_corner_px: float | None = None,
 ) -> RefineResult:
     """Solve, re-centre on the solution, and return the covariance there (frame-clustered CR2 plus the
-    static floor of ``static_corner_px`` [px], None: :data:`STATIC_CORNER_FACTOR` x the residual RMS; see the
-    module docstring).
+    static floor, :func:`static_floor`: ``static_corner_px`` None estimates it from the residuals, a number
+    [px] is a known marker-size bias, 0 none; see the module docstring).
 
     A solve that reaches ``max_iterations`` before its convergence test is returned with
     ``converged=False`` and a warning that says so.
@@ -238,11 +245,12 @@ def refine(
         raise SolveError(singular) from exc
     cov_ind = np.asarray(s2 * JtJ_inv, dtype=np.float64)
     cov = cr2_cluster_covariance(J, r, np.repeat(data.frame_index, 2), JtJ_inv)
-    cov = cov + static_floor(centred, x, JtJ_inv, static_corner_px)
+    floor = static_floor(centred, x, JtJ_inv, static_corner_px)
+    cov = cov + floor
     n_obs = max(len(data.object_points_m), 1)
     stats = SolverStats(sol.converged, sol.iterations, sol.initial_cost / n_obs, sol.cost / n_obs, sol.n_evaluations)
     warnings = () if sol.converged else (iteration_cap_warning("the joint solve", max_iterations, stats),)
-    return make_result(data, u, r, centred.param_names, cov, cov_ind, s2, stats, warnings)
+    return make_result(data, u, r, centred.param_names, cov, cov_ind, s2, stats, warnings, floor)
 
 
 def marker_squares(X: Array) -> bool:
@@ -257,27 +265,41 @@ def marker_squares(X: Array) -> bool:
 
 
 def static_floor(model: ChainModel, x: ArrayLike, JtJ_inv: Array, static_corner_px: float | None = None) -> Array:
-    """(P, P) the covariance of ``model``'s parameters from a static corner error of ``static_corner_px``
-    (None: :data:`STATIC_CORNER_FACTOR`, read at call time, times the corner residual RMS at ``x``), at
-    ``x`` with ``JtJ_inv`` the inverse normal matrix there (see the module docstring).
+    """(P, P) the covariance of ``model``'s parameters from static corner errors (see the module docstring),
+    at ``x`` with ``JtJ_inv`` the inverse normal matrix there.
 
-    The error moves every corner by one common amount towards (or away from) its marker's centre, in
-    the board plane: a marker-size bias, as blur or texture filtering leave in corner fits whatever the
-    view. Its size in metres is ``static_corner_px`` at the median distance of the corners (``z / fx``).
-    Markers are the consecutive groups of 4 corners of :class:`ChainData`; data that are not squares in
-    groups of 4 (e.g. ChArUco chessboard corners) get no floor (see :func:`marker_squares`), and nor does
-    a solve with the intrinsics fixed: there the bias was measured to leave no error of that size
-    (err/sigma 0.07-0.23 with the floor, 0.5-2.4 without, docs/benchmarks.md), while with K free it sits
-    along the viewing ray and the floor keeps err/sigma at 0.7.
+    ``static_corner_px`` None: two static patterns the chain does not carry, their sizes estimated from its
+    residuals (:func:`exocal.estimation.uncertainty.unmodelled_pattern_covariance`): every corner moved
+    out of (or into) its marker by one common number of pixels (a marker-size bias, as blur or texture
+    filtering leave in corner fits whatever the view), and, when the print scale is fixed, the whole
+    board scaled (an apparent board-size bias). A number: a known marker-size bias of that many pixels
+    (1 sigma), without the board-size pattern; 0: no floor. Markers are the consecutive groups of 4
+    corners of :class:`ChainData`; data that are not squares in groups of 4 (e.g. ChArUco chessboard
+    corners) get no floor (see :func:`marker_squares`).
     """
     X = np.asarray(model.data.object_points_m, dtype=np.float64)
-    if static_corner_px is None:
-        rms_px = float(np.sqrt(np.mean(np.sum(model.residuals(x).reshape(-1, 2) ** 2, axis=1))))
-        sigma_px = STATIC_CORNER_FACTOR * rms_px
-    else:
-        sigma_px = static_corner_px
-    if sigma_px == 0 or not model.free_intrinsics or not marker_squares(X):
-        return np.zeros_like(JtJ_inv)  # with K fixed the renders show no such error (docs/benchmarks.md)
+    if static_corner_px == 0 or not marker_squares(X):
+        return np.zeros_like(JtJ_inv)
+    J = model.jacobian(x)
+    grow = marker_growth(model, x)  # (N, 2) px per px of marker growth
+    if static_corner_px is not None:
+        return static_error_covariance(J, np.zeros(len(X), dtype=np.int64), JtJ_inv, static_corner_px, grow[:, :, None])
+    patterns = [grow.reshape(-1)]
+    if not model.free_scale:  # the print scale's Jacobian column: the board scaled about its origin
+        scaled = ChainModel(model.data, model.unknowns(x), model.free_intrinsics, True)
+        patterns.append(scaled.jacobian(scaled.x0())[:, -1])
+    r = model.residuals(x)
+    JtJ_inv_fit = np.asarray(np.linalg.inv(J.T @ J), dtype=np.float64)
+    cov, _, _ = unmodelled_pattern_covariance(
+        J, r, np.stack(patterns, axis=1), np.repeat(model.data.frame_index, 2), JtJ_inv, JtJ_inv_fit
+    )
+    return cov
+
+
+def marker_growth(model: ChainModel, x: ArrayLike) -> Array:
+    """(N, 2) image motion of each corner [px] when every marker grows by one pixel per corner: each corner
+    moved one pixel (at its distance, ``z / fx``) away from its marker's centre in the board plane."""
+    X = np.asarray(model.data.object_points_m, dtype=np.float64)
     u = model.unknowns(x)
     _, RB, P = model.points(u)
     proj = project_camera_points(P, u.intrinsics)
@@ -286,8 +308,7 @@ def static_floor(model: ChainModel, x: ArrayLike, JtJ_inv: Array, static_corner_
     out = (X.reshape(-1, 4, 3) - X.reshape(-1, 4, 3).mean(axis=1, keepdims=True)).reshape(-1, 3)[:, :2]
     out /= np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-12)  # (N, 2) away from the marker centre
     m_per_px = P[:, 2] / float(u.intrinsics[0])  # (N,) [m / px] at each corner's distance
-    A_out = (np.einsum("nij,nj->ni", A, out) * m_per_px[:, None])[:, :, None]  # (N, 2, 1) px per px of growth
-    return static_error_covariance(model.jacobian(x), np.zeros(len(X), dtype=np.int64), JtJ_inv, sigma_px, A_out)
+    return np.asarray(np.einsum("nij,nj->ni", A, out) * m_per_px[:, None], dtype=np.float64)
 
 
 @dataclass(frozen=True)
@@ -319,6 +340,7 @@ def make_result(
     sigma2_px2: float,
     stats: SolverStats,
     warnings: tuple[str, ...] = (),
+    cov_static: Array | None = None,
 ) -> RefineResult:
     """A :class:`RefineResult` from residuals (2N,) [px] and the parameter covariance at ``u``.
 
@@ -351,4 +373,5 @@ def make_result(
         initial_cost_per_obs=stats.initial_cost_per_obs,
         final_cost_per_obs=stats.final_cost_per_obs,
         warnings=warnings,
+        cov_params_static=cov_static,
     )

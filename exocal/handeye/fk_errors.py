@@ -248,8 +248,11 @@ def refine_with_fk_errors(
         S_inv = np.asarray(np.linalg.inv(S), dtype=np.float64)
     except np.linalg.LinAlgError as exc:
         raise SolveError("the joint solve is singular: the poses do not constrain every unknown") from exc
-    # plus the static corner floor (chain.static_floor), through the rigid rows with the FK-aware normal matrix
-    cov = np.asarray(s_px**2 * S_inv + static_floor(rigid, x, S_inv), dtype=np.float64)
+    # plus the static corner floor (chain.static_floor): the patterns' sizes from the rigid rows (whose
+    # residuals then also carry the FK deviations, as noise clustered by frame), propagated with the
+    # FK-aware normal matrix
+    floor = static_floor(rigid, x, S_inv)
+    cov = np.asarray(s_px**2 * S_inv + floor, dtype=np.float64)
     n_obs = max(len(data.object_points_m), 1)
     # converged: the first EM round, the one that iterates to convergence, met its test within max_iterations
     # (the later generalised-EM rounds take later_iterations steps each by design, not against a cap)
@@ -257,7 +260,7 @@ def refine_with_fk_errors(
     stats = SolverStats(converged, iterations, 0.5 * initial_cost / n_obs, 0.5 * cost / n_obs, n_eval)
     warnings = () if converged else (iteration_cap_warning("the FK-error solve", max_iterations, stats),)
     refined = make_result(
-        data, rigid.unknowns(x), rigid.residuals(x), rigid.param_names, cov, cov, s_px**2, stats, warnings
+        data, rigid.unknowns(x), rigid.residuals(x), rigid.param_names, cov, cov, s_px**2, stats, warnings, floor
     )  # rigid-chain residuals: what a user predicts with FK at run time
     d = se3.log6(D)
     if G_inv is not None and motion_jacobians is not None:  # per-axis equivalent of sigma_q^2 J J^T

@@ -11,6 +11,7 @@ from exocal.estimation.uncertainty import (
     residual_sigma2,
     sigma_from_cov,
     static_error_covariance,
+    unmodelled_pattern_covariance,
 )
 from exocal.geometry import se3
 
@@ -126,3 +127,43 @@ def test_static_error_covariance_matches_monte_carlo_and_does_not_shrink_with_re
     assert np.allclose(rep, pred, rtol=1e-9, atol=1e-15)
     identity = static_error_covariance(J, labels, B, sigma)  # A = None: a 2-D error in the image
     assert identity.shape == (P, P) and np.all(np.linalg.eigvalsh(identity) > -1e-15)
+
+
+PATTERN_SIZE = 0.3  # the injected static pattern's size (noise 1 per residual)
+PATTERN_SIGMAS = 4.0  # a size estimate within this many of its reported sigmas
+PATTERN_RATIO = (0.5, 2.0)  # RMS error of the fit that ignores the pattern / RMS reported sigma
+
+
+def test_unmodelled_pattern_is_sized_from_residuals_and_covers_the_error_it_leaves() -> None:
+    """A linear model fitted without a static pattern: the pattern's size is recovered from the
+    residuals (within its reported sigma), the shift it causes stays the same as observations grow (so
+    the covariance must not shrink), the returned covariance covers the solution's error, and a pattern
+    the model absorbs entirely gets no size."""
+    rng = np.random.default_rng(11)
+    P, F, per = 3, 40, 6  # parameters, clusters (frames), residuals per cluster
+    errs, sigmas = [], []
+    for k in range(30):
+        J = rng.normal(size=(F * per, P))
+        a = rng.normal(size=(F * per, 1)) + 0.5 * J[:, :1]  # partly absorbable by the model
+        clusters = np.repeat(np.arange(F), per)
+        y = a[:, 0] * PATTERN_SIZE + rng.normal(size=F * per)
+        JtJ_inv = np.linalg.inv(J.T @ J)
+        beta = JtJ_inv @ J.T @ y  # truth: 0
+        cov, theta, sd = unmodelled_pattern_covariance(J, J @ beta - y, a, clusters, JtJ_inv)
+        assert abs(abs(theta[0]) - PATTERN_SIZE) < PATTERN_SIGMAS * sd[0], (k, theta, sd)
+        errs.append(float(beta @ beta))
+        sigmas.append(float(np.trace(cov + JtJ_inv)))
+    ratio = np.sqrt(np.mean(errs) / np.mean(sigmas))
+    assert PATTERN_RATIO[0] < ratio < PATTERN_RATIO[1], ratio
+    # repeating every observation 4 times: the noise part would shrink by 2, the pattern's shift does not
+    Jr, ar = np.tile(J, (4, 1)), np.tile(a, (4, 1))
+    yr = np.tile(y, 4)
+    JtJ_r = np.linalg.inv(Jr.T @ Jr)
+    r_rep = Jr @ (JtJ_r @ Jr.T @ yr) - yr
+    cov_r, theta_r, _ = unmodelled_pattern_covariance(Jr, r_rep, ar, np.arange(len(yr)) // per, JtJ_r)
+    np.testing.assert_allclose(theta_r, theta, rtol=1e-9)
+    G = JtJ_inv @ J.T @ a
+    assert np.all(np.diag(cov_r) >= 0.99 * np.diag(G @ np.outer(theta, theta) @ G.T))
+    absorbed, th0, _ = unmodelled_pattern_covariance(J, J @ beta - y, J[:, :1] * 2.0, clusters, JtJ_inv)
+    np.testing.assert_array_equal(absorbed, 0.0)
+    assert th0[0] == 0.0

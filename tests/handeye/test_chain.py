@@ -156,15 +156,18 @@ STATIC_SEEDS = 6
 STATIC_RATIO = (0.5, 2.0)  # RMS camera error / RMS reported sigma
 
 
-def _static_bias_trials(n: int, floor_px: float) -> tuple[float, float]:
-    """(RMS camera position error, RMS reported sigma) [m], eye_to_hand, K unknown, a static bias injected."""
+def _static_bias_trials(
+    n: int, floor_px: float | None, free: tuple[int, ...] = (0, 1, 2, 3), bias_px: float = STATIC_BIAS_PX
+) -> tuple[float, float]:
+    """(RMS camera position error, RMS reported sigma) [m], eye_to_hand, intrinsics ``free`` (default: K
+    unknown), a static marker-size bias of ``bias_px`` injected; ``floor_px`` as refine's ``static_corner_px``."""
     errs, sig = [], []
     for seed in range(STATIC_SEEDS):
         rng = np.random.default_rng(500 + seed)
         sc = synth.make_scene(rng, n)
         X = boards.geometry(sc.board).all_corners
         out = (X.reshape(-1, 4, 3) - X.reshape(-1, 4, 3).mean(axis=1, keepdims=True)).reshape(-1, 3)
-        grow = out / np.linalg.norm(out, axis=1, keepdims=True) * STATIC_BIAS_PX * rng.choice([-1, 1])
+        grow = out / np.linalg.norm(out, axis=1, keepdims=True) * bias_px * rng.choice([-1, 1])
         obs = [
             BoardObservation(
                 sc.board,
@@ -176,7 +179,7 @@ def _static_bias_trials(n: int, floor_px: float) -> tuple[float, float]:
             for T in sc.T_board_in_cam
         ]
         data = chain_data(obs, [handeye.chain_motion(T, sc.mode) for T in sc.T_hand_in_world])
-        res = refine(data, _truth(sc), (0, 1, 2, 3), static_corner_px=floor_px)
+        res = refine(data, _truth(sc), free, static_corner_px=floor_px)
         errs.append(np.linalg.norm(res.unknowns.T_cam_in_mount[:3, 3] - sc.T_cam_in_mount[:3, 3]))
         sig.append(np.sqrt(np.trace(res.cov_cam_in_mount[3:, 3:])))
     return float(np.sqrt(np.mean(np.square(errs)))), float(np.sqrt(np.mean(np.square(sig))))
@@ -202,12 +205,31 @@ def test_the_static_floor_needs_marker_squares() -> None:
     assert not marker_squares(row) and not marker_squares(np.zeros((0, 3)))
 
 
-def test_the_static_floor_applies_only_when_the_intrinsics_are_free() -> None:
-    """With K fixed the floor adds nothing (the renders show no such error there); with K free it does."""
+@pytest.mark.slow
+@pytest.mark.parametrize("free", [(0, 1, 2, 3), ()], ids=["K unknown", "K given"])
+def test_the_estimated_floor_covers_an_injected_marker_bias(free: tuple[int, ...]) -> None:
+    """The default floor sizes the static marker-size bias from the residuals: err/sigma stays in range
+    from 20 to 320 frames, with K unknown (where the bias turns into camera distance) and K given."""
+    for n in (20, 320):  # measured: 0.76 / 1.06 (K unknown), 0.90 / 1.01 (K given)
+        err, sig = _static_bias_trials(n, None, free)
+        assert STATIC_RATIO[0] < err / sig < STATIC_RATIO[1], f"{n} frames: err/sigma = {err / sig:.2f}"
+    err, sig = _static_bias_trials(320, 0.0, free)  # teeth: without it 2.06 (K unknown), 10.3 (K given)
+    assert err / sig > 1.5, f"without the floor: err/sigma = {err / sig:.2f}"
+
+
+FLOOR_WITHOUT_BIAS = 1.6  # largest sigma with the estimated floor / sigma without it, on unbiased data
+
+
+@pytest.mark.parametrize("free", [(0, 1, 2, 3), ()], ids=["K unknown", "K given"])
+def test_the_estimated_floor_stays_modest_without_a_bias(free: tuple[int, ...]) -> None:
+    """Without a static bias the estimated sizes are noise (theta^2 + V ~ 2 V, shrinking with frames):
+    the floor widens the sigma a little, it does not swamp it; cov_params_static is the part it adds."""
     sc = synth.make_scene(np.random.default_rng(7), 12)
     obs = synth.observations(sc, np.random.default_rng(8), noise_px=0.05)
     data = chain_data(obs, [handeye.chain_motion(T, sc.mode) for T in sc.T_hand_in_world])
-    fixed = [refine(data, _truth(sc), (), static_corner_px=px).cov_cam_in_mount for px in (0.0, 0.1)]
-    free = [refine(data, _truth(sc), (0, 1, 2, 3), static_corner_px=px).cov_cam_in_mount for px in (0.0, 0.1)]
-    np.testing.assert_allclose(fixed[1], fixed[0], rtol=1e-12, atol=0)
-    assert np.trace(free[1][3:, 3:]) > 1.05 * np.trace(free[0][3:, 3:])  # +8 % here (12 frames, 0.05 px noise)
+    none, est = (refine(data, _truth(sc), free, static_corner_px=px) for px in (0.0, None))
+    s0, s1 = (np.sqrt(np.trace(r.cov_cam_in_mount[3:, 3:])) for r in (none, est))
+    assert s0 <= s1 <= FLOOR_WITHOUT_BIAS * s0, (s0, s1)
+    assert est.cov_params_static is not None and none.cov_params_static is not None
+    np.testing.assert_allclose(est.cov_params - est.cov_params_static, none.cov_params, rtol=1e-9, atol=1e-18)
+    np.testing.assert_array_equal(none.cov_params_static, 0.0)
