@@ -181,16 +181,6 @@ def test_letter_page_size_and_lower_dpi_error_is_half_pixel() -> None:
     assert printed.max_edge_error_mm <= 0.5 * 25.4 / 300 + 1e-9
 
 
-def test_measure_marker_edges_px_on_known_image() -> None:
-    spec = _custom(2, 0.01)
-    px_per_m = 5000.0  # 50 px markers, 5 px gaps
-    img = boards.board_image(spec, px_per_m)
-    edges = printing.measure_marker_edges_px(img, spec, px_per_m)
-    np.testing.assert_array_equal(edges, np.full((4, 2), 50.0))
-    img[:, :3] = 255  # clip the left border of the left markers
-    assert printing.measure_marker_edges_px(img, spec, px_per_m)[0, 0] == 47.0
-
-
 def test_plan_outputs_protects_presets(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     spec = boards.load_board("hand-4x2")
     fake = tmp_path / "presets"

@@ -13,6 +13,7 @@ from exocal import boards
 from exocal.cli import ui
 from exocal.cli.commands import drive_poses as dp
 from exocal.cli.commands import driver_options as do
+from exocal.cli.commands import motion_options as mo
 from exocal.cli.commands import robot_options as ro
 from exocal.errors import ExocalError
 from exocal.motion import trajectory
@@ -61,55 +62,55 @@ def register(app: typer.Typer) -> None:
     def capture(
         out: Annotated[
             Path,
-            typer.Option("--out", help="Capture folder to write (capture.json + frames/).", rich_help_panel=dp.OUTPUT),
+            typer.Option("--out", help="Capture folder to write (capture.json + frames/).", rich_help_panel=mo.OUTPUT),
         ],
         camera: Annotated[
             str,
             typer.Option(
                 "--camera",
                 help="opencv:<index|path|url> | realsense[:serial] | folder:<dir> | sim[:scale]",
-                rich_help_panel=dp.CAMERA,
+                rich_help_panel=mo.CAMERA,
             ),
         ],
         poses: Annotated[
-            Path | None, typer.Option("--poses", help="Pose list JSON to drive through.", rich_help_panel=dp.MOTION)
+            Path | None, typer.Option("--poses", help="Pose list JSON to drive through.", rich_help_panel=mo.MOTION)
         ] = None,
         manual: Annotated[
             bool,
             typer.Option(
                 "--manual",
                 help="Move the arm by hand; Enter captures (no command is sent).",
-                rich_help_panel=dp.MOTION,
+                rich_help_panel=mo.MOTION,
             ),
         ] = False,
         resume: Annotated[
             bool,
-            typer.Option("--resume", help="Continue an interrupted capture in --out.", rich_help_panel=dp.OUTPUT),
+            typer.Option("--resume", help="Continue an interrupted capture in --out.", rich_help_panel=mo.OUTPUT),
         ] = False,
         board: Annotated[
-            str, typer.Option("--board", help="Board preset name or BoardSpec JSON.", rich_help_panel=dp.CAMERA)
+            str, typer.Option("--board", help="Board preset name or BoardSpec JSON.", rich_help_panel=mo.CAMERA)
         ] = "even-larger-4x4",
         mode: Annotated[
-            str, typer.Option("--mode", help="eye_to_hand | eye_in_hand", rich_help_panel=dp.CAMERA)
+            str, typer.Option("--mode", help="eye_to_hand | eye_in_hand", rich_help_panel=mo.CAMERA)
         ] = "eye_to_hand",
-        auto: dp.Auto = False,
-        duration: dp.Duration = trajectory.DEFAULT_MIN_DURATION_S,
-        max_velocity: dp.MaxVel = trajectory.DEFAULT_MAX_VELOCITY_RAD_S,
-        rate: dp.Rate = trajectory.DEFAULT_RATE_HZ,
-        state_timeout: dp.StateTimeout = 5.0,
-        settle_tol: dp.SettleTol = 0.01,
-        settle_timeout: dp.SettleTimeout = 10.0,
-        sim: dp.Sim = False,
-        sim_lag: dp.SimLag = 0.05,
-        time_scale: dp.TimeScale = 1.0,
-        host: dp.Host = "localhost",
-        port: dp.Port = 9090,
-        timeout: dp.Timeout = 5.0,
-        state_topic: dp.StateTopic = "/joint_states",
-        command_topic: dp.CommandTopic = "/gello/joint_states",
-        namespace: dp.Namespace = "",
-        joint_names: dp.JointNames = None,
-        robot: dp.Robot = None,
+        auto: mo.Auto = False,
+        duration: mo.Duration = trajectory.DEFAULT_MIN_DURATION_S,
+        max_velocity: mo.MaxVel = trajectory.DEFAULT_MAX_VELOCITY_RAD_S,
+        rate: mo.Rate = trajectory.DEFAULT_RATE_HZ,
+        state_timeout: mo.StateTimeout = 5.0,
+        settle_tol: mo.SettleTol = 0.01,
+        settle_timeout: mo.SettleTimeout = 10.0,
+        sim: mo.Sim = False,
+        sim_lag: mo.SimLag = 0.05,
+        time_scale: mo.TimeScale = 1.0,
+        host: mo.Host = "localhost",
+        port: mo.Port = 9090,
+        timeout: mo.Timeout = 5.0,
+        state_topic: mo.StateTopic = "/joint_states",
+        command_topic: mo.CommandTopic = "/gello/joint_states",
+        namespace: mo.Namespace = "",
+        joint_names: mo.JointNames = None,
+        robot: mo.Robot = None,
         urdf: ro.Urdf = None,
         base_link: ro.BaseLink = None,
         hand_link: ro.HandLink = None,
@@ -117,7 +118,7 @@ def register(app: typer.Typer) -> None:
         driver_kind: do.Driver = do.GELLO,
         action: do.Action = do.DEFAULT_ACTION,
         action_protocol: do.ActionProtocol = "ros2",
-        stale_s: dp.StaleS = 0.5,
+        stale_s: mo.StaleS = 0.5,
         preview_port: Annotated[
             int | None,
             typer.Option("--preview-port", help="Also serve the live preview page (exocal preview) on this port."),

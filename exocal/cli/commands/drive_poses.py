@@ -14,81 +14,13 @@ import typer
 
 from exocal.cli import ui
 from exocal.cli.commands import driver_options as do
+from exocal.cli.commands import motion_options as mo
 from exocal.cli.commands import robot_options as ro
 from exocal.errors import ExocalError
 from exocal.geometry import kinematics
 from exocal.motion import trajectory
 from exocal.schema import PoseList
 from exocal.schema import json_io as io
-
-# --- options shared with `exocal capture` ---------------------------------------------------
-
-ROBOT, MOTION, SIM, CAMERA, OUTPUT = "Robot link", "Motion", "Simulated robot", "Camera", "Output"
-
-Auto = Annotated[
-    bool,
-    typer.Option("--auto", help="Run all poses without asking (else Enter/b/q at each pose).", rich_help_panel=MOTION),
-]
-Duration = Annotated[
-    float, typer.Option("--duration", help="Minimum duration of each move [s].", rich_help_panel=MOTION)
-]
-MaxVel = Annotated[
-    float,
-    typer.Option(
-        "--max-velocity", help="Joint speed limit [rad/s]; moves last longer to respect it.", rich_help_panel=MOTION
-    ),
-]
-Rate = Annotated[float, typer.Option("--rate", help="Command rate [Hz] (>= 50).", rich_help_panel=MOTION)]
-StateTimeout = Annotated[
-    float,
-    typer.Option("--state-timeout", help="Wait this long for the first joint state [s].", rich_help_panel=ROBOT),
-]
-SettleTol = Annotated[
-    float,
-    typer.Option("--settle-tol", help="A pose is reached within this joint error [rad].", rich_help_panel=MOTION),
-]
-SettleTimeout = Annotated[
-    float, typer.Option("--settle-timeout", help="Give up settling after this long [s].", rich_help_panel=MOTION)
-]
-Sim = Annotated[
-    bool,
-    typer.Option("--sim", help="Drive a simulated robot in-process (no hardware needed).", rich_help_panel=SIM),
-]
-SimLag = Annotated[
-    float, typer.Option("--sim-lag", help="Time constant of the simulated follower [s].", rich_help_panel=SIM)
-]
-TimeScale = Annotated[
-    float,
-    typer.Option(
-        "--time-scale",
-        help="[--sim] Run the simulated robot this many times faster than real time (a quick rehearsal).",
-        rich_help_panel=SIM,
-    ),
-]
-Host = Annotated[str, typer.Option("--host", help="rosbridge host.", rich_help_panel=ROBOT)]
-Port = Annotated[int, typer.Option("--port", help="rosbridge port.", rich_help_panel=ROBOT)]
-Timeout = Annotated[float, typer.Option("--timeout", help="rosbridge connect timeout [s].", rich_help_panel=ROBOT)]
-StateTopic = Annotated[
-    str, typer.Option("--state-topic", help="Measured sensor_msgs/JointState topic.", rich_help_panel=ROBOT)
-]
-CommandTopic = Annotated[
-    str, typer.Option("--command-topic", help="Command sensor_msgs/JointState topic.", rich_help_panel=ROBOT)
-]
-Namespace = Annotated[
-    str, typer.Option("--namespace", help="Prefix for both topics, e.g. /left.", rich_help_panel=ROBOT)
-]
-JointNames = Annotated[
-    str | None,
-    typer.Option("--joint-names", help="panda | fr3 | comma list (default: the robot model's).", rich_help_panel=ROBOT),
-]
-Robot = Annotated[
-    str | None,
-    typer.Option("--robot", help="Robot model: panda | fr3 (default: the pose list's).", rich_help_panel=ROBOT),
-]
-StaleS = Annotated[
-    float,
-    typer.Option("--stale-s", help="Stop when no joint state arrived for this long [s].", rich_help_panel=ROBOT),
-]
 
 
 @dataclass(frozen=True)
@@ -277,41 +209,43 @@ def register(app: typer.Typer) -> None:
     @ui.error_boundary
     def drive_poses(
         poses: Annotated[Path, typer.Argument(help="Pose list JSON (exocal.poses/1).")],
-        auto: Auto = False,
-        duration: Duration = trajectory.DEFAULT_MIN_DURATION_S,
-        max_velocity: MaxVel = trajectory.DEFAULT_MAX_VELOCITY_RAD_S,
-        rate: Rate = trajectory.DEFAULT_RATE_HZ,
-        state_timeout: StateTimeout = 5.0,
-        settle_tol: SettleTol = 0.01,
-        settle_timeout: SettleTimeout = 10.0,
-        sim: Sim = False,
-        sim_lag: SimLag = 0.05,
-        time_scale: TimeScale = 1.0,
-        host: Host = "localhost",
-        port: Port = 9090,
-        timeout: Timeout = 5.0,
-        state_topic: StateTopic = "/joint_states",
-        command_topic: CommandTopic = "/gello/joint_states",
-        namespace: Namespace = "",
-        joint_names: JointNames = None,
-        robot: Robot = None,
+        auto: mo.Auto = False,
+        duration: mo.Duration = trajectory.DEFAULT_MIN_DURATION_S,
+        max_velocity: mo.MaxVel = trajectory.DEFAULT_MAX_VELOCITY_RAD_S,
+        rate: mo.Rate = trajectory.DEFAULT_RATE_HZ,
+        state_timeout: mo.StateTimeout = 5.0,
+        settle_tol: mo.SettleTol = 0.01,
+        settle_timeout: mo.SettleTimeout = 10.0,
+        sim: mo.Sim = False,
+        sim_lag: mo.SimLag = 0.05,
+        time_scale: mo.TimeScale = 1.0,
+        host: mo.Host = "localhost",
+        port: mo.Port = 9090,
+        timeout: mo.Timeout = 5.0,
+        state_topic: mo.StateTopic = "/joint_states",
+        command_topic: mo.CommandTopic = "/gello/joint_states",
+        namespace: mo.Namespace = "",
+        joint_names: mo.JointNames = None,
+        robot: mo.Robot = None,
         urdf: ro.Urdf = None,
         base_link: ro.BaseLink = None,
         hand_link: ro.HandLink = None,
         driver: do.Driver = do.GELLO,
         action: do.Action = do.DEFAULT_ACTION,
         action_protocol: do.ActionProtocol = "ros2",
-        stale_s: StaleS = 0.5,
+        stale_s: mo.StaleS = 0.5,
         check: Annotated[
             bool,
             typer.Option(
-                "--check", help="Only predict the calibration quality of POSES; exit 1 if poor.", rich_help_panel=OUTPUT
+                "--check",
+                help="Only predict the calibration quality of POSES; exit 1 if poor.",
+                rich_help_panel=mo.OUTPUT,
             ),
         ] = False,
         calibration: Annotated[
             Path | None,
             typer.Option(
-                "--calibration", help="[--check] Use this station's calibration.json setup.", rich_help_panel=OUTPUT
+                "--calibration", help="[--check] Use this station's calibration.json setup.", rich_help_panel=mo.OUTPUT
             ),
         ] = None,
     ) -> None:
