@@ -47,3 +47,16 @@ def board_pose(x_m: float, tilt_rad: float = 0.5) -> np.ndarray:
 def write_intrinsics(path: Path, size: tuple[int, int] = SIZE) -> Path:
     path.write_text(CameraIntrinsics(K=K.tolist(), dist=[0.0] * 5, image_size=size).model_dump_json())
     return path
+
+
+def grid_spec(n: int, marker_m: float, name: str = "big") -> BoardSpec:
+    """An n x n DICT_6X6_250 grid board, ids 0..n*n-1, gaps a tenth of the marker length."""
+    return BoardSpec(
+        name=name,
+        dictionary="DICT_6X6_250",
+        markers_x=n,
+        markers_y=n,
+        marker_length_m=marker_m,
+        marker_separation_m=marker_m / 10,
+        ids=list(range(n * n)),
+    )

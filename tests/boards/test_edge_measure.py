@@ -4,29 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from board_images import grid_spec
 
 from exocal import boards
 from exocal.boards import edge_measure
 from exocal.errors import BoardError
-from exocal.schema import BoardSpec
 
 PX_PER_M = 4000.0  # 0.25 mm per pixel: a 25 mm square is 100 px
 
 
-def _grid(n: int, marker_m: float) -> BoardSpec:
-    return BoardSpec(
-        name="big",
-        dictionary="DICT_6X6_250",
-        markers_x=n,
-        markers_y=n,
-        marker_length_m=marker_m,
-        marker_separation_m=marker_m / 10,
-        ids=list(range(n * n)),
-    )
-
-
 def test_measure_marker_edges_px_on_known_image() -> None:
-    spec = _grid(2, 0.01)
+    spec = grid_spec(2, 0.01)
     px_per_m = 5000.0  # 50 px markers, 5 px gaps
     img = boards.board_image(spec, px_per_m)
     edges = edge_measure.measure_marker_edges_px(img, spec, px_per_m)
@@ -48,12 +36,12 @@ def test_charuco_squares_and_markers_measure_their_spec_length() -> None:
 
 
 def test_blank_marker_is_reported_by_board_name() -> None:
-    spec = _grid(2, 0.01)
+    spec = grid_spec(2, 0.01)
     img = np.full_like(boards.board_image(spec, 5000.0), 255)
     with pytest.raises(BoardError, match=r"board 'big': marker 0 did not render"):
         edge_measure.measure_marker_edges_px(img, spec, 5000.0)
 
 
 def test_board_label_names_unnamed_specs() -> None:
-    assert edge_measure.board_label(_grid(2, 0.01)) == "'big'"
-    assert edge_measure.board_label(_grid(2, 0.01).model_copy(update={"name": None})) == "(unnamed BoardSpec)"
+    assert edge_measure.board_label(grid_spec(2, 0.01)) == "'big'"
+    assert edge_measure.board_label(grid_spec(2, 0.01).model_copy(update={"name": None})) == "(unnamed BoardSpec)"

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from board_images import grid_spec
 from PIL import Image
 
 from exocal import boards
@@ -146,25 +147,13 @@ def test_header_carries_name_dictionary_ids_edge_and_instruction() -> None:
     assert "1, 5, 9, 2, 6, 10, 3, 7, 11" in "\n".join(printing.header_lines(odd, "a4", DPI))
 
 
-def _custom(n: int, marker_m: float) -> BoardSpec:
-    return BoardSpec(
-        name="big",
-        dictionary="DICT_6X6_250",
-        markers_x=n,
-        markers_y=n,
-        marker_length_m=marker_m,
-        marker_separation_m=marker_m / 10,
-        ids=list(range(n * n)),
-    )
-
-
 def test_too_large_board_refused_with_hint() -> None:
     with pytest.raises(BoardError, match=r"545\.0 x 545\.0 mm.*a4.*split"):
-        printing.render_page(_custom(10, 0.05), "a4", DPI)
+        printing.render_page(grid_spec(10, 0.05), "a4", DPI)
     # a board that only fits the larger page names it
     with pytest.raises(BoardError, match="`page` a3"):
-        printing.check_fits(_custom(4, 0.055), "a4")
-    printing.check_fits(_custom(4, 0.055), "a3")
+        printing.check_fits(grid_spec(4, 0.055), "a4")
+    printing.check_fits(grid_spec(4, 0.055), "a3")
 
 
 def test_bad_page_and_dpi_refused() -> None:
