@@ -59,6 +59,10 @@ class FKRefineResult:
     deviation_pos_mm: Array  # (F,) |position deviation| of each frame
     deviation_rot_deg: Array  # (F,)
     sigma_fk_joint_rad: float | None = None  # with a joint-space prior: the estimated joint sigma
+    #: RMS [px] of the fitted model itself: every used corner with its frame's estimated FK deviation applied
+    #: (``refined.rms_px`` is the rigid-chain prediction with the same globals, no per-pose corrections)
+    corrected_rms_px: float = float("nan")
+    corrected_frame_rms_px: Array = dataclasses.field(default_factory=lambda: np.zeros(0))  # (F,) [px]
 
     @property
     def converged(self) -> bool:
@@ -263,6 +267,8 @@ def refine_with_fk_errors(
     if G_inv is not None and motion_jacobians is not None:  # per-axis equivalent of sigma_q^2 J J^T
         diag = np.einsum("fik,fik->fi", motion_jacobians, motion_jacobians).mean(axis=0) * s_q**2
         s_rot, s_pos = float(np.sqrt(diag[:3].mean())), float(np.sqrt(diag[3:].mean()))
+    sq = np.sum(r.reshape(-1, 2) ** 2, axis=1)  # r: the pixel residuals with the deviations D, at x
+    n_f = np.bincount(data.frame_index, minlength=F)
     return FKRefineResult(
         refined,
         s_pos * 1000.0,
@@ -270,6 +276,8 @@ def refine_with_fk_errors(
         np.linalg.norm(d[:, 3:], axis=1) * 1000.0,
         np.degrees(np.linalg.norm(d[:, :3], axis=1)),
         s_q if G_inv is not None else None,
+        corrected_rms_px=float(np.sqrt(sq.mean())),
+        corrected_frame_rms_px=np.sqrt(np.bincount(data.frame_index, sq, F) / np.maximum(n_f, 1)),
     )
 
 

@@ -77,8 +77,9 @@ class Candidate:
 class CandidateScore:
     candidate: Candidate
     heldout_rms_px: float  # inf when a fold fit failed
-    in_sample_rms_px: float
+    in_sample_rms_px: float  # the fitted model's own residual (FK-error model: with the per-pose deviations)
     heldout_frame_rms_px: Array  # (F,) each frame's RMS when it was held out (frames in fit order)
+    in_sample_chain_rms_px: float | None = None  # rigid-chain prediction with the fitted globals (None: as above)
 
 
 @dataclass(frozen=True)
@@ -232,7 +233,8 @@ def select(
             return
         fits[c] = f
         h, per = heldout(data, f, c, k, jac)
-        scores.append(CandidateScore(c, h, f.refined.rms_px, per))
+        own = f.refined.rms_px if f.fk is None else f.fk.corrected_rms_px
+        scores.append(CandidateScore(c, h, own, per, f.refined.rms_px))
 
     def start_for(c: Candidate, prev: Candidate | None) -> Unknowns:
         u = fits[prev].refined.unknowns if prev in fits else u0

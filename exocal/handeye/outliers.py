@@ -20,7 +20,7 @@ from exocal.handeye.observations import chain_data, frames_rms
 from exocal.vision.detect import BoardObservation
 
 OUTLIER_MADS = 5.0
-OUTLIER_MEDIAN_FACTOR = 2.0
+OUTLIER_MEDIAN_FACTOR = 4.0
 OUTLIER_MIN_PX = 1.0
 #: The pre-fit before the model is chosen (given or initial intrinsics, robust loss) excludes only gross
 #: outliers (mis-paired images), at this multiple of the median; the verdict is the chosen model's.
@@ -61,8 +61,9 @@ class OutlierRule:
         )
 
 
-def outlier_rule(frame_rms_px: Array, median_factor: float = OUTLIER_MEDIAN_FACTOR) -> OutlierRule:
+def outlier_rule(frame_rms_px: Array, median_factor: float | None = None) -> OutlierRule:
     """The robust threshold over (F,) per-frame chain RMS [px]."""
+    median_factor = OUTLIER_MEDIAN_FACTOR if median_factor is None else median_factor
     r = np.asarray(frame_rms_px, dtype=np.float64)
     r = r[np.isfinite(r)]
     med = float(np.median(r))

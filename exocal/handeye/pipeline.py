@@ -66,7 +66,8 @@ class FrameOutcome:
     index: int
     n_corners: int
     used: bool
-    rms_px: float | None = None
+    rms_px: float | None = None  # rigid-chain prediction (robot FK as measured): the outlier verdict, verify's gate
+    fk_corrected_rms_px: float | None = None  # FK-error model, used frames: with the frame's estimated deviation
     pnp_rms_px: float | None = None
     reject_reason: str | None = None
     n_markers_added: int = 0  # markers refineDetectedMarkers recovered (checked against the board)
@@ -106,6 +107,7 @@ class SolveOutcome:
     verify_thresholds: VerifyThresholds | None = None  # the default gate of verify for this calibration
     marker_scale: float | None = None  # measured marker size / spec, about each marker's centre (None: as spec)
     marker_scale_sigma: float | None = None
+    fk_corrected_rms_px: float | None = None  # FK-error model: RMS with each frame's estimated deviation applied
     warnings: list[str] = field(default_factory=list)
 
     @property
@@ -133,6 +135,14 @@ class SolveOutcome:
 
     @property
     def rms_px(self) -> float:
+        """RMS [px] of the fitted model over the used corners: under the FK-error model with each frame's
+        estimated deviation applied (the model's own in-sample residual), else the rigid chain's."""
+        return self.chain_rms_px if self.fk_corrected_rms_px is None else self.fk_corrected_rms_px
+
+    @property
+    def chain_rms_px(self) -> float:
+        """RMS [px] of the rigid-chain prediction over the used corners (robot FK as measured, no per-pose
+        corrections): what the calibration predicts for a new pose, and what verify checks."""
         return self.refined.rms_px
 
 
@@ -248,6 +258,8 @@ def solve_chain(
             frames[i].reject_reason = rule.reason(float(r))
     for k, i in enumerate(used):
         frames[i].rms_px = float(final.frame_rms_px[k])
+        if fk is not None:
+            frames[i].fk_corrected_rms_px = float(fk.corrected_frame_rms_px[k])
 
     names = final.param_names
     sd = np.sqrt(np.clip(np.diag(final.cov_params), 0, None))
@@ -279,6 +291,7 @@ def solve_chain(
         model=chosen,
         selection=selection,
         outlier_rule=rule,
+        fk_corrected_rms_px=None if fk is None else fk.corrected_rms_px,
     )
     used_obs, used_B = [obs[i] for i in used], [B[i] for i in used]
     out.verify_thresholds = gate.gate_of_solve(final, chosen, used_obs, used_B, [frames[i].rms_px or 0.0 for i in used])
@@ -293,7 +306,7 @@ def solve_chain(
         k_msg = model_report.given_K_warning(selection, has_dist)
         out.warnings.extend([k_msg] if k_msg else [])
     s_cam = out.sigma_cam_in_mount
-    reason = outliers.unusable_reason(out.rms_px, pnp_rms, s_cam.pos_mm, s_cam.rot_deg)
+    reason = outliers.unusable_reason(out.chain_rms_px, pnp_rms, s_cam.pos_mm, s_cam.rot_deg)
     if reason:
         if not options.force:
             raise outliers.UnusableSolveError(reason + "; nothing written (force writes it anyway)")
@@ -340,7 +353,7 @@ def _warnings(out: SolveOutcome, obs: dict, B: dict, T_used: list[Array]) -> lis
     outl = [f.index for f in out.frames if f.reject_reason and f.reject_reason.startswith("outlier")]
     for a, b in diagnostics.consecutive_runs(outl):
         if b > a:
-            shift = mistakes.run_pairing_shift(out.refined.unknowns, out.rms_px, obs, B, list(range(a, b + 1)))
+            shift = mistakes.run_pairing_shift(out.refined.unknowns, out.chain_rms_px, obs, B, list(range(a, b + 1)))
             what = f"frames {a}..{b} are consecutive outliers"
             if shift:
                 side = "earlier" if shift < 0 else "later"

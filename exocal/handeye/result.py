@@ -47,7 +47,8 @@ def build_result(
         FrameResult(
             image=image_names[f.index],
             used=f.used,
-            rms_px=f.rms_px,
+            rms_px=f.rms_px if f.fk_corrected_rms_px is None else f.fk_corrected_rms_px,
+            chain_rms_px=f.rms_px,
             n_corners=f.n_corners,
             reject_reason=f.reject_reason,
             n_markers_added=f.n_markers_added,
@@ -63,6 +64,7 @@ def build_result(
         captured_at=captured_at,
         n_poses_used=len(out.used),
         rms_reprojection_px=out.rms_px,
+        rms_chain_px=out.chain_rms_px,
         board=board,
         board_scale=out.board_scale,
         board_scale_sigma=out.board_scale_sigma,
@@ -100,6 +102,7 @@ def model_selection_record(out: SolveOutcome) -> ModelSelection | None:
                 board_scale="free" if s.candidate.free_scale else "fixed",
                 heldout_rms_px=float(s.heldout_rms_px) if np.isfinite(s.heldout_rms_px) else None,
                 in_sample_rms_px=s.in_sample_rms_px,
+                in_sample_chain_rms_px=s.in_sample_chain_rms_px,
                 chosen=s.candidate == sel.chosen,
             )
             for s in sel.scores

@@ -25,7 +25,16 @@ class PoseSigma(Strict):
 class FrameResult(Strict):
     image: str
     used: bool
-    rms_px: float | None = None
+    rms_px: float | None = Field(
+        default=None,
+        description="RMS [px] of this frame under the fitted model (FK-error model, used frames: with the "
+        "frame's estimated FK deviation applied; else through the rigid chain)",
+    )
+    chain_rms_px: float | None = Field(
+        default=None,
+        description="RMS [px] of this frame through the rigid chain with the robot FK as measured (no per-pose "
+        "correction): what the outlier verdict and verify's gate use",
+    )
     n_corners: int = 0
     reject_reason: str | None = None
     n_markers_added: int = Field(default=0, description="markers recovered by refineDetectedMarkers (board-checked)")
@@ -38,7 +47,8 @@ class ModelScore(Strict):
     intrinsics: str  # "given" (the capture's K fixed) or the distortion model of refined intrinsics
     board_scale: Literal["free", "fixed"]
     heldout_rms_px: float | None  # k-fold held-out reprojection RMS (None: a fold failed to solve)
-    in_sample_rms_px: float
+    in_sample_rms_px: float  # the fitted model's own residual (fk_errors: with the per-pose FK deviations)
+    in_sample_chain_rms_px: float | None = None  # the rigid-chain prediction of the same fit (robot FK as measured)
     chosen: bool
 
 
@@ -70,7 +80,16 @@ class CalibrationResult(Strict):
     image_size: ImageSize
     captured_at: str | None
     n_poses_used: int
-    rms_reprojection_px: float
+    rms_reprojection_px: float = Field(
+        description="RMS reprojection error [px] of all used corners under the fitted model (per-pose FK-error "
+        "model: with each frame's estimated FK deviation applied)"
+    )
+    rms_chain_px: float | None = Field(
+        default=None,
+        description="RMS [px] of all used corners through the rigid chain with the robot FK as measured (no "
+        "per-pose corrections): what the calibration predicts for a new pose; equals rms_reprojection_px under "
+        "the rigid model",
+    )
     # errors vs the simulator's truth (None on real data), in the fields of the mode's transforms
     T_cam_world_pos_err_mm: float | None = None
     T_cam_world_rot_err_deg: float | None = None

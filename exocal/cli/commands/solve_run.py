@@ -145,8 +145,8 @@ def _sim_gate(result: CalibrationResult) -> int:
 
 def picture_verdict(result: CalibrationResult) -> Verdict:
     """The verdict every picture of this solve carries."""
-    return solve_verdict(
-        result.rms_reprojection_px,
+    return solve_verdict(  # the pictures show corners through the rigid chain: graded by that RMS
+        result.rms_reprojection_px if result.rms_chain_px is None else result.rms_chain_px,
         result.n_poses_used,
         sum(not f.used and f.reject_reason != "held out for verification" for f in result.frames),
         result.warnings,
@@ -197,7 +197,7 @@ def _write_pictures(
         np.array([T[:3, 3] for T in boards_world]).reshape(-1, 3),
         outcome.T_cam_in_mount,
         pose_name,
-        [f"{len(outcome.used)} poses, RMS {outcome.rms_px:.3f} px", f"mode {outcome.mode}"],
+        [f"{len(outcome.used)} poses, chain RMS {outcome.chain_rms_px:.3f} px", f"mode {outcome.mode}"],
     )
     written["calibrate_output.png"] = report.write_png(out / "calibrate_output.png", summary, verdict)
     v = write_overlay(cap, result, k, img, out / "mujoco_overlay_check.png", verdict)
@@ -218,7 +218,12 @@ def _print(
     t.add_column("value", justify="right")
     n_rej = sum(not f.used for f in result.frames)
     t.add_row("poses used / rejected", f"{result.n_poses_used} / {n_rej}")
-    t.add_row("RMS reprojection", f"{result.rms_reprojection_px:.3f} px")
+    chain = result.rms_chain_px
+    if chain is None or abs(chain - result.rms_reprojection_px) < 5e-4:
+        t.add_row("RMS reprojection", f"{result.rms_reprojection_px:.3f} px")
+    else:  # the FK-error model: its own residual, and the rigid chain's prediction with the same solution
+        t.add_row("RMS reprojection (with per-pose FK errors)", f"{result.rms_reprojection_px:.3f} px")
+        t.add_row("RMS through the rigid chain (robot FK as measured)", f"{chain:.3f} px")
     for name, s in result.uncertainty.items():
         t.add_row(f"{name} 1-sigma", f"{s.pos_mm:.3f} mm / {s.rot_deg:.4f} deg")
     t.add_row("fx, fy", f"{result.K[0][0]:.2f}, {result.K[1][1]:.2f} px")
