@@ -63,8 +63,9 @@ def import_capture(out: Path) -> Path:
     return out
 
 
-def cli_solve_rms(capture: Path, out: Path) -> tuple[float, int, list[str]]:
-    """``exocal solve CAPTURE`` with default options: (RMS [px], frames used, warnings)."""
+def cli_solve_rms(capture: Path, out: Path) -> tuple[float, float | None, int, list[str]]:
+    """``exocal solve CAPTURE`` with default options: (RMS of the fitted model [px], RMS through the rigid
+    chain [px], frames used, warnings)."""
     from typer.testing import CliRunner
 
     from exocal.cli.app import app
@@ -74,7 +75,13 @@ def cli_solve_rms(capture: Path, out: Path) -> tuple[float, int, list[str]]:
     if not cal.is_file():
         raise RuntimeError(f"exocal solve wrote no calibration.json (exit {res.exit_code}): {res.output[-400:]}")
     data = json.loads(cal.read_text())
-    return float(data["rms_reprojection_px"]), int(data["n_poses_used"]), list(data.get("warnings", []))
+    chain = data.get("rms_chain_px")
+    return (
+        float(data["rms_reprojection_px"]),
+        None if chain is None else float(chain),
+        int(data["n_poses_used"]),
+        list(data.get("warnings", [])),
+    )
 
 
 def median_pnp_rms(det: Detections) -> float:
@@ -120,15 +127,16 @@ def run_all(
 
 def table(rows: list[tuple[Metrics, float, float]]) -> str:
     head = (
-        "| detections (median PnP RMS) | method | in-sample RMS: all frames / kept (n) | PnP vs chain (in-sample) | "
-        f"{K_FOLDS}-fold held-out RMS | held-out centre mean / median, corners vs PnP | held-out rot | "
-        "worst held-out centre |\n|---|---|---|---|---|---|---|---|"
+        "| detections (median PnP RMS) | method | in-sample chain RMS: all frames / kept (n) | fitted model's "
+        f"RMS (kept) | PnP vs chain (in-sample) | {K_FOLDS}-fold held-out RMS | held-out centre mean / median, "
+        "corners vs PnP | held-out rot | worst held-out centre |\n|---|---|---|---|---|---|---|---|---|"
     )
     lines = [head]
     for m, med, _ in rows:
+        own = "=" if m.in_sample_model_rms_px is None else f"{m.in_sample_model_rms_px:.2f} px"
         lines.append(
             f"| {m.detections} ({med:.2f} px) | {m.method} | {m.in_sample_rms_px:.2f} / "
-            f"{m.in_sample_used_rms_px:.2f} px ({m.n_used}/{m.n_frames}) | "
+            f"{m.in_sample_used_rms_px:.2f} px ({m.n_used}/{m.n_frames}) | {own} | "
             f"{m.in_sample_pnp_pos_mm:.2f} mm / {m.in_sample_pnp_rot_deg:.2f} deg | {m.heldout_rms_px:.2f} px | "
             f"{m.heldout_centre_mm:.2f} / {m.heldout_centre_median_mm:.2f}, {m.heldout_corner_mm:.2f} mm | "
             f"{m.heldout_rot_deg:.2f} deg | {m.heldout_centre_max_mm:.1f} mm |"
@@ -137,8 +145,10 @@ def table(rows: list[tuple[Metrics, float, float]]) -> str:
 
 
 def targets_line(m: Metrics) -> str:
+    own = m.in_sample_model_rms_px
     checks = [
-        f"in-sample RMS {m.in_sample_used_rms_px:.2f} px over the {m.n_used} frames kept, "
+        ("" if own is None else f"in-sample RMS of the fitted model {own:.2f} px (rms_reprojection_px), ")
+        + f"through the rigid chain {m.in_sample_used_rms_px:.2f} px over the {m.n_used} frames kept, "
         f"{m.in_sample_rms_px:.2f} px over all {m.n_frames} (target <= {TARGETS['in_sample_rms_px']})",
         f"held-out RMS {m.heldout_rms_px:.2f} px (target <= {TARGETS['heldout_rms_px']})",
         f"held-out 3D {m.heldout_centre_mm:.2f} mm (target <= {TARGETS['heldout_centre_mm']})",
@@ -180,8 +190,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="exocal_realdata_") as tmp:
         capture = import_capture(Path(tmp) / "capture")
         try:
-            rms, used, warnings = cli_solve_rms(capture, Path(tmp) / "solve")
-            print(f"`exocal solve` (defaults): in-sample RMS {rms:.3f} px over {used} poses")
+            rms, chain, used, warnings = cli_solve_rms(capture, Path(tmp) / "solve")
+            chain_text = "" if chain is None else f" (rms_chain_px: {chain:.3f} px through the rigid chain)"
+            print(f"`exocal solve` (defaults): rms_reprojection_px {rms:.3f} px over {used} poses{chain_text}")
             for w in warnings:
                 print(f"  warning: {w}")
         except Exception as exc:

@@ -101,6 +101,8 @@ class Fit:
     dist: Array
     board_scale: float = 1.0
     used: list[int] | None = None  # frames the fit kept (None: all it was given)
+    model_rms_px: float | None = None  # the fitted model's own residual over the kept frames (FK-error model:
+    # with the per-pose deviations); None: the rigid chain's, as scored here
 
 
 Fitter = Callable[[Detections, list[int]], Fit]
@@ -121,7 +123,7 @@ class Metrics:
     n_frames: int  # frames with a detection (all of them are scored)
     n_used: int  # frames the fit on all frames kept (exocal may reject outliers)
     in_sample_rms_px: float  # fit on all frames, RMS over every corner of every detected frame
-    in_sample_used_rms_px: float  # the same over the frames the fit kept (what `exocal solve` reports)
+    in_sample_used_rms_px: float  # the same over the frames the fit kept (rigid-chain prediction)
     in_sample_pnp_pos_mm: float  # mean over frames: board centre, chain vs the frame's PnP
     in_sample_pnp_rot_deg: float
     heldout_rms_px: float
@@ -131,6 +133,7 @@ class Metrics:
     heldout_rot_deg: float
     heldout_centre_max_mm: float
     notes: str = ""
+    in_sample_model_rms_px: float | None = None  # the fitted model's own residual, kept frames (`rms_reprojection_px`)
 
     @property
     def ic_rms_px(self) -> float:
@@ -200,6 +203,7 @@ def cross_validate(det: Detections, fitter: Fitter, method: str, k: int = K_FOLD
         heldout_rot_deg=float(np.mean(rot)),
         heldout_centre_max_mm=float(np.max(centre)),
         notes=notes,
+        in_sample_model_rms_px=full.model_rms_px,
     )
 
 
@@ -219,7 +223,7 @@ def exocal_fitter(options: SolveOptions | None = None) -> Fitter:
             use_frames=train,
         )
         out = solve_chain(det.obs, det.T_hand_in_world, det.image_size, opts, det.joint_positions or None)
-        return Fit(*mount_poses(out), out.K, out.dist, out.board_scale, list(out.used))
+        return Fit(*mount_poses(out), out.K, out.dist, out.board_scale, list(out.used), out.rms_px)
 
     return fit
 

@@ -8,6 +8,8 @@ all-frames solution, so a fold costs a few iterations), and scored by the RMS
 [px] of the rigid-chain prediction of the frames it did not see: what a user
 predicts at run time from the robot's FK. The chosen model is the simplest
 (fewest parameters) whose held-out RMS is within ``TIE_TOLERANCE`` of the best.
+A candidate's in-sample RMS is its own fitted model's residual (the FK-error model: every corner
+with its frame's estimated deviation); the rigid-chain residual of the same fit is kept beside it.
 
 Search (greedy, each fit warm-started from the previous one): every intrinsics choice
 with the first scale choice; the other scale choices for the best of them; then the

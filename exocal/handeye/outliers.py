@@ -4,6 +4,11 @@ A frame is an outlier when its chain RMS is above ``median + OUTLIER_MADS x s`` 
 ``s = 1.4826 x MAD`` of the per-frame chain RMS under the chosen model (and above
 ``OUTLIER_MEDIAN_FACTOR x median`` and ``OUTLIER_MIN_PX``), so no frame below the
 median is ever rejected and the verdict does not hinge on one solve's details.
+
+The rule is for gross errors (an image paired with the wrong robot pose, a bumped camera:
+tens of pixels). Real robots' FK errors leave a tight core of per-frame RMS and stragglers at
+2-4x the median (the ABB capture, bench/bench_realdata.py); with a 2x floor those stragglers were
+rejected in some 4-fold training sets and kept in others, so the floor is the pre-fit's 4x.
 """
 
 from __future__ import annotations
@@ -20,11 +25,12 @@ from exocal.handeye.observations import chain_data, frames_rms
 from exocal.vision.detect import BoardObservation
 
 OUTLIER_MADS = 5.0
-OUTLIER_MEDIAN_FACTOR = 4.0
-OUTLIER_MIN_PX = 1.0
 #: The pre-fit before the model is chosen (given or initial intrinsics, robust loss) excludes only gross
 #: outliers (mis-paired images), at this multiple of the median; the verdict is the chosen model's.
 PREFIT_MEDIAN_FACTOR = 4.0
+#: The chosen model's verdict uses the same floor (2x rejected real frames in some folds, not others).
+OUTLIER_MEDIAN_FACTOR = PREFIT_MEDIAN_FACTOR
+OUTLIER_MIN_PX = 1.0
 #: A solve is unusable when its RMS exceeds this many times the median per-frame PnP RMS (what the
 #: detections allow) and UNUSABLE_MIN_PX, or its camera pose 1-sigma exceeds these.
 UNUSABLE_RMS_FACTOR = 20.0

@@ -160,3 +160,39 @@ def test_fk_solve_stopped_at_its_iteration_cap_says_so():
     assert full.converged and full.refined.warnings == ()
     assert full.iterations > capped.iterations
     assert full.final_cost_per_obs < full.initial_cost_per_obs
+
+
+def test_fk_model_reports_its_own_residual_and_the_rigid_chains():
+    """The FK-error model's in-sample residual applies each frame's deviation; the chain figure does not."""
+    s, obs, Th = _fk_noisy(3, 12)
+    data = chain_data(obs, [chain_motion(T, "eye_to_hand") for T in Th])
+    init = Unknowns(s.T_cam_in_mount, s.T_board_in_mount, intrinsics_vector(s.K, np.zeros(5)), 1.0)
+    fk = refine_with_fk_errors(data, init)
+    # 0.5 mm FK errors cost the rigid chain pixels; the deviations take most of them back towards the noise
+    assert fk.corrected_rms_px < 0.8 * fk.refined.rms_px
+    assert fk.corrected_rms_px > 0.05  # not below the corner noise (0.1 px) by much: the deviations are shrunk
+    n = np.bincount(data.frame_index)
+    pooled = np.sqrt(np.sum(n * fk.corrected_frame_rms_px**2) / n.sum())
+    assert fk.corrected_rms_px == pytest.approx(pooled, rel=1e-9)
+    assert fk.corrected_frame_rms_px.shape == (12,)
+
+
+@pytest.mark.slow
+def test_solve_outcome_and_calibration_json_state_both_residuals():
+    from exocal.handeye.result import build_result
+
+    _, obs, Th = _fk_noisy(4, 16)
+    fk = solve_chain(obs, Th, synth.SIZE, SolveOptions(model_fk_errors=True))
+    rigid = solve_chain(obs, Th, synth.SIZE, SolveOptions(model_fk_errors=False))
+    assert fk.fk_corrected_rms_px is not None and fk.rms_px == fk.fk_corrected_rms_px < fk.chain_rms_px
+    assert fk.chain_rms_px == fk.refined.rms_px  # the rigid-chain prediction with the FK model's globals
+    assert rigid.fk_corrected_rms_px is None and rigid.rms_px == rigid.chain_rms_px
+    names = [f"{i}.png" for i in range(16)]
+    board = next(o for o in obs if o is not None).board
+    cal = build_result(fk, board, names, synth.SIZE, None)
+    assert cal.rms_reprojection_px == pytest.approx(fk.rms_px) and cal.rms_chain_px == pytest.approx(fk.chain_rms_px)
+    used = [f for f in cal.frames if f.used]
+    assert all(f.rms_px is not None and f.chain_rms_px is not None and f.rms_px < f.chain_rms_px + 1e-9 for f in used)
+    cal_r = build_result(rigid, board, names, synth.SIZE, None)
+    assert cal_r.rms_reprojection_px == cal_r.rms_chain_px
+    assert all(f.rms_px == f.chain_rms_px for f in cal_r.frames)

@@ -14,13 +14,23 @@ POS_TOL_MM = 0.5
 
 
 def test_rule_never_rejects_below_the_median_and_states_its_threshold():
-    rms = np.array([1.4, 2.6, 2.8, 2.84, 2.9, 3.0, 3.1, 3.3, 9.0])
+    rms = np.array([1.4, 2.6, 2.8, 2.84, 2.9, 3.0, 3.1, 3.3, 31.0])
     rule = outliers.outlier_rule(rms)
     assert rule.median_px == pytest.approx(2.9)
     assert rule.threshold_px >= rule.median_px * outliers.OUTLIER_MEDIAN_FACTOR
-    assert rule.threshold_px == pytest.approx(max(rule.median_px + outliers.OUTLIER_MADS * rule.scale_px, 5.8))
-    assert [r for r in rms if r > rule.threshold_px] == [9.0]
-    assert "9.0 px > " in rule.reason(9.0) and "median 2.90 px" in rule.reason(9.0)
+    assert rule.threshold_px == pytest.approx(max(rule.median_px + outliers.OUTLIER_MADS * rule.scale_px, 11.6))
+    assert [r for r in rms if r > rule.threshold_px] == [31.0]
+    assert "31.0 px > " in rule.reason(31.0) and "median 2.90 px" in rule.reason(31.0)
+
+
+def test_rule_keeps_the_stragglers_real_fk_errors_leave():
+    """Per-frame chain RMS of the ABB capture under a refined-K rigid fit (12 training frames): a tight core
+    and frames at 2-4 x the median (robot FK errors, a far board with 9 corners). None is a mis-pairing."""
+    rms = np.array([0.55, 0.6, 0.62, 0.66, 0.68, 0.69, 0.70, 0.72, 0.77, 1.77, 1.86, 2.6])
+    rule = outliers.outlier_rule(rms)
+    assert not [r for r in rms if r > rule.threshold_px]
+    assert rule.threshold_px == pytest.approx(outliers.OUTLIER_MEDIAN_FACTOR * rule.median_px)
+    assert outliers.OUTLIER_MEDIAN_FACTOR == outliers.PREFIT_MEDIAN_FACTOR  # one rule before and after selection
     assert outliers.outlier_rule(np.full(8, 0.01)).threshold_px == outliers.OUTLIER_MIN_PX  # sub-pixel frames stay
 
 
