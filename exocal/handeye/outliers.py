@@ -133,13 +133,19 @@ def fit_excluding_outliers(
     free_scale: bool,
     reject: bool,
     max_iterations: int = MAX_ITERATIONS,
+    free_intrinsics: tuple[int, ...] = (),
 ) -> tuple[Unknowns, list[int], dict[int, float]]:
-    """Robust (Cauchy) solves with the frames above the outlier threshold excluded, until stable."""
+    """Robust (Cauchy) solves with the frames above the outlier threshold excluded, until stable.
+
+    ``free_intrinsics`` (indices into ``[fx, fy, cx, cy, k1, k2, p1, p2, k3]``) are refined with the poses, so
+    that a given K without distortion does not make the frames near the image border look like outliers."""
     used = list(candidates)
     rejected: dict[int, float] = {}
     for _ in range(4):
         data = chain_data([obs[i] for i in used], [B[i] for i in used])
-        u = refine(data, u, (), free_scale, loss="cauchy", f_scale_px=1.0, max_iterations=max_iterations).unknowns
+        u = refine(
+            data, u, free_intrinsics, free_scale, loss="cauchy", f_scale_px=1.0, max_iterations=max_iterations
+        ).unknowns
         if not reject:
             break
         rms_all = dict(

@@ -39,6 +39,10 @@ FK_WARN_MM = 0.5
 FK_WARN_DEG = 0.05
 #: Significance level of the test for robot FK errors (rigid chain vs free per-frame board poses).
 FK_TEST_ALPHA = 1e-3
+#: The robust pre-fit (start and gross outliers) refines fx, fy, cx, cy, k1, k2 unless the intrinsics are fixed:
+#: under a given K without distortion it rejected 4 of the ABB capture's 16 frames that every refined-K model
+#: keeps, and the model selection was then scored on the other 12.
+PREFIT_FREE_INTRINSICS = (0, 1, 2, 3, 4, 5)
 
 
 @dataclass(frozen=True)
@@ -207,7 +211,13 @@ def solve_chain(
     warnings: list[str] = []
     try:
         u, used, _ = outliers.fit_excluding_outliers(
-            obs, B, candidates, u, scale_choice is not False, options.reject_outliers
+            obs,
+            B,
+            candidates,
+            u,
+            scale_choice is not False,
+            options.reject_outliers,
+            free_intrinsics=() if options.fix_intrinsics else PREFIT_FREE_INTRINSICS,
         )
     except SolveError:
         mistakes.check_camera_moved(candidates, B, T_pnp)
@@ -233,6 +243,9 @@ def solve_chain(
     base, fk_choices = model_selection.candidates(
         options.K_hint is not None, options.fix_intrinsics, options.dist_model, options.model_fk_errors, scale_choice
     )
+    # the candidates start from the pre-fit's poses and the given (or initial) intrinsics: a "given K" candidate
+    # keeps them, the refined ones refine them as before
+    u = Unknowns(u.T_cam_in_mount, u.T_board_in_mount, intrinsics_vector(K, dist), u.board_scale)
     selection, chosen, fitted, fk_F = model_selection.select_or_test(
         obs, B, used, u, base, fk_choices, jac_all, scale0, options.max_iterations
     )
