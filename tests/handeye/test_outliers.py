@@ -11,6 +11,7 @@ from exocal.handeye.pipeline import SolveOptions, solve_chain
 
 NOISE_PX = 0.15
 POS_TOL_MM = 0.5
+STRONG_DIST = np.array([-0.35, 0.3, 0.0, 0.0, 0.0])  # a wide lens; the K file says none
 
 
 def test_rule_never_rejects_below_the_median_and_states_its_threshold():
@@ -100,3 +101,35 @@ def test_random_pairing_is_unusable_unless_forced():
     assert "unusable" in str(exc.value) or "paired" in str(exc.value)
     out = solve_chain(obs, Th, synth.SIZE, SolveOptions(reject_outliers=False, force=True))
     assert any("unusable" in w for w in out.warnings)
+
+
+@pytest.mark.slow
+def test_a_K_without_distortion_does_not_make_border_frames_outliers():
+    """A given K without the lens's distortion: the pre-fit refines fx..k2 so that it keeps the frames every
+    refined-K model fits, and the model selection scores all of them (the ABB capture lost 4 of 16 here)."""
+    from exocal.geometry.projection import intrinsics_vector
+    from exocal.handeye.chain import Unknowns
+    from exocal.handeye.closed_form import chain_motion
+    from exocal.handeye.pipeline import PREFIT_FREE_INTRINSICS
+
+    rng = np.random.default_rng(9)
+    s = synth.make_scene(rng, 16, dist=STRONG_DIST)
+    obs = synth.observations(s, rng, NOISE_PX)
+    o = dict(enumerate(obs))
+    B = {i: chain_motion(T, "eye_to_hand") for i, T in enumerate(s.T_hand_in_world)}
+    u = Unknowns(s.T_cam_in_mount, s.T_board_in_mount, intrinsics_vector(s.K, np.zeros(5)), 1.0)
+    _, _, rejected_fixed = outliers.fit_excluding_outliers(o, B, list(range(16)), u, True, True)  # type: ignore[arg-type]
+    assert rejected_fixed  # the scene shows the failure: the given K alone calls distorted frames outliers
+    _, used, rejected = outliers.fit_excluding_outliers(
+        o,  # type: ignore[arg-type]
+        B,
+        list(range(16)),
+        u,
+        True,
+        True,
+        free_intrinsics=PREFIT_FREE_INTRINSICS,
+    )
+    assert not rejected and used == list(range(16))
+    out = solve_chain(obs, s.T_hand_in_world, synth.SIZE, SolveOptions(K_hint=s.K))
+    assert out.selection is not None and len(out.selection.chosen_score.heldout_frame_rms_px) == 16
+    assert len(out.used) == 16
