@@ -8,6 +8,8 @@ all-frames solution, so a fold costs a few iterations), and scored by the RMS
 [px] of the rigid-chain prediction of the frames it did not see: what a user
 predicts at run time from the robot's FK. The chosen model is the simplest
 (fewest parameters) whose held-out RMS is within ``TIE_TOLERANCE`` of the best.
+A candidate's in-sample RMS is its own fitted model's residual (the FK-error model: every corner
+with its frame's estimated deviation); the rigid-chain residual of the same fit is kept beside it.
 
 Search (greedy, each fit warm-started from the previous one): every intrinsics choice
 with the first scale choice; the other scale choices for the best of them; then the
@@ -77,8 +79,9 @@ class Candidate:
 class CandidateScore:
     candidate: Candidate
     heldout_rms_px: float  # inf when a fold fit failed
-    in_sample_rms_px: float
+    in_sample_rms_px: float  # the fitted model's own residual (FK-error model: with the per-pose deviations)
     heldout_frame_rms_px: Array  # (F,) each frame's RMS when it was held out (frames in fit order)
+    in_sample_chain_rms_px: float | None = None  # rigid-chain prediction with the fitted globals (None: as above)
 
 
 @dataclass(frozen=True)
@@ -232,7 +235,8 @@ def select(
             return
         fits[c] = f
         h, per = heldout(data, f, c, k, jac)
-        scores.append(CandidateScore(c, h, f.refined.rms_px, per))
+        own = f.refined.rms_px if f.fk is None else f.fk.corrected_rms_px
+        scores.append(CandidateScore(c, h, own, per, f.refined.rms_px))
 
     def start_for(c: Candidate, prev: Candidate | None) -> Unknowns:
         u = fits[prev].refined.unknowns if prev in fits else u0
