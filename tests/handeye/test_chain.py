@@ -156,9 +156,11 @@ STATIC_SEEDS = 6
 STATIC_RATIO = (0.5, 2.0)  # RMS camera error / RMS reported sigma
 
 
-def _static_bias_trials(n: int, floor_px: float) -> tuple[float, float]:
-    """(RMS camera position error, RMS reported sigma) [m], eye_to_hand, K unknown, a static bias injected."""
-    errs, sig = [], []
+def _static_bias_trials(n: int, floors_px: tuple[float, ...]) -> list[tuple[float, float]]:
+    """Per floor [px]: (RMS camera position error, RMS reported sigma) [m], eye_to_hand, K unknown, a static
+    bias injected. Each seed's scene and observations are drawn once and solved with every floor."""
+    errs: dict[float, list[float]] = {f: [] for f in floors_px}
+    sig: dict[float, list[float]] = {f: [] for f in floors_px}
     for seed in range(STATIC_SEEDS):
         rng = np.random.default_rng(500 + seed)
         sc = synth.make_scene(rng, n)
@@ -176,21 +178,28 @@ def _static_bias_trials(n: int, floor_px: float) -> tuple[float, float]:
             for T in sc.T_board_in_cam
         ]
         data = chain_data(obs, [handeye.chain_motion(T, sc.mode) for T in sc.T_hand_in_world])
-        res = refine(data, _truth(sc), (0, 1, 2, 3), static_corner_px=floor_px)
-        errs.append(np.linalg.norm(res.unknowns.T_cam_in_mount[:3, 3] - sc.T_cam_in_mount[:3, 3]))
-        sig.append(np.sqrt(np.trace(res.cov_cam_in_mount[3:, 3:])))
-    return float(np.sqrt(np.mean(np.square(errs)))), float(np.sqrt(np.mean(np.square(sig))))
+        for floor_px in floors_px:
+            res = refine(data, _truth(sc), (0, 1, 2, 3), static_corner_px=floor_px)
+            errs[floor_px].append(np.linalg.norm(res.unknowns.T_cam_in_mount[:3, 3] - sc.T_cam_in_mount[:3, 3]))
+            sig[floor_px].append(np.sqrt(np.trace(res.cov_cam_in_mount[3:, 3:])))
+    return [(_rms(errs[f]), _rms(sig[f])) for f in floors_px]
+
+
+def _rms(v: list[float]) -> float:
+    return float(np.sqrt(np.mean(np.square(v))))
 
 
 @pytest.mark.slow
 def test_a_static_marker_bias_keeps_the_sigma_from_shrinking_with_frames() -> None:
     """A corner bias the same in every frame does not average away: the error stops falling as frames
     grow, and so must the sigma (the static floor), keeping err/sigma in range; without the floor it does not."""
-    rows = {n: _static_bias_trials(n, STATIC_BIAS_PX) for n in STATIC_FRAMES}
-    for n, (err, sig) in rows.items():
-        assert STATIC_RATIO[0] < err / sig < STATIC_RATIO[1], f"{n} frames: err/sigma = {err / sig:.2f}"
+    rows = {n: _static_bias_trials(n, (STATIC_BIAS_PX,))[0] for n in STATIC_FRAMES[:-1]}
+    # the most frames with and without the floor: the same scenes and observations (one draw per seed)
+    rows[STATIC_FRAMES[-1]], (err, sig) = _static_bias_trials(STATIC_FRAMES[-1], (STATIC_BIAS_PX, 0.0))
+    for n, (e, s) in rows.items():
+        assert STATIC_RATIO[0] < e / s < STATIC_RATIO[1], f"{n} frames: err/sigma = {e / s:.2f}"
     assert rows[320][1] > 0.5 * rows[80][1]  # the floor: not the 1/2 of sqrt(80 / 320)
-    err, sig = _static_bias_trials(320, 0.0)  # the test has teeth: without the floor the sigma is over-confident
+    # the test has teeth: without the floor the sigma is over-confident
     assert err / sig > 1.5 and rows[320][1] > 1.5 * sig, f"without the floor: err/sigma = {err / sig:.2f}"
 
 
