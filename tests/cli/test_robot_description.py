@@ -20,14 +20,26 @@ ROOT = Path(__file__).resolve().parents[2]
 URDF = ROOT / "tests" / "data" / "panda.urdf"
 LINKS = ["--urdf", str(URDF), "--base-link", "panda_link0", "--hand-link", "panda_hand"]
 FK_TOL = 1e-9  # URDF FK vs the DH Panda
-SIM_POS_TOL_MM = 0.5  # camera position error vs the simulator's truth (a 10-frame half-size capture)
+SIM_POS_TOL_MM = 0.5  # camera position error vs the simulator's truth (an 8-frame half-size capture)
 SIM_ROT_TOL_DEG = 0.05
+#: poses of the URDF capture: 8 keep a 13x margin on the camera error (0.037 mm / 0.002 deg at 8 poses,
+#: 0.022 mm / 0.001 deg at 10, measured); what the test checks (FK from the description) needs no more
+N_URDF_POSES = 8
 
 
 @pytest.mark.slow
 def test_joint_only_capture_of_a_urdf_robot_solves(tmp_path):
     out = tmp_path / "cap"
-    args = ["capture", "--out", str(out), "--poses", str(first_poses(tmp_path, 10)), "--camera", "sim:0.5", "--sim"]
+    args = [
+        "capture",
+        "--out",
+        str(out),
+        "--poses",
+        str(first_poses(tmp_path, N_URDF_POSES)),
+        "--camera",
+        "sim:0.5",
+        "--sim",
+    ]
     r = runner.invoke(app, [*args, "--auto", *FAST, *LINKS])
     assert r.exit_code == 0, r.output
     m = io.load_model(CaptureManifest, out / "capture.json")
