@@ -30,16 +30,8 @@ N_URDF_POSES = 8
 @pytest.mark.slow
 def test_joint_only_capture_of_a_urdf_robot_solves(tmp_path):
     out = tmp_path / "cap"
-    args = [
-        "capture",
-        "--out",
-        str(out),
-        "--poses",
-        str(first_poses(tmp_path, N_URDF_POSES)),
-        "--camera",
-        "sim:0.5",
-        "--sim",
-    ]
+    poses = first_poses(tmp_path, N_URDF_POSES)
+    args = ["capture", "--out", str(out), "--poses", str(poses), "--camera", "sim:0.5", "--sim"]
     r = runner.invoke(app, [*args, "--auto", *FAST, *LINKS])
     assert r.exit_code == 0, r.output
     m = io.load_model(CaptureManifest, out / "capture.json")
