@@ -168,6 +168,7 @@ def test_capture_solves_to_sim_accuracy(tmp_path):
     poses = write_poses(tmp_path, 8)
     cap, sol = tmp_path / "cap", tmp_path / "sol"
     fast = ["--max-velocity", "10", "--duration", "0.05", "--sim-lag", "0.005", "--settle-tol", "0.001"]
+    fast += ["--time-scale", "4"]  # the arm 4x faster than real time: the other captures here keep real time
     args = ["capture", "--out", str(cap), "--poses", str(poses), "--camera", "sim:0.5", "--sim", "--auto", *fast]
     r = runner.invoke(app, args)
     assert r.exit_code == 0, r.output

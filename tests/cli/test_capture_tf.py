@@ -23,6 +23,10 @@ SAME_CALIBRATION_M = 1e-6  # the issue's target: TF-sourced = joint-sourced cali
 #: poses of the TF-sourced capture: the claim (TF = FK poses, hence the same calibration) holds for any count;
 #: 8 (as test_capture's solve) keeps the accuracy check's margin: 0.04 mm vs 0.5 mm (10 poses: 0.02 mm; 6: 0.47 mm)
 N_TF_POSES = 8
+#: the multi-pose captures run the simulated arm 4x faster than real time (--time-scale: shorter moves and
+#: stillness window, the same settle tolerance); the 1-pose captures here and tests/cli/test_capture.py's
+#: keep real time
+REHEARSAL = ["--time-scale", "4"]
 
 
 def _capture(tmp_path: Path, out: Path, n: int, *extra: str):  # type: ignore[no-untyped-def]
@@ -33,7 +37,7 @@ def _capture(tmp_path: Path, out: Path, n: int, *extra: str):  # type: ignore[no
 @pytest.mark.slow
 def test_tf_sourced_capture_gives_the_joint_sourced_calibration(tmp_path):
     out = tmp_path / "tf"
-    r = _capture(tmp_path, out, N_TF_POSES, "--pose-source", "tf:world:panda_hand")
+    r = _capture(tmp_path, out, N_TF_POSES, "--pose-source", "tf:world:panda_hand", *REHEARSAL)
     assert r.exit_code == 0, r.output
     assert "hand poses from TF: world -> panda_link0 -> " in r.output
     m = io.load_model(CaptureManifest, out / "capture.json")

@@ -32,7 +32,8 @@ def test_joint_only_capture_of_a_urdf_robot_solves(tmp_path):
     out = tmp_path / "cap"
     poses = first_poses(tmp_path, N_URDF_POSES)
     args = ["capture", "--out", str(out), "--poses", str(poses), "--camera", "sim:0.5", "--sim"]
-    r = runner.invoke(app, [*args, "--auto", *FAST, *LINKS])
+    # the arm 4x faster than real time (--time-scale); tests/cli/test_capture.py keeps real-time captures
+    r = runner.invoke(app, [*args, "--auto", *FAST, "--time-scale", "4", *LINKS])
     assert r.exit_code == 0, r.output
     m = io.load_model(CaptureManifest, out / "capture.json")
     assert m.robot is not None and m.robot.model == "description:panda.urdf"
