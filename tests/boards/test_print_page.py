@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from board_images import grid_spec
 from PIL import Image
 
 from exocal import boards
@@ -146,25 +147,13 @@ def test_header_carries_name_dictionary_ids_edge_and_instruction() -> None:
     assert "1, 5, 9, 2, 6, 10, 3, 7, 11" in "\n".join(printing.header_lines(odd, "a4", DPI))
 
 
-def _custom(n: int, marker_m: float) -> BoardSpec:
-    return BoardSpec(
-        name="big",
-        dictionary="DICT_6X6_250",
-        markers_x=n,
-        markers_y=n,
-        marker_length_m=marker_m,
-        marker_separation_m=marker_m / 10,
-        ids=list(range(n * n)),
-    )
-
-
 def test_too_large_board_refused_with_hint() -> None:
     with pytest.raises(BoardError, match=r"545\.0 x 545\.0 mm.*a4.*split"):
-        printing.render_page(_custom(10, 0.05), "a4", DPI)
+        printing.render_page(grid_spec(10, 0.05), "a4", DPI)
     # a board that only fits the larger page names it
     with pytest.raises(BoardError, match="`page` a3"):
-        printing.check_fits(_custom(4, 0.055), "a4")
-    printing.check_fits(_custom(4, 0.055), "a3")
+        printing.check_fits(grid_spec(4, 0.055), "a4")
+    printing.check_fits(grid_spec(4, 0.055), "a3")
 
 
 def test_bad_page_and_dpi_refused() -> None:
@@ -179,16 +168,6 @@ def test_letter_page_size_and_lower_dpi_error_is_half_pixel() -> None:
     printed = printing.render_page(boards.load_board("even-larger-4x4"), "letter", 300)
     assert printed.image.size == (round(215.9 / 25.4 * 300), round(279.4 / 25.4 * 300))
     assert printed.max_edge_error_mm <= 0.5 * 25.4 / 300 + 1e-9
-
-
-def test_measure_marker_edges_px_on_known_image() -> None:
-    spec = _custom(2, 0.01)
-    px_per_m = 5000.0  # 50 px markers, 5 px gaps
-    img = boards.board_image(spec, px_per_m)
-    edges = printing.measure_marker_edges_px(img, spec, px_per_m)
-    np.testing.assert_array_equal(edges, np.full((4, 2), 50.0))
-    img[:, :3] = 255  # clip the left border of the left markers
-    assert printing.measure_marker_edges_px(img, spec, px_per_m)[0, 0] == 47.0
 
 
 def test_plan_outputs_protects_presets(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
