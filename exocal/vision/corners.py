@@ -53,15 +53,44 @@ REMAP_MAX_ROWS = 16384
 
 
 def remap_rows(img: np.ndarray, map_x: np.ndarray, map_y: np.ndarray) -> np.ndarray:
-    """Bilinear ``cv2.remap`` of (R, C) float32 maps, in chunks of at most REMAP_MAX_ROWS rows (a 20x20
-    board's 400 markers x 4 edges x 24 samples are 38400 rows, more than OpenCV takes at once)."""
-    if len(map_x) <= REMAP_MAX_ROWS:
-        return np.asarray(cv2.remap(img, map_x, map_y, cv2.INTER_LINEAR))
+    """Bilinear ``cv2.remap`` of (R, C) float32 maps, as float32, in chunks of at most REMAP_MAX_ROWS rows
+    (a 20x20 board's 400 markers x 4 edges x 24 samples are 38400 rows, more than OpenCV takes at once).
+
+    ``img`` (H, W) of any type is converted to float32 only in the box the maps reach (the markers,
+    not the frame): bit-identical to remapping the converted frame (OpenCV quantises map coordinates
+    to 1/32 px, which a whole-pixel shift keeps; outside the frame both read 0).
+    """
+    x0, y0, x1, y1 = _reach(map_x, map_y, img.shape)
+    if x1 <= x0 or y1 <= y0:
+        return np.zeros(map_x.shape, dtype=np.float32)  # every sample outside the frame
+    crop = np.asarray(img[y0:y1, x0:x1], dtype=np.float32)
+    mx, my = map_x - np.float32(x0), map_y - np.float32(y0)  # exact: whole-pixel shifts of float32 values
+    if len(mx) <= REMAP_MAX_ROWS:
+        return np.asarray(cv2.remap(crop, mx, my, cv2.INTER_LINEAR))
     parts = [
-        cv2.remap(img, map_x[i : i + REMAP_MAX_ROWS], map_y[i : i + REMAP_MAX_ROWS], cv2.INTER_LINEAR)
-        for i in range(0, len(map_x), REMAP_MAX_ROWS)
+        cv2.remap(crop, mx[i : i + REMAP_MAX_ROWS], my[i : i + REMAP_MAX_ROWS], cv2.INTER_LINEAR)
+        for i in range(0, len(mx), REMAP_MAX_ROWS)
     ]
     return np.concatenate(parts, axis=0)
+
+
+def _reach(map_x: np.ndarray, map_y: np.ndarray, shape: tuple[int, ...]) -> tuple[int, int, int, int]:
+    """The pixel box (x0, y0, x1, y1), end exclusive, clipped to the frame, that bilinear samples at the
+    finite map coordinates read (one pixel more on each side)."""
+    h, w = shape[:2]
+    if map_x.size == 0:
+        return 0, 0, 0, 0
+    lo_x, hi_x, lo_y, hi_y = float(map_x.min()), float(map_x.max()), float(map_y.min()), float(map_y.max())
+    if not np.isfinite([lo_x, hi_x, lo_y, hi_y]).all():  # NaN / inf samples read nothing: bound the others
+        fx, fy = map_x[np.isfinite(map_x)], map_y[np.isfinite(map_y)]
+        if fx.size == 0 or fy.size == 0:
+            return 0, 0, 0, 0
+        lo_x, hi_x, lo_y, hi_y = float(fx.min()), float(fx.max()), float(fy.min()), float(fy.max())
+    x0 = int(np.clip(np.floor(lo_x) - 1, 0, w))
+    x1 = int(np.clip(np.ceil(hi_x) + 2, 0, w))
+    y0 = int(np.clip(np.floor(lo_y) - 1, 0, h))
+    y1 = int(np.clip(np.ceil(hi_y) + 2, 0, h))
+    return x0, y0, x1, y1
 
 
 def _mid_crossings(profiles: Array, s: Array) -> Array:
@@ -140,17 +169,16 @@ def refine_corners(
     Returns (corners (M, 4, 2) [px], refined (M,) bool); markers whose edges
     are unclear keep their input corners.
     """
-    img = _float_image(gray)  # converted once for both stages
-    lines, ok = refine_edge_lines(img, corners_px, cells, gap_fraction)
+    lines, ok = refine_edge_lines(gray, corners_px, cells, gap_fraction)
     if ok.any():
-        grad, ok2 = refine_gradient(img, lines[ok])
+        grad, ok2 = refine_gradient(gray, lines[ok])
         lines[ok] = np.where(ok2[:, None, None], grad, lines[ok])
     return lines, ok
 
 
 def refine_gradient(gray: np.ndarray, corners_px: Array) -> tuple[Array, np.ndarray]:
     """Second stage on (M, 4, 2) [px] corners; returns the corners and a (M,) mask of refined markers."""
-    img = _float_image(gray)
+    img = gray  # sampled as float32 where the profiles reach (remap_rows)
     orig = np.array(corners_px, dtype=np.float64).reshape(-1, 4, 2)
     if len(orig) == 0:
         return orig, np.zeros(0, dtype=bool)
@@ -179,9 +207,10 @@ def _fit_edges(gray: np.ndarray, quads: Array) -> tuple[Array, np.ndarray]:
     s_mid = (s[:-1] + s[1:]) / 2.0
     t = np.linspace(0.12, 0.88, GRADIENT_SAMPLES)
     base = a[:, :, None, :] + t[None, None, :, None] * vec[:, :, None, :]  # (M, 4, T, 2)
-    pts = base[..., None, :] + s[None, None, None, :, None] * n[:, :, None, None, :]  # (M, 4, T, S, 2)
-    flat = pts.reshape(-1, len(s), 2).astype(np.float32)
-    prof = remap_rows(gray, flat[..., 0], flat[..., 1]).astype(np.float64)
+    # (M, 4, T, S) sample points, x and y apart
+    map_x = (base[..., 0, None] + s * n[:, :, None, None, 0]).astype(np.float32).reshape(-1, len(s))
+    map_y = (base[..., 1, None] + s * n[:, :, None, None, 1]).astype(np.float32).reshape(-1, len(s))
+    prof = remap_rows(gray, map_x, map_y).astype(np.float64)
     prof = prof.reshape(m, 4, GRADIENT_SAMPLES, len(s))
     grad = np.clip(np.diff(prof, axis=3), 0.0, None)
     w = grad.sum(axis=3)
@@ -219,27 +248,35 @@ def refine_edge_lines(
 
     ``cells``: marker side in bits including the border (6x6 dictionary: 8);
     ``gap_fraction``: separation / marker length of the board (None if unknown).
-    Markers whose edges are unclear keep their input corners. All markers with the same profile
-    half-length are done at once (one remap); the result equals :func:`refine_marker` per marker.
+    Markers whose edges are unclear keep their input corners. All markers are done at once (one
+    remap; each marker's profiles as long as its own half-length, the rows padded to the longest);
+    the result equals :func:`refine_marker` per marker.
     """
-    img = _float_image(gray)
     c = np.asarray(corners_px, dtype=np.float64).reshape(-1, 4, 2)
-    out = c.copy()
-    ok = np.zeros(len(c), dtype=bool)
     if len(c) == 0:
-        return out, ok
+        return c.copy(), np.zeros(0, dtype=bool)
     side = np.mean(np.linalg.norm(c - np.roll(c, -1, axis=1), axis=2), axis=1)  # (M,) [px]
     half = np.array([profile_half_px(float(x), cells, gap_fraction) for x in side])
-    for h in np.unique(half):
-        group = np.flatnonzero(half == h)
-        out[group], ok[group] = _edge_lines(img, c[group], float(h))
-    return out, ok
+    return _edge_lines(gray, c, half)
 
 
-def _edge_lines(img: np.ndarray, c: Array, half_px: float) -> tuple[Array, np.ndarray]:
-    """:func:`refine_marker` on (M, 4, 2) [px] quads at once: (corners (M, 4, 2), ok (M,))."""
+def _profile_offsets(half_px: Array) -> tuple[Array, np.ndarray]:
+    """(M, S) offsets [px] across the edge, each row ``np.arange(-h, h + 1e-9, PROFILE_STEP_PX)`` of its
+    marker's half-length ``h`` (the same values: ``start + i * ((start + step) - start)``), padded
+    with its last value to the longest row; and the (M,) row lengths."""
+    lengths = {h: len(np.arange(-h, h + 1e-9, PROFILE_STEP_PX)) for h in np.unique(half_px).tolist()}
+    n_s = np.array([lengths[h] for h in half_px.tolist()])
+    start = -np.asarray(half_px, dtype=np.float64)
+    delta = (start + PROFILE_STEP_PX) - start
+    i = np.minimum(np.arange(n_s.max())[None, :], (n_s - 1)[:, None])
+    return start[:, None] + i * delta[:, None], n_s
+
+
+def _edge_lines(img: np.ndarray, c: Array, half_px: Array) -> tuple[Array, np.ndarray]:
+    """:func:`refine_marker` on (M, 4, 2) [px] quads with (M,) profile half-lengths [px] at once:
+    (corners (M, 4, 2), ok (M,))."""
     m = len(c)
-    s = np.arange(-half_px, half_px + 1e-9, PROFILE_STEP_PX)  # (S,)
+    s, n_s = _profile_offsets(half_px)  # (M, S), (M,)
     t = np.linspace(CORNER_SKIP, 1.0 - CORNER_SKIP, N_PROFILES)  # (P,)
     a, b = c, np.roll(c, -1, axis=1)  # edge i runs from corner i to corner i + 1
     length = np.linalg.norm(b - a, axis=2)  # (M, 4)
@@ -250,11 +287,13 @@ def _edge_lines(img: np.ndarray, c: Array, half_px: float) -> tuple[Array, np.nd
     flip = np.sum(n * (0.5 * (a + b) - centre), axis=2) < 0
     n[flip] *= -1.0  # outward: dark marker border inside, white outside
     p0 = a[:, :, None, :] + t[None, None, :, None] * (b - a)[:, :, None, :]  # (M, 4, P, 2)
-    xy = p0[..., None, :] + s[None, None, None, :, None] * n[:, :, None, None, :]  # (M, 4, P, S, 2)
-    flat = xy.reshape(-1, len(s), 2)
-    prof = remap_rows(img, flat[..., 0].astype(np.float32), flat[..., 1].astype(np.float32)).astype(np.float64)
-    off = _mid_crossings_all(prof, s).reshape(m, 4, N_PROFILES)  # (M, 4, P), NaN where unclear
-    valid = np.isfinite(off)
+    ss = s[:, None, None, :]  # (M, 1, 1, S)
+    map_x = (p0[..., 0, None] + ss * n[:, :, None, None, 0]).astype(np.float32).reshape(-1, s.shape[1])
+    map_y = (p0[..., 1, None] + ss * n[:, :, None, None, 1]).astype(np.float32).reshape(-1, s.shape[1])
+    prof = remap_rows(img, map_x, map_y).astype(np.float64)  # (M * 4 * P, S)
+    rows_s = np.repeat(s, 4 * N_PROFILES, axis=0)
+    off = _mid_crossings_all(prof, rows_s, np.repeat(n_s, 4 * N_PROFILES)).reshape(m, 4, N_PROFILES)
+    valid = np.isfinite(off)  # (M, 4, P), NaN where unclear
     ok = good_len & np.all(valid.sum(axis=2) >= N_PROFILES // 2, axis=1)
     e = p0 + np.where(valid, off, 0.0)[..., None] * n[:, :, None, :]  # (M, 4, P, 2) edge points
     w = valid.astype(np.float64)
@@ -275,16 +314,21 @@ def _edge_lines(img: np.ndarray, c: Array, half_px: float) -> tuple[Array, np.nd
     return np.where(ok[:, None, None], corners, c), ok
 
 
-def _mid_crossings_all(profiles: Array, s: Array) -> Array:
-    """:func:`_mid_crossings` without the row loop."""
-    q = max(profiles.shape[1] // 4, 1)
-    lo = profiles[:, :q].mean(axis=1)
-    hi = profiles[:, -q:].mean(axis=1)
+def _mid_crossings_all(profiles: Array, s: Array, n_s: np.ndarray) -> Array:
+    """:func:`_mid_crossings` without the row loop: (R, S) profiles sampled at (R, S) offsets ``s``, row r
+    valid in its first ``n_s[r]`` samples (the mean of a quarter at each end as in the reference)."""
+    rows = np.arange(len(profiles))
+    q = np.maximum(n_s // 4, 1)
+    j = np.arange(profiles.shape[1])[None, :]
+    # the sums of float32 samples are exact in float64, so any order gives the reference's means
+    lo = np.where(j < q[:, None], profiles, 0.0).sum(axis=1) / q
+    hi = np.where((j >= (n_s - q)[:, None]) & (j < n_s[:, None]), profiles, 0.0).sum(axis=1) / q
     mid = 0.5 * (lo + hi)
-    up = (profiles[:, :-1] < mid[:, None]) & (profiles[:, 1:] >= mid[:, None])
+    inside = j[:, :-1] < (n_s - 1)[:, None]
+    up = (profiles[:, :-1] < mid[:, None]) & (profiles[:, 1:] >= mid[:, None]) & inside
     good = (hi - lo >= MIN_CONTRAST_DN) & (up.sum(axis=1) == 1)
     k = np.argmax(up, axis=1)
-    rows = np.arange(len(profiles))
     p_k, p_k1 = profiles[rows, k], profiles[rows, k + 1]
     f = (mid - p_k) / np.where(good, p_k1 - p_k, 1.0)
-    return np.where(good, s[k] + f * (s[k + 1] - s[k]), np.nan)
+    s_k, s_k1 = s[rows, k], s[rows, k + 1]
+    return np.where(good, s_k + f * (s_k1 - s_k), np.nan)

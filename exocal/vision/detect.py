@@ -16,7 +16,7 @@ import numpy as np
 from exocal import boards
 from exocal.errors import ExocalError
 from exocal.schema import BoardSpec
-from exocal.vision import charuco
+from exocal.vision import charuco, noisy
 from exocal.vision import corners as edge_corners
 from exocal.vision.observation import BoardObservation, Detection, median_marker_px
 from exocal.vision.recovered import check_recovered
@@ -63,7 +63,11 @@ def _gap_fraction(spec: BoardSpec) -> float:
 
 
 def detect_markers(
-    image: np.ndarray, dictionary: str, refine_boards: list[BoardSpec] | None = None, corner_refine: str = "edge"
+    image: np.ndarray,
+    dictionary: str,
+    refine_boards: list[BoardSpec] | None = None,
+    corner_refine: str = "edge",
+    adapt_to_noise: bool = True,
 ) -> Detection:
     """Detect markers of ``dictionary``; ``refine_boards`` recovers missed markers of known boards.
 
@@ -71,13 +75,24 @@ def detect_markers(
     by straight-edge fits (markers whose edges are unclear keep the subpixel corners).
     Markers ``refineDetectedMarkers`` recovers are kept only where the board's geometry predicts them
     (:func:`exocal.vision.recovered.check_recovered`); the counts are in the result.
+    ``adapt_to_noise``: in images noisier than :data:`exocal.vision.noisy.NOISE_ABOVE_DN`, search a
+    smoothed copy and OpenCV's default search only where ``refine_boards``' markers are missing or
+    small (:mod:`exocal.vision.noisy`); False: always OpenCV's default search of the whole image.
     """
     if corner_refine not in CORNER_REFINE:
         raise ExocalError(f"unknown corner refinement '{corner_refine}': expected one of {', '.join(CORNER_REFINE)}")
     gray = to_gray(image)
     dictionary_cv = boards.get_dictionary(dictionary)
     detector = cv2.aruco.ArucoDetector(dictionary_cv, _parameters(), cv2.aruco.RefineParameters())
-    corners, ids, rejected = detector.detectMarkers(gray)
+    noise_dn = noisy.noise_sigma_dn(gray) if adapt_to_noise else None
+    search = None
+    if noise_dn is not None:
+        search = noisy.detect_noisy(gray, dictionary_cv, _parameters(), refine_boards or [], noise_dn)
+    if search is None:
+        corners, ids, rejected = detector.detectMarkers(gray)
+        n_rejected = len(rejected)
+    else:
+        corners, ids, rejected, n_rejected = search.corners, search.ids, search.rejected, search.n_rejected
     added: list[int] = []
     n_refused = 0
     for spec in refine_boards or []:
@@ -103,7 +118,18 @@ def detect_markers(
             corners_arr = _edge_refine(gray, corners_arr, dictionary_cv.markerSize + 2, min(gaps) if gaps else None)
     h, w = gray.shape[:2]
     recovered_ids = np.asarray(sorted(set(added) & set(ids_arr.tolist())), dtype=np.int64)
-    return Detection(dictionary, ids_arr, corners_arr, len(rejected), (w, h), n_refused, recovered_ids)
+    return Detection(
+        dictionary,
+        ids_arr,
+        corners_arr,
+        n_rejected,
+        (w, h),
+        n_refused,
+        recovered_ids,
+        noise_dn,
+        search is not None,
+        0 if search is None else search.n_regions,
+    )
 
 
 def _edge_refine(gray: np.ndarray, corners_px: np.ndarray, cells: int, gap: float | None) -> np.ndarray:

@@ -21,6 +21,9 @@ class Detection:
     image_size: tuple[int, int]  # (width, height) [px]
     n_recovered_refused: int = 0  # markers refineDetectedMarkers added that did not fit their board
     recovered_ids: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # (R,) kept ones
+    noise_dn: float | None = None  # estimated image noise [DN, 1 sigma] (None: not estimated)
+    smoothed: bool = False  # noisy image: markers searched on a smoothed copy first (exocal.vision.noisy)
+    n_regions_searched: int = 0  # noisy image: regions of missing or small markers searched with the defaults
 
     @property
     def n_recovered(self) -> int:
