@@ -102,7 +102,7 @@ def detect_noisy(
     found_corners, found_ids, rejected = detector.detectMarkers(cv2.GaussianBlur(gray, SMOOTH_KERNEL, 0))
     cells = int(dictionary.markerSize) + 2 * int(params.markerBorderBits)
     quads = corner_subpix(gray, np.asarray(found_corners, np.float32).reshape(-1, 4, 2), cells, params)
-    ids = [] if found_ids is None else np.asarray(found_ids).reshape(-1).tolist()
+    ids: list[int] = [] if found_ids is None else [int(i) for i in np.asarray(found_ids).reshape(-1)]
     small = {i for i, q in zip(ids, quads, strict=True) if _side_px(q) < SMALL_MARKER_PX}
     boxes = [_box(q, gray.shape) for q in quads[[i in small for i in ids]]]
     for spec in specs:
@@ -121,7 +121,7 @@ def detect_noisy(
         region = cv2.aruco.ArucoDetector(dictionary, region_params, cv2.aruco.RefineParameters())
         c_region, ids_region, rejected_region = region.detectMarkers(crop)
         offset = np.array([x0, y0], dtype=np.float32)
-        region_ids = [] if ids_region is None else np.asarray(ids_region).reshape(-1).tolist()
+        region_ids = [] if ids_region is None else [int(i) for i in np.asarray(ids_region).reshape(-1)]
         for c, marker_id in zip(c_region, region_ids, strict=True):
             if marker_id not in by_id or marker_id in small:  # missing, or small: the region's corners
                 by_id[marker_id] = np.asarray(c, np.float32).reshape(4, 2) + offset
@@ -133,7 +133,9 @@ def detect_noisy(
     return NoisySearch(corners, ids_out, rejected_regions, n_rejected, len(regions))
 
 
-def corner_subpix(gray: np.ndarray, quads_px: Array, cells: int, params: cv2.aruco.DetectorParameters) -> np.ndarray:
+def corner_subpix(
+    gray: np.ndarray, quads_px: np.ndarray, cells: int, params: cv2.aruco.DetectorParameters
+) -> np.ndarray:
     """(M, 4, 2) float32 [px] quads refined by ``cornerSubPix`` as ``detectMarkers`` does with
     ``CORNER_REFINE_SUBPIX``: half-window ``min(cornerRefinementWinSize, max(1, round(
     relativeCornerRefinmentWinSize x cell)))`` px, the cell being the mean side / ``cells``."""
