@@ -33,8 +33,14 @@ def refine_saddles(
     """(N, 2) [px] refined corners and (N,) bool "refined" (False: the start point was kept).
 
     ``half_px`` (scalar or (N,)) is each window's half-size [px] (at least 2).
+
+    The quadratic is fitted in pixel offsets from each corner's fixed integer window centre, not from
+    the moving estimate: a quadratic surface fitted by least squares does not depend on where the
+    coordinates' origin is (only the weights move with the estimate), so the saddle is the same
+    (to ~1e-9 px), and the design matrix and its products are shared by every corner of a window
+    size: each iteration is two small matrix products and a 6x6 solve per corner.
     """
-    img = np.asarray(gray, dtype=np.float64)
+    img = np.asarray(gray)
     start = np.asarray(corners_px, dtype=np.float64).reshape(-1, 2)
     n = len(start)
     half = np.broadcast_to(np.maximum(np.asarray(half_px, dtype=np.float64), 2.0), (n,)).copy()
@@ -46,33 +52,35 @@ def refine_saddles(
         r = int(size) + 2  # pixel window radius: the Gaussian window may move 2 px inside it
         offs = np.arange(-r, r + 1)
         grid_y, grid_x = np.meshgrid(offs, offs, indexing="ij")
-        ox, oy = grid_x.reshape(-1), grid_y.reshape(-1)
+        ox, oy = grid_x.reshape(-1).astype(np.float64), grid_y.reshape(-1).astype(np.float64)
         centre = np.rint(start[sel]).astype(int)
         inside = (centre[:, 0] - r >= 0) & (centre[:, 0] + r < w) & (centre[:, 1] - r >= 0) & (centre[:, 1] + r < h)
         sel, centre = sel[inside], centre[inside]
         if len(sel) == 0:
             continue
-        xs = centre[:, 0:1] + ox[None, :]  # (n, P) pixel centres
-        ys = centre[:, 1:2] + oy[None, :]
-        vals = img[ys, xs]
+        vals = img[centre[:, 1:2] + grid_y.reshape(1, -1), centre[:, 0:1] + grid_x.reshape(1, -1)].astype(np.float64)
+        design = np.stack([ox * ox, ox * oy, oy * oy, ox, oy, np.ones_like(ox)], axis=-1)  # (P, 6), in offsets
+        products = (design[:, :, None] * design[:, None, :]).reshape(len(ox), 36)  # (P, 36)
+        c0 = centre.astype(np.float64)
         p = start[sel].copy()
         good = np.ones(len(sel), dtype=bool)
+        sigma2 = (half[sel] / 2.0)[:, None] ** 2
+        half2 = half[sel][:, None] ** 2
         for _ in range(MAX_ITERATIONS):
-            dx, dy = xs - p[:, 0:1], ys - p[:, 1:2]
-            sigma = half[sel][:, None] / 2.0
+            delta = p - c0  # the estimate in window offsets (exact)
+            dx, dy = ox[None, :] - delta[:, 0:1], oy[None, :] - delta[:, 1:2]
             rr = dx**2 + dy**2
-            wgt = np.exp(-0.5 * rr / sigma**2) * (rr <= half[sel][:, None] ** 2)
-            A = np.stack([dx * dx, dx * dy, dy * dy, dx, dy, np.ones_like(dx)], axis=-1)  # (n, P, 6)
-            Aw = A * wgt[..., None]
-            normal = np.einsum("npi,npj->nij", Aw, A)
-            rhs = np.einsum("npi,np->ni", Aw, vals)
+            wgt = np.exp(-0.5 * rr / sigma2) * (rr <= half2)
+            normal = (wgt @ products).reshape(-1, 6, 6)
+            rhs = (wgt * vals) @ design
             coef = np.linalg.solve(normal + 1e-9 * np.eye(6), rhs[..., None])[..., 0]
             a, b, c, d, e = (coef[:, k] for k in range(5))
             H = np.stack([np.stack([2 * a, b], -1), np.stack([b, 2 * c], -1)], -2)  # (n, 2, 2)
             det = np.linalg.det(H)
             good &= -det > MIN_SADDLE_RATIO * np.sum(H**2, axis=(1, 2)) / 2.0
             step = np.zeros_like(p)
-            step[good] = -np.linalg.solve(H[good], np.stack([d, e], -1)[good][..., None])[..., 0]
+            saddle = -np.linalg.solve(H[good], np.stack([d, e], -1)[good][..., None])[..., 0]  # in offsets
+            step[good] = saddle - delta[good]
             step = np.clip(step, -1.0, 1.0)
             p = p + step
             good &= np.linalg.norm(p - start[sel], axis=1) <= max_shift_px

@@ -95,3 +95,40 @@ def test_real_abb_images_detect_with_the_preset() -> None:
         assert obs.n_corners >= 20
         rms.append(pnp.solve_pnp(obs.object_points_m, obs.image_points_px, K_abb, np.zeros(5), covariance=False).rms_px)
     assert max(rms) < 1.0
+
+
+def _moving_origin_saddles(gray: np.ndarray, start: np.ndarray, half: float) -> np.ndarray:
+    """The saddle iteration written directly: the quadratic fitted in offsets from the current estimate."""
+    img = np.asarray(gray, dtype=np.float64)
+    out = start.astype(np.float64).copy()
+    r = int(np.ceil(half)) + 2
+    gy, gx = np.mgrid[-r : r + 1, -r : r + 1]
+    for k, p0 in enumerate(out):
+        c = np.rint(p0).astype(int)
+        xs, ys = (c[0] + gx).ravel(), (c[1] + gy).ravel()
+        vals = img[ys, xs]
+        p = p0.copy()
+        for _ in range(saddle.MAX_ITERATIONS):
+            dx, dy = xs - p[0], ys - p[1]
+            rr = dx**2 + dy**2
+            w = np.exp(-0.5 * rr / (half / 2.0) ** 2) * (rr <= half**2)
+            A = np.stack([dx * dx, dx * dy, dy * dy, dx, dy, np.ones_like(dx)], axis=1)
+            coef = np.linalg.solve((A * w[:, None]).T @ A + 1e-9 * np.eye(6), (A * w[:, None]).T @ vals)
+            a, b, cc, d, e = coef[:5]
+            step = np.clip(-np.linalg.solve(np.array([[2 * a, b], [b, 2 * cc]]), [d, e]), -1.0, 1.0)
+            p = p + step
+            if np.all(np.abs(step) < saddle.CONVERGED_PX):
+                break
+        out[k] = p
+    return out
+
+
+def test_fixed_origin_saddle_fit_equals_the_moving_origin_fit() -> None:
+    """refine_saddles fits in offsets from each window's fixed centre (shared design matrix): the same
+    saddles as fitting in offsets from the moving estimate, to far below 1e-3 px."""
+    img, truth = _render("charuco-5x7-36mm")
+    start = truth + np.random.default_rng(2).normal(0.0, 0.5, truth.shape)
+    half = 4.0
+    fast, ok = saddle.refine_saddles(img, start, half)
+    assert ok.all()
+    np.testing.assert_allclose(fast, _moving_origin_saddles(img, start, half), atol=1e-6)

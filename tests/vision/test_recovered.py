@@ -98,3 +98,27 @@ def test_printed_markers_recovered_are_kept_and_counted() -> None:
     quad = det.corners_px[list(det.ids).index(5)]
     assert recovered.code_correlation(img, quad, 5, dictionary) > recovered.MIN_CODE_CORRELATION
     assert recovered.code_correlation(img, quad, 6, dictionary) < recovered.MIN_CODE_CORRELATION
+
+
+def test_remap_rows_crop_is_bit_identical_to_the_whole_frame() -> None:
+    """remap_rows converts only the box its samples reach: the same values as remapping the whole float
+    frame, also for samples near, on and beyond the frame's edges and for NaN samples."""
+    rng = np.random.default_rng(3)
+    img = rng.integers(0, 256, (90, 120), dtype=np.uint8)
+    whole = img.astype(np.float32)
+    for lo, hi in [((30, 20), (70, 50)), ((-3, -2), (5, 4)), ((110, 80), (125, 95)), ((-9, -9), (-2.5, -2.5))]:
+        mx = rng.uniform(lo[0], hi[0], (500, 7)).astype(np.float32)
+        my = rng.uniform(lo[1], hi[1], (500, 7)).astype(np.float32)
+        np.testing.assert_array_equal(corners.remap_rows(img, mx, my), cv2.remap(whole, mx, my, cv2.INTER_LINEAR))
+    mx[0, 0] = np.nan
+    np.testing.assert_array_equal(corners.remap_rows(img, mx, my)[1:], cv2.remap(whole, mx, my, cv2.INTER_LINEAR)[1:])
+
+
+def test_profile_offsets_are_each_markers_own_arange() -> None:
+    half = np.array([1.0, 2.6283, 3.0, 2.6283, 1.37])
+    s, n_s = corners._profile_offsets(half)
+    for row, h, n in zip(s, half, n_s, strict=True):
+        ref = np.arange(-h, h + 1e-9, corners.PROFILE_STEP_PX)
+        assert n == len(ref)
+        np.testing.assert_array_equal(row[:n], ref)
+        assert np.all(row[n:] == ref[-1])  # padding repeats the last offset (no sample beyond the profile)
