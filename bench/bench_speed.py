@@ -16,6 +16,7 @@ Wall times on a shared machine are noisy: each row also gives the CPU time (user
 process and its children) and the load average before and after.
 
     python -m bench.bench_speed [--repeats 3] [--sim-repeats 1] [--sizes 100,500] [--skip-sim]
+        [--only-detection] [--detection-noise 2,8]
 """
 
 from __future__ import annotations
@@ -111,8 +112,11 @@ def print_runs(runs: dict[str, list[Run]], ref: str | None = None) -> None:
         )
 
 
-def detection_per_core(n_frames: int = 12) -> None:
-    """ms of CPU per 1080p frame with one OpenCV thread (fps per core = 1000 / ms)."""
+def detection_per_core(n_frames: int = 12, noise_levels: tuple[float, ...] = (2.0, 8.0)) -> None:
+    """ms of CPU per 1080p frame with one OpenCV thread (fps per core = 1000 / ms).
+
+    The noise of each level is drawn in turn from one generator: the default (2, 8) gives the frames
+    of every earlier run."""
     sys.path.insert(0, str(ROOT / "tests"))
     from synth import K_TRUE, board_image_in_camera, make_scene  # type: ignore[import-not-found]
 
@@ -124,7 +128,7 @@ def detection_per_core(n_frames: int = 12) -> None:
     clean = [board_image_in_camera(scene.board, T, K_TRUE, ss=2) for T in scene.T_board_in_cam]
     print("| image noise [DN] | median CPU per frame [ms] | fps per core | corners found |")
     print("|---|---|---|---|")
-    for noise in (2.0, 8.0):
+    for noise in noise_levels:
         ms, found = [], 0
         for img in clean:
             noisy = np.clip(img + rng.normal(0, noise, img.shape), 0, 255).astype(np.uint8)
@@ -167,9 +171,17 @@ def main() -> None:
     ap.add_argument("--sim-repeats", type=int, default=1)
     ap.add_argument("--sizes", default="100,500", help="frame counts of the synthetic captures")
     ap.add_argument("--skip-sim", action="store_true")
+    ap.add_argument("--only-detection", action="store_true", help="only the detection-per-core rows")
+    ap.add_argument("--detection-noise", default="2,8", help="image noise levels [DN] of the detection rows")
     args = ap.parse_args()
+    noise_levels = tuple(float(x) for x in args.detection_noise.split(",") if x)
     print("\n## speed (bench/bench_speed.py)\n")
     print(f"{load()}, {os.cpu_count()} cores, python {sys.version.split()[0]}, OpenCV {cv2.__version__}\n")
+    if args.only_detection:
+        print("### detection per core (1920x1080, even-larger-4x4, corner refinement edge, one OpenCV thread)\n")
+        detection_per_core(noise_levels=noise_levels)
+        print(f"\n{load()}")
+        return
     with tempfile.TemporaryDirectory(prefix="exocal-speed-") as tmp_name:
         tmp = Path(tmp_name)
         rows: dict[str, list[str]] = {"exocal --help": [*EXOCAL, "--help"]}
@@ -202,7 +214,7 @@ def main() -> None:
             )
             print(f"\n{load()}\n")
         print("### detection per core (1920x1080, even-larger-4x4, corner refinement edge, one OpenCV thread)\n")
-        detection_per_core()
+        detection_per_core(noise_levels=noise_levels)
         print(f"\n{load()}\n")
         sizes = [int(s) for s in args.sizes.split(",") if s]
         print("### `exocal solve` on synthetic 1080p captures (time linear, memory flat)\n")

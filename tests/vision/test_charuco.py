@@ -123,6 +123,7 @@ def _moving_origin_saddles(gray: np.ndarray, start: np.ndarray, half: float) -> 
     return out
 
 
+@pytest.mark.slow
 def test_fixed_origin_saddle_fit_equals_the_moving_origin_fit() -> None:
     """refine_saddles fits in offsets from each window's fixed centre (shared design matrix): the same
     saddles as fitting in offsets from the moving estimate, to far below 1e-3 px."""

@@ -69,6 +69,7 @@ def test_noisy_image_same_markers_and_corners_as_the_default_search(z_m: float, 
     assert np.median(err) < 0.1
 
 
+@pytest.mark.slow
 def test_far_small_markers_are_searched_again_and_all_found() -> None:
     """~20 px markers behind a 0.7 px lens blur at 8 DN: the smoothed copy alone decodes 14 of the 16;
     the regions find every marker the default search finds, with its corners."""
