@@ -9,17 +9,21 @@ specks, and tracing them is most of the detection time (1080p, one core: 7 ms at
 Above :data:`NOISE_ABOVE_DN` of estimated noise (:func:`noise_sigma_dn`), markers are first searched
 on a copy smoothed by a 3x3 Gaussian (noise / 2.7), with OpenCV's parameters; their corners are then
 refined by ``cornerSubPix`` on the image itself, with the window ``detectMarkers`` would use
-(:func:`corner_subpix`), so large markers get the corners of the unsmoothed search (within ~1e-3 px
-on the speed benchmark's 60-100 px markers). Smoothing can lose small markers, and the corners of
-small markers depend on their integer candidate corners (``cornerSubPix``'s window is then 1-2 px).
-So, with OpenCV's default parameters on the image itself, regions are searched again: around each
-board marker the smoothed search missed (its position predicted by the homography of the board's
-markers found) and around each marker found smaller than :data:`SMALL_MARKER_PX` (whose corners are
-replaced by the region's). A region is a crop with a margin wider than the largest threshold
-window and the perimeter limits kept in the whole image's pixels, so OpenCV sees the same pixels
-there as in the whole image and finds the same markers with the same corners. A board with fewer
-than :data:`MIN_FOUND` markers found gets OpenCV's default search of the whole image, as below the
-noise threshold.
+(:func:`corner_subpix`). That window is the full ``cornerRefinementWinSize`` (5 px) only for markers
+of 15 px cells (120 px with DICT_6X6) or more; below, ``cornerSubPix`` moves little from the integer
+polygon corners of the candidate, which differ between the smoothed copy and the image, and the
+edge fits then start elsewhere (MuJoCo renders, 36-57 px markers, 1 px blur, 6 DN: more corners
+> 0.5 px off). Smoothing can also lose small markers. So regions are searched again with OpenCV's
+default parameters on the image itself: around each marker found with a smaller window (whose
+corners are replaced by the region's) and around each board marker the smoothed search missed (its
+position predicted by the homography of the board's markers found). A region is a crop with a
+margin wider than the largest threshold window and the perimeter limits kept in the whole image's
+pixels, so OpenCV sees the same pixels there as in the whole image and finds the same markers with
+the same corners (up to the order OpenCV meets equal candidates in: on the MuJoCo renders at 6 DN
+~1 marker in 300 starts from another candidate of its group, ~1 px away). The smoothed copy is
+thus mostly a fast way to find where the boards are: the default search of a board's region costs
+its area, not the frame's. A board with fewer than :data:`MIN_FOUND`
+markers found gets OpenCV's default search of the whole image, as below the noise threshold.
 """
 
 from __future__ import annotations
@@ -38,8 +42,6 @@ from exocal.schema import BoardSpec
 #: estimate at ~1.8 DN, the speed benchmark's 2 DN (colour) frames at ~1.4 DN on the gray image.
 NOISE_ABOVE_DN = 3.0
 SMOOTH_KERNEL = (3, 3)
-#: Markers found with a smaller mean side [px] are searched again with the default parameters.
-SMALL_MARKER_PX = 48.0
 #: Fewer markers of a board found on the smoothed copy than this: the whole image is searched.
 MIN_FOUND = 2
 #: Margin [px] of a search region beyond the predicted marker's prediction error (its side, at
@@ -101,9 +103,11 @@ def detect_noisy(
     detector = cv2.aruco.ArucoDetector(dictionary, candidate_params, cv2.aruco.RefineParameters())
     found_corners, found_ids, rejected = detector.detectMarkers(cv2.GaussianBlur(gray, SMOOTH_KERNEL, 0))
     cells = int(dictionary.markerSize) + 2 * int(params.markerBorderBits)
-    quads = corner_subpix(gray, np.asarray(found_corners, np.float32).reshape(-1, 4, 2), cells, params)
+    raw = np.asarray(found_corners, np.float32).reshape(-1, 4, 2)
+    quads = corner_subpix(gray, raw, cells, params)
     ids: list[int] = [] if found_ids is None else [int(i) for i in np.asarray(found_ids).reshape(-1)]
-    small = {i for i, q in zip(ids, quads, strict=True) if _side_px(q) < SMALL_MARKER_PX}
+    window = subpix_window(raw, cells, params)
+    small = {i for i, win in zip(ids, window, strict=True) if win < int(params.cornerRefinementWinSize)}
     boxes = [_box(q, gray.shape) for q in quads[[i in small for i in ids]]]
     for spec in specs:
         missing = _missing_quads(spec, quads, ids, gray.shape)
@@ -137,14 +141,9 @@ def corner_subpix(
     gray: np.ndarray, quads_px: np.ndarray, cells: int, params: cv2.aruco.DetectorParameters
 ) -> np.ndarray:
     """(M, 4, 2) float32 [px] quads refined by ``cornerSubPix`` as ``detectMarkers`` does with
-    ``CORNER_REFINE_SUBPIX``: half-window ``min(cornerRefinementWinSize, max(1, round(
-    relativeCornerRefinmentWinSize x cell)))`` px, the cell being the mean side / ``cells``."""
+    ``CORNER_REFINE_SUBPIX`` (the half-window of :func:`subpix_window`)."""
     quads = np.array(quads_px, dtype=np.float32).reshape(-1, 4, 2)
-    cell = np.linalg.norm(quads - np.roll(quads, -1, axis=1), axis=2).sum(axis=1) / np.float32(4 * cells)
-    win = np.minimum(
-        int(params.cornerRefinementWinSize),
-        np.maximum(1, np.rint(np.float32(params.relativeCornerRefinmentWinSize) * cell).astype(int)),
-    )
+    win = subpix_window(quads, cells, params)
     criteria = (
         cv2.TERM_CRITERIA_MAX_ITER | cv2.TERM_CRITERIA_EPS,
         int(params.cornerRefinementMaxIterations),
@@ -156,6 +155,18 @@ def corner_subpix(
         cv2.cornerSubPix(gray, pts, (int(size), int(size)), (-1, -1), criteria)
         quads[sel] = pts.reshape(-1, 4, 2)
     return quads
+
+
+def subpix_window(quads_px: np.ndarray, cells: int, params: cv2.aruco.DetectorParameters) -> np.ndarray:
+    """(M,) ``cornerSubPix`` half-windows [px] ``detectMarkers`` uses for (M, 4, 2) quads: ``min(
+    cornerRefinementWinSize, max(1, round(relativeCornerRefinmentWinSize x cell)))``, the cell being the
+    mean side / ``cells`` (float32, as OpenCV computes it)."""
+    quads = np.asarray(quads_px, dtype=np.float32).reshape(-1, 4, 2)
+    cell = np.linalg.norm(quads - np.roll(quads, -1, axis=1), axis=2).sum(axis=1) / np.float32(4 * cells)
+    return np.minimum(
+        int(params.cornerRefinementWinSize),
+        np.maximum(1, np.rint(np.float32(params.relativeCornerRefinmentWinSize) * cell).astype(int)),
+    )
 
 
 def _side_px(quad: Array) -> float:

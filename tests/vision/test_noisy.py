@@ -85,7 +85,6 @@ def test_far_small_markers_are_searched_again_and_all_found() -> None:
     auto = detect.detect_markers(gray, SPEC.dictionary, [SPEC])
     default = detect.detect_markers(gray, SPEC.dictionary, [SPEC], adapt_to_noise=False)
     assert auto.smoothed and auto.n_regions_searched >= 1
-    assert auto.median_marker_px is not None and auto.median_marker_px < noisy.SMALL_MARKER_PX
     a, b = _by_id(auto), _by_id(default)
     assert len(ids_smoothed) < len(b) == 16  # the smoothed copy alone loses markers here
     assert sorted(a) == sorted(b)
