@@ -11,6 +11,7 @@ import numpy as np
 
 from exocal import boards
 from exocal.errors import InputFileError
+from exocal.files import png_fast
 from exocal.geometry import kinematics
 from exocal.geometry.kinematics import RobotModel
 from exocal.geometry.se3 import Array
@@ -95,7 +96,37 @@ def _robot_for(manifest: CaptureManifest, mpath: Path) -> RobotModel:
 
 def read_image(path: Path, expected_size: tuple[int, int]) -> np.ndarray:
     """BGR image; refuses unreadable files and a size other than ``camera.image_size``."""
-    img = cv2.imread(str(path), IMREAD_FLAGS)
+    img = _read_png(path)
+    if img is not None:
+        img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR if img.ndim == 2 else cv2.COLOR_RGB2BGR)
+    else:
+        img = cv2.imread(str(path), IMREAD_FLAGS)
+    return _checked(path, img, expected_size)
+
+
+def read_gray(path: Path, expected_size: tuple[int, int]) -> np.ndarray:
+    """(H, W) grey image, the pixels ``to_gray(read_image(path))`` gives (detection reads only these).
+
+    A simple PNG (:mod:`exocal.files.png_fast`) skips the colour image: its grey comes from the RGB
+    pixels with the same OpenCV conversion, so the values are identical.
+    """
+    img = _read_png(path)
+    if img is None:
+        return cv2.cvtColor(read_image(path, expected_size), cv2.COLOR_BGR2GRAY)
+    gray = img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)
+    return _checked(path, gray, expected_size)
+
+
+def _read_png(path: Path) -> np.ndarray | None:
+    if Path(path).suffix.lower() != ".png":
+        return None
+    try:
+        return png_fast.read_png(path)
+    except OSError:  # missing or unreadable: OpenCV's path reports it
+        return None
+
+
+def _checked(path: Path, img: np.ndarray | None, expected_size: tuple[int, int]) -> np.ndarray:
     if img is None:
         raise InputFileError(path, "cannot read image (missing, truncated or not an image)")
     h, w = img.shape[:2]

@@ -5,9 +5,10 @@ from __future__ import annotations
 import dataclasses
 import multiprocessing
 import os
+import threading
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor
-from typing import Any, TypeVar
+from concurrent.futures import Future, ProcessPoolExecutor
+from typing import Any, Generic, TypeVar
 
 import cv2
 import numpy as np
@@ -76,24 +77,109 @@ def detect_sources(
     observations travel back and no image is held after its detection. A frame that fails to load is
     loaded again here so its own error is raised. ``on_frame(i)`` is called as frame i is done (in order).
     """
+    with start_detection(sources, load, board, corner_refine, where, workers) as pending:
+        return pending.collect(on_frame)
+
+
+def start_detection(
+    sources: Sequence[S],
+    load: Callable[[S], np.ndarray],
+    board: BoardSpec,
+    corner_refine: str = "edge",
+    where: str = "<frames>",
+    workers: int = 0,
+) -> PendingDetections[S]:
+    """:func:`detect_sources` begun in the background: the pool's workers detect while this process goes on.
+
+    The pool starts (and its jobs are handed over) on a thread, so this returns at once; the results come
+    from :meth:`PendingDetections.collect`. With one worker nothing runs before ``collect``. Use it as a
+    context manager (or call ``close``) so the pool is shut down however the caller leaves.
+    """
     if workers < 0:
         raise ExocalError(f"workers must be >= 0 (0: one per core), got {workers}")
     n_workers = min(default_workers() if workers == 0 else workers, len(sources))
-    if n_workers <= 1:
-        return _collect(_tick((detect_board(load(s), board, corner_refine) for s in sources), on_frame), board, where)
-    with ProcessPoolExecutor(n_workers, mp_context=_context(), initializer=_worker_init) as pool:
-        jobs = [(load, s, board, corner_refine) for s in sources]
-        results = pool.map(_load_and_detect, jobs)
-        return _collect(_tick(_reraise(results, sources, load), on_frame), board, where)
+    return PendingDetections(list(sources), load, board, corner_refine, where, n_workers)
 
 
-def _context() -> multiprocessing.context.BaseContext:
+class PendingDetections(Generic[S]):
+    """Detections of :func:`start_detection` on their way: :meth:`collect` waits for them, in frame order."""
+
+    def __init__(
+        self,
+        sources: list[S],
+        load: Callable[[S], np.ndarray],
+        board: BoardSpec,
+        corner_refine: str,
+        where: str,
+        n_workers: int,
+    ) -> None:
+        self._sources, self._load, self._board = sources, load, board
+        self._corner_refine, self._where = corner_refine, where
+        self._pool: ProcessPoolExecutor | None = None
+        self._futures: list[Future[Any]] = []
+        self._error: BaseException | None = None
+        self._submitter: threading.Thread | None = None
+        if n_workers > 1:
+            self._pool = ProcessPoolExecutor(n_workers, mp_context=_context(_preload(load)), initializer=_worker_init)
+            # submitting blocks until the fork server has imported the detector: not on the caller's time
+            self._submitter = threading.Thread(target=self._submit, name="exocal-detect-submit", daemon=True)
+            self._submitter.start()
+
+    def _submit(self) -> None:
+        assert self._pool is not None
+        try:
+            for s in self._sources:
+                self._futures.append(
+                    self._pool.submit(_load_and_detect, (self._load, s, self._board, self._corner_refine))
+                )
+        except BaseException as exc:  # e.g. the pool could not start: collect raises it
+            self._error = exc
+
+    def collect(self, on_frame: Callable[[int], object] | None = None) -> FrameDetections:
+        """The observations of every source in order (``on_frame(i)`` as frame i is in); refuses a board
+        found in no frame (:class:`DetectionError`) and re-raises a frame's loading error."""
+        if self._pool is None:
+            results: Iterable[tuple[BoardObservation, Detection]] = (
+                detect_board(self._load(s), self._board, self._corner_refine) for s in self._sources
+            )
+        else:
+            assert self._submitter is not None
+            self._submitter.join()
+            if self._error is not None:
+                raise self._error
+            results = _reraise((f.result() for f in self._futures), self._sources, self._load)
+        return _collect(_tick(results, on_frame), self._board, self._where)
+
+    def close(self) -> None:
+        """Shut the pool down (pending jobs cancelled); safe to call twice."""
+        if self._pool is not None:
+            if self._submitter is not None:
+                self._submitter.join()
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def __enter__(self) -> PendingDetections[S]:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
+
+
+def _preload(load: Callable[..., Any]) -> list[str]:
+    """Modules the fork server imports once for every worker: the detector and the loader's module."""
+    func = getattr(load, "func", load)  # a functools.partial names its function
+    module = getattr(func, "__module__", None)
+    return ["exocal.vision.detect", *([module] if module and module != "__main__" else [])]
+
+
+def _context(preload: list[str]) -> multiprocessing.context.BaseContext:
     """Workers from a clean server process, not forked from this one: a fork copies OpenCV's (and
     MuJoCo's) thread pools in whatever state they are, and a worker can hang on a lock held by a
-    thread that the fork did not copy. The server imports the detector once; each worker forks from it."""
+    thread that the fork did not copy. The server imports ``preload`` once (when it starts: a server that
+    runs already keeps its modules); each worker forks from it."""
     if "forkserver" in multiprocessing.get_all_start_methods():
         ctx = multiprocessing.get_context("forkserver")
-        ctx.set_forkserver_preload(["exocal.vision.detect"])
+        ctx.set_forkserver_preload(preload)
         return ctx
     return multiprocessing.get_context("spawn")
 

@@ -292,10 +292,12 @@ def previous_out(solved: tuple[Path, object], tmp_path: Path) -> Path:
 def _no_solve(monkeypatch: pytest.MonkeyPatch) -> None:
     """Fail loudly if the command gets as far as loading or solving the capture."""
     import exocal.cli.commands.solve_run as solve_run
+    import exocal.cli.commands.solve_start as solve_start
 
     def boom(*_a: object, **_k: object) -> int:
         raise AssertionError("the solve ran although --out was unusable")
 
+    monkeypatch.setattr(solve_start, "start_solve", boom)  # the command's first step of the solve
     monkeypatch.setattr(solve_run, "run_solve", boom)
     monkeypatch.setattr(solve_run, "simulate_capture", boom)
 

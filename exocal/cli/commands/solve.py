@@ -73,9 +73,7 @@ def register(app: typer.Typer) -> None:
         ),
     ) -> None:
         """Solve camera and board poses (and intrinsics) from a capture folder."""
-        from exocal.cli.commands.solve_run import run_solve, simulate_capture
         from exocal.errors import ExocalError
-        from exocal.handeye.pipeline import SolveOptions
 
         if (capture is None) == (not sim):
             raise ExocalError("give either a CAPTURE_DIR or --sim (not both, not neither)")
@@ -98,30 +96,30 @@ def register(app: typer.Typer) -> None:
 
         if dist_model is not None:
             dist_model_flags(dist_model)  # refuse an unknown --dist-model up front (also when intrinsics are fixed)
-        options = SolveOptions(
-            fix_intrinsics=fix_intrinsics,
-            dist_model=dist_model,
-            board_scale=board_scale,
-            assume_exact_board=assume_exact_board,
-            min_corners=min_corners,
-            use_frames=parse_frames(use_frames),
-            model_fk_errors=fk_errors,
-            estimate_board_scale=estimate_board_scale,
-            force=force,
-        )
+        frames = parse_frames(use_frames)
         if sim:
+            from exocal.cli.commands.solve_run import simulate_capture
+
             capture = simulate_capture(out / "sim_capture", poses, seed, sensor_noise_dn, board)
         if capture is None:  # unreachable: checked above; keeps the type checker informed
             raise ExocalError("no capture folder")
-        code = run_solve(
-            capture,
-            out,
-            options,
-            noise_px=noise_px,
-            seed=seed,
-            holdout=holdout,
-            sim_gate=sim,
-            corner_refine=corner_refine,
-            workers=workers,
-        )
+        from exocal.cli.commands.solve_start import start_solve
+
+        # the detection workers start first; the solver's modules are imported while they detect
+        with start_solve(capture, corner_refine, workers) as started:
+            from exocal.cli.commands.solve_run import solve_started
+            from exocal.handeye.pipeline import SolveOptions
+
+            options = SolveOptions(
+                fix_intrinsics=fix_intrinsics,
+                dist_model=dist_model,
+                board_scale=board_scale,
+                assume_exact_board=assume_exact_board,
+                min_corners=min_corners,
+                use_frames=frames,
+                model_fk_errors=fk_errors,
+                estimate_board_scale=estimate_board_scale,
+                force=force,
+            )
+            code = solve_started(started, out, options, noise_px=noise_px, seed=seed, holdout=holdout, sim_gate=sim)
         raise typer.Exit(code)

@@ -11,12 +11,12 @@ from rich.markup import escape
 from rich.table import Table
 
 from exocal import boards
-from exocal.cli.commands.capture_detect import detect_capture
 from exocal.cli.commands.overlay import write_overlay
+from exocal.cli.commands.solve_start import StartedSolve, start_solve
 from exocal.cli.commands.verify_run import verify_frames
 from exocal.cli.ui import cli_text, console, progress, warn
-from exocal.errors import ExocalError, SolveError
-from exocal.files.capture_folder import Capture, load_capture, read_image
+from exocal.errors import SolveError
+from exocal.files.capture_folder import Capture, read_image
 from exocal.geometry import kinematics
 from exocal.handeye import result as calibration
 from exocal.handeye.frames import fit_frames, holdout_indices
@@ -27,7 +27,7 @@ from exocal.report.verdict import SIM_GATE_DEG, SIM_GATE_MM, Verdict, solve_verd
 from exocal.schema import CalibrationResult
 from exocal.schema.json_io import save_model
 from exocal.vision.batch import with_corner_noise
-from exocal.vision.detect import CORNER_REFINE, BoardObservation
+from exocal.vision.detect import BoardObservation
 
 EXAMPLE_POSES = Path(__file__).resolve().parents[3] / "examples" / "panda_calib_poses.json"
 
@@ -74,10 +74,21 @@ def run_solve(
 ) -> int:
     """Solve a capture folder into ``out``; exit code (1: held-out verify failed, or with ``sim_gate``
     the error against the simulator's truth exceeds SIM_GATE_MM / SIM_GATE_DEG)."""
-    from exocal.cli.commands.robot_options import manifest_robot
+    with start_solve(capture_dir, corner_refine, workers) as started:
+        return solve_started(started, out, options, noise_px, seed, holdout, sim_gate)
 
-    described = manifest_robot(capture_dir)  # robot.description: FK of a URDF/MJCF robot (MuJoCo)
-    cap = load_capture(capture_dir, robot=described)
+
+def solve_started(
+    started: StartedSolve,
+    out: Path,
+    options: SolveOptions,
+    noise_px: float = 0.0,
+    seed: int = 0,
+    holdout: float = 0,
+    sim_gate: bool = False,
+) -> int:
+    """:func:`run_solve` of a capture whose detection :func:`start_solve` started."""
+    cap, described = started.cap, started.described
     cam = cap.manifest.camera
     n = len(cap.image_paths)
     if n < MIN_POSES:
@@ -93,9 +104,7 @@ def run_solve(
         dist_hint=None if cam.dist is None else np.asarray(cam.dist),
         use_frames=fit_frames(n, options.use_frames, held),
     )
-    if corner_refine not in CORNER_REFINE:
-        raise ExocalError(f"`corner_refine` '{corner_refine}': expected one of {', '.join(CORNER_REFINE)}")
-    obs = with_corner_noise(detect_capture(cap, corner_refine, workers), noise_px, np.random.default_rng(seed + 7919))
+    obs = with_corner_noise(started.observations(), noise_px, np.random.default_rng(seed + 7919))
     joints = [None if f.joint_positions is None else np.asarray(f.joint_positions) for f in cap.manifest.frames]
     outcome = solve_chain(
         obs,
