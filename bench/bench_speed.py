@@ -13,7 +13,8 @@ of ``--repeats`` runs:
   peak RSS, to show linear time and flat memory.
 
 Wall times on a shared machine are noisy: each row also gives the CPU time (user + sys of the
-process and its children) and the load average before and after.
+process and all its descendants: the bench makes itself a child subreaper, so the detection pool's
+fork server and its workers are counted too) and the load average before and after.
 
     python -m bench.bench_speed [--repeats 3] [--sim-repeats 1] [--sizes 100,500] [--skip-sim]
 """
@@ -23,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -45,10 +47,43 @@ class Run:
     cpu_s: float  # user + sys of the process (and its children: the detection pool)
     max_rss_mb: float  # peak resident set of the largest process
     code: int
+    load1: float = 0.0  # the 1-minute load average as the run started
+
+
+def _become_subreaper() -> bool:
+    """Orphaned descendants (the detection pool's fork server, the resource tracker) are re-parented to this
+    process instead of init, so their CPU time is counted when they are reaped (Linux only)."""
+    try:
+        import ctypes
+
+        return ctypes.CDLL(None, use_errno=True).prctl(36, 1, 0, 0, 0) == 0  # PR_SET_CHILD_SUBREAPER
+    except (OSError, AttributeError):
+        return False
+
+
+SUBREAPER = _become_subreaper()
+
+
+def _reap_descendants(timeout_s: float = 30.0) -> float:
+    """Wait for every remaining child (orphans re-parented here); the largest peak RSS [MB] among them."""
+    rss = 0.0
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            pid, _, usage = os.wait4(-1, os.WNOHANG)
+        except ChildProcessError:
+            break
+        if pid == 0:
+            time.sleep(0.01)
+            continue
+        rss = max(rss, usage.ru_maxrss / 1024.0)
+    return rss
 
 
 def run(cmd: list[str], env: dict[str, str] | None = None) -> Run:
-    """One whole process: wall time, CPU time and peak RSS from wait4."""
+    """One whole process: wall time (until it exits), CPU time of it and all its descendants, peak RSS."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    load1 = os.getloadavg()[0]
     t0 = time.perf_counter()
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
     assert p.stderr is not None
@@ -59,8 +94,12 @@ def run(cmd: list[str], env: dict[str, str] | None = None) -> Run:
     p.returncode = code
     if code not in (0, 1):  # 1: a solve whose verdict or gate failed still wrote everything
         raise RuntimeError(f"{' '.join(cmd)} exited {code}: {err.decode()[-2000:]}")
-    # Linux's wait4 counts the child with its reaped children (the detection pool): CPU summed, RSS the max
-    return Run(wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024.0, code)
+    rss = max(usage.ru_maxrss / 1024.0, _reap_descendants() if SUBREAPER else 0.0)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    # RUSAGE_CHILDREN sums every reaped descendant: with the subreaper also the pool's fork server and, through
+    # it, its workers (without it, only the process and the children it waited for itself)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return Run(wall, cpu, rss, code, load1)
 
 
 def load() -> str:
@@ -99,15 +138,21 @@ def side_by_side(rows: dict[str, list[str]], repeats: int, tmp: Path) -> dict[st
 
 
 def print_runs(runs: dict[str, list[Run]], ref: str | None = None) -> None:
-    print("| command | median wall [s] | runs [s] | median CPU [s] | peak RSS [MB] | vs reference (wall) |")
-    print("|---|---|---|---|---|---|")
+    print(
+        "| command | median wall [s] | runs [s] | median CPU [s] | peak RSS [MB] | load (1 min) at the runs "
+        "| vs reference (wall) | vs reference (CPU) |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
     ref_wall = median([r.wall_s for r in runs[ref]]) if ref else None
+    ref_cpu = median([r.cpu_s for r in runs[ref]]) if ref else None
     for name, rs in runs.items():
-        w = median([r.wall_s for r in rs])
+        w, c = median([r.wall_s for r in rs]), median([r.cpu_s for r in rs])
         ratio = f"{w / ref_wall:.2f}x" if ref_wall else ""
+        cpu_ratio = f"{c / ref_cpu:.2f}x" if ref_cpu else ""
         print(
-            f"| `{name}` | {w:.2f} | {', '.join(f'{r.wall_s:.1f}' for r in rs)} | "
-            f"{median([r.cpu_s for r in rs]):.2f} | {max(r.max_rss_mb for r in rs):.0f} | {ratio} |"
+            f"| `{name}` | {w:.2f} | {', '.join(f'{r.wall_s:.2f}' for r in rs)} | "
+            f"{c:.2f} | {max(r.max_rss_mb for r in rs):.0f} | {', '.join(f'{r.load1:.1f}' for r in rs)} | "
+            f"{ratio} | {cpu_ratio} |"
         )
 
 
@@ -169,7 +214,8 @@ def main() -> None:
     ap.add_argument("--skip-sim", action="store_true")
     args = ap.parse_args()
     print("\n## speed (bench/bench_speed.py)\n")
-    print(f"{load()}, {os.cpu_count()} cores, python {sys.version.split()[0]}, OpenCV {cv2.__version__}\n")
+    print(f"{load()}, {os.cpu_count()} cores, python {sys.version.split()[0]}, OpenCV {cv2.__version__}")
+    print(f"CPU [s]: user + sys of each process and {'all its descendants' if SUBREAPER else 'its children'}\n")
     with tempfile.TemporaryDirectory(prefix="exocal-speed-") as tmp_name:
         tmp = Path(tmp_name)
         rows: dict[str, list[str]] = {"exocal --help": [*EXOCAL, "--help"]}

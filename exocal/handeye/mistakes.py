@@ -57,29 +57,52 @@ def check_pairing(
     warnings.append(msg)
 
 
+#: The whole capture must disagree by this factor more than the worse of two groups (and than
+#: CAMERA_MOVED_FLOOR_MM) for the split to count as a moved camera.
+CAMERA_MOVED_FACTOR = 5.0
+CAMERA_MOVED_FLOOR_MM = 0.2
+
+
 def check_camera_moved(candidates: list[int], B: dict[int, Array], T_pnp: dict[int, Array]) -> None:
-    """Raise CameraMovedError when a split k | k+1 gives two self-consistent groups but the whole is not."""
+    """Raise CameraMovedError when a split k | k+1 gives two self-consistent groups but the whole is not.
+
+    A split counts when the worse of its two groups is below ``whole / CAMERA_MOVED_FACTOR`` (and the
+    whole above ``CAMERA_MOVED_FACTOR x CAMERA_MOVED_FLOOR_MM``); the best split (lowest worse group) is
+    named. Exact shortcuts, the verdict is the full search's: a consistent whole cannot trigger, and a
+    split whose first group scored is already too inconsistent needs no fit of its second group.
+    """
     n = len(candidates)
     if n < 2 * MIN_POSES:
         return
+    cache: dict[tuple[int, int], float] = {}
 
-    def score(idx: list[int]) -> float:
-        return handeye.chain_consistency_mm(
-            handeye.best_closed_form([B[i] for i in idx], [T_pnp[i] for i in idx]),
-            [B[i] for i in idx],
-            [T_pnp[i] for i in idx],
-        )
+    def score(a: int, b: int) -> float:  # closed-form consistency [mm] of candidates[a:b]
+        if (a, b) not in cache:
+            idx = candidates[a:b]
+            Bs, Ts = [B[i] for i in idx], [T_pnp[i] for i in idx]
+            cache[(a, b)] = handeye.chain_consistency_mm(handeye.best_closed_form(Bs, Ts), Bs, Ts)
+        return cache[(a, b)]
 
-    whole = score(candidates)
+    whole = score(0, n)
+    limit = whole / CAMERA_MOVED_FACTOR  # a split triggers when both its groups score below this
+    if whole <= CAMERA_MOVED_FACTOR * CAMERA_MOVED_FLOOR_MM:
+        return
+    splits = range(MIN_POSES, n - MIN_POSES + 1)
+    # the smaller group first: its fit is cheaper, and a group above the limit rules its split out
+    if not any(
+        score(0, k) < limit and score(k, n) < limit if k <= n - k else score(k, n) < limit and score(0, k) < limit
+        for k in splits
+    ):
+        return
     best: tuple[float, int, float, float] | None = None
-    for k in range(MIN_POSES, n - MIN_POSES + 1):
-        left, right = score(candidates[:k]), score(candidates[k:])
+    for k in splits:
+        left, right = score(0, k), score(k, n)
         if best is None or max(left, right) < best[0]:
             best = (max(left, right), k, left, right)
     if best is None:
         return
     worst_side, k, left, right = best
-    if whole > 5.0 * max(worst_side, 0.2):
+    if whole > CAMERA_MOVED_FACTOR * max(worst_side, CAMERA_MOVED_FLOOR_MM):
         a, b = candidates[k - 1], candidates[k]
         raise CameraMovedError(
             f"the camera appears to have moved between frame {a} and frame {b}: frames {candidates[0]}..{a} and "

@@ -20,7 +20,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import special
 
 from exocal.errors import SolveError
 from exocal.estimation.lm import levenberg_marquardt
@@ -304,6 +303,8 @@ def select_or_test(
         c = Candidate(True, c.intrinsics, c.free_scale)
     fitted = fit(data, u, c, jac if c.fk_errors else None, fixed_scale, max_iterations)
     fk_F = fk_excess_statistic(fitted.refined, [obs[i] for i in used])
+    from scipy import special  # here only: scipy.special costs ~0.3 s of start-up, the k-fold path needs none
+
     if (
         not c.fk_errors
         and len(fk_choices) > 1

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import multiprocessing
-import os
 import threading
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
@@ -16,6 +14,9 @@ import numpy as np
 from exocal.errors import DetectionError, ExocalError
 from exocal.schema import BoardSpec
 from exocal.vision.detect import BoardObservation, Detection, describe_miss, detect_board
+from exocal.vision.pool import MAX_AUTO_WORKERS, default_workers, pool_context
+
+__all__ = ["MAX_AUTO_WORKERS", "default_workers"]  # also where they were before vision.pool
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,17 +49,6 @@ def _collect(results: Iterable[tuple[BoardObservation, Detection]], board: Board
 
 
 S = TypeVar("S")
-#: the most worker processes ``workers=0`` (one per core) starts
-MAX_AUTO_WORKERS = 8
-
-
-def default_workers() -> int:
-    """One worker per core this process may run on, at most :data:`MAX_AUTO_WORKERS`."""
-    try:
-        n = len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        n = os.cpu_count() or 1
-    return max(1, min(n, MAX_AUTO_WORKERS))
 
 
 def detect_sources(
@@ -120,7 +110,9 @@ class PendingDetections(Generic[S]):
         self._error: BaseException | None = None
         self._submitter: threading.Thread | None = None
         if n_workers > 1:
-            self._pool = ProcessPoolExecutor(n_workers, mp_context=_context(_preload(load)), initializer=_worker_init)
+            self._pool = ProcessPoolExecutor(
+                n_workers, mp_context=pool_context(_preload(load)), initializer=_worker_init
+            )
             # submitting blocks until the fork server has imported the detector: not on the caller's time
             self._submitter = threading.Thread(target=self._submit, name="exocal-detect-submit", daemon=True)
             self._submitter.start()
@@ -170,18 +162,6 @@ def _preload(load: Callable[..., Any]) -> list[str]:
     func = getattr(load, "func", load)  # a functools.partial names its function
     module = getattr(func, "__module__", None)
     return ["exocal.vision.detect", *([module] if module and module != "__main__" else [])]
-
-
-def _context(preload: list[str]) -> multiprocessing.context.BaseContext:
-    """Workers from a clean server process, not forked from this one: a fork copies OpenCV's (and
-    MuJoCo's) thread pools in whatever state they are, and a worker can hang on a lock held by a
-    thread that the fork did not copy. The server imports ``preload`` once (when it starts: a server that
-    runs already keeps its modules); each worker forks from it."""
-    if "forkserver" in multiprocessing.get_all_start_methods():
-        ctx = multiprocessing.get_context("forkserver")
-        ctx.set_forkserver_preload(preload)
-        return ctx
-    return multiprocessing.get_context("spawn")
 
 
 def _worker_init() -> None:

@@ -79,6 +79,12 @@ def register(app: typer.Typer) -> None:
             raise ExocalError("give either a CAPTURE_DIR or --sim (not both, not neither)")
         if board is not None and not sim:
             raise ExocalError("--board is for --sim; a capture folder names its board in capture.json")
+        if workers < 0:
+            raise ExocalError(f"--workers: expected 0 (one per core) or a number of processes >= 1, got {workers}")
+        if not sim:  # the pool's server imports the detector and the frame reader while this process goes on
+            from exocal.vision.pool import prestart_workers
+
+            prestart_workers(workers, ["exocal.files.capture_folder"])
         from exocal.schema.json_io import check_output_folder
 
         check_output_folder(out, f"--out {out}")  # before any work: a solve must not end in an unwritable folder
@@ -88,8 +94,6 @@ def register(app: typer.Typer) -> None:
         check_number("--noise-px", noise_px, strict=False, unit="px")
         check_number("--sensor-noise", sensor_noise_dn, strict=False, unit="DN")
         check_number("--board-scale", board_scale)
-        if workers < 0:
-            raise ExocalError(f"--workers: expected 0 (one per core) or a number of processes >= 1, got {workers}")
         if min_corners < 4:
             raise ExocalError(f"--min-corners: expected at least 4 corners (a board pose needs 4), got {min_corners}")
         from exocal.vision.intrinsics import dist_model_flags
