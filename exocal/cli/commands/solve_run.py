@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -166,9 +167,26 @@ def picture_verdict(result: CalibrationResult) -> Verdict:
 def _write_pictures(
     cap: Capture, outcome: SolveOutcome, result: CalibrationResult, obs: list[BoardObservation | None], out: Path
 ) -> dict[str, Verdict]:
-    """aruco_reproject_check.png, calibrate_output.png, mujoco_overlay_check.png; their verdicts by file name."""
+    """aruco_reproject_check.png, calibrate_output.png, mujoco_overlay_check.png; their verdicts by file name.
+
+    Each PNG is encoded and written on a thread (OpenCV's encoder leaves Python free) while the next
+    picture is drawn; all are on disk when this returns (a failed write raises here).
+    """
+    with ThreadPoolExecutor(2, thread_name_prefix="exocal-png") as writer:
+        pending = _draw_pictures(cap, outcome, result, obs, out, writer)
+        return {name: v if isinstance(v, Verdict) else v.result() for name, v in pending.items()}
+
+
+def _draw_pictures(
+    cap: Capture,
+    outcome: SolveOutcome,
+    result: CalibrationResult,
+    obs: list[BoardObservation | None],
+    out: Path,
+    writer: ThreadPoolExecutor,
+) -> dict[str, Verdict | Future[Verdict]]:
     verdict = picture_verdict(result)
-    written: dict[str, Verdict] = {}
+    written: dict[str, Verdict | Future[Verdict]] = {}
     size = tuple(cap.manifest.camera.image_size)
     # the used frame with the median residual: a typical frame
     used = sorted(outcome.used, key=lambda i: outcome.frames[i].rms_px or 0.0)
@@ -189,7 +207,9 @@ def _write_pictures(
             axis_length_m=0.5 * boards.extent_m(cap.board)[0],
             marker_quads=cap.board.kind != "charuco",
         )
-        written["aruco_reproject_check.png"] = report.write_png(out / "aruco_reproject_check.png", pic, verdict)
+        written["aruco_reproject_check.png"] = writer.submit(
+            report.write_png, out / "aruco_reproject_check.png", pic, verdict
+        )
     else:
         pic = img
     T_board_in_mount = outcome.T_board_in_mount
@@ -208,7 +228,7 @@ def _write_pictures(
         pose_name,
         [f"{len(outcome.used)} poses, RMS {outcome.rms_px:.3f} px", f"mode {outcome.mode}"],
     )
-    written["calibrate_output.png"] = report.write_png(out / "calibrate_output.png", summary, verdict)
+    written["calibrate_output.png"] = writer.submit(report.write_png, out / "calibrate_output.png", summary, verdict)
     v = write_overlay(cap, result, k, img, out / "mujoco_overlay_check.png", verdict)
     if v is not None:
         written["mujoco_overlay_check.png"] = v
