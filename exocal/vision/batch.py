@@ -5,7 +5,7 @@ from __future__ import annotations
 import dataclasses
 import threading
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
 from typing import Any, Generic, TypeVar
 
 import cv2
@@ -14,7 +14,7 @@ import numpy as np
 from exocal.errors import DetectionError, ExocalError
 from exocal.schema import BoardSpec
 from exocal.vision.detect import BoardObservation, Detection, describe_miss, detect_board
-from exocal.vision.pool import MAX_AUTO_WORKERS, default_workers, pool_context
+from exocal.vision.pool import MAX_AUTO_WORKERS, default_workers, pool_context, pool_plan
 
 __all__ = ["MAX_AUTO_WORKERS", "default_workers"]  # also where they were before vision.pool
 
@@ -60,12 +60,14 @@ def detect_sources(
     workers: int = 0,
     on_frame: Callable[[int], object] | None = None,
 ) -> FrameDetections:
-    """Like :func:`detect_frames` over ``load(source)`` of each source, in ``workers`` processes.
+    """Like :func:`detect_frames` over ``load(source)`` of each source, on ``workers`` threads or processes.
 
-    ``workers``: 1 detects in this process, 0 starts one per core (:func:`default_workers`), n > 1
-    starts n. Each worker loads its own frames (``load`` must be a module-level function), so only the
-    observations travel back and no image is held after its detection. A frame that fails to load is
-    loaded again here so its own error is raised. ``on_frame(i)`` is called as frame i is done (in order).
+    ``workers`` (:func:`exocal.vision.pool.pool_plan`): 1 detects in this thread; 0 one per core (threads
+    of this process on up to :data:`~exocal.vision.pool.THREADS_UP_TO_CORES` cores, processes beyond);
+    n > 1 starts n processes. Each worker loads its own frames (``load`` must be a module-level function),
+    so only the observations travel back and no image is held after its detection. A frame that fails to
+    load is loaded again here so its own error is raised. ``on_frame(i)`` is called as frame i is done
+    (in order).
     """
     with start_detection(sources, load, board, corner_refine, where, workers) as pending:
         return pending.collect(on_frame)
@@ -79,16 +81,25 @@ def start_detection(
     where: str = "<frames>",
     workers: int = 0,
 ) -> PendingDetections[S]:
-    """:func:`detect_sources` begun in the background: the pool's workers detect while this process goes on.
+    """:func:`detect_sources` begun in the background: the workers detect while the caller goes on.
 
-    The pool starts (and its jobs are handed over) on a thread, so this returns at once; the results come
-    from :meth:`PendingDetections.collect`. With one worker nothing runs before ``collect``. Use it as a
-    context manager (or call ``close``) so the pool is shut down however the caller leaves.
+    Returns at once (a process pool's jobs are handed over on a thread: that waits for the fork server);
+    the results come from :meth:`PendingDetections.collect`. With one worker nothing runs before
+    ``collect``. Use it as a context manager (or call ``close``) so the pool shuts down however the
+    caller leaves.
     """
     if workers < 0:
         raise ExocalError(f"workers must be >= 0 (0: one per core), got {workers}")
-    n_workers = min(default_workers() if workers == 0 else workers, len(sources))
-    return PendingDetections(list(sources), load, board, corner_refine, where, n_workers)
+    kind, n = pool_plan(workers)
+    return PendingDetections(
+        list(sources),
+        load,
+        board,
+        corner_refine,
+        where,
+        kind if min(n, len(sources)) > 1 else "none",
+        min(n, len(sources)),
+    )
 
 
 class PendingDetections(Generic[S]):
@@ -101,18 +112,22 @@ class PendingDetections(Generic[S]):
         board: BoardSpec,
         corner_refine: str,
         where: str,
+        kind: str,
         n_workers: int,
     ) -> None:
         self._sources, self._load, self._board = sources, load, board
         self._corner_refine, self._where = corner_refine, where
-        self._pool: ProcessPoolExecutor | None = None
+        self.kind = kind  # "none" (this thread, at collect), "threads" or "processes"
+        self._pool: ProcessPoolExecutor | ThreadPoolExecutor | None = None
         self._futures: list[Future[Any]] = []
         self._error: BaseException | None = None
         self._submitter: threading.Thread | None = None
-        if n_workers > 1:
-            self._pool = ProcessPoolExecutor(
-                n_workers, mp_context=pool_context(_preload(load)), initializer=_worker_init
-            )
+        if kind == "threads":  # OpenCV, ISA-L and numpy's large loops leave the GIL: no process start-up
+            self._pool = ThreadPoolExecutor(n_workers, thread_name_prefix="exocal-detect")
+            self._submit()
+        elif kind == "processes":
+            ctx = pool_context(_preload(load))
+            self._pool = ProcessPoolExecutor(n_workers, mp_context=ctx, initializer=_worker_init)
             # submitting blocks until the fork server has imported the detector: not on the caller's time
             self._submitter = threading.Thread(target=self._submit, name="exocal-detect-submit", daemon=True)
             self._submitter.start()
@@ -121,9 +136,8 @@ class PendingDetections(Generic[S]):
         assert self._pool is not None
         try:
             for s in self._sources:
-                self._futures.append(
-                    self._pool.submit(_load_and_detect, (self._load, s, self._board, self._corner_refine))
-                )
+                job = (self._load, s, self._board, self._corner_refine)
+                self._futures.append(self._pool.submit(_load_and_detect, job))
         except BaseException as exc:  # e.g. the pool could not start: collect raises it
             self._error = exc
 
@@ -135,8 +149,8 @@ class PendingDetections(Generic[S]):
                 detect_board(self._load(s), self._board, self._corner_refine) for s in self._sources
             )
         else:
-            assert self._submitter is not None
-            self._submitter.join()
+            if self._submitter is not None:
+                self._submitter.join()
             if self._error is not None:
                 raise self._error
             results = _reraise((f.result() for f in self._futures), self._sources, self._load)

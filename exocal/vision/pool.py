@@ -7,8 +7,14 @@ import multiprocessing
 import os
 from collections.abc import Sequence
 
-#: the most worker processes ``workers=0`` (one per core) starts
+#: the most workers ``workers=0`` (one per core) starts
 MAX_AUTO_WORKERS = 8
+#: ``workers=0`` detects on threads of this process on up to this many cores, in processes beyond. A
+#: thread starts at no cost, and ~2/3 of a frame's detection CPU (reading the PNG, detectMarkers, OpenCV's
+#: and numpy's large loops) runs outside the GIL, so two threads keep two cores busy; a process pool
+#: costs ~0.5 s of CPU to start (its fork server imports numpy, OpenCV and the schema) but is not capped
+#: by the GIL on more cores. Measured on the ABB capture: docs/benchmarks.md, "Real solve vs OpenCV".
+THREADS_UP_TO_CORES = 2
 
 
 def default_workers() -> int:
@@ -18,6 +24,19 @@ def default_workers() -> int:
     except AttributeError:  # not Linux
         n = os.cpu_count() or 1
     return max(1, min(n, MAX_AUTO_WORKERS))
+
+
+def pool_plan(workers: int) -> tuple[str, int]:
+    """("none" | "threads" | "processes", how many) that ``workers`` asks for (0: one per core, 1: none,
+    n > 1: n processes); ``workers`` >= 0."""
+    if workers == 1:
+        return "none", 1
+    if workers > 1:
+        return "processes", workers
+    n = default_workers()
+    if n <= 1:
+        return "none", 1
+    return ("threads" if n <= THREADS_UP_TO_CORES else "processes"), n
 
 
 def pool_context(preload: list[str]) -> multiprocessing.context.BaseContext:
@@ -37,9 +56,9 @@ def prestart_workers(workers: int = 0, preload: Sequence[str] = ()) -> None:
     process still loads its inputs; the pool of :func:`exocal.vision.batch.start_detection` then forks
     its workers at once.
 
-    Does nothing when ``workers`` means no pool (1, or one core), or where processes spawn instead.
+    Does nothing when ``workers`` asks for no process pool (:func:`pool_plan`), or where processes spawn.
     """
-    if (default_workers() if workers == 0 else workers) <= 1:
+    if pool_plan(workers)[0] != "processes":
         return
     if "forkserver" not in multiprocessing.get_all_start_methods():
         return

@@ -87,28 +87,36 @@ def test_a_pool_of_workers_gives_the_same_observations_in_order(tmp_path) -> Non
         detect_sources([*paths, tmp_path / "bad.png"], load, BOARD, workers=2)
 
 
-def test_started_detection_collects_every_frame_in_order_and_always_shuts_down(tmp_path) -> None:
-    """start_detection hands the frames to the pool on a thread (the caller goes on meanwhile); collect gives
-    them in frame order, the same as one process; a pool left without collect is shut down by close."""
+@pytest.mark.parametrize("kind", ["threads", "processes"])
+def test_started_detection_collects_every_frame_in_order_and_always_shuts_down(tmp_path, monkeypatch, kind) -> None:
+    """start_detection's workers (threads of this process, or processes from the fork server) detect while
+    the caller goes on; collect gives the frames in order, the same as one thread; a pool left without
+    collect is shut down by close."""
     import functools
 
     import cv2
 
     from exocal.files.capture_folder import read_gray
+    from exocal.vision import pool
     from exocal.vision.batch import start_detection
 
+    monkeypatch.setattr(pool, "default_workers", lambda: 2)  # a 2-core machine: workers=0 means threads
+    assert pool.pool_plan(0) == ("threads", 2) and pool.pool_plan(1) == ("none", 1)
+    assert pool.pool_plan(3) == ("processes", 3)
+    workers = 0 if kind == "threads" else 3
     rng = np.random.default_rng(9)
     paths = []
     for i, x in enumerate((0.02, -0.02, 0.0, 0.015, -0.01, 0.005)):
         paths.append(tmp_path / f"{i}.png")
         cv2.imwrite(str(paths[-1]), synthetic_image([(BOARD, board_pose(x))], rng))
     load = functools.partial(read_gray, expected_size=SIZE)
-    with start_detection(paths, load, BOARD, workers=3) as pending:
-        assert pending._pool is not None  # a pool of workers, not this process
+    with start_detection(paths, load, BOARD, workers=workers) as pending:
+        assert pending.kind == kind and pending._pool is not None
         ticks: list[int] = []
         pooled = pending.collect(on_frame=ticks.append).observations
     assert pending._pool is None and ticks == list(range(len(paths)))
     with start_detection(paths, load, BOARD, workers=1) as alone_pending:
+        assert alone_pending.kind == "none"
         alone = alone_pending.collect().observations
     for p, a in zip(pooled, alone, strict=True):
         assert p is not None and a is not None
@@ -116,6 +124,12 @@ def test_started_detection_collects_every_frame_in_order_and_always_shuts_down(t
         np.testing.assert_array_equal(p.image_points_px, a.image_points_px)
     first_x = [o.image_points_px[:, 0].mean() for o in pooled]
     assert np.argsort(first_x).tolist() != list(range(len(paths)))  # the frames differ: order is checked
-    with start_detection(paths, load, BOARD, workers=2) as unused:
+    with start_detection(paths, load, BOARD, workers=workers) as unused:
         pass  # e.g. an error between start and collect
     assert unused._pool is None
+    (tmp_path / "bad.png").write_bytes(b"not a png")
+    from exocal.errors import InputFileError
+
+    with pytest.raises(InputFileError, match="cannot read image"):
+        with start_detection([*paths, tmp_path / "bad.png"], load, BOARD, workers=workers) as bad:
+            bad.collect()

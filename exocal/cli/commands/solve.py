@@ -69,7 +69,10 @@ def register(app: typer.Typer) -> None:
             False, "--force", help="Write an unusable solve (or one with shifted image pairing) anyway."
         ),
         workers: int = typer.Option(
-            0, "--workers", help="Detection processes over the frames (0: one per core, up to 8; 1: no pool)."
+            0,
+            "--workers",
+            help="Detection workers over the frames (0: one per core, up to 8: threads on <= 2 cores, processes "
+            "beyond; 1: none; n > 1: n processes).",
         ),
     ) -> None:
         """Solve camera and board poses (and intrinsics) from a capture folder."""
