@@ -130,6 +130,6 @@ def test_started_detection_collects_every_frame_in_order_and_always_shuts_down(t
     (tmp_path / "bad.png").write_bytes(b"not a png")
     from exocal.errors import InputFileError
 
-    with pytest.raises(InputFileError, match="cannot read image"):
-        with start_detection([*paths, tmp_path / "bad.png"], load, BOARD, workers=workers) as bad:
-            bad.collect()
+    bad = start_detection([*paths, tmp_path / "bad.png"], load, BOARD, workers=workers)
+    with bad, pytest.raises(InputFileError, match="cannot read image"):
+        bad.collect()
