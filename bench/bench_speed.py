@@ -16,7 +16,7 @@ Wall times on a shared machine are noisy: each row also gives the CPU time (user
 process and all its descendants: the bench makes itself a child subreaper, so the detection pool's
 fork server and its workers are counted too) and the load average before and after.
 
-    python -m bench.bench_speed [--repeats 3] [--sim-repeats 1] [--sizes 100,500] [--skip-sim]
+    python -m bench.bench_speed [--repeats 3] [--sim-repeats 1] [--sizes 100,500] [--skip-sim] [--baseline DIR]
 """
 
 from __future__ import annotations
@@ -132,8 +132,12 @@ def side_by_side(rows: dict[str, list[str]], repeats: int, tmp: Path) -> dict[st
     runs: dict[str, list[Run]] = {name: [] for name in rows}
     for r in range(repeats):
         for name, cmd in rows.items():
-            out = tmp / f"out-{name.replace(' ', '_')}-{r}"
-            runs[name].append(run([c.replace("{out}", str(out)) for c in cmd]))
+            out = tmp / f"out-{name.replace(' ', '_').replace('/', '_')}-{r}"
+            env = None
+            if cmd and cmd[0].startswith("PYTHONPATH="):  # a row of another checkout (--baseline)
+                env = dict(os.environ, PYTHONPATH=cmd[0].removeprefix("PYTHONPATH="))
+                cmd = cmd[1:]
+            runs[name].append(run([c.replace("{out}", str(out)) for c in cmd], env))
     return runs
 
 
@@ -212,6 +216,11 @@ def main() -> None:
     ap.add_argument("--sim-repeats", type=int, default=1)
     ap.add_argument("--sizes", default="100,500", help="frame counts of the synthetic captures")
     ap.add_argument("--skip-sim", action="store_true")
+    ap.add_argument(
+        "--baseline",
+        type=Path,
+        help="also run `exocal solve` of this checkout (e.g. /work/main) interleaved with the others",
+    )
     args = ap.parse_args()
     print("\n## speed (bench/bench_speed.py)\n")
     print(f"{load()}, {os.cpu_count()} cores, python {sys.version.split()[0]}, OpenCV {cv2.__version__}")
@@ -234,6 +243,17 @@ def main() -> None:
                 "--workers",
                 "1",
             ]
+            rows["exocal solve CAPTURE --out OUT --workers 2"] = [*EXOCAL, "solve", str(cap), "--out", "{out}"]
+            rows["exocal solve CAPTURE --out OUT --workers 2"] += ["--workers", "2"]  # a process pool
+            if args.baseline is not None:
+                rows[f"exocal solve CAPTURE --out OUT ({args.baseline})"] = [
+                    f"PYTHONPATH={args.baseline.resolve()}",
+                    *EXOCAL,
+                    "solve",
+                    str(cap),
+                    "--out",
+                    "{out}",
+                ]
         print(f"### whole processes, median of {args.repeats} interleaved runs (real capture: 16 frames 1600x1200)\n")
         print_runs(side_by_side(rows, args.repeats, tmp), ref)
         print(f"\n{load()}\n")
