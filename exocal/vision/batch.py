@@ -122,7 +122,12 @@ class PendingDetections(Generic[S]):
         self._futures: list[Future[Any]] = []
         self._error: BaseException | None = None
         self._submitter: threading.Thread | None = None
+        self._cv_threads: int | None = None
         if kind == "threads":  # OpenCV, ISA-L and numpy's large loops leave the GIL: no process start-up
+            # one OpenCV thread per call, as in a worker process: the threads are the parallelism (OpenCV's
+            # own pool on top only spins for work, ~0.2-0.3 s of CPU over a capture); restored by close
+            self._cv_threads = cv2.getNumThreads()
+            cv2.setNumThreads(1)
             self._pool = ThreadPoolExecutor(n_workers, thread_name_prefix="exocal-detect")
             self._submit()
         elif kind == "processes":
@@ -154,7 +159,9 @@ class PendingDetections(Generic[S]):
             if self._error is not None:
                 raise self._error
             results = _reraise((f.result() for f in self._futures), self._sources, self._load)
-        return _collect(_tick(results, on_frame), self._board, self._where)
+        out = _collect(_tick(results, on_frame), self._board, self._where)
+        self._restore_cv_threads()  # every frame is in: the caller's OpenCV calls get OpenCV's threads back
+        return out
 
     def close(self) -> None:
         """Shut the pool down (pending jobs cancelled); safe to call twice."""
@@ -163,6 +170,12 @@ class PendingDetections(Generic[S]):
                 self._submitter.join()
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
+        self._restore_cv_threads()
+
+    def _restore_cv_threads(self) -> None:
+        if self._cv_threads is not None:
+            cv2.setNumThreads(self._cv_threads)
+            self._cv_threads = None
 
     def __enter__(self) -> PendingDetections[S]:
         return self
