@@ -110,10 +110,14 @@ def test_started_detection_collects_every_frame_in_order_and_always_shuts_down(t
         paths.append(tmp_path / f"{i}.png")
         cv2.imwrite(str(paths[-1]), synthetic_image([(BOARD, board_pose(x))], rng))
     load = functools.partial(read_gray, expected_size=SIZE)
+    cv_threads = cv2.getNumThreads()
     with start_detection(paths, load, BOARD, workers=workers) as pending:
         assert pending.kind == kind and pending._pool is not None
+        if kind == "threads":  # one OpenCV thread per detection thread while they run
+            assert cv2.getNumThreads() == 1
         ticks: list[int] = []
         pooled = pending.collect(on_frame=ticks.append).observations
+        assert cv2.getNumThreads() == cv_threads  # given back once every frame is in
     assert pending._pool is None and ticks == list(range(len(paths)))
     with start_detection(paths, load, BOARD, workers=1) as alone_pending:
         assert alone_pending.kind == "none"
