@@ -4,6 +4,11 @@ A frame is an outlier when its chain RMS is above ``median + OUTLIER_MADS x s`` 
 ``s = 1.4826 x MAD`` of the per-frame chain RMS under the chosen model (and above
 ``OUTLIER_MEDIAN_FACTOR x median`` and ``OUTLIER_MIN_PX``), so no frame below the
 median is ever rejected and the verdict does not hinge on one solve's details.
+
+The rule is for gross errors (an image paired with the wrong robot pose, a bumped camera:
+tens of pixels). Real robots' FK errors leave a tight core of per-frame RMS and stragglers at
+2-4x the median (the ABB capture, bench/bench_realdata.py); with a 2x floor those stragglers were
+rejected in some 4-fold training sets and kept in others, so the floor is the pre-fit's 4x.
 """
 
 from __future__ import annotations
@@ -20,11 +25,12 @@ from exocal.handeye.observations import chain_data, frames_rms
 from exocal.vision.detect import BoardObservation
 
 OUTLIER_MADS = 5.0
-OUTLIER_MEDIAN_FACTOR = 2.0
-OUTLIER_MIN_PX = 1.0
 #: The pre-fit before the model is chosen (given or initial intrinsics, robust loss) excludes only gross
 #: outliers (mis-paired images), at this multiple of the median; the verdict is the chosen model's.
 PREFIT_MEDIAN_FACTOR = 4.0
+#: The chosen model's verdict uses the same floor (2x rejected real frames in some folds, not others).
+OUTLIER_MEDIAN_FACTOR = PREFIT_MEDIAN_FACTOR
+OUTLIER_MIN_PX = 1.0
 #: A solve is unusable when its RMS exceeds this many times the median per-frame PnP RMS (what the
 #: detections allow) and UNUSABLE_MIN_PX, or its camera pose 1-sigma exceeds these.
 UNUSABLE_RMS_FACTOR = 20.0
@@ -61,8 +67,9 @@ class OutlierRule:
         )
 
 
-def outlier_rule(frame_rms_px: Array, median_factor: float = OUTLIER_MEDIAN_FACTOR) -> OutlierRule:
+def outlier_rule(frame_rms_px: Array, median_factor: float | None = None) -> OutlierRule:
     """The robust threshold over (F,) per-frame chain RMS [px]."""
+    median_factor = OUTLIER_MEDIAN_FACTOR if median_factor is None else median_factor
     r = np.asarray(frame_rms_px, dtype=np.float64)
     r = r[np.isfinite(r)]
     med = float(np.median(r))
@@ -126,13 +133,19 @@ def fit_excluding_outliers(
     free_scale: bool,
     reject: bool,
     max_iterations: int = MAX_ITERATIONS,
+    free_intrinsics: tuple[int, ...] = (),
 ) -> tuple[Unknowns, list[int], dict[int, float]]:
-    """Robust (Cauchy) solves with the frames above the outlier threshold excluded, until stable."""
+    """Robust (Cauchy) solves with the frames above the outlier threshold excluded, until stable.
+
+    ``free_intrinsics`` (indices into ``[fx, fy, cx, cy, k1, k2, p1, p2, k3]``) are refined with the poses, so
+    that a given K without distortion does not make the frames near the image border look like outliers."""
     used = list(candidates)
     rejected: dict[int, float] = {}
     for _ in range(4):
         data = chain_data([obs[i] for i in used], [B[i] for i in used])
-        u = refine(data, u, (), free_scale, loss="cauchy", f_scale_px=1.0, max_iterations=max_iterations).unknowns
+        u = refine(
+            data, u, free_intrinsics, free_scale, loss="cauchy", f_scale_px=1.0, max_iterations=max_iterations
+        ).unknowns
         if not reject:
             break
         rms_all = dict(
