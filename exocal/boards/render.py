@@ -21,7 +21,6 @@ from functools import lru_cache
 
 import cv2
 import numpy as np
-from scipy import special
 
 from exocal import boards
 from exocal.geometry.se3 import Array
@@ -197,6 +196,8 @@ class BoardRenderer:
 def _discrete_gaussian(variance_px2: float) -> np.ndarray:
     """1D kernel with exactly ``variance_px2`` (Lindeberg's discrete Gaussian, e^-t I_n(t)): smooth in the
     variance down to 0 (a sampled Gaussian has much less variance than asked below ~0.5 px, none below ~0.2)."""
+    from scipy import special  # here only: scipy.special costs ~0.2 s of start-up, and only renders blur
+
     radius = int(np.ceil(4.0 * np.sqrt(variance_px2))) + 1
     k = special.ive(np.arange(-radius, radius + 1), variance_px2)
     return np.asarray(k / k.sum(), dtype=np.float32)

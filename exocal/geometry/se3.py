@@ -12,6 +12,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from exocal.geometry import rotations
+
 if TYPE_CHECKING:
     from scipy.spatial.transform import Rotation
 
@@ -19,7 +21,8 @@ Array = NDArray[np.float64]
 
 
 def _rotation() -> type[Rotation]:
-    """scipy's ``Rotation`` class, imported on first use (scipy.spatial costs ~0.5 s of start-up)."""
+    """scipy's ``Rotation`` class, imported on first use (scipy.spatial costs ~0.5 s of start-up): only
+    :func:`random_pose` uses it (its draws are kept so seeded scenes stay the same)."""
     from scipy.spatial import transform
 
     return transform.Rotation
@@ -69,11 +72,11 @@ def is_rigid(T: ArrayLike, tol: float = 1e-6) -> bool:
 
 
 def rotvec_to_R(rotvec_rad: ArrayLike) -> Array:
-    return _rotation().from_rotvec(np.asarray(rotvec_rad, dtype=np.float64).reshape(3)).as_matrix()
+    return rotations.rotvec_to_matrix(np.asarray(rotvec_rad, dtype=np.float64).reshape(3))
 
 
 def R_to_rotvec(R: ArrayLike) -> Array:
-    return _rotation().from_matrix(np.asarray(R, dtype=np.float64)).as_rotvec()
+    return rotations.matrix_to_rotvec(np.asarray(R, dtype=np.float64).reshape(3, 3))
 
 
 def T_from_rotvec_t(rotvec_rad: ArrayLike, t_m: ArrayLike) -> Array:
@@ -89,34 +92,32 @@ def T_to_rotvec_t(T: ArrayLike) -> tuple[Array, Array]:
 
 def quat_wxyz_to_R(q_wxyz: ArrayLike) -> Array:
     q = np.asarray(q_wxyz, dtype=np.float64).reshape(4)
-    return _rotation().from_quat(q[[1, 2, 3, 0]]).as_matrix()
+    return rotations.quat_xyzw_to_matrix(q[[1, 2, 3, 0]])
 
 
 def R_to_quat_wxyz(R: ArrayLike) -> Array:
-    q_xyzw = _rotation().from_matrix(np.asarray(R, dtype=np.float64)).as_quat()
-    q = q_xyzw[[3, 0, 1, 2]]
-    return q if q[0] >= 0 else -q
+    q_xyzw = rotations.matrix_to_quat_xyzw(np.asarray(R, dtype=np.float64).reshape(3, 3))
+    return q_xyzw[[3, 0, 1, 2]]  # w >= 0
 
 
 def quat_xyzw_to_R(q_xyzw: ArrayLike) -> Array:
     """(3, 3) rotation of a unit quaternion in (x, y, z, w) order (ROS, scipy)."""
-    return _rotation().from_quat(np.asarray(q_xyzw, dtype=np.float64).reshape(4)).as_matrix()
+    return rotations.quat_xyzw_to_matrix(np.asarray(q_xyzw, dtype=np.float64).reshape(4))
 
 
 def R_to_quat_xyzw(R: ArrayLike) -> Array:
     """(4,) unit quaternion (x, y, z, w) of a rotation, w >= 0."""
-    q = _rotation().from_matrix(np.asarray(R, dtype=np.float64)).as_quat()
-    return np.asarray(q if q[3] >= 0 else -q, dtype=np.float64)
+    return rotations.matrix_to_quat_xyzw(np.asarray(R, dtype=np.float64).reshape(3, 3))
 
 
 def rpy_to_R(rpy_rad: ArrayLike) -> Array:
     """Extrinsic x-y-z roll/pitch/yaw [rad]: ``R = Rz(yaw) @ Ry(pitch) @ Rx(roll)``."""
-    return _rotation().from_euler("xyz", np.asarray(rpy_rad, dtype=np.float64).reshape(3)).as_matrix()
+    return rotations.rpy_to_matrix(rpy_rad)
 
 
 def R_to_rpy(R: ArrayLike) -> Array:
     """Inverse of :func:`rpy_to_R` (extrinsic x-y-z) [rad]."""
-    return _rotation().from_matrix(np.asarray(R, dtype=np.float64)).as_euler("xyz")
+    return rotations.matrix_to_rpy(R)
 
 
 def rotation_angle_rad(R: ArrayLike) -> float:
@@ -139,7 +140,7 @@ def mean_rotation(Rs: ArrayLike, weights: ArrayLike | None = None) -> Array:
     """Chordal L2 mean of (N, 3, 3) rotations (optionally weighted)."""
     R = np.asarray(Rs, dtype=np.float64).reshape(-1, 3, 3)
     w = np.ones(len(R)) if weights is None else np.asarray(weights, dtype=np.float64)
-    return _rotation().from_matrix(R).mean(weights=w).as_matrix()
+    return rotations.mean_matrix(R, w)
 
 
 def mean_pose(Ts: ArrayLike) -> Array:
@@ -158,7 +159,7 @@ def exp6(xi: ArrayLike) -> Array:
         return make_T(rotvec_to_R(v[:3]), v[3:])
     v = v.reshape(-1, 6)
     out = np.tile(np.eye(4), (len(v), 1, 1))
-    out[:, :3, :3] = _rotation().from_rotvec(v[:, :3]).as_matrix()
+    out[:, :3, :3] = rotations.rotvec_to_matrix(v[:, :3])
     out[:, :3, 3] = v[:, 3:]
     return out
 
@@ -170,7 +171,7 @@ def log6(T: ArrayLike) -> Array:
         r, t = T_to_rotvec_t(T)
         return np.concatenate([r, t])
     T = T.reshape(-1, 4, 4)
-    return np.concatenate([_rotation().from_matrix(T[:, :3, :3]).as_rotvec(), T[:, :3, 3]], axis=1)
+    return np.concatenate([rotations.matrix_to_rotvec(T[:, :3, :3]), T[:, :3, 3]], axis=1)
 
 
 def hat(w: ArrayLike) -> Array:

@@ -6,9 +6,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
-from exocal.geometry import se3
+from exocal.geometry import rotations, se3
 from exocal.geometry.se3 import Array
 
 MIN_ROTATION_SPREAD_DEG = 30.0
@@ -52,7 +51,7 @@ def motion_report(T_hand_in_world: Sequence[Array]) -> MotionReport:
     cos = (np.einsum("aji,bji->ab", R, R) - 1.0) / 2.0  # trace(R_a^T R_b)
     max_deg = float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)).max()))
     R_mean = se3.mean_rotation(R)
-    rv = Rotation.from_matrix(R @ R_mean.T).as_rotvec()  # (N, 3) axes in the world frame
+    rv = rotations.matrix_to_rotvec(R @ R_mean.T)  # (N, 3) axes in the world frame
     w, V = np.linalg.eigh(rv.T @ rv)
     ratio = float(w[0] / w[-1]) if w[-1] > 0 else 0.0
     return MotionReport(max_deg, ratio, V[:, 0])
