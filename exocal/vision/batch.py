@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import dataclasses
-import multiprocessing
-import os
+import threading
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor
-from typing import Any, TypeVar
+from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
+from typing import Any, Generic, TypeVar
 
 import cv2
 import numpy as np
@@ -15,6 +14,9 @@ import numpy as np
 from exocal.errors import DetectionError, ExocalError
 from exocal.schema import BoardSpec
 from exocal.vision.detect import BoardObservation, Detection, describe_miss, detect_board
+from exocal.vision.pool import MAX_AUTO_WORKERS, default_workers, pool_context, pool_plan
+
+__all__ = ["MAX_AUTO_WORKERS", "default_workers"]  # also where they were before vision.pool
 
 
 @dataclasses.dataclass(frozen=True)
@@ -47,17 +49,6 @@ def _collect(results: Iterable[tuple[BoardObservation, Detection]], board: Board
 
 
 S = TypeVar("S")
-#: the most worker processes ``workers=0`` (one per core) starts
-MAX_AUTO_WORKERS = 8
-
-
-def default_workers() -> int:
-    """One worker per core this process may run on, at most :data:`MAX_AUTO_WORKERS`."""
-    try:
-        n = len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        n = os.cpu_count() or 1
-    return max(1, min(n, MAX_AUTO_WORKERS))
 
 
 def detect_sources(
@@ -69,33 +60,135 @@ def detect_sources(
     workers: int = 0,
     on_frame: Callable[[int], object] | None = None,
 ) -> FrameDetections:
-    """Like :func:`detect_frames` over ``load(source)`` of each source, in ``workers`` processes.
+    """Like :func:`detect_frames` over ``load(source)`` of each source, on ``workers`` threads or processes.
 
-    ``workers``: 1 detects in this process, 0 starts one per core (:func:`default_workers`), n > 1
-    starts n. Each worker loads its own frames (``load`` must be a module-level function), so only the
-    observations travel back and no image is held after its detection. A frame that fails to load is
-    loaded again here so its own error is raised. ``on_frame(i)`` is called as frame i is done (in order).
+    ``workers`` (:func:`exocal.vision.pool.pool_plan`): 1 detects in this thread; 0 one per core (threads
+    of this process on up to :data:`~exocal.vision.pool.THREADS_UP_TO_CORES` cores, processes beyond);
+    n > 1 starts n processes. Each worker loads its own frames (``load`` must be a module-level function),
+    so only the observations travel back and no image is held after its detection. A frame that fails to
+    load is loaded again here so its own error is raised. ``on_frame(i)`` is called as frame i is done
+    (in order).
+    """
+    with start_detection(sources, load, board, corner_refine, where, workers) as pending:
+        return pending.collect(on_frame)
+
+
+def start_detection(
+    sources: Sequence[S],
+    load: Callable[[S], np.ndarray],
+    board: BoardSpec,
+    corner_refine: str = "edge",
+    where: str = "<frames>",
+    workers: int = 0,
+) -> PendingDetections[S]:
+    """:func:`detect_sources` begun in the background: the workers detect while the caller goes on.
+
+    Returns at once (a process pool's jobs are handed over on a thread: that waits for the fork server);
+    the results come from :meth:`PendingDetections.collect`. With one worker nothing runs before
+    ``collect``. Use it as a context manager (or call ``close``) so the pool shuts down however the
+    caller leaves.
     """
     if workers < 0:
         raise ExocalError(f"workers must be >= 0 (0: one per core), got {workers}")
-    n_workers = min(default_workers() if workers == 0 else workers, len(sources))
-    if n_workers <= 1:
-        return _collect(_tick((detect_board(load(s), board, corner_refine) for s in sources), on_frame), board, where)
-    with ProcessPoolExecutor(n_workers, mp_context=_context(), initializer=_worker_init) as pool:
-        jobs = [(load, s, board, corner_refine) for s in sources]
-        results = pool.map(_load_and_detect, jobs)
-        return _collect(_tick(_reraise(results, sources, load), on_frame), board, where)
+    kind, n = pool_plan(workers)
+    return PendingDetections(
+        list(sources),
+        load,
+        board,
+        corner_refine,
+        where,
+        kind if min(n, len(sources)) > 1 else "none",
+        min(n, len(sources)),
+    )
 
 
-def _context() -> multiprocessing.context.BaseContext:
-    """Workers from a clean server process, not forked from this one: a fork copies OpenCV's (and
-    MuJoCo's) thread pools in whatever state they are, and a worker can hang on a lock held by a
-    thread that the fork did not copy. The server imports the detector once; each worker forks from it."""
-    if "forkserver" in multiprocessing.get_all_start_methods():
-        ctx = multiprocessing.get_context("forkserver")
-        ctx.set_forkserver_preload(["exocal.vision.detect"])
-        return ctx
-    return multiprocessing.get_context("spawn")
+class PendingDetections(Generic[S]):
+    """Detections of :func:`start_detection` on their way: :meth:`collect` waits for them, in frame order."""
+
+    def __init__(
+        self,
+        sources: list[S],
+        load: Callable[[S], np.ndarray],
+        board: BoardSpec,
+        corner_refine: str,
+        where: str,
+        kind: str,
+        n_workers: int,
+    ) -> None:
+        self._sources, self._load, self._board = sources, load, board
+        self._corner_refine, self._where = corner_refine, where
+        self.kind = kind  # "none" (this thread, at collect), "threads" or "processes"
+        self._pool: ProcessPoolExecutor | ThreadPoolExecutor | None = None
+        self._futures: list[Future[Any]] = []
+        self._error: BaseException | None = None
+        self._submitter: threading.Thread | None = None
+        self._cv_threads: int | None = None
+        if kind == "threads":  # OpenCV, ISA-L and numpy's large loops leave the GIL: no process start-up
+            # one OpenCV thread per call, as in a worker process: the threads are the parallelism (OpenCV's
+            # own pool on top only spins for work, ~0.2-0.3 s of CPU over a capture); restored by close
+            self._cv_threads = cv2.getNumThreads()
+            cv2.setNumThreads(1)
+            self._pool = ThreadPoolExecutor(n_workers, thread_name_prefix="exocal-detect")
+            self._submit()
+        elif kind == "processes":
+            ctx = pool_context(_preload(load))
+            self._pool = ProcessPoolExecutor(n_workers, mp_context=ctx, initializer=_worker_init)
+            # submitting blocks until the fork server has imported the detector: not on the caller's time
+            self._submitter = threading.Thread(target=self._submit, name="exocal-detect-submit", daemon=True)
+            self._submitter.start()
+
+    def _submit(self) -> None:
+        assert self._pool is not None
+        try:
+            for s in self._sources:
+                job = (self._load, s, self._board, self._corner_refine)
+                self._futures.append(self._pool.submit(_load_and_detect, job))
+        except BaseException as exc:  # e.g. the pool could not start: collect raises it
+            self._error = exc
+
+    def collect(self, on_frame: Callable[[int], object] | None = None) -> FrameDetections:
+        """The observations of every source in order (``on_frame(i)`` as frame i is in); refuses a board
+        found in no frame (:class:`DetectionError`) and re-raises a frame's loading error."""
+        if self._pool is None:
+            results: Iterable[tuple[BoardObservation, Detection]] = (
+                detect_board(self._load(s), self._board, self._corner_refine) for s in self._sources
+            )
+        else:
+            if self._submitter is not None:
+                self._submitter.join()
+            if self._error is not None:
+                raise self._error
+            results = _reraise((f.result() for f in self._futures), self._sources, self._load)
+        out = _collect(_tick(results, on_frame), self._board, self._where)
+        self._restore_cv_threads()  # every frame is in: the caller's OpenCV calls get OpenCV's threads back
+        return out
+
+    def close(self) -> None:
+        """Shut the pool down (pending jobs cancelled); safe to call twice."""
+        if self._pool is not None:
+            if self._submitter is not None:
+                self._submitter.join()
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+        self._restore_cv_threads()
+
+    def _restore_cv_threads(self) -> None:
+        if self._cv_threads is not None:
+            cv2.setNumThreads(self._cv_threads)
+            self._cv_threads = None
+
+    def __enter__(self) -> PendingDetections[S]:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
+
+
+def _preload(load: Callable[..., Any]) -> list[str]:
+    """Modules the fork server imports once for every worker: the detector and the loader's module."""
+    func = getattr(load, "func", load)  # a functools.partial names its function
+    module = getattr(func, "__module__", None)
+    return ["exocal.vision.detect", *([module] if module and module != "__main__" else [])]
 
 
 def _worker_init() -> None:

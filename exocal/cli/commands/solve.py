@@ -69,18 +69,25 @@ def register(app: typer.Typer) -> None:
             False, "--force", help="Write an unusable solve (or one with shifted image pairing) anyway."
         ),
         workers: int = typer.Option(
-            0, "--workers", help="Detection processes over the frames (0: one per core, up to 8; 1: no pool)."
+            0,
+            "--workers",
+            help="Detection workers over the frames (0: one per core, up to 8: threads on <= 2 cores, processes "
+            "beyond; 1: none; n > 1: n processes).",
         ),
     ) -> None:
         """Solve camera and board poses (and intrinsics) from a capture folder."""
-        from exocal.cli.commands.solve_run import run_solve, simulate_capture
         from exocal.errors import ExocalError
-        from exocal.handeye.pipeline import SolveOptions
 
         if (capture is None) == (not sim):
             raise ExocalError("give either a CAPTURE_DIR or --sim (not both, not neither)")
         if board is not None and not sim:
             raise ExocalError("--board is for --sim; a capture folder names its board in capture.json")
+        if workers < 0:
+            raise ExocalError(f"--workers: expected 0 (one per core) or a number of processes >= 1, got {workers}")
+        if not sim:  # the pool's server imports the detector and the frame reader while this process goes on
+            from exocal.vision.pool import prestart_workers
+
+            prestart_workers(workers, ["exocal.files.capture_folder"])
         from exocal.schema.json_io import check_output_folder
 
         check_output_folder(out, f"--out {out}")  # before any work: a solve must not end in an unwritable folder
@@ -90,38 +97,36 @@ def register(app: typer.Typer) -> None:
         check_number("--noise-px", noise_px, strict=False, unit="px")
         check_number("--sensor-noise", sensor_noise_dn, strict=False, unit="DN")
         check_number("--board-scale", board_scale)
-        if workers < 0:
-            raise ExocalError(f"--workers: expected 0 (one per core) or a number of processes >= 1, got {workers}")
         if min_corners < 4:
             raise ExocalError(f"--min-corners: expected at least 4 corners (a board pose needs 4), got {min_corners}")
         from exocal.vision.intrinsics import dist_model_flags
 
         if dist_model is not None:
             dist_model_flags(dist_model)  # refuse an unknown --dist-model up front (also when intrinsics are fixed)
-        options = SolveOptions(
-            fix_intrinsics=fix_intrinsics,
-            dist_model=dist_model,
-            board_scale=board_scale,
-            assume_exact_board=assume_exact_board,
-            min_corners=min_corners,
-            use_frames=parse_frames(use_frames),
-            model_fk_errors=fk_errors,
-            estimate_board_scale=estimate_board_scale,
-            force=force,
-        )
+        frames = parse_frames(use_frames)
         if sim:
+            from exocal.cli.commands.solve_run import simulate_capture
+
             capture = simulate_capture(out / "sim_capture", poses, seed, sensor_noise_dn, board)
         if capture is None:  # unreachable: checked above; keeps the type checker informed
             raise ExocalError("no capture folder")
-        code = run_solve(
-            capture,
-            out,
-            options,
-            noise_px=noise_px,
-            seed=seed,
-            holdout=holdout,
-            sim_gate=sim,
-            corner_refine=corner_refine,
-            workers=workers,
-        )
+        from exocal.cli.commands.solve_start import start_solve
+
+        # the detection workers start first; the solver's modules are imported while they detect
+        with start_solve(capture, corner_refine, workers) as started:
+            from exocal.cli.commands.solve_run import solve_started
+            from exocal.handeye.pipeline import SolveOptions
+
+            options = SolveOptions(
+                fix_intrinsics=fix_intrinsics,
+                dist_model=dist_model,
+                board_scale=board_scale,
+                assume_exact_board=assume_exact_board,
+                min_corners=min_corners,
+                use_frames=frames,
+                model_fk_errors=fk_errors,
+                estimate_board_scale=estimate_board_scale,
+                force=force,
+            )
+            code = solve_started(started, out, options, noise_px=noise_px, seed=seed, holdout=holdout, sim_gate=sim)
         raise typer.Exit(code)

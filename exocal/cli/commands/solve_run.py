@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -11,12 +12,12 @@ from rich.markup import escape
 from rich.table import Table
 
 from exocal import boards
-from exocal.cli.commands.capture_detect import detect_capture
 from exocal.cli.commands.overlay import write_overlay
+from exocal.cli.commands.solve_start import StartedSolve, start_solve
 from exocal.cli.commands.verify_run import verify_frames
 from exocal.cli.ui import cli_text, console, progress, warn
-from exocal.errors import ExocalError, SolveError
-from exocal.files.capture_folder import Capture, load_capture, read_image
+from exocal.errors import SolveError
+from exocal.files.capture_folder import Capture, read_image
 from exocal.geometry import kinematics
 from exocal.handeye import result as calibration
 from exocal.handeye.frames import fit_frames, holdout_indices
@@ -27,7 +28,7 @@ from exocal.report.verdict import SIM_GATE_DEG, SIM_GATE_MM, Verdict, solve_verd
 from exocal.schema import CalibrationResult
 from exocal.schema.json_io import save_model
 from exocal.vision.batch import with_corner_noise
-from exocal.vision.detect import CORNER_REFINE, BoardObservation
+from exocal.vision.detect import BoardObservation
 
 EXAMPLE_POSES = Path(__file__).resolve().parents[3] / "examples" / "panda_calib_poses.json"
 
@@ -74,10 +75,21 @@ def run_solve(
 ) -> int:
     """Solve a capture folder into ``out``; exit code (1: held-out verify failed, or with ``sim_gate``
     the error against the simulator's truth exceeds SIM_GATE_MM / SIM_GATE_DEG)."""
-    from exocal.cli.commands.robot_options import manifest_robot
+    with start_solve(capture_dir, corner_refine, workers) as started:
+        return solve_started(started, out, options, noise_px, seed, holdout, sim_gate)
 
-    described = manifest_robot(capture_dir)  # robot.description: FK of a URDF/MJCF robot (MuJoCo)
-    cap = load_capture(capture_dir, robot=described)
+
+def solve_started(
+    started: StartedSolve,
+    out: Path,
+    options: SolveOptions,
+    noise_px: float = 0.0,
+    seed: int = 0,
+    holdout: float = 0,
+    sim_gate: bool = False,
+) -> int:
+    """:func:`run_solve` of a capture whose detection :func:`start_solve` started."""
+    cap, described = started.cap, started.described
     cam = cap.manifest.camera
     n = len(cap.image_paths)
     if n < MIN_POSES:
@@ -93,9 +105,7 @@ def run_solve(
         dist_hint=None if cam.dist is None else np.asarray(cam.dist),
         use_frames=fit_frames(n, options.use_frames, held),
     )
-    if corner_refine not in CORNER_REFINE:
-        raise ExocalError(f"`corner_refine` '{corner_refine}': expected one of {', '.join(CORNER_REFINE)}")
-    obs = with_corner_noise(detect_capture(cap, corner_refine, workers), noise_px, np.random.default_rng(seed + 7919))
+    obs = with_corner_noise(started.observations(), noise_px, np.random.default_rng(seed + 7919))
     joints = [None if f.joint_positions is None else np.asarray(f.joint_positions) for f in cap.manifest.frames]
     outcome = solve_chain(
         obs,
@@ -157,9 +167,26 @@ def picture_verdict(result: CalibrationResult) -> Verdict:
 def _write_pictures(
     cap: Capture, outcome: SolveOutcome, result: CalibrationResult, obs: list[BoardObservation | None], out: Path
 ) -> dict[str, Verdict]:
-    """aruco_reproject_check.png, calibrate_output.png, mujoco_overlay_check.png; their verdicts by file name."""
+    """aruco_reproject_check.png, calibrate_output.png, mujoco_overlay_check.png; their verdicts by file name.
+
+    Each PNG is encoded and written on a thread (OpenCV's encoder leaves Python free) while the next
+    picture is drawn; all are on disk when this returns (a failed write raises here).
+    """
+    with ThreadPoolExecutor(2, thread_name_prefix="exocal-png") as writer:
+        pending = _draw_pictures(cap, outcome, result, obs, out, writer)
+        return {name: v if isinstance(v, Verdict) else v.result() for name, v in pending.items()}
+
+
+def _draw_pictures(
+    cap: Capture,
+    outcome: SolveOutcome,
+    result: CalibrationResult,
+    obs: list[BoardObservation | None],
+    out: Path,
+    writer: ThreadPoolExecutor,
+) -> dict[str, Verdict | Future[Verdict]]:
     verdict = picture_verdict(result)
-    written: dict[str, Verdict] = {}
+    written: dict[str, Verdict | Future[Verdict]] = {}
     size = tuple(cap.manifest.camera.image_size)
     # the used frame with the median residual: a typical frame
     used = sorted(outcome.used, key=lambda i: outcome.frames[i].rms_px or 0.0)
@@ -180,7 +207,9 @@ def _write_pictures(
             axis_length_m=0.5 * boards.extent_m(cap.board)[0],
             marker_quads=cap.board.kind != "charuco",
         )
-        written["aruco_reproject_check.png"] = report.write_png(out / "aruco_reproject_check.png", pic, verdict)
+        written["aruco_reproject_check.png"] = writer.submit(
+            report.write_png, out / "aruco_reproject_check.png", pic, verdict
+        )
     else:
         pic = img
     T_board_in_mount = outcome.T_board_in_mount
@@ -199,7 +228,7 @@ def _write_pictures(
         pose_name,
         [f"{len(outcome.used)} poses, chain RMS {outcome.chain_rms_px:.3f} px", f"mode {outcome.mode}"],
     )
-    written["calibrate_output.png"] = report.write_png(out / "calibrate_output.png", summary, verdict)
+    written["calibrate_output.png"] = writer.submit(report.write_png, out / "calibrate_output.png", summary, verdict)
     v = write_overlay(cap, result, k, img, out / "mujoco_overlay_check.png", verdict)
     if v is not None:
         written["mujoco_overlay_check.png"] = v
