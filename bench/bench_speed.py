@@ -13,9 +13,11 @@ of ``--repeats`` runs:
   peak RSS, to show linear time and flat memory.
 
 Wall times on a shared machine are noisy: each row also gives the CPU time (user + sys of the
-process and its children) and the load average before and after.
+process and all its descendants: the bench makes itself a child subreaper, so the detection pool's
+fork server and its workers are counted too) and the load average before and after.
 
-    python -m bench.bench_speed [--repeats 3] [--sim-repeats 1] [--sizes 100,500] [--skip-sim]
+    python -m bench.bench_speed [--repeats 3] [--sim-repeats 1] [--sizes 100,500] [--skip-sim] [--baseline DIR]
+        [--only-detection] [--detection-noise 2,8]
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -45,10 +48,43 @@ class Run:
     cpu_s: float  # user + sys of the process (and its children: the detection pool)
     max_rss_mb: float  # peak resident set of the largest process
     code: int
+    load1: float = 0.0  # the 1-minute load average as the run started
+
+
+def _become_subreaper() -> bool:
+    """Orphaned descendants (the detection pool's fork server, the resource tracker) are re-parented to this
+    process instead of init, so their CPU time is counted when they are reaped (Linux only)."""
+    try:
+        import ctypes
+
+        return ctypes.CDLL(None, use_errno=True).prctl(36, 1, 0, 0, 0) == 0  # PR_SET_CHILD_SUBREAPER
+    except (OSError, AttributeError):
+        return False
+
+
+SUBREAPER = _become_subreaper()
+
+
+def _reap_descendants(timeout_s: float = 30.0) -> float:
+    """Wait for every remaining child (orphans re-parented here); the largest peak RSS [MB] among them."""
+    rss = 0.0
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            pid, _, usage = os.wait4(-1, os.WNOHANG)
+        except ChildProcessError:
+            break
+        if pid == 0:
+            time.sleep(0.01)
+            continue
+        rss = max(rss, usage.ru_maxrss / 1024.0)
+    return rss
 
 
 def run(cmd: list[str], env: dict[str, str] | None = None) -> Run:
-    """One whole process: wall time, CPU time and peak RSS from wait4."""
+    """One whole process: wall time (until it exits), CPU time of it and all its descendants, peak RSS."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    load1 = os.getloadavg()[0]
     t0 = time.perf_counter()
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
     assert p.stderr is not None
@@ -59,8 +95,12 @@ def run(cmd: list[str], env: dict[str, str] | None = None) -> Run:
     p.returncode = code
     if code not in (0, 1):  # 1: a solve whose verdict or gate failed still wrote everything
         raise RuntimeError(f"{' '.join(cmd)} exited {code}: {err.decode()[-2000:]}")
-    # Linux's wait4 counts the child with its reaped children (the detection pool): CPU summed, RSS the max
-    return Run(wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024.0, code)
+    rss = max(usage.ru_maxrss / 1024.0, _reap_descendants() if SUBREAPER else 0.0)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    # RUSAGE_CHILDREN sums every reaped descendant: with the subreaper also the pool's fork server and, through
+    # it, its workers (without it, only the process and the children it waited for itself)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return Run(wall, cpu, rss, code, load1)
 
 
 def load() -> str:
@@ -93,26 +133,39 @@ def side_by_side(rows: dict[str, list[str]], repeats: int, tmp: Path) -> dict[st
     runs: dict[str, list[Run]] = {name: [] for name in rows}
     for r in range(repeats):
         for name, cmd in rows.items():
-            out = tmp / f"out-{name.replace(' ', '_')}-{r}"
-            runs[name].append(run([c.replace("{out}", str(out)) for c in cmd]))
+            out = tmp / f"out-{name.replace(' ', '_').replace('/', '_')}-{r}"
+            env = None
+            if cmd and cmd[0].startswith("PYTHONPATH="):  # a row of another checkout (--baseline)
+                env = dict(os.environ, PYTHONPATH=cmd[0].removeprefix("PYTHONPATH="))
+                cmd = cmd[1:]
+            runs[name].append(run([c.replace("{out}", str(out)) for c in cmd], env))
     return runs
 
 
 def print_runs(runs: dict[str, list[Run]], ref: str | None = None) -> None:
-    print("| command | median wall [s] | runs [s] | median CPU [s] | peak RSS [MB] | vs reference (wall) |")
-    print("|---|---|---|---|---|---|")
+    print(
+        "| command | median wall [s] | runs [s] | median CPU [s] | peak RSS [MB] | load (1 min) at the runs "
+        "| vs reference (wall) | vs reference (CPU) |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
     ref_wall = median([r.wall_s for r in runs[ref]]) if ref else None
+    ref_cpu = median([r.cpu_s for r in runs[ref]]) if ref else None
     for name, rs in runs.items():
-        w = median([r.wall_s for r in rs])
+        w, c = median([r.wall_s for r in rs]), median([r.cpu_s for r in rs])
         ratio = f"{w / ref_wall:.2f}x" if ref_wall else ""
+        cpu_ratio = f"{c / ref_cpu:.2f}x" if ref_cpu else ""
         print(
-            f"| `{name}` | {w:.2f} | {', '.join(f'{r.wall_s:.1f}' for r in rs)} | "
-            f"{median([r.cpu_s for r in rs]):.2f} | {max(r.max_rss_mb for r in rs):.0f} | {ratio} |"
+            f"| `{name}` | {w:.2f} | {', '.join(f'{r.wall_s:.2f}' for r in rs)} | "
+            f"{c:.2f} | {max(r.max_rss_mb for r in rs):.0f} | {', '.join(f'{r.load1:.1f}' for r in rs)} | "
+            f"{ratio} | {cpu_ratio} |"
         )
 
 
-def detection_per_core(n_frames: int = 12) -> None:
-    """ms of CPU per 1080p frame with one OpenCV thread (fps per core = 1000 / ms)."""
+def detection_per_core(n_frames: int = 12, noise_levels: tuple[float, ...] = (2.0, 8.0)) -> None:
+    """ms of CPU per 1080p frame with one OpenCV thread (fps per core = 1000 / ms).
+
+    The noise of each level is drawn in turn from one generator: the default (2, 8) gives the frames
+    of every earlier run."""
     sys.path.insert(0, str(ROOT / "tests"))
     from synth import K_TRUE, board_image_in_camera, make_scene  # type: ignore[import-not-found]
 
@@ -124,7 +177,7 @@ def detection_per_core(n_frames: int = 12) -> None:
     clean = [board_image_in_camera(scene.board, T, K_TRUE, ss=2) for T in scene.T_board_in_cam]
     print("| image noise [DN] | median CPU per frame [ms] | fps per core | corners found |")
     print("|---|---|---|---|")
-    for noise in (2.0, 8.0):
+    for noise in noise_levels:
         ms, found = [], 0
         for img in clean:
             noisy = np.clip(img + rng.normal(0, noise, img.shape), 0, 255).astype(np.uint8)
@@ -167,9 +220,23 @@ def main() -> None:
     ap.add_argument("--sim-repeats", type=int, default=1)
     ap.add_argument("--sizes", default="100,500", help="frame counts of the synthetic captures")
     ap.add_argument("--skip-sim", action="store_true")
+    ap.add_argument(
+        "--baseline",
+        type=Path,
+        help="also run `exocal solve` of this checkout (e.g. /work/main) interleaved with the others",
+    )
+    ap.add_argument("--only-detection", action="store_true", help="only the detection-per-core rows")
+    ap.add_argument("--detection-noise", default="2,8", help="image noise levels [DN] of the detection rows")
     args = ap.parse_args()
+    noise_levels = tuple(float(x) for x in args.detection_noise.split(",") if x)
     print("\n## speed (bench/bench_speed.py)\n")
-    print(f"{load()}, {os.cpu_count()} cores, python {sys.version.split()[0]}, OpenCV {cv2.__version__}\n")
+    print(f"{load()}, {os.cpu_count()} cores, python {sys.version.split()[0]}, OpenCV {cv2.__version__}")
+    print(f"CPU [s]: user + sys of each process and {'all its descendants' if SUBREAPER else 'its children'}\n")
+    if args.only_detection:
+        print("### detection per core (1920x1080, even-larger-4x4, corner refinement edge, one OpenCV thread)\n")
+        detection_per_core(noise_levels=noise_levels)
+        print(f"\n{load()}")
+        return
     with tempfile.TemporaryDirectory(prefix="exocal-speed-") as tmp_name:
         tmp = Path(tmp_name)
         rows: dict[str, list[str]] = {"exocal --help": [*EXOCAL, "--help"]}
@@ -188,6 +255,17 @@ def main() -> None:
                 "--workers",
                 "1",
             ]
+            rows["exocal solve CAPTURE --out OUT --workers 2"] = [*EXOCAL, "solve", str(cap), "--out", "{out}"]
+            rows["exocal solve CAPTURE --out OUT --workers 2"] += ["--workers", "2"]  # a process pool
+            if args.baseline is not None:
+                rows[f"exocal solve CAPTURE --out OUT ({args.baseline})"] = [
+                    f"PYTHONPATH={args.baseline.resolve()}",
+                    *EXOCAL,
+                    "solve",
+                    str(cap),
+                    "--out",
+                    "{out}",
+                ]
         print(f"### whole processes, median of {args.repeats} interleaved runs (real capture: 16 frames 1600x1200)\n")
         print_runs(side_by_side(rows, args.repeats, tmp), ref)
         print(f"\n{load()}\n")
@@ -202,7 +280,7 @@ def main() -> None:
             )
             print(f"\n{load()}\n")
         print("### detection per core (1920x1080, even-larger-4x4, corner refinement edge, one OpenCV thread)\n")
-        detection_per_core()
+        detection_per_core(noise_levels=noise_levels)
         print(f"\n{load()}\n")
         sizes = [int(s) for s in args.sizes.split(",") if s]
         print("### `exocal solve` on synthetic 1080p captures (time linear, memory flat)\n")
