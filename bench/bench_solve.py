@@ -24,9 +24,10 @@ POSES = ROOT / "examples" / "panda_calib_poses.json"
 
 
 def _scene(board_scale: float = 1.0):  # type: ignore[no-untyped-def]
+    from exocal.sim.capture import CAPTURE_SAMPLES
     from exocal.sim.scene import RobotScene
 
-    return RobotScene(board_scale=board_scale), _POSES_Q
+    return RobotScene(board_scale=board_scale, offscreen_samples=CAPTURE_SAMPLES), _POSES_Q  # as `solve --sim`
 
 
 def _load_poses() -> np.ndarray:

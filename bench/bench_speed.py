@@ -18,6 +18,7 @@ fork server and its workers are counted too) and the load average before and aft
 
     python -m bench.bench_speed [--repeats 3] [--sim-repeats 1] [--sizes 100,500] [--skip-sim] [--baseline DIR]
         [--only-detection] [--detection-noise 2,8]
+    python -m bench.bench_speed --only-sim [--sim-repeats 3]    # just the `exocal solve --sim` row
 """
 
 from __future__ import annotations
@@ -214,12 +215,21 @@ def synthetic_capture(folder: Path, n: int) -> None:
     (folder / "capture.json").write_text(json.dumps(manifest))
 
 
+def sim_row(repeats: int, tmp: Path) -> None:
+    print(f"### `exocal solve --sim` (render + detect + solve + pictures), {repeats} run(s)\n")
+    print_runs(
+        side_by_side({"exocal solve --sim --out OUT": [*EXOCAL, "solve", "--sim", "--out", "{out}"]}, repeats, tmp)
+    )
+    print(f"\n{load()}\n")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--sim-repeats", type=int, default=1)
     ap.add_argument("--sizes", default="100,500", help="frame counts of the synthetic captures")
     ap.add_argument("--skip-sim", action="store_true")
+    ap.add_argument("--only-sim", action="store_true", help="only the `exocal solve --sim` row")
     ap.add_argument(
         "--baseline",
         type=Path,
@@ -239,6 +249,9 @@ def main() -> None:
         return
     with tempfile.TemporaryDirectory(prefix="exocal-speed-") as tmp_name:
         tmp = Path(tmp_name)
+        if args.only_sim:
+            sim_row(args.sim_repeats, tmp)
+            return
         rows: dict[str, list[str]] = {"exocal --help": [*EXOCAL, "--help"]}
         cap = import_capture(tmp)
         ref = None
@@ -270,15 +283,7 @@ def main() -> None:
         print_runs(side_by_side(rows, args.repeats, tmp), ref)
         print(f"\n{load()}\n")
         if not args.skip_sim:
-            print(f"### `exocal solve --sim` (render + detect + solve + pictures), {args.sim_repeats} run(s)\n")
-            print_runs(
-                side_by_side(
-                    {"exocal solve --sim --out OUT": [*EXOCAL, "solve", "--sim", "--out", "{out}"]},
-                    args.sim_repeats,
-                    tmp,
-                )
-            )
-            print(f"\n{load()}\n")
+            sim_row(args.sim_repeats, tmp)
         print("### detection per core (1920x1080, even-larger-4x4, corner refinement edge, one OpenCV thread)\n")
         detection_per_core(noise_levels=noise_levels)
         print(f"\n{load()}\n")

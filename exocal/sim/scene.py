@@ -44,6 +44,10 @@ DEFAULT_T_BOARD_IN_WORLD: np.ndarray = se3.make_T(
 )
 SCENE_CAMERA = "scene"
 VIEW_CAMERA = "exocal_view"
+#: Multisampling of the offscreen buffer (MuJoCo's ``visual.quality.offsamples``): smooth robot and
+#: board outlines in pictures. The board's print is a texture, filtered once per pixel with or without
+#: multisampling, so its corners do not depend on it (:data:`exocal.sim.capture.CAPTURE_SAMPLES`).
+DEFAULT_OFFSCREEN_SAMPLES = 4
 
 
 class RobotScene:
@@ -51,6 +55,7 @@ class RobotScene:
 
     ``camera`` gives K and the image size; its ``T_cam_in_world`` places the scene camera in
     eye_to_hand only (eye_in_hand places it at ``T_cam_in_hand``; use :meth:`T_cam_in_world_at`).
+    ``offscreen_samples``: multisamples per pixel of the renders (0: none, half the render time).
     """
 
     def __init__(
@@ -64,11 +69,14 @@ class RobotScene:
         board_scale: float = 1.0,
         robot_xml: str | None = None,
         hand_body: str | None = None,
+        offscreen_samples: int = DEFAULT_OFFSCREEN_SAMPLES,
     ) -> None:
         if mode not in ("eye_to_hand", "eye_in_hand"):
             raise ExocalError(f"unknown mode '{mode}': expected eye_to_hand or eye_in_hand")
         if not board_scale > 0:
             raise ExocalError(f"board_scale must be > 0, got {board_scale}")
+        if offscreen_samples not in (0, 1, 2, 4, 8):
+            raise ExocalError(f"offscreen_samples must be one of 0, 1, 2, 4, 8 (per pixel), got {offscreen_samples}")
         self.board = board if board is not None else boards.load_board(DEFAULT_BOARD)
         #: robot model name (``RobotModel.name``): "panda" or the MJCF file's stem
         self.name = "panda" if robot_xml is None else f"mjcf:{Path(robot_xml).name}"
@@ -96,6 +104,7 @@ class RobotScene:
         spec.visual.global_.offwidth = max(w, 1920)
         spec.visual.global_.offheight = max(h, 1080)
         spec.visual.quality.shadowsize = 4096
+        spec.visual.quality.offsamples = offscreen_samples
         try:
             self.model: Any = spec.compile()
         except ValueError as exc:

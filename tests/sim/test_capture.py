@@ -6,19 +6,21 @@ import cv2
 import numpy as np
 import pytest
 
-from exocal.errors import ExocalError
+from exocal.errors import ExocalError, OutputPathError
 from exocal.geometry import kinematics, se3
 from exocal.schema import CaptureManifest, GroundTruth, PoseList
 from exocal.schema import json_io as io
 from exocal.sim.camera import DEFAULT_CAMERA
-from exocal.sim.capture import write_sim_capture
+from exocal.sim.capture import CAPTURE_SAMPLES, write_sim_capture
 from exocal.sim.noise import add_sensor_noise
 from exocal.sim.scene import RobotScene
+from exocal.vision import detect
 
 pytestmark = pytest.mark.slow
 
 CAM = DEFAULT_CAMERA.scaled(0.25)
 POSES = np.array(io.load_model(PoseList, "examples/panda_calib_poses.json").poses[:3])
+CORNER_SAMPLES_TOL_PX = 0.01  # detected corners, capture renders without vs with multisampling (measured < 0.003)
 
 
 def test_eye_to_hand_capture_folder(tmp_path):
@@ -82,3 +84,58 @@ def test_sensor_noise_statistics():
     np.testing.assert_array_equal(add_sensor_noise(step, np.random.default_rng(1), 0.0, 0.0), step)
     with pytest.raises(ValueError, match=">= 0"):
         add_sensor_noise(step, np.random.default_rng(1), sigma_dn=-1.0)
+
+
+def test_sensor_noise_is_the_rounded_saturated_sum_of_a_normal_draw():
+    """Pins the fast path to its definition: float32(image) + float32(rng.normal(0, sigma)), rounded half to
+    even, clipped to 0..255; dark and bright pixels saturate instead of wrapping around."""
+    rng = np.random.default_rng(4)
+    img = rng.integers(0, 256, (90, 120, 3), dtype=np.uint8)
+    img[:10], img[10:20] = 0, 255
+    for sigma in (0.7, 2.0, 6.0):
+        got = add_sensor_noise(img, np.random.default_rng(11), sigma_dn=sigma, blur_sigma_px=0.0)
+        ref_noise = np.random.default_rng(11).normal(0.0, sigma, size=img.shape).astype(np.float32)
+        want = np.clip(np.rint(img.astype(np.float32) + ref_noise), 0, 255).astype(np.uint8)
+        assert got.dtype == np.uint8 and got.shape == img.shape
+        np.testing.assert_array_equal(got, want)
+    assert (got[:10] == 0).mean() > 0.4 and (got[10:20] == 255).mean() > 0.4  # about half saturate at 6 DN
+
+
+def test_capture_frames_are_the_noised_renders_in_frame_order(tmp_path):
+    """The writer thread noises frame i while frame i + 1 renders; it must draw from the generator in frame
+    order, so a seed gives exactly the frames of rendering and noising one after the other."""
+    with RobotScene(camera=CAM, offscreen_samples=CAPTURE_SAMPLES) as scene:
+        write_sim_capture(tmp_path / "cap", scene, POSES, np.random.default_rng(7))
+        rng = np.random.default_rng(7)
+        want = [add_sensor_noise(scene.render(q), rng) for q in POSES]
+    for i, w in enumerate(want):
+        np.testing.assert_array_equal(cv2.imread(str(tmp_path / "cap" / f"frames/{i:03d}.png")), w)
+
+
+def test_a_frame_that_cannot_be_written_is_an_error(tmp_path):
+    out = tmp_path / "cap"
+    out.mkdir()
+    (out / "frames").write_text("a file where the frames folder goes")
+    with (
+        RobotScene(camera=CAM, offscreen_samples=CAPTURE_SAMPLES) as scene,
+        pytest.raises(OutputPathError, match=r"frames/000\.png: cannot write"),
+    ):
+        write_sim_capture(out, scene, POSES, np.random.default_rng(0))
+    assert not (out / "capture.json").exists()
+
+
+def test_capture_renders_without_multisampling_keep_the_board_corners():
+    """CAPTURE_SAMPLES = 0: the print is a texture filtered once per pixel either way, so the detected
+    corners agree with the multisampled render; only geometric outlines (a few % of the pixels) differ."""
+    cam = DEFAULT_CAMERA.scaled(0.5)
+    with RobotScene(camera=cam) as smooth, RobotScene(camera=cam, offscreen_samples=CAPTURE_SAMPLES) as fast:
+        for q in POSES:
+            a, b = smooth.render(q), fast.render(q)
+            assert 0 < np.mean(np.any(a != b, axis=2)) < 0.03
+            oa, _ = detect.detect_board(a, smooth.board)
+            ob, _ = detect.detect_board(b, fast.board)
+            assert oa.n_corners == ob.n_corners >= 48
+            np.testing.assert_array_equal(oa.object_points_m, ob.object_points_m)
+            assert np.abs(oa.image_points_px - ob.image_points_px).max() < CORNER_SAMPLES_TOL_PX
+    with pytest.raises(ExocalError, match="offscreen_samples must be one of"):
+        RobotScene(camera=cam, offscreen_samples=3)

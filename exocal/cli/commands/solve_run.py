@@ -39,13 +39,13 @@ def simulate_capture(
     """Render the simulated Panda (hand board ``board``: a preset or spec path) over a pose list into a
     capture folder; returns the folder."""
     from exocal import boards
-    from exocal.sim.capture import load_pose_list, write_sim_capture
+    from exocal.sim.capture import CAPTURE_SAMPLES, load_pose_list, write_sim_capture
     from exocal.sim.scene import RobotScene
 
     pose_list = load_pose_list(poses or EXAMPLE_POSES)
     q = np.asarray(pose_list.poses, dtype=np.float64)
     rng = np.random.default_rng(seed)
-    scene = RobotScene(board=None if board is None else boards.load_board(board))
+    scene = RobotScene(board=None if board is None else boards.load_board(board), offscreen_samples=CAPTURE_SAMPLES)
     try:
         # closed here, not by the garbage collector at exit (which printed "Exception ignored")
         with contextlib.closing(progress(range(len(q)), "rendering sim capture", total=len(q))) as bar:
