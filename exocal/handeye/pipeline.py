@@ -206,7 +206,9 @@ def solve_chain(
     init = handeye.best_closed_form([B[i] for i in init_frames], [T_pnp[i] for i in init_frames])
     scale_choice = _scale_choice(options)
     scale0 = 1.0 if options.board_scale is None else float(options.board_scale)
-    u = Unknowns(init.T_cam_in_mount, init.T_board_in_mount, intrinsics_vector(K, dist), scale0)
+    intr0 = intrinsics_vector(K, dist)  # the K the PnP poses used: the pairing check keeps it (a mis-paired
+    # pre-fit that frees the intrinsics bends them to the wrong pairs)
+    u = Unknowns(init.T_cam_in_mount, init.T_board_in_mount, intr0, scale0)
     pnp_rms = [frames[i].pnp_rms_px or 0.0 for i in candidates]
     warnings: list[str] = []
     try:
@@ -221,12 +223,12 @@ def solve_chain(
         )
     except SolveError:
         mistakes.check_camera_moved(candidates, B, T_pnp)
-        mistakes.check_pairing(obs, B, candidates, T_pnp, u.intrinsics, options.force, warnings)
+        mistakes.check_pairing(obs, B, candidates, T_pnp, intr0, options.force, warnings)
         raise
     prelim_rms = float(np.sqrt(np.mean(frames_rms(u, [obs[i] for i in used], [B[i] for i in used]) ** 2)))
     if len(used) < len(candidates) // 2 or outliers.unusable_reason(prelim_rms, pnp_rms, 0.0, 0.0):
         mistakes.check_camera_moved(candidates, B, T_pnp)
-        mistakes.check_pairing(obs, B, candidates, T_pnp, u.intrinsics, options.force, warnings)
+        mistakes.check_pairing(obs, B, candidates, T_pnp, intr0, options.force, warnings)
     elif len(candidates) - len(used) >= MIN_POSES:
         mistakes.check_camera_moved(candidates, B, T_pnp)
 
