@@ -8,6 +8,8 @@ of an OpenCV-only script's whole run (issue 17). Agreement with scipy to ~1e-15 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -28,7 +30,8 @@ def _hat(v: Array) -> Array:
 def rotvec_to_matrix(rotvec_rad: ArrayLike) -> Array:
     """Rodrigues: (3,) -> (3, 3) or (N, 3) -> (N, 3, 3); series coefficients below 1e-4 rad."""
     v = np.asarray(rotvec_rad, dtype=np.float64)
-    one = v.shape == (3,)
+    if v.shape == (3,):
+        return _rotvec_to_matrix_one(float(v[0]), float(v[1]), float(v[2]))
     v = v.reshape(-1, 3)
     th2 = np.einsum("ni,ni->n", v, v)
     th = np.sqrt(th2)
@@ -37,14 +40,32 @@ def rotvec_to_matrix(rotvec_rad: ArrayLike) -> Array:
     a = np.where(small, 1.0 - th2 / 6.0 + th2 * th2 / 120.0, np.sin(safe) / safe)
     b = np.where(small, 0.5 - th2 / 24.0 + th2 * th2 / 720.0, (1.0 - np.cos(safe)) / (safe * safe))
     W = _hat(v)
-    R = np.eye(3) + a[:, None, None] * W + b[:, None, None] * (W @ W)
-    return R[0] if one else R
+    return np.eye(3) + a[:, None, None] * W + b[:, None, None] * (W @ W)
+
+
+def _rotvec_to_matrix_one(x: float, y: float, z: float) -> Array:
+    """The single-vector case in scalar arithmetic (the solver calls it ~10^4 times per solve)."""
+    th2 = x * x + y * y + z * z
+    if th2 < 1e-8:  # theta < 1e-4 rad: series
+        a, b = 1.0 - th2 / 6.0 + th2 * th2 / 120.0, 0.5 - th2 / 24.0 + th2 * th2 / 720.0
+    else:
+        th = math.sqrt(th2)
+        a, b = math.sin(th) / th, (1.0 - math.cos(th)) / th2
+    xx, yy, zz, xy, xz, yz = x * x, y * y, z * z, x * y, x * z, y * z
+    return np.array(
+        [
+            [1.0 - b * (yy + zz), b * xy - a * z, b * xz + a * y],
+            [b * xy + a * z, 1.0 - b * (xx + zz), b * yz - a * x],
+            [b * xz - a * y, b * yz + a * x, 1.0 - b * (xx + yy)],
+        ]
+    )
 
 
 def matrix_to_quat_xyzw(R: ArrayLike) -> Array:
     """(3, 3) -> (4,) or (N, 3, 3) -> (N, 4) unit quaternions (x, y, z, w), w >= 0 (Shepperd's method)."""
     M = np.asarray(R, dtype=np.float64)
-    one = M.shape == (3, 3)
+    if M.shape == (3, 3):
+        return np.array(_quat_xyzw_one(M.tolist()))
     M = M.reshape(-1, 3, 3)
     d = np.stack([M[:, 0, 0], M[:, 1, 1], M[:, 2, 2]], 1)
     tr = d.sum(axis=1)
@@ -68,7 +89,21 @@ def matrix_to_quat_xyzw(R: ArrayLike) -> Array:
         q[s, 3] = 1.0 + tr[s]
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     q *= np.where(q[:, 3:] < 0, -1.0, 1.0)
-    return q[0] if one else q
+    return q
+
+
+def _quat_xyzw_one(m: list[list[float]]) -> tuple[float, float, float, float]:
+    """Shepperd's method for one matrix (nested lists) in scalar arithmetic, w >= 0."""
+    tr = m[0][0] + m[1][1] + m[2][2]
+    k = max(range(4), key=lambda i: tr if i == 3 else m[i][i])
+    q = [0.0, 0.0, 0.0, 0.0]
+    if k == 3:
+        q = [m[2][1] - m[1][2], m[0][2] - m[2][0], m[1][0] - m[0][1], 1.0 + tr]
+    else:
+        i, j, n = k, (k + 1) % 3, (k + 2) % 3
+        q[i], q[j], q[n], q[3] = 1.0 + 2.0 * m[i][i] - tr, m[j][i] + m[i][j], m[n][i] + m[i][n], m[n][j] - m[j][n]
+    s = math.copysign(1.0, q[3]) / math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    return q[0] * s, q[1] * s, q[2] * s, q[3] * s
 
 
 def quat_xyzw_to_matrix(q_xyzw: ArrayLike) -> Array:
@@ -94,14 +129,17 @@ def quat_xyzw_to_matrix(q_xyzw: ArrayLike) -> Array:
 def matrix_to_rotvec(R: ArrayLike) -> Array:
     """(3, 3) -> (3,) or (N, 3, 3) -> (N, 3) rotation vectors [rad], angle in [0, pi] (via the quaternion)."""
     M = np.asarray(R, dtype=np.float64)
-    one = M.shape == (3, 3)
+    if M.shape == (3, 3):
+        x, y, z, w = _quat_xyzw_one(M.tolist())
+        norm = math.sqrt(x * x + y * y + z * z)
+        k = 2.0 if norm < 1e-300 else 2.0 * math.atan2(norm, w) / norm
+        return np.array([x * k, y * k, z * k])
     q = matrix_to_quat_xyzw(M.reshape(-1, 3, 3))
     s = np.linalg.norm(q[:, :3], axis=1)
     angle = 2.0 * np.arctan2(s, q[:, 3])
     zero = s < 1e-300  # the identity: angle / s -> 2 / w
     scale = np.where(zero, 2.0, angle / np.where(zero, 1.0, s))
-    v = q[:, :3] * scale[:, None]
-    return v[0] if one else v
+    return q[:, :3] * scale[:, None]
 
 
 def rpy_to_matrix(rpy_rad: ArrayLike) -> Array:

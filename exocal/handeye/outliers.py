@@ -97,6 +97,22 @@ def unusable_reason(
     return None
 
 
+#: A pre-fit (rigid chain, fx..k2 and the scale free) this many times above the unusable limit ends the
+#: solve before the model selection: the other candidates (per-pose FK errors, full distortion) move the
+#: chain RMS by tens of percent, not by this factor.
+HOPELESS_FACTOR = 4.0
+
+
+def hopeless_reason(prefit_rms_px: float, pnp_rms_px: Sequence[float]) -> str | None:
+    """The unusable message of a pre-fit HOPELESS_FACTOR x above the unusable RMS limit, or None."""
+    floor = float(np.median(pnp_rms_px)) if len(pnp_rms_px) else 0.0
+    limit = max(UNUSABLE_RMS_FACTOR * floor, UNUSABLE_MIN_PX)
+    if np.isfinite(prefit_rms_px) and prefit_rms_px <= HOPELESS_FACTOR * limit:
+        return None
+    reason = unusable_reason(prefit_rms_px, pnp_rms_px, 0.0, 0.0)
+    return None if reason is None else reason + f" (already in the pre-fit, {HOPELESS_FACTOR:g}x over the limit)"
+
+
 def pairing_shift(n_frames: int, fit_rms: Callable[[list[tuple[int, int]]], float], bad_rms_px: float) -> int | None:
     """A whole-capture shift s for which pairing image i with robot pose i + s fits PAIRING_GAIN x better.
 

@@ -231,6 +231,9 @@ def solve_chain(
         mistakes.check_pairing(obs, B, candidates, T_pnp, intr0, options.force, warnings)
     elif len(candidates) - len(used) >= MIN_POSES:
         mistakes.check_camera_moved(candidates, B, T_pnp)
+    hopeless = outliers.hopeless_reason(prelim_rms, pnp_rms)
+    if hopeless and not options.force:  # no candidate model can bring this down to the limit: skip the selection
+        raise outliers.UnusableSolveError(hopeless + "; nothing written (force writes it anyway)")
 
     jac_all = None
     if robot is not None and joint_positions is not None and all(joint_positions[i] is not None for i in candidates):

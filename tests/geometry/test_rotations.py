@@ -29,6 +29,17 @@ def test_rotvec_to_matrix_matches_scipy_batched_and_single(rotvecs: np.ndarray) 
     np.testing.assert_allclose(rotations.rotvec_to_matrix(rotvecs[3]), want[3], atol=TOL)
 
 
+def test_single_rotation_paths_equal_the_batched_ones(rotvecs: np.ndarray) -> None:
+    """The scalar fast paths (one rotation) give the batched results to round-off."""
+    R = rotations.rotvec_to_matrix(rotvecs)
+    for v, M in zip(rotvecs, R, strict=True):
+        np.testing.assert_allclose(rotations.rotvec_to_matrix(v), M, atol=TOL)
+        np.testing.assert_allclose(
+            rotations.matrix_to_quat_xyzw(M), rotations.matrix_to_quat_xyzw(M[None])[0], atol=TOL
+        )
+        np.testing.assert_allclose(rotations.matrix_to_rotvec(M), rotations.matrix_to_rotvec(M[None])[0], atol=TOL)
+
+
 def test_matrix_to_rotvec_inverts_and_matches_scipy(rotvecs: np.ndarray) -> None:
     R = Rotation.from_rotvec(rotvecs).as_matrix()
     got = rotations.matrix_to_rotvec(R)

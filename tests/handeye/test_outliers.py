@@ -82,6 +82,14 @@ def test_correctly_paired_capture_raises_nothing():
     assert not any("paired" in w for w in out.warnings)
 
 
+def test_hopeless_reason_only_far_above_the_unusable_limit():
+    pnp = [0.3] * 5  # limit max(20 x 0.3, 5) = 6 px
+    assert outliers.hopeless_reason(4.0 * 6.0, pnp) is None  # unusable, but a candidate model might rescue it
+    msg = outliers.hopeless_reason(4.0 * 6.0 + 0.1, pnp)
+    assert msg is not None and "RMS 24.1 px" in msg and "pre-fit" in msg
+    assert outliers.hopeless_reason(float("nan"), pnp) is not None
+
+
 def test_unusable_reason_names_the_limits():
     assert outliers.unusable_reason(1.0, [0.3] * 5, 0.1, 0.01) is None
     msg = outliers.unusable_reason(295.0, [0.3] * 5, 0.1, 0.01)
