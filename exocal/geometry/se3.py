@@ -124,7 +124,8 @@ def rotation_angle_rad(R: ArrayLike) -> float:
     """Angle [rad] of a rotation matrix, in [0, pi]."""
     R = np.asarray(R, dtype=np.float64)
     c = (np.trace(R) - 1.0) / 2.0
-    return float(np.arccos(np.clip(c, -1.0, 1.0)))
+    s = 0.5 * float(np.linalg.norm([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]))
+    return float(np.arctan2(s, c))  # atan2: exact near 0 and pi, where arccos(c) loses half the digits
 
 
 def pose_error(T_est: ArrayLike, T_ref: ArrayLike) -> tuple[float, float]:

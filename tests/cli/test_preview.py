@@ -126,7 +126,8 @@ def test_page_updates_in_headless_chromium_against_the_sim_camera() -> None:
         wait.until(lambda _: text("n").isdigit())
         first_n, first_src = int(text("n")), b.find_element(By.ID, "frame").get_attribute("src")  # type: ignore[attr-defined]
         wait.until(lambda _: text("n").isdigit() and int(text("n")) >= first_n + 2)
-        assert b.find_element(By.ID, "frame").get_attribute("src") != first_src  # type: ignore[attr-defined]
+        # the counter and the image are read at different moments: wait for the image to follow the counter
+        wait.until(lambda _: b.find_element(By.ID, "frame").get_attribute("src") != first_src)  # type: ignore[attr-defined]
         # the frame decoded in the browser at the sim:0.4 size, the numbers filled in
         wait.until(lambda _: b.execute_script("return document.getElementById('frame').naturalWidth") == 768)  # type: ignore[attr-defined]
         wait.until(lambda _: text("distance_m") != "-" and int(text("markers")) > 0)

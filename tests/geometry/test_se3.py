@@ -149,6 +149,12 @@ def test_pose_error_known_offsets(poses: list[np.ndarray]) -> None:
         assert se3.pose_error(T, T2) == pytest.approx((pos_mm, rot_deg), abs=1e-9)
 
 
+def test_rotation_angle_is_exact_for_tiny_angles() -> None:
+    """arccos((tr - 1) / 2) has ~1e-8 rad of round-off near 0; the atan2 form keeps the digits."""
+    for angle in (1e-12, 1e-9, 1e-6, 3e-3):
+        assert se3.rotation_angle_rad(se3.rotvec_to_R([0.0, angle, 0.0])) == pytest.approx(angle, rel=1e-9)
+
+
 def test_rotation_angle_range() -> None:
     assert se3.rotation_angle_rad(np.eye(3)) == 0.0
     assert se3.rotation_angle_rad(se3.rotvec_to_R([np.pi, 0, 0])) == pytest.approx(np.pi, abs=ANGLE_TOL_RAD)
