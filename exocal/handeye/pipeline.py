@@ -8,20 +8,18 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from exocal.errors import SolveError
-from exocal.estimation.uncertainty import Sigma, sigma_from_cov
+from exocal.estimation.uncertainty import sigma_from_cov
 from exocal.geometry.kinematics import RobotModel
 from exocal.geometry.projection import INTRINSIC_NAMES, K_dist_from_vector, intrinsics_vector
 from exocal.geometry.se3 import Array
 from exocal.handeye import closed_form as handeye
 from exocal.handeye import diagnostics, gate, marker_scale, mistakes, model_report, model_selection, outliers
-from exocal.handeye.chain import RefineResult, Unknowns
+from exocal.handeye.chain import Unknowns
 from exocal.handeye.fk_errors import motion_jacobians
-from exocal.handeye.model_selection import Candidate, Selection
 from exocal.handeye.observations import (
     chain_data,
     frames_rms,
@@ -29,9 +27,10 @@ from exocal.handeye.observations import (
     pnp_and_glitches,
     spread,
 )
-from exocal.handeye.outliers import OutlierRule
-from exocal.schema import VerifyThresholds
+from exocal.handeye.outcome import FrameOutcome, SolveOptions, SolveOutcome
 from exocal.vision.detect import BoardObservation
+
+__all__ = ["FrameOutcome", "SolveOptions", "SolveOutcome", "solve_chain"]
 
 MIN_POSES = 3
 #: Warn when the estimated per-pose FK error exceeds these (1 sigma per axis).
@@ -43,111 +42,6 @@ FK_TEST_ALPHA = 1e-3
 #: under a given K without distortion it rejected 4 of the ABB capture's 16 frames that every refined-K model
 #: keeps, and the model selection was then scored on the other 12.
 PREFIT_FREE_INTRINSICS = (0, 1, 2, 3, 4, 5)
-
-
-@dataclass(frozen=True)
-class SolveOptions:
-    mode: str = "eye_to_hand"
-    K_hint: Array | None = None  # (3, 3)
-    dist_hint: Array | None = None  # (5,)
-    # None in the next four: chosen by held-out prediction (exocal.handeye.model_selection)
-    fix_intrinsics: bool | None = None  # True: keep K_hint; False: refine it
-    dist_model: str | None = None  # distortion model of refined intrinsics (intrinsics.DIST_MODELS)
-    model_fk_errors: bool | None = None  # per-pose robot FK deviations (True) or the rigid chain (False)
-    estimate_board_scale: bool = False  # True: the print scale is free (else chosen, unless fixed below)
-    board_scale: float | None = None  # fixed measured scale
-    assume_exact_board: bool = False  # fixed at 1
-    min_corners: int = 8
-    use_frames: Sequence[int] | None = None
-    reject_outliers: bool = True
-    force: bool = False  # return an unusable solve (with a warning) instead of raising
-    estimate_marker_scale: bool = True  # marker size vs pitch (exocal.handeye.marker_scale), grid boards
-    max_iterations: int | None = None  # iteration cap of each all-frames joint solve (None: each solver's default)
-
-
-@dataclass
-class FrameOutcome:
-    index: int
-    n_corners: int
-    used: bool
-    rms_px: float | None = None  # rigid-chain prediction (robot FK as measured): the outlier verdict, verify's gate
-    fk_corrected_rms_px: float | None = None  # FK-error model, used frames: with the frame's estimated deviation
-    pnp_rms_px: float | None = None
-    reject_reason: str | None = None
-    n_markers_added: int = 0  # markers refineDetectedMarkers recovered (checked against the board)
-
-
-@dataclass
-class SolveOutcome:
-    """The solved chain. The camera and the board are each rigidly fixed to a *mount*, the frame
-    named by :meth:`mounts`: eye_to_hand ``T_cam_in_mount = T_cam_in_world`` and
-    ``T_board_in_mount = T_board_in_hand``; eye_in_hand ``T_cam_in_mount = T_cam_in_hand`` and
-    ``T_board_in_mount = T_board_in_world``."""
-
-    mode: str
-    T_cam_in_mount: Array  # (4, 4) [m] camera in its mount (world: eye_to_hand, hand: eye_in_hand)
-    T_board_in_mount: Array  # (4, 4) [m] board in its mount (hand: eye_to_hand, world: eye_in_hand)
-    K: Array
-    dist: Array
-    board_scale: float
-    board_scale_sigma: float | None
-    sigma_cam_in_mount: Sigma
-    sigma_board_in_mount: Sigma
-    intrinsics_sigma: dict[str, float]
-    refined: RefineResult
-    frames: list[FrameOutcome]
-    used: list[int]  # frame indices in the final solve
-    closed_form: handeye.ChainEstimate
-    T_board_in_cam_pnp: dict[int, Array]
-    intrinsics_rms_px: float | None
-    n_markers_dropped: int = 0  # markers inconsistent with their own frame's PnP (detection glitches)
-    fk_test_F: float | None = None  # F statistic of the per-frame excess of the rigid chain over free PnP
-    fk_sigma_pos_mm: float | None = None  # estimated robot FK error per pose (1 sigma per axis)
-    fk_sigma_rot_deg: float | None = None
-    fk_sigma_joint_rad: float | None = None  # with joint positions: the estimated joint-space sigma
-    model: Candidate | None = None  # the model of the final fit
-    selection: Selection | None = None  # held-out scores of the candidates (None: too few frames or one model)
-    outlier_rule: OutlierRule | None = None
-    verify_thresholds: VerifyThresholds | None = None  # the default gate of verify for this calibration
-    marker_scale: float | None = None  # measured marker size / spec, about each marker's centre (None: as spec)
-    marker_scale_sigma: float | None = None
-    fk_corrected_rms_px: float | None = None  # FK-error model: RMS with each frame's estimated deviation applied
-    warnings: list[str] = field(default_factory=list)
-
-    @property
-    def converged(self) -> bool:
-        """The final joint solve met its convergence test (False: it stopped at its iteration cap)."""
-        return self.refined.converged
-
-    @property
-    def iterations(self) -> int:
-        return self.refined.iterations
-
-    @property
-    def initial_cost_per_obs(self) -> float:
-        """0.5 * squared residual [px^2] per corner at the start of the final solve."""
-        return self.refined.initial_cost_per_obs
-
-    @property
-    def final_cost_per_obs(self) -> float:
-        return self.refined.final_cost_per_obs
-
-    @property
-    def mounts(self) -> tuple[str, str]:
-        """(frame the camera is fixed to, frame the board is fixed to): ("world", "hand") or ("hand", "world")."""
-        return ("world", "hand") if self.mode == "eye_to_hand" else ("hand", "world")
-
-    @property
-    def rms_px(self) -> float:
-        """RMS [px] of the fitted model over the used corners: under the FK-error model with each frame's
-        estimated deviation applied (the model's own in-sample residual), else the rigid chain's."""
-        return self.chain_rms_px if self.fk_corrected_rms_px is None else self.fk_corrected_rms_px
-
-    @property
-    def chain_rms_px(self) -> float:
-        """RMS [px] of the rigid-chain prediction over the used corners (robot FK as measured, no per-pose
-        corrections): what the calibration predicts for a new pose, and what verify checks."""
-        return self.refined.rms_px
 
 
 def solve_chain(
