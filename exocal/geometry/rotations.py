@@ -16,15 +16,17 @@ from numpy.typing import ArrayLike, NDArray
 Array = NDArray[np.float64]
 
 
-def _hat(v: Array) -> Array:
-    """(N, 3) -> (N, 3, 3) skew matrices."""
+def hat(w: ArrayLike) -> Array:
+    """Skew matrices, ``hat(a) @ b = a x b``: (3,) -> (3, 3), or batched (N, 3) -> (N, 3, 3)."""
+    v = np.asarray(w, dtype=np.float64)
+    one = v.shape == (3,)
+    v = v.reshape(-1, 3)
     z = np.zeros(len(v))
-    rows = [
-        np.stack([z, -v[:, 2], v[:, 1]], 1),
-        np.stack([v[:, 2], z, -v[:, 0]], 1),
-        np.stack([-v[:, 1], v[:, 0], z], 1),
-    ]
-    return np.stack(rows, 1)
+    H = np.stack(
+        [np.stack([z, -v[:, 2], v[:, 1]], 1), np.stack([v[:, 2], z, -v[:, 0]], 1), np.stack([-v[:, 1], v[:, 0], z], 1)],
+        1,
+    )
+    return H[0] if one else H
 
 
 def rotvec_to_matrix(rotvec_rad: ArrayLike) -> Array:
@@ -39,7 +41,7 @@ def rotvec_to_matrix(rotvec_rad: ArrayLike) -> Array:
     safe = np.where(small, 1.0, th)
     a = np.where(small, 1.0 - th2 / 6.0 + th2 * th2 / 120.0, np.sin(safe) / safe)
     b = np.where(small, 0.5 - th2 / 24.0 + th2 * th2 / 720.0, (1.0 - np.cos(safe)) / (safe * safe))
-    W = _hat(v)
+    W = hat(v)  # (N, 3, 3)
     return np.eye(3) + a[:, None, None] * W + b[:, None, None] * (W @ W)
 
 

@@ -175,17 +175,8 @@ def log6(T: ArrayLike) -> Array:
     return np.concatenate([rotations.matrix_to_rotvec(T[:, :3, :3]), T[:, :3, 3]], axis=1)
 
 
-def hat(w: ArrayLike) -> Array:
-    """Skew matrices, ``hat(a) @ b = a x b``: (3,) -> (3, 3), or batched (N, 3) -> (N, 3, 3)."""
-    v = np.asarray(w, dtype=np.float64)
-    one = v.shape == (3,)
-    v = v.reshape(-1, 3)
-    z = np.zeros(len(v))
-    H = np.stack(
-        [np.stack([z, -v[:, 2], v[:, 1]], 1), np.stack([v[:, 2], z, -v[:, 0]], 1), np.stack([-v[:, 1], v[:, 0], z], 1)],
-        1,
-    )
-    return H[0] if one else H
+#: Skew matrices, ``hat(a) @ b = a x b``: (3,) -> (3, 3), or batched (N, 3) -> (N, 3, 3).
+hat = rotations.hat
 
 
 def so3_right_jacobian(rotvec_rad: ArrayLike) -> Array:

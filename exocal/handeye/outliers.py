@@ -78,12 +78,17 @@ def outlier_rule(frame_rms_px: Array, median_factor: float | None = None) -> Out
     return OutlierRule(med, s, thr)
 
 
+def _rms_limit_px(pnp_rms_px: Sequence[float]) -> tuple[float, float]:
+    """(median per-frame PnP RMS [px], the chain RMS [px] above which a solve is unusable)."""
+    floor = float(np.median(pnp_rms_px)) if len(pnp_rms_px) else 0.0
+    return floor, max(UNUSABLE_RMS_FACTOR * floor, UNUSABLE_MIN_PX)
+
+
 def unusable_reason(
     rms_px: float, pnp_rms_px: Sequence[float], sigma_pos_mm: float, sigma_rot_deg: float
 ) -> str | None:
     """Why a solve is unusable, or None."""
-    floor = float(np.median(pnp_rms_px)) if len(pnp_rms_px) else 0.0
-    limit = max(UNUSABLE_RMS_FACTOR * floor, UNUSABLE_MIN_PX)
+    floor, limit = _rms_limit_px(pnp_rms_px)
     if not np.isfinite(rms_px) or rms_px > limit:
         return (
             f"the solve is unusable: RMS {rms_px:.1f} px, while each frame alone fits its board to {floor:.2f} px "
@@ -105,8 +110,7 @@ HOPELESS_FACTOR = 4.0
 
 def hopeless_reason(prefit_rms_px: float, pnp_rms_px: Sequence[float]) -> str | None:
     """The unusable message of a pre-fit HOPELESS_FACTOR x above the unusable RMS limit, or None."""
-    floor = float(np.median(pnp_rms_px)) if len(pnp_rms_px) else 0.0
-    limit = max(UNUSABLE_RMS_FACTOR * floor, UNUSABLE_MIN_PX)
+    _, limit = _rms_limit_px(pnp_rms_px)
     if np.isfinite(prefit_rms_px) and prefit_rms_px <= HOPELESS_FACTOR * limit:
         return None
     reason = unusable_reason(prefit_rms_px, pnp_rms_px, 0.0, 0.0)
