@@ -24,7 +24,7 @@ from typing import Any
 
 #: (label, file name part, function name): cumulative CPU of that function; "" file = built-in, own time
 ROWS = [
-    ("simulate_capture (render, noise, PNG of 20 frames)", "solve_run.py", "simulate_capture"),
+    ("simulate_capture (render, noise, PNG of 20 frames)", "solve_sim.py", "simulate_capture"),
     ("  mjr_render", "", "<built-in method mujoco._render.mjr_render>"),
     ("  mjr_readPixels", "", "<built-in method mujoco._render.mjr_readPixels>"),
     ("  mujoco.Renderer() init", "renderer.py", "__init__"),

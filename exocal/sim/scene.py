@@ -16,14 +16,15 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from exocal import boards
-from exocal.errors import ExocalError, InputFileError
+from exocal.errors import ExocalError
 from exocal.geometry import conventions, se3
 from exocal.geometry.se3 import Array
 from exocal.schema import BoardSpec
 from exocal.sim import camera as simcam
 from exocal.sim.board_mount import BOARD_THICKNESS_M, PLATE_THICKNESS_M, add_board
+from exocal.sim.bracket import BRACKET_GEOM, add_bracket, place_bracket
 from exocal.sim.environment import BOARD_GROUP, add_environment
-from exocal.sim.panda_model import DARK, HAND_BODY, build_panda_spec
+from exocal.sim.robot_spec import robot_spec
 
 DEFAULT_BOARD = "even-larger-4x4"
 
@@ -48,6 +49,14 @@ VIEW_CAMERA = "exocal_view"
 #: board outlines in pictures. The board's print is a texture, filtered once per pixel with or without
 #: multisampling, so its corners do not depend on it (:data:`exocal.sim.capture.CAPTURE_SAMPLES`).
 DEFAULT_OFFSCREEN_SAMPLES = 4
+#: The key light's shadow map: SHADOW_MAP_PX square over SHADOW_CLIP x the model's extent on each side of
+#: the light's axis (MuJoCo's ``visual.quality.shadowsize`` and ``visual.map.shadowclip``). Half the clip
+#: and half the map of MuJoCo's default box (4096 px over 1.0 x extent before) keeps the same texel grid
+#: (~1.2 mm at the Panda's 2.47 m extent) over the robot, its table and the boards, at a quarter of the
+#: shadow pass's pixels: 0.02 % of the pixels of the 20 `solve --sim` frames change, detected corners
+#: by 0.0007 px RMS (docs/benchmarks.md).
+SHADOW_MAP_PX = 2048
+SHADOW_CLIP = 0.5
 
 
 class RobotScene:
@@ -87,11 +96,11 @@ class RobotScene:
         self.T_board_in_world = np.array(DEFAULT_T_BOARD_IN_WORLD if T_board_in_world is None else T_board_in_world)
         self.T_cam_in_hand = np.array(DEFAULT_T_CAM_IN_HAND if T_cam_in_hand is None else T_cam_in_hand)
 
-        spec, hand, joint_filter = _robot_spec(robot_xml, hand_body)
+        spec, hand, joint_filter = robot_spec(robot_xml, hand_body)
         add_environment(spec)
         if mode == "eye_to_hand":
             board_body = add_board(spec, hand, self.board, self.T_board_in_hand, self.board_scale)
-            _add_bracket(hand, self.T_board_in_hand)
+            add_bracket(hand, self.T_board_in_hand)
             simcam.add_camera(spec, SCENE_CAMERA, self.camera)
         else:
             board_body = add_board(spec, spec.worldbody, self.board, self.T_board_in_world, self.board_scale)
@@ -103,7 +112,8 @@ class RobotScene:
         w, h = self.camera.image_size
         spec.visual.global_.offwidth = max(w, 1920)
         spec.visual.global_.offheight = max(h, 1080)
-        spec.visual.quality.shadowsize = 4096
+        spec.visual.quality.shadowsize = SHADOW_MAP_PX
+        spec.visual.map.shadowclip = SHADOW_CLIP
         spec.visual.quality.offsamples = offscreen_samples
         try:
             self.model: Any = spec.compile()
@@ -114,6 +124,7 @@ class RobotScene:
         self.board_body_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, board_body.name)
         self.scene_cam_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, SCENE_CAMERA)
         self.view_cam_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, VIEW_CAMERA)
+        self._bracket_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, BRACKET_GEOM)  # -1: none
         hinges = [
             j
             for j in range(self.model.njnt)
@@ -139,6 +150,24 @@ class RobotScene:
             )
         self.data.qpos[:] = self.model.qpos0
         self.data.qpos[self._qpos_adr] = q
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_camlight(self.model, self.data)
+
+    def place_board(self, T_board_in_mount: ArrayLike) -> None:
+        """Move the board to (4, 4) ``T_board_in_mount`` in its mount (the hand in eye_to_hand, with its
+        bracket; the world in eye_in_hand) in the compiled model: a render at another board pose (e.g.
+        a solved one) without building a second scene. Joints and renderers are kept."""
+        T = np.asarray(T_board_in_mount, dtype=np.float64)
+        if T.shape != (4, 4) or not se3.is_rigid(T):
+            raise ExocalError(f"T_board_in_mount: expected a rigid (4, 4) pose, got shape {T.shape}")
+        self.model.body_pos[self.board_body_id] = T[:3, 3]
+        self.model.body_quat[self.board_body_id] = conventions.mj_quat_wxyz_from_R(T[:3, :3])
+        if self.mode == "eye_to_hand":
+            self.T_board_in_hand = T.copy()
+            if self._bracket_id >= 0:
+                place_bracket(self.model, self._bracket_id, T)
+        else:
+            self.T_board_in_world = T.copy()
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_camlight(self.model, self.data)
 
@@ -256,57 +285,3 @@ def _size(image_size: tuple[int, ...]) -> tuple[int, int]:
     if len(image_size) != 2 or min(image_size) <= 0:
         raise ExocalError(f"image_size: expected (width, height) in pixels, got {tuple(image_size)}")
     return int(image_size[0]), int(image_size[1])
-
-
-def _robot_spec(robot_xml: str | None, hand_body: str | None) -> tuple[mujoco.MjSpec, Any, Any]:
-    """(spec, hand body, joint filter) for the built-in Panda or an MJCF file."""
-    if robot_xml is None:
-        if hand_body not in (None, HAND_BODY):
-            raise ExocalError(
-                f"`hand_body` '{hand_body}' needs `robot_xml` (the built-in Panda's hand is '{HAND_BODY}')"
-            )
-        spec, _ = build_panda_spec()
-        return spec, spec.body(HAND_BODY), lambda model, j: True
-    if not hand_body:
-        raise ExocalError(f"`robot_xml` {robot_xml} needs `hand_body` NAME (the body to mount the board on)")
-    if not Path(robot_xml).is_file():
-        raise InputFileError(robot_xml, "cannot load MJCF/URDF: file not found")
-    try:
-        spec = mujoco.MjSpec.from_file(str(robot_xml))
-    except (ValueError, OSError) as exc:
-        raise InputFileError(robot_xml, f"cannot load MJCF: {str(exc).splitlines()[0]}") from exc
-    spec.compiler.fusestatic = False  # URDF: keep links joined by fixed joints (the hand) as bodies
-    spec.compiler.discardvisual = False  # URDF defaults to discarding non-colliding geoms: the board is one
-    hand = spec.body(hand_body)
-    if hand is None:
-        names = [b.name for b in spec.bodies if b.name]
-        raise InputFileError(robot_xml, f"no body '{hand_body}'; bodies: {', '.join(names)}")
-
-    def above_hand(model: Any, j: int) -> bool:
-        """Hinge joints on the chain from the world to the hand (skips finger joints)."""
-        hand_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, hand_body)
-        b = hand_id
-        chain = set()
-        while b > 0:
-            chain.add(b)
-            b = model.body_parentid[b]
-        return int(model.jnt_bodyid[j]) in chain
-
-    return spec, hand, above_hand
-
-
-def _add_bracket(hand: Any, T_board_in_hand: Array) -> None:
-    """A dark bar from the hand to the back of the board plate."""
-    radius = 0.012
-    behind = -(BOARD_THICKNESS_M + PLATE_THICKNESS_M + radius + 0.002)  # the capsule's cap stays behind the plate
-    back = T_board_in_hand[:3, :3] @ np.array([0.0, 0.0, behind]) + T_board_in_hand[:3, 3]
-    start = np.array([0.0, 0.0, 0.03])
-    g = hand.add_geom()
-    g.name = "board_bracket"
-    g.type = mujoco.mjtGeom.mjGEOM_CAPSULE
-    g.fromto = np.concatenate([start, back])
-    g.size = [radius, 0.0, 0.0]
-    g.rgba = DARK
-    g.contype = 0
-    g.conaffinity = 0
-    g.mass = 0.05

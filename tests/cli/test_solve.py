@@ -6,6 +6,7 @@ import os
 import shutil
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -171,10 +172,21 @@ def test_bad_holdout_and_dist_model(capture: Path, tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_solve_sim_end_to_end(tmp_path: Path) -> None:
+def test_solve_sim_end_to_end(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from exocal.sim.scene import RobotScene
+
+    built = []
+    init = RobotScene.__init__
+
+    def counted(self: RobotScene, *a: Any, **k: Any) -> None:
+        built.append(1)
+        init(self, *a, **k)
+
+    monkeypatch.setattr(RobotScene, "__init__", counted)
     out = tmp_path / "out"
     res = runner.invoke(app, ["solve", "--sim", "--out", str(out)])
     assert res.exit_code == 0, res.output
+    assert (out / "mujoco_overlay_check.png").is_file() and len(built) == 1  # the overlay drew with the capture's scene
     cal = load_model(CalibrationResult, out / "calibration.json")
     assert cal.T_cam_world_pos_err_mm is not None and cal.T_cam_world_pos_err_mm < SIM_POS_TOL_MM
     assert cal.T_cam_world_rot_err_deg is not None and cal.T_cam_world_rot_err_deg < SIM_ROT_TOL_DEG
@@ -292,6 +304,7 @@ def previous_out(solved: tuple[Path, object], tmp_path: Path) -> Path:
 def _no_solve(monkeypatch: pytest.MonkeyPatch) -> None:
     """Fail loudly if the command gets as far as loading or solving the capture."""
     import exocal.cli.commands.solve_run as solve_run
+    import exocal.cli.commands.solve_sim as solve_sim
     import exocal.cli.commands.solve_start as solve_start
 
     def boom(*_a: object, **_k: object) -> int:
@@ -299,7 +312,7 @@ def _no_solve(monkeypatch: pytest.MonkeyPatch) -> None:
 
     monkeypatch.setattr(solve_start, "start_solve", boom)  # the command's first step of the solve
     monkeypatch.setattr(solve_run, "run_solve", boom)
-    monkeypatch.setattr(solve_run, "simulate_capture", boom)
+    monkeypatch.setattr(solve_sim, "simulate_capture", boom)
 
 
 def _clean_exit(res: object) -> None:

@@ -93,11 +93,13 @@ def test_sensor_noise_is_the_rounded_saturated_sum_of_a_normal_draw():
     img = rng.integers(0, 256, (90, 120, 3), dtype=np.uint8)
     img[:10], img[10:20] = 0, 255
     for sigma in (0.7, 2.0, 6.0):
-        got = add_sensor_noise(img, np.random.default_rng(11), sigma_dn=sigma, blur_sigma_px=0.0)
-        ref_noise = np.random.default_rng(11).normal(0.0, sigma, size=img.shape).astype(np.float32)
+        rng, ref_rng = np.random.default_rng(11), np.random.default_rng(11)
+        got = add_sensor_noise(img, rng, sigma_dn=sigma, blur_sigma_px=0.0)
+        ref_noise = ref_rng.normal(0.0, sigma, size=img.shape).astype(np.float32)
         want = np.clip(np.rint(img.astype(np.float32) + ref_noise), 0, 255).astype(np.uint8)
         assert got.dtype == np.uint8 and got.shape == img.shape
         np.testing.assert_array_equal(got, want)
+        assert rng.random() == ref_rng.random()  # the generator is left where rng.normal leaves it (next frame)
     assert (got[:10] == 0).mean() > 0.4 and (got[10:20] == 255).mean() > 0.4  # about half saturate at 6 DN
 
 

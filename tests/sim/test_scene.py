@@ -116,3 +116,32 @@ def test_bad_inputs(tmp_path):
 def test_wrong_joint_count_is_an_error(scene):
     with pytest.raises(ExocalError, match="expected 7 joints"):
         scene.T_hand_in_world(np.zeros(6))
+
+
+def test_place_board_gives_the_model_of_a_scene_built_with_that_board(scene):
+    """What the overlay picture of `solve --sim` relies on: the capture's scene with its board moved to
+    the solved pose is the scene the picture would otherwise build (board body and bracket alike)."""
+    T_new = DEFAULT_T_BOARD_IN_HAND @ se3.make_T(se3.rpy_to_R([0.1, -0.05, 0.2]), [0.01, -0.02, 0.005])
+    names = ("body_pos", "body_quat", "geom_pos", "geom_quat", "geom_size", "geom_rbound", "geom_aabb")
+    before = {name: np.array(getattr(scene.model, name)) for name in names}
+    with RobotScene(camera=CAM, T_board_in_hand=T_new) as fresh:  # compared as models: nothing rendered
+        try:
+            scene.place_board(T_new)
+            for name in names:
+                np.testing.assert_allclose(getattr(scene.model, name), getattr(fresh.model, name), atol=1e-9)
+            np.testing.assert_allclose(scene.T_board_in_world_at(Q), fresh.T_board_in_world_at(Q), atol=1e-12)
+            np.testing.assert_array_equal(scene.T_board_in_hand, T_new)
+        finally:
+            scene.place_board(DEFAULT_T_BOARD_IN_HAND)
+    for name, want in before.items():
+        np.testing.assert_allclose(getattr(scene.model, name), want, atol=1e-12)
+    with pytest.raises(ExocalError, match="rigid"):
+        scene.place_board(np.eye(3))
+
+
+def test_place_board_in_eye_in_hand_moves_the_world_board():
+    T_new = se3.make_T(se3.rpy_to_R([0.0, 0.1, -0.4]), [0.45, 0.1, 0.01])
+    with RobotScene(camera=CAM, mode="eye_in_hand") as s:
+        s.place_board(T_new)
+        np.testing.assert_allclose(s.T_board_in_world_at(Q), T_new, atol=1e-12)
+        np.testing.assert_array_equal(s.T_board_in_world, T_new)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import typer
@@ -104,16 +105,20 @@ def register(app: typer.Typer) -> None:
         if dist_model is not None:
             dist_model_flags(dist_model)  # refuse an unknown --dist-model up front (also when intrinsics are fixed)
         frames = parse_frames(use_frames)
-        if sim:
-            from exocal.cli.commands.solve_run import simulate_capture
+        with contextlib.ExitStack() as stack:
+            sim_scene = None
+            if sim:
+                from exocal.cli.commands.solve_sim import simulate_capture
 
-            capture = simulate_capture(out / "sim_capture", poses, seed, sensor_noise_dn, board)
-        if capture is None:  # unreachable: checked above; keeps the type checker informed
-            raise ExocalError("no capture folder")
-        from exocal.cli.commands.solve_start import start_solve
+                # the scene stays open for the overlay picture (closed last, also on errors)
+                capture, sim_scene = simulate_capture(out / "sim_capture", poses, seed, sensor_noise_dn, board)
+                stack.callback(sim_scene.close)
+            if capture is None:  # unreachable: checked above; keeps the type checker informed
+                raise ExocalError("no capture folder")
+            from exocal.cli.commands.solve_start import start_solve
 
-        # the detection workers start first; the solver's modules are imported while they detect
-        with start_solve(capture, corner_refine, workers) as started:
+            # the detection workers start first; the solver's modules are imported while they detect
+            started = stack.enter_context(start_solve(capture, corner_refine, workers))
             from exocal.cli.commands.solve_run import solve_started
             from exocal.handeye.pipeline import SolveOptions
 
@@ -128,5 +133,7 @@ def register(app: typer.Typer) -> None:
                 estimate_board_scale=estimate_board_scale,
                 force=force,
             )
-            code = solve_started(started, out, options, noise_px=noise_px, seed=seed, holdout=holdout, sim_gate=sim)
+            code = solve_started(
+                started, out, options, noise_px=noise_px, seed=seed, holdout=holdout, sim_gate=sim, sim_scene=sim_scene
+            )
         raise typer.Exit(code)

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from rich.markup import escape
@@ -15,7 +15,7 @@ from exocal import boards
 from exocal.cli.commands.overlay import write_overlay
 from exocal.cli.commands.solve_start import StartedSolve, start_solve
 from exocal.cli.commands.verify_run import verify_frames
-from exocal.cli.ui import cli_text, console, progress, warn
+from exocal.cli.ui import cli_text, console, warn
 from exocal.errors import SolveError
 from exocal.files.capture_folder import Capture, read_image
 from exocal.geometry import kinematics
@@ -30,29 +30,8 @@ from exocal.schema.json_io import save_model
 from exocal.vision.batch import with_corner_noise
 from exocal.vision.detect import BoardObservation
 
-EXAMPLE_POSES = Path(__file__).resolve().parents[3] / "examples" / "panda_calib_poses.json"
-
-
-def simulate_capture(
-    folder: Path, poses: Path | None, seed: int, sensor_noise_dn: float, board: str | None = None
-) -> Path:
-    """Render the simulated Panda (hand board ``board``: a preset or spec path) over a pose list into a
-    capture folder; returns the folder."""
-    from exocal import boards
-    from exocal.sim.capture import CAPTURE_SAMPLES, load_pose_list, write_sim_capture
+if TYPE_CHECKING:  # mujoco is imported only for --sim
     from exocal.sim.scene import RobotScene
-
-    pose_list = load_pose_list(poses or EXAMPLE_POSES)
-    q = np.asarray(pose_list.poses, dtype=np.float64)
-    rng = np.random.default_rng(seed)
-    scene = RobotScene(board=None if board is None else boards.load_board(board), offscreen_samples=CAPTURE_SAMPLES)
-    try:
-        # closed here, not by the garbage collector at exit (which printed "Exception ignored")
-        with contextlib.closing(progress(range(len(q)), "rendering sim capture", total=len(q))) as bar:
-            write_sim_capture(folder, scene, q, rng, sigma_dn=sensor_noise_dn, progress=lambda _i: next(bar, None))
-    finally:
-        scene.close()
-    return folder
 
 
 def robot_model(cap: Capture) -> kinematics.DHArm | None:
@@ -87,8 +66,10 @@ def solve_started(
     seed: int = 0,
     holdout: float = 0,
     sim_gate: bool = False,
+    sim_scene: RobotScene | None = None,
 ) -> int:
-    """:func:`run_solve` of a capture whose detection :func:`start_solve` started."""
+    """:func:`run_solve` of a capture whose detection :func:`start_solve` started; ``sim_scene``: the open
+    scene a simulated capture was rendered with (the overlay picture draws with it)."""
     cap, described = started.cap, started.described
     cam = cap.manifest.camera
     n = len(cap.image_paths)
@@ -130,7 +111,7 @@ def solve_started(
     out.mkdir(parents=True, exist_ok=True)
     if held:
         verify_code = verify_frames(result, cap, held, out / "holdout", obs)
-    verdicts = _write_pictures(cap, outcome, result, obs, out)
+    verdicts = _write_pictures(cap, outcome, result, obs, out, sim_scene)
     save_model(result, out / "calibration.json")
     written = [out / "calibration.json", *(out / name for name in verdicts)]
     if held:
@@ -165,7 +146,12 @@ def picture_verdict(result: CalibrationResult) -> Verdict:
 
 
 def _write_pictures(
-    cap: Capture, outcome: SolveOutcome, result: CalibrationResult, obs: list[BoardObservation | None], out: Path
+    cap: Capture,
+    outcome: SolveOutcome,
+    result: CalibrationResult,
+    obs: list[BoardObservation | None],
+    out: Path,
+    sim_scene: RobotScene | None = None,
 ) -> dict[str, Verdict]:
     """aruco_reproject_check.png, calibrate_output.png, mujoco_overlay_check.png; their verdicts by file name.
 
@@ -173,7 +159,7 @@ def _write_pictures(
     picture is drawn; all are on disk when this returns (a failed write raises here).
     """
     with ThreadPoolExecutor(2, thread_name_prefix="exocal-png") as writer:
-        pending = _draw_pictures(cap, outcome, result, obs, out, writer)
+        pending = _draw_pictures(cap, outcome, result, obs, out, writer, sim_scene)
         return {name: v if isinstance(v, Verdict) else v.result() for name, v in pending.items()}
 
 
@@ -184,6 +170,7 @@ def _draw_pictures(
     obs: list[BoardObservation | None],
     out: Path,
     writer: ThreadPoolExecutor,
+    sim_scene: RobotScene | None = None,
 ) -> dict[str, Verdict | Future[Verdict]]:
     verdict = picture_verdict(result)
     written: dict[str, Verdict | Future[Verdict]] = {}
@@ -229,7 +216,7 @@ def _draw_pictures(
         [f"{len(outcome.used)} poses, chain RMS {outcome.chain_rms_px:.3f} px", f"mode {outcome.mode}"],
     )
     written["calibrate_output.png"] = writer.submit(report.write_png, out / "calibrate_output.png", summary, verdict)
-    v = write_overlay(cap, result, k, img, out / "mujoco_overlay_check.png", verdict)
+    v = write_overlay(cap, result, k, img, out / "mujoco_overlay_check.png", verdict, sim_scene)
     if v is not None:
         written["mujoco_overlay_check.png"] = v
     return written
