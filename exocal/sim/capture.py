@@ -28,6 +28,10 @@ from exocal.sim.scene import RobotScene
 CAPTURE_SAMPLES = 0
 #: Frames rendered ahead of the one being noised and written (each holds a (H, W, 3) image).
 _FRAMES_IN_FLIGHT = 2
+#: ``cv2.imwrite`` parameters of the frames: stored (zlib level 0), unfiltered PNG. Lossless like any PNG;
+#: a noisy 1080p frame is 6.2 MB instead of OpenCV's default 3.0 MB (noise barely compresses), but takes
+#: 10 instead of 62 ms CPU to write and 6 instead of 41 ms to read (docs/benchmarks.md).
+FRAME_PNG_PARAMS = (cv2.IMWRITE_PNG_COMPRESSION, 0, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_NONE)
 
 
 def load_pose_list(path: Path | str, robot: kinematics.RobotModel | None = None) -> PoseList:
@@ -141,7 +145,7 @@ def _write_frame(
 
 def _png_writer(image: np.ndarray) -> Callable[[Path], None]:
     def write(path: Path) -> None:
-        if not cv2.imwrite(str(path), image):
+        if not cv2.imwrite(str(path), image, FRAME_PNG_PARAMS):
             raise InputFileError(path, "cv2.imwrite failed")
 
     return write

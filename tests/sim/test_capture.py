@@ -111,7 +111,9 @@ def test_capture_frames_are_the_noised_renders_in_frame_order(tmp_path):
         rng = np.random.default_rng(7)
         want = [add_sensor_noise(scene.render(q), rng) for q in POSES]
     for i, w in enumerate(want):
-        np.testing.assert_array_equal(cv2.imread(str(tmp_path / "cap" / f"frames/{i:03d}.png")), w)
+        frame = tmp_path / "cap" / f"frames/{i:03d}.png"
+        np.testing.assert_array_equal(cv2.imread(str(frame)), w)
+        assert frame.stat().st_size >= w.nbytes  # stored uncompressed (FRAME_PNG_PARAMS): fast to write and read
 
 
 def test_a_frame_that_cannot_be_written_is_an_error(tmp_path):
