@@ -43,7 +43,10 @@ def add_environment(spec: mujoco.MjSpec) -> None:
     floor = wb.add_geom()
     floor.name = "exocal_floor"
     floor.type = mujoco.mjtGeom.mjGEOM_PLANE
-    floor.size = [6.0, 6.0, 0.1]
+    # size[2]: the plane's render grid [m]. Lights have no specular part and the lighting is directional,
+    # so the grid changes no shading: 1 m draws 144 quads instead of 14400 (~12 ms less per 1080p frame;
+    # one pixel of the 20 `solve --sim` frames differs, at the horizon; no corner moves)
+    floor.size = [6.0, 6.0, 1.0]
     floor.pos = [0.0, 0.0, FLOOR_Z_M]
     floor.material = floor_mat.name
 
