@@ -2,8 +2,9 @@
 
 ``cProfile`` with a CPU timer (``time.process_time``: all threads of this process, not the detection
 workers) around the command's ``main()``, summed into the steps of ``solve --sim``. The sim capture's
-writer thread (noise + PNG, when the tree has one) is timed on its own with ``time.thread_time``: its
-CPU is also counted under whatever the main thread was doing meanwhile (mostly the renders).
+writer thread (noise + PNG, when the tree has one) and its noise thread (the draws, when the tree has
+one) are timed on their own with ``time.thread_time``: their CPU is also counted under whatever the
+main thread was doing meanwhile (mostly the renders).
 
     MUJOCO_GL=egl PYTHONPATH=<tree> python bench/profile_sim.py [--out DIR] [--save PROF]
 """
@@ -55,6 +56,21 @@ def _timed_writer(writer_cpu: list[float]) -> None:
             writer_cpu[0] += time.thread_time() - t0
 
     capture._write_frame = timed  # type: ignore[attr-defined]
+    import exocal.sim.noise as noise
+
+    draw = getattr(noise, "sensor_noise", None)
+    if draw is None or not hasattr(noise, "NoiseDraws"):  # a tree whose writer draws the noise itself
+        return
+
+    @functools.wraps(draw)
+    def timed_draw(*args: Any, **kwargs: Any) -> Any:
+        t0 = time.thread_time()
+        try:
+            return draw(*args, **kwargs)
+        finally:
+            writer_cpu[1] += time.thread_time() - t0
+
+    noise.sensor_noise = timed_draw  # type: ignore[attr-defined]
 
 
 def main() -> None:
@@ -64,7 +80,7 @@ def main() -> None:
     args = ap.parse_args()
     from exocal.cli.app import main as exocal_main
 
-    writer_cpu = [0.0]
+    writer_cpu = [0.0, 0.0]  # the writer thread's CPU, the noise thread's (trees that have one)
     _timed_writer(writer_cpu)
     with tempfile.TemporaryDirectory(prefix="exocal-profile-sim-") as tmp:
         sys.argv = ["exocal", "solve", "--sim", "--out", args.out or os.path.join(tmp, "out")]
@@ -80,7 +96,7 @@ def main() -> None:
 
     print(f"tree {os.path.dirname(os.path.dirname(exocal.__file__))}: load average {load0:.1f} -> "
           f"{os.getloadavg()[0]:.1f}, wall {wall:.2f} s, process CPU {cpu:.2f} s, "
-          f"sim capture writer thread CPU {writer_cpu[0]:.2f} s\n")  # fmt: skip
+          f"sim capture writer thread CPU {writer_cpu[0]:.2f} s, noise thread CPU {writer_cpu[1]:.2f} s\n")  # fmt: skip
     print("| part | CPU [s] | share |")
     print("|---|---|---|")
     for label, file_part, fn in ROWS:

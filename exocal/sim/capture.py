@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from collections import deque
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -17,7 +18,7 @@ from exocal.errors import InputFileError
 from exocal.geometry import kinematics
 from exocal.schema import BoardSpec, CameraInfo, CaptureManifest, FrameRecord, GroundTruth, PoseList, RobotInfo
 from exocal.schema import json_io as io
-from exocal.sim.noise import add_sensor_noise
+from exocal.sim.noise import NoiseDraws, apply_sensor_noise
 from exocal.sim.scene import RobotScene
 
 #: ``RobotScene(offscreen_samples=...)`` of simulated captures: no multisampling. The board's print is a
@@ -87,40 +88,33 @@ def write_sim_capture(
     sigma_dn: float = 2.0,
     blur_sigma_px: float = 0.5,
     progress: Callable[[int], object] | None = None,
+    noise: NoiseDraws | None = None,
 ) -> tuple[CaptureManifest, GroundTruth]:
     """Render (N, n_joints) poses [rad] into ``out_dir`` (capture.json, frames/NNN.png, ground_truth.json).
 
     All poses are checked (count, limits) before anything is written. ``progress(i)`` is called after
-    frame i is written. Images get :func:`add_sensor_noise` (sigma_dn = blur = 0 gives clean renders),
-    in a writer thread while the next frame renders.
+    frame i is written. Images get :func:`~exocal.sim.noise.add_sensor_noise` (sigma_dn = blur = 0 gives
+    clean renders), in a writer thread while the next frame renders; the noise is drawn from ``rng`` on
+    another thread ahead of the frames, or taken from ``noise`` (:class:`~exocal.sim.noise.NoiseDraws` of
+    ``rng`` at ``sigma_dn``, started earlier, e.g. before the scene was built): the same images either way.
     """
     q_all = np.asarray(poses_rad, dtype=np.float64)
     if q_all.ndim != 2 or len(q_all) == 0:
         raise ValueError(f"poses_rad: expected an (N, {len(scene.joint_names)}) array, got shape {q_all.shape}")
     for i, q in enumerate(q_all):
         kinematics.check_joint_limits(scene, q, where=f"pose {i}")
+    if sigma_dn < 0 or blur_sigma_px < 0:
+        raise ValueError(f"sigma_dn and blur_sigma_px must be >= 0, got {sigma_dn}, {blur_sigma_px}")
     out = Path(out_dir)
-    width = max(3, len(str(len(q_all) - 1)))
-    t0 = datetime.now(timezone.utc).replace(microsecond=0)
-    frames = []
-    # the main thread renders frame i + 1 while a writer thread adds the noise of frame i and writes it
-    # (both release the GIL); the writer draws from ``rng`` in frame order, so a seed gives the same images
-    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="sim-capture-writer") as writer:
-        pending: deque[Future[None]] = deque()
-        written = 0
-        for i, q in enumerate(q_all):
-            T_hand = scene.T_hand_in_world(q)
-            rel = f"frames/{i:0{width}d}.png"
-            pending.append(writer.submit(_write_frame, out / rel, scene.render(q), rng, sigma_dn, blur_sigma_px))
-            stamp = (t0 + timedelta(seconds=i)).isoformat().replace("+00:00", "Z")
-            frames.append(
-                FrameRecord(image=rel, T_hand_in_world=T_hand.tolist(), joint_positions=q.tolist(), stamp=stamp)
-            )
-            while pending and (len(pending) >= _FRAMES_IN_FLIGHT or i == len(q_all) - 1):
-                pending.popleft().result()  # the writer's error, if any (on exit the rest are waited for)
-                if progress is not None:
-                    progress(written)
-                written += 1
+    w, h = scene.camera.image_size
+    if noise is not None and (noise.sigma_dn != sigma_dn or (sigma_dn > 0 and noise.shape != (h, w, 3))):
+        raise ValueError(
+            f"noise: drawn at sigma_dn {noise.sigma_dn} for frames of shape {noise.shape}; "
+            f"the capture adds sigma_dn {sigma_dn} to frames of shape {(h, w, 3)}"
+        )
+    with contextlib.ExitStack() as stack:
+        draws = noise if noise is not None else stack.enter_context(NoiseDraws(rng, (h, w, 3), sigma_dn, len(q_all)))
+        frames = _render_frames(out, scene, q_all, draws, blur_sigma_px, progress)
     manifest = CaptureManifest(
         format="exocal.capture/1",
         mode=scene.mode,
@@ -135,12 +129,40 @@ def write_sim_capture(
     return manifest, gt
 
 
-def _write_frame(
-    path: Path, clean: np.ndarray, rng: np.random.Generator, sigma_dn: float, blur_sigma_px: float
-) -> None:
-    io.atomic_write_with(
-        path, _png_writer(add_sensor_noise(clean, rng, sigma_dn=sigma_dn, blur_sigma_px=blur_sigma_px))
-    )
+def _render_frames(
+    out: Path,
+    scene: RobotScene,
+    q_all: np.ndarray,
+    draws: NoiseDraws,
+    blur_sigma_px: float,
+    progress: Callable[[int], object] | None,
+) -> list[FrameRecord]:
+    width = max(3, len(str(len(q_all) - 1)))
+    t0 = datetime.now(timezone.utc).replace(microsecond=0)
+    frames = []
+    # the main thread renders frame i + 1 while a writer thread adds the noise of frame i and writes it
+    # (both release the GIL); it takes the frames' noise draws in frame order, so a seed gives the same images
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="sim-capture-writer") as writer:
+        pending: deque[Future[None]] = deque()
+        written = 0
+        for i, q in enumerate(q_all):
+            T_hand = scene.T_hand_in_world(q)
+            rel = f"frames/{i:0{width}d}.png"
+            pending.append(writer.submit(_write_frame, out / rel, scene.render(q), draws, blur_sigma_px))
+            stamp = (t0 + timedelta(seconds=i)).isoformat().replace("+00:00", "Z")
+            frames.append(
+                FrameRecord(image=rel, T_hand_in_world=T_hand.tolist(), joint_positions=q.tolist(), stamp=stamp)
+            )
+            while pending and (len(pending) >= _FRAMES_IN_FLIGHT or i == len(q_all) - 1):
+                pending.popleft().result()  # the writer's error, if any (on exit the rest are waited for)
+                if progress is not None:
+                    progress(written)
+                written += 1
+    return frames
+
+
+def _write_frame(path: Path, clean: np.ndarray, draws: NoiseDraws, blur_sigma_px: float) -> None:
+    io.atomic_write_with(path, _png_writer(apply_sensor_noise(clean, draws.take(), blur_sigma_px=blur_sigma_px)))
 
 
 def _png_writer(image: np.ndarray) -> Callable[[Path], None]:

@@ -12,7 +12,7 @@ from exocal.schema import CaptureManifest, GroundTruth, PoseList
 from exocal.schema import json_io as io
 from exocal.sim.camera import DEFAULT_CAMERA
 from exocal.sim.capture import CAPTURE_SAMPLES, write_sim_capture
-from exocal.sim.noise import add_sensor_noise
+from exocal.sim.noise import NoiseDraws, add_sensor_noise
 from exocal.sim.scene import RobotScene
 from exocal.vision import detect
 
@@ -114,6 +114,23 @@ def test_capture_frames_are_the_noised_renders_in_frame_order(tmp_path):
         frame = tmp_path / "cap" / f"frames/{i:03d}.png"
         np.testing.assert_array_equal(cv2.imread(str(frame)), w)
         assert frame.stat().st_size >= w.nbytes  # stored uncompressed (FRAME_PNG_PARAMS): fast to write and read
+
+
+def test_noise_drawn_before_the_capture_gives_the_same_frames(tmp_path):
+    """`solve --sim` starts the noise draws before its scene is built: the frames are the ones of a seed."""
+    shape = (CAM.image_size[1], CAM.image_size[0], 3)
+    with RobotScene(camera=CAM, offscreen_samples=CAPTURE_SAMPLES) as scene:
+        write_sim_capture(tmp_path / "a", scene, POSES, np.random.default_rng(7))
+        rng = np.random.default_rng(7)
+        with NoiseDraws(rng, shape, 2.0, len(POSES), ahead=2) as noise:
+            write_sim_capture(tmp_path / "b", scene, POSES, rng, noise=noise)
+        for bad in (NoiseDraws(rng, (8, 8, 3), 2.0, 1), NoiseDraws(rng, shape, 1.0, 1)):
+            with bad, pytest.raises(ValueError, match="noise: drawn at sigma_dn"):
+                write_sim_capture(tmp_path / "c", scene, POSES, rng, noise=bad)
+    assert not (tmp_path / "c").exists()  # refused before anything was written
+    for i in range(len(POSES)):
+        a, b = (cv2.imread(str(tmp_path / d / f"frames/{i:03d}.png")) for d in "ab")
+        np.testing.assert_array_equal(a, b)
 
 
 def test_a_frame_that_cannot_be_written_is_an_error(tmp_path):
