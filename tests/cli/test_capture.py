@@ -21,6 +21,10 @@ EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "panda_calib_poses.
 FAST = ["--max-velocity", "10.0", "--duration", "0.05", "--sim-lag", "0.005", "--settle-tol", "0.002"]
 SETTLE_TOL = 0.002  # [rad], as passed above
 FK_TOL = 1e-9  # T_hand_in_world vs FK of the recorded joints
+#: the simulated arm 4x faster than real time (--time-scale: shorter moves and stillness window, the same
+#: settle tolerance) where a test checks the folder, not the timing; the valid-folder and manual captures
+#: keep real time
+REHEARSAL = ["--time-scale", "4"]
 
 
 def example_poses(n):
@@ -95,14 +99,14 @@ def test_interrupted_capture_resumes_without_loss_or_duplicates(tmp_path, monkey
         return orig(self)
 
     monkeypatch.setattr(sim_camera.SceneCamera, "grab", failing_grab)
-    r = capture(out, poses)
+    r = capture(out, poses, *REHEARSAL)
     assert r.exit_code == 1 and "unplugged" in r.output
     m = io.load_model(CaptureManifest, out / "capture.json")
     assert [f.image for f in m.frames] == ["frames/000.png", "frames/001.png"]
     kept = {name: (out / "frames" / name).read_bytes() for name in ("000.png", "001.png")}
 
     monkeypatch.setattr(sim_camera.SceneCamera, "grab", orig)
-    r = capture(out, poses, "--resume")
+    r = capture(out, poses, "--resume", *REHEARSAL)
     assert r.exit_code == 0, r.output
     assert "2 poses already captured, 2 to go" in r.output
     m = check_folder(out, poses)
@@ -168,7 +172,7 @@ def test_capture_solves_to_sim_accuracy(tmp_path):
     poses = write_poses(tmp_path, 8)
     cap, sol = tmp_path / "cap", tmp_path / "sol"
     fast = ["--max-velocity", "10", "--duration", "0.05", "--sim-lag", "0.005", "--settle-tol", "0.001"]
-    fast += ["--time-scale", "4"]  # the arm 4x faster than real time: the other captures here keep real time
+    fast += REHEARSAL
     args = ["capture", "--out", str(cap), "--poses", str(poses), "--camera", "sim:0.5", "--sim", "--auto", *fast]
     r = runner.invoke(app, args)
     assert r.exit_code == 0, r.output
@@ -218,7 +222,7 @@ def test_capture_serves_the_preview_of_each_captured_frame(tmp_path, monkeypatch
     monkeypatch.setattr(PreviewState, "publish", record)
     poses = write_poses(tmp_path, 2)
     out = tmp_path / "cap"
-    r = capture(out, poses, "--preview-port", "0")
+    r = capture(out, poses, "--preview-port", "0", *REHEARSAL)
     assert r.exit_code == 0, r.output
     assert "preview of the captured frames at http://127.0.0.1:" in r.output
     check_folder(out, poses)

@@ -19,6 +19,9 @@ from exocal.robot.sim_bridge import SimBridge
 
 runner = CliRunner()
 TOL = 1e-12  # JSON floats round-trip exactly
+#: how long `exocal publish` holds the latched topic [s]: the late subscriber below got the message 0.05-0.28 s
+#: after the CLI started (4 runs at load average 5 on 2 cores), so 1.5 s leaves a 5x margin
+HOLD_S = "1.5"
 
 
 def _wait(pred, timeout_s: float = 5.0) -> bool:
@@ -40,7 +43,9 @@ def test_publish_latches_tf_static_for_a_late_subscriber(tmp_path: Path) -> None
     try:
         cli = threading.Thread(
             target=lambda: out.update(
-                r=runner.invoke(app, ["publish", str(src), "--host", "127.0.0.1", "--port", str(port), "--hold", "3"])
+                r=runner.invoke(
+                    app, ["publish", str(src), "--host", "127.0.0.1", "--port", str(port), "--hold", HOLD_S]
+                )
             )
         )
         cli.start()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 import synth
@@ -162,30 +164,44 @@ def _static_bias_trials(
     """Per floor (refine's ``static_corner_px``: [px], None estimated): (RMS camera position error, RMS reported
     sigma) [m], eye_to_hand, intrinsics ``free`` (default: K unknown), a static marker-size bias of ``bias_px``
     injected. Each seed's scene and observations are drawn once and solved with every floor."""
-    errs: dict[float | None, list[float]] = {f: [] for f in floors_px}
-    sig: dict[float | None, list[float]] = {f: [] for f in floors_px}
-    for seed in range(STATIC_SEEDS):
-        rng = np.random.default_rng(500 + seed)
-        sc = synth.make_scene(rng, n)
-        X = boards.geometry(sc.board).all_corners
-        out = (X.reshape(-1, 4, 3) - X.reshape(-1, 4, 3).mean(axis=1, keepdims=True)).reshape(-1, 3)
-        grow = out / np.linalg.norm(out, axis=1, keepdims=True) * bias_px * rng.choice([-1, 1])
-        obs = [
-            BoardObservation(
-                sc.board,
-                np.array(sc.board.ids),
-                X,
-                pnp.project(X + grow * T[2, 3] / sc.K[0, 0], T, sc.K, sc.dist)
-                + rng.normal(0, STATIC_NOISE_PX, (len(X), 2)),
-            )
-            for T in sc.T_board_in_cam
-        ]
-        data = chain_data(obs, [handeye.chain_motion(T, sc.mode) for T in sc.T_hand_in_world])
-        for floor_px in floors_px:
-            res = refine(data, _truth(sc), free, static_corner_px=floor_px)
-            errs[floor_px].append(np.linalg.norm(res.unknowns.T_cam_in_mount[:3, 3] - sc.T_cam_in_mount[:3, 3]))
-            sig[floor_px].append(np.sqrt(np.trace(res.cov_cam_in_mount[3:, 3:])))
-    return [(_rms(errs[f]), _rms(sig[f])) for f in floors_px]
+    out = []
+    for floor_px in floors_px:
+        trials = [_static_bias_trial(seed, n, bias_px, free, floor_px) for seed in range(STATIC_SEEDS)]
+        out.append((_rms([e for e, _ in trials]), _rms([s for _, s in trials])))
+    return out
+
+
+@functools.cache
+def _static_bias_trial(
+    seed: int, n: int, bias_px: float, free: tuple[int, ...], floor_px: float | None
+) -> tuple[float, float]:
+    """(camera position error, reported sigma) [m] of one seed's solve; the same solve is shared by the tests
+    that ask for it (e.g. 320 frames without the floor, K unknown), as it is deterministic."""
+    sc, data = _static_bias_data(seed, n, bias_px)
+    res = refine(data, _truth(sc), free, static_corner_px=floor_px)
+    err = float(np.linalg.norm(res.unknowns.T_cam_in_mount[:3, 3] - sc.T_cam_in_mount[:3, 3]))
+    return err, float(np.sqrt(np.trace(res.cov_cam_in_mount[3:, 3:])))
+
+
+@functools.cache
+def _static_bias_data(seed: int, n: int, bias_px: float) -> tuple[synth.Scene, ChainData]:
+    """Seed ``seed``'s scene of ``n`` frames and its observations with the static bias (drawn once per session)."""
+    rng = np.random.default_rng(500 + seed)
+    sc = synth.make_scene(rng, n)
+    X = boards.geometry(sc.board).all_corners
+    out = (X.reshape(-1, 4, 3) - X.reshape(-1, 4, 3).mean(axis=1, keepdims=True)).reshape(-1, 3)
+    grow = out / np.linalg.norm(out, axis=1, keepdims=True) * bias_px * rng.choice([-1, 1])
+    obs = [
+        BoardObservation(
+            sc.board,
+            np.array(sc.board.ids),
+            X,
+            pnp.project(X + grow * T[2, 3] / sc.K[0, 0], T, sc.K, sc.dist)
+            + rng.normal(0, STATIC_NOISE_PX, (len(X), 2)),
+        )
+        for T in sc.T_board_in_cam
+    ]
+    return sc, chain_data(obs, [handeye.chain_motion(T, sc.mode) for T in sc.T_hand_in_world])
 
 
 def _rms(v: list[float]) -> float:

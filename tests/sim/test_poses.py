@@ -13,7 +13,7 @@ from exocal.errors import ExocalError, InputFileError
 from exocal.geometry import kinematics, se3
 from exocal.sim import poses as gen
 from exocal.sim.camera import DEFAULT_CAMERA
-from exocal.sim.capture import load_pose_list
+from exocal.sim.capture import CAPTURE_SAMPLES, load_pose_list
 from exocal.sim.render_check import check_render
 from exocal.sim.scene import DEFAULT_T_BOARD_IN_HAND, RobotScene
 
@@ -68,7 +68,10 @@ def test_example_list_is_valid_and_spread():
 def test_every_example_pose_sees_the_whole_board_at_1080p():
     plist = load_pose_list(EXAMPLE)
     sizes = []
-    with RobotScene() as scene:
+    # rendered as `solve --sim` captures them (no multisampling: the renders it made earlier in the session
+    # come from the render cache); measured: the same markers, PnP errors (max 0.269 mm) and marker sizes
+    # (min 36.5 px, median 44.8 px) as with the default 4 samples per pixel
+    with RobotScene(offscreen_samples=CAPTURE_SAMPLES) as scene:
         for i, q in enumerate(plist.poses):
             check = check_render(scene, q, scene.render(q))
             assert check.n_markers == len(scene.board.ids), f"pose {i}: {check.n_markers} markers"
