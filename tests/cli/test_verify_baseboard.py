@@ -31,9 +31,14 @@ def _pool(tmp_path: Path, arm: str = "arm1") -> Path:
     return out / "pool_pnp.json"
 
 
+@pytest.fixture(scope="module")
+def pool(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One pool-pnp result (arm1) that the tests below only read."""
+    return _pool(tmp_path_factory.mktemp("verify_pool"))
+
+
 @pytest.mark.slow
-def test_pool_result_passes_on_held_out_frames_and_fails_when_moved(tmp_path: Path) -> None:
-    pool = _pool(tmp_path)
+def test_pool_result_passes_on_held_out_frames_and_fails_when_moved(pool: Path, tmp_path: Path) -> None:
     held = make_folder(tmp_path / "held", n=3, seed=7)
     r = _run("verify", pool, held, "--out", tmp_path / "v_ok")
     assert r.exit_code == 0, r.output
@@ -68,8 +73,7 @@ def test_bimanual_result_verifies_each_arm(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_held_out_folder_without_images_is_a_clear_error(tmp_path: Path) -> None:
-    pool = _pool(tmp_path)
+def test_held_out_folder_without_images_is_a_clear_error(pool: Path, tmp_path: Path) -> None:
     empty = tmp_path / "empty"
     empty.mkdir()
     r = _run("verify", pool, empty, "--out", tmp_path / "v")
