@@ -76,6 +76,13 @@ def fresh_state(link: RobotLink, where: str, now_s: float | None = None) -> Join
     return st
 
 
+def lag_toward(q_rad: Array, target_rad: Array, dt_s: float, tau_s: float) -> Array:
+    """(n,) [rad] joints ``dt_s`` [s] later, following ``target_rad`` with a first-order lag of ``tau_s`` [s]
+    (``tau_s`` <= 0: there at once). The simulated followers' dynamics."""
+    a = 1.0 - math.exp(-dt_s / tau_s) if tau_s > 0 else 1.0
+    return q_rad + a * (target_rad - q_rad)
+
+
 @dataclass
 class FakeRobotLink:
     """In-memory RobotLink for unit tests: the measured joints follow commands with a first-order lag.
@@ -113,8 +120,7 @@ class FakeRobotLink:
         now = self.clock()
         frozen = self.freeze_state_after_commands is not None and len(self.commands) >= self.freeze_state_after_commands
         if not frozen:
-            a = 1.0 - math.exp(-max(0.0, now - self._t) / self.tau_s) if self.tau_s > 0 else 1.0
-            self._q = self._q + a * (self._target - self._q)
+            self._q = lag_toward(self._q, self._target, max(0.0, now - self._t), self.tau_s)
             self._t = now
 
     def latest_state(self) -> JointState | None:

@@ -2,20 +2,18 @@
 
 It speaks the part of the rosbridge v2 JSON protocol exocal uses (``advertise``,
 ``unadvertise``, ``publish``, ``subscribe``, ``unsubscribe``; ``status`` and anything
-else is ignored) on 127.0.0.1 and behaves like the Franka/GELLO follower: it copies
-``position[0:7]`` of each command in order (names ignored), drops commands whose header
-stamp is older than 0.5 s (a missing stamp is filled with "now", as rosbridge does), and
-its joints follow the commanded positions with a first-order lag. The measured state is
-published as ``sensor_msgs/JointState`` at ``state_rate_hz`` (>= 100 Hz) with the model's
-joint names, and the arm's TF tree (exocal.robot.sim_tf) on ``/tf`` at the same rate and on
-``/tf_static`` (at subscribe and once a second). It also hosts a FollowJointTrajectory controller
-on ``action`` (exocal.robot.sim_fjt). Runs on its own asyncio loop in a background thread.
+else is ignored) on 127.0.0.1. Commands on ``command_topic`` go to the simulated Franka/GELLO
+follower (exocal.robot.sim_follower: position[0:7] in order, stale stamps dropped, a first-order
+lag). The measured state is published as ``sensor_msgs/JointState`` at ``state_rate_hz`` (>= 100 Hz)
+with the model's joint names, and the arm's TF tree (exocal.robot.sim_tf) on ``/tf`` at the same rate
+and on ``/tf_static`` (at subscribe and once a second). It also hosts a FollowJointTrajectory
+controller on ``action`` (exocal.robot.sim_fjt). Runs on its own asyncio loop in a background thread.
 
 Other topics are relayed as rosbridge does: a ``publish`` goes to every subscriber of its topic,
 and the last message of a topic advertised ``latch: true`` is sent to later subscribers while its
 publisher stays connected (``/tf_static`` from ``exocal publish``). ``time_scale`` > 1 runs the
 simulated follower that many times faster than real time (a quick rehearsal;
-:func:`rehearsal_settings` compresses the driver's timing to match).
+:func:`exocal.robot.sim_follower.rehearsal_settings` compresses the driver's timing to match).
 """
 
 from __future__ import annotations
@@ -23,10 +21,8 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
-import math
 import threading
 import time
-from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -35,26 +31,12 @@ from numpy.typing import ArrayLike
 from exocal.errors import RobotLinkError
 from exocal.geometry import kinematics
 from exocal.geometry.se3 import Array
-from exocal.robot.config import DEFAULT_COMMAND_TOPIC, DEFAULT_STATE_TOPIC, JOINT_STATE_TYPE
-from exocal.robot.driver import DriveSettings
+from exocal.robot.config import DEFAULT_COMMAND_TOPIC, DEFAULT_STATE_TOPIC
 from exocal.robot.fjt_client import DEFAULT_ACTION
 from exocal.robot.sim_fjt import SimTrajectoryServer
+from exocal.robot.sim_follower import READY_Q_RAD, ReceivedCommand, SimFollower, joint_state_message, received_command
 from exocal.robot.sim_tf import moving_edges, static_edges, tf_message
 from exocal.robot.tf_listener import TF_STATIC_TOPIC, TF_TOPIC
-
-#: The "ready" pose of a Panda (n,) [rad]: a safe, non-singular start.
-READY_Q_RAD = (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785)
-#: The follower drops commands older than this [s].
-FOLLOWER_MAX_AGE_S = 0.5
-
-
-@dataclass(frozen=True)
-class ReceivedCommand:
-    """One command as the simulated follower saw it: receive time [s, time.monotonic] and (n,) [rad]."""
-
-    recv_s: float
-    positions_rad: Array
-    dropped: str | None = None  # why the follower ignored it, or None when applied
 
 
 class SimBridge:
@@ -77,22 +59,16 @@ class SimBridge:
         kinematics.check_joint_limits(self.model, q0, "simulated robot start")
         if state_rate_hz < 100:
             raise ValueError(f"state_rate_hz: expected >= 100 Hz, got {state_rate_hz}")
-        if not (math.isfinite(time_scale) and time_scale > 0):
-            raise RobotLinkError(f"`time_scale`: expected a positive factor, got {time_scale}")
-        self.time_scale = float(time_scale)
-        self.tau_s = float(tau_s)
+        self.follower = SimFollower(q0, tau_s, time_scale, time.monotonic())  # the joints (under _lock)
         self.state_rate_hz = float(state_rate_hz)
         self.state_topic = state_topic
         self.command_topic = command_topic
         self.port = 0
-        self.commands: list[ReceivedCommand] = []
         self.publish_state = True  # False: stop publishing state (stale-state tests)
         self.publish_tf = True  # False: no TF of the arm on /tf or /tf_static (stale-TF and relay tests)
         self._t_static = 0.0
         self._tasks: set[asyncio.Future[None]] = set()
         self.fjt = SimTrajectoryServer(tuple(self.model.joint_names), action)  # FollowJointTrajectory goals
-        self._q = q0.copy()
-        self._target = q0.copy()
         self._lock = threading.Lock()
         self._loop: asyncio.AbstractEventLoop | None = None
         self._thread: threading.Thread | None = None
@@ -103,18 +79,17 @@ class SimBridge:
         self._latched: dict[str, tuple[Any, dict[str, Any]]] = {}  # topic -> (publisher, last message)
         self.published: list[tuple[str, dict[str, Any]]] = []  # (topic, msg) of every relayed publish
         self._error: BaseException | None = None
-        self._t_last = time.monotonic()
 
     # --- accessors -------------------------------------------------------------------
 
     def measured_q(self) -> Array:
         """(n,) [rad] current simulated joints."""
         with self._lock:
-            return self._q.copy()
+            return self.follower.q_rad.copy()
 
     def received(self) -> list[ReceivedCommand]:
         with self._lock:
-            return list(self.commands)
+            return list(self.follower.commands)
 
     @property
     def n_connections(self) -> int:
@@ -224,7 +199,7 @@ class SimBridge:
         elif self.fjt.handles(msg):
             with self._lock:
                 now = time.monotonic()
-                self._advance(now)
+                self.follower.advance(now)
                 self._send_later(self.fjt.on_message(ws, msg, now))
         elif op == "publish" and isinstance(topic, str):
             self._relay(ws, topic, msg.get("msg") or {}, bool(msg.get("latch")))
@@ -244,30 +219,9 @@ class SimBridge:
         self._send_later([(ws, json.dumps({"op": "publish", "topic": topic, "msg": body}))])
 
     def _on_command(self, body: dict[str, Any]) -> None:
-        now = time.monotonic()
-        positions = np.asarray(body.get("position") or [], dtype=np.float64).reshape(-1)
-        dropped = None
-        stamp = (body.get("header") or {}).get("stamp")
-        if stamp is not None:  # a client-set stamp is kept by rosbridge; the follower checks its age
-            secs = float(stamp.get("secs", stamp.get("sec", 0))) + 1e-9 * float(
-                stamp.get("nsecs", stamp.get("nanosec", 0))
-            )
-            if time.time() - secs > FOLLOWER_MAX_AGE_S:
-                dropped = f"header stamp {secs:.3f} is older than {FOLLOWER_MAX_AGE_S} s"
-        if positions.size < self.n:
-            dropped = f"{positions.size} positions, the follower copies position[0:{self.n}]"
-        q = positions[: self.n].copy()
+        command = received_command(body, self.n, time.monotonic(), time.time())
         with self._lock:
-            self._advance(now)
-            self.commands.append(ReceivedCommand(now, q, dropped))
-            if dropped is None:
-                self._target = q
-
-    def _advance(self, now: float) -> None:
-        dt = max(0.0, now - self._t_last) * self.time_scale
-        a = 1.0 - math.exp(-dt / self.tau_s) if self.tau_s > 0 else 1.0
-        self._q = self._q + a * (self._target - self._q)
-        self._t_last = now
+            self.follower.apply(command)
 
     def _spawn(self, coro: Any) -> None:
         task = asyncio.ensure_future(coro)
@@ -302,28 +256,22 @@ class SimBridge:
 
     async def _tick(self) -> None:
         period = 1.0 / self.state_rate_hz
-        self._t_last = time.monotonic()
+        with self._lock:
+            self.follower.t_last_s = time.monotonic()
         names = list(self.model.joint_names)
         while True:
             now = time.monotonic()
             with self._lock:
-                self._advance(now)
-                q = self._q.copy()
+                self.follower.advance(now)
+                q = self.follower.q_rad.copy()
                 q_traj = self.fjt.target(now)  # past the last point's time: exactly the last point
                 if q_traj is not None:  # a running FollowJointTrajectory goal drives the follower
-                    self._target = q_traj
+                    self.follower.target_rad = q_traj
                 self._send_later(self.fjt.step(now))  # then the goal may end (the target stays)
             if self.publish_tf:
                 await self._publish_tf(q, time.time(), now)
             if self.publish_state:
-                wall = time.time()
-                state = {
-                    "header": {"stamp": {"secs": int(wall), "nsecs": int((wall % 1) * 1e9)}, "frame_id": ""},
-                    "name": names,
-                    "position": q.tolist(),
-                    "velocity": [],
-                    "effort": [],
-                }
+                state = joint_state_message(names, q, time.time())
                 text = json.dumps({"op": "publish", "topic": self.state_topic, "msg": state})
                 for ws, topics in list(self._subs.items()):
                     if self.state_topic in topics:
@@ -332,22 +280,4 @@ class SimBridge:
             await asyncio.sleep(max(0.0, period - (time.monotonic() - now)))
 
 
-def rehearsal_settings(settings: DriveSettings, time_scale: float) -> DriveSettings:
-    """The driver's timing for a simulated robot running ``time_scale`` times faster than real time.
-
-    Moves, settle timeouts and the stillness window shrink by the factor and the speed limit grows by
-    it, so the same trajectories play back faster; the command rate (>= 50 Hz) is kept.
-    """
-    if not (math.isfinite(time_scale) and time_scale > 0):
-        raise RobotLinkError(f"`time_scale`: expected a positive factor, got {time_scale}")
-    k = float(time_scale)
-    return replace(
-        settings,
-        max_velocity_rad_s=settings.max_velocity_rad_s * k,
-        min_duration_s=settings.min_duration_s / k,
-        settle_timeout_s=settings.settle_timeout_s / k if k < 1 else settings.settle_timeout_s,
-        still_window_s=max(settings.still_window_s / k, 0.03),  # >= a few state messages
-    )
-
-
-__all__ = ["JOINT_STATE_TYPE", "READY_Q_RAD", "ReceivedCommand", "SimBridge", "rehearsal_settings"]
+__all__ = ["SimBridge"]

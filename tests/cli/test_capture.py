@@ -184,6 +184,7 @@ def test_capture_solves_to_sim_accuracy(tmp_path):
 @pytest.mark.slow
 def test_manual_capture_sends_no_command(tmp_path, monkeypatch):
     from exocal.robot import sim_bridge
+    from exocal.robot.sim_follower import READY_Q_RAD
 
     bridges = []
     orig = sim_bridge.SimBridge.start
@@ -200,7 +201,7 @@ def test_manual_capture_sends_no_command(tmp_path, monkeypatch):
     m = io.load_model(CaptureManifest, out / "capture.json")
     assert [f.image for f in m.frames] == ["frames/000.png", "frames/001.png"]
     for f in m.frames:
-        assert np.allclose(f.joint_positions, sim_bridge.READY_Q_RAD, atol=1e-9)  # the arm was not moved
+        assert np.allclose(f.joint_positions, READY_Q_RAD, atol=1e-9)  # the arm was not moved
     assert bridges[0].received() == []  # read-only link: nothing was ever published
 
 

@@ -11,7 +11,8 @@ from typer.testing import CliRunner
 from exocal.cli.app import app
 from exocal.geometry import kinematics
 from exocal.robot import sim_bridge
-from exocal.robot.sim_bridge import READY_Q_RAD, SimBridge
+from exocal.robot.sim_bridge import SimBridge
+from exocal.robot.sim_follower import READY_Q_RAD
 
 runner = CliRunner()
 MODEL = kinematics.panda()

@@ -15,7 +15,6 @@ from exocal.robot.config import JOINT_STATE_TYPE, LinkConfig
 from exocal.robot.connection import make_ros, stop_reconnecting
 from exocal.robot.driver import DriveSettings, PoseDriver
 from exocal.robot.rosbridge import RosbridgeLink
-from exocal.robot.sim_bridge import SimBridge
 
 STEP_TOL = 1e-9  # [rad]
 FIRST_CMD_TOL = 1e-6  # [rad]
@@ -149,25 +148,6 @@ def test_follower_drops_old_stamps_and_short_commands(sim):
     assert "older than 0.5 s" in (rec[0].dropped or "")
     assert "position[0:7]" in (rec[1].dropped or "")
     assert np.allclose(sim.measured_q(), Q_START)
-
-
-def test_time_scale_speeds_up_the_follower_and_the_driver_settings():
-    from exocal.robot.sim_bridge import rehearsal_settings
-
-    slow, fast = SimBridge(model=MODEL, q0_rad=Q_START, tau_s=0.1), SimBridge(model=MODEL, q0_rad=Q_START, tau_s=0.1)
-    fast.time_scale = 10.0
-    for b in (slow, fast):
-        b._target = POSES[0].copy()
-        b._t_last = 0.0
-        b._advance(0.1)  # 0.1 s of wall time
-    err_slow = np.abs(slow.measured_q() - POSES[0]).max() / np.abs(Q_START - POSES[0]).max()
-    err_fast = np.abs(fast.measured_q() - POSES[0]).max() / np.abs(Q_START - POSES[0]).max()
-    assert err_slow == pytest.approx(np.exp(-1.0), rel=1e-9) and err_fast == pytest.approx(np.exp(-10.0), rel=1e-9)
-    s = rehearsal_settings(FAST, 4.0)
-    assert s.max_velocity_rad_s == 4 * FAST.max_velocity_rad_s and s.min_duration_s == FAST.min_duration_s / 4
-    assert s.rate_hz == FAST.rate_hz
-    with pytest.raises(RobotLinkError, match="`time_scale`: expected a positive factor"):
-        rehearsal_settings(FAST, 0.0)
 
 
 def test_latched_topic_reaches_late_subscribers_while_its_publisher_is_connected(sim):

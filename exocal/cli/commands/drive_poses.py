@@ -50,7 +50,7 @@ def drive_settings(
 ) -> Any:
     """The driver's settings from the options; with ``--sim --time-scale`` its timing is compressed to match."""
     from exocal.robot.driver import DriveSettings
-    from exocal.robot.sim_bridge import rehearsal_settings
+    from exocal.robot.sim_follower import rehearsal_settings
 
     s = DriveSettings(
         max_velocity_rad_s=max_velocity,
