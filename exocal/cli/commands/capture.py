@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+from dataclasses import replace
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -15,8 +16,8 @@ from exocal.cli.commands import drive_poses as dp
 from exocal.cli.commands import driver_options as do
 from exocal.cli.commands import motion_options as mo
 from exocal.cli.commands import robot_options as ro
+from exocal.cli.option_groups import expand_option_groups
 from exocal.errors import ExocalError
-from exocal.motion import trajectory
 from exocal.schema import Mode
 
 
@@ -59,6 +60,7 @@ def _with_preview(stack: contextlib.ExitStack, cam: Any, spec: Any, port: int) -
 def register(app: typer.Typer) -> None:
     @app.command("capture")
     @ui.error_boundary
+    @expand_option_groups
     def capture(
         out: Annotated[
             Path,
@@ -93,32 +95,9 @@ def register(app: typer.Typer) -> None:
         mode: Annotated[
             str, typer.Option("--mode", help="eye_to_hand | eye_in_hand", rich_help_panel=mo.CAMERA)
         ] = "eye_to_hand",
-        auto: mo.Auto = False,
-        duration: mo.Duration = trajectory.DEFAULT_MIN_DURATION_S,
-        max_velocity: mo.MaxVel = trajectory.DEFAULT_MAX_VELOCITY_RAD_S,
-        rate: mo.Rate = trajectory.DEFAULT_RATE_HZ,
-        state_timeout: mo.StateTimeout = 5.0,
-        settle_tol: mo.SettleTol = 0.01,
-        settle_timeout: mo.SettleTimeout = 10.0,
-        sim: mo.Sim = False,
-        sim_lag: mo.SimLag = 0.05,
-        time_scale: mo.TimeScale = 1.0,
-        host: mo.Host = "localhost",
-        port: mo.Port = 9090,
-        timeout: mo.Timeout = 5.0,
-        state_topic: mo.StateTopic = "/joint_states",
-        command_topic: mo.CommandTopic = "/gello/joint_states",
-        namespace: mo.Namespace = "",
-        joint_names: mo.JointNames = None,
-        robot: mo.Robot = None,
-        urdf: ro.Urdf = None,
-        base_link: ro.BaseLink = None,
-        hand_link: ro.HandLink = None,
+        motion: mo.MotionOptions = mo.MotionOptions(),
         pose_source: ro.PoseSource = "joints",
-        driver_kind: do.Driver = do.GELLO,
-        action: do.Action = do.DEFAULT_ACTION,
-        action_protocol: do.ActionProtocol = "ros2",
-        stale_s: mo.StaleS = 0.5,
+        driving: do.DriverOptions = do.DriverOptions(),
         preview_port: Annotated[
             int | None,
             typer.Option("--preview-port", help="Also serve the live preview page (exocal preview) on this port."),
@@ -140,7 +119,7 @@ def register(app: typer.Typer) -> None:
         from exocal.camera.factory import check_camera_spec
 
         check_camera_spec(camera)
-        if camera.strip().split(":")[0] == "sim" and not sim:
+        if camera.strip().split(":")[0] == "sim" and not motion.sim:
             raise ExocalError("--camera sim renders the simulated robot: add --sim")
         if manual and poses is not None:
             raise ExocalError("--manual and --poses exclude each other: either drive the poses or move the arm by hand")
@@ -149,22 +128,17 @@ def register(app: typer.Typer) -> None:
         if not (manual or folder) and poses is None:
             raise ExocalError("--poses POSES.json is required (or use --manual, or --camera folder:<dir> to import)")
         tf_frames = ro.parse_pose_source(pose_source)
-        fjt = do.check_driver(driver_kind, action_protocol)
+        fjt = driving.trajectory()
         if folder and tf_frames is not None:
             raise ExocalError("--camera folder:<dir> imports recorded joints: drop --pose-source tf:...")
         q_poses = None
         if poses is not None:
-            model, q_poses = dp.load_poses(poses, robot, urdf, base_link, hand_link)
+            model, q_poses = dp.load_poses(poses, motion.robot, motion.urdf, motion.base_link, motion.hand_link)
         else:
-            model = ro.resolve_robot(robot, urdf, base_link, hand_link)
+            model = motion.robot_model()
         existing = check_output(out, resume)
-        settings = dp.drive_settings(
-            duration, max_velocity, rate, state_timeout, settle_tol, settle_timeout, time_scale, sim
-        )
-        opts = dp.LinkOptions(
-            host, port, timeout, state_topic, command_topic, namespace, joint_names, stale_s, sim, sim_lag, time_scale
-        )
-        config = dp.link_config(opts, model)
+        settings = motion.drive_settings()
+        config = motion.link_config(model)
 
         def make_session(cam: Any) -> CaptureSession:
             hint = cam.intrinsics_hint()
@@ -200,11 +174,16 @@ def register(app: typer.Typer) -> None:
             if early is not None:
                 stack.callback(early.close)
             link, bridge = stack.enter_context(
-                dp.open_link(config, opts, model, read_only=manual or fjt, action=action)
+                dp.open_link(config, motion, model, read_only=manual or fjt, action=driving.action)
             )
             if early is None:
                 cam = open_camera(
-                    camera, sim_joints=bridge.measured_q, board=spec, mode=the_mode, robot_xml=urdf, hand_body=hand_link
+                    camera,
+                    sim_joints=bridge.measured_q,
+                    board=spec,
+                    mode=the_mode,
+                    robot_xml=motion.urdf,
+                    hand_body=motion.hand_link,
                 )
                 stack.callback(cam.close)
             else:
@@ -218,14 +197,14 @@ def register(app: typer.Typer) -> None:
                 on_frame = _with_ground_truth(out, scene)
             notify = lambda m: ui.console.print(m, highlight=False)  # noqa: E731
             driver = stack.enter_context(
-                do.make_driver(
-                    do.GELLO if manual else driver_kind, link, model, settings, action, action_protocol, notify
-                )
+                do.make_driver(replace(driving, driver=do.GELLO) if manual else driving, link, model, settings, notify)
             )
             driver.wait_first_state()
             hand_pose = None
             if tf_frames is not None:
-                hand_pose = stack.enter_context(dp.open_tf(link.config, tf_frames, stale_s, settle_timeout))
+                hand_pose = stack.enter_context(
+                    dp.open_tf(link.config, tf_frames, motion.stale_s, motion.settle_timeout)
+                )
             if manual:
                 n = capture_run.capture_manual(
                     driver, cam, session, dp.console_prompt, on_frame=on_frame, hand_pose=hand_pose
@@ -242,10 +221,10 @@ def register(app: typer.Typer) -> None:
                     cam,
                     session,
                     todo,
-                    auto,
-                    None if auto else dp.console_prompt,
+                    motion.auto,
+                    None if motion.auto else dp.console_prompt,
                     on_frame=on_frame,
-                    on_report=dp.PoseProgress(len(todo), time_scale),
+                    on_report=dp.PoseProgress(len(todo), motion.time_scale),
                     hand_pose=hand_pose,
                 )
                 n, status = len(outcome.reports), outcome.status

@@ -5,7 +5,6 @@ from __future__ import annotations
 import contextlib
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -15,85 +14,17 @@ import typer
 from exocal.cli import ui
 from exocal.cli.commands import driver_options as do
 from exocal.cli.commands import motion_options as mo
-from exocal.cli.commands import robot_options as ro
+from exocal.cli.option_groups import expand_option_groups
 from exocal.errors import ExocalError
 from exocal.geometry import kinematics
-from exocal.motion import trajectory
 from exocal.schema import PoseList
 from exocal.schema import json_io as io
-
-
-@dataclass(frozen=True)
-class LinkOptions:
-    host: str = "localhost"
-    port: int = 9090
-    timeout_s: float = 5.0
-    state_topic: str = "/joint_states"
-    command_topic: str = "/gello/joint_states"
-    namespace: str = ""
-    joint_names: str | None = None
-    stale_s: float = 0.5
-    sim: bool = False
-    sim_lag_s: float = 0.05
-    time_scale: float = 1.0
-
-
-def drive_settings(
-    duration: float,
-    max_velocity: float,
-    rate: float,
-    state_timeout: float,
-    settle_tol: float,
-    settle_timeout: float,
-    time_scale: float = 1.0,
-    sim: bool = False,
-) -> Any:
-    """The driver's settings from the options; with ``--sim --time-scale`` its timing is compressed to match."""
-    from exocal.robot.driver import DriveSettings
-    from exocal.robot.sim_follower import rehearsal_settings
-
-    s = DriveSettings(
-        max_velocity_rad_s=max_velocity,
-        min_duration_s=duration,
-        rate_hz=rate,
-        state_timeout_s=state_timeout,
-        settle_tol_rad=settle_tol,
-        settle_timeout_s=settle_timeout,
-        still_tol_rad=min(0.002, settle_tol / 2),
-    )
-    s.check()
-    if time_scale != 1.0:
-        if not sim:
-            raise ExocalError(f"--time-scale {time_scale:g} applies to the simulated robot only: add --sim")
-        s = rehearsal_settings(s, time_scale)
-    return s
-
-
-def link_config(opts: LinkOptions, model: kinematics.RobotModel) -> Any:
-    from exocal.robot.config import LinkConfig, resolve_joint_names
-
-    try:  # default: the model's own joint names (panda_joint1.., or a description's)
-        names = resolve_joint_names(opts.joint_names, len(model.joint_names)) if opts.joint_names else model.joint_names
-    except ValueError as exc:
-        raise ExocalError(str(exc)) from None
-    if not opts.stale_s > 0:
-        raise ExocalError(f"--stale-s: expected a positive number of seconds, got {opts.stale_s}")
-    return LinkConfig(
-        joint_names=names,
-        host=opts.host,
-        port=opts.port,
-        timeout_s=opts.timeout_s,
-        state_topic=opts.state_topic,
-        command_topic=opts.command_topic,
-        namespace=opts.namespace,
-        stale_s=opts.stale_s,
-    )
 
 
 @contextlib.contextmanager
 def open_link(
     config: Any,
-    opts: LinkOptions,
+    motion: mo.MotionOptions,
     model: kinematics.RobotModel,
     read_only: bool = False,
     action: str = do.DEFAULT_ACTION,
@@ -107,18 +38,18 @@ def open_link(
     bridge = None
     link = None
     try:
-        if opts.sim:
+        if motion.sim:
             bridge = SimBridge(
                 model=model,
-                tau_s=opts.sim_lag_s,
+                tau_s=motion.sim_lag,
                 state_topic=config.state_topic_full,
                 command_topic=config.command_topic_full,
                 action=action,
-                time_scale=opts.time_scale,
+                time_scale=motion.time_scale,
             )
             port = bridge.start()
             config = replace(config, host="127.0.0.1", port=port)
-            scale = f", {opts.time_scale:g}x real time" if opts.time_scale != 1 else ""
+            scale = f", {motion.time_scale:g}x real time" if motion.time_scale != 1 else ""
             ui.console.print(
                 f"simulated robot ({model.name}{scale}) listening on ws://127.0.0.1:{port}", highlight=False
             )
@@ -207,33 +138,11 @@ class PoseProgress:
 def register(app: typer.Typer) -> None:
     @app.command("drive-poses")
     @ui.error_boundary
+    @expand_option_groups
     def drive_poses(
         poses: Annotated[Path, typer.Argument(help="Pose list JSON (exocal.poses/1).")],
-        auto: mo.Auto = False,
-        duration: mo.Duration = trajectory.DEFAULT_MIN_DURATION_S,
-        max_velocity: mo.MaxVel = trajectory.DEFAULT_MAX_VELOCITY_RAD_S,
-        rate: mo.Rate = trajectory.DEFAULT_RATE_HZ,
-        state_timeout: mo.StateTimeout = 5.0,
-        settle_tol: mo.SettleTol = 0.01,
-        settle_timeout: mo.SettleTimeout = 10.0,
-        sim: mo.Sim = False,
-        sim_lag: mo.SimLag = 0.05,
-        time_scale: mo.TimeScale = 1.0,
-        host: mo.Host = "localhost",
-        port: mo.Port = 9090,
-        timeout: mo.Timeout = 5.0,
-        state_topic: mo.StateTopic = "/joint_states",
-        command_topic: mo.CommandTopic = "/gello/joint_states",
-        namespace: mo.Namespace = "",
-        joint_names: mo.JointNames = None,
-        robot: mo.Robot = None,
-        urdf: ro.Urdf = None,
-        base_link: ro.BaseLink = None,
-        hand_link: ro.HandLink = None,
-        driver: do.Driver = do.GELLO,
-        action: do.Action = do.DEFAULT_ACTION,
-        action_protocol: do.ActionProtocol = "ros2",
-        stale_s: mo.StaleS = 0.5,
+        motion: mo.MotionOptions = mo.MotionOptions(),
+        driving: do.DriverOptions = do.DriverOptions(),
         check: Annotated[
             bool,
             typer.Option(
@@ -251,31 +160,26 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Drive the arm through POSES with smooth, velocity-limited moves, starting from the measured joints."""
 
-        model, q_poses = load_poses(poses, robot, urdf, base_link, hand_link)
+        model, q_poses = load_poses(poses, motion.robot, motion.urdf, motion.base_link, motion.hand_link)
         if check:
             from exocal.cli.commands.pose_check import check_pose_list
 
             raise typer.Exit(0 if check_pose_list(model, q_poses, str(poses), calibration) else 1)
-        settings = drive_settings(
-            duration, max_velocity, rate, state_timeout, settle_tol, settle_timeout, time_scale, sim
-        )
-        opts = LinkOptions(
-            host, port, timeout, state_topic, command_topic, namespace, joint_names, stale_s, sim, sim_lag, time_scale
-        )
-        config = link_config(opts, model)
-        fjt = do.check_driver(driver, action_protocol)
+        settings = motion.drive_settings()
+        config = motion.link_config(model)
+        fjt = driving.trajectory()
         notify = lambda m: ui.console.print(m, highlight=False)  # noqa: E731
         with (
-            open_link(config, opts, model, read_only=fjt, action=action) as (link, _bridge),
-            do.make_driver(driver, link, model, settings, action, action_protocol, notify) as the_driver,
+            open_link(config, motion, model, read_only=fjt, action=driving.action) as (link, _bridge),
+            do.make_driver(driving, link, model, settings, notify) as the_driver,
         ):
             st = the_driver.wait_first_state()
             ui.console.print(f"measured start: {np.round(st.positions_rad, 3).tolist()} rad", highlight=False)
             out = the_driver.run(
                 list(enumerate(q_poses)),
-                auto=auto,
-                prompt=None if auto else console_prompt,
-                on_settled=PoseProgress(len(q_poses), time_scale),
+                auto=motion.auto,
+                prompt=None if motion.auto else console_prompt,
+                on_settled=PoseProgress(len(q_poses), motion.time_scale),
             )
         worst = max((r.error_rad for r in out.reports), default=0.0)
         ui.console.print(

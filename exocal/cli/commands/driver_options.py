@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from typing import Annotated, Any
 
 import typer
@@ -21,23 +22,35 @@ from exocal.robot.fjt_client import DEFAULT_ACTION
 
 GELLO, FJT = "gello", "follow-joint-trajectory"
 DRIVERS = (GELLO, FJT)
-__all__ = ["DEFAULT_ACTION", "DRIVERS", "FJT", "GELLO", "check_driver", "make_driver"]
+__all__ = ["DEFAULT_ACTION", "DRIVERS", "FJT", "GELLO", "DriverOptions", "check_driver", "make_driver"]
 
-Driver = Annotated[
-    str,
-    typer.Option(
-        "--driver",
-        help="gello (stream JointState commands to --command-topic) | follow-joint-trajectory "
-        "(one FollowJointTrajectory goal per pose to --action).",
-    ),
-]
-Action = Annotated[
-    str, typer.Option("--action", help="[follow-joint-trajectory] The controller's action (ROS 2) or actionlib name.")
-]
-ActionProtocol = Annotated[
-    str,
-    typer.Option("--action-protocol", help="[follow-joint-trajectory] ros2 (rosbridge action ops) | ros1 (actionlib)."),
-]
+
+@dataclass(frozen=True)
+class DriverOptions:
+    """Which driver moves the arm and the trajectory driver's action (an option group: exocal.cli.option_groups)."""
+
+    driver: Annotated[
+        str,
+        typer.Option(
+            "--driver",
+            help="gello (stream JointState commands to --command-topic) | follow-joint-trajectory "
+            "(one FollowJointTrajectory goal per pose to --action).",
+        ),
+    ] = GELLO
+    action: Annotated[
+        str,
+        typer.Option("--action", help="[follow-joint-trajectory] The controller's action (ROS 2) or actionlib name."),
+    ] = DEFAULT_ACTION
+    action_protocol: Annotated[
+        str,
+        typer.Option(
+            "--action-protocol", help="[follow-joint-trajectory] ros2 (rosbridge action ops) | ros1 (actionlib)."
+        ),
+    ] = "ros2"
+
+    def trajectory(self) -> bool:
+        """True for the trajectory driver (it only reads the joint states); refuses unknown names."""
+        return check_driver(self.driver, self.action_protocol)
 
 
 def check_driver(driver: str, protocol: str) -> bool:
@@ -51,18 +64,13 @@ def check_driver(driver: str, protocol: str) -> bool:
 
 @contextlib.contextmanager
 def make_driver(
-    driver: str,
-    link: Any,
-    model: kinematics.RobotModel,
-    settings: Any,
-    action: str,
-    protocol: str,
-    notify: Callable[[str], None],
+    options: DriverOptions, link: Any, model: kinematics.RobotModel, settings: Any, notify: Callable[[str], None]
 ) -> Iterator[Any]:
     """A PoseDriver (gello) or a TrajectoryDriver with its own connected action client on the link's bridge."""
     from exocal.robot.driver import PoseDriver
 
-    if not check_driver(driver, protocol):
+    action, protocol = options.action, options.action_protocol
+    if not options.trajectory():
         yield PoseDriver(link, model, settings, notify=notify)
         return
     from exocal.robot.fjt_client import RosbridgeTrajectoryClient
