@@ -11,23 +11,21 @@ import typer
 from exocal import __version__
 from exocal.baseboard.bimanual import BimanualPose, bimanual_pose, solve_bimanual
 from exocal.baseboard.pooled import ArmPoolResult
-from exocal.baseboard.tracker import PoolOptions, Tracker
+from exocal.baseboard.tracker import Tracker
 from exocal.cli.commands.pool_inputs import (
     CameraName,
-    CornerRefine,
     History,
     Inputs,
     Intrinsics,
     Out,
-    Pooling,
-    RobotXml,
-    Seed,
-    SimFrames,
+    PoolMethod,
+    SimScene,
     Source,
     prepare,
-    run_batch,
+    run_pooling,
 )
 from exocal.cli.commands.pool_pnp import arm_table, intrinsics_source, overlay_writer, raiden_camera_for, result_model
+from exocal.cli.option_groups import expand_option_groups
 from exocal.cli.ui import console, error_boundary, warn
 from exocal.errors import SolveError
 from exocal.geometry import se3
@@ -105,6 +103,7 @@ def report(model: BimanualResult, out: Path) -> None:
 def register(app: typer.Typer) -> None:
     @app.command("bimanual")
     @error_boundary
+    @expand_option_groups
     def bimanual(
         out: Out,
         station: Annotated[Path, typer.Option("--station", help="Station config JSON with a left and a right arm.")],
@@ -119,31 +118,22 @@ def register(app: typer.Typer) -> None:
         sim: Annotated[
             bool, typer.Option("--sim", help="Render the YAM bimanual scene and compare with its truth.")
         ] = False,
-        sim_frames: SimFrames = 30,
-        seed: Seed = 0,
-        robot_xml: RobotXml = None,
-        corner_refine: CornerRefine = "edge",
-        pooling: Pooling = "photometric",
+        scene: SimScene = SimScene(),
+        method: PoolMethod = PoolMethod(),
     ) -> None:
         """Place both arm bases in the left base's frame (world) from one scene camera."""
         from exocal.schema.json_io import check_output_folder
 
         check_output_folder(out, f"--out {out}")  # before any work
-        options = PoolOptions(corner_refine, pooling)
-        inputs = prepare(source, station, None, intrinsics, camera_name, sim, sim_frames, seed, robot_xml)
-        try:
-            if inputs.source.live:
+        options = method.options()
+        inputs = prepare(source, station, None, intrinsics, camera_name, sim, scene)
 
-                def save(tr: Tracker, res: dict[str, ArmPoolResult]) -> None:
-                    report(write_bimanual(out, inputs, tr, bimanual_pose(res, inputs.arms[0], inputs.arms[1])), out)
+        def save(tr: Tracker, res: dict[str, ArmPoolResult]) -> None:
+            report(write_bimanual(out, inputs, tr, bimanual_pose(res, inputs.arms[0], inputs.arms[1])), out)
 
-                from exocal.cli.commands.pool_live import run_live
-
-                run_live(inputs, history, top_k, save, options=options)
-                return
-            tracker = run_batch(inputs, history, options)
-        finally:
-            inputs.source.close()
+        tracker = run_pooling(inputs, history, top_k, options, save)
+        if tracker is None:  # a live camera: its panel saved (or quit)
+            return
         left, right = inputs.arms
         pose = solve_bimanual(tracker, left, right, top_k)
         if pose.missing and not allow_partial:

@@ -1,9 +1,11 @@
 """What ``exocal pool-pnp`` and ``exocal bimanual`` share before any output: the command-line
 options, input preparation (station, intrinsics, frame source or simulator), and running the
-per-frame loop (:class:`exocal.baseboard.tracker.Tracker`) over a finite source with progress."""
+per-frame loop (:class:`exocal.baseboard.tracker.Tracker`) over a finite source with progress, or
+a live camera's panel."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
@@ -11,6 +13,7 @@ from typing import Annotated, Any
 import numpy as np
 import typer
 
+from exocal.baseboard.pooled import ArmPoolResult
 from exocal.baseboard.station import Station, StationArm, load_station
 from exocal.baseboard.tracker import PoolOptions, Tracker
 from exocal.cli.ui import console, progress, warn
@@ -39,6 +42,27 @@ Pooling = Annotated[
 ]
 
 
+@dataclass(frozen=True)
+class SimScene:
+    """What ``--sim`` renders: the frames, their sensor-noise seed, the YAM model (an option group, see
+    :mod:`exocal.cli.option_groups`)."""
+
+    sim_frames: SimFrames = 30
+    seed: Seed = 0
+    robot_xml: RobotXml = None
+
+
+@dataclass(frozen=True)
+class PoolMethod:
+    """How corners are refined and frames pooled (an option group of :class:`~exocal.baseboard.tracker.PoolOptions`)."""
+
+    corner_refine: CornerRefine = "edge"
+    pooling: Pooling = "photometric"
+
+    def options(self) -> PoolOptions:
+        return PoolOptions(self.corner_refine, self.pooling)
+
+
 @dataclass
 class Inputs:
     station: Station
@@ -57,9 +81,7 @@ def prepare(
     intrinsics_path: Path | None,
     camera_name: str,
     sim: bool,
-    sim_frames: int,
-    seed: int,
-    robot_xml: Path | None,
+    scene_options: SimScene,
 ) -> Inputs:
     """Validate every input (nothing is written here); ``arm_names`` None = the bimanual pair (left, right)."""
     from exocal.camera import sources
@@ -75,10 +97,12 @@ def prepare(
         if sim and source not in (None, "sim"):
             raise InputFileError(source, "--sim renders its own frames: give no SOURCE (or 'sim' for the live panel)")
         with console.status("building the YAM scene"):
-            scene = YamScene(station, robot_xml=robot_xml)
-        rng = np.random.default_rng(seed)
+            scene = YamScene(station, robot_xml=scene_options.robot_xml)
+        rng = np.random.default_rng(scene_options.seed)
         src: Any = (
-            YamSimSource(scene, sim_frames, rng) if source is None else sources.CameraSource(YamSimCamera(scene, rng))
+            YamSimSource(scene, scene_options.sim_frames, rng)
+            if source is None
+            else sources.CameraSource(YamSimCamera(scene, rng))
         )
         if intr is None:
             intr, where = scene.intrinsics, "<sim camera>"
@@ -93,6 +117,26 @@ def prepare(
             raise InputFileError("--intrinsics", "missing: this source has no intrinsics of its own; pass --intrinsics")
         intr, where = hint, f"<{src.name} intrinsics>"
     return Inputs(station, arms, intr, src, where, camera_name, scene)
+
+
+def run_pooling(
+    inputs: Inputs,
+    history: int,
+    top_k: int,
+    options: PoolOptions,
+    save: Callable[[Tracker, dict[str, ArmPoolResult]], Any],
+) -> Tracker | None:
+    """The per-frame loop over ``inputs.source``, which is closed afterwards: a finite source's Tracker, or
+    None from a live camera, whose panel (:func:`exocal.cli.commands.pool_live.run_live`) calls ``save``."""
+    try:
+        if inputs.source.live:
+            from exocal.cli.commands.pool_live import run_live
+
+            run_live(inputs, history, top_k, save, options=options)
+            return None
+        return run_batch(inputs, history, options)
+    finally:
+        inputs.source.close()
 
 
 def run_batch(inputs: Inputs, history: int, options: PoolOptions) -> Tracker:

@@ -16,22 +16,20 @@ import typer
 from exocal import __version__, boards
 from exocal.baseboard.pooled import ArmPoolResult, draw_overlay
 from exocal.baseboard.station import StationArm
-from exocal.baseboard.tracker import PoolOptions, Tracker
+from exocal.baseboard.tracker import Tracker
 from exocal.cli.commands.pool_inputs import (
     CameraName,
-    CornerRefine,
     History,
     Inputs,
     Intrinsics,
     Out,
-    Pooling,
-    RobotXml,
-    Seed,
-    SimFrames,
+    PoolMethod,
+    SimScene,
     Source,
     prepare,
-    run_batch,
+    run_pooling,
 )
+from exocal.cli.option_groups import expand_option_groups
 from exocal.cli.ui import console, error_boundary, warn
 from exocal.geometry import se3
 from exocal.report.verdict import Verdict
@@ -226,6 +224,7 @@ def report(results: dict[str, PoolPnpResult], out: Path) -> None:
 def register(app: typer.Typer) -> None:
     @app.command("pool-pnp")
     @error_boundary
+    @expand_option_groups
     def pool_pnp(
         out: Out,
         station: Annotated[
@@ -240,32 +239,23 @@ def register(app: typer.Typer) -> None:
         sim: Annotated[
             bool, typer.Option("--sim", help="Render a YAM scene and compare with its ground truth.")
         ] = False,
-        sim_frames: SimFrames = 30,
-        seed: Seed = 0,
-        robot_xml: RobotXml = None,
-        corner_refine: CornerRefine = "edge",
-        pooling: Pooling = "photometric",
+        scene: SimScene = SimScene(),
+        method: PoolMethod = PoolMethod(),
     ) -> None:
         """Camera pose in one arm base from PnP pooled over many frames of its base board."""
         from exocal.schema.json_io import check_output_folder
 
         check_output_folder(out, f"--out {out}")  # before any work
-        options = PoolOptions(corner_refine, pooling)
-        inputs = prepare(source, station, [arm], intrinsics, camera_name, sim, sim_frames, seed, robot_xml)
+        options = method.options()
+        inputs = prepare(source, station, [arm], intrinsics, camera_name, sim, scene)
         the_arm = inputs.arms[0]
-        try:
-            if inputs.source.live:
 
-                def save(tr: Tracker, res: dict[str, ArmPoolResult]) -> None:
-                    report({the_arm.name: write_pool_outputs(out, inputs, tr, the_arm, res[the_arm.name])}, out)
+        def save(tr: Tracker, res: dict[str, ArmPoolResult]) -> None:
+            report({the_arm.name: write_pool_outputs(out, inputs, tr, the_arm, res[the_arm.name])}, out)
 
-                from exocal.cli.commands.pool_live import run_live
-
-                run_live(inputs, history, top_k, save, options=options)
-                return
-            tracker = run_batch(inputs, history, options)
-        finally:
-            inputs.source.close()
+        tracker = run_pooling(inputs, history, top_k, options, save)
+        if tracker is None:  # a live camera: its panel saved (or quit)
+            return
         res = tracker.solve(the_arm.name, top_k)
         model = write_pool_outputs(out, inputs, tracker, the_arm, res)
         report({the_arm.name: model}, out)
