@@ -1,8 +1,8 @@
 """One rosbridge connection (roslibpy, imported lazily): set-up, topics, "lost for good", close.
 
 Shared by :class:`~exocal.robot.rosbridge.RosbridgeLink`, the FollowJointTrajectory client
-(:mod:`exocal.robot.fjt_client`) and the TF listener (:mod:`exocal.robot.tf_listener`), each of which
-holds its own :class:`RosConnection`.
+(:mod:`exocal.robot.fjt_client`), the TF listener (:mod:`exocal.robot.tf_listener`) and the static TF
+publisher (:mod:`exocal.robot.tf_publish`), each a :class:`RosClient` holding its own :class:`RosConnection`.
 
 Safety: roslibpy queues messages sent while disconnected and replays them after a reconnect, so on
 the first close event (or as soon as the websocket leaves the OPEN state) a connection marks itself
@@ -52,6 +52,14 @@ def socket_open(ros: Any) -> bool:
     return state is None or open_state is None or state == open_state
 
 
+def unreachable(url: str, timeout_s: float, reason: str) -> str:
+    """The message of a rosbridge at ``url`` that did not answer within ``timeout_s`` [s] (``reason``: why)."""
+    return (
+        f"could not connect to rosbridge at {url} within {timeout_s:.1f} s ({reason}); "
+        "is rosbridge_server running there? (see `host`, `port`, `timeout_s`)"
+    )
+
+
 def probe(host: str, port: int, timeout_s: float) -> None:
     """Fail at once on a refused or unresolvable address (roslibpy would retry for the whole timeout)."""
     url, where = f"ws://{host}:{port}", f"{host}:{port}"
@@ -68,10 +76,7 @@ def probe(host: str, port: int, timeout_s: float) -> None:
             f"could not connect to rosbridge at {url}: unknown host '{host}' ({exc}); see `host`"
         ) from None
     except OSError as exc:  # timeout, unreachable network: the same message as roslibpy's timeout
-        raise RobotLinkError(
-            f"could not connect to rosbridge at {url} within {timeout_s:.1f} s ({exc}); "
-            "is rosbridge_server running there? (see `host`, `port`, `timeout_s`)"
-        ) from None
+        raise RobotLinkError(unreachable(url, timeout_s, str(exc))) from None
 
 
 class RosConnection:
@@ -101,9 +106,9 @@ class RosConnection:
         self.lost = True
         stop_reconnecting(self.ros)
 
-    def open(self, timeout_s: float, failure: Callable[[str], str], check_port: bool = False) -> None:
+    def open(self, timeout_s: float, failure: Callable[[str], str] | None = None, check_port: bool = False) -> None:
         """Connect within ``timeout_s`` (one budget for the ``probe`` and roslibpy); RobotLinkError
-        with ``failure(reason)`` when that fails; ``check_port``: :func:`probe` first."""
+        with ``failure(reason)`` (default: :func:`unreachable`) when that fails; ``check_port``: :func:`probe` first."""
         import roslibpy
 
         t0 = time.monotonic()
@@ -116,7 +121,8 @@ class RosConnection:
             if self.ros is not None:
                 stop_reconnecting(self.ros)
             self.ros = None
-            raise RobotLinkError(failure(str(exc))) from None
+            reason = str(exc)
+            raise RobotLinkError(failure(reason) if failure else unreachable(self.url, timeout_s, reason)) from None
         self.ros.on("close", self.mark_lost)
 
     def _topic(self, name: str, msg_type: str, undo: str, **kw: Any) -> Any:
@@ -167,3 +173,21 @@ class RosConnection:
                 ros.close(timeout=2.0)
         self._topics.clear()
         self.lost = True
+
+
+class RosClient:
+    """What every rosbridge client here shares: its own :class:`RosConnection` (``_conn``), its URL,
+    whether it is connected, and closing it."""
+
+    _conn: RosConnection
+
+    @property
+    def url(self) -> str:
+        return self._conn.url
+
+    @property
+    def is_connected(self) -> bool:
+        return self._conn.is_connected
+
+    def close(self) -> None:
+        self._conn.close()

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from exocal.errors import RobotLinkError
-from exocal.robot.connection import RosConnection
+from exocal.robot.connection import RosClient, RosConnection
 
 Protocol_ = Literal["ros1", "ros2"]
 ROS2_ACTION_TYPE = "control_msgs/action/FollowJointTrajectory"
@@ -88,7 +88,7 @@ class TrajectoryClient(Protocol):
     def close(self) -> None: ...
 
 
-class RosbridgeTrajectoryClient:
+class RosbridgeTrajectoryClient(RosClient):
     """FollowJointTrajectory over rosbridge: ``protocol`` ``ros2`` (action ops) or ``ros1`` (actionlib topics)."""
 
     def __init__(
@@ -107,14 +107,6 @@ class RosbridgeTrajectoryClient:
         self._topics: dict[str, Any] = {}
         self._goals: dict[str, GoalHandle] = {}
         self._n = 0
-
-    @property
-    def url(self) -> str:
-        return self._conn.url
-
-    @property
-    def is_connected(self) -> bool:
-        return self._conn.is_connected
 
     def connect(self, timeout_s: float) -> None:
         import roslibpy
@@ -196,6 +188,3 @@ class RosbridgeTrajectoryClient:
                 self._client.cancel_goal(goal.goal_id)
             else:
                 self._topics["cancel"].publish(roslibpy.Message({"stamp": {"secs": 0, "nsecs": 0}, "id": goal.goal_id}))
-
-    def close(self) -> None:
-        self._conn.close()

@@ -19,10 +19,10 @@ from numpy.typing import ArrayLike
 from exocal.errors import RobotLinkError
 from exocal.robot.base import JointState
 from exocal.robot.config import JOINT_STATE_TYPE, LinkConfig, joint_state_command, map_joint_state
-from exocal.robot.connection import RosConnection
+from exocal.robot.connection import RosClient, RosConnection
 
 
-class RosbridgeLink:
+class RosbridgeLink(RosClient):
     """Measured joints from ``config.state_topic``; commands to ``config.command_topic``."""
 
     def __init__(self, config: LinkConfig, read_only: bool = False) -> None:
@@ -37,22 +37,8 @@ class RosbridgeLink:
         self._got_state = threading.Event()
         self._lock = threading.Lock()
 
-    @property
-    def url(self) -> str:
-        return self._conn.url
-
-    @property
-    def is_connected(self) -> bool:
-        return self._conn.is_connected
-
     def connect(self, timeout_s: float) -> None:
-        def failure(exc: str) -> str:
-            return (
-                f"could not connect to rosbridge at {self.url} within {timeout_s:.1f} s ({exc}); "
-                "is rosbridge_server running there? (see `host`, `port`, `timeout_s`)"
-            )
-
-        self._conn.open(timeout_s, failure, check_port=True)
+        self._conn.open(timeout_s, check_port=True)
         self._conn.subscribe(self.config.state_topic_full, JOINT_STATE_TYPE, self._on_state, queue_length=1)
         if self.read_only:
             return
@@ -104,6 +90,3 @@ class RosbridgeLink:
                 f"a command to {self.url} was not handed to the socket within {self.stale_s:.2f} s "
                 "(this process's network thread is starved: machine overloaded); stopped publishing"
             )
-
-    def close(self) -> None:
-        self._conn.close()

@@ -35,7 +35,7 @@ from exocal.geometry.tf_tree import (
     pose_spread,
     transform_from_xyz_quat_xyzw,
 )
-from exocal.robot.connection import RosConnection
+from exocal.robot.connection import RosClient, RosConnection
 
 TF_MESSAGE_TYPE = "tf2_msgs/TFMessage"
 TF_TOPIC = "/tf"
@@ -96,7 +96,7 @@ class TfSample:
     pose: TfLookup
 
 
-class TfPoseSource:
+class TfPoseSource(RosClient):
     """``T_child_in_parent`` from TF; feed it messages with :meth:`on_tf` (tests) or :meth:`connect`."""
 
     def __init__(
@@ -118,10 +118,6 @@ class TfPoseSource:
         self._last_recv: float | None = None
         self._error: str | None = None
         self._lock = threading.Lock()
-
-    @property
-    def url(self) -> str:
-        return self._conn.url
 
     @property
     def where(self) -> str:
@@ -229,6 +225,3 @@ class TfPoseSource:
         self._conn.open(timeout_s, failure)
         for name, static in ((TF_STATIC_TOPIC, True), (TF_TOPIC, False)):
             self._conn.subscribe(name, TF_MESSAGE_TYPE, partial(self.on_tf, static=static))
-
-    def close(self) -> None:
-        self._conn.close()

@@ -16,7 +16,7 @@ import numpy as np
 from exocal.errors import RobotLinkError
 from exocal.geometry import conventions
 from exocal.geometry.se3 import Array
-from exocal.robot.connection import RosConnection
+from exocal.robot.connection import RosClient, RosConnection
 from exocal.robot.tf_listener import TF_MESSAGE_TYPE, TF_STATIC_TOPIC
 
 
@@ -49,7 +49,7 @@ def tf_message(transforms: Sequence[StaticTransform]) -> dict[str, Any]:
     return {"transforms": [transform_msg(t.parent, t.child, t.T_child_in_parent) for t in transforms]}
 
 
-class StaticTfPublisher:
+class StaticTfPublisher(RosClient):
     """Connect, publish once (latched), keep the connection until :meth:`close`."""
 
     def __init__(self, host: str, port: int, topic: str = TF_STATIC_TOPIC, transport: str | None = "asyncio") -> None:
@@ -57,23 +57,9 @@ class StaticTfPublisher:
         self._conn = RosConnection(host, port, transport)
         self._topic: Any = None
 
-    @property
-    def url(self) -> str:
-        return self._conn.url
-
     def connect(self, timeout_s: float) -> None:
-        def failure(exc: str) -> str:
-            return (
-                f"could not connect to rosbridge at {self.url} within {timeout_s:.1f} s ({exc}); "
-                "is rosbridge_server running there? (see `host`, `port`, `timeout_s`)"
-            )
-
-        self._conn.open(timeout_s, failure, check_port=True)  # a refused port fails at once, naming host and port
+        self._conn.open(timeout_s, check_port=True)  # a refused port fails at once, naming host and port
         self._topic = self._conn.advertise(self.topic_name, TF_MESSAGE_TYPE, latch=True)
-
-    @property
-    def is_connected(self) -> bool:
-        return self._conn.is_connected
 
     def publish(self, transforms: Sequence[StaticTransform]) -> None:
         import roslibpy
@@ -81,6 +67,3 @@ class StaticTfPublisher:
         if self._topic is None or not self.is_connected:
             raise RobotLinkError(f"not connected to rosbridge at {self.url}: transforms not sent")
         self._topic.publish(roslibpy.Message(tf_message(transforms)))
-
-    def close(self) -> None:
-        self._conn.close()

@@ -88,3 +88,42 @@ def test_refused_probe_names_host_and_port() -> None:
     with pytest.raises(RobotLinkError, match=rf"connection refused by 127\.0\.0\.1:{port}"):
         conn.open(2.0, lambda why: f"never used: {why}", check_port=True)
     assert conn.ros is None
+
+
+@pytest.fixture
+def silent_port():
+    """A local port that accepts TCP connections and never answers the websocket handshake."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen(4)
+        yield s.getsockname()[1]
+
+
+UNREACHABLE = r"could not connect to rosbridge at ws://127\.0\.0\.1:{port} within 0\.3 s \(.*\); is rosbridge_server"
+
+
+@pytest.mark.parametrize("make", ["link", "publisher"])
+def test_a_silent_rosbridge_gives_the_one_unreachable_message(silent_port: int, make: str) -> None:
+    from exocal.robot.config import LinkConfig
+    from exocal.robot.rosbridge import RosbridgeLink
+    from exocal.robot.tf_publish import StaticTfPublisher
+
+    client = (
+        RosbridgeLink(LinkConfig(joint_names=("j1",), host="127.0.0.1", port=silent_port))
+        if make == "link"
+        else StaticTfPublisher("127.0.0.1", silent_port)
+    )
+    with pytest.raises(RobotLinkError, match=UNREACHABLE.format(port=silent_port)) as err:
+        client.connect(0.3)
+    assert "(see `host`, `port`, `timeout_s`)" in str(err.value)
+    assert client.url == f"ws://127.0.0.1:{silent_port}" and not client.is_connected
+    client.close()  # nothing to close: no error
+
+
+def test_a_given_failure_message_replaces_the_default(silent_port: int) -> None:
+    conn = RosConnection("127.0.0.1", silent_port, "asyncio")
+    with pytest.raises(RobotLinkError, match=r"^TF: .+"):
+        conn.open(0.3, lambda why: f"TF: {why}")
+    assert conn.ros is None
