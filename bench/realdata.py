@@ -34,6 +34,7 @@ import numpy as np
 from exocal.geometry import se3
 from exocal.geometry.se3 import Array
 from exocal.handeye import closed_form as handeye
+from exocal.handeye.marker_scale import rescale_markers
 from exocal.handeye.pipeline import SolveOptions, solve_chain
 from exocal.vision import pnp
 from exocal.vision.detect import BoardObservation
@@ -103,6 +104,7 @@ class Fit:
     used: list[int] | None = None  # frames the fit kept (None: all it was given)
     model_rms_px: float | None = None  # the fitted model's own residual over the kept frames (FK-error model:
     # with the per-pose deviations); None: the rigid chain's, as scored here
+    marker_scale: float | None = None  # grid marker corners: measured marker size / spec (None: as spec)
 
 
 Fitter = Callable[[Detections, list[int]], Fit]
@@ -147,6 +149,15 @@ def folds(frames: Sequence[int], k: int = K_FOLDS) -> list[list[int]]:
     return [list(frames[j::k]) for j in range(k)]
 
 
+def board_points(o: BoardObservation, fit: Fit) -> Array:
+    """(N, 3) [m] the observation's board points as the fit says they are printed: its measured marker size
+    (grid marker corners, as :func:`exocal.handeye.result.board_points` predicts them), then its print scale."""
+    X = o.object_points_m
+    if fit.marker_scale is not None and o.board.kind == "grid" and len(X) % 4 == 0:
+        X = rescale_markers(X, fit.marker_scale)
+    return X * fit.board_scale
+
+
 def predicted_board_in_cam(det: Detections, fit: Fit, i: int) -> Array:
     return se3.invert(fit.T_A) @ det.B(i) @ fit.T_C
 
@@ -155,7 +166,7 @@ def _frame_errors(det: Detections, fit: Fit, i: int) -> tuple[Array, float, floa
     """Residuals (N, 2) [px] and the 3D errors (centre [mm], mean corner [mm], rotation [deg]) of frame i."""
     o = det.obs[i]
     assert o is not None
-    obj = o.object_points_m * fit.board_scale
+    obj = board_points(o, fit)
     T_pred = predicted_board_in_cam(det, fit, i)
     res = o.image_points_px - pnp.project(obj, T_pred, fit.K, fit.dist)
     T_pnp = pnp.solve_pnp(obj, o.image_points_px, fit.K, fit.dist, covariance=False).T_board_in_cam
@@ -223,7 +234,7 @@ def exocal_fitter(options: SolveOptions | None = None) -> Fitter:
             use_frames=train,
         )
         out = solve_chain(det.obs, det.T_hand_in_world, det.image_size, opts, det.joint_positions or None)
-        return Fit(*mount_poses(out), out.K, out.dist, out.board_scale, list(out.used), out.rms_px)
+        return Fit(*mount_poses(out), out.K, out.dist, out.board_scale, list(out.used), out.rms_px, out.marker_scale)
 
     return fit
 
