@@ -6,8 +6,8 @@ distortion model; the board print scale free or fixed. Each candidate is fitted
 on all frames, then on each of ``k`` folds' training frames (starting from the
 all-frames solution, so a fold costs a few iterations), and scored by the RMS
 [px] of the rigid-chain prediction of the frames it did not see: what a user
-predicts at run time from the robot's FK. The chosen model is the simplest whose held-out RMS is
-within ``TIE_TOLERANCE`` of the best, the print scale free on a tie (:func:`choose`).
+predicts at run time from the robot's FK. The chosen model is the simplest
+(fewest parameters) whose held-out RMS is within ``TIE_TOLERANCE`` of the best.
 A candidate's in-sample RMS is its own fitted model's residual (the FK-error model: every corner
 with its frame's estimated deviation); the rigid-chain residual of the same fit is kept beside it.
 
@@ -63,9 +63,8 @@ class Candidate:
         return (0, 1, 2, 3, *(4 + k for k in intrinsics.DIST_MODELS[self.intrinsics]))
 
     @property
-    def tie_order(self) -> tuple[bool, int, bool]:
-        """Sort key of :func:`choose` among near-ties: rigid first, fewer intrinsics, then the print scale free."""
-        return (self.fk_errors, len(self.free_intrinsics), not self.free_scale)
+    def n_global_params(self) -> int:
+        return 12 + len(self.free_intrinsics) + int(self.free_scale)
 
     @property
     def label(self) -> str:
@@ -272,14 +271,15 @@ def select(
 
 
 def choose(scores: Sequence[CandidateScore]) -> Candidate:
-    """The simplest candidate within TIE_TOLERANCE of the best held-out RMS; the print scale free on a tie: fixed, a
-    print or corner bias goes into the camera's depth, which held-out pixels barely see (docs/benchmarks.md)."""
+    """The simplest candidate within TIE_TOLERANCE of the best held-out RMS."""
     finite = [s for s in scores if np.isfinite(s.heldout_rms_px)]
     if not finite:
         return scores[0].candidate
     best = min(s.heldout_rms_px for s in finite)
     near = [s for s in finite if s.heldout_rms_px <= best * (1.0 + TIE_TOLERANCE)]
-    return min(near, key=lambda s: s.candidate.tie_order).candidate
+    return min(
+        near, key=lambda s: (int(s.candidate.fk_errors), s.candidate.n_global_params, s.heldout_rms_px)
+    ).candidate
 
 
 def select_or_test(

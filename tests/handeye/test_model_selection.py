@@ -30,29 +30,6 @@ def test_choose_prefers_the_simplest_model_within_the_tolerance():
     assert ms.choose([_score(rigid, float("inf")), _score(rich, 2.0)]) == rich
 
 
-def test_choose_keeps_the_print_scale_free_on_a_tie():
-    free, fixed = Candidate(False, "k1k2", True), Candidate(False, "k1k2", False)
-    # a tie: the held-out pixels cannot tell a fixed scale from a free one (it trades against the camera's depth)
-    assert ms.choose([_score(free, 1.001), _score(fixed, 1.0)]) == free
-    assert ms.choose([_score(free, 1.05), _score(fixed, 1.0)]) == fixed  # fixed predicts clearly better
-    # fewer intrinsics and the rigid chain still come first
-    assert ms.choose([_score(Candidate(False, "full", True), 1.0), _score(fixed, 1.01)]) == fixed
-    assert ms.choose([_score(Candidate(True, "k1k2", True), 1.0), _score(fixed, 1.01)]) == fixed
-
-
-@pytest.mark.slow
-def test_an_exact_print_ties_and_the_scale_stays_estimated():
-    rng = np.random.default_rng(33)
-    s = synth.make_scene(rng, 16)
-    opts = SolveOptions(model_fk_errors=False, dist_model="k1k2")
-    out = solve_chain(synth.observations(s, rng, NOISE_PX), s.T_hand_in_world, synth.SIZE, opts)
-    assert out.selection is not None and {c.candidate.free_scale for c in out.selection.scores} == {True, False}
-    h = {c.candidate.free_scale: c.heldout_rms_px for c in out.selection.scores}
-    assert abs(h[True] / h[False] - 1.0) < ms.TIE_TOLERANCE  # the pixels cannot tell
-    assert out.model == Candidate(False, "k1k2", True) and out.board_scale_sigma is not None
-    assert not any("printed at" in w for w in out.warnings)  # estimated, and not significant: no warning
-
-
 def test_candidates_follow_the_forced_options():
     base, fks = ms.candidates(True, None, None, None, None)
     assert {c.intrinsics for c in base} == {ms.GIVEN, "k1k2", "full"} and set(fks) == {False, True}
