@@ -53,7 +53,7 @@ def check_pairing(
         return
     msg = outliers.shift_message(shift, bad_rms_px)
     if not force:
-        raise outliers.PairingShiftError(msg + "; nothing written (force solves the pairing as recorded)")
+        raise outliers.PairingShiftError(msg + "; nothing written (`force` solves the pairing as recorded)")
     warnings.append(msg)
 
 

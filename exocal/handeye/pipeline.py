@@ -127,7 +127,7 @@ def solve_chain(
         mistakes.check_camera_moved(candidates, B, T_pnp)
     hopeless = outliers.hopeless_reason(prelim_rms, pnp_rms)
     if hopeless and not options.force:  # no candidate model can bring this down to the limit: skip the selection
-        raise outliers.UnusableSolveError(hopeless + "; nothing written (force writes it anyway)")
+        raise outliers.UnusableSolveError(hopeless + "; nothing written (`force` writes it anyway)")
 
     jac_all = None
     if robot is not None and joint_positions is not None and all(joint_positions[i] is not None for i in candidates):
@@ -221,7 +221,7 @@ def solve_chain(
     reason = outliers.unusable_reason(out.chain_rms_px, pnp_rms, s_cam.pos_mm, s_cam.rot_deg)
     if reason:
         if not options.force:
-            raise outliers.UnusableSolveError(reason + "; nothing written (force writes it anyway)")
+            raise outliers.UnusableSolveError(reason + "; nothing written (`force` writes it anyway)")
         out.warnings.append(reason + " (written because forced)")
     return out
 

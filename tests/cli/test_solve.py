@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 import shutil
+import subprocess
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
@@ -211,12 +213,51 @@ def test_shifted_pairing_exits_1_and_force_writes_it(capture: Path, tmp_path: Pa
     folder = _shifted_capture(capture, tmp_path)
     out = tmp_path / "out"
     res = runner.invoke(app, ["solve", str(folder), "--out", str(out)])
-    _one_line_error(res, "images look paired with the robot pose 1 later")
+    _one_line_error(res, "images look paired with the robot pose 1 later", "(--force solves the pairing as recorded)")
     assert not (out / "calibration.json").exists()
     res = runner.invoke(app, ["solve", str(folder), "--out", str(out), "--force"])
     assert (out / "calibration.json").is_file(), res.output
     cal = load_model(CalibrationResult, out / "calibration.json")
     assert any("images look paired with the robot pose 1 later" in w for w in cal.warnings)
+
+
+@pytest.mark.slow
+def test_unusable_solve_exits_1_naming_force_and_force_writes_it(capture: Path, tmp_path: Path) -> None:
+    folder = _copy(capture, tmp_path)
+    order = [5, 9, 0, 7, 2, 11, 4, 1, 10, 3, 8, 6]  # robot poses shuffled: no whole-capture shift explains them
+
+    def shuffle(m: dict) -> None:
+        poses = [f["T_hand_in_world"] for f in m["frames"]]
+        for f, k in zip(m["frames"], order, strict=True):
+            f["T_hand_in_world"] = poses[k]
+
+    synth.edit_manifest(folder, shuffle)
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["solve", str(folder), "--out", str(out)])
+    _one_line_error(res, "the solve is unusable", "nothing written (--force writes it anyway)")
+    assert not out.exists() or not any(out.iterdir())
+    res = runner.invoke(app, ["solve", str(folder), "--out", str(out), "--force"])
+    assert res.exit_code == 0, res.output
+    cal = load_model(CalibrationResult, out / "calibration.json")
+    assert any("unusable" in w and "written because forced" in w for w in cal.warnings)
+
+
+@pytest.mark.slow
+def test_a_real_capture_solve_imports_no_renderer_plotter_or_ros_client(capture: Path, tmp_path: Path) -> None:
+    """Issue 17: `exocal solve` on a capture folder (no --sim, no robot to overlay) never imports mujoco,
+    matplotlib or roslibpy (checked in a fresh process, after the pictures are written)."""
+    code = (
+        "import sys\nfrom exocal.cli.app import main\n"
+        f"sys.argv = ['exocal', 'solve', {str(capture)!r}, '--out', {str(tmp_path / 'out')!r}]\n"
+        "try:\n    main()\nexcept SystemExit as e:\n    assert not e.code, e.code\n"
+        "print(sorted({m.split('.')[0] for m in sys.modules} & {'mujoco', 'matplotlib', 'roslibpy'}))"
+    )
+    root = str(Path(__file__).resolve().parents[2])  # this checkout's exocal, as the test process imports it
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p)}
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert (tmp_path / "out" / "calibrate_output.png").is_file()
+    assert res.stdout.strip().splitlines()[-1] == "[]"
 
 
 def test_solve_prints_the_pose_and_every_file_written(solved: tuple[Path, object]) -> None:
