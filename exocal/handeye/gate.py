@@ -11,7 +11,8 @@ chain and the frame's own PnP, and the propagated 1-sigma is the predicted-pixel
 of the solve's covariance (RMS over the corners), seen in millimetres at the median board
 distance (``sigma_px x distance / fx``). A held-out frame farther than that median
 distance gets the mm limit scaled by its distance over the median (extrapolated 3D errors
-grow with the distance).
+grow with the distance). Each limit is at least GATE_MIN_PX / GATE_MIN_MM, and the basis text
+says so where that floor applies.
 """
 
 from __future__ import annotations
@@ -35,6 +36,8 @@ GATE_SIGMAS = 3.0
 #: Floors: sub-pixel / sub-millimetre gates would fail on rounding alone.
 GATE_MIN_PX = 0.5
 GATE_MIN_MM = 0.5
+#: How the basis text ends: the mm limit's growth with the distance (left out where a given mm limit replaces it).
+GROWS_CLAUSE = "; the mm limit grows with the distance beyond"
 
 
 def default_thresholds(
@@ -49,12 +52,15 @@ def default_thresholds(
     worst_mm = float(np.max(frame_err_mm))
     sig_px = float(sigma_px)
     sig_mm = sig_px * distance_m * 1000.0 / fx_px
-    max_px = max(GATE_FACTOR * worst_px + GATE_SIGMAS * sig_px, GATE_MIN_PX)
-    max_mm = max(GATE_FACTOR * worst_mm + GATE_SIGMAS * sig_mm, GATE_MIN_MM)
+    raw_px = GATE_FACTOR * worst_px + GATE_SIGMAS * sig_px
+    raw_mm = GATE_FACTOR * worst_mm + GATE_SIGMAS * sig_mm
+    max_px, max_mm = max(raw_px, GATE_MIN_PX), max(raw_mm, GATE_MIN_MM)
+    floors = [f"{v:g} {unit}" for raw, v, unit in ((raw_px, GATE_MIN_PX, "px"), (raw_mm, GATE_MIN_MM, "mm")) if raw < v]
     basis = (
         f"from the calibration: {GATE_FACTOR:g} x the worst in-sample frame ({worst_px:.2f} px / {worst_mm:.2f} mm) "
-        f"+ {GATE_SIGMAS:g} x the propagated prediction 1-sigma ({sig_px:.2f} px / {sig_mm:.2f} mm); "
-        f"the mm limit grows with the distance beyond {distance_m:.2f} m"
+        f"+ {GATE_SIGMAS:g} x the propagated prediction 1-sigma ({sig_px:.2f} px / {sig_mm:.2f} mm)"
+        + (f", at least {' / '.join(floors)}" if floors else "")
+        + f"{GROWS_CLAUSE} {distance_m:.2f} m"
     )
     return VerifyThresholds(max_rms_px=max_px, max_err_mm=max_mm, reference_distance_m=distance_m, basis=basis)
 

@@ -16,6 +16,7 @@ from exocal.errors import ExocalError
 from exocal.geometry import se3
 from exocal.geometry.se3 import Array
 from exocal.handeye import result as calibration
+from exocal.handeye.gate import GROWS_CLAUSE
 from exocal.schema import CalibrationResult, VerifyFrame, VerifyResult
 from exocal.vision import pnp
 from exocal.vision.detect import BoardObservation
@@ -39,9 +40,12 @@ def thresholds(
     if max_err_mm is None:
         max_err_mm = own.max_err_mm if own is not None else DEFAULT_MAX_ERR_MM
     else:
-        parts.append("3D error given")
+        parts.append("3D error given, the same at every distance")
     if len(parts) < 2:
-        parts.append(own.basis if own is not None else "fixed defaults (the calibration records no gate)")
+        basis = own.basis if own is not None else "fixed defaults (the calibration records no gate)"
+        if own is not None and ref is None:  # a given mm limit does not grow with the distance: not claimed
+            basis = basis.split(GROWS_CLAUSE)[0]
+        parts.append(basis)
     return float(max_rms_px), float(max_err_mm), "; ".join(parts), ref
 
 

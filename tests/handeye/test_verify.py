@@ -231,6 +231,14 @@ def test_explicit_thresholds_override_the_calibrations_gate(setup: tuple) -> Non
     _, cal, _ = setup
     px, mm, basis, ref_m = verify.thresholds(cal, 7.0, 9.0)
     assert (px, mm, ref_m) == (7.0, 9.0, None) and "given" in basis
+    gate = cal.verify_thresholds
+    assert gate is not None
+    px, mm, basis, ref_m = verify.thresholds(cal, None, 9.0)  # the px limit stays the calibration's, said so
+    assert (px, mm, ref_m) == (gate.max_rms_px, 9.0, None)
+    assert basis.startswith("3D error given, the same at every distance; from the calibration:")
+    assert "grows with the distance" not in basis  # the given mm limit is flat
+    px, mm, basis, ref_m = verify.thresholds(cal, 7.0, None)
+    assert (px, mm, ref_m) == (7.0, gate.max_err_mm, gate.reference_distance_m) and "grows with the distance" in basis
     px, mm, basis, _ = verify.thresholds(cal.model_copy(update={"verify_thresholds": None}), None, None)
     assert (px, mm) == (MAX_RMS, MAX_MM) and "fixed defaults" in basis
 
