@@ -222,6 +222,17 @@ def test_shifted_pairing_exits_1_and_force_writes_it(capture: Path, tmp_path: Pa
 
 
 @pytest.mark.slow
+def test_every_model_forced_says_the_rigid_chain_was_asked_for(capture: Path, tmp_path: Path) -> None:
+    """All flags given: no model selection and no FK test ran, so the table must not read as a test's verdict."""
+    flags = ["--rigid-robot", "--fix-intrinsics", "--assume-exact-board"]
+    res = runner.invoke(app, ["solve", str(capture), "--out", str(tmp_path / "out"), *flags])
+    assert res.exit_code == 0, res.output
+    cal = load_model(CalibrationResult, tmp_path / "out" / "calibration.json")
+    assert cal.model_selection is None and cal.robot_fk_sigma_mm is None
+    assert "not modelled (--rigid-robot): rigid chain" in res.output and "not significant" not in res.output
+
+
+@pytest.mark.slow
 def test_unusable_solve_exits_1_naming_force_and_force_writes_it(capture: Path, tmp_path: Path) -> None:
     folder = _copy(capture, tmp_path)
     order = [5, 9, 0, 7, 2, 11, 4, 1, 10, 3, 8, 6]  # robot poses shuffled: no whole-capture shift explains them

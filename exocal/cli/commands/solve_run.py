@@ -136,7 +136,7 @@ def solve_started(
     if held:
         written += sorted(p for p in (out / "holdout").iterdir() if p.is_file())
     notes = {out / name: v.text for name, v in verdicts.items()}
-    _print(result, outcome, written, notes)
+    _print(result, outcome, written, notes, forced_rigid=options.model_fk_errors is False)
     return max(verify_code, _sim_gate(result) if sim_gate else 0)
 
 
@@ -240,7 +240,11 @@ def _fmt(v: float | None, spec: str) -> str:
 
 
 def _print(
-    result: CalibrationResult, outcome: SolveOutcome, written: list[Path], notes: dict[Path, str] | None = None
+    result: CalibrationResult,
+    outcome: SolveOutcome,
+    written: list[Path],
+    notes: dict[Path, str] | None = None,
+    forced_rigid: bool = False,
 ) -> None:
     t = Table(title="exocal solve", show_header=True)
     t.add_column("quantity")
@@ -262,6 +266,8 @@ def _print(
         )
         if result.robot_fk_sigma_joint_rad is not None:
             t.add_row("  as joint error (est.)", f"{np.degrees(result.robot_fk_sigma_joint_rad):.4f} deg per joint")
+    elif forced_rigid:  # no test decided it: the F statistic alone would read as a verdict
+        t.add_row("robot FK errors", "not modelled (--rigid-robot): rigid chain")
     elif outcome.fk_test_F is not None and result.model_selection is None:
         t.add_row("robot FK errors", f"not significant (F = {outcome.fk_test_F:.2f}): rigid chain")
     if result.verify_thresholds is not None:
