@@ -11,16 +11,20 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
 from exocal.cli.app import app
+from exocal.handeye import result as calibration
+from exocal.handeye import verify
+from exocal.handeye.pipeline import SolveOptions, solve_chain
 
 ROOT = Path(__file__).resolve().parents[2]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))  # the benchmark's cross-validation lives in bench/
 
-from bench.realdata import ABB, cross_validate, exocal_fitter, load_detections  # noqa: E402
+from bench.realdata import ABB, Detections, cross_validate, exocal_fitter, folds, load_detections  # noqa: E402
 
 pytestmark = [
     pytest.mark.slow,
@@ -44,6 +48,7 @@ SOLVE_RMS_PX = 1.0
 CHAIN_RMS_PX = 1.3
 HELDOUT_RMS_PX = 1.5
 HELDOUT_CENTRE_MM = 3.0
+MOVED_M = np.array([1.0, -1.0, 0.5]) / np.linalg.norm([1.0, -1.0, 0.5]) * 0.005  # issue 14's "camera moved 5 mm"
 
 runner = CliRunner()
 
@@ -80,11 +85,43 @@ def test_default_solve_meets_industrial_calibrations_bars(capture: Path, tmp_pat
     assert all(f["rms_px"] <= f["chain_rms_px"] + 1e-9 for f in used)
 
 
-def test_default_solve_predicts_held_out_frames(capture: Path) -> None:
-    m = cross_validate(load_detections(capture, "exocal"), exocal_fitter(), "exocal default")
+@pytest.fixture(scope="module")
+def detections(capture: Path) -> Detections:
+    return load_detections(capture, "exocal")
+
+
+def test_default_solve_predicts_held_out_frames(detections: Detections) -> None:
+    m = cross_validate(detections, exocal_fitter(), "exocal default")
     assert m.n_frames == 16
     assert m.in_sample_model_rms_px is not None and m.in_sample_model_rms_px < SOLVE_RMS_PX
     assert m.in_sample_used_rms_px < CHAIN_RMS_PX and m.ic_rms_px < IC_RESIDUAL_FIGURE
     assert m.in_sample_pnp_pos_mm < IC_PNP_POS_MM and m.in_sample_pnp_rot_deg < IC_PNP_ROT_DEG
     assert m.heldout_rms_px < HELDOUT_RMS_PX
     assert m.heldout_centre_mm < HELDOUT_CENTRE_MM
+
+
+def test_verify_passes_a_default_calibration_on_its_own_held_out_frames(detections: Detections) -> None:
+    """Issue 14: `verify` at the calibration's own gate passes every real held-out frame (the benchmark's 4 folds:
+    fit on 12 frames, verify the other 4), so the gate can tell a good real calibration from a moved camera."""
+    det = detections
+    names = [f"frames/{i:03d}.png" for i in range(det.n)]
+    passed: list[int] = []
+    for fold in folds(det.detected):
+        train = [i for i in det.detected if i not in fold]
+        opts = SolveOptions(mode=det.mode, K_hint=det.K_given, dist_hint=det.dist_given, use_frames=train)
+        out = solve_chain(det.obs, det.T_hand_in_world, det.image_size, opts)
+        board = next(o for o in det.obs if o is not None).board
+        cal = calibration.build_result(out, board, names, det.image_size, None)
+        assert cal.verify_thresholds is not None and cal.verify_thresholds.basis.startswith("from the calibration")
+        v = verify.verify_frames(
+            cal, [names[i] for i in fold], [det.obs[i] for i in fold], [det.T_hand_in_world[i] for i in fold]
+        ).result
+        assert v.threshold_basis == cal.verify_thresholds.basis
+        assert v.passed, [(f.image, f.rms_px, f.err_mm, f.reason) for f in v.frames]
+        passed += fold
+        T_moved = np.asarray(cal.T_cam_world).copy()
+        T_moved[:3, 3] += MOVED_M  # the camera bumped 5 mm: the same gate fails every held-out frame
+        moved = cal.model_copy(update={"T_cam_world": T_moved.tolist()})
+        held = ([names[i] for i in fold], [det.obs[i] for i in fold], [det.T_hand_in_world[i] for i in fold])
+        assert verify.verify_frames(moved, *held).result.n_failed == len(fold)
+    assert sorted(passed) == det.detected and len(passed) == 16

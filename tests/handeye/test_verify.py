@@ -227,6 +227,18 @@ def test_the_calibrations_own_gate_passes_good_and_fails_moved_or_turned(setup: 
     assert not any(c.frame.passed for c in _own_gate(_moved(cal, about_cam), sc, held))
 
 
+def test_the_calibrations_own_gate_fails_held_out_frames_paired_with_the_wrong_pose(setup: tuple) -> None:
+    """Held-out images each recorded with the next frame's robot pose (a buffered camera) fail the own gate."""
+    sc, cal, held = setup
+    max_px, max_mm, _, ref_m = verify.thresholds(cal, None, None)
+    n = len(held)
+    checks = [
+        verify.check_frame(cal, f"held/{k}.png", o, sc.T_hand_in_world[N_FIT + (k + 1) % n], max_px, max_mm, ref_m)
+        for k, o in enumerate(held)
+    ]
+    assert not any(c.frame.passed for c in checks), [c.frame for c in checks]
+
+
 def test_explicit_thresholds_override_the_calibrations_gate(setup: tuple) -> None:
     _, cal, _ = setup
     px, mm, basis, ref_m = verify.thresholds(cal, 7.0, 9.0)
