@@ -94,8 +94,8 @@ def verify_verdict(
     """Held-out verification: FAIL when any frame failed, WARN when the worst frame is near a limit."""
     lines = [
         f"{n_frames} held-out frames, {n_failed} failed",
-        f"worst RMS {_f(worst_rms_px, '.2f')} px (limit {max_rms_px:g}), 3D {_f(worst_err_mm, '.2f')} mm "
-        f"(limit {max_err_mm:g})",
+        f"worst RMS {_f(worst_rms_px, '.2f')} px (limit {max_rms_px:.2f} px), 3D {_f(worst_err_mm, '.2f')} mm "
+        f"(limit {max_err_mm:.2f} mm)",
     ]
     if not passed or n_failed:
         return Verdict("FAIL", tuple(lines))

@@ -43,6 +43,9 @@ def test_verify_verdict() -> None:
     assert near.level == "WARN" and "limit 2" in near.text
     assert vd.verify_verdict(False, 5, 1, 2.5, 0.5, 2.0, 3.0).level == "FAIL"
     assert vd.verify_verdict(False, 0, 0, None, None, 2.0, 3.0).level == "FAIL"  # nothing verified
+    # a calibration's own gate is not a round number: the banner gives it as the table does, with units
+    own = vd.verify_verdict(True, 4, 0, 2.36, 1.24, 3.6447312, 9.7599068)
+    assert "worst RMS 2.36 px (limit 3.64 px), 3D 1.24 mm (limit 9.76 mm)" in own.text
 
 
 def test_detection_verdict() -> None:
