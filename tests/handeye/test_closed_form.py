@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import pytest
 import synth
@@ -76,3 +78,17 @@ def test_too_few_poses_and_unknown_method(scene: synth.Scene) -> None:
         handeye.closed_form("FOO", _B(scene), scene.T_board_in_cam)
     assert "unknown closed-form method 'FOO'" in str(exc.value)
     assert all(m in str(exc.value) for m in handeye.ALL_METHODS)
+
+
+def test_a_failing_method_does_not_log_to_stderr(capfd: pytest.CaptureFixture[str]) -> None:
+    """Pure translations: OpenCV's Tsai gives up and logs "Hand-eye calibration failed!" from C++ (fd 2),
+    which a user saw above exocal's own message; the log is silenced around the call (and restored)."""
+    import cv2
+
+    B = [se3.make_T(np.eye(3), [0.1 * i, 0.0, 0.0]) for i in range(5)]
+    T = [se3.make_T(np.eye(3), [0.0, 0.0, 1.0 + 0.1 * i]) for i in range(5)]
+    level = cv2.utils.logging.getLogLevel()
+    with contextlib.suppress(SolveError):  # Tsai returns a (meaningless) estimate or refuses: either is fine here
+        handeye.closed_form("TSAI", B, T)
+    assert "Hand-eye calibration failed" not in capfd.readouterr().err
+    assert cv2.utils.logging.getLogLevel() == level
