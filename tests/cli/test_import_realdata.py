@@ -102,14 +102,18 @@ def test_default_solve_predicts_held_out_frames(detections: Detections) -> None:
 
 def test_verify_passes_a_default_calibration_on_its_own_held_out_frames(detections: Detections) -> None:
     """Issue 14: `verify` at the calibration's own gate passes every real held-out frame (the benchmark's 4 folds:
-    fit on 12 frames, verify the other 4), so the gate can tell a good real calibration from a moved camera."""
+    fit on 12 frames, verify the other 4), so the gate can tell a good real calibration from a moved camera;
+    and the outlier verdicts of those fits agree across the folds."""
     det = detections
     names = [f"frames/{i:03d}.png" for i in range(det.n)]
     passed: list[int] = []
+    verdicts: dict[int, set[bool]] = {i: set() for i in det.detected}  # frame -> kept? in each fold that fits it
     for fold in folds(det.detected):
         train = [i for i in det.detected if i not in fold]
         opts = SolveOptions(mode=det.mode, K_hint=det.K_given, dist_hint=det.dist_given, use_frames=train)
         out = solve_chain(det.obs, det.T_hand_in_world, det.image_size, opts)
+        for i in train:
+            verdicts[i].add(i in out.used)
         board = next(o for o in det.obs if o is not None).board
         cal = calibration.build_result(out, board, names, det.image_size, None)
         assert cal.verify_thresholds is not None and cal.verify_thresholds.basis.startswith("from the calibration")
@@ -125,3 +129,5 @@ def test_verify_passes_a_default_calibration_on_its_own_held_out_frames(detectio
         held = ([names[i] for i in fold], [det.obs[i] for i in fold], [det.T_hand_in_world[i] for i in fold])
         assert verify.verify_frames(moved, *held).result.n_failed == len(fold)
     assert sorted(passed) == det.detected and len(passed) == 16
+    # issue 14's stable outliers: a frame gets the same verdict in every fold whose training set holds it
+    assert all(len(v) == 1 for v in verdicts.values()), {i: v for i, v in verdicts.items() if len(v) > 1}
