@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import json
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -326,3 +327,16 @@ def test_eye_in_hand_calibration_needs_its_own_poses() -> None:
     schema.CalibrationResult.model_validate(ok)
     with pytest.raises(ValidationError, match="field 'T_world_board': expected a 4x4 pose"):
         schema.CalibrationResult.model_validate({**ok, "T_world_board": None})
+
+
+def test_every_field_of_the_solve_and_verify_outputs_is_described_in_formats_md() -> None:
+    """docs/formats.md names each field a lab reads in calibration.json and verify.json (issue 14 added the model
+    selection, the outlier threshold and verify's own gate: they were in the files but not in the docs)."""
+    from exocal.schema import CalibrationResult, VerifyResult
+    from exocal.schema.calibration import FrameResult, ModelScore, ModelSelection, VerifyThresholds
+    from exocal.schema.verify import VerifyFrame
+
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "formats.md").read_text()
+    models = (CalibrationResult, FrameResult, ModelSelection, ModelScore, VerifyThresholds, VerifyResult, VerifyFrame)
+    missing = {m.__name__: [f for f in m.model_fields if f"`{f}`" not in doc] for m in models}
+    assert not any(missing.values()), missing
