@@ -62,7 +62,7 @@ class OutlierRule:
 
     def reason(self, rms_px: float) -> str:
         return (
-            f"outlier: chain residual {rms_px:.1f} px > {self.threshold_px:.2f} px (median {self.median_px:.2f} px "
+            f"outlier: chain residual {rms_px:.2f} px > {self.threshold_px:.2f} px (median {self.median_px:.2f} px "
             f"+ {OUTLIER_MADS:.0f} x robust scale {self.scale_px:.2f} px; image paired with the wrong robot pose?)"
         )
 

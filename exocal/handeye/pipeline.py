@@ -152,6 +152,7 @@ def solve_chain(
     rms_all = frames_rms(fitted.refined.unknowns, [obs[i] for i in candidates], [B[i] for i in candidates])
     rule = outliers.outlier_rule(rms_all) if options.reject_outliers else None
     new_used = [i for i, r in zip(candidates, rms_all, strict=True) if rule is None or r <= rule.threshold_px]
+    verdict_rms = dict(zip(candidates, rms_all.tolist(), strict=True))  # what a reject reason quotes
     if new_used != used and len(new_used) >= MIN_POSES:
         used = new_used
         data = chain_data([obs[i] for i in used], [B[i] for i in used])
@@ -166,8 +167,8 @@ def solve_chain(
         frames[i].rms_px = float(r)
         if i in used:
             frames[i].used = True
-        elif rule is not None:
-            frames[i].reject_reason = rule.reason(float(r))
+        elif rule is not None:  # the residual the verdict was made on, not the refit's prediction of the frame
+            frames[i].reject_reason = rule.reason(float(verdict_rms[i]))
     for k, i in enumerate(used):
         frames[i].rms_px = float(final.frame_rms_px[k])
         if fk is not None:

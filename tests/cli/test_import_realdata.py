@@ -8,6 +8,7 @@ Skipped only where ``<repo>/../shared/realdata`` is absent. The held-out score i
 from __future__ import annotations
 
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -131,3 +132,18 @@ def test_verify_passes_a_default_calibration_on_its_own_held_out_frames(detectio
     assert sorted(passed) == det.detected and len(passed) == 16
     # issue 14's stable outliers: a frame gets the same verdict in every fold whose training set holds it
     assert all(len(v) == 1 for v in verdicts.values()), {i: v for i, v in verdicts.items() if len(v) > 1}
+
+
+def test_a_rejected_frame_is_quoted_above_the_stated_threshold(detections: Detections) -> None:
+    """The given K (no distortion) forced: border frames are outliers of the rigid chain. Each reject reason
+    must quote the residual the verdict was made on (above the threshold it states); it quoted the refit's
+    prediction of the frame instead ("chain residual 5.0 px > 5.38 px" for frame 11)."""
+    det = detections
+    opts = SolveOptions(mode=det.mode, K_hint=det.K_given, fix_intrinsics=True, model_fk_errors=False)
+    out = solve_chain(det.obs, det.T_hand_in_world, det.image_size, opts)
+    rejected = [f for f in out.frames if f.reject_reason and f.reject_reason.startswith("outlier")]
+    assert rejected and out.outlier_rule is not None  # the rule fires on this capture with the given K
+    for f in rejected:
+        quoted, stated = re.search(r"chain residual ([\d.]+) px > ([\d.]+) px", f.reject_reason or "").groups()
+        assert float(quoted) > float(stated), f.reject_reason
+        assert float(stated) == pytest.approx(out.outlier_rule.threshold_px, abs=0.005)

@@ -21,7 +21,7 @@ def test_rule_never_rejects_below_the_median_and_states_its_threshold():
     assert rule.threshold_px >= rule.median_px * outliers.OUTLIER_MEDIAN_FACTOR
     assert rule.threshold_px == pytest.approx(max(rule.median_px + outliers.OUTLIER_MADS * rule.scale_px, 11.6))
     assert [r for r in rms if r > rule.threshold_px] == [31.0]
-    assert "31.0 px > " in rule.reason(31.0) and "median 2.90 px" in rule.reason(31.0)
+    assert "31.00 px > " in rule.reason(31.0) and "median 2.90 px" in rule.reason(31.0)
 
 
 def test_rule_keeps_the_stragglers_real_fk_errors_leave():
