@@ -227,10 +227,30 @@ def test_the_calibrations_own_gate_passes_good_and_fails_moved_or_turned(setup: 
     assert not any(c.frame.passed for c in _own_gate(_moved(cal, about_cam), sc, held))
 
 
+def test_the_calibrations_own_gate_fails_held_out_frames_paired_with_the_wrong_pose(setup: tuple) -> None:
+    """Held-out images each recorded with the next frame's robot pose (a buffered camera) fail the own gate."""
+    sc, cal, held = setup
+    max_px, max_mm, _, ref_m = verify.thresholds(cal, None, None)
+    n = len(held)
+    checks = [
+        verify.check_frame(cal, f"held/{k}.png", o, sc.T_hand_in_world[N_FIT + (k + 1) % n], max_px, max_mm, ref_m)
+        for k, o in enumerate(held)
+    ]
+    assert not any(c.frame.passed for c in checks), [c.frame for c in checks]
+
+
 def test_explicit_thresholds_override_the_calibrations_gate(setup: tuple) -> None:
     _, cal, _ = setup
     px, mm, basis, ref_m = verify.thresholds(cal, 7.0, 9.0)
     assert (px, mm, ref_m) == (7.0, 9.0, None) and "given" in basis
+    gate = cal.verify_thresholds
+    assert gate is not None
+    px, mm, basis, ref_m = verify.thresholds(cal, None, 9.0)  # the px limit stays the calibration's, said so
+    assert (px, mm, ref_m) == (gate.max_rms_px, 9.0, None)
+    assert basis.startswith("3D error given, the same at every distance; from the calibration:")
+    assert "grows with the distance" not in basis  # the given mm limit is flat
+    px, mm, basis, ref_m = verify.thresholds(cal, 7.0, None)
+    assert (px, mm, ref_m) == (7.0, gate.max_err_mm, gate.reference_distance_m) and "grows with the distance" in basis
     px, mm, basis, _ = verify.thresholds(cal.model_copy(update={"verify_thresholds": None}), None, None)
     assert (px, mm) == (MAX_RMS, MAX_MM) and "fixed defaults" in basis
 
