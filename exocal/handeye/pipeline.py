@@ -127,7 +127,7 @@ def solve_chain(
         mistakes.check_camera_moved(candidates, B, T_pnp)
     hopeless = outliers.hopeless_reason(prelim_rms, pnp_rms)
     if hopeless and not options.force:  # no candidate model can bring this down to the limit: skip the selection
-        raise outliers.UnusableSolveError(hopeless + "; nothing written (force writes it anyway)")
+        raise outliers.UnusableSolveError(hopeless + "; nothing written (`force` writes it anyway)")
 
     jac_all = None
     if robot is not None and joint_positions is not None and all(joint_positions[i] is not None for i in candidates):
@@ -152,6 +152,7 @@ def solve_chain(
     rms_all = frames_rms(fitted.refined.unknowns, [obs[i] for i in candidates], [B[i] for i in candidates])
     rule = outliers.outlier_rule(rms_all) if options.reject_outliers else None
     new_used = [i for i, r in zip(candidates, rms_all, strict=True) if rule is None or r <= rule.threshold_px]
+    verdict_rms = dict(zip(candidates, rms_all.tolist(), strict=True))  # what a reject reason quotes
     if new_used != used and len(new_used) >= MIN_POSES:
         used = new_used
         data = chain_data([obs[i] for i in used], [B[i] for i in used])
@@ -166,8 +167,8 @@ def solve_chain(
         frames[i].rms_px = float(r)
         if i in used:
             frames[i].used = True
-        elif rule is not None:
-            frames[i].reject_reason = rule.reason(float(r))
+        elif rule is not None:  # the residual the verdict was made on, not the refit's prediction of the frame
+            frames[i].reject_reason = rule.reason(float(verdict_rms[i]))
     for k, i in enumerate(used):
         frames[i].rms_px = float(final.frame_rms_px[k])
         if fk is not None:
@@ -221,7 +222,7 @@ def solve_chain(
     reason = outliers.unusable_reason(out.chain_rms_px, pnp_rms, s_cam.pos_mm, s_cam.rot_deg)
     if reason:
         if not options.force:
-            raise outliers.UnusableSolveError(reason + "; nothing written (force writes it anyway)")
+            raise outliers.UnusableSolveError(reason + "; nothing written (`force` writes it anyway)")
         out.warnings.append(reason + " (written because forced)")
     return out
 
