@@ -12,7 +12,7 @@ from exocal.schema import CaptureManifest, GroundTruth, PoseList
 from exocal.schema import json_io as io
 from exocal.sim.camera import DEFAULT_CAMERA
 from exocal.sim.capture import CAPTURE_SAMPLES, write_sim_capture
-from exocal.sim.noise import add_sensor_noise
+from exocal.sim.noise import NoiseDraws, add_sensor_noise
 from exocal.sim.scene import RobotScene
 from exocal.vision import detect
 
@@ -93,11 +93,13 @@ def test_sensor_noise_is_the_rounded_saturated_sum_of_a_normal_draw():
     img = rng.integers(0, 256, (90, 120, 3), dtype=np.uint8)
     img[:10], img[10:20] = 0, 255
     for sigma in (0.7, 2.0, 6.0):
-        got = add_sensor_noise(img, np.random.default_rng(11), sigma_dn=sigma, blur_sigma_px=0.0)
-        ref_noise = np.random.default_rng(11).normal(0.0, sigma, size=img.shape).astype(np.float32)
+        rng, ref_rng = np.random.default_rng(11), np.random.default_rng(11)
+        got = add_sensor_noise(img, rng, sigma_dn=sigma, blur_sigma_px=0.0)
+        ref_noise = ref_rng.normal(0.0, sigma, size=img.shape).astype(np.float32)
         want = np.clip(np.rint(img.astype(np.float32) + ref_noise), 0, 255).astype(np.uint8)
         assert got.dtype == np.uint8 and got.shape == img.shape
         np.testing.assert_array_equal(got, want)
+        assert rng.random() == ref_rng.random()  # the generator is left where rng.normal leaves it (next frame)
     assert (got[:10] == 0).mean() > 0.4 and (got[10:20] == 255).mean() > 0.4  # about half saturate at 6 DN
 
 
@@ -109,7 +111,26 @@ def test_capture_frames_are_the_noised_renders_in_frame_order(tmp_path):
         rng = np.random.default_rng(7)
         want = [add_sensor_noise(scene.render(q), rng) for q in POSES]
     for i, w in enumerate(want):
-        np.testing.assert_array_equal(cv2.imread(str(tmp_path / "cap" / f"frames/{i:03d}.png")), w)
+        frame = tmp_path / "cap" / f"frames/{i:03d}.png"
+        np.testing.assert_array_equal(cv2.imread(str(frame)), w)
+        assert frame.stat().st_size >= w.nbytes  # stored uncompressed (FRAME_PNG_PARAMS): fast to write and read
+
+
+def test_noise_drawn_before_the_capture_gives_the_same_frames(tmp_path):
+    """`solve --sim` starts the noise draws before its scene is built: the frames are the ones of a seed."""
+    shape = (CAM.image_size[1], CAM.image_size[0], 3)
+    with RobotScene(camera=CAM, offscreen_samples=CAPTURE_SAMPLES) as scene:
+        write_sim_capture(tmp_path / "a", scene, POSES, np.random.default_rng(7))
+        rng = np.random.default_rng(7)
+        with NoiseDraws(rng, shape, 2.0, len(POSES), ahead=2) as noise:
+            write_sim_capture(tmp_path / "b", scene, POSES, rng, noise=noise)
+        for bad in (NoiseDraws(rng, (8, 8, 3), 2.0, 1), NoiseDraws(rng, shape, 1.0, 1)):
+            with bad, pytest.raises(ValueError, match="noise: drawn at sigma_dn"):
+                write_sim_capture(tmp_path / "c", scene, POSES, rng, noise=bad)
+    assert not (tmp_path / "c").exists()  # refused before anything was written
+    for i in range(len(POSES)):
+        a, b = (cv2.imread(str(tmp_path / d / f"frames/{i:03d}.png")) for d in "ab")
+        np.testing.assert_array_equal(a, b)
 
 
 def test_a_frame_that_cannot_be_written_is_an_error(tmp_path):
