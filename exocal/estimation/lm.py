@@ -159,8 +159,7 @@ def levenberg_marquardt(
     for _ in range(max_iterations):
         iterations += 1
         J = jac(x)
-        w = point_weights(r, loss, f_scale)
-        JtW = J.T * w
+        JtW = J.T if loss == "linear" else J.T * point_weights(r, loss, f_scale)  # linear: all weights 1
         A = JtW @ J
         g = JtW @ r
 

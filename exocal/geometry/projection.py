@@ -41,10 +41,15 @@ class Projection:
     d_uv_d_intr: Array  # (N, 2, 9) derivative w.r.t. INTRINSIC_NAMES
 
 
-def project_camera_points(P_cam_m: ArrayLike, intr: ArrayLike) -> Projection:
-    """Project (N, 3) camera-frame points [m] (z > 0) with intrinsics (9,)."""
+def project_camera_points(P_cam_m: ArrayLike, intr: ArrayLike, intrinsics_jacobian: bool = True) -> Projection:
+    """Project (N, 3) camera-frame points [m] (z > 0) with intrinsics (9,).
+
+    ``intrinsics_jacobian`` False leaves ``d_uv_d_intr`` empty, (N, 2, 0): a solve with fixed intrinsics
+    does not need it. The solver calls this ~10^3 times per solve on a few hundred points, so the
+    work is written as few whole-array operations (:func:`project_uv` is the pixels alone).
+    """
     P = np.asarray(P_cam_m, dtype=np.float64).reshape(-1, 3)
-    fx, fy, cx, cy, k1, k2, p1, p2, k3 = np.asarray(intr, dtype=np.float64)
+    fx, fy, cx, cy, k1, k2, p1, p2, k3 = np.asarray(intr, dtype=np.float64).tolist()
     X, Y, Z = P[:, 0], P[:, 1], P[:, 2]
     iz = 1.0 / Z
     x, y = X * iz, Y * iz
@@ -54,25 +59,28 @@ def project_camera_points(P_cam_m: ArrayLike, intr: ArrayLike) -> Projection:
     rad = 1.0 + k1 * r2 + k2 * r4 + k3 * r6
     xd = x * rad + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
     yd = y * rad + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
-    uv = np.stack([fx * xd + cx, fy * yd + cy], axis=1)
+    n = len(P)
+    uv = np.empty((n, 2))
+    uv[:, 0] = fx * xd + cx
+    uv[:, 1] = fy * yd + cy
 
     drad = (k1 + 2 * k2 * r2 + 3 * k3 * r4) * 2.0  # d rad / d x = drad * x
     dxd_dx = rad + x * drad * x + 2 * p1 * y + 6 * p2 * x
     dxd_dy = x * drad * y + 2 * p1 * x + 2 * p2 * y
     dyd_dx = y * drad * x + 2 * p1 * x + 2 * p2 * y
     dyd_dy = rad + y * drad * y + 6 * p1 * y + 2 * p2 * x
-    n = len(P)
-    dxy_dP = np.zeros((n, 2, 3))
-    dxy_dP[:, 0, 0] = iz
-    dxy_dP[:, 0, 2] = -x * iz
-    dxy_dP[:, 1, 1] = iz
-    dxy_dP[:, 1, 2] = -y * iz
-    A = np.empty((n, 2, 2))
-    A[:, 0, 0] = fx * dxd_dx
-    A[:, 0, 1] = fx * dxd_dy
-    A[:, 1, 0] = fy * dyd_dx
-    A[:, 1, 1] = fy * dyd_dy
-    d_uv_d_P = A @ dxy_dP
+    # d(uv)/d(x, y) (2 x 2 per point) times d(x, y)/dP = [[iz, 0, -x iz], [0, iz, -y iz]]
+    A00, A01, A10, A11 = fx * dxd_dx, fx * dxd_dy, fy * dyd_dx, fy * dyd_dy
+    mx, my = -x * iz, -y * iz
+    d_uv_d_P = np.empty((n, 2, 3))
+    d_uv_d_P[:, 0, 0] = A00 * iz
+    d_uv_d_P[:, 0, 1] = A01 * iz
+    d_uv_d_P[:, 0, 2] = A00 * mx + A01 * my
+    d_uv_d_P[:, 1, 0] = A10 * iz
+    d_uv_d_P[:, 1, 1] = A11 * iz
+    d_uv_d_P[:, 1, 2] = A10 * mx + A11 * my
+    if not intrinsics_jacobian:
+        return Projection(uv, d_uv_d_P, np.empty((n, 2, 0)))
 
     J = np.zeros((n, 2, 9))
     J[:, 0, 0] = xd
@@ -85,3 +93,23 @@ def project_camera_points(P_cam_m: ArrayLike, intr: ArrayLike) -> Projection:
     J[:, 0, 7], J[:, 1, 7] = fx * (r2 + 2 * x * x), fy * 2 * x * y
     J[:, 0, 8], J[:, 1, 8] = fx * x * r6, fy * y * r6
     return Projection(uv, d_uv_d_P, J)
+
+
+def project_uv(P_cam_m: ArrayLike, intr: ArrayLike) -> Array:
+    """(N, 2) [px] pixels of (N, 3) camera-frame points [m] (z > 0): :func:`project_camera_points` without
+    its derivatives (the same arithmetic, so the same numbers)."""
+    P = np.asarray(P_cam_m, dtype=np.float64).reshape(-1, 3)
+    fx, fy, cx, cy, k1, k2, p1, p2, k3 = np.asarray(intr, dtype=np.float64).tolist()
+    X, Y, Z = P[:, 0], P[:, 1], P[:, 2]
+    iz = 1.0 / Z
+    x, y = X * iz, Y * iz
+    r2 = x * x + y * y
+    r4 = r2 * r2
+    r6 = r4 * r2
+    rad = 1.0 + k1 * r2 + k2 * r4 + k3 * r6
+    xd = x * rad + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+    yd = y * rad + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+    uv = np.empty((len(P), 2))
+    uv[:, 0] = fx * xd + cx
+    uv[:, 1] = fy * yd + cy
+    return uv

@@ -7,6 +7,7 @@ vectors (3,) [rad], translations (3,) [m]. Quaternion names carry their order.
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -181,12 +182,23 @@ hat = rotations.hat
 
 def so3_right_jacobian(rotvec_rad: ArrayLike) -> Array:
     """(3, 3) right Jacobian of SO(3) at a rotation vector (3,) [rad]: ``Exp(w + d) ~ Exp(w) Exp(Jr(w) d)``."""
-    w = np.asarray(rotvec_rad, dtype=np.float64).reshape(3)
-    th = float(np.linalg.norm(w))
-    W = hat(w)
+    # scalar arithmetic: the solver calls this twice per Jacobian, ~500 times per solve
+    x, y, z = np.asarray(rotvec_rad, dtype=np.float64).reshape(3).tolist()
+    th2 = x * x + y * y + z * z
+    th = math.sqrt(th2)
     if th < 1e-8:
-        return np.eye(3) - 0.5 * W
-    return np.eye(3) - (1 - np.cos(th)) / th**2 * W + (th - np.sin(th)) / th**3 * (W @ W)
+        a, b = 0.5, 0.0
+    else:
+        a, b = (1 - math.cos(th)) / th2, (th - math.sin(th)) / (th2 * th)
+    xx, yy, zz, xy, xz, yz = x * x, y * y, z * z, x * y, x * z, y * z
+    # I - a hat(w) + b hat(w)^2, with hat(w)^2 = w w^T - |w|^2 I
+    return np.array(
+        [
+            [1.0 - b * (yy + zz), a * z + b * xy, -a * y + b * xz],
+            [-a * z + b * xy, 1.0 - b * (xx + zz), a * x + b * yz],
+            [a * y + b * xz, -a * x + b * yz, 1.0 - b * (xx + yy)],
+        ]
+    )
 
 
 def point_right_jacobian(R: ArrayLike, p_a_m: ArrayLike) -> Array:

@@ -57,41 +57,11 @@ from exocal.estimation.uncertainty import (
     static_error_covariance,
     unmodelled_pattern_covariance,
 )
-from exocal.geometry import se3
-from exocal.geometry.projection import INTRINSIC_NAMES, project_camera_points
+from exocal.geometry.projection import project_camera_points
 from exocal.geometry.se3 import Array
+from exocal.handeye.chain_model import ChainData, ChainModel, Unknowns
 
-
-@dataclass(frozen=True)
-class ChainData:
-    """All observations, stacked: N corners over F frames."""
-
-    object_points_m: Array  # (N, 3) [m] board frame, spec size
-    image_points_px: Array  # (N, 2) [px]
-    frame_index: np.ndarray  # (N,) int in [0, F)
-    B: Array  # (F, 4, 4) robot motion per frame
-
-    @property
-    def n_frames(self) -> int:
-        return len(self.B)
-
-    def subset(self, frames: np.ndarray) -> ChainData:
-        """Only the given frame numbers (renumbered 0..len(frames)-1): the folds of the model selection."""
-        frames = np.asarray(frames, dtype=np.int64)
-        remap = -np.ones(self.n_frames, dtype=np.int64)
-        remap[frames] = np.arange(len(frames))
-        mask = remap[self.frame_index] >= 0
-        return ChainData(
-            self.object_points_m[mask], self.image_points_px[mask], remap[self.frame_index[mask]], self.B[frames]
-        )
-
-
-@dataclass(frozen=True)
-class Unknowns:
-    T_cam_in_mount: Array  # (4, 4) [m] ``A``: the camera in the frame it is fixed to
-    T_board_in_mount: Array  # (4, 4) [m] ``C``: the board in the frame it is fixed to
-    intrinsics: Array  # (9,) see INTRINSIC_NAMES
-    board_scale: float = 1.0
+__all__ = ["ChainData", "ChainModel", "Unknowns"]  # also where they were before handeye.chain_model
 
 
 @dataclass(frozen=True)
@@ -121,82 +91,6 @@ MAX_CONDITION = 1e12
 
 #: Iteration cap of the joint solve (healthy captures converge in ~5-20).
 MAX_ITERATIONS = 100
-
-
-class ChainModel:
-    """Residuals and Jacobian of the chain for a choice of free parameters."""
-
-    def __init__(self, data: ChainData, init: Unknowns, free_intrinsics: tuple[int, ...], free_scale: bool) -> None:
-        self.data = data
-        self.init = init
-        self.free_intrinsics = tuple(free_intrinsics)
-        self.free_scale = free_scale
-        names = [f"cam.w{a}" for a in "xyz"] + [f"cam.v{a}" for a in "xyz"]
-        names += [f"board.w{a}" for a in "xyz"] + [f"board.v{a}" for a in "xyz"]
-        names += [INTRINSIC_NAMES[i] for i in self.free_intrinsics]
-        names += ["board_scale"] if free_scale else []
-        self.param_names = tuple(names)
-
-    @property
-    def n_params(self) -> int:
-        return len(self.param_names)
-
-    def unknowns(self, x: ArrayLike) -> Unknowns:
-        x = np.asarray(x, dtype=np.float64)
-        A0, C0 = self.init.T_cam_in_mount, self.init.T_board_in_mount
-        A = se3.make_T(A0[:3, :3] @ se3.rotvec_to_R(x[0:3]), A0[:3, 3] + A0[:3, :3] @ x[3:6])
-        C = se3.make_T(C0[:3, :3] @ se3.rotvec_to_R(x[6:9]), C0[:3, 3] + C0[:3, :3] @ x[9:12])
-        intr = self.init.intrinsics.copy()
-        k = 12 + len(self.free_intrinsics)
-        intr[list(self.free_intrinsics)] = x[12:k]
-        s = float(x[k]) if self.free_scale else self.init.board_scale
-        return Unknowns(A, C, intr, s)
-
-    def x0(self) -> Array:
-        x = np.zeros(self.n_params)
-        x[12 : 12 + len(self.free_intrinsics)] = self.init.intrinsics[list(self.free_intrinsics)]
-        if self.free_scale:
-            x[-1] = self.init.board_scale
-        return x
-
-    def points(self, u: Unknowns) -> tuple[Array, Array, Array]:
-        """(scaled board points (N, 3) [m], robot motion rotations (N, 3, 3), camera-frame points (N, 3) [m])."""
-        d = self.data
-        Xs = u.board_scale * d.object_points_m
-        X_fixed = Xs @ u.T_board_in_mount[:3, :3].T + u.T_board_in_mount[:3, 3]
-        RB = d.B[d.frame_index, :3, :3]
-        W = np.einsum("nij,nj->ni", RB, X_fixed) + d.B[d.frame_index, :3, 3]
-        P = (W - u.T_cam_in_mount[:3, 3]) @ u.T_cam_in_mount[:3, :3]
-        return Xs, RB, P
-
-    def residuals(self, x: ArrayLike) -> Array:
-        u = self.unknowns(x)
-        _, _, P = self.points(u)
-        if np.any(P[:, 2] <= 1e-6):
-            return np.full(2 * len(P), 1e6)
-        return (project_camera_points(P, u.intrinsics).uv_px - self.data.image_points_px).reshape(-1)
-
-    def jacobian(self, x: ArrayLike) -> Array:
-        x = np.asarray(x, dtype=np.float64)
-        u = self.unknowns(x)
-        Xs, RB, P = self.points(u)
-        proj = project_camera_points(P, u.intrinsics)
-        n = len(P)
-        RA = u.T_cam_in_mount[:3, :3]
-        M = np.einsum("ji,njk->nik", RA, RB)  # R_A^T R_B
-        dP = np.zeros((n, 3, self.n_params))
-        dP[:, :, 0:3] = se3.hat(P) @ se3.so3_right_jacobian(x[0:3])
-        dP[:, :, 3:6] = -se3.rotvec_to_R(x[0:3]).T
-        MC = M @ u.T_board_in_mount[:3, :3]
-        dP[:, :, 6:9] = -(MC @ se3.hat(Xs)) @ se3.so3_right_jacobian(x[6:9])
-        dP[:, :, 9:12] = M @ self.init.T_board_in_mount[:3, :3]
-        J = proj.d_uv_d_P @ dP
-        k = 12 + len(self.free_intrinsics)
-        J[:, :, 12:k] = proj.d_uv_d_intr[:, :, list(self.free_intrinsics)]
-        if self.free_scale:
-            dP_ds = np.einsum("nij,nj->ni", MC, Xs / u.board_scale)
-            J[:, :, k] = np.einsum("nij,nj->ni", proj.d_uv_d_P, dP_ds)
-        return J.reshape(2 * n, self.n_params)
 
 
 def refine(

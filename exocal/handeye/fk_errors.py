@@ -24,7 +24,7 @@ from exocal.errors import SolveError
 from exocal.estimation.lm import Damping, damped_search, marquardt_diagonal, small_decrease
 from exocal.geometry import se3
 from exocal.geometry.kinematics import RobotModel
-from exocal.geometry.projection import K_dist_from_vector, project_camera_points
+from exocal.geometry.projection import K_dist_from_vector
 from exocal.geometry.se3 import Array
 from exocal.handeye.chain import (
     ChainData,
@@ -36,6 +36,7 @@ from exocal.handeye.chain import (
     make_result,
     static_floor,
 )
+from exocal.handeye.chain_model import cross_rows
 from exocal.vision.detect import BoardObservation
 from exocal.vision.pnp import solve_pnp
 
@@ -108,15 +109,12 @@ class DeviationModel:
 
     def linearise(self, x: Array, D: Array) -> tuple[Array, Array, Array]:
         """Global Jacobian (2N, P), deviation Jacobian (N, 2, 6) at x, D."""
-        m = self.model(D)
-        Jg = m.jacobian(x)
-        u = m.unknowns(x)
-        Xs, RB, P = m.points(u)
-        X_link = Xs @ u.T_board_in_mount[:3, :3].T + u.T_board_in_mount[:3, 3]
-        M = np.einsum("ji,njk->nik", u.T_cam_in_mount[:3, :3], RB)  # R_A^T R_B'
-        dP = se3.point_right_jacobian(M, X_link)  # (N, 3, 6): right perturbation of B'
-        Jd = project_camera_points(P, u.intrinsics).d_uv_d_P @ dP
-        return Jg, Jd, P
+        lin = self.model(D).linearisation(x)
+        # right perturbation of B': dP/dd = R_A^T R_B' [-hat(X_link), I] (se3.point_right_jacobian), so
+        # d(uv)/dd = [-(d_uv_d_X_fixed) hat(X_link), d_uv_d_X_fixed]
+        DM = lin.d_uv_d_X_fixed
+        Jd = np.concatenate([-cross_rows(DM, lin.X_fixed_m), DM], axis=2)
+        return lin.J, Jd, lin.P_cam_m
 
     def sums(self, per_point: Array) -> Array:
         """Sum (N, ...) per-point arrays over each frame -> (F, ...)."""

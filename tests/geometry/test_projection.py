@@ -1,4 +1,5 @@
-"""projection: the vectorised camera model equals cv2.projectPoints; analytic Jacobians vs finite differences."""
+"""projection: the vectorised camera model equals cv2.projectPoints; analytic Jacobians vs finite differences;
+the pixels-only path gives the same numbers."""
 
 from __future__ import annotations
 
@@ -7,7 +8,13 @@ import numpy as np
 import pytest
 
 from exocal.estimation.uncertainty import numeric_jacobian
-from exocal.geometry.projection import INTRINSIC_NAMES, K_dist_from_vector, intrinsics_vector, project_camera_points
+from exocal.geometry.projection import (
+    INTRINSIC_NAMES,
+    K_dist_from_vector,
+    intrinsics_vector,
+    project_camera_points,
+    project_uv,
+)
 
 CV_MATCH_TOL_PX = 1e-9  # same formula as OpenCV: only float rounding differs
 FD_EPS = 1e-6  # central-difference step (parameter units)
@@ -70,3 +77,14 @@ def test_jacobians_match_finite_differences(seed: int) -> None:
             col = J_i[:, k]
             atol = FD_REL_TOL * np.abs(col).max() + FD_ABS_TOL
             np.testing.assert_allclose(proj.d_uv_d_intr[n][:, k], col, rtol=0, atol=atol, err_msg=INTRINSIC_NAMES[k])
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_pixels_alone_and_without_the_intrinsics_jacobian_are_the_same_numbers(seed: int) -> None:
+    P, intr = _random_case(np.random.default_rng(200 + seed))
+    full = project_camera_points(P, intr)
+    lean = project_camera_points(P, intr, intrinsics_jacobian=False)
+    np.testing.assert_array_equal(project_uv(P, intr), full.uv_px)  # the same arithmetic: bit for bit
+    np.testing.assert_array_equal(lean.uv_px, full.uv_px)
+    np.testing.assert_array_equal(lean.d_uv_d_P, full.d_uv_d_P)
+    assert lean.d_uv_d_intr.shape == (N_POINTS, 2, 0)
