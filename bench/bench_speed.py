@@ -12,12 +12,17 @@ of ``--repeats`` runs:
 * ``exocal solve`` on synthetic captures of 100 and 500 frames (homography renders): wall time and
   peak RSS, to show linear time and flat memory.
 
+exocal's byte code is compiled first (``compileall`` into the checkout's ``__pycache__``, which git ignores), as
+``pip install`` does: with ``PYTHONDONTWRITEBYTECODE`` set (as in this team's shell) every run would otherwise compile
+exocal's ~80 modules again (~0.2 s of CPU per run) while numpy, OpenCV and the reference script's other imports come
+compiled from site-packages. ``--no-precompile`` measures without it.
+
 Wall times on a shared machine are noisy: each row also gives the CPU time (user + sys of the
 process and all its descendants: the bench makes itself a child subreaper, so the detection pool's
 fork server and its workers are counted too) and the load average before and after.
 
     python -m bench.bench_speed [--repeats 3] [--sim-repeats 1] [--sizes 100,500] [--skip-sim] [--baseline DIR]
-        [--only-detection] [--detection-noise 2,8]
+        [--only-detection] [--detection-noise 2,8] [--no-precompile]
     python -m bench.bench_speed --only-sim [--sim-repeats 3]    # just the `exocal solve --sim` row
 """
 
@@ -111,6 +116,13 @@ def load() -> str:
 
 def median(xs: list[float]) -> float:
     return statistics.median(xs)
+
+
+def precompile(tree: Path) -> None:
+    """Byte-compile ``tree/exocal`` into its ``__pycache__`` (what an installed package has; see the docstring)."""
+    import compileall
+
+    compileall.compile_dir(str(tree / "exocal"), quiet=1)
 
 
 def import_capture(tmp: Path) -> Path | None:
@@ -237,11 +249,18 @@ def main() -> None:
     )
     ap.add_argument("--only-detection", action="store_true", help="only the detection-per-core rows")
     ap.add_argument("--detection-noise", default="2,8", help="image noise levels [DN] of the detection rows")
+    ap.add_argument(
+        "--no-precompile", action="store_true", help="do not byte-compile exocal first (each run compiles it)"
+    )
     args = ap.parse_args()
+    if not args.no_precompile:
+        for tree in [ROOT, *([args.baseline.resolve()] if args.baseline is not None else [])]:
+            precompile(tree)
     noise_levels = tuple(float(x) for x in args.detection_noise.split(",") if x)
     print("\n## speed (bench/bench_speed.py)\n")
     print(f"{load()}, {os.cpu_count()} cores, python {sys.version.split()[0]}, OpenCV {cv2.__version__}")
-    print(f"CPU [s]: user + sys of each process and {'all its descendants' if SUBREAPER else 'its children'}\n")
+    print(f"CPU [s]: user + sys of each process and {'all its descendants' if SUBREAPER else 'its children'}")
+    print(f"exocal byte code: {'compiled by each run' if args.no_precompile else 'precompiled (compileall)'}\n")
     if args.only_detection:
         print("### detection per core (1920x1080, even-larger-4x4, corner refinement edge, one OpenCV thread)\n")
         detection_per_core(noise_levels=noise_levels)
