@@ -5,6 +5,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
 import typer
 from typer.testing import CliRunner
 
@@ -44,3 +45,27 @@ def test_help_imports_no_heavy_module() -> None:
 def test_commands_table_names_modules_with_register() -> None:
     for name in COMMANDS:
         assert isinstance(load_command(name), typer.core.TyperCommand), name
+
+
+def test_main_runs_the_app_with_the_cli_collector_settings_and_freezes_at_exit(monkeypatch: pytest.MonkeyPatch) -> None:
+    import gc
+
+    import exocal.cli.app as app_module
+
+    seen: list[tuple[int, int, int]] = []
+
+    def fake_app() -> None:
+        seen.append(gc.get_threshold())
+        raise SystemExit(3)
+
+    monkeypatch.setattr(app_module, "app", fake_app)
+    before = gc.get_threshold()
+    try:
+        with pytest.raises(SystemExit) as exc:
+            app_module.main()
+        assert exc.value.code == 3  # the command's exit code passes through
+        assert seen == [app_module.GC_THRESHOLDS]
+        assert gc.get_freeze_count() > 0  # frozen on the way out, whatever the command did
+    finally:
+        gc.unfreeze()
+        gc.set_threshold(*before)
