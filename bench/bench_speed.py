@@ -87,12 +87,12 @@ def _reap_descendants(timeout_s: float = 30.0) -> float:
     return rss
 
 
-def run(cmd: list[str], env: dict[str, str] | None = None) -> Run:
+def run(cmd: list[str], env: dict[str, str] | None = None, cwd: Path | None = None) -> Run:
     """One whole process: wall time (until it exits), CPU time of it and all its descendants, peak RSS."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     load1 = os.getloadavg()[0]
     t0 = time.perf_counter()
-    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env, cwd=cwd)
     assert p.stderr is not None
     err = p.stderr.read()
     _, status, usage = os.wait4(p.pid, 0)
@@ -147,11 +147,14 @@ def side_by_side(rows: dict[str, list[str]], repeats: int, tmp: Path) -> dict[st
     for r in range(repeats):
         for name, cmd in rows.items():
             out = tmp / f"out-{name.replace(' ', '_').replace('/', '_')}-{r}"
-            env = None
+            env, cwd = None, None
             if cmd and cmd[0].startswith("PYTHONPATH="):  # a row of another checkout (--baseline)
                 env = dict(os.environ, PYTHONPATH=cmd[0].removeprefix("PYTHONPATH="))
+                # run in it too: `python -c` puts the working directory first on sys.path, so from this
+                # checkout's root the baseline row would import this checkout's exocal
+                cwd = Path(env["PYTHONPATH"])
                 cmd = cmd[1:]
-            runs[name].append(run([c.replace("{out}", str(out)) for c in cmd], env))
+            runs[name].append(run([c.replace("{out}", str(out)) for c in cmd], env, cwd))
     return runs
 
 
