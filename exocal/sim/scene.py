@@ -51,13 +51,12 @@ VIEW_CAMERA = "exocal_view"
 #: multisampling, so its corners do not depend on it (:data:`exocal.sim.capture.CAPTURE_SAMPLES`).
 DEFAULT_OFFSCREEN_SAMPLES = 4
 #: The key light's shadow map: SHADOW_MAP_PX square over SHADOW_CLIP x the model's extent on each side of
-#: the light's axis (MuJoCo's ``visual.quality.shadowsize`` and ``visual.map.shadowclip``). Half the clip
-#: and half the map of MuJoCo's default box (4096 px over 1.0 x extent before) keeps the same texel grid
-#: (~1.2 mm at the Panda's 2.47 m extent) over the robot, its table and the boards, at a quarter of the
-#: shadow pass's pixels: 0.02 % of the pixels of the 20 `solve --sim` frames change, detected corners
-#: by 0.0007 px RMS (docs/benchmarks.md).
-SHADOW_MAP_PX = 2048
-SHADOW_CLIP = 0.5
+#: the light's axis (MuJoCo's ``visual.quality.shadowsize`` and ``visual.map.shadowclip``). 2048 px over
+#: half the clip keeps the same texel grid and costs ~0.2 s less per `solve --sim` on 2 idle cores, but it
+#: moved one noise seed of the sim accuracy benchmark from 0.005 to 0.010 mm; the sim is the regression
+#: test, so its frames stay as they were (docs/benchmarks.md, "Current main").
+SHADOW_MAP_PX = 4096
+SHADOW_CLIP = 1.0
 
 
 class RobotScene:
