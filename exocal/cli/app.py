@@ -8,6 +8,13 @@ scipy, pydantic models, mujoco or roslibpy. A test checks the table against the 
 
 from __future__ import annotations
 
+import sys
+
+from exocal.cli.early_start import prefetch_for_argv
+
+# before typer and the rest are imported: `exocal solve CAPTURE` starts decoding its frames on the idle core
+prefetch_for_argv(sys.argv[1:])
+
 import gc
 import importlib
 

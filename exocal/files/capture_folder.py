@@ -11,7 +11,7 @@ import numpy as np
 
 from exocal import boards
 from exocal.errors import InputFileError
-from exocal.files import png_fast
+from exocal.files import frame_prefetch, png_fast
 from exocal.geometry import kinematics
 from exocal.geometry.kinematics import RobotModel
 from exocal.geometry.se3 import Array
@@ -108,12 +108,14 @@ def read_gray(path: Path, expected_size: tuple[int, int]) -> np.ndarray:
     """(H, W) grey image, the pixels ``to_gray(read_image(path))`` gives (detection reads only these).
 
     A simple PNG (:mod:`exocal.files.png_fast`) skips the colour image: its grey comes from the RGB
-    pixels with the same OpenCV conversion, so the values are identical.
+    pixels with the same OpenCV conversion, so the values are identical. A frame that
+    :mod:`exocal.files.frame_prefetch` decoded ahead (with the same :func:`fast_gray`) is taken from it.
     """
-    img = _read_png(path)
-    if img is None:
+    gray = frame_prefetch.take(path)
+    if gray is None:
+        gray = frame_prefetch.fast_gray(path)
+    if gray is None:
         return cv2.cvtColor(read_image(path, expected_size), cv2.COLOR_BGR2GRAY)
-    gray = img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)
     return _checked(path, gray, expected_size)
 
 

@@ -1,0 +1,108 @@
+"""Work `exocal solve CAPTURE` can begin before typer, pydantic and the schema are imported.
+
+:func:`prefetch_for_argv` reads the command line the way the solve command will (only to find the
+capture folder and ``--workers``); when the frames are going to be detected on this process's threads
+it starts :mod:`exocal.files.frame_prefetch` on the frames capture.json lists, so the second core decodes
+them during the ~0.35 s of imports. It only ever guesses ahead: anything it does not recognise (another
+command, ``--sim``, ``--help``, an unknown option, an unreadable capture.json) starts nothing, and the
+command itself parses, loads and checks everything as before (a frame never taken is simply unused).
+
+Imports only the standard library (and the standard-library-only modules it names).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+
+from exocal.files import frame_prefetch
+from exocal.vision.pool import pool_plan
+
+#: `exocal solve`'s options that take a value (tests/cli/test_early_start.py checks them against the command)
+SOLVE_VALUE_OPTIONS = frozenset(
+    {
+        "--out",
+        "--poses",
+        "--seed",
+        "--board",
+        "--noise-px",
+        "--sensor-noise",
+        "--dist-model",
+        "--board-scale",
+        "--use-frames",
+        "--holdout",
+        "--min-corners",
+        "--corner-refine",
+        "--workers",
+    }
+)
+#: its flags, except --sim and --help (after which nothing is started)
+SOLVE_FLAGS = frozenset(
+    {
+        "--fix-intrinsics",
+        "--refine-intrinsics",
+        "--assume-exact-board",
+        "--estimate-board-scale",
+        "--fk-errors",
+        "--rigid-robot",
+        "--force",
+    }
+)
+
+
+def solve_capture_and_workers(args: Sequence[str]) -> tuple[Path, int] | None:
+    """(capture folder, --workers) of ``exocal solve`` arguments ``args`` (after the program name), or None
+    when they are not a plain solve of one capture folder."""
+    if not args or args[0] != "solve":
+        return None
+    capture: str | None = None
+    workers = 0
+    rest = list(args[1:])
+    while rest:
+        arg = rest.pop(0)
+        name, eq, value = arg.partition("=")
+        if name in SOLVE_VALUE_OPTIONS:
+            if not eq:
+                if not rest:
+                    return None
+                value = rest.pop(0)
+            if name == "--workers":
+                try:
+                    workers = int(value)
+                except ValueError:
+                    return None
+        elif arg in SOLVE_FLAGS:
+            continue
+        elif arg.startswith("-") or capture is not None:  # --sim, --help, an unknown option, two folders
+            return None
+        else:
+            capture = arg
+    if capture is None or workers < 0:
+        return None
+    return Path(capture), workers
+
+
+def capture_frame_paths(capture: Path) -> list[Path] | None:
+    """The frame images capture.json lists, as the capture loader joins them, or None if it cannot tell."""
+    try:
+        manifest = json.loads((capture / "capture.json").read_text(encoding="utf-8"))
+        return [capture / str(frame["image"]) for frame in manifest["frames"]]
+    except Exception:  # anything unexpected: the loader reports it properly later
+        return None
+
+
+def prefetch_for_argv(args: Sequence[str]) -> bool:
+    """Start decoding the frames of ``exocal solve CAPTURE ...`` ahead when its detection will run on
+    this process's threads (or in this thread); True if it started."""
+    found = solve_capture_and_workers(args)
+    if found is None:
+        return False
+    capture, workers = found
+    if pool_plan(workers)[0] == "processes":  # each worker process reads its own frames
+        return False
+    paths = capture_frame_paths(capture)
+    if not paths:
+        return False
+    frame_prefetch.start(paths)
+    return True

@@ -1,0 +1,86 @@
+"""`exocal solve CAPTURE` starts decoding its frames before the heavy imports (exocal.cli.early_start)."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from exocal.cli import early_start
+from exocal.cli.app import load_command
+from exocal.files import frame_prefetch
+
+
+@pytest.fixture(autouse=True)
+def _no_prefetch_left() -> Iterator[None]:
+    yield
+    frame_prefetch.stop()
+
+
+def test_the_option_tables_match_the_solve_command() -> None:
+    cmd = load_command("solve")
+    values, flags = set(), set()
+    for p in cmd.params:
+        names = [*p.opts, *p.secondary_opts]
+        if getattr(p, "is_flag", False) or getattr(p, "count", False):
+            flags.update(n for n in names if n.startswith("--"))
+        elif p.param_type_name == "option":
+            values.update(n for n in names if n.startswith("--"))
+    assert values == early_start.SOLVE_VALUE_OPTIONS
+    assert flags - {"--sim", "--help"} == early_start.SOLVE_FLAGS
+
+
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [
+        (["solve", "cap", "--out", "o"], (Path("cap"), 0)),
+        (["solve", "--out=o", "--holdout", "2", "cap", "--force"], (Path("cap"), 0)),
+        (["solve", "cap", "--out", "o", "--workers", "1"], (Path("cap"), 1)),
+        (["solve", "cap", "--workers=3", "--rigid-robot"], (Path("cap"), 3)),
+        (["solve", "--sim", "--out", "o"], None),
+        (["solve", "cap", "--help"], None),
+        (["solve", "cap", "--bogus"], None),
+        (["solve", "cap", "other"], None),
+        (["solve", "cap", "--workers", "x"], None),
+        (["solve", "cap", "--workers", "-1"], None),
+        (["solve", "cap", "--out"], None),
+        (["solve", "--out", "o"], None),
+        (["verify", "cap"], None),
+        ([], None),
+    ],
+)
+def test_the_capture_folder_and_workers_are_read_as_the_command_reads_them(
+    args: list[str], expected: tuple[Path, int] | None
+) -> None:
+    assert early_start.solve_capture_and_workers(args) == expected
+
+
+def _capture(tmp_path: Path) -> Path:
+    cap = tmp_path / "cap"
+    (cap / "frames").mkdir(parents=True)
+    (cap / "capture.json").write_text(
+        json.dumps({"frames": [{"image": "frames/000.png"}, {"image": "frames/001.png"}]})
+    )
+    return cap
+
+
+def test_a_threaded_solve_prefetches_the_frames_capture_json_lists(tmp_path: Path) -> None:
+    cap = _capture(tmp_path)
+    assert early_start.capture_frame_paths(cap) == [cap / "frames/000.png", cap / "frames/001.png"]
+    assert early_start.prefetch_for_argv(["solve", str(cap), "--out", str(tmp_path / "o"), "--workers", "1"])
+    assert frame_prefetch._active is not None
+
+
+@pytest.mark.parametrize("extra", [["--workers", "2"], ["--sim"]])
+def test_nothing_starts_for_worker_processes_or_a_sim(tmp_path: Path, extra: list[str]) -> None:
+    assert not early_start.prefetch_for_argv(["solve", str(_capture(tmp_path)), *extra])
+    assert frame_prefetch._active is None
+
+
+def test_an_unreadable_capture_json_starts_nothing(tmp_path: Path) -> None:
+    (tmp_path / "capture.json").write_text("{not json")
+    assert early_start.capture_frame_paths(tmp_path) is None
+    assert not early_start.prefetch_for_argv(["solve", str(tmp_path)])
+    assert not early_start.prefetch_for_argv(["solve", str(tmp_path / "missing")])

@@ -1,0 +1,101 @@
+"""Frames decoded ahead (exocal.files.frame_prefetch): the same pixels, each frame once, bounded."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from exocal.errors import InputFileError
+from exocal.files import frame_prefetch
+from exocal.files.capture_folder import read_gray
+
+pytest.importorskip("isal")
+
+
+@pytest.fixture(autouse=True)
+def _no_prefetch_left() -> Iterator[None]:
+    yield
+    frame_prefetch.stop()
+
+
+def _frames(tmp_path: Path, n: int, channels: int = 3) -> list[Path]:
+    rng = np.random.default_rng(3)
+    paths = []
+    for i in range(n):
+        shape = (48, 64, channels) if channels > 1 else (48, 64)
+        p = tmp_path / f"{i:03d}.png"
+        cv2.imwrite(str(p), rng.integers(0, 256, shape, dtype=np.uint8))
+        paths.append(p)
+    return paths
+
+
+def _wait(pf: frame_prefetch.Prefetch) -> None:
+    pf.thread.join(timeout=30)
+    assert not pf.thread.is_alive()
+
+
+@pytest.mark.parametrize("channels", [1, 3])
+def test_a_prefetched_frame_has_the_pixels_the_reader_decodes(tmp_path: Path, channels: int) -> None:
+    paths = _frames(tmp_path, 3, channels)
+    expected = [read_gray(p, (64, 48)) for p in paths]  # no prefetch running: the reader decodes
+    _wait(frame_prefetch.start(paths))
+    for p, want in zip(paths, expected, strict=True):
+        got = read_gray(p, (64, 48))
+        assert got.dtype == want.dtype and np.array_equal(got, want)
+
+
+def test_each_frame_is_handed_out_once_and_by_its_path(tmp_path: Path) -> None:
+    paths = _frames(tmp_path, 2)
+    pf = frame_prefetch.start(paths)
+    _wait(pf)
+    assert frame_prefetch.take(tmp_path / "." / paths[0].name) is not None  # the same file, another spelling
+    assert frame_prefetch.take(paths[0]) is None  # taken already: the reader decodes it again
+    assert frame_prefetch.take(tmp_path / "elsewhere.png") is None
+
+
+def test_a_frame_a_reader_claimed_first_is_not_decoded_by_the_prefetcher(tmp_path: Path) -> None:
+    paths = _frames(tmp_path, 3)
+    pf = frame_prefetch.Prefetch(paths, start=False)
+    assert pf.take(paths[1]) is None  # a reader got there first: it decodes frame 1 itself
+    pf.run()  # the prefetcher's loop, in this thread
+    assert pf.take(paths[0]) is not None and pf.take(paths[2]) is not None
+    assert pf.take(paths[1]) is None  # never decoded ahead
+
+
+def test_it_stops_at_its_byte_budget(tmp_path: Path) -> None:
+    paths = _frames(tmp_path, 3)
+    pf = frame_prefetch.start(paths, max_bytes=0)  # the first frame is over budget: nothing after it
+    _wait(pf)
+    assert pf.take(paths[0]) is not None
+    assert pf.take(paths[1]) is None and pf.take(paths[2]) is None
+    assert read_gray(paths[1], (64, 48)).shape == (48, 64)  # the reader decodes what was not prefetched
+
+
+def test_a_damaged_or_missing_frame_gets_the_readers_own_error(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.png"
+    bad.write_bytes(b"\x89PNG\r\n\x1a\nnot a png")
+    missing = tmp_path / "missing.png"
+    _wait(frame_prefetch.start([bad, missing]))
+    for p in (bad, missing):
+        with pytest.raises(InputFileError, match="cannot read image"):
+            read_gray(p, (64, 48))
+
+
+def test_a_wrong_size_is_refused_for_a_prefetched_frame_too(tmp_path: Path) -> None:
+    paths = _frames(tmp_path, 1)
+    _wait(frame_prefetch.start(paths))
+    with pytest.raises(InputFileError, match="image is 64x48"):
+        read_gray(paths[0], (640, 480))
+
+
+def test_stop_forgets_the_frames(tmp_path: Path) -> None:
+    paths = _frames(tmp_path, 2)
+    pf = frame_prefetch.start(paths)
+    _wait(pf)
+    frame_prefetch.stop()
+    assert frame_prefetch.take(paths[0]) is None
+    assert pf.take(paths[0]) is None  # closed: its slots are dropped
