@@ -2,10 +2,11 @@
 
 :func:`prefetch_for_argv` reads the command line the way the solve command will (only to find the
 capture folder and ``--workers``); when the frames are going to be detected on this process's threads
-it starts :mod:`exocal.files.frame_prefetch` on the frames capture.json lists, so the second core decodes
-them during the ~0.35 s of imports. It only ever guesses ahead: anything it does not recognise (another
-command, ``--sim``, ``--help``, an unknown option, an unreadable capture.json) starts nothing, and the
-command itself parses, loads and checks everything as before (a frame never taken is simply unused).
+it starts :mod:`exocal.files.frame_prefetch` on the frames capture.json lists: a child process reads and
+inflates them on the second core during the ~0.3 s of imports. It only ever guesses ahead: anything it
+does not recognise (another command, ``--sim``, ``--help``, an unknown option, an unreadable
+capture.json) starts nothing, and the command itself parses, loads and checks everything as before (a
+frame never taken is simply unused).
 
 Imports only the standard library (and the standard-library-only modules it names).
 """
@@ -93,7 +94,7 @@ def capture_frame_paths(capture: Path) -> list[Path] | None:
 
 
 def prefetch_for_argv(args: Sequence[str]) -> bool:
-    """Start decoding the frames of ``exocal solve CAPTURE ...`` ahead when its detection will run on
+    """Start inflating the frames of ``exocal solve CAPTURE ...`` ahead when its detection will run on
     this process's threads (or in this thread); True if it started."""
     found = solve_capture_and_workers(args)
     if found is None:
@@ -104,5 +105,4 @@ def prefetch_for_argv(args: Sequence[str]) -> bool:
     paths = capture_frame_paths(capture)
     if not paths:
         return False
-    frame_prefetch.start(paths)
-    return True
+    return frame_prefetch.start(paths) is not None

@@ -109,13 +109,13 @@ def read_gray(path: Path, expected_size: tuple[int, int]) -> np.ndarray:
 
     A simple PNG (:mod:`exocal.files.png_fast`) skips the colour image: its grey comes from the RGB
     pixels with the same OpenCV conversion, so the values are identical. A frame that
-    :mod:`exocal.files.frame_prefetch` decoded ahead (with the same :func:`fast_gray`) is taken from it.
+    :mod:`exocal.files.frame_prefetch` inflated ahead (with png_fast's own inflate) is taken from it.
     """
-    gray = frame_prefetch.take(path)
-    if gray is None:
-        gray = frame_prefetch.fast_gray(path)
-    if gray is None:
+    inflated = frame_prefetch.take(path)
+    img = png_fast.pixels(inflated) if inflated is not None else _read_png(path)
+    if img is None:
         return cv2.cvtColor(read_image(path, expected_size), cv2.COLOR_BGR2GRAY)
+    gray = img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)
     return _checked(path, gray, expected_size)
 
 

@@ -1,132 +1,182 @@
-"""Frames decoded ahead on a background thread, while a command still imports its modules.
+"""Frames read and inflated ahead in a child process, while a command still imports its modules.
 
-`exocal solve` spends its first ~0.35 s on one core importing typer, pydantic, numpy, the schema and
-OpenCV before detection can start; the frame reader needs none of them except numpy and OpenCV. A
-:class:`Prefetch` started at that point decodes frames on the idle core into grey pixels, with
-:func:`fast_gray` -- the very function :func:`exocal.files.capture_folder.read_gray` calls -- so a
-frame taken from it (:func:`take`) holds the same pixels the reader would have decoded itself.
+`exocal solve` spends its first ~0.3 s on one core importing typer, pydantic, numpy, the schema and
+OpenCV before detection can start; the second core idles. Most of a frame's decoding -- reading the
+file, checking it and ISA-L's inflate (which holds the GIL, so a thread would only take turns with the
+imports) -- needs none of those modules. :func:`start` forks, while the process is still single-threaded
+and has imported only the standard library, a child that runs
+:func:`exocal.files.png_inflate.inflate_png` (the very function :func:`exocal.files.png_fast.read_png`
+calls) on each frame in order and puts the inflated rows into a shared anonymous memory map; a pipe
+says which frame sits where. :func:`exocal.files.capture_folder.read_gray` turns a frame taken from it
+(:func:`take`) into the same pixels it would have decoded itself (numpy undoes the row filters there).
 
-Every frame is decoded once: the prefetcher claims a frame before it decodes it, a reader claims the
-frames it reaches first (the prefetcher then skips them) and waits for one being decoded. A frame the
-fast path cannot decode (not a simple PNG, unreadable) is left to the reader, which raises its own
-error. The prefetcher stops after ``max_bytes`` of pixels not yet taken, so memory stays bounded.
-
-This module imports only the standard library (numpy and OpenCV are imported on the thread).
+A frame the fast path does not take (not a simple PNG, unreadable, no ``isal``) or past the map's
+``max_bytes`` is left to the reader, which raises its own error; so is every frame when the child
+fails or is not started (no ``os.fork``, threads already running). This module imports only the
+standard library (and ``isal``, when it starts).
 """
 
 from __future__ import annotations
 
+import atexit
+import contextlib
+import mmap
 import os
+import signal
+import struct
 import threading
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from types import ModuleType
 
-#: pixels [bytes] decoded ahead and not yet taken at most (~35 grey 1600x1200 frames)
-MAX_BYTES = 64 * 2**20
+from exocal.files.png_inflate import Inflated, inflate_module, inflate_png
+
+#: the shared map's size [bytes]: inflated rows of ~22 RGB 1600x1200 frames; frames beyond are read normally
+MAX_BYTES = 128 * 2**20
+#: one pipe record: frame number (-1: the child is done), offset, width, height, channels, length (-1: none)
+_RECORD = struct.Struct("<6q")
 
 
-def fast_gray(path: Path | str) -> Any:
-    """(H, W) uint8 grey pixels of a simple PNG (:mod:`exocal.files.png_fast`, converted with OpenCV's
-    RGB->grey), or None when the fast path does not read the file (the caller reads it with OpenCV)."""
+def inflate_frame(path: Path | str, inflate: ModuleType) -> Inflated | None:
+    """:func:`~exocal.files.png_inflate.inflate_png` of a ``.png`` frame (as the reader's fast path), or None."""
     if Path(path).suffix.lower() != ".png":
         return None
-    import cv2
-
-    from exocal.files import png_fast
-
     try:
-        img = png_fast.read_png(path)
+        return inflate_png(path, inflate)
     except OSError:  # missing or unreadable: OpenCV's path reports it
         return None
-    if img is None:
-        return None
-    return img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)
 
 
-class _Slot:
-    def __init__(self) -> None:
-        self.done = threading.Event()
-        self.pixels: Any = None
+def _child(paths: Sequence[Path | str], inflate: ModuleType, mm: mmap.mmap, fd: int, max_bytes: int) -> None:
+    offset = 0
+    for i, path in enumerate(paths):
+        try:
+            inflated = inflate_frame(path, inflate)
+        except Exception:
+            inflated = None
+        if inflated is None:
+            os.write(fd, _RECORD.pack(i, 0, 0, 0, 0, -1))
+            continue
+        w, h, c, raw = inflated
+        if offset + len(raw) > max_bytes:
+            break
+        mm[offset : offset + len(raw)] = raw
+        os.write(fd, _RECORD.pack(i, offset, w, h, c, len(raw)))
+        offset += len(raw)
+    os.write(fd, _RECORD.pack(-1, 0, 0, 0, 0, -1))
 
 
 class Prefetch:
-    """Decodes ``paths`` in order on a daemon thread (started by the constructor unless ``start`` is False:
-    then :meth:`run` is the thread's loop, to call directly)."""
+    """The child inflating ``paths`` (forked by the constructor) and what it has sent so far."""
 
-    def __init__(self, paths: Sequence[Path | str], max_bytes: int = MAX_BYTES, start: bool = True) -> None:
-        self._keys = [_key(p) for p in paths]
-        self._paths = list(paths)
-        self._max_bytes = max_bytes
-        self._lock = threading.Lock()
-        self._slots: dict[str, _Slot] = {}
-        self._claimed: set[str] = set()  # every frame claimed by the prefetcher or a reader
-        self._held = 0  # bytes decoded and not taken
-        self._closed = False
-        self.thread = threading.Thread(target=self.run, name="exocal-prefetch", daemon=True)
-        if start:
-            self.thread.start()
-
-    def run(self) -> None:
-        for key, path in zip(self._keys, self._paths, strict=True):
-            with self._lock:
-                if self._closed or self._held > self._max_bytes:
-                    return
-                if key in self._claimed:
-                    continue
-                self._claimed.add(key)
-                slot = self._slots[key] = _Slot()
+    def __init__(self, paths: Sequence[Path | str], inflate: ModuleType, max_bytes: int = MAX_BYTES) -> None:
+        self._index = {_key(p): i for i, p in enumerate(paths)}
+        self._mm = mmap.mmap(-1, max_bytes)  # anonymous and shared with the child
+        self._lock = threading.Lock()  # one reader reads the pipe at a time
+        self._sent: dict[int, tuple[int, int, int, int, int]] = {}  # frame -> (offset, w, h, c, length)
+        self._taken: set[int] = set()
+        read_fd, write_fd = os.pipe()
+        pid = os.fork()
+        if pid == 0:  # the child: inflate, report, and leave without running any of the parent's exit code
+            code = 0
             try:
-                slot.pixels = fast_gray(path)
-            except BaseException:  # the reader decodes it again and raises its own error
-                slot.pixels = None
+                os.close(read_fd)
+                _child(paths, inflate, self._mm, write_fd, max_bytes)
+            except BaseException:
+                code = 1
             finally:
-                with self._lock:
-                    self._held += 0 if slot.pixels is None else slot.pixels.nbytes
-                slot.done.set()
+                os._exit(code)
+        os.close(write_fd)
+        self._pid: int | None = pid
+        self._pipe = os.fdopen(read_fd, "rb")
+        self._done = False
+
+    def take(self, path: Path | str) -> Inflated | None:
+        """The frame's inflated rows (waiting for the child to reach it), or None: decode it yourself. A
+        frame is handed out once."""
+        i = self._index.get(_key(path))
+        with self._lock:
+            if i is None or i in self._taken:
+                return None
+            self._taken.add(i)
+            while i not in self._sent and not self._done:
+                self._receive()
+            rec = self._sent.pop(i, None)
+            out = None if rec is None or rec[4] < 0 or self._mm.closed else rec
+            if len(self._taken) == len(self._index):  # the last frame: the child's end record follows
+                while not self._done:
+                    self._receive()
+            if out is None:
+                return None
+            offset, w, h, c, n = out
+            return w, h, c, memoryview(self._mm)[offset : offset + n]  # no copy: numpy reads it in place
+
+    def _receive(self) -> None:
+        rec = self._pipe.read(_RECORD.size)
+        if len(rec) < _RECORD.size:  # the child died: the readers decode the rest
+            self._finish()
+            return
+        i, offset, w, h, c, n = _RECORD.unpack(rec)
+        if i < 0:
+            self._finish()
+        else:
+            self._sent[i] = (offset, w, h, c, n)
+
+    def _finish(self) -> None:
+        self._done = True
+        self._pipe.close()
+        self._reap(0)
+
+    def _reap(self, flags: int) -> None:
+        if self._pid is not None:
+            with contextlib.suppress(ChildProcessError):
+                os.waitpid(self._pid, flags)
+            self._pid = None
 
     def close(self) -> None:
-        """Decode no further frame (the one being decoded is finished) and drop those not taken."""
+        """Stop the child (if it still runs) and drop the frames not taken."""
         with self._lock:
-            self._closed = True
-            self._slots.clear()
-
-    def take(self, path: Path | str) -> Any:
-        """The frame's grey pixels if the prefetcher decoded (or is decoding) it, else None; a frame is
-        handed out once (the caller then owns it)."""
-        key = _key(path)
-        with self._lock:
-            slot = self._slots.pop(key, None)
-            if slot is None:
-                self._claimed.add(key)  # the prefetcher must not decode it now
-                return None
-        slot.done.wait()
-        with self._lock:
-            self._held -= 0 if slot.pixels is None else slot.pixels.nbytes
-        return slot.pixels
+            if self._pid is not None and not self._done:
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(self._pid, signal.SIGKILL)
+                self._done = True
+                self._pipe.close()
+            self._reap(0)
+            self._sent.clear()
+            with contextlib.suppress(BufferError):  # a frame handed out still reads it: freed with the last view
+                self._mm.close()
 
 
 _active: Prefetch | None = None
 
 
-def start(paths: Sequence[Path | str], max_bytes: int = MAX_BYTES) -> Prefetch:
-    """Start decoding ``paths`` ahead for :func:`take` (a running prefetch is stopped first)."""
+def start(paths: Sequence[Path | str], max_bytes: int = MAX_BYTES, allow_threads: bool = False) -> Prefetch | None:
+    """Start inflating ``paths`` ahead for :func:`take` (a running prefetch is stopped first); None (nothing
+    started) where this process cannot fork safely: no ``os.fork``, or other threads running (a fork copies
+    only the calling thread, and any lock another one holds stays locked in the child; ``allow_threads``:
+    fork anyway, for tests -- the child runs only the standard library and ``isal``)."""
     global _active
     stop()
-    _active = Prefetch(paths, max_bytes)
+    if not hasattr(os, "fork") or (threading.active_count() > 1 and not allow_threads):
+        return None
+    inflate = inflate_module()  # imported here, not in the child
+    if inflate is None:  # no ISA-L: the reader's fast path is off, nothing to do ahead
+        return None
+    _active = Prefetch(paths, inflate, max_bytes)
+    atexit.register(stop)  # a command that stops early does not leave the child running
     return _active
 
 
 def stop() -> None:
-    """Forget the prefetched frames (the thread finishes its current frame)."""
+    """Stop the prefetch (its child and the frames not taken)."""
     global _active
     if _active is not None:
         _active.close()
     _active = None
 
 
-def take(path: Path | str) -> Any:
-    """The prefetched grey pixels of ``path`` (see :meth:`Prefetch.take`), or None: decode it yourself."""
+def take(path: Path | str) -> Inflated | None:
+    """The prefetched inflated rows of ``path`` (see :meth:`Prefetch.take`), or None: decode it yourself."""
     active = _active
     return None if active is None else active.take(path)
 

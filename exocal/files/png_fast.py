@@ -11,26 +11,22 @@ stream, no ``isal``) returns None: the caller reads the file with OpenCV, which 
 
 from __future__ import annotations
 
-import struct
-import zlib
 from pathlib import Path
 from types import ModuleType
 
 import numpy as np
 
-PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-#: PNG colour types of the fast path and their channels: 0 grey, 2 RGB
-CHANNELS = {0: 1, 2: 3}
+from exocal.files.png_inflate import CHANNELS, PNG_SIGNATURE, Inflated, inflate_module, inflate_png
+from exocal.files.png_inflate import parse as _parse
+
+__all__ = ["CHANNELS", "FAST_FILTERS", "PNG_SIGNATURE", "Inflated", "_parse", "pixels", "read_png"]
+
 #: row filter types undone here (0 None, 1 Sub, 2 Up); 3 Average and 4 Paeth go to OpenCV
 FAST_FILTERS = (0, 1, 2)
 
 
 def _inflate_module() -> ModuleType | None:
-    try:
-        from isal import isal_zlib
-    except ImportError:  # without ISA-L the fast path has nothing over OpenCV's libpng
-        return None
-    return isal_zlib
+    return inflate_module()
 
 
 def read_png(path: Path | str) -> np.ndarray | None:
@@ -42,60 +38,20 @@ def read_png(path: Path | str) -> np.ndarray | None:
     inflate = _inflate_module()
     if inflate is None:
         return None
-    data = Path(path).read_bytes()
-    parsed = _parse(data)
-    if parsed is None:
-        return None
-    width, height, channels, idat = parsed
+    inflated = inflate_png(path, inflate)
+    return None if inflated is None else pixels(inflated)
+
+
+def pixels(inflated: Inflated) -> np.ndarray | None:
+    """The pixels of :func:`exocal.files.png_inflate.inflate_png`'s rows (as :func:`read_png`), or None
+    for row filters the fast path leaves to OpenCV."""
+    width, height, channels, raw = inflated
     stride = width * channels
-    try:
-        raw = inflate.decompress(idat)
-    except Exception:  # a corrupt stream: OpenCV reports it
-        return None
-    if len(raw) != height * (stride + 1):
-        return None
     rows = np.frombuffer(raw, dtype=np.uint8).reshape(height, stride + 1)
-    pixels = _unfilter(rows[:, 0], rows[:, 1:], channels)
-    if pixels is None:
+    out = _unfilter(rows[:, 0], rows[:, 1:], channels)
+    if out is None:
         return None
-    return pixels.reshape(height, width) if channels == 1 else pixels.reshape(height, width, channels)
-
-
-def _parse(data: bytes) -> tuple[int, int, int, bytes] | None:
-    """(width, height, channels, concatenated IDAT) of a PNG the fast path decodes, else None."""
-    if not data.startswith(PNG_SIGNATURE):
-        return None
-    pos, idat, header = len(PNG_SIGNATURE), [], None
-    view = memoryview(data)
-    while pos + 12 <= len(data):
-        (length,) = struct.unpack_from(">I", data, pos)
-        kind = data[pos + 4 : pos + 8]
-        end = pos + 8 + length
-        if end + 4 > len(data):
-            return None  # truncated
-        body = view[pos + 8 : end]
-        (crc,) = struct.unpack_from(">I", data, end)
-        if kind in (b"IHDR", b"IDAT") and zlib.crc32(body, zlib.crc32(kind)) != crc:  # libpng checks them too
-            return None
-        if kind == b"IHDR":
-            header = struct.unpack(">IIBBBBB", body) if length == 13 else None
-        elif kind == b"IDAT":
-            idat.append(body)
-        elif kind in (b"PLTE", b"tRNS", b"IEND"):
-            if kind == b"IEND":
-                break
-            return None  # a palette or transparency: OpenCV's conversion applies
-        pos = end + 4
-    else:
-        return None  # no IEND: truncated
-    if header is None or not idat:
-        return None
-    width, height, bit_depth, color_type, compression, filter_method, interlace = header
-    if bit_depth != 8 or color_type not in CHANNELS or compression or filter_method or interlace:
-        return None
-    if width == 0 or height == 0:
-        return None
-    return width, height, CHANNELS[color_type], b"".join(idat)
+    return out.reshape(height, width) if channels == 1 else out.reshape(height, width, channels)
 
 
 def _unfilter(filters: np.ndarray, rows: np.ndarray, channels: int) -> np.ndarray | None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -69,8 +70,9 @@ def _capture(tmp_path: Path) -> Path:
 def test_a_threaded_solve_prefetches_the_frames_capture_json_lists(tmp_path: Path) -> None:
     cap = _capture(tmp_path)
     assert early_start.capture_frame_paths(cap) == [cap / "frames/000.png", cap / "frames/001.png"]
-    assert early_start.prefetch_for_argv(["solve", str(cap), "--out", str(tmp_path / "o"), "--workers", "1"])
-    assert frame_prefetch._active is not None
+    started = early_start.prefetch_for_argv(["solve", str(cap), "--out", str(tmp_path / "o"), "--workers", "1"])
+    assert started == (threading.active_count() == 1)  # it forks only while no other thread runs
+    assert (frame_prefetch._active is not None) == started
 
 
 @pytest.mark.parametrize("extra", [["--workers", "2"], ["--sim"]])

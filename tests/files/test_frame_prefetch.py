@@ -1,7 +1,9 @@
-"""Frames decoded ahead (exocal.files.frame_prefetch): the same pixels, each frame once, bounded."""
+"""Frames inflated ahead in a child process (exocal.files.frame_prefetch): the same pixels, each frame once,
+bounded, and no fork while other threads run."""
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -33,16 +35,17 @@ def _frames(tmp_path: Path, n: int, channels: int = 3) -> list[Path]:
     return paths
 
 
-def _wait(pf: frame_prefetch.Prefetch) -> None:
-    pf.thread.join(timeout=30)
-    assert not pf.thread.is_alive()
+def _start(paths: list[Path], max_bytes: int = frame_prefetch.MAX_BYTES) -> frame_prefetch.Prefetch:
+    pf = frame_prefetch.start(paths, max_bytes, allow_threads=True)  # other tests may have left threads
+    assert pf is not None
+    return pf
 
 
 @pytest.mark.parametrize("channels", [1, 3])
 def test_a_prefetched_frame_has_the_pixels_the_reader_decodes(tmp_path: Path, channels: int) -> None:
     paths = _frames(tmp_path, 3, channels)
     expected = [read_gray(p, (64, 48)) for p in paths]  # no prefetch running: the reader decodes
-    _wait(frame_prefetch.start(paths))
+    _start(paths)
     for p, want in zip(paths, expected, strict=True):
         got = read_gray(p, (64, 48))
         assert got.dtype == want.dtype and np.array_equal(got, want)
@@ -50,26 +53,16 @@ def test_a_prefetched_frame_has_the_pixels_the_reader_decodes(tmp_path: Path, ch
 
 def test_each_frame_is_handed_out_once_and_by_its_path(tmp_path: Path) -> None:
     paths = _frames(tmp_path, 2)
-    pf = frame_prefetch.start(paths)
-    _wait(pf)
+    _start(paths)
     assert frame_prefetch.take(tmp_path / "." / paths[0].name) is not None  # the same file, another spelling
     assert frame_prefetch.take(paths[0]) is None  # taken already: the reader decodes it again
     assert frame_prefetch.take(tmp_path / "elsewhere.png") is None
+    assert frame_prefetch.take(paths[1]) is not None
 
 
-def test_a_frame_a_reader_claimed_first_is_not_decoded_by_the_prefetcher(tmp_path: Path) -> None:
+def test_frames_past_the_shared_maps_size_are_left_to_the_reader(tmp_path: Path) -> None:
     paths = _frames(tmp_path, 3)
-    pf = frame_prefetch.Prefetch(paths, start=False)
-    assert pf.take(paths[1]) is None  # a reader got there first: it decodes frame 1 itself
-    pf.run()  # the prefetcher's loop, in this thread
-    assert pf.take(paths[0]) is not None and pf.take(paths[2]) is not None
-    assert pf.take(paths[1]) is None  # never decoded ahead
-
-
-def test_it_stops_at_its_byte_budget(tmp_path: Path) -> None:
-    paths = _frames(tmp_path, 3)
-    pf = frame_prefetch.start(paths, max_bytes=0)  # the first frame is over budget: nothing after it
-    _wait(pf)
+    pf = _start(paths, max_bytes=48 * (64 * 3 + 1))  # room for one frame's inflated rows
     assert pf.take(paths[0]) is not None
     assert pf.take(paths[1]) is None and pf.take(paths[2]) is None
     assert read_gray(paths[1], (64, 48)).shape == (48, 64)  # the reader decodes what was not prefetched
@@ -79,7 +72,7 @@ def test_a_damaged_or_missing_frame_gets_the_readers_own_error(tmp_path: Path) -
     bad = tmp_path / "bad.png"
     bad.write_bytes(b"\x89PNG\r\n\x1a\nnot a png")
     missing = tmp_path / "missing.png"
-    _wait(frame_prefetch.start([bad, missing]))
+    _start([bad, missing])
     for p in (bad, missing):
         with pytest.raises(InputFileError, match="cannot read image"):
             read_gray(p, (64, 48))
@@ -87,15 +80,27 @@ def test_a_damaged_or_missing_frame_gets_the_readers_own_error(tmp_path: Path) -
 
 def test_a_wrong_size_is_refused_for_a_prefetched_frame_too(tmp_path: Path) -> None:
     paths = _frames(tmp_path, 1)
-    _wait(frame_prefetch.start(paths))
+    _start(paths)
     with pytest.raises(InputFileError, match="image is 64x48"):
         read_gray(paths[0], (640, 480))
 
 
-def test_stop_forgets_the_frames(tmp_path: Path) -> None:
+def test_stop_ends_the_child_and_forgets_the_frames(tmp_path: Path) -> None:
     paths = _frames(tmp_path, 2)
-    pf = frame_prefetch.start(paths)
-    _wait(pf)
+    pf = _start(paths)
     frame_prefetch.stop()
     assert frame_prefetch.take(paths[0]) is None
-    assert pf.take(paths[0]) is None  # closed: its slots are dropped
+    assert pf.take(paths[0]) is None  # closed: nothing is handed out
+    assert pf._pid is None  # the child was reaped
+
+
+def test_nothing_is_forked_while_other_threads_run(tmp_path: Path) -> None:
+    release = threading.Event()
+    other = threading.Thread(target=release.wait)
+    other.start()
+    try:
+        assert frame_prefetch.start(_frames(tmp_path, 1)) is None
+        assert frame_prefetch.take(tmp_path / "000.png") is None
+    finally:
+        release.set()
+        other.join()
