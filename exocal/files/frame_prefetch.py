@@ -35,6 +35,8 @@ from exocal.files.png_inflate import Inflated, inflate_module, inflate_png
 MAX_BYTES = 128 * 2**20
 #: one pipe record: frame number (-1: the child is done), offset, width, height, channels, length (-1: none)
 _RECORD = struct.Struct("<6q")
+#: frees pages of a shared anonymous map (Linux); elsewhere a frame's pages stay until the map is closed
+_REMOVE = getattr(mmap, "MADV_REMOVE", None)
 
 
 def inflate_frame(path: Path | str, inflate: ModuleType) -> Inflated | None:
@@ -62,7 +64,7 @@ def _child(paths: Sequence[Path | str], inflate: ModuleType, mm: mmap.mmap, fd: 
             break
         mm[offset : offset + len(raw)] = raw
         os.write(fd, _RECORD.pack(i, offset, w, h, c, len(raw)))
-        offset += len(raw)
+        offset += -(-len(raw) // mmap.PAGESIZE) * mmap.PAGESIZE  # each frame on its own pages: freed one by one
     os.write(fd, _RECORD.pack(-1, 0, 0, 0, 0, -1))
 
 
@@ -109,7 +111,11 @@ class Prefetch:
             if out is None:
                 return None
             offset, w, h, c, n = out
-            return w, h, c, memoryview(self._mm)[offset : offset + n]  # no copy: numpy reads it in place
+            raw = self._mm[offset : offset + n]
+            if _REMOVE is not None:  # give the frame's shared pages back: the copy is the reader's
+                with contextlib.suppress(OSError):
+                    self._mm.madvise(_REMOVE, offset, n)
+            return w, h, c, raw
 
     def _receive(self) -> None:
         rec = self._pipe.read(_RECORD.size)
@@ -143,8 +149,7 @@ class Prefetch:
                 self._pipe.close()
             self._reap(0)
             self._sent.clear()
-            with contextlib.suppress(BufferError):  # a frame handed out still reads it: freed with the last view
-                self._mm.close()
+            self._mm.close()
 
 
 _active: Prefetch | None = None

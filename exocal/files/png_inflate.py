@@ -18,7 +18,7 @@ PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 CHANNELS = {0: 1, 2: 3}
 
 #: (width, height, channels, the inflated rows: height * (1 filter byte + width * channels) bytes)
-Inflated = tuple[int, int, int, bytes | memoryview]
+Inflated = tuple[int, int, int, bytes]
 
 
 def inflate_module() -> ModuleType | None:
