@@ -8,7 +8,7 @@ import numpy as np
 
 from exocal import boards
 from exocal.schema import BoardSpec
-from exocal.vision import corners, detect, recovered
+from exocal.vision import corners, detect, recovered, remap
 
 PX_PER_M = 2400.0
 QUIET_PX = 30
@@ -38,20 +38,11 @@ def _marker_px(spec: BoardSpec, marker_id: int) -> np.ndarray:
 def test_400_marker_board_edge_refinement_does_not_hit_the_remap_limit() -> None:
     spec = _grid(20, "DICT_4X4_1000")
     n_rows = 400 * 4 * corners.GRADIENT_SAMPLES  # the gradient stage's profiles, one remap row each
-    assert n_rows > np.iinfo(np.int16).max > corners.REMAP_MAX_ROWS
+    assert n_rows > np.iinfo(np.int16).max > remap.REMAP_MAX_ROWS
     obs, det = detect.detect_board(_print(spec), spec, corner_refine="edge")
     assert obs.n_markers == 400 and det.n_recovered == 0
     err = [np.linalg.norm(det.corners_px[k] - _marker_px(spec, int(i)), axis=1).max() for k, i in enumerate(det.ids)]
     assert max(err) < CORNER_TOL_PX
-
-
-def test_remap_rows_matches_one_remap() -> None:
-    img = np.random.default_rng(0).uniform(0, 255, (60, 80)).astype(np.float32)
-    mx = np.random.default_rng(1).uniform(0, 79, (40000, 3)).astype(np.float32)
-    my = np.random.default_rng(2).uniform(0, 59, (40000, 3)).astype(np.float32)
-    out = corners.remap_rows(img, mx, my)
-    np.testing.assert_array_equal(out[:100], cv2.remap(img, mx[:100], my[:100], cv2.INTER_LINEAR))
-    np.testing.assert_array_equal(out[-100:], cv2.remap(img, mx[-100:], my[-100:], cv2.INTER_LINEAR))
 
 
 def test_markers_recovered_on_black_squares_are_refused() -> None:
@@ -98,20 +89,6 @@ def test_printed_markers_recovered_are_kept_and_counted() -> None:
     quad = det.corners_px[list(det.ids).index(5)]
     assert recovered.code_correlation(img, quad, 5, dictionary) > recovered.MIN_CODE_CORRELATION
     assert recovered.code_correlation(img, quad, 6, dictionary) < recovered.MIN_CODE_CORRELATION
-
-
-def test_remap_rows_crop_is_bit_identical_to_the_whole_frame() -> None:
-    """remap_rows converts only the box its samples reach: the same values as remapping the whole float
-    frame, also for samples near, on and beyond the frame's edges and for NaN samples."""
-    rng = np.random.default_rng(3)
-    img = rng.integers(0, 256, (90, 120), dtype=np.uint8)
-    whole = img.astype(np.float32)
-    for lo, hi in [((30, 20), (70, 50)), ((-3, -2), (5, 4)), ((110, 80), (125, 95)), ((-9, -9), (-2.5, -2.5))]:
-        mx = rng.uniform(lo[0], hi[0], (500, 7)).astype(np.float32)
-        my = rng.uniform(lo[1], hi[1], (500, 7)).astype(np.float32)
-        np.testing.assert_array_equal(corners.remap_rows(img, mx, my), cv2.remap(whole, mx, my, cv2.INTER_LINEAR))
-    mx[0, 0] = np.nan
-    np.testing.assert_array_equal(corners.remap_rows(img, mx, my)[1:], cv2.remap(whole, mx, my, cv2.INTER_LINEAR)[1:])
 
 
 def test_profile_offsets_are_each_markers_own_arange() -> None:
