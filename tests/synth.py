@@ -188,3 +188,20 @@ def edit_manifest(folder: Path, fn: Callable[[dict], object]) -> None:
     m = json.loads(p.read_text())
     fn(m)
     p.write_text(json.dumps(m))
+
+
+#: Per-pose hand pose errors of :func:`fk_noisy_scene` (1 sigma per axis): position [m], rotation [rad].
+FK_POS_M = 0.5e-3
+FK_ROT_RAD = float(np.radians(0.03))
+
+
+def fk_noisy_scene(seed: int, n: int = 20) -> tuple[Scene, list[BoardObservation | None], list[np.ndarray]]:
+    """(scene, observations with 0.1 px noise, (4, 4) hand poses with robot FK errors) of ``n`` poses."""
+    rng = np.random.default_rng(seed)
+    s = make_scene(rng, n)
+    obs = observations(s, rng, 0.1)
+    noisy = [
+        T @ se3.make_T(se3.rotvec_to_R(rng.normal(0, FK_ROT_RAD, 3)), rng.normal(0, FK_POS_M, 3))
+        for T in s.T_hand_in_world
+    ]
+    return s, obs, noisy

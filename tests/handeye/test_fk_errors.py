@@ -6,50 +6,13 @@ import numpy as np
 import pytest
 import synth
 
-from exocal.estimation.uncertainty import numeric_jacobian
 from exocal.geometry import se3
 from exocal.geometry.projection import intrinsics_vector
 from exocal.handeye.chain import Unknowns
 from exocal.handeye.closed_form import chain_motion
-from exocal.handeye.fk_errors import DeviationModel, refine_with_fk_errors
+from exocal.handeye.fk_errors import refine_with_fk_errors
 from exocal.handeye.observations import chain_data
 from exocal.handeye.pipeline import SolveOptions, solve_chain
-
-FK_POS_M = 0.5e-3  # per-pose hand position error (1 sigma per axis)
-FK_ROT_RAD = np.radians(0.03)
-
-
-def _fk_noisy(seed: int, n: int = 20):
-    rng = np.random.default_rng(seed)
-    s = synth.make_scene(rng, n)
-    obs = synth.observations(s, rng, 0.1)
-    noisy = [
-        T @ se3.make_T(se3.rotvec_to_R(rng.normal(0, FK_ROT_RAD, 3)), rng.normal(0, FK_POS_M, 3))
-        for T in s.T_hand_in_world
-    ]
-    return s, obs, noisy
-
-
-def test_deviation_jacobian_matches_finite_differences():
-    s, obs, Th = _fk_noisy(0, 4)
-    data = chain_data(obs, [chain_motion(T, "eye_to_hand") for T in Th])
-    init = Unknowns(s.T_cam_in_mount, s.T_board_in_mount, intrinsics_vector(s.K, np.zeros(5)), 1.0)
-    pb = DeviationModel(data, init, (0, 1, 2, 3), True)
-    rng = np.random.default_rng(1)
-    D = se3.exp6(rng.normal(0, 1e-3, (4, 6)))
-    x = pb.model(D).x0() + rng.normal(0, 1e-4, pb.model(D).n_params)
-    _, Jd, _ = pb.linearise(x, D)
-    for f in range(4):
-
-        def res(d, f=f):
-            Dp = D.copy()
-            Dp[f] = D[f] @ se3.exp6(d[None])[0]
-            return pb.model(Dp).residuals(x)
-
-        Jn = numeric_jacobian(res, np.zeros(6), 1e-7).reshape(-1, 2, 6)
-        rows = data.frame_index == f
-        np.testing.assert_allclose(Jd[rows], Jn[rows], rtol=1e-5, atol=1e-4)
-        assert np.abs(Jn[~rows]).max() == 0.0  # a frame's deviation touches only its own corners
 
 
 @pytest.mark.slow
@@ -57,7 +20,7 @@ def test_fk_errors_are_modelled_better_than_a_rigid_chain():
     errs = {"rigid": [], "fk": []}
     sig = []
     for seed in range(3):
-        s, obs, Th = _fk_noisy(seed)
+        s, obs, Th = synth.fk_noisy_scene(seed)
         rigid = solve_chain(obs, Th, synth.SIZE, SolveOptions(model_fk_errors=False))
         fk = solve_chain(obs, Th, synth.SIZE, SolveOptions())
         errs["rigid"].append(se3.pose_error(rigid.T_cam_in_mount, s.T_cam_in_mount)[0])
@@ -67,8 +30,8 @@ def test_fk_errors_are_modelled_better_than_a_rigid_chain():
         assert any("forward kinematics disagree" in w for w in fk.warnings) == (fk.fk_sigma_pos_mm > 0.5)
     assert np.mean(errs["fk"]) < 0.5 * np.mean(errs["rigid"]), errs
     pos_mm, rot_deg = np.mean(sig, axis=0)
-    assert 0.5 * FK_POS_M * 1000 < pos_mm < 1.5 * FK_POS_M * 1000  # the FK error level is estimated
-    assert 0.5 * np.degrees(FK_ROT_RAD) < rot_deg < 1.5 * np.degrees(FK_ROT_RAD)
+    assert 0.5 * synth.FK_POS_M * 1000 < pos_mm < 1.5 * synth.FK_POS_M * 1000  # the FK error level is estimated
+    assert 0.5 * np.degrees(synth.FK_ROT_RAD) < rot_deg < 1.5 * np.degrees(synth.FK_ROT_RAD)
 
 
 @pytest.mark.slow
@@ -151,7 +114,7 @@ def test_joint_space_prior_recovers_the_joint_noise_level():
 
 
 def test_fk_solve_stopped_at_its_iteration_cap_says_so():
-    s, obs, Th = _fk_noisy(0, 12)
+    s, obs, Th = synth.fk_noisy_scene(0, 12)
     data = chain_data(obs, [chain_motion(T, "eye_to_hand") for T in Th])
     init = Unknowns(s.T_cam_in_mount, s.T_board_in_mount, intrinsics_vector(s.K, np.zeros(5)), 1.0)
     capped = refine_with_fk_errors(data, init, max_iterations=1)
@@ -164,7 +127,7 @@ def test_fk_solve_stopped_at_its_iteration_cap_says_so():
 
 def test_fk_model_reports_its_own_residual_and_the_rigid_chains():
     """The FK-error model's in-sample residual applies each frame's deviation; the chain figure does not."""
-    s, obs, Th = _fk_noisy(3, 12)
+    s, obs, Th = synth.fk_noisy_scene(3, 12)
     data = chain_data(obs, [chain_motion(T, "eye_to_hand") for T in Th])
     init = Unknowns(s.T_cam_in_mount, s.T_board_in_mount, intrinsics_vector(s.K, np.zeros(5)), 1.0)
     fk = refine_with_fk_errors(data, init)
@@ -181,7 +144,7 @@ def test_fk_model_reports_its_own_residual_and_the_rigid_chains():
 def test_solve_outcome_and_calibration_json_state_both_residuals():
     from exocal.handeye.result import build_result
 
-    _, obs, Th = _fk_noisy(4, 16)
+    _, obs, Th = synth.fk_noisy_scene(4, 16)
     fk = solve_chain(obs, Th, synth.SIZE, SolveOptions(model_fk_errors=True))
     rigid = solve_chain(obs, Th, synth.SIZE, SolveOptions(model_fk_errors=False))
     assert fk.fk_corrected_rms_px is not None and fk.rms_px == fk.fk_corrected_rms_px < fk.chain_rms_px
