@@ -25,7 +25,7 @@ from exocal.geometry import se3
 from exocal.geometry.projection import K_dist_from_vector
 from exocal.geometry.se3 import Array
 from exocal.handeye.chain import ChainModel, RefineResult
-from exocal.handeye.model_selection import Candidate
+from exocal.handeye.model_candidates import Candidate
 from exocal.handeye.observations import chain_data
 from exocal.schema import VerifyThresholds
 from exocal.vision import pnp

@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from exocal.handeye.model_selection import GIVEN, CandidateScore, Selection
+from exocal.handeye.model_candidates import GIVEN, CandidateScore, Selection
 
 #: The given K "loses clearly" when its best held-out RMS is this many times the chosen model's.
 GIVEN_K_LOSES = 1.25

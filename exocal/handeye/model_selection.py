@@ -7,7 +7,8 @@ on all frames, then on each of ``k`` folds' training frames (starting from the
 all-frames solution, so a fold costs a few iterations), and scored by the RMS
 [px] of the rigid-chain prediction of the frames it did not see: what a user
 predicts at run time from the robot's FK. The chosen model is the simplest
-(fewest parameters) whose held-out RMS is within ``TIE_TOLERANCE`` of the best.
+(fewest parameters) whose held-out RMS is within ``TIE_TOLERANCE`` of the best
+(:mod:`exocal.handeye.model_candidates`: the candidates, their scores and the choice).
 A candidate's in-sample RMS is its own fitted model's residual (the FK-error model: every corner
 with its frame's estimated deviation); the rigid-chain residual of the same fit is kept beside it.
 
@@ -28,6 +29,7 @@ from exocal.estimation.lm import levenberg_marquardt
 from exocal.geometry.se3 import Array
 from exocal.handeye.chain import ChainData, ChainModel, RefineResult, Unknowns, refine
 from exocal.handeye.fk_errors import FKRefineResult, fk_excess_statistic, fk_F_dofs, refine_with_fk_errors
+from exocal.handeye.model_candidates import GIVEN, Candidate, CandidateScore, Selection, choose
 from exocal.handeye.observations import chain_data
 from exocal.vision import intrinsics
 from exocal.vision.detect import BoardObservation
@@ -36,8 +38,6 @@ from exocal.vision.detect import BoardObservation
 FOLDS = 4
 #: Fewer usable frames than this: no selection (the fold fits would be too weak to compare models).
 MIN_FRAMES = 8
-#: A simpler model is chosen when its held-out RMS is within this fraction of the best.
-TIE_TOLERANCE = 0.02
 #: The FK-error model is tried on this many of the best rigid candidates.
 FK_SHORTLIST = 1
 #: Fold fits start at the all-frames solution: fewer iterations and EM rounds suffice.
@@ -46,64 +46,12 @@ FOLD_REL_TOL = 1e-6
 FOLD_EM_ROUNDS = 4
 #: Significance level of the test for robot FK errors when there are too few frames for folds.
 FK_TEST_ALPHA = 1e-3
-#: Intrinsics choice meaning "keep the given K and distortion fixed".
-GIVEN = "given"
-
-
-@dataclass(frozen=True)
-class Candidate:
-    fk_errors: bool
-    intrinsics: str  # GIVEN, or the distortion model of refined intrinsics (intrinsics.DIST_MODELS)
-    free_scale: bool
-
-    @property
-    def free_intrinsics(self) -> tuple[int, ...]:
-        if self.intrinsics == GIVEN:
-            return ()
-        return (0, 1, 2, 3, *(4 + k for k in intrinsics.DIST_MODELS[self.intrinsics]))
-
-    @property
-    def n_global_params(self) -> int:
-        return 12 + len(self.free_intrinsics) + int(self.free_scale)
-
-    @property
-    def label(self) -> str:
-        robot = "per-pose FK errors" if self.fk_errors else "rigid chain"
-        intr = "given K fixed" if self.intrinsics == GIVEN else f"K refined ({self.intrinsics} distortion)"
-        scale = "scale free" if self.free_scale else "scale fixed"
-        return f"{robot}, {intr}, {scale}"
-
-
-@dataclass(frozen=True)
-class CandidateScore:
-    candidate: Candidate
-    heldout_rms_px: float  # inf when a fold fit failed
-    in_sample_rms_px: float  # the fitted model's own residual (FK-error model: with the per-pose deviations)
-    heldout_frame_rms_px: Array  # (F,) each frame's RMS when it was held out (frames in fit order)
-    in_sample_chain_rms_px: float | None = None  # rigid-chain prediction with the fitted globals (None: as above)
 
 
 @dataclass(frozen=True)
 class Fit:
     refined: RefineResult
     fk: FKRefineResult | None
-
-
-@dataclass(frozen=True)
-class Selection:
-    scores: list[CandidateScore]  # every candidate tried, in the order tried
-    chosen: Candidate
-    n_folds: int
-
-    def score_of(self, c: Candidate) -> CandidateScore | None:
-        return next((s for s in self.scores if s.candidate == c), None)
-
-    @property
-    def chosen_score(self) -> CandidateScore:
-        s = self.score_of(self.chosen)
-        if s is None:
-            raise SolveError("internal: the chosen model has no score")
-        return s
 
 
 def fit(
@@ -190,25 +138,6 @@ def heldout(
     return float(np.sqrt(ss / max(count, 1))), frame_rms
 
 
-def candidates(
-    has_K: bool,
-    fix_intrinsics: bool | None,
-    dist_model: str | None,
-    fk_errors: bool | None,
-    free_scale: bool | None,
-) -> tuple[list[Candidate], list[bool]]:
-    """(rigid candidates, FK choices) allowed by the forced options (None: choose)."""
-    if fix_intrinsics is True:
-        intr = [GIVEN]
-    else:
-        refined = [dist_model] if dist_model is not None else ["k1k2", "full"]
-        intr = ([GIVEN] if has_K and fix_intrinsics is None else []) + refined
-    scales = [True, False] if free_scale is None else [free_scale]
-    fks = [False, True] if fk_errors is None else [fk_errors]
-    base = [Candidate(False, i, s) for i in intr for s in scales]
-    return base, fks
-
-
 def select(
     data: ChainData,
     u0: Unknowns,
@@ -268,18 +197,6 @@ def select(
         raise error or SolveError("every candidate model failed to solve")
     chosen = choose(scores)
     return Selection(scores, chosen, k), fits[chosen]
-
-
-def choose(scores: Sequence[CandidateScore]) -> Candidate:
-    """The simplest candidate within TIE_TOLERANCE of the best held-out RMS."""
-    finite = [s for s in scores if np.isfinite(s.heldout_rms_px)]
-    if not finite:
-        return scores[0].candidate
-    best = min(s.heldout_rms_px for s in finite)
-    near = [s for s in finite if s.heldout_rms_px <= best * (1.0 + TIE_TOLERANCE)]
-    return min(
-        near, key=lambda s: (int(s.candidate.fk_errors), s.candidate.n_global_params, s.heldout_rms_px)
-    ).candidate
 
 
 def select_or_test(

@@ -14,7 +14,7 @@ from exocal.estimation.uncertainty import Sigma
 from exocal.geometry.se3 import Array
 from exocal.handeye import closed_form as handeye
 from exocal.handeye.chain import RefineResult
-from exocal.handeye.model_selection import Candidate, Selection
+from exocal.handeye.model_candidates import Candidate, Selection
 from exocal.handeye.outliers import OutlierRule
 from exocal.schema import VerifyThresholds
 

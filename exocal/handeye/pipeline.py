@@ -17,7 +17,16 @@ from exocal.geometry.kinematics import RobotModel
 from exocal.geometry.projection import INTRINSIC_NAMES, K_dist_from_vector, intrinsics_vector
 from exocal.geometry.se3 import Array
 from exocal.handeye import closed_form as handeye
-from exocal.handeye import diagnostics, gate, marker_scale, mistakes, model_report, model_selection, outliers
+from exocal.handeye import (
+    diagnostics,
+    gate,
+    marker_scale,
+    mistakes,
+    model_candidates,
+    model_report,
+    model_selection,
+    outliers,
+)
 from exocal.handeye.chain import Unknowns
 from exocal.handeye.fk_errors import motion_jacobians
 from exocal.handeye.observations import (
@@ -139,7 +148,7 @@ def solve_chain(
                 strict=True,
             )
         }
-    base, fk_choices = model_selection.candidates(
+    base, fk_choices = model_candidates.candidates(
         options.K_hint is not None, options.fix_intrinsics, options.dist_model, options.model_fk_errors, scale_choice
     )
     # the candidates start from the pre-fit's poses and the given (or initial) intrinsics: a "given K" candidate

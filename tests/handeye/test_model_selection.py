@@ -1,4 +1,4 @@
-"""Model selection by held-out prediction: candidates, folds, the choice, and what the solve reports."""
+"""Model selection by held-out prediction: folds, the selected model, and what the solve reports."""
 
 import numpy as np
 import pytest
@@ -6,37 +6,16 @@ import synth
 
 from exocal.handeye import model_report
 from exocal.handeye import model_selection as ms
-from exocal.handeye.model_selection import Candidate, CandidateScore
+from exocal.handeye.model_candidates import GIVEN, Candidate
 from exocal.handeye.pipeline import SolveOptions, solve_chain
 
 NOISE_PX = 0.15
 DIST = np.array([-0.12, 0.08, 0.0, 0.0, 0.0])
 
 
-def _score(c: Candidate, h: float) -> CandidateScore:
-    return CandidateScore(c, h, h, np.zeros(3))
-
-
 def test_folds_interleave_the_frames():
     f = ms.folds(10, 4)
     assert [list(x) for x in f] == [[0, 4, 8], [1, 5, 9], [2, 6], [3, 7]]
-
-
-def test_choose_prefers_the_simplest_model_within_the_tolerance():
-    rigid = Candidate(False, "k1k2", False)
-    rich = Candidate(True, "full", True)
-    assert ms.choose([_score(rigid, 1.01), _score(rich, 1.0)]) == rigid  # 1 % worse, far simpler
-    assert ms.choose([_score(rigid, 1.10), _score(rich, 1.0)]) == rich
-    assert ms.choose([_score(rigid, float("inf")), _score(rich, 2.0)]) == rich
-
-
-def test_candidates_follow_the_forced_options():
-    base, fks = ms.candidates(True, None, None, None, None)
-    assert {c.intrinsics for c in base} == {ms.GIVEN, "k1k2", "full"} and set(fks) == {False, True}
-    base, fks = ms.candidates(True, True, None, False, False)
-    assert base == [Candidate(False, ms.GIVEN, False)] and fks == [False]
-    base, _ = ms.candidates(False, None, "k1", None, True)
-    assert base == [Candidate(False, "k1", True)]
 
 
 @pytest.fixture(scope="module")
@@ -50,8 +29,8 @@ def distorted():
 def test_a_given_K_without_distortion_is_refined_and_the_cause_named(distorted):
     s, obs = distorted
     out = solve_chain(obs, s.T_hand_in_world, synth.SIZE, SolveOptions(K_hint=s.K))
-    assert out.model is not None and out.model.intrinsics != ms.GIVEN and out.selection is not None
-    given = [x for x in out.selection.scores if x.candidate.intrinsics == ms.GIVEN]
+    assert out.model is not None and out.model.intrinsics != GIVEN and out.selection is not None
+    given = [x for x in out.selection.scores if x.candidate.intrinsics == GIVEN]
     assert (
         given
         and min(x.heldout_rms_px for x in given)
@@ -67,7 +46,7 @@ def test_explicit_options_force_one_model_without_selection(distorted):
     s, obs = distorted
     opts = SolveOptions(K_hint=s.K, fix_intrinsics=True, model_fk_errors=False, assume_exact_board=True)
     out = solve_chain(obs, s.T_hand_in_world, synth.SIZE, opts)
-    assert out.selection is None and out.model == Candidate(False, ms.GIVEN, False)
+    assert out.selection is None and out.model == Candidate(False, GIVEN, False)
     assert not any("no lens distortion" in w for w in out.warnings)  # nothing compared, nothing claimed
 
 
