@@ -41,15 +41,12 @@ class Projection:
     d_uv_d_intr: Array  # (N, 2, 9) derivative w.r.t. INTRINSIC_NAMES
 
 
-def project_camera_points(P_cam_m: ArrayLike, intr: ArrayLike, intrinsics_jacobian: bool = True) -> Projection:
-    """Project (N, 3) camera-frame points [m] (z > 0) with intrinsics (9,).
-
-    ``intrinsics_jacobian`` False leaves ``d_uv_d_intr`` empty, (N, 2, 0): a solve with fixed intrinsics
-    does not need it. The solver calls this ~10^3 times per solve on a few hundred points, so the
-    work is written as few whole-array operations (:func:`project_uv` is the pixels alone).
-    """
+def _distort(P_cam_m: ArrayLike, intr: ArrayLike) -> tuple[Array, list[float], tuple[Array, ...]]:
+    """The shared first half of both projections: (N, 3) points [m], the 9 intrinsics as floats, and the
+    per-point (iz, x, y, r2, r4, r6, rad, xd, yd) of the normalised and distorted coordinates."""
     P = np.asarray(P_cam_m, dtype=np.float64).reshape(-1, 3)
-    fx, fy, cx, cy, k1, k2, p1, p2, k3 = np.asarray(intr, dtype=np.float64).tolist()
+    coeffs = np.asarray(intr, dtype=np.float64).tolist()
+    _, _, _, _, k1, k2, p1, p2, k3 = coeffs
     X, Y, Z = P[:, 0], P[:, 1], P[:, 2]
     iz = 1.0 / Z
     x, y = X * iz, Y * iz
@@ -59,6 +56,17 @@ def project_camera_points(P_cam_m: ArrayLike, intr: ArrayLike, intrinsics_jacobi
     rad = 1.0 + k1 * r2 + k2 * r4 + k3 * r6
     xd = x * rad + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
     yd = y * rad + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+    return P, coeffs, (iz, x, y, r2, r4, r6, rad, xd, yd)
+
+
+def project_camera_points(P_cam_m: ArrayLike, intr: ArrayLike, intrinsics_jacobian: bool = True) -> Projection:
+    """Project (N, 3) camera-frame points [m] (z > 0) with intrinsics (9,).
+
+    ``intrinsics_jacobian`` False leaves ``d_uv_d_intr`` empty, (N, 2, 0): a solve with fixed intrinsics
+    does not need it. The solver calls this ~10^3 times per solve on a few hundred points, so the
+    work is written as few whole-array operations (:func:`project_uv` is the pixels alone).
+    """
+    P, (fx, fy, cx, cy, k1, k2, p1, p2, k3), (iz, x, y, r2, r4, r6, rad, xd, yd) = _distort(P_cam_m, intr)
     n = len(P)
     uv = np.empty((n, 2))
     uv[:, 0] = fx * xd + cx
@@ -98,17 +106,7 @@ def project_camera_points(P_cam_m: ArrayLike, intr: ArrayLike, intrinsics_jacobi
 def project_uv(P_cam_m: ArrayLike, intr: ArrayLike) -> Array:
     """(N, 2) [px] pixels of (N, 3) camera-frame points [m] (z > 0): :func:`project_camera_points` without
     its derivatives (the same arithmetic, so the same numbers)."""
-    P = np.asarray(P_cam_m, dtype=np.float64).reshape(-1, 3)
-    fx, fy, cx, cy, k1, k2, p1, p2, k3 = np.asarray(intr, dtype=np.float64).tolist()
-    X, Y, Z = P[:, 0], P[:, 1], P[:, 2]
-    iz = 1.0 / Z
-    x, y = X * iz, Y * iz
-    r2 = x * x + y * y
-    r4 = r2 * r2
-    r6 = r4 * r2
-    rad = 1.0 + k1 * r2 + k2 * r4 + k3 * r6
-    xd = x * rad + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
-    yd = y * rad + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+    P, (fx, fy, cx, cy, *_), (*_, xd, yd) = _distort(P_cam_m, intr)
     uv = np.empty((len(P), 2))
     uv[:, 0] = fx * xd + cx
     uv[:, 1] = fy * yd + cy
