@@ -77,8 +77,18 @@ class Prefetch:
         self._lock = threading.Lock()  # one reader reads the pipe at a time
         self._sent: dict[int, tuple[int, int, int, int, int]] = {}  # frame -> (offset, w, h, c, length)
         self._taken: set[int] = set()
-        read_fd, write_fd = os.pipe()
-        pid = os.fork()
+        try:
+            read_fd, write_fd = os.pipe()
+        except OSError:  # no file descriptors left
+            self._mm.close()
+            raise
+        try:
+            pid = os.fork()
+        except OSError:  # no process to spare (EAGAIN, ENOMEM): no prefetch, nothing left open
+            os.close(read_fd)
+            os.close(write_fd)
+            self._mm.close()
+            raise
         if pid == 0:  # the child: inflate, report, and leave without running any of the parent's exit code
             code = 0
             try:
@@ -167,8 +177,10 @@ def start(paths: Sequence[Path | str], max_bytes: int = MAX_BYTES, allow_threads
     inflate = inflate_module()  # imported here, not in the child
     if inflate is None:  # no ISA-L: the reader's fast path is off, nothing to do ahead
         return None
-    _active = Prefetch(paths, inflate, max_bytes)
-    atexit.register(stop)  # a command that stops early does not leave the child running
+    try:
+        _active = Prefetch(paths, inflate, max_bytes)
+    except OSError:  # no memory map, pipe or child to be had: the reader decodes every frame itself
+        return None
     return _active
 
 
@@ -178,6 +190,9 @@ def stop() -> None:
     if _active is not None:
         _active.close()
     _active = None
+
+
+atexit.register(stop)  # a command that stops early does not leave the child running
 
 
 def take(path: Path | str) -> Inflated | None:

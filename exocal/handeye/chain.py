@@ -196,7 +196,7 @@ def marker_growth(model: ChainModel, x: ArrayLike) -> Array:
     X = np.asarray(model.data.object_points_m, dtype=np.float64)
     u = model.unknowns(x)
     _, RB, P = model.points(u)
-    proj = project_camera_points(P, u.intrinsics)
+    proj = project_camera_points(P, u.intrinsics, intrinsics_jacobian=False)  # only d_uv_d_P
     MC = np.einsum("ji,njk->nik", u.T_cam_in_mount[:3, :3], RB) @ u.T_board_in_mount[:3, :3]
     A = u.board_scale * (proj.d_uv_d_P @ MC[:, :, :2])  # (N, 2, 2): image motion per board-plane metre
     out = (X.reshape(-1, 4, 3) - X.reshape(-1, 4, 3).mean(axis=1, keepdims=True)).reshape(-1, 3)[:, :2]

@@ -8,7 +8,7 @@ import numpy as np
 
 from exocal import __version__
 from exocal.geometry import se3
-from exocal.geometry.projection import intrinsics_vector, project_camera_points
+from exocal.geometry.projection import intrinsics_vector, project_uv
 from exocal.geometry.se3 import Array
 from exocal.handeye import model_report
 from exocal.handeye.closed_form import chain_motion
@@ -145,4 +145,4 @@ def predict_pixels(cal: CalibrationResult, T_hand_in_world: Array, object_points
     """(N, 2) [px] predicted corners of board points (spec size; printed as :func:`board_points`)."""
     T = T_board_in_cam(cal, T_hand_in_world)
     P = se3.transform_points(T, board_points(cal, object_points_m))
-    return project_camera_points(P, intrinsics_vector(cal.K, cal.dist)).uv_px
+    return project_uv(P, intrinsics_vector(cal.K, cal.dist))

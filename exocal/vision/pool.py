@@ -3,9 +3,12 @@ so a command can start the pool's server before it imports OpenCV, numpy or the 
 
 from __future__ import annotations
 
-import multiprocessing
 import os
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    import multiprocessing.context
 
 #: the most workers ``workers=0`` (one per core) starts
 MAX_AUTO_WORKERS = 8
@@ -44,6 +47,8 @@ def pool_context(preload: list[str]) -> multiprocessing.context.BaseContext:
     MuJoCo's) thread pools in whatever state they are, and a worker can hang on a lock held by a
     thread that the fork did not copy. The server imports ``preload`` once (when it starts: a server that
     runs already keeps its modules); each worker forks from it."""
+    import multiprocessing  # here: a command that plans no process pool never imports it
+
     if "forkserver" in multiprocessing.get_all_start_methods():
         ctx = multiprocessing.get_context("forkserver")
         ctx.set_forkserver_preload(preload)
@@ -60,6 +65,8 @@ def prestart_workers(workers: int = 0, preload: Sequence[str] = ()) -> None:
     """
     if pool_plan(workers)[0] != "processes":
         return
+    import multiprocessing
+
     if "forkserver" not in multiprocessing.get_all_start_methods():
         return
     from multiprocessing import forkserver

@@ -104,3 +104,30 @@ def test_nothing_is_forked_while_other_threads_run(tmp_path: Path) -> None:
     finally:
         release.set()
         other.join()
+
+
+def test_a_failed_fork_starts_nothing_and_leaves_no_pipe_open(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import os
+
+    paths = _frames(tmp_path, 2)
+    opened: list[int] = []
+    real_pipe = os.pipe
+
+    def pipe() -> tuple[int, int]:
+        fds = real_pipe()
+        opened.extend(fds)
+        return fds
+
+    def fork() -> int:
+        raise BlockingIOError(11, "Resource temporarily unavailable")
+
+    monkeypatch.setattr(os, "pipe", pipe)
+    monkeypatch.setattr(os, "fork", fork)
+    assert frame_prefetch.start(paths, allow_threads=True) is None
+    assert frame_prefetch.take(paths[0]) is None  # the reader decodes it itself
+    assert len(opened) == 2
+    for fd in opened:
+        with pytest.raises(OSError):
+            os.fstat(fd)  # closed
+    gray = cv2.cvtColor(cv2.imread(str(paths[0])), cv2.COLOR_BGR2GRAY)
+    np.testing.assert_array_equal(read_gray(paths[0], (64, 48)), gray)
