@@ -34,7 +34,7 @@ import numpy as np
 from exocal.geometry import se3
 from exocal.geometry.se3 import Array
 from exocal.handeye import closed_form as handeye
-from exocal.handeye.marker_scale import rescale_markers
+from exocal.handeye.marker_scale import printed_points
 from exocal.handeye.pipeline import SolveOptions, solve_chain
 from exocal.vision import pnp
 from exocal.vision.detect import BoardObservation
@@ -152,10 +152,7 @@ def folds(frames: Sequence[int], k: int = K_FOLDS) -> list[list[int]]:
 def board_points(o: BoardObservation, fit: Fit) -> Array:
     """(N, 3) [m] the observation's board points as the fit says they are printed: its measured marker size
     (grid marker corners, as :func:`exocal.handeye.result.board_points` predicts them), then its print scale."""
-    X = o.object_points_m
-    if fit.marker_scale is not None and o.board.kind == "grid" and len(X) % 4 == 0:
-        X = rescale_markers(X, fit.marker_scale)
-    return X * fit.board_scale
+    return printed_points(o.object_points_m, o.board.kind, fit.marker_scale, fit.board_scale)
 
 
 def predicted_board_in_cam(det: Detections, fit: Fit, i: int) -> Array:

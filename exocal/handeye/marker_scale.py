@@ -43,6 +43,15 @@ def rescale_markers(object_points_m: Array, ratio: float) -> Array:
     return (c + ratio * (X - c)).reshape(-1, 3)
 
 
+def printed_points(object_points_m: Array, board_kind: str, marker_scale: float | None, board_scale: float) -> Array:
+    """(N, 3) [m] spec board points as printed: the measured marker size (``marker_scale``, applied to the
+    marker corners of a grid board, four per marker), then the print scale ``board_scale``."""
+    X = np.asarray(object_points_m, dtype=np.float64)
+    if marker_scale is not None and board_kind == "grid" and len(X) % 4 == 0:
+        X = rescale_markers(X, marker_scale)
+    return board_scale * X
+
+
 def applies(obs: Sequence[BoardObservation]) -> bool:
     """Marker corners of a grid board with a gap between markers (else marker size and pitch are one)."""
     o = obs[0]

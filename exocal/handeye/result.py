@@ -12,7 +12,7 @@ from exocal.geometry.projection import intrinsics_vector, project_uv
 from exocal.geometry.se3 import Array
 from exocal.handeye import model_report
 from exocal.handeye.closed_form import chain_motion
-from exocal.handeye.marker_scale import rescale_markers
+from exocal.handeye.marker_scale import printed_points
 from exocal.handeye.pipeline import SolveOutcome
 from exocal.schema import BoardSpec, CalibrationResult, FrameResult, GroundTruth, ModelScore, ModelSelection, PoseSigma
 
@@ -135,10 +135,7 @@ def T_board_in_cam(cal: CalibrationResult, T_hand_in_world: Array) -> Array:
 
 def board_points(cal: CalibrationResult, object_points_m: Array) -> Array:
     """(N, 3) [m] spec board points as printed: the measured marker size (grid marker corners), the print scale."""
-    X = np.asarray(object_points_m, dtype=np.float64)
-    if cal.marker_scale is not None and cal.board.kind == "grid" and len(X) % 4 == 0:
-        X = rescale_markers(X, cal.marker_scale)
-    return cal.board_scale * X
+    return printed_points(object_points_m, cal.board.kind, cal.marker_scale, cal.board_scale)
 
 
 def predict_pixels(cal: CalibrationResult, T_hand_in_world: Array, object_points_m: Array) -> Array:

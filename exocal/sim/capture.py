@@ -18,7 +18,7 @@ from exocal.errors import InputFileError
 from exocal.geometry import kinematics
 from exocal.schema import BoardSpec, CameraInfo, CaptureManifest, FrameRecord, GroundTruth, PoseList, RobotInfo
 from exocal.schema import json_io as io
-from exocal.sim.noise import NoiseDraws, apply_sensor_noise
+from exocal.sim.noise import NoiseDraws, apply_sensor_noise, check_levels
 from exocal.sim.scene import RobotScene
 
 #: ``RobotScene(offscreen_samples=...)`` of simulated captures: no multisampling. The board's print is a
@@ -103,8 +103,7 @@ def write_sim_capture(
         raise ValueError(f"poses_rad: expected an (N, {len(scene.joint_names)}) array, got shape {q_all.shape}")
     for i, q in enumerate(q_all):
         kinematics.check_joint_limits(scene, q, where=f"pose {i}")
-    if sigma_dn < 0 or blur_sigma_px < 0:
-        raise ValueError(f"sigma_dn and blur_sigma_px must be >= 0, got {sigma_dn}, {blur_sigma_px}")
+    check_levels(sigma_dn, blur_sigma_px)
     out = Path(out_dir)
     w, h = scene.camera.image_size
     if noise is not None and (noise.sigma_dn != sigma_dn or (sigma_dn > 0 and noise.shape != (h, w, 3))):

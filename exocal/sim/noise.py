@@ -20,7 +20,7 @@ def add_sensor_noise(
     of the frame). The draw stays float64: a float32 draw (``standard_normal(dtype=float32)``, 30 %
     faster here) has the same statistics but other images for a seed (docs/benchmarks.md).
     """
-    _check(sigma_dn, blur_sigma_px)
+    check_levels(sigma_dn, blur_sigma_px)
     noise = sensor_noise(rng, np.shape(image_bgr), sigma_dn) if sigma_dn > 0 else None
     return apply_sensor_noise(image_bgr, noise, blur_sigma_px)
 
@@ -36,7 +36,7 @@ def sensor_noise(rng: np.random.Generator, shape: tuple[int, ...], sigma_dn: flo
 
 def apply_sensor_noise(image_bgr: np.ndarray, noise: np.ndarray | None, blur_sigma_px: float = 0.5) -> np.ndarray:
     """:func:`add_sensor_noise` with its noise drawn already (``noise`` (H, W, 3) float32 [DN], None: none)."""
-    _check(0.0, blur_sigma_px)
+    check_levels(0.0, blur_sigma_px)
     out = np.asarray(image_bgr)
     if blur_sigma_px > 0:
         out = cv2.GaussianBlur(out, (0, 0), sigmaX=blur_sigma_px, sigmaY=blur_sigma_px)
@@ -60,7 +60,7 @@ class NoiseDraws:
     def __init__(
         self, rng: np.random.Generator, shape: tuple[int, ...], sigma_dn: float, n: int, ahead: int = 6
     ) -> None:
-        _check(sigma_dn, 0.0)
+        check_levels(sigma_dn, 0.0)
         self.shape, self.sigma_dn = tuple(shape), float(sigma_dn)
         self._rng, self._left, self._ahead = rng, int(n) if sigma_dn > 0 else 0, max(1, int(ahead))
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="sim-noise")
@@ -97,6 +97,7 @@ class NoiseDraws:
         self.close()
 
 
-def _check(sigma_dn: float, blur_sigma_px: float) -> None:
+def check_levels(sigma_dn: float, blur_sigma_px: float) -> None:
+    """ValueError unless the sensor noise [DN] and the blur [px] are both >= 0."""
     if sigma_dn < 0 or blur_sigma_px < 0:
         raise ValueError(f"sigma_dn and blur_sigma_px must be >= 0, got {sigma_dn}, {blur_sigma_px}")

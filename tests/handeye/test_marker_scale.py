@@ -60,3 +60,13 @@ def test_exact_markers_give_no_warning():
     s, obs = _shrunk(1.0)
     out = solve_chain(obs, s.T_hand_in_world, synth.SIZE, SolveOptions())
     assert out.marker_scale is None and not any("the markers measure" in w for w in out.warnings)
+
+
+def test_printed_points_rescale_grid_markers_then_apply_the_print_scale() -> None:
+    from exocal.handeye.marker_scale import printed_points, rescale_markers
+
+    X = np.array([[0, 0, 0], [0.02, 0, 0], [0.02, 0.02, 0], [0, 0.02, 0]], dtype=np.float64)  # (4, 3) [m]
+    np.testing.assert_array_equal(printed_points(X, "grid", 0.98, 1.01), 1.01 * rescale_markers(X, 0.98))
+    np.testing.assert_array_equal(printed_points(X, "charuco", 0.98, 1.01), 1.01 * X)  # saddles: no marker size
+    np.testing.assert_array_equal(printed_points(X, "grid", None, 1.0), X)
+    np.testing.assert_array_equal(printed_points(X[:3], "grid", 0.98, 1.0), X[:3])  # not whole markers
