@@ -14,6 +14,7 @@ Imports only the standard library (and the standard-library-only modules it name
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -50,6 +51,24 @@ SOLVE_FLAGS = frozenset(
         "--force",
     }
 )
+
+
+#: environment variables OpenBLAS reads its thread count from, in its order of precedence
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "GOTO_NUM_THREADS", "OMP_NUM_THREADS")
+
+
+def single_threaded_blas(environ: dict[str, str] | os._Environ[str] = os.environ) -> bool:
+    """Ask numpy's OpenBLAS for one thread (before numpy is imported), unless the user set a count; True if set.
+
+    exocal's linear algebra is many small products (a few hundred rows by tens of unknowns), where
+    OpenBLAS's extra threads only spin (``sched_yield``) between calls; on the 2-core machine they took
+    ~0.2 s of CPU from the detection threads of a real `exocal solve`, which then ran ~6 % longer
+    (docs/benchmarks.md, stop 14). A count the user gives in any of :data:`BLAS_THREAD_VARIABLES` is kept.
+    """
+    if any(name in environ for name in BLAS_THREAD_VARIABLES):
+        return False
+    environ["OPENBLAS_NUM_THREADS"] = "1"
+    return True
 
 
 def solve_capture_and_workers(args: Sequence[str]) -> tuple[Path, int] | None:

@@ -86,3 +86,30 @@ def test_an_unreadable_capture_json_starts_nothing(tmp_path: Path) -> None:
     assert early_start.capture_frame_paths(tmp_path) is None
     assert not early_start.prefetch_for_argv(["solve", str(tmp_path)])
     assert not early_start.prefetch_for_argv(["solve", str(tmp_path / "missing")])
+
+
+def test_single_threaded_blas_asks_for_one_thread_unless_the_user_gave_a_count() -> None:
+    env: dict[str, str] = {}
+    assert early_start.single_threaded_blas(env) is True
+    assert env == {"OPENBLAS_NUM_THREADS": "1"}
+    for name in early_start.BLAS_THREAD_VARIABLES:
+        user = {name: "4"}
+        assert early_start.single_threaded_blas(user) is False
+        assert user == {name: "4"}  # kept as given
+
+
+def test_the_entry_module_sets_the_blas_threads_before_numpy_loads() -> None:
+    import os
+    import subprocess
+    import sys
+
+    probe = (
+        "import sys; import exocal.cli.app; import os; "
+        "print(os.environ.get('OPENBLAS_NUM_THREADS'), 'numpy' in sys.modules)"
+    )
+    env = {k: v for k, v in os.environ.items() if k not in early_start.BLAS_THREAD_VARIABLES}
+    out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["1", "False"]  # set, and numpy (which reads it as it loads) not yet imported
+    env["OMP_NUM_THREADS"] = "3"
+    out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["None", "False"]  # the user's count is OpenBLAS's to read
