@@ -54,17 +54,37 @@ class PairingShiftError(SolveError):
     """Every image fits the robot pose ``shift`` frames later (earlier when negative) far better."""
 
 
+#: The likely cause an outlier's reason names by default.
+WRONG_POSE = "image paired with the wrong robot pose?"
+
+
 @dataclass(frozen=True)
 class OutlierRule:
     median_px: float
     scale_px: float  # 1.4826 x MAD of the per-frame RMS
     threshold_px: float
 
-    def reason(self, rms_px: float) -> str:
+    def reason(self, rms_px: float, cause: str = WRONG_POSE) -> str:
+        """The reject reason of a frame at ``rms_px``; ``cause``: the likely cause to name
+        (:func:`likely_cause`)."""
         return (
             f"outlier: chain residual {rms_px:.2f} px > {self.threshold_px:.2f} px (median {self.median_px:.2f} px "
-            f"+ {OUTLIER_MADS:.0f} x robust scale {self.scale_px:.2f} px; image paired with the wrong robot pose?)"
+            f"+ {OUTLIER_MADS:.0f} x robust scale {self.scale_px:.2f} px; {cause})"
         )
+
+
+#: ... and when the chosen model held the given intrinsics fixed and they have no lens distortion: a frame
+#: the missing distortion bends (the board near the image border, or far away where a few pixels of
+#: model error grow into an outlier's residual) is then as likely as a mis-paired one.
+FIXED_NO_DISTORTION = (
+    "image paired with the wrong robot pose, or bent by the lens distortion the intrinsics lack "
+    "(held fixed, with none)?"
+)
+
+
+def likely_cause(fixed_without_distortion: bool) -> str:
+    """The cause a reject reason names (:data:`WRONG_POSE` or :data:`FIXED_NO_DISTORTION`)."""
+    return FIXED_NO_DISTORTION if fixed_without_distortion else WRONG_POSE
 
 
 def outlier_rule(frame_rms_px: Array, median_factor: float | None = None) -> OutlierRule:

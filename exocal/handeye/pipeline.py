@@ -172,12 +172,13 @@ def solve_chain(
         rms_all = frames_rms(fitted.refined.unknowns, [obs[i] for i in candidates], [B[i] for i in candidates])
     final, fk = fitted.refined, fitted.fk
     u = final.unknowns
+    no_distortion = chosen.intrinsics == model_candidates.GIVEN and not np.any(u.intrinsics[4:])
     for i, r in zip(candidates, rms_all, strict=True):
         frames[i].rms_px = float(r)
         if i in used:
             frames[i].used = True
         elif rule is not None:  # the residual the verdict was made on, not the refit's prediction of the frame
-            frames[i].reject_reason = rule.reason(float(verdict_rms[i]))
+            frames[i].reject_reason = rule.reason(float(verdict_rms[i]), outliers.likely_cause(no_distortion))
     for k, i in enumerate(used):
         frames[i].rms_px = float(final.frame_rms_px[k])
         if fk is not None:

@@ -141,3 +141,19 @@ def test_a_K_without_distortion_does_not_make_border_frames_outliers():
     out = solve_chain(obs, s.T_hand_in_world, synth.SIZE, SolveOptions(K_hint=s.K))
     assert out.selection is not None and len(out.selection.chosen_score.heldout_frame_rms_px) == 16
     assert len(out.used) == 16
+
+
+def test_reject_reason_names_the_missing_distortion_when_a_K_without_it_was_held_fixed():
+    """Forced to keep a K file without distortion (fix_intrinsics), the frames the missing distortion bends
+    are rejected: their reason names that cause beside a mis-pairing (it named only the pairing); with the
+    intrinsics refined, a mis-paired image keeps the plain reason (test_pipeline's outlier test)."""
+    rng = np.random.default_rng(9)
+    s = synth.make_scene(rng, 16, dist=STRONG_DIST)
+    obs = synth.observations(s, rng, NOISE_PX)
+    out = solve_chain(obs, s.T_hand_in_world, synth.SIZE, SolveOptions(K_hint=s.K, fix_intrinsics=True))
+    reasons = [f.reject_reason for f in out.frames if not f.used]
+    assert reasons, "the scene should make the fixed K reject border frames"
+    assert all(r is not None and r.endswith(outliers.FIXED_NO_DISTORTION + ")") for r in reasons)
+    assert outliers.likely_cause(False) == outliers.WRONG_POSE
+    rule = outliers.OutlierRule(1.0, 0.2, 2.0)
+    assert rule.reason(3.0).endswith("image paired with the wrong robot pose?)")
