@@ -133,6 +133,7 @@ def check_frame(
         n_corners=obs.n_corners,
         passed=not reasons,
         reason="; ".join(reasons) or None,
+        max_err_mm=limit_mm,
     )
     return FrameCheck(vf, pred, obs.image_points_px)
 

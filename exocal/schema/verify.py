@@ -17,6 +17,7 @@ class VerifyFrame(Strict):
     n_corners: int
     passed: bool
     reason: str | None = None
+    max_err_mm: float | None = None  # the 3D error limit this frame was held to (grown with its distance)
 
 
 class VerifyResult(Strict):

@@ -224,3 +224,47 @@ def test_nan_threshold_is_refused(files: tuple[Path, Path], tmp_path: Path, flag
     err = [ln for ln in res.output.splitlines() if ln.startswith("error:")]
     assert res.exit_code == 1 and len(err) == 1 and f"{flag}: expected a finite number > 0" in err[0], res.output
     assert not out.exists()
+
+
+def test_picture_verdict_judges_each_frame_by_its_own_distance_grown_limit() -> None:
+    """A far frame's 3D limit grows with its distance: the banner names the frame closest to ITS limit and
+    quotes that limit (it compared the largest error with the base limit: WARN at 4.5 of 5.0 mm, a frame
+    whose own limit is 10 mm)."""
+    from exocal.cli.commands.verify_run import picture_verdict
+    from exocal.schema import VerifyFrame
+
+    def frame(err_mm: float, limit_mm: float | None) -> VerifyFrame:
+        return VerifyFrame(
+            image="f.png",
+            rms_px=1.0,
+            err_mm=err_mm,
+            along_ray_mm=0.0,
+            across_ray_mm=0.0,
+            rot_err_deg=0.0,
+            n_corners=24,
+            passed=True,
+            max_err_mm=limit_mm,
+        )
+
+    def result(*frames: VerifyFrame) -> VerifyResult:
+        return VerifyResult(
+            exocal_version="t",
+            calibration="c",
+            capture="k",
+            max_rms_px=4.0,
+            max_err_mm=5.0,
+            rms_px=1.0,
+            median_err_mm=1.0,
+            max_frame_err_mm=max(f.err_mm or 0 for f in frames),
+            n_frames=len(frames),
+            n_failed=0,
+            passed=True,
+            frames=list(frames),
+        )
+
+    far_ok = picture_verdict(result(frame(1.0, 5.0), frame(4.5, 10.0)))
+    assert far_ok.level == "PASS" and "3D 4.50 mm (limit 10.00 mm)" in far_ok.text
+    near_close = picture_verdict(result(frame(4.2, 5.0), frame(4.5, 10.0)))
+    assert near_close.level == "WARN" and "3D 4.20 mm (limit 5.00 mm)" in near_close.text
+    old_file = picture_verdict(result(frame(1.0, None), frame(4.5, None)))
+    assert old_file.level == "WARN" and "(limit 5.00 mm)" in old_file.text  # no per-frame limit: the summary's

@@ -53,17 +53,19 @@ def verify_frames(
 
 
 def picture_verdict(result: VerifyResult) -> Verdict:
-    """The verdict the verify pictures carry: the worst frame against the thresholds used."""
+    """The verdict the verify pictures carry: the worst frame against the thresholds used (in 3D, the frame
+    closest to its own limit, which grows with its distance, quoted with that limit)."""
     rms = [f.rms_px for f in result.frames if f.rms_px is not None]
-    err = [f.err_mm for f in result.frames if f.err_mm is not None]
+    err = [(f.err_mm, f.max_err_mm or result.max_err_mm) for f in result.frames if f.err_mm is not None]
+    worst_err, err_limit = max(err, key=lambda e: e[0] / e[1]) if err else (None, result.max_err_mm)
     return verify_verdict(
         result.passed,
         result.n_frames,
         result.n_failed,
         max(rms) if rms else None,
-        max(err) if err else None,
+        worst_err,
         result.max_rms_px,
-        result.max_err_mm,
+        err_limit,
     )
 
 
