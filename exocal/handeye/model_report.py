@@ -17,8 +17,11 @@ def _best(scores: Sequence[CandidateScore], given: bool) -> CandidateScore | Non
     return min(pick, key=lambda s: s.heldout_rms_px) if pick else None
 
 
-def summary(sel: Selection) -> str:
-    """One line: which model won and by how much ("refined the given K: held-out 2.1 px vs 8.4 px with it fixed")."""
+def summary(sel: Selection, n_used_final: int | None = None) -> str:
+    """One line: which model won and by how much ("refined the given K: held-out 2.1 px vs 8.4 px with it fixed").
+
+    ``n_used_final``: the frames the final fit uses; when the outlier check under the chosen model changed
+    them, the line says on how many frames the scores were made."""
     c = sel.chosen_score
     h = c.heldout_rms_px
     given, refined = _best(sel.scores, True), _best(sel.scores, False)
@@ -31,7 +34,13 @@ def summary(sel: Selection) -> str:
         others = [s for s in sel.scores if s.candidate != c.candidate and np.isfinite(s.heldout_rms_px)]
         nxt = min(others, key=lambda s: s.heldout_rms_px) if others else None
         head = f"held-out {h:.2f} px" + (f" vs {nxt.heldout_rms_px:.2f} px next best" if nxt else "")
-    return f"{head} ({c.candidate.label}; {sel.n_folds}-fold, {len(sel.scores)} models tried)"
+    n_scored = len(c.heldout_frame_rms_px)
+    scored = (
+        f"; scored on {n_scored} frames, the final fit uses {n_used_final}"
+        if n_used_final is not None and n_used_final != n_scored
+        else ""
+    )
+    return f"{head} ({c.candidate.label}; {sel.n_folds}-fold, {len(sel.scores)} models tried{scored})"
 
 
 def given_K_warning(sel: Selection, has_dist: bool) -> str | None:

@@ -1,0 +1,35 @@
+"""handeye.model_report: the selection's one-line summary and the given-K warning."""
+
+import numpy as np
+
+from exocal.handeye import model_report
+from exocal.handeye.model_candidates import GIVEN, Candidate, CandidateScore, Selection
+
+
+def _selection(n_frames: int) -> Selection:
+    given = Candidate(False, GIVEN, True)
+    refined = Candidate(False, "k1k2", True)
+    scores = [
+        CandidateScore(given, 3.45, 3.0, np.full(n_frames, 3.45)),
+        CandidateScore(refined, 1.39, 1.2, np.full(n_frames, 1.39)),
+    ]
+    return Selection(scores, refined, 4)
+
+
+def test_summary_says_which_model_won_and_by_how_much():
+    line = model_report.summary(_selection(16))
+    assert line.startswith("refined the given K: held-out 1.39 px vs 3.45 px with it fixed (")
+    assert line.endswith("; 4-fold, 2 models tried)")
+    assert model_report.summary(_selection(16), 16) == line  # same frames: nothing more to say
+
+
+def test_summary_names_the_frames_scored_when_the_final_fit_uses_others():
+    """The outlier check under the chosen model can reject (or keep) frames the scores were made with."""
+    line = model_report.summary(_selection(12), 14)
+    assert line.endswith("; 4-fold, 2 models tried; scored on 12 frames, the final fit uses 14)")
+
+
+def test_given_K_warning_names_the_missing_distortion():
+    msg = model_report.given_K_warning(_selection(16), has_dist=False)
+    assert msg is not None and "3.45 px vs 1.39 px" in msg and "no lens distortion" in msg
+    assert "another resolution" in (model_report.given_K_warning(_selection(16), has_dist=True) or "")
