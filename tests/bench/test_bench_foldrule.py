@@ -1,0 +1,67 @@
+"""The fold-rule experiment (bench/bench_foldrule.py): each rule partitions the frames, deterministically, and
+the in-process rule swaps back exocal's own heldout()/folds()."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))  # the benchmark lives in bench/, beside the package
+
+from bench import bench_foldrule as bf  # noqa: E402
+from exocal.geometry import se3  # noqa: E402
+from exocal.handeye import model_selection as ms  # noqa: E402
+from exocal.handeye.chain_model import ChainData  # noqa: E402
+
+
+def _data(n: int, seed: int = 3) -> ChainData:
+    rng = np.random.default_rng(seed)
+    B = np.stack([se3.make_T(se3.rpy_to_R(rng.normal(0, 0.3, 3)), rng.uniform(-0.3, 0.3, 3)) for _ in range(n)])
+    return ChainData(np.zeros((n, 3)), np.zeros((n, 2)), np.arange(n), B)
+
+
+@pytest.mark.parametrize("name", list(bf.RULES))
+@pytest.mark.parametrize("n", [8, 12, 13, 16])
+def test_every_rule_holds_each_frame_out_exactly_once_in_folds_of_equal_size(name: str, n: int) -> None:
+    folds = bf.RULES[name](_data(n), 4)
+    assert len(folds) == 4
+    assert sorted(np.concatenate(folds).tolist()) == list(range(n))
+    assert max(map(len, folds)) - min(map(len, folds)) <= 1
+    assert [f.tolist() for f in bf.RULES[name](_data(n), 4)] == [f.tolist() for f in folds]  # deterministic
+
+
+def test_interleaved_is_exocals_rule() -> None:
+    assert [f.tolist() for f in bf.interleaved(_data(10), 4)] == [f.tolist() for f in ms.folds(10, 4)]
+
+
+def test_position_clusters_group_nearby_poses() -> None:
+    # two tight groups of 4 poses 1 m apart: with 2 folds each fold is one group
+    p = np.r_[np.zeros((4, 3)), np.ones((4, 3))] + np.random.default_rng(0).normal(0, 0.01, (8, 3))
+    B = np.stack([se3.make_T(np.eye(3), x) for x in p[[0, 4, 1, 5, 2, 6, 3, 7]]])
+    data = ChainData(np.zeros((8, 3)), np.zeros((8, 2)), np.arange(8), B)
+    for rule in (bf.RULES["cluster_pos"], bf.RULES["pca_pos"]):
+        assert sorted(f.tolist() for f in rule(data, 2)) == [[0, 2, 4, 6], [1, 3, 5, 7]]
+
+
+def test_fold_rule_swaps_the_selection_back(monkeypatch: pytest.MonkeyPatch) -> None:
+    seen = []
+
+    def fake_heldout(data, full, c, k=ms.FOLDS, motion_jacobians=None):  # type: ignore[no-untyped-def]
+        seen.append([f.tolist() for f in ms.folds(data.n_frames, k)])
+        return 1.0, np.ones(data.n_frames)
+
+    monkeypatch.setattr(ms, "heldout", fake_heldout)
+    orig_folds = ms.folds
+    with bf.fold_rule("contiguous"):
+        ms.heldout(_data(8), None, None, 4)
+        assert ms.heldout is not fake_heldout
+    assert ms.heldout is fake_heldout and ms.folds is orig_folds
+    assert seen == [[[0, 1], [2, 3], [4, 5], [6, 7]]]
+    with bf.fold_rule("w_interleaved"):
+        pooled, _ = ms.heldout(_data(8), None, None, 4)
+    assert pooled == pytest.approx(1.0)  # equal frame errors: any weighting gives the same pooled RMS
