@@ -85,6 +85,32 @@ class RefineResult:
     cov_params_static: Array | None = None  # (P, P) the static floor's part of cov_params (static_floor)
 
 
+class RefinedStats:
+    """The solver statistics of a result built on a :class:`RefineResult` (its ``refined``): the final joint
+    solve's convergence, iterations and costs."""
+
+    refined: RefineResult
+
+    @property
+    def converged(self) -> bool:
+        """The final joint solve met its convergence test (False: it stopped at its iteration cap)."""
+        return self.refined.converged
+
+    @property
+    def iterations(self) -> int:
+        return self.refined.iterations
+
+    @property
+    def initial_cost_per_obs(self) -> float:
+        """0.5 * (robustified) squared residual [px^2] per corner at the start of the final solve (the FK-error
+        model: pixels plus the deviation prior)."""
+        return self.refined.initial_cost_per_obs
+
+    @property
+    def final_cost_per_obs(self) -> float:
+        return self.refined.final_cost_per_obs
+
+
 #: Largest condition number of the column-normalised normal matrix (measured: <= 1e7 on healthy captures
 #: with free intrinsics and scale, ~1e16 when all rotations share one axis).
 MAX_CONDITION = 1e12

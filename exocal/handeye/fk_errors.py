@@ -29,6 +29,7 @@ from exocal.geometry.se3 import Array
 from exocal.handeye.chain import (
     ChainData,
     ChainModel,
+    RefinedStats,
     RefineResult,
     SolverStats,
     Unknowns,
@@ -53,7 +54,7 @@ START_SIGMA_ROT_RAD = np.radians(0.02)
 
 
 @dataclass(frozen=True)
-class FKRefineResult:
+class FKRefineResult(RefinedStats):
     refined: RefineResult  # rigid-chain residuals under the solution; covariance of the FK-aware solve
     sigma_fk_pos_mm: float  # estimated per-frame FK deviation, 1 sigma per axis
     sigma_fk_rot_deg: float
@@ -64,23 +65,6 @@ class FKRefineResult:
     #: (``refined.rms_px`` is the rigid-chain prediction with the same globals, no per-pose corrections)
     corrected_rms_px: float = float("nan")
     corrected_frame_rms_px: Array = dataclasses.field(default_factory=lambda: np.zeros(0))  # (F,) [px]
-
-    @property
-    def converged(self) -> bool:
-        return self.refined.converged
-
-    @property
-    def iterations(self) -> int:
-        return self.refined.iterations
-
-    @property
-    def initial_cost_per_obs(self) -> float:
-        """0.5 * (pixel SSR + deviation prior) [px^2] per corner at the start."""
-        return self.refined.initial_cost_per_obs
-
-    @property
-    def final_cost_per_obs(self) -> float:
-        return self.refined.final_cost_per_obs
 
 
 def refine_with_fk_errors(

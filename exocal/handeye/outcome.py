@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from exocal.estimation.uncertainty import Sigma
 from exocal.geometry.se3 import Array
 from exocal.handeye import closed_form as handeye
-from exocal.handeye.chain import RefineResult
+from exocal.handeye.chain import RefinedStats, RefineResult
 from exocal.handeye.model_candidates import Candidate, Selection
 from exocal.handeye.outliers import OutlierRule
 from exocal.schema import VerifyThresholds
@@ -52,7 +52,7 @@ class FrameOutcome:
 
 
 @dataclass
-class SolveOutcome:
+class SolveOutcome(RefinedStats):
     """The solved chain. The camera and the board are each rigidly fixed to a *mount*, the frame
     named by :meth:`mounts`: eye_to_hand ``T_cam_in_mount = T_cam_in_world`` and
     ``T_board_in_mount = T_board_in_hand``; eye_in_hand ``T_cam_in_mount = T_cam_in_hand`` and
@@ -87,24 +87,6 @@ class SolveOutcome:
     marker_scale_sigma: float | None = None
     fk_corrected_rms_px: float | None = None  # FK-error model: RMS with each frame's estimated deviation applied
     warnings: list[str] = field(default_factory=list)
-
-    @property
-    def converged(self) -> bool:
-        """The final joint solve met its convergence test (False: it stopped at its iteration cap)."""
-        return self.refined.converged
-
-    @property
-    def iterations(self) -> int:
-        return self.refined.iterations
-
-    @property
-    def initial_cost_per_obs(self) -> float:
-        """0.5 * squared residual [px^2] per corner at the start of the final solve."""
-        return self.refined.initial_cost_per_obs
-
-    @property
-    def final_cost_per_obs(self) -> float:
-        return self.refined.final_cost_per_obs
 
     @property
     def mounts(self) -> tuple[str, str]:
