@@ -29,7 +29,6 @@ import cv2
 import numpy as np
 
 from exocal.geometry.se3 import Array
-from exocal.vision import edge_model
 from exocal.vision.remap import remap_rows
 
 #: Fraction of each edge (from both ends) skipped near the corners, where the L shape bends profiles.
@@ -121,9 +120,7 @@ def profile_half_px(marker_px: float, cells: int, gap_fraction: float | None) ->
 def refine_corners(
     gray: np.ndarray, corners_px: Array, cells: int, gap_fraction: float | None = None
 ) -> tuple[Array, np.ndarray]:
-    """Both stages: edge lines (:func:`refine_edge_lines`), then gradient centroids (:func:`refine_gradient`);
-    with a known ``gap_fraction`` each edge then moves to its blurred-print model fit
-    (:func:`exocal.vision.edge_model.refine_edge_model`: the neighbour's print across the gap included).
+    """Both stages: edge lines (:func:`refine_edge_lines`), then gradient centroids (:func:`refine_gradient`).
 
     Returns (corners (M, 4, 2) [px], refined (M,) bool); markers whose edges
     are unclear keep their input corners.
@@ -132,8 +129,6 @@ def refine_corners(
     if ok.any():
         grad, ok2 = refine_gradient(gray, lines[ok])
         lines[ok] = np.where(ok2[:, None, None], grad, lines[ok])
-        if gap_fraction:  # the neighbour's print across the gap is known: fit it (exocal.vision.edge_model)
-            lines[ok] = edge_model.refine_edge_model(gray, lines[ok], cells, gap_fraction, gradient_offsets())[0]
     return lines, ok
 
 
@@ -151,11 +146,6 @@ def refine_gradient(gray: np.ndarray, corners_px: Array) -> tuple[Array, np.ndar
     return np.where(ok[:, None, None], quads, orig), ok
 
 
-def gradient_offsets() -> Array:
-    """(S,) [px] the gradient stage's samples across an edge, centred on it."""
-    return np.linspace(-GRADIENT_HALF_PX, GRADIENT_HALF_PX, 17)
-
-
 def _fit_edges(gray: np.ndarray, quads: Array) -> tuple[Array, np.ndarray]:
     """(M, 4, 2) corners from the border edges of (M, 4, 2) [px] quads, and a (M,) bool mask of clean fits."""
     m = len(quads)
@@ -169,7 +159,7 @@ def _fit_edges(gray: np.ndarray, quads: Array) -> tuple[Array, np.ndarray]:
     center = quads.mean(axis=1, keepdims=True)
     flip = np.sum(n * ((a + b) / 2.0 - center), axis=2) < 0
     n[flip] *= -1.0  # outward normal: dark marker border inside, white outside
-    s = gradient_offsets()
+    s = np.linspace(-GRADIENT_HALF_PX, GRADIENT_HALF_PX, 17)
     s_mid = (s[:-1] + s[1:]) / 2.0
     t = np.linspace(0.12, 0.88, GRADIENT_SAMPLES)
     base = a[:, :, None, :] + t[None, None, :, None] * vec[:, :, None, :]  # (M, 4, T, 2)
