@@ -146,7 +146,7 @@ def test_a_K_without_distortion_does_not_make_border_frames_outliers():
 def test_reject_reason_names_the_missing_distortion_when_a_K_without_it_was_held_fixed():
     """Forced to keep a K file without distortion (fix_intrinsics), the frames the missing distortion bends
     are rejected: their reason names that cause beside a mis-pairing (it named only the pairing); with the
-    intrinsics refined, a mis-paired image keeps the plain reason (test_pipeline's outlier test)."""
+    intrinsics refined, a mis-paired image keeps the plain reason (the next test)."""
     rng = np.random.default_rng(9)
     s = synth.make_scene(rng, 16, dist=STRONG_DIST)
     obs = synth.observations(s, rng, NOISE_PX)
@@ -157,3 +157,22 @@ def test_reject_reason_names_the_missing_distortion_when_a_K_without_it_was_held
     assert outliers.likely_cause(False) == outliers.WRONG_POSE
     rule = outliers.OutlierRule(1.0, 0.2, 2.0)
     assert rule.reason(3.0).endswith("image paired with the wrong robot pose?)")
+
+
+@pytest.mark.slow
+def test_reject_reason_keeps_the_plain_cause_when_the_intrinsics_hold_distortion_or_are_refined():
+    """A mis-paired image names only the pairing when the K held fixed HAS distortion, or when the chosen model
+    refines the intrinsics: the distortion cause is for a fixed K without any (test above)."""
+    rng = np.random.default_rng(9)
+    s = synth.make_scene(rng, 16, dist=STRONG_DIST)
+    obs = synth.observations(s, rng, NOISE_PX)
+    Th = list(s.T_hand_in_world)
+    Th[5] = Th[12]  # image 5 paired with the robot pose of frame 12
+    for opts in (
+        SolveOptions(K_hint=s.K, dist_hint=s.dist, fix_intrinsics=True),  # the true distortion, held fixed
+        SolveOptions(K_hint=s.K, fix_intrinsics=False),  # no distortion given, refined
+    ):
+        out = solve_chain(obs, Th, synth.SIZE, opts)
+        reason = out.frames[5].reject_reason
+        assert not out.frames[5].used and reason is not None and reason.startswith("outlier"), opts
+        assert reason.endswith(outliers.WRONG_POSE + ")"), reason
