@@ -271,3 +271,29 @@ def test_verify_frames_builds_the_verify_result(setup: tuple) -> None:
     assert not verify.verify_frames(cal, [], [], []).result.passed  # nothing checked: no pass
     with pytest.raises(ExocalError, match="got 1 names, 0 observations and 0 hand poses"):
         verify.verify_frames(cal, ["a.png"], [], [])
+
+
+def test_each_frame_records_the_3d_limit_it_was_held_to(setup: tuple) -> None:
+    """verify.json's per-frame max_err_mm: the calibration's gate grown with the frame's distance beyond its
+    reference distance (the limit its reason quotes), a given limit the same at every distance, none without a
+    board."""
+    sc, cal, held = setup
+    names = [f"held/{k}.png" for k in range(len(held))]
+    Ts = sc.T_hand_in_world[N_FIT:]
+    gate = cal.verify_thresholds
+    assert gate is not None and gate.reference_distance_m is not None
+    # a reference distance below every frame's: each frame's limit grows, by its own distance
+    near = cal.model_copy(update={"verify_thresholds": gate.model_copy(update={"reference_distance_m": 0.1})})
+    own = verify.verify_frames(near, names, held, Ts)
+    for o, f, c in zip(held, own.result.frames, own.checks, strict=True):
+        assert o is not None and c.observed_px is not None and f.max_err_mm is not None
+        X = calibration.board_points(near, o.object_points_m)
+        T_meas = pnp.solve_pnp(X, c.observed_px, np.asarray(near.K), np.asarray(near.dist)).T_board_in_cam
+        grown = gate.max_err_mm * float(np.linalg.norm(T_meas[:3, 3])) / 0.1
+        assert f.max_err_mm == pytest.approx(grown, rel=1e-9) and f.max_err_mm > own.result.max_err_mm
+    tight = near.model_copy(update={"verify_thresholds": gate.model_copy(update={"max_err_mm": 0.01})})
+    failed = [f for f in verify.verify_frames(tight, names, held, Ts).result.frames if not f.passed]
+    assert failed and all(f.reason == f"3D error {f.err_mm:.2f} mm > {f.max_err_mm:.2f} mm" for f in failed)
+    given = verify.verify_frames(near, names, held, Ts, max_err_mm=9.0).result
+    assert [f.max_err_mm for f in given.frames] == [9.0] * len(held)  # a given limit does not grow
+    assert verify.check_frame(cal, "x.png", None, Ts[0], MAX_RMS, MAX_MM).frame.max_err_mm is None
