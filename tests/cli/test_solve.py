@@ -205,6 +205,11 @@ def test_solve_reports_the_chosen_model_and_the_gate(solved: tuple[Path, object]
     assert all(c.heldout_rms_px is not None for c in sel.candidates)
     assert "model: kept the given K" in res.output or "model: refined the given K" in res.output  # type: ignore[attr-defined]
     assert cal.verify_thresholds is not None and cal.verify_thresholds.basis.startswith("from the calibration")
+    # the gate's mm limit holds up to its reference distance: the table says so (verify quotes a farther frame's
+    # larger limit)
+    ref = cal.verify_thresholds.reference_distance_m
+    row = [ln for ln in res.output.splitlines() if "3D limit grows beyond" in ln]  # type: ignore[attr-defined]
+    assert ref is not None and len(row) == 1 and f"{ref:.2f} m (with the distance)" in row[0], res.output  # type: ignore[attr-defined]
 
 
 def _shifted_capture(capture: Path, tmp_path: Path) -> Path:

@@ -260,6 +260,8 @@ def _print(
     if result.verify_thresholds is not None:
         v = result.verify_thresholds
         t.add_row("verify gate (default)", f"{v.max_rms_px:.2f} px / {v.max_err_mm:.2f} mm")
+        if v.reference_distance_m is not None:  # the limit verify quotes for a farther frame is larger
+            t.add_row("  3D limit grows beyond", f"{v.reference_distance_m:.2f} m (with the distance)")
     if result.board_scale_sigma is not None:
         t.add_row("board scale", f"{result.board_scale * 100:.2f} % +/- {result.board_scale_sigma * 100:.2f} %")
     cam_pos, cam_rot, board_pos = calibration.sim_errors(result)
