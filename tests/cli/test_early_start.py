@@ -113,3 +113,17 @@ def test_the_entry_module_sets_the_blas_threads_before_numpy_loads() -> None:
     env["OMP_NUM_THREADS"] = "3"
     out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["None", "False"]  # the user's count is OpenBLAS's to read
+
+
+def test_python_dash_m_exocal_is_the_exocal_command() -> None:
+    """``python -m exocal`` runs the same entry point (it failed: no ``exocal.__main__``), through the entry module
+    that sets the BLAS threads first."""
+    import os
+    import subprocess
+    import sys
+
+    from exocal import __version__
+
+    env = {k: v for k, v in os.environ.items() if k not in early_start.BLAS_THREAD_VARIABLES}
+    out = subprocess.run([sys.executable, "-m", "exocal", "--version"], env=env, capture_output=True, text=True)
+    assert out.returncode == 0 and __version__ in out.stdout, out.stderr
