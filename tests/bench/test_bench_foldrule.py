@@ -65,3 +65,27 @@ def test_fold_rule_swaps_the_selection_back(monkeypatch: pytest.MonkeyPatch) -> 
     with bf.fold_rule("w_interleaved"):
         pooled, _ = ms.heldout(_data(8), None, None, 4)
     assert pooled == pytest.approx(1.0)  # equal frame errors: any weighting gives the same pooled RMS
+
+
+def test_a_w_rule_weights_each_frame_by_its_distance_to_the_nearest_training_pose(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Hand positions 0..7 m on a line, contiguous folds of two: the end frames are 2 m from their nearest training
+    pose, the others 1 m (the median nearest-neighbour distance), so weights 2, 1, ..., 1, 2 (the test above gives
+    every frame the same error, where any weighting returns the same pooled score)."""
+    frame_rms = np.arange(1.0, 9.0)
+
+    def fake_heldout(data, full, c, k=ms.FOLDS, motion_jacobians=None):  # type: ignore[no-untyped-def]
+        return float(np.sqrt(np.mean(frame_rms**2))), frame_rms
+
+    monkeypatch.setattr(ms, "heldout", fake_heldout)
+    B = np.stack([se3.make_T(np.eye(3), [float(i), 0.0, 0.0]) for i in range(8)])
+    data = ChainData(np.zeros((8, 3)), np.zeros((8, 2)), np.arange(8), B)
+    w = np.array([2.0, 1, 1, 1, 1, 1, 1, 2])
+    with bf.fold_rule("contiguous"):
+        plain, _ = ms.heldout(data, None, None, 4)
+    with bf.fold_rule("w_contiguous"):
+        weighted, per_frame = ms.heldout(data, None, None, 4)
+    assert plain == pytest.approx(np.sqrt(np.mean(frame_rms**2)))
+    assert weighted == pytest.approx(np.sqrt(np.sum(w * frame_rms**2) / np.sum(w))) and weighted > plain
+    assert per_frame is frame_rms  # the per-frame scores are the selection's own
