@@ -51,9 +51,10 @@ def cv_board(spec: BoardSpec, dictionary: cv2.aruco.Dictionary) -> cv2.aruco.Cha
     return board
 
 
-def _to_board_frame(points_cv: Array, spec: BoardSpec) -> Array:
-    """(N, 3) [m] points of OpenCV's CharucoBoard object frame in the exocal board frame."""
-    T = conventions.T_cvboard_in_board(*extent_m(spec))
+def _to_board_frame(points_cv: Array, spec: BoardSpec, T_cvboard_in_board: Array | None = None) -> Array:
+    """(N, 3) [m] points of OpenCV's CharucoBoard object frame in the exocal board frame (``T_cvboard_in_board``:
+    the spec's, when the caller has it already)."""
+    T = conventions.T_cvboard_in_board(*extent_m(spec)) if T_cvboard_in_board is None else T_cvboard_in_board
     return se3.transform_points(T, np.asarray(points_cv, dtype=np.float64).reshape(-1, 3))
 
 
@@ -74,12 +75,13 @@ def marker_corners(spec: BoardSpec, board: cv2.aruco.CharucoBoard) -> dict[int, 
     _, _, length = squares(spec)
     half = spec.marker_length_m / 2.0
     offsets = np.array([[-half, -half], [half, -half], [half, half], [-half, half]])  # TL, TR, BR, BL, y down
-    out: dict[int, Array] = {}
-    for marker_id, c in zip(np.asarray(board.getIds()).reshape(-1), board.getObjPoints(), strict=True):
-        square = np.floor(np.asarray(c, dtype=np.float64)[:, :2].mean(axis=0) / length)
-        xy = (square + 0.5) * length + offsets
-        out[int(marker_id)] = _to_board_frame(np.column_stack([xy, np.zeros(4)]), spec)
-    return out
+    T = conventions.T_cvboard_in_board(*extent_m(spec))
+    ids = np.asarray(board.getIds()).reshape(-1).tolist()
+    obj = np.asarray(board.getObjPoints(), dtype=np.float64).reshape(len(ids), 4, 3)
+    squares_xy = np.floor(obj[:, :, :2].mean(axis=1) / length)  # (M, 2) the square of each marker
+    xy = (squares_xy[:, None, :] + 0.5) * length + offsets  # (M, 4, 2) [m]
+    cv = np.concatenate([xy, np.zeros((len(ids), 4, 1))], axis=2)
+    return {int(i): _to_board_frame(c, spec, T) for i, c in zip(ids, cv, strict=True)}
 
 
 def image(spec: BoardSpec, board: cv2.aruco.CharucoBoard, px_per_m: float) -> np.ndarray:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import struct
 import zlib
+from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
 
@@ -33,7 +34,7 @@ def inflate_module() -> ModuleType | None:
 def inflate_png(path: Path | str, inflate: ModuleType) -> Inflated | None:
     """The checked, inflated rows of a simple PNG, or None when it is not one (see png_fast's module doc);
     never raises on a file's content (OSError of reading the file aside)."""
-    parsed = parse(Path(path).read_bytes())
+    parsed = parse(Path(path).read_bytes(), getattr(inflate, "crc32", zlib.crc32))
     if parsed is None:
         return None
     width, height, channels, idat = parsed
@@ -46,8 +47,11 @@ def inflate_png(path: Path | str, inflate: ModuleType) -> Inflated | None:
     return width, height, channels, raw
 
 
-def parse(data: bytes) -> tuple[int, int, int, bytes] | None:
-    """(width, height, channels, concatenated IDAT) of a PNG the fast path decodes, else None."""
+def parse(data: bytes, crc32: Callable[..., int] = zlib.crc32) -> tuple[int, int, int, bytes] | None:
+    """(width, height, channels, concatenated IDAT) of a PNG the fast path decodes, else None.
+
+    ``crc32(data, start)``: zlib's by default; ISA-L's (the same checksum, ~6x faster) when reading with it.
+    """
     if not data.startswith(PNG_SIGNATURE):
         return None
     pos, idat, header = len(PNG_SIGNATURE), [], None
@@ -60,7 +64,7 @@ def parse(data: bytes) -> tuple[int, int, int, bytes] | None:
             return None  # truncated
         body = view[pos + 8 : end]
         (crc,) = struct.unpack_from(">I", data, end)
-        if kind in (b"IHDR", b"IDAT") and zlib.crc32(body, zlib.crc32(kind)) != crc:  # libpng checks them too
+        if kind in (b"IHDR", b"IDAT") and crc32(body, zlib.crc32(kind)) != crc:  # libpng checks them too
             return None
         if kind == b"IHDR":
             header = struct.unpack(">IIBBBBB", body) if length == 13 else None

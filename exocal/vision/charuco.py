@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 
 from exocal import boards
+from exocal.boards.charuco import chessboard_corners
 from exocal.errors import ExocalError
 from exocal.schema import BoardSpec
 from exocal.vision import saddle
@@ -72,7 +73,7 @@ def observe_charuco(
     return BoardObservation(
         board=spec,
         ids=corner_ids,
-        object_points_m=boards.geometry(spec).object_points(corner_ids),
+        object_points_m=chessboard_corners(spec)[corner_ids],  # boards.geometry(spec).object_points, no markers
         image_points_px=pts,
         marker_px=marker_px,
         marker_ids=np.sort(marker_ids),

@@ -29,40 +29,29 @@ import cv2
 import numpy as np
 
 from exocal.geometry.se3 import Array
+from exocal.vision.edge_profiles import PROFILE_STEP_PX, mid_crossings, mid_crossings_all, profile_offsets
 from exocal.vision.remap import remap_rows
 
 #: Fraction of each edge (from both ends) skipped near the corners, where the L shape bends profiles.
 CORNER_SKIP = 0.2
 #: Profiles sampled per edge.
 N_PROFILES = 21
-PROFILE_STEP_PX = 0.05
 MAX_HALF_PX = 3.0
 #: Profile half-length as a fraction of the smaller of the border cell and the gap to a neighbour.
 HALF_FRACTION = 0.8
 MIN_HALF_PX = 1.0
-MIN_CONTRAST_DN = 20.0
 #: Second stage: half-width [px] of the band searched across each edge, samples along it,
 #: and the largest move [px] from the first stage's corners that is accepted.
 GRADIENT_HALF_PX = 2.0
 GRADIENT_SAMPLES = 24
 GRADIENT_MAX_SHIFT_PX = 1.5
 GRADIENT_ITERATIONS = 2
-
-
-def _mid_crossings(profiles: Array, s: Array) -> Array:
-    """Sub-pixel mid-level crossing (dark -> bright) of each row of (P, S) profiles; NaN where unclear."""
-    q = max(profiles.shape[1] // 4, 1)
-    lo = profiles[:, :q].mean(axis=1)
-    hi = profiles[:, -q:].mean(axis=1)
-    mid = 0.5 * (lo + hi)
-    up = (profiles[:, :-1] < mid[:, None]) & (profiles[:, 1:] >= mid[:, None])
-    out = np.full(len(profiles), np.nan)
-    good = (hi - lo >= MIN_CONTRAST_DN) & (up.sum(axis=1) == 1)
-    for r in np.flatnonzero(good):
-        k = int(np.flatnonzero(up[r])[0])
-        f = (mid[r] - profiles[r, k]) / (profiles[r, k + 1] - profiles[r, k])
-        out[r] = s[k] + f * (s[k + 1] - s[k])
-    return out
+_EDGE_T = np.linspace(CORNER_SKIP, 1.0 - CORNER_SKIP, N_PROFILES)  # profile positions along an edge
+_GRADIENT_S = np.linspace(-GRADIENT_HALF_PX, GRADIENT_HALF_PX, 17)  # offsets across an edge [px]
+_GRADIENT_S_MID = (_GRADIENT_S[:-1] + _GRADIENT_S[1:]) / 2.0
+_GRADIENT_T = np.linspace(0.12, 0.88, GRADIENT_SAMPLES)
+_NEXT, _PREV = np.array([1, 2, 3, 0]), np.array([3, 0, 1, 2])  # corner i + 1, corner i - 1
+_LEFT = np.array([-1.0, 1.0])  # (x, y) -> (-x, y): with a swap, a quarter turn
 
 
 def _fit_line(points: Array) -> tuple[Array, float]:
@@ -93,7 +82,7 @@ def refine_marker(gray: np.ndarray, corners_px: Array, half_px: float = MAX_HALF
         p0 = a[None, :] + t[:, None] * (b - a)[None, :]  # (P, 2)
         xy = p0[:, None, :] + s[None, :, None] * n[None, None, :]  # (P, S, 2)
         prof = cv2.remap(img, xy[..., 0].astype(np.float32), xy[..., 1].astype(np.float32), cv2.INTER_LINEAR)
-        off = _mid_crossings(prof.astype(np.float64), s)
+        off = mid_crossings(prof.astype(np.float64), s)
         ok = np.isfinite(off)
         if ok.sum() < N_PROFILES // 2:
             return None
@@ -115,6 +104,13 @@ def profile_half_px(marker_px: float, cells: int, gap_fraction: float | None) ->
     cell = marker_px / cells
     gap = marker_px * gap_fraction if gap_fraction else cell
     return float(np.clip(HALF_FRACTION * min(cell, gap), MIN_HALF_PX, MAX_HALF_PX))
+
+
+def profile_half_all(marker_px: Array, cells: int, gap_fraction: float | None) -> Array:
+    """:func:`profile_half_px` of (M,) marker sides [px] at once (the same float64 operations)."""
+    cell = np.asarray(marker_px, dtype=np.float64) / cells
+    gap = marker_px * gap_fraction if gap_fraction else cell
+    return np.clip(HALF_FRACTION * np.minimum(cell, gap), MIN_HALF_PX, MAX_HALF_PX)
 
 
 def refine_corners(
@@ -150,27 +146,27 @@ def _fit_edges(gray: np.ndarray, quads: Array) -> tuple[Array, np.ndarray]:
     """(M, 4, 2) corners from the border edges of (M, 4, 2) [px] quads, and a (M,) bool mask of clean fits."""
     m = len(quads)
     a = quads
-    b = np.roll(quads, -1, axis=1)  # edge i runs from corner i to corner i + 1
+    b = quads[:, _NEXT]  # edge i runs from corner i to corner i + 1
     vec = b - a  # (M, 4, 2)
     length = np.linalg.norm(vec, axis=2)
     ok = np.all(length >= 4.0, axis=1)
     d = vec / np.maximum(length, 1e-9)[..., None]
-    n = np.stack([-d[..., 1], d[..., 0]], axis=-1)
+    n = d[..., ::-1] * _LEFT  # (-d_y, d_x)
     center = quads.mean(axis=1, keepdims=True)
     flip = np.sum(n * ((a + b) / 2.0 - center), axis=2) < 0
     n[flip] *= -1.0  # outward normal: dark marker border inside, white outside
-    s = np.linspace(-GRADIENT_HALF_PX, GRADIENT_HALF_PX, 17)
-    s_mid = (s[:-1] + s[1:]) / 2.0
-    t = np.linspace(0.12, 0.88, GRADIENT_SAMPLES)
+    s, s_mid, t = _GRADIENT_S, _GRADIENT_S_MID, _GRADIENT_T
     base = a[:, :, None, :] + t[None, None, :, None] * vec[:, :, None, :]  # (M, 4, T, 2)
     # (M, 4, T, S) sample points, x and y apart
-    map_x = (base[..., 0, None] + s * n[:, :, None, None, 0]).astype(np.float32).reshape(-1, len(s))
-    map_y = (base[..., 1, None] + s * n[:, :, None, None, 1]).astype(np.float32).reshape(-1, len(s))
-    prof = remap_rows(gray, map_x, map_y).astype(np.float64)
-    prof = prof.reshape(m, 4, GRADIENT_SAMPLES, len(s))
-    grad = np.clip(np.diff(prof, axis=3), 0.0, None)
+    map_x = _sample_map(base[..., 0, None], s * n[:, :, None, None, 0])
+    map_y = _sample_map(base[..., 1, None], s * n[:, :, None, None, 1])
+    prof32 = remap_rows(gray, map_x, map_y).reshape(m, 4, GRADIENT_SAMPLES, len(s))
+    prof = prof32.astype(np.float64)
+    grad = np.diff(prof, axis=3)
+    np.clip(grad, 0.0, None, out=grad)
     w = grad.sum(axis=3)
-    contrast = prof.max(axis=3) - prof.min(axis=3)
+    # float32 extremes are the float64 extremes (the conversion is exact and monotone)
+    contrast = prof32.max(axis=3).astype(np.float64) - prof32.min(axis=3).astype(np.float64)
     good = (w > 1e-6) & (contrast > 20.0)  # (M, 4, T)
     ok &= np.all(good.sum(axis=2) >= GRADIENT_SAMPLES // 2, axis=1)
     offset = (grad * s_mid).sum(axis=3) / np.maximum(w, 1e-9)
@@ -182,7 +178,7 @@ def _fit_edges(gray: np.ndarray, quads: Array) -> tuple[Array, np.ndarray]:
     cov = np.einsum("mktj,mktl->mkjl", r, r)  # (M, 4, 2, 2)
     _, vecs = np.linalg.eigh(cov)
     direction = vecs[..., :, 1]  # principal axis (largest eigenvalue)
-    p1, d1 = np.roll(mu, 1, axis=1), np.roll(direction, 1, axis=1)  # edge i - 1 ends at corner i
+    p1, d1 = mu[:, _PREV], direction[:, _PREV]  # edge i - 1 ends at corner i
     p2, d2 = mu, direction
     A = np.stack([d1, -d2], axis=-1)  # (M, 4, 2, 2)
     det = np.linalg.det(A)
@@ -190,6 +186,16 @@ def _fit_edges(gray: np.ndarray, quads: Array) -> tuple[Array, np.ndarray]:
     A[np.abs(det) <= 1e-6] = np.eye(2)
     k = np.linalg.solve(A, (p2 - p1)[..., None])[..., 0]
     return p1 + k[..., :1] * d1, ok
+
+
+def _sample_map(along: Array, across: Array) -> np.ndarray:
+    """(R, S) float32 remap coordinates ``along + across`` [px] of (..., T, 1) points on the edges and
+    (..., 1, S) offsets across them: summed in float64 and rounded once to float32 (``.astype``'s
+    values), without the float64 array."""
+    shape: tuple[int, ...] = np.broadcast_shapes(along.shape, across.shape)
+    out = np.empty(shape, dtype=np.float32)
+    np.add(along, across, out=out, casting="unsafe")
+    return out.reshape(-1, shape[-1])
 
 
 def _float_image(gray: np.ndarray) -> np.ndarray:
@@ -211,44 +217,30 @@ def refine_edge_lines(
     c = np.asarray(corners_px, dtype=np.float64).reshape(-1, 4, 2)
     if len(c) == 0:
         return c.copy(), np.zeros(0, dtype=bool)
-    side = np.mean(np.linalg.norm(c - np.roll(c, -1, axis=1), axis=2), axis=1)  # (M,) [px]
-    half = np.array([profile_half_px(float(x), cells, gap_fraction) for x in side])
-    return _edge_lines(gray, c, half)
-
-
-def _profile_offsets(half_px: Array) -> tuple[Array, np.ndarray]:
-    """(M, S) offsets [px] across the edge, each row ``np.arange(-h, h + 1e-9, PROFILE_STEP_PX)`` of its
-    marker's half-length ``h`` (the same values: ``start + i * ((start + step) - start)``), padded
-    with its last value to the longest row; and the (M,) row lengths."""
-    lengths = {h: len(np.arange(-h, h + 1e-9, PROFILE_STEP_PX)) for h in np.unique(half_px).tolist()}
-    n_s = np.array([lengths[h] for h in half_px.tolist()])
-    start = -np.asarray(half_px, dtype=np.float64)
-    delta = (start + PROFILE_STEP_PX) - start
-    i = np.minimum(np.arange(n_s.max())[None, :], (n_s - 1)[:, None])
-    return start[:, None] + i * delta[:, None], n_s
+    side = np.mean(np.linalg.norm(c - c[:, _NEXT], axis=2), axis=1)  # (M,) [px]
+    return _edge_lines(gray, c, profile_half_all(side, cells, gap_fraction))
 
 
 def _edge_lines(img: np.ndarray, c: Array, half_px: Array) -> tuple[Array, np.ndarray]:
     """:func:`refine_marker` on (M, 4, 2) [px] quads with (M,) profile half-lengths [px] at once:
     (corners (M, 4, 2), ok (M,))."""
     m = len(c)
-    s, n_s = _profile_offsets(half_px)  # (M, S), (M,)
-    t = np.linspace(CORNER_SKIP, 1.0 - CORNER_SKIP, N_PROFILES)  # (P,)
-    a, b = c, np.roll(c, -1, axis=1)  # edge i runs from corner i to corner i + 1
+    s, n_s = profile_offsets(half_px)  # (M, S), (M,)
+    t = _EDGE_T  # (P,)
+    a, b = c, c[:, _NEXT]  # edge i runs from corner i to corner i + 1
     length = np.linalg.norm(b - a, axis=2)  # (M, 4)
     good_len = np.all(length > 1e-9, axis=1)
     d = (b - a) / np.maximum(length, 1e-9)[..., None]
-    n = np.stack([-d[..., 1], d[..., 0]], axis=-1)  # (M, 4, 2)
+    n = d[..., ::-1] * _LEFT  # (M, 4, 2): (-d_y, d_x)
     centre = c.mean(axis=1, keepdims=True)
     flip = np.sum(n * (0.5 * (a + b) - centre), axis=2) < 0
     n[flip] *= -1.0  # outward: dark marker border inside, white outside
     p0 = a[:, :, None, :] + t[None, None, :, None] * (b - a)[:, :, None, :]  # (M, 4, P, 2)
     ss = s[:, None, None, :]  # (M, 1, 1, S)
-    map_x = (p0[..., 0, None] + ss * n[:, :, None, None, 0]).astype(np.float32).reshape(-1, s.shape[1])
-    map_y = (p0[..., 1, None] + ss * n[:, :, None, None, 1]).astype(np.float32).reshape(-1, s.shape[1])
-    prof = remap_rows(img, map_x, map_y).astype(np.float64)  # (M * 4 * P, S)
-    rows_s = np.repeat(s, 4 * N_PROFILES, axis=0)
-    off = _mid_crossings_all(prof, rows_s, np.repeat(n_s, 4 * N_PROFILES)).reshape(m, 4, N_PROFILES)
+    map_x = _sample_map(p0[..., 0, None], ss * n[:, :, None, None, 0])
+    map_y = _sample_map(p0[..., 1, None], ss * n[:, :, None, None, 1])
+    prof = remap_rows(img, map_x, map_y)  # (M * 4 * P, S) float32
+    off = mid_crossings_all(prof, s, n_s, 4 * N_PROFILES).reshape(m, 4, N_PROFILES)
     valid = np.isfinite(off)  # (M, 4, P), NaN where unclear
     ok = good_len & np.all(valid.sum(axis=2) >= N_PROFILES // 2, axis=1)
     e = p0 + np.where(valid, off, 0.0)[..., None] * n[:, :, None, :]  # (M, 4, P, 2) edge points
@@ -259,8 +251,8 @@ def _edge_lines(img: np.ndarray, c: Array, half_px: Array) -> tuple[Array, np.nd
     _, vecs = np.linalg.eigh(np.einsum("mkpj,mkpl->mkjl", r, r))
     normal = vecs[..., :, 0]  # total least squares: the normal is the least-scatter axis
     rhs = np.sum(normal * mu, axis=2)  # (M, 4): line n . p = c
-    A = np.stack([np.roll(normal, 1, axis=1), normal], axis=2)  # corner i joins edge i - 1 and edge i
-    B = np.stack([np.roll(rhs, 1, axis=1), rhs], axis=2)
+    A = np.stack([normal[:, _PREV], normal], axis=2)  # corner i joins edge i - 1 and edge i
+    B = np.stack([rhs[:, _PREV], rhs], axis=2)
     det = np.linalg.det(A)
     singular = np.abs(det) < 1e-12
     ok &= ~np.any(singular, axis=1)
@@ -268,23 +260,3 @@ def _edge_lines(img: np.ndarray, c: Array, half_px: Array) -> tuple[Array, np.nd
     corners = np.linalg.solve(A, B[..., None])[..., 0]
     ok &= np.max(np.linalg.norm(corners - c, axis=2), axis=1) <= 2.0  # far from the detector: something else
     return np.where(ok[:, None, None], corners, c), ok
-
-
-def _mid_crossings_all(profiles: Array, s: Array, n_s: np.ndarray) -> Array:
-    """:func:`_mid_crossings` without the row loop: (R, S) profiles sampled at (R, S) offsets ``s``, row r
-    valid in its first ``n_s[r]`` samples (the mean of a quarter at each end as in the reference)."""
-    rows = np.arange(len(profiles))
-    q = np.maximum(n_s // 4, 1)
-    j = np.arange(profiles.shape[1])[None, :]
-    # the sums of float32 samples are exact in float64, so any order gives the reference's means
-    lo = np.where(j < q[:, None], profiles, 0.0).sum(axis=1) / q
-    hi = np.where((j >= (n_s - q)[:, None]) & (j < n_s[:, None]), profiles, 0.0).sum(axis=1) / q
-    mid = 0.5 * (lo + hi)
-    inside = j[:, :-1] < (n_s - 1)[:, None]
-    up = (profiles[:, :-1] < mid[:, None]) & (profiles[:, 1:] >= mid[:, None]) & inside
-    good = (hi - lo >= MIN_CONTRAST_DN) & (up.sum(axis=1) == 1)
-    k = np.argmax(up, axis=1)
-    p_k, p_k1 = profiles[rows, k], profiles[rows, k + 1]
-    f = (mid - p_k) / np.where(good, p_k1 - p_k, 1.0)
-    s_k, s_k1 = s[rows, k], s[rows, k + 1]
-    return np.where(good, s_k + f * (s_k1 - s_k), np.nan)

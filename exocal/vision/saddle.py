@@ -25,6 +25,11 @@ MAX_ITERATIONS = 20
 CONVERGED_PX = 1e-4
 #: The Hessian's determinant relative to its squared norm below this is no clear saddle.
 MIN_SADDLE_RATIO = 0.05
+#: Added to the normal equations' diagonal (a flat patch still solves).
+_RIDGE = 1e-9 * np.eye(6)
+#: The Hessian [[2a, b], [b, 2c]] of the quadratic's coefficients (a, b, c, d, e, f), row-major.
+_H_TERMS = np.array([0, 1, 1, 2])
+_H_SCALE = np.array([2.0, 1.0, 1.0, 2.0])
 
 
 def refine_saddles(
@@ -69,19 +74,25 @@ def refine_saddles(
         for _ in range(MAX_ITERATIONS):
             delta = p - c0  # the estimate in window offsets (exact)
             dx, dy = ox[None, :] - delta[:, 0:1], oy[None, :] - delta[:, 1:2]
-            rr = dx**2 + dy**2
-            wgt = np.exp(-0.5 * rr / sigma2) * (rr <= half2)
+            np.square(dx, out=dx)
+            np.square(dy, out=dy)
+            rr = np.add(dx, dy, out=dx)
+            wgt = np.multiply(rr, -0.5, out=dy)
+            wgt /= sigma2
+            np.exp(wgt, out=wgt)
+            wgt *= rr <= half2
             normal = (wgt @ products).reshape(-1, 6, 6)
-            rhs = (wgt * vals) @ design
-            coef = np.linalg.solve(normal + 1e-9 * np.eye(6), rhs[..., None])[..., 0]
-            a, b, c, d, e = (coef[:, k] for k in range(5))
-            H = np.stack([np.stack([2 * a, b], -1), np.stack([b, 2 * c], -1)], -2)  # (n, 2, 2)
+            normal += _RIDGE
+            wgt *= vals
+            rhs = wgt @ design
+            coef = np.linalg.solve(normal, rhs[..., None])[..., 0]
+            H = (coef[:, _H_TERMS] * _H_SCALE).reshape(-1, 2, 2)  # (n, 2, 2): [[2a, b], [b, 2c]]
             det = np.linalg.det(H)
             good &= -det > MIN_SADDLE_RATIO * np.sum(H**2, axis=(1, 2)) / 2.0
             step = np.zeros_like(p)
-            saddle = -np.linalg.solve(H[good], np.stack([d, e], -1)[good][..., None])[..., 0]  # in offsets
+            saddle = -np.linalg.solve(H[good], coef[good, 3:5, None])[..., 0]  # in offsets
             step[good] = saddle - delta[good]
-            step = np.clip(step, -1.0, 1.0)
+            np.clip(step, -1.0, 1.0, out=step)
             p = p + step
             good &= np.linalg.norm(p - start[sel], axis=1) <= max_shift_px
             if np.all(np.abs(step[good]) < CONVERGED_PX):

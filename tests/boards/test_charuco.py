@@ -10,6 +10,7 @@ from pydantic import ValidationError
 from exocal import boards
 from exocal.boards import charuco
 from exocal.errors import BoardError
+from exocal.geometry import conventions, se3
 from exocal.schema import BoardSpec
 
 TOL_M = 1e-12
@@ -127,3 +128,34 @@ def test_charuco_ids_count_towards_disjoint_rule() -> None:
     with pytest.raises(BoardError, match="share marker ids"):
         boards.check_disjoint({"a": charuco_board, "b": boards.load_board("charuco-a4-6x8-25mm")})
     boards.check_disjoint({"hand": charuco_board, "base": boards.load_board("large-6x6")})
+
+
+def _reference_marker_corners(spec: BoardSpec, board: cv2.aruco.CharucoBoard) -> dict[int, np.ndarray]:
+    """charuco.marker_corners marker by marker, each with its own board-frame transform."""
+    _, _, length = charuco.squares(spec)
+    half = spec.marker_length_m / 2.0
+    offsets = np.array([[-half, -half], [half, -half], [half, half], [-half, half]])
+    out = {}
+    for marker_id, c in zip(np.asarray(board.getIds()).reshape(-1), board.getObjPoints(), strict=True):
+        square = np.floor(np.asarray(c, dtype=np.float64)[:, :2].mean(axis=0) / length)
+        xy = (square + 0.5) * length + offsets
+        T = conventions.T_cvboard_in_board(*charuco.extent_m(spec))
+        out[int(marker_id)] = se3.transform_points(T, np.column_stack([xy, np.zeros(4)]))
+    return out
+
+
+@pytest.mark.parametrize(
+    "spec",
+    [
+        boards.load_board("charuco-5x7-36mm"),
+        boards.load_board("charuco-a4-6x8-25mm"),
+        BoardSpec.model_validate({**SPEC, "squares_x": 8, "squares_y": 5, "legacy_pattern": True}),
+        BoardSpec.model_validate({**SPEC, "ids": list(range(40, 57))}),
+    ],
+)
+def test_marker_corners_equal_the_marker_by_marker_form(spec: BoardSpec) -> None:
+    board = boards.cv_charuco_board(spec)
+    fast, ref = charuco.marker_corners(spec, board), _reference_marker_corners(spec, board)
+    assert list(fast) == list(ref) == list(spec.ids)
+    for i in ref:
+        np.testing.assert_array_equal(fast[i], ref[i])

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from exocal.files import png_fast
-from exocal.files.png_inflate import inflate_module, inflate_png
+from exocal.files.png_inflate import inflate_module, inflate_png, parse
 
 isal_zlib = pytest.importorskip("isal.isal_zlib")
 
@@ -35,3 +35,14 @@ def test_what_is_not_a_simple_png_is_not_inflated(tmp_path: Path) -> None:
     assert inflate_png(bad, isal_zlib) is None
     with pytest.raises(OSError):
         inflate_png(tmp_path / "missing.png", isal_zlib)
+
+
+def test_isal_crc_parses_like_zlibs_and_refuses_the_same_corrupt_chunk(tmp_path: Path) -> None:
+    """inflate_png checks the chunks with ISA-L's CRC-32: the same checksum as zlib's."""
+    path = tmp_path / "f.png"
+    cv2.imwrite(str(path), np.random.default_rng(3).integers(0, 256, (64, 80, 3), dtype=np.uint8))
+    data = path.read_bytes()
+    assert parse(data, isal_zlib.crc32) == parse(data) is not None
+    idat = data.index(b"IDAT")
+    corrupt = data[: idat + 10] + bytes([data[idat + 10] ^ 1]) + data[idat + 11 :]  # one bit of the stream
+    assert parse(corrupt) is None and parse(corrupt, isal_zlib.crc32) is None

@@ -64,6 +64,10 @@ def test_detect_boards_splits_charuco_and_grid_and_refuses_unknown_refinement() 
     specs = {"hand": boards.load_board("charuco-a4-6x8-25mm"), "base": boards.load_board("large-6x6")}
     obs = detect.detect_boards(img, specs)
     assert obs["hand"].n_corners == 35 and obs["base"].n_corners == 0
+    # the chessboard corners' board-frame points are the board geometry's, bit for bit
+    np.testing.assert_array_equal(
+        obs["hand"].object_points_m, boards.geometry(specs["hand"]).object_points(obs["hand"].ids)
+    )
     with pytest.raises(ExocalError, match=r"unknown ChArUco corner refinement 'x'.*saddle, opencv"):
         detect.detect_board(img, specs["hand"], charuco_refine="x")
     with pytest.raises(ExocalError, match="ChArUco board: its corners need the image"):

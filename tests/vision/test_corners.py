@@ -9,7 +9,7 @@ import synth
 
 from exocal import boards
 from exocal.geometry import se3
-from exocal.vision import corners, detect, pnp
+from exocal.vision import corners, detect, edge_profiles, pnp
 
 SENSOR_NOISE_DN = 2.0
 EDGE_MEDIAN_TOL_PX = 0.1  # edge fits: measured ~0.02 px on ~90 px markers
@@ -108,3 +108,116 @@ def test_all_markers_at_once_equal_one_at_a_time(view: tuple) -> None:
         else:
             assert ok[m]
             np.testing.assert_allclose(out[m], ref, atol=1e-9)
+
+
+def test_profile_half_all_is_profile_half_px_of_each_marker() -> None:
+    side = np.concatenate([np.random.default_rng(8).uniform(3.0, 400.0, 500), [8.0, 30.0, 1000.0]])
+    for gap in (None, 0.1, 0.25):
+        ref = [corners.profile_half_px(float(x), CELLS, gap) for x in side]
+        np.testing.assert_array_equal(corners.profile_half_all(side, CELLS, gap), ref)
+
+
+def _reference_edge_lines(img: np.ndarray, c: np.ndarray, half_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """corners._edge_lines written straightforwardly: float64 maps rounded by astype, np.roll for the
+    neighbouring edges, each marker's own np.arange offsets and mid_crossings marker by marker."""
+    m, n_p = len(c), corners.N_PROFILES
+    offsets = [np.arange(-h, h + 1e-9, edge_profiles.PROFILE_STEP_PX) for h in half_px.tolist()]
+    width = max(len(o) for o in offsets)
+    s = np.array([np.concatenate([o, np.full(width - len(o), o[-1])]) for o in offsets])
+    t = np.linspace(corners.CORNER_SKIP, 1.0 - corners.CORNER_SKIP, n_p)
+    a, b = c, np.roll(c, -1, axis=1)
+    length = np.linalg.norm(b - a, axis=2)
+    good_len = np.all(length > 1e-9, axis=1)
+    d = (b - a) / np.maximum(length, 1e-9)[..., None]
+    n = np.stack([-d[..., 1], d[..., 0]], axis=-1)
+    flip = np.sum(n * (0.5 * (a + b) - c.mean(axis=1, keepdims=True)), axis=2) < 0
+    n[flip] *= -1.0
+    p0 = a[:, :, None, :] + t[None, None, :, None] * (b - a)[:, :, None, :]
+    ss = s[:, None, None, :]
+    map_x = (p0[..., 0, None] + ss * n[:, :, None, None, 0]).astype(np.float32).reshape(-1, width)
+    map_y = (p0[..., 1, None] + ss * n[:, :, None, None, 1]).astype(np.float32).reshape(-1, width)
+    prof = cv2.remap(img.astype(np.float32), map_x, map_y, cv2.INTER_LINEAR).astype(np.float64)
+    rows = 4 * n_p
+    off = np.concatenate(
+        [edge_profiles.mid_crossings(prof[k * rows : (k + 1) * rows, : len(o)], o) for k, o in enumerate(offsets)]
+    ).reshape(m, 4, n_p)
+    valid = np.isfinite(off)
+    ok = good_len & np.all(valid.sum(axis=2) >= n_p // 2, axis=1)
+    e = p0 + np.where(valid, off, 0.0)[..., None] * n[:, :, None, :]
+    w = valid.astype(np.float64)
+    mu = (e * w[..., None]).sum(axis=2) / np.maximum(w.sum(axis=2), 1.0)[..., None]
+    r = (e - mu[:, :, None, :]) * w[..., None]
+    normal = np.linalg.eigh(np.einsum("mkpj,mkpl->mkjl", r, r))[1][..., :, 0]
+    rhs = np.sum(normal * mu, axis=2)
+    A = np.stack([np.roll(normal, 1, axis=1), normal], axis=2)
+    B = np.stack([np.roll(rhs, 1, axis=1), rhs], axis=2)
+    singular = np.abs(np.linalg.det(A)) < 1e-12
+    ok &= ~np.any(singular, axis=1)
+    A[singular] = np.eye(2)
+    out = np.linalg.solve(A, B[..., None])[..., 0]
+    ok &= np.max(np.linalg.norm(out - c, axis=2), axis=1) <= 2.0
+    return np.where(ok[:, None, None], out, c), ok
+
+
+def _reference_fit_edges(img: np.ndarray, quads: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """corners._fit_edges written straightforwardly (float64 maps rounded by astype, np.roll, float64 extremes)."""
+    m, n_t = len(quads), corners.GRADIENT_SAMPLES
+    a, b = quads, np.roll(quads, -1, axis=1)
+    vec = b - a
+    length = np.linalg.norm(vec, axis=2)
+    ok = np.all(length >= 4.0, axis=1)
+    d = vec / np.maximum(length, 1e-9)[..., None]
+    n = np.stack([-d[..., 1], d[..., 0]], axis=-1)
+    flip = np.sum(n * ((a + b) / 2.0 - quads.mean(axis=1, keepdims=True)), axis=2) < 0
+    n[flip] *= -1.0
+    s = np.linspace(-corners.GRADIENT_HALF_PX, corners.GRADIENT_HALF_PX, 17)
+    s_mid = (s[:-1] + s[1:]) / 2.0
+    base = a[:, :, None, :] + np.linspace(0.12, 0.88, n_t)[None, None, :, None] * vec[:, :, None, :]
+    map_x = (base[..., 0, None] + s * n[:, :, None, None, 0]).astype(np.float32).reshape(-1, len(s))
+    map_y = (base[..., 1, None] + s * n[:, :, None, None, 1]).astype(np.float32).reshape(-1, len(s))
+    prof = cv2.remap(img.astype(np.float32), map_x, map_y, cv2.INTER_LINEAR).astype(np.float64)
+    prof = prof.reshape(m, 4, n_t, len(s))
+    grad = np.clip(np.diff(prof, axis=3), 0.0, None)
+    w = grad.sum(axis=3)
+    good = (w > 1e-6) & (prof.max(axis=3) - prof.min(axis=3) > 20.0)
+    ok &= np.all(good.sum(axis=2) >= n_t // 2, axis=1)
+    e = base + ((grad * s_mid).sum(axis=3) / np.maximum(w, 1e-9))[..., None] * n[:, :, None, :]
+    wt = good.astype(np.float64)
+    mu = (e * wt[..., None]).sum(axis=2) / np.maximum(wt.sum(axis=2), 1.0)[..., None]
+    r = (e - mu[:, :, None, :]) * wt[..., None]
+    direction = np.linalg.eigh(np.einsum("mktj,mktl->mkjl", r, r))[1][..., :, 1]
+    p1, d1 = np.roll(mu, 1, axis=1), np.roll(direction, 1, axis=1)
+    A = np.stack([d1, -direction], axis=-1)
+    det = np.linalg.det(A)
+    ok &= np.all(np.abs(det) > 1e-6, axis=1)
+    A[np.abs(det) <= 1e-6] = np.eye(2)
+    k = np.linalg.solve(A, (mu - p1)[..., None])[..., 0]
+    return p1 + k[..., :1] * d1, ok
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_edge_fits_equal_their_straightforward_form(view: tuple, seed: int) -> None:
+    """Both stages bit for bit against the reference forms, on detector-like starts, a pushed-off marker,
+    a small copy on the background, a degenerate quad and one past the frame's edge."""
+    img, _, _ = view
+    gray = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+    det = detect.detect_markers(img, "DICT_6X6_250", corner_refine="subpix")
+    rng = np.random.default_rng(seed)
+    start = det.corners_px + rng.normal(0, 0.3, det.corners_px.shape)
+    start[0, 1] += 6.0
+    tiny = np.full((1, 4, 2), 300.0) + rng.normal(0, 1.0, (1, 4, 2))  # edges shorter than 4 px
+    outside = start[2:3] + np.array([gray.shape[1] - start[2, :, 0].min() - 20.0, 0.0])  # partly off the frame
+    start = np.concatenate([start, start[1:2] * 0.5 + 400.0, tiny, outside])
+    side = np.mean(np.linalg.norm(start - np.roll(start, -1, axis=1), axis=2), axis=1)
+    half = corners.profile_half_all(side, CELLS, 0.25)
+    lines, ok = corners._edge_lines(gray, start, half)
+    ref_lines, ref_ok = _reference_edge_lines(gray, start, half)
+    np.testing.assert_array_equal(ok, ref_ok)
+    np.testing.assert_array_equal(lines, ref_lines)
+    assert ok.sum() >= len(start) - 4
+    quads = np.where(ok[:, None, None], lines, start)
+    fit, fit_ok = corners._fit_edges(gray, quads)
+    ref_fit, ref_fit_ok = _reference_fit_edges(gray, quads)
+    np.testing.assert_array_equal(fit_ok, ref_fit_ok)
+    np.testing.assert_array_equal(fit, ref_fit)
+    assert fit_ok.sum() >= len(start) - 4 and not fit_ok[-2]

@@ -89,13 +89,3 @@ def test_printed_markers_recovered_are_kept_and_counted() -> None:
     quad = det.corners_px[list(det.ids).index(5)]
     assert recovered.code_correlation(img, quad, 5, dictionary) > recovered.MIN_CODE_CORRELATION
     assert recovered.code_correlation(img, quad, 6, dictionary) < recovered.MIN_CODE_CORRELATION
-
-
-def test_profile_offsets_are_each_markers_own_arange() -> None:
-    half = np.array([1.0, 2.6283, 3.0, 2.6283, 1.37])
-    s, n_s = corners._profile_offsets(half)
-    for row, h, n in zip(s, half, n_s, strict=True):
-        ref = np.arange(-h, h + 1e-9, corners.PROFILE_STEP_PX)
-        assert n == len(ref)
-        np.testing.assert_array_equal(row[:n], ref)
-        assert np.all(row[n:] == ref[-1])  # padding repeats the last offset (no sample beyond the profile)
