@@ -10,6 +10,7 @@ import numpy as np
 
 from exocal.geometry import se3
 from exocal.geometry.se3 import Array
+from exocal.report.canvas import filled
 from exocal.report.verdict import MAX_RMS_PX, WARN_RMS_PX
 
 PANEL = (800, 520)  # (width, height) [px] of each of the 4 panels
@@ -23,7 +24,7 @@ FONT = cv2.FONT_HERSHEY_SIMPLEX
 
 
 def _panel(title: str) -> np.ndarray:
-    p = np.full((PANEL[1], PANEL[0], 3), BG, dtype=np.uint8)
+    p = filled(PANEL[1], PANEL[0], BG)
     cv2.putText(p, title, (14, 28), FONT, 0.7, INK, 2, cv2.LINE_AA)
     return p
 

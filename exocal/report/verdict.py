@@ -22,6 +22,7 @@ import cv2
 import numpy as np
 
 from exocal.handeye.verify import DEFAULT_MAX_ERR_MM, DEFAULT_MAX_RMS_PX
+from exocal.report.canvas import filled
 
 Level = Literal["PASS", "WARN", "FAIL"]
 LEVELS: tuple[Level, ...] = ("PASS", "WARN", "FAIL")
@@ -138,8 +139,7 @@ def with_banner(image_bgr: np.ndarray, verdict: Verdict) -> np.ndarray:
     scale = max(w / 1600.0, 0.45)
     line_h = int(42 * scale)
     band_h = int(20 * scale) + line_h * max(len(verdict.lines), 1) + int(10 * scale)
-    band = np.empty((band_h, w, 3), dtype=np.uint8)
-    band[...] = COLORS_BGR[verdict.level]
+    band = filled(band_h, w, COLORS_BGR[verdict.level])
     big = 1.6 * scale
     th = max(2, round(3 * scale))
     (tw, _), _ = cv2.getTextSize(verdict.level, cv2.FONT_HERSHEY_DUPLEX, big, th)
