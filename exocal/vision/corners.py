@@ -108,8 +108,9 @@ def profile_half_px(marker_px: float, cells: int, gap_fraction: float | None) ->
 
 def profile_half_all(marker_px: Array, cells: int, gap_fraction: float | None) -> Array:
     """:func:`profile_half_px` of (M,) marker sides [px] at once (the same float64 operations)."""
-    cell = np.asarray(marker_px, dtype=np.float64) / cells
-    gap = marker_px * gap_fraction if gap_fraction else cell
+    side = np.asarray(marker_px, dtype=np.float64)
+    cell = side / cells
+    gap = side * gap_fraction if gap_fraction else cell
     return np.clip(HALF_FRACTION * np.minimum(cell, gap), MIN_HALF_PX, MAX_HALF_PX)
 
 
