@@ -19,31 +19,27 @@ FK-error model on the best ``FK_SHORTLIST`` rigid candidates (those fits cost th
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from exocal.errors import SolveError
-from exocal.estimation.lm import levenberg_marquardt
+from exocal.estimation.fork_pool import ForkPool
 from exocal.geometry.se3 import Array
-from exocal.handeye.chain import ChainData, ChainModel, RefineResult, Unknowns, refine
+from exocal.handeye.chain import ChainData, RefineResult, Unknowns, refine
 from exocal.handeye.fk_errors import FKRefineResult, fk_excess_statistic, fk_F_dofs, refine_with_fk_errors
+from exocal.handeye.heldout import FOLDS, FoldTask, fold_work, folds, heldout, pooled
 from exocal.handeye.model_candidates import GIVEN, Candidate, CandidateScore, Selection, choose
 from exocal.handeye.observations import chain_data
 from exocal.vision import intrinsics
 from exocal.vision.detect import BoardObservation
 
-#: Number of folds of the held-out score.
-FOLDS = 4
 #: Fewer usable frames than this: no selection (the fold fits would be too weak to compare models).
 MIN_FRAMES = 8
 #: The FK-error model is tried on this many of the best rigid candidates.
 FK_SHORTLIST = 1
-#: Fold fits start at the all-frames solution: fewer iterations and EM rounds suffice.
-FOLD_MAX_ITERATIONS = 30
-FOLD_REL_TOL = 1e-6
-FOLD_EM_ROUNDS = 4
 #: Significance level of the test for robot FK errors when there are too few frames for folds.
 FK_TEST_ALPHA = 1e-3
 
@@ -76,21 +72,6 @@ def fit(
     return Fit(fk.refined, fk)
 
 
-def fold_fit(data: ChainData, u0: Unknowns, c: Candidate, motion_jacobians: Array | None = None) -> Unknowns:
-    """A fold's fit from the all-frames solution ``u0``: the solution only (no covariance), looser tolerances."""
-    m = ChainModel(data, u0, c.free_intrinsics, c.free_scale)
-    sol = levenberg_marquardt(m.residuals, m.jacobian, m.x0(), max_iterations=FOLD_MAX_ITERATIONS, rel_tol=FOLD_REL_TOL)
-    if not np.all(np.isfinite(sol.x)):
-        raise SolveError("a fold's solve diverged")
-    u = m.unknowns(sol.x)
-    if not c.fk_errors:
-        return u
-    fk = refine_with_fk_errors(
-        data, u, c.free_intrinsics, c.free_scale, em_rounds=FOLD_EM_ROUNDS, motion_jacobians=motion_jacobians
-    )
-    return fk.refined.unknowns
-
-
 def _with_intrinsics_model(u: Unknowns, c: Candidate) -> Unknowns:
     """Zero the distortion coefficients the candidate's model keeps out."""
     if c.intrinsics == GIVEN:
@@ -103,41 +84,6 @@ def _with_intrinsics_model(u: Unknowns, c: Candidate) -> Unknowns:
     return Unknowns(u.T_cam_in_mount, u.T_board_in_mount, intr, u.board_scale)
 
 
-def folds(n_frames: int, k: int = FOLDS) -> list[np.ndarray]:
-    """Frame numbers of each fold's held-out set: every k-th frame (frame i in fold i mod k)."""
-    return [np.arange(f, n_frames, k) for f in range(min(k, n_frames))]
-
-
-def predict_rms(data: ChainData, u: Unknowns) -> tuple[float, Array, Array]:
-    """Rigid-chain prediction of ``data`` under ``u``: (RMS [px], (F,) frame RMS, (F,) corner counts)."""
-    m = ChainModel(data, u, (), False)
-    sq = np.sum(m.residuals(m.x0()).reshape(-1, 2) ** 2, axis=1)
-    n = np.bincount(data.frame_index, minlength=data.n_frames)
-    frame_ss = np.bincount(data.frame_index, sq, data.n_frames)
-    return float(np.sqrt(sq.mean())), np.sqrt(frame_ss / np.maximum(n, 1)), n.astype(np.float64)
-
-
-def heldout(
-    data: ChainData, full: Fit, c: Candidate, k: int = FOLDS, motion_jacobians: Array | None = None
-) -> tuple[float, Array]:
-    """(pooled held-out RMS [px], (F,) per-frame held-out RMS) of candidate ``c`` over ``k`` folds."""
-    ss = 0.0
-    count = 0
-    frame_rms = np.full(data.n_frames, np.inf)
-    for test in folds(data.n_frames, k):
-        train = np.setdiff1d(np.arange(data.n_frames), test)
-        jac = None if motion_jacobians is None else motion_jacobians[train]
-        try:
-            u = fold_fit(data.subset(train), full.refined.unknowns, c, jac)
-        except (SolveError, np.linalg.LinAlgError):
-            return float("inf"), frame_rms
-        _, rms_f, n_f = predict_rms(data.subset(test), u)
-        frame_rms[test] = rms_f
-        ss += float(np.sum(rms_f**2 * n_f))
-        count += int(n_f.sum())
-    return float(np.sqrt(ss / max(count, 1))), frame_rms
-
-
 def select(
     data: ChainData,
     u0: Unknowns,
@@ -147,10 +93,32 @@ def select(
     k: int = FOLDS,
     fixed_scale: float = 1.0,
     max_iterations: int | None = None,
+    parallel: bool = True,
 ) -> tuple[Selection, Fit]:
-    """Fit and score the candidates by ``k``-fold held-out RMS; (selection, all-frames fit of the chosen one)."""
+    """Fit and score the candidates by ``k``-fold held-out RMS; (selection, all-frames fit of the chosen one).
+
+    ``parallel``: the fold fits run in a :class:`~exocal.estimation.fork_pool.ForkPool` (a forked second
+    process, where it can) while this one goes on with the next candidate's all-frames fit; the results are
+    the serial ones, bit for bit (False: every fold fit here, as it is reached)."""
+    with ForkPool(functools.partial(fold_work, data, motion_jacobians)) as pool:
+        return _select(data, u0, base, fk_choices, motion_jacobians, k, fixed_scale, max_iterations, pool, parallel)
+
+
+def _select(
+    data: ChainData,
+    u0: Unknowns,
+    base: Sequence[Candidate],
+    fk_choices: Sequence[bool],
+    motion_jacobians: Array | None,
+    k: int,
+    fixed_scale: float,
+    max_iterations: int | None,
+    pool: ForkPool[FoldTask, tuple[Array, Array]],
+    parallel: bool,
+) -> tuple[Selection, Fit]:
     scores: list[CandidateScore] = []
     fits: dict[Candidate, Fit] = {}
+    pending: list[tuple[Candidate, Fit, list[int]]] = []  # fitted, fold fits in the pool (in the order tried)
     error: SolveError | None = None
 
     def run(c: Candidate, start: Unknowns) -> None:
@@ -162,9 +130,22 @@ def select(
             error = exc if isinstance(exc, SolveError) else SolveError(f"{c.label}: the solve failed ({exc})")
             return
         fits[c] = f
-        h, per = heldout(data, f, c, k, jac)
+        if parallel:
+            pending.append((c, f, [pool.submit((c, f.refined.unknowns, test)) for test in folds(data.n_frames, k)]))
+        else:
+            add_score(c, f, heldout(data, f.refined.unknowns, c, k, jac))
+
+    def add_score(c: Candidate, f: Fit, held: tuple[float, Array]) -> None:
         own = f.refined.rms_px if f.fk is None else f.fk.corrected_rms_px
-        scores.append(CandidateScore(c, h, own, per, f.refined.rms_px))
+        scores.append(CandidateScore(c, held[0], own, held[1], f.refined.rms_px))
+
+    def scored() -> list[CandidateScore]:
+        """Every candidate's score so far (waiting for the pool's fold fits)."""
+        for c, f, tickets in pending:
+            add_score(c, f, pooled(data.n_frames, k, (pool.result(t) for t in tickets)))
+            pool.discard(tickets)  # those after a failed fold (the score is inf): not needed
+        pending.clear()
+        return scores
 
     def start_for(c: Candidate, prev: Candidate | None) -> Unknowns:
         u = fits[prev].refined.unknowns if prev in fits else u0
@@ -172,8 +153,8 @@ def select(
             return u
         return Unknowns(u.T_cam_in_mount, u.T_board_in_mount, u0.intrinsics, u.board_scale)
 
-    def best(pool: Sequence[Candidate]) -> Candidate | None:
-        ok = [s for s in scores if s.candidate in pool]
+    def best(among: Sequence[Candidate]) -> Candidate | None:
+        ok = [s for s in scored() if s.candidate in among]
         return min(ok, key=lambda s: s.heldout_rms_px).candidate if ok else None
 
     # greedy: each intrinsics choice at the first scale choice, the other scale choices for the best of
@@ -188,14 +169,14 @@ def select(
         top = best(base)
         for c in [b for b in base if top is not None and b.intrinsics == top.intrinsics and b != top]:
             run(c, start_for(c, top))
-        rigid = [s.candidate for s in sorted(scores, key=lambda s: s.heldout_rms_px)]
+        rigid = [s.candidate for s in sorted(scored(), key=lambda s: s.heldout_rms_px)]
     if True in fk_choices:
         for c in rigid[:FK_SHORTLIST] if rigid else list(base):
             fc = Candidate(True, c.intrinsics, c.free_scale)
             run(fc, start_for(fc, c))
     if not fits:
         raise error or SolveError("every candidate model failed to solve")
-    chosen = choose(scores)
+    chosen = choose(scored())
     return Selection(scores, chosen, k), fits[chosen]
 
 

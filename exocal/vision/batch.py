@@ -148,7 +148,8 @@ class PendingDetections(Generic[S]):
 
     def collect(self, on_frame: Callable[[int], object] | None = None) -> FrameDetections:
         """The observations of every source in order (``on_frame(i)`` as frame i is in); refuses a board
-        found in no frame (:class:`DetectionError`) and re-raises a frame's loading error."""
+        found in no frame (:class:`DetectionError`) and re-raises a frame's loading error. The pool is shut
+        down once every frame is in."""
         if self._pool is None:
             results: Iterable[tuple[BoardObservation, Detection]] = (
                 detect_board(self._load(s), self._board, self._corner_refine) for s in self._sources
@@ -160,7 +161,9 @@ class PendingDetections(Generic[S]):
                 raise self._error
             results = _reraise((f.result() for f in self._futures), self._sources, self._load)
         out = _collect(_tick(results, on_frame), self._board, self._where)
-        self._restore_cv_threads()  # every frame is in: the caller's OpenCV calls get OpenCV's threads back
+        # every frame is in: the workers go (no thread of theirs is left when the solve forks its fold fits:
+        # exocal.estimation.fork_pool) and the caller's OpenCV calls get OpenCV's threads back
+        self.close()
         return out
 
     def close(self) -> None:

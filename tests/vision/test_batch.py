@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 import pytest
 from board_images import SIZE, board_pose, synthetic_image
@@ -118,6 +120,8 @@ def test_started_detection_collects_every_frame_in_order_and_always_shuts_down(t
         ticks: list[int] = []
         pooled = pending.collect(on_frame=ticks.append).observations
         assert cv2.getNumThreads() == cv_threads  # given back once every frame is in
+        assert pending._pool is None  # the workers are gone with the last frame: no thread left for a fork
+        assert not [t.name for t in threading.enumerate() if t.name.startswith("exocal-detect")]
     assert pending._pool is None and ticks == list(range(len(paths)))
     with start_detection(paths, load, BOARD, workers=1) as alone_pending:
         assert alone_pending.kind == "none"

@@ -1,0 +1,181 @@
+"""ForkPool: the same results (or exceptions) as running every task here, and no child left behind."""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from exocal.estimation import fork_pool
+from exocal.estimation.fork_pool import ForkPool
+
+PARENT = os.getpid()
+
+
+@pytest.fixture(autouse=True)
+def two_cores(monkeypatch):
+    """A second core (the pool forks only where there is one), whatever runs the tests."""
+    monkeypatch.setattr(fork_pool, "cores", lambda: 2)
+
+
+def reaped(pid: int) -> bool:
+    try:
+        os.waitpid(pid, os.WNOHANG)
+    except ChildProcessError:
+        return True
+    return False
+
+
+def work(seed: int) -> tuple[np.ndarray, float, int]:
+    """Some float arithmetic whose bits depend on the order of operations, and where it ran."""
+    x = np.random.default_rng(seed).normal(size=(40, 40))
+    return np.linalg.solve(x @ x.T + np.eye(40), x[:, 0]), float(np.sum(np.sin(x))), os.getpid()
+
+
+def test_results_are_the_local_ones_bit_for_bit_and_both_processes_work() -> None:
+    local = [work(s) for s in range(12)]
+    with ForkPool(work) as pool:
+        tickets = [pool.submit(s) for s in range(12)]
+        pid = pool.pid
+        assert pid is not None  # forked at the first submit
+        got = [pool.result(t) for t in tickets]
+    assert reaped(pid) and pool.pid is None
+    for (a, b, _), (c, d, _) in zip(local, got, strict=True):
+        assert a.tobytes() == c.tobytes() and b.hex() == d.hex()
+    where = {p for _, _, p in got}
+    assert pid in where  # the child did some of them (the first ones are handed to it at once)
+
+
+def test_results_can_be_asked_for_in_any_order() -> None:
+    with ForkPool(work) as pool:
+        tickets = [pool.submit(s) for s in range(6)]
+        got = {t: pool.result(t) for t in reversed(tickets)}
+    assert all(got[t][1] == work(s)[1] for t, s in zip(tickets, range(6), strict=True))
+
+
+def test_no_fork_while_another_thread_runs_or_when_switched_off(monkeypatch) -> None:
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)
+    other.start()
+    try:
+        assert not fork_pool.can_fork()
+        with ForkPool(work) as pool:
+            t = pool.submit(3)
+            assert pool.pid is None
+            assert pool.result(t)[2] == PARENT  # ran here
+    finally:
+        stop.set()
+        other.join()
+    monkeypatch.setattr(fork_pool, "ENABLED", False)
+    with ForkPool(work) as pool:
+        pool.submit(1)
+        assert pool.pid is None
+    monkeypatch.setattr(fork_pool, "ENABLED", True)
+    monkeypatch.setattr(fork_pool, "cores", lambda: 1)
+    assert not fork_pool.can_fork()  # one core: a child would only take turns with this process
+
+
+class TwoArgError(Exception):
+    """Pickles, but does not unpickle (its __init__ wants two arguments)."""
+
+    def __init__(self, what: str, code: int) -> None:
+        super().__init__(f"{what} ({code})")
+
+
+def failing(n: int) -> int:
+    if n == 1:
+        raise ValueError(f"task {n} failed")
+    if n == 2:
+        raise np.linalg.LinAlgError("singular")
+    if n == 3:
+        raise TwoArgError("odd", n)
+    if n == 4:
+        return lambda: 4  # type: ignore[return-value]  # a result that does not pickle
+    return n * 10
+
+
+def test_a_task_raises_here_what_it_raised_in_the_child() -> None:
+    with ForkPool(failing) as pool:
+        tickets = [pool.submit(n) for n in range(6)]
+        assert pool.pid is not None
+        assert pool.result(tickets[0]) == 0
+        with pytest.raises(ValueError, match="task 1 failed"):
+            pool.result(tickets[1])
+        with pytest.raises(np.linalg.LinAlgError, match="singular"):
+            pool.result(tickets[2])
+        with pytest.raises(TwoArgError, match=r"odd \(3\)"):  # did not survive pickling: run here
+            pool.result(tickets[3])
+        assert pool.result(tickets[4])() == 4  # the child could not send it: run here
+        assert pool.result(tickets[5]) == 50
+
+
+def slow_in_child(fd: int) -> int:
+    """In the child: say so over ``fd`` and hang (until killed); here: return at once."""
+    if os.getpid() != PARENT:
+        os.write(fd, b"x")
+        time.sleep(600)
+    return 7
+
+
+def test_a_child_killed_mid_task_leaves_its_tasks_to_this_process() -> None:
+    r, w = os.pipe()
+    try:
+        with ForkPool(slow_in_child) as pool:
+            tickets = [pool.submit(w) for _ in range(3)]
+            pid = pool.pid
+            assert pid is not None
+            assert os.read(r, 1) == b"x"  # the child runs the first task
+            os.kill(pid, 9)
+            assert [pool.result(t) for t in tickets] == [7, 7, 7]
+            assert pool.pid is None and reaped(pid)  # the dead child was reaped at once
+            assert pool.result(pool.submit(w)) == 7  # and no new one forked
+            assert pool.pid is None
+    finally:
+        os.close(r)
+        os.close(w)
+
+
+def test_closing_with_work_in_the_child_kills_and_reaps_it() -> None:
+    r, w = os.pipe()
+    try:
+        pool: ForkPool[int, int] = ForkPool(slow_in_child)
+        pool.submit(w)
+        pid = pool.pid
+        assert pid is not None and os.read(r, 1) == b"x"
+        pool.close()
+        assert reaped(pid)
+        pool.close()  # twice: nothing happens
+    finally:
+        os.close(r)
+        os.close(w)
+
+
+def test_discarded_tasks_are_not_returned_and_do_not_block() -> None:
+    with ForkPool(work) as pool:
+        tickets = [pool.submit(s) for s in range(8)]
+        pool.discard(tickets[2:])
+        assert [pool.result(t)[1] for t in tickets[:2]] == [work(0)[1], work(1)[1]]
+        later = pool.submit(9)
+        assert pool.result(later)[1] == work(9)[1]
+        assert not pool._tasks and not pool._done  # nothing kept
+
+
+def call(task) -> int:
+    return task()
+
+
+def test_a_task_that_does_not_pickle_runs_here() -> None:
+    with ForkPool(call) as pool:
+        t = pool.submit(lambda: os.getpid())
+        assert pool.pid is not None and pool.result(t) == PARENT
+
+
+def test_a_result_is_taken_once() -> None:
+    with ForkPool(work) as pool:
+        t = pool.submit(1)
+        pool.result(t)
+        with pytest.raises(KeyError, match="ticket 0"):
+            pool.result(t)
