@@ -3,9 +3,11 @@
 The model selection's fold fits are small GIL-bound numpy work: threads only take turns, and a
 ``multiprocessing`` pool costs ~0.5 s of imports. :class:`ForkPool` forks this process once, at its
 first :meth:`~ForkPool.submit`: the child inherits every module and the data ``work`` closes over
-(copy-on-write), receives pickled tasks over a pipe, runs ``work(task)`` and sends back the pickled
-result (or exception). The caller asks for results with :meth:`~ForkPool.result`; while it waits it
-runs tasks not yet handed to the child itself, so both cores work and nothing waits for a slow child.
+(copy-on-write). Each task goes to the child pickled over a pipe, and its ticket onto a queue (a second
+pipe, 8-byte records) that both processes take from: the child whenever it is free, the caller while it
+waits in :meth:`~ForkPool.result` for a task the child has. The child runs ``work(task)`` and sends back
+the pickled result (or exception). So both cores work, the caller goes on (e.g. with the next
+candidate's fit) while the child works, and neither waits while tasks are queued.
 
 A result is what ``work(task)`` returns here: float64 arrays pickle bit for bit, and the child runs the
 same code on the same inputs. Whatever goes wrong with the child -- no ``os.fork``, other threads alive
@@ -26,7 +28,6 @@ import select
 import signal
 import struct
 import threading
-from collections import deque
 from collections.abc import Callable, Iterable
 from typing import Any, Generic, TypeVar
 
@@ -35,11 +36,11 @@ R = TypeVar("R")
 
 #: Off: every task runs in the calling process (tests compare both ways).
 ENABLED = True
-#: Tasks handed to the child ahead of its need (it is never idle while the caller fits something else).
-DEPTH = 4
 #: One message: ticket, status (below), payload length [bytes]; the pickled payload follows.
 _HEADER = struct.Struct("<qqq")
 _OK, _RAISED, _HERE = 0, 1, 2  # returned / raised (payload: the exception) / run it in the parent
+#: One record of the queue pipe: a ticket whose task is up for grabs (one atomic write and read).
+_TICKET = struct.Struct("<q")
 
 
 def can_fork() -> bool:
@@ -56,16 +57,15 @@ class ForkPool(Generic[T, R]):
     """``work(task)`` for each submitted task, in a forked child or here (see the module text); a context
     manager (closing stops and reaps the child)."""
 
-    def __init__(self, work: Callable[[T], R], depth: int | None = None) -> None:
-        self._work, self._depth = work, DEPTH if depth is None else depth
-        self._tasks: dict[int, T] = {}
-        self._waiting: deque[int] = deque()  # submitted, not handed out
-        self._in_child: deque[int] = deque()  # handed to the child, in its order
+    def __init__(self, work: Callable[[T], R]) -> None:
+        self._work = work
+        self._tasks: dict[int, T] = {}  # submitted, result not taken
         self._done: dict[int, tuple[bool, Any]] = {}  # ticket -> (returned, value or exception)
+        self._here: set[int] = set()  # to run here whatever the child does (it could not take them)
         self._next = 0
         self._tried = False
         self.pid: int | None = None  # the child's process id while it runs
-        self._to_child = self._from_child = -1
+        self._fds: dict[str, int] = {}  # the parent's ends: "tasks" and "queue" (written), "results" (read)
 
     def submit(self, task: T) -> int:
         """Queue ``task``; its ticket for :meth:`result`. The first submit forks the child (where it can)."""
@@ -75,25 +75,36 @@ class ForkPool(Generic[T, R]):
         t = self._next
         self._next += 1
         self._tasks[t] = task
-        self._waiting.append(t)
-        self._receive(block=False)
-        self._feed()
+        if self.pid is None:
+            return t
+        try:
+            payload = pickle.dumps(task, protocol=pickle.HIGHEST_PROTOCOL)
+        except Exception:  # not picklable: it runs here
+            self._here.add(t)
+            return t
+        try:  # the task first, then its ticket on the queue that both processes take from
+            _write(self._fds["tasks"], _HEADER.pack(t, _OK, len(payload)) + payload)
+            _write(self._fds["queue"], _TICKET.pack(t))
+        except OSError:  # the child is gone: its tasks (and this one) run here
+            self.close()
         return t
 
     def result(self, ticket: int) -> R:
-        """``work(task)`` of the ticket's task: its value, or the exception it raised is raised here."""
+        """``work(task)`` of the ticket's task: its value, or the exception it raised is raised here. While
+        the child has it, this process takes the next queued tasks itself."""
         if ticket not in self._tasks:
             raise KeyError(f"ticket {ticket}: not submitted, or its result was taken or discarded")
         while ticket not in self._done:
-            if ticket in self._waiting:  # not handed out: run it now
-                self._waiting.remove(ticket)
+            if self.pid is None or ticket in self._here:
                 self._run_here(ticket)
-            elif self._waiting:  # the child has it: do another one meanwhile (the last: the child goes on in order)
-                self._run_here(self._waiting.pop())
-            else:
+            elif (t := self._take()) is not None:
+                if t in self._tasks and t not in self._done:  # (not discarded)
+                    self._run_here(t)
+            elif self._here:
+                self._run_here(min(self._here))
+            else:  # the child has it
                 self._receive(block=True)
             self._receive(block=False)
-            self._feed()
         returned, value = self._done.pop(ticket)
         del self._tasks[ticket]
         if returned:
@@ -101,29 +112,25 @@ class ForkPool(Generic[T, R]):
         raise value
 
     def discard(self, tickets: Iterable[int]) -> None:
-        """Drop tasks whose results are no longer wanted (not run if not handed out yet)."""
+        """Drop tasks whose results are no longer wanted (this process skips them)."""
         for t in tickets:
-            if t in self._waiting:
-                self._waiting.remove(t)
             self._tasks.pop(t, None)
             self._done.pop(t, None)
+            self._here.discard(t)
 
     def close(self) -> None:
-        """Stop the child (killed if it still has work) and reap it; tasks still to come run here."""
+        """Stop and reap the child; tasks without a result yet run here (when asked for)."""
         pid, self.pid = self.pid, None
-        if pid is not None and self._in_child:
+        if pid is not None:
             with contextlib.suppress(ProcessLookupError):
                 os.kill(pid, signal.SIGKILL)
-        for fd in (self._to_child, self._from_child):
-            if fd >= 0:
-                with contextlib.suppress(OSError):
-                    os.close(fd)
-        self._to_child = self._from_child = -1
-        if pid is not None:  # the child leaves at the end of its task pipe, or was killed
+        for fd in self._fds.values():
+            with contextlib.suppress(OSError):
+                os.close(fd)
+        self._fds.clear()
+        if pid is not None:
             with contextlib.suppress(ChildProcessError):
                 os.waitpid(pid, 0)
-        self._waiting.extendleft(reversed(self._in_child))
-        self._in_child.clear()
 
     def __enter__(self) -> ForkPool[T, R]:
         return self
@@ -136,10 +143,10 @@ class ForkPool(Generic[T, R]):
             return
         fds: list[int] = []
         try:
-            task_r, task_w = os.pipe()
-            fds += [task_r, task_w]
-            res_r, res_w = os.pipe()
-            fds += [res_r, res_w]
+            for _ in range(3):
+                fds += os.pipe()
+            task_r, task_w, queue_r, queue_w, res_r, res_w = fds
+            os.set_blocking(queue_r, False)  # shared by both processes: each polls, then tries to take
             pid = os.fork()
         except OSError:  # no descriptors or no process to spare: everything runs here
             for fd in fds:
@@ -148,81 +155,81 @@ class ForkPool(Generic[T, R]):
         if pid == 0:  # the child: serve tasks, then leave without the parent's exit handlers or buffers
             code = 0
             try:
-                os.close(task_w)
-                os.close(res_r)
-                _serve(self._work, task_r, res_w)
+                for fd in (task_w, queue_w, res_r):
+                    os.close(fd)
+                _serve(self._work, task_r, queue_r, res_w)
             except BaseException:
                 code = 1
             finally:
                 os._exit(code)
         os.close(task_r)
         os.close(res_w)
-        self.pid, self._to_child, self._from_child = pid, task_w, res_r
+        self.pid, self._fds = pid, {"tasks": task_w, "queue": queue_w, "take": queue_r, "results": res_r}
 
-    def _feed(self) -> None:
-        while self.pid is not None and self._waiting and len(self._in_child) < self._depth:
-            t = self._waiting.popleft()
-            try:
-                payload = pickle.dumps(self._tasks[t], protocol=pickle.HIGHEST_PROTOCOL)
-            except Exception:  # not picklable: it runs here
-                self._run_here(t)
-                continue
-            try:
-                _write(self._to_child, _HEADER.pack(t, _OK, len(payload)) + payload)
-            except OSError:  # the child is gone
-                self._waiting.appendleft(t)
-                self.close()
-                return
-            self._in_child.append(t)
+    def _take(self) -> int | None:
+        """The next queued ticket, now taken by this process; None when the queue is empty."""
+        try:
+            rec = os.read(self._fds["take"], _TICKET.size)
+        except BlockingIOError:
+            return None
+        return _TICKET.unpack(rec)[0] if len(rec) == _TICKET.size else None
 
     def _receive(self, block: bool) -> None:
         """Take the child's finished results (waiting for one when ``block``); a dead child's tasks run here."""
-        while self.pid is not None and self._in_child:
-            if not block and not select.select([self._from_child], [], [], 0)[0]:
-                return
+        while self.pid is not None and (block or _ready(self._fds["results"], 0)):
             block = False
             try:
-                head = _read(self._from_child, _HEADER.size)
+                head = _read(self._fds["results"], _HEADER.size)
                 t, status, n = _HEADER.unpack(head) if head is not None else (-1, _HERE, 0)
-                payload = _read(self._from_child, n) if head is not None else None
+                payload = _read(self._fds["results"], n) if head is not None else None
             except OSError:
                 payload = None
-            if payload is None or t != self._in_child[0]:  # dead, or out of step: stop it, the rest runs here
+            if payload is None:  # dead: what it had runs here
                 self.close()
                 return
-            self._in_child.popleft()
             if t not in self._tasks:  # discarded meanwhile
                 continue
-            if status == _HERE:
-                self._run_here(t)
-                continue
             try:
-                value = pickle.loads(payload)
+                value = pickle.loads(payload) if status != _HERE else None
             except Exception:
-                self._run_here(t)
-                continue
-            if status == _RAISED and not isinstance(value, Exception):
-                self._run_here(t)
+                status = _HERE
+            if status == _HERE or (status == _RAISED and not isinstance(value, Exception)):
+                self._here.add(t)
             else:
                 self._done[t] = (status == _OK, value)
 
     def _run_here(self, t: int) -> None:
+        self._here.discard(t)
         try:
             self._done[t] = (True, self._work(self._tasks[t]))
         except Exception as exc:
             self._done[t] = (False, exc)
 
 
-def _serve(work: Callable[[Any], Any], task_r: int, res_w: int) -> None:
+def _serve(work: Callable[[Any], Any], task_r: int, queue_r: int, res_w: int) -> None:
     gc.disable()  # a collection would touch (and so copy) every page inherited from the parent
+    tasks: dict[int, bytes] = {}  # received, not taken yet (by either process)
     while True:
-        head = _read(task_r, _HEADER.size)
-        if head is None:  # the parent closed the pipe: done
+        if _ready(task_r, None, queue_r):
+            msg = _read_message(task_r)
+            if msg is None:  # the parent closed the pipe: done
+                return
+            tasks[msg[0]] = msg[1]
+        try:
+            rec = os.read(queue_r, _TICKET.size)
+        except BlockingIOError:  # the parent took it first
+            continue
+        if len(rec) < _TICKET.size:
             return
-        t, _, n = _HEADER.unpack(head)
-        payload = _read(task_r, n)
-        if payload is None:
-            return
+        (t,) = _TICKET.unpack(rec)
+        while t not in tasks:  # its task was written before its ticket
+            msg = _read_message(task_r)
+            if msg is None:
+                return
+            tasks[msg[0]] = msg[1]
+        payload = tasks.pop(t)
+        for old in [k for k in tasks if k < t]:  # the queue is in ticket order: the parent took these
+            del tasks[old]
         try:
             status, value = _OK, work(pickle.loads(payload))
         except Exception as exc:
@@ -232,6 +239,25 @@ def _serve(work: Callable[[Any], Any], task_r: int, res_w: int) -> None:
         except Exception:  # the parent runs the task itself
             status, out = _HERE, b""
         _write(res_w, _HEADER.pack(t, status, len(out)) + out)
+
+
+def _ready(fd: int, timeout_s: float | None, other: int | None = None) -> bool:
+    """True when ``fd`` can be read now (waiting up to ``timeout_s``, None: until it or ``other`` can)."""
+    poll = select.poll()
+    poll.register(fd, select.POLLIN)
+    if other is not None:
+        poll.register(other, select.POLLIN)
+    events = poll.poll(None if timeout_s is None else 1000 * timeout_s)
+    return any(f == fd for f, _ in events)
+
+
+def _read_message(fd: int) -> tuple[int, bytes] | None:
+    head = _read(fd, _HEADER.size)
+    if head is None:
+        return None
+    t, _, n = _HEADER.unpack(head)
+    payload = _read(fd, n)
+    return None if payload is None else (t, payload)
 
 
 def _write(fd: int, data: bytes) -> None:

@@ -35,18 +35,30 @@ def work(seed: int) -> tuple[np.ndarray, float, int]:
     return np.linalg.solve(x @ x.T + np.eye(40), x[:, 0]), float(np.sum(np.sin(x))), os.getpid()
 
 
+def work_and_tell(task: tuple[int, int]) -> tuple[np.ndarray, float, int]:
+    """:func:`work`; in the child, first a byte on the pipe ``task[1]`` (the test waits for it)."""
+    if os.getpid() != PARENT:
+        os.write(task[1], b"x")
+    return work(task[0])
+
+
 def test_results_are_the_local_ones_bit_for_bit_and_both_processes_work() -> None:
     local = [work(s) for s in range(12)]
-    with ForkPool(work) as pool:
-        tickets = [pool.submit(s) for s in range(12)]
-        pid = pool.pid
-        assert pid is not None  # forked at the first submit
-        got = [pool.result(t) for t in tickets]
+    r, w = os.pipe()
+    try:
+        with ForkPool(work_and_tell) as pool:
+            tickets = [pool.submit((s, w)) for s in range(12)]
+            pid = pool.pid
+            assert pid is not None  # forked at the first submit
+            assert os.read(r, 1) == b"x"  # the child has begun one
+            got = [pool.result(t) for t in tickets]
+    finally:
+        os.close(r)
+        os.close(w)
     assert reaped(pid) and pool.pid is None
     for (a, b, _), (c, d, _) in zip(local, got, strict=True):
         assert a.tobytes() == c.tobytes() and b.hex() == d.hex()
-    where = {p for _, _, p in got}
-    assert pid in where  # the child did some of them (the first ones are handed to it at once)
+    assert pid in {p for _, _, p in got}  # the child did some of them
 
 
 def test_results_can_be_asked_for_in_any_order() -> None:
@@ -85,7 +97,10 @@ class TwoArgError(Exception):
         super().__init__(f"{what} ({code})")
 
 
-def failing(n: int) -> int:
+def failing(task: tuple[int, int]) -> int:
+    n, fd = task
+    if os.getpid() != PARENT:
+        os.write(fd, b"x")
     if n == 1:
         raise ValueError(f"task {n} failed")
     if n == 2:
@@ -97,19 +112,29 @@ def failing(n: int) -> int:
     return n * 10
 
 
-def test_a_task_raises_here_what_it_raised_in_the_child() -> None:
-    with ForkPool(failing) as pool:
-        tickets = [pool.submit(n) for n in range(6)]
-        assert pool.pid is not None
-        assert pool.result(tickets[0]) == 0
-        with pytest.raises(ValueError, match="task 1 failed"):
-            pool.result(tickets[1])
-        with pytest.raises(np.linalg.LinAlgError, match="singular"):
-            pool.result(tickets[2])
-        with pytest.raises(TwoArgError, match=r"odd \(3\)"):  # did not survive pickling: run here
-            pool.result(tickets[3])
-        assert pool.result(tickets[4])() == 4  # the child could not send it: run here
-        assert pool.result(tickets[5]) == 50
+@pytest.mark.parametrize("in_child", [True, False])
+def test_a_task_raises_here_what_it_raised_in_the_child(in_child: bool, monkeypatch) -> None:
+    if not in_child:
+        monkeypatch.setattr(fork_pool, "ENABLED", False)
+    r, w = os.pipe()
+    try:
+        with ForkPool(failing) as pool:
+            tickets = [pool.submit((n, w)) for n in range(6)]
+            assert (pool.pid is not None) == in_child
+            if in_child:
+                assert [os.read(r, 1) for _ in range(6)] == [b"x"] * 6  # the child took every task (in order)
+            assert pool.result(tickets[0]) == 0
+            with pytest.raises(ValueError, match="task 1 failed"):
+                pool.result(tickets[1])
+            with pytest.raises(np.linalg.LinAlgError, match="singular"):
+                pool.result(tickets[2])
+            with pytest.raises(TwoArgError, match=r"odd \(3\)"):  # did not survive pickling: run here
+                pool.result(tickets[3])
+            assert pool.result(tickets[4])() == 4  # the child could not send it: run here
+            assert pool.result(tickets[5]) == 50
+    finally:
+        os.close(r)
+        os.close(w)
 
 
 def slow_in_child(fd: int) -> int:
