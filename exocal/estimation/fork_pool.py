@@ -45,7 +45,12 @@ _TICKET = struct.Struct("<q")
 
 def can_fork() -> bool:
     """True where forking is safe and useful: ``os.fork`` exists, only this thread runs, two cores or more."""
-    return ENABLED and hasattr(os, "fork") and threading.active_count() == 1 and cores() > 1
+    return ENABLED and hasattr(os, "fork") and other_threads() == 0 and cores() > 1
+
+
+def other_threads() -> int:
+    """Threads of this process besides the calling one."""
+    return threading.active_count() - 1
 
 
 def cores() -> int:

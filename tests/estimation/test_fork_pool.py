@@ -15,10 +15,15 @@ from exocal.estimation.fork_pool import ForkPool
 PARENT = os.getpid()
 
 
+REAL_OTHER_THREADS = fork_pool.other_threads
+
+
 @pytest.fixture(autouse=True)
-def two_cores(monkeypatch):
-    """A second core (the pool forks only where there is one), whatever runs the tests."""
+def forkable(monkeypatch):
+    """A second core, and no other thread (earlier tests of the suite may leave idle ones behind; the
+    check itself is tested below), so that the pool forks whatever runs the tests."""
     monkeypatch.setattr(fork_pool, "cores", lambda: 2)
+    monkeypatch.setattr(fork_pool, "other_threads", lambda: 0)
 
 
 def reaped(pid: int) -> bool:
@@ -69,6 +74,7 @@ def test_results_can_be_asked_for_in_any_order() -> None:
 
 
 def test_no_fork_while_another_thread_runs_or_when_switched_off(monkeypatch) -> None:
+    monkeypatch.setattr(fork_pool, "other_threads", REAL_OTHER_THREADS)
     stop = threading.Event()
     other = threading.Thread(target=stop.wait)
     other.start()
