@@ -36,6 +36,9 @@ R = TypeVar("R")
 
 #: Off: every task runs in the calling process (tests compare both ways).
 ENABLED = True
+#: The system's load: its fourth field is runnable tasks / all tasks (Linux); this process's threads.
+LOADAVG = "/proc/loadavg"
+TASKS = "/proc/self/task"
 #: One message: ticket, status (below), payload length [bytes]; the pickled payload follows.
 _HEADER = struct.Struct("<qqq")
 _OK, _RAISED, _HERE = 0, 1, 2  # returned / raised (payload: the exception) / run it in the parent
@@ -44,8 +47,8 @@ _TICKET = struct.Struct("<q")
 
 
 def can_fork() -> bool:
-    """True where forking is safe and useful: ``os.fork`` exists, only this thread runs, two cores or more."""
-    return ENABLED and hasattr(os, "fork") and other_threads() == 0 and cores() > 1
+    """True where forking is safe and useful: ``os.fork`` exists, only this thread runs, a core is free."""
+    return ENABLED and hasattr(os, "fork") and other_threads() == 0 and free_cores() > 0
 
 
 def other_threads() -> int:
@@ -53,9 +56,30 @@ def other_threads() -> int:
     return threading.active_count() - 1
 
 
-def cores() -> int:
-    """The cores this process may run on."""
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+def free_cores() -> int:
+    """Cores this process may run on that nothing else wants right now: all but this one, less the runnable
+    tasks of other processes (``/proc/loadavg`` counts every runnable thread, this process's own ones too --
+    e.g. a BLAS worker spinning, which a fork stops; where it cannot be read: none). On a busy machine the
+    child would only take turns with this process or with others, and add its start-up."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    try:
+        with open(LOADAVG, "rb") as f:
+            running = int(f.read().split()[3].split(b"/")[0])
+    except (OSError, ValueError, IndexError):
+        running = 1
+    return cores - 1 - max(running - _own_running(), 0)
+
+
+def _own_running() -> int:
+    """Runnable threads of this process (at least the calling one)."""
+    n = 0
+    for task in os.listdir(TASKS) if os.path.isdir(TASKS) else ():
+        try:
+            with open(os.path.join(TASKS, task, "stat"), "rb") as f:
+                n += f.read().rsplit(b")", 1)[1].split()[0] == b"R"
+        except (OSError, IndexError):
+            continue
+    return max(n, 1)
 
 
 class ForkPool(Generic[T, R]):

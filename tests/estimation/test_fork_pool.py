@@ -16,13 +16,14 @@ PARENT = os.getpid()
 
 
 REAL_OTHER_THREADS = fork_pool.other_threads
+REAL_FREE_CORES = fork_pool.free_cores
 
 
 @pytest.fixture(autouse=True)
 def forkable(monkeypatch):
-    """A second core, and no other thread (earlier tests of the suite may leave idle ones behind; the
+    """A free core, and no other thread (earlier tests of the suite may leave idle ones behind; the
     check itself is tested below), so that the pool forks whatever runs the tests."""
-    monkeypatch.setattr(fork_pool, "cores", lambda: 2)
+    monkeypatch.setattr(fork_pool, "free_cores", lambda: 1)
     monkeypatch.setattr(fork_pool, "other_threads", lambda: 0)
 
 
@@ -92,8 +93,8 @@ def test_no_fork_while_another_thread_runs_or_when_switched_off(monkeypatch) -> 
         pool.submit(1)
         assert pool.pid is None
     monkeypatch.setattr(fork_pool, "ENABLED", True)
-    monkeypatch.setattr(fork_pool, "cores", lambda: 1)
-    assert not fork_pool.can_fork()  # one core: a child would only take turns with this process
+    monkeypatch.setattr(fork_pool, "free_cores", lambda: 0)
+    assert not fork_pool.can_fork()  # no free core: a child would only take turns with this process
 
 
 class TwoArgError(Exception):
@@ -210,3 +211,21 @@ def test_a_result_is_taken_once() -> None:
         pool.result(t)
         with pytest.raises(KeyError, match="ticket 0"):
             pool.result(t)
+
+
+def test_free_cores_are_the_cores_no_other_process_wants(tmp_path, monkeypatch) -> None:
+    cores = len(os.sched_getaffinity(0))
+    assert REAL_FREE_CORES() <= cores - 1  # this process is running as it reads
+    loadavg = tmp_path / "loadavg"
+    loadavg.write_text("3.10 2.50 1.90 4/412 98765\n")
+    monkeypatch.setattr(fork_pool, "LOADAVG", str(loadavg))
+    tasks = tmp_path / "task"
+    for tid, state in ((101, "R"), (102, "S"), (103, "R")):  # this thread, an idle one, a spinning worker
+        (tasks / str(tid)).mkdir(parents=True)
+        (tasks / str(tid) / "stat").write_text(f"{tid} (python (x)) {state} 1 2 3\n")
+    monkeypatch.setattr(fork_pool, "TASKS", str(tasks))
+    assert REAL_FREE_CORES() == cores - 3  # 4 runnable, 2 of them ours: two other processes
+    loadavg.write_text("0.10 0.20 0.30 2/412 98765\n")
+    assert REAL_FREE_CORES() == cores - 1  # only ours
+    monkeypatch.setattr(fork_pool, "LOADAVG", str(tmp_path / "missing"))
+    assert REAL_FREE_CORES() == cores - 1  # unknown: all but this one

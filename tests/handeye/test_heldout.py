@@ -39,7 +39,7 @@ def fitted():
 def test_fold_scores_from_a_fork_pool_add_up_to_the_serial_score(fitted, monkeypatch):
     data, u, c = fitted
     serial = heldout.heldout(data, u, c)
-    monkeypatch.setattr(fork_pool, "cores", lambda: 2)  # a second core, no other thread: the pool forks
+    monkeypatch.setattr(fork_pool, "free_cores", lambda: 1)  # a free core, no other thread: the pool forks
     monkeypatch.setattr(fork_pool, "other_threads", lambda: 0)  # (earlier tests of the suite may leave idle ones)
     with fork_pool.ForkPool(functools.partial(heldout.fold_work, data, None)) as pool:
         tickets = [pool.submit((c, u, test)) for test in heldout.folds(data.n_frames)]

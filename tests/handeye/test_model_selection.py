@@ -83,7 +83,7 @@ def solve(scene, monkeypatch, parallel: bool) -> tuple[SolveOutcome, list[int | 
         children.append(self.pid)
 
     with monkeypatch.context() as m:
-        m.setattr(fork_pool, "cores", lambda: 2)  # a second core, no other thread: the pool forks
+        m.setattr(fork_pool, "free_cores", lambda: 1)  # a free core, no other thread: the pool forks
         m.setattr(fork_pool, "other_threads", lambda: 0)  # (earlier tests of the suite may leave idle ones)
         m.setattr(fork_pool.ForkPool, "_start", spy)
         m.setattr(ms, "select", functools.partial(ms.select, parallel=parallel))
