@@ -6,8 +6,9 @@ an experiment, written up in docs/benchmarks.md). The model selection
 interleaved folds (frame i in fold i mod 4). Here the same selection runs with other ways of assigning
 the frames it sees to its 4 inner folds, in process: ``heldout()`` is wrapped so that its ``folds()``
 returns the rule's folds of that call's frames (the fold fits, the scorer and the choice are exocal's
-own), and a ``w_`` rule re-weights the pooled score from ``heldout()``'s per-frame RMS. The benchmark's
-OUTER partition is :mod:`bench.realdata`'s, unchanged. Rules (all deterministic, 4 folds of equal size):
+own; the selection's serial path), and a ``w_`` rule re-weights the pooled score from ``heldout()``'s
+per-frame RMS. The benchmark's OUTER partition is :mod:`bench.realdata`'s, unchanged. Rules (all
+deterministic, 4 folds of equal size):
 
 * ``interleaved``: exocal's rule (the reference);
 * ``contiguous``: blocks of consecutive frames in capture order;
@@ -30,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import tempfile
 import time
 from collections.abc import Callable, Iterator
@@ -39,8 +41,9 @@ import numpy as np
 
 from exocal.geometry import se3
 from exocal.geometry.se3 import Array
+from exocal.handeye import heldout as ho
 from exocal.handeye import model_selection as ms
-from exocal.handeye.chain_model import ChainData
+from exocal.handeye.chain_model import ChainData, Unknowns
 
 Rule = Callable[[ChainData, int], list[np.ndarray]]
 
@@ -117,30 +120,33 @@ def _distance_weights(data: ChainData, folds: list[np.ndarray]) -> Array:
 
 @contextlib.contextmanager
 def fold_rule(name: str) -> Iterator[None]:
-    """Within the block, the model selection's inner folds follow rule ``name`` (see the module doc)."""
+    """Within the block, the model selection's inner folds follow rule ``name`` (see the module doc); the
+    selection runs its serial path (``select(parallel=False)``: the fold fits of one ``heldout()`` call after
+    another, where the wrapper sees them)."""
     weighted = name.startswith("w_")
     rule = RULES[name.removeprefix("w_")]
-    orig_heldout, orig_folds = ms.heldout, ms.folds
+    orig_heldout, orig_folds, orig_select = ms.heldout, ho.folds, ms.select
 
     def heldout(
-        data: ChainData, full: ms.Fit, c: ms.Candidate, k: int = ms.FOLDS, motion_jacobians: Array | None = None
+        data: ChainData, u_full: Unknowns, c: ms.Candidate, k: int = ms.FOLDS, motion_jacobians: Array | None = None
     ):  # type: ignore[no-untyped-def]
         folds = rule(data, k)
-        ms.folds = lambda n_frames, k=k: folds  # type: ignore[assignment]
+        ho.folds = lambda n_frames, k=k: folds  # type: ignore[assignment]
         try:
-            pooled, frame_rms = orig_heldout(data, full, c, k, motion_jacobians)
+            pooled, frame_rms = orig_heldout(data, u_full, c, k, motion_jacobians)
         finally:
-            ms.folds = orig_folds
+            ho.folds = orig_folds
         if not weighted or not np.isfinite(pooled):
             return pooled, frame_rms
         n = np.bincount(data.frame_index, minlength=data.n_frames) * _distance_weights(data, folds)
         return float(np.sqrt(np.sum(n * frame_rms**2) / np.sum(n))), frame_rms
 
     ms.heldout = heldout  # type: ignore[assignment]
+    ms.select = functools.partial(orig_select, parallel=False)  # type: ignore[assignment]
     try:
         yield
     finally:
-        ms.heldout = orig_heldout
+        ms.heldout, ms.select = orig_heldout, orig_select
 
 
 def _forced_scores(det, options) -> list[float]:  # type: ignore[no-untyped-def]

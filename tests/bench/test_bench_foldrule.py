@@ -15,6 +15,7 @@ if str(ROOT) not in sys.path:
 
 from bench import bench_foldrule as bf  # noqa: E402
 from exocal.geometry import se3  # noqa: E402
+from exocal.handeye import heldout as ho  # noqa: E402
 from exocal.handeye import model_selection as ms  # noqa: E402
 from exocal.handeye.chain_model import ChainData  # noqa: E402
 
@@ -51,17 +52,41 @@ def test_position_clusters_group_nearby_poses() -> None:
 def test_fold_rule_swaps_the_selection_back(monkeypatch: pytest.MonkeyPatch) -> None:
     seen = []
 
-    def fake_heldout(data, full, c, k=ms.FOLDS, motion_jacobians=None):  # type: ignore[no-untyped-def]
-        seen.append([f.tolist() for f in ms.folds(data.n_frames, k)])
+    def fake_heldout(data, u_full, c, k=ms.FOLDS, motion_jacobians=None):  # type: ignore[no-untyped-def]
+        seen.append([f.tolist() for f in ho.folds(data.n_frames, k)])  # the folds heldout() uses
         return 1.0, np.ones(data.n_frames)
 
     monkeypatch.setattr(ms, "heldout", fake_heldout)
-    orig_folds = ms.folds
+    orig_folds, orig_select = ho.folds, ms.select
     with bf.fold_rule("contiguous"):
         ms.heldout(_data(8), None, None, 4)
         assert ms.heldout is not fake_heldout
-    assert ms.heldout is fake_heldout and ms.folds is orig_folds
+        assert ms.select.keywords == {"parallel": False}  # type: ignore[attr-defined]  # the serial path
+    assert ms.heldout is fake_heldout and ho.folds is orig_folds and ms.select is orig_select
     assert seen == [[[0, 1], [2, 3], [4, 5], [6, 7]]]
     with bf.fold_rule("w_interleaved"):
         pooled, _ = ms.heldout(_data(8), None, None, 4)
     assert pooled == pytest.approx(1.0)  # equal frame errors: any weighting gives the same pooled RMS
+
+
+def test_fold_rule_reaches_the_fold_fits() -> None:
+    """Under a rule, a real selection's held-out frames are the rule's (the serial path's heldout() is used)."""
+    import synth
+
+    from exocal.handeye.pipeline import SolveOptions, solve_chain
+
+    rng = np.random.default_rng(31)
+    s = synth.make_scene(rng, 12)
+    obs = synth.observations(s, rng, 0.15)
+    calls: list[list[list[int]]] = []
+    fold_score = ho.fold_score
+
+    def spy(data, u_full, c, test, motion_jacobians=None):  # type: ignore[no-untyped-def]
+        calls.append(test.tolist())
+        return fold_score(data, u_full, c, test, motion_jacobians)
+
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(ho, "fold_score", spy)
+        with bf.fold_rule("contiguous"):
+            solve_chain(obs, s.T_hand_in_world, synth.SIZE, SolveOptions(K_hint=s.K))
+    assert calls and calls[:4] == [[0, 1, 2], [3, 4, 5], [6, 7, 8], [9, 10, 11]]
