@@ -1,21 +1,20 @@
 """Small independent tasks shared between this process and one child forked from it (a second core).
 
 The model selection's fold fits are small GIL-bound numpy work: threads only take turns, and a
-``multiprocessing`` pool costs ~0.5 s of imports. :class:`ForkPool` forks this process once, at its
-first :meth:`~ForkPool.submit`: the child inherits every module and the data ``work`` closes over
-(copy-on-write). Each task goes to the child pickled over a pipe, and its ticket onto a queue (a second
-pipe, 8-byte records) that both processes take from: the child whenever it is free, the caller while it
-waits in :meth:`~ForkPool.result` for a task the child has. The child runs ``work(task)`` and sends back
-the pickled result (or exception). So both cores work, the caller goes on (e.g. with the next
-candidate's fit) while the child works, and neither waits while tasks are queued.
+``multiprocessing`` pool costs ~0.5 s of imports. :class:`ForkPool` forks this process at its first
+:meth:`~ForkPool.submit`: the child inherits every module and the data ``work`` closes over
+(copy-on-write). Each task goes to the child pickled over a pipe, its ticket onto a queue (a second pipe
+of 8-byte records) that both processes take from: the child whenever it is free, the caller while it
+waits in :meth:`~ForkPool.result` for a task the child has. The child sends back the pickled result (or
+exception) of ``work(task)``. So the caller goes on (e.g. with the next candidate's fit) while the child
+works, and neither waits while tasks are queued.
 
 A result is what ``work(task)`` returns here: float64 arrays pickle bit for bit, and the child runs the
-same code on the same inputs. Whatever goes wrong with the child -- no ``os.fork``, other threads alive
-(a fork copies only the calling thread; a lock another one holds would stay locked in the child), one
-core, a failed fork or pipe, a task or result that does not pickle, a child that dies -- the task runs
-here instead, so the results never depend on it. ``work`` must not use libraries whose state does not
-survive a fork (OpenCV's thread pool): numpy only. Tasks and results should be small (a few kB: they
-cross a pipe). Standard library only.
+same code on the same inputs. Whatever goes wrong -- no ``os.fork``, other threads alive (a fork copies
+only the calling thread; a lock another one holds would stay locked in the child), no free core, a failed
+fork or pipe, a task or result that does not pickle, a child that dies -- the task runs here instead.
+``work`` must use numpy only, not libraries whose state a fork breaks (OpenCV's thread pool); tasks and
+results should be small (a few kB: they cross a pipe). Standard library only.
 """
 
 from __future__ import annotations
@@ -57,10 +56,9 @@ def other_threads() -> int:
 
 
 def free_cores() -> int:
-    """Cores this process may run on that nothing else wants right now: all but this one, less the runnable
-    tasks of other processes (``/proc/loadavg`` counts every runnable thread, this process's own ones too --
-    e.g. a BLAS worker spinning, which a fork stops; where it cannot be read: none). On a busy machine the
-    child would only take turns with this process or with others, and add its start-up."""
+    """Cores free right now: this process's, but for this one and the runnable threads of other processes
+    (``/proc/loadavg``; its count has ours too, e.g. a spinning BLAS worker, which a fork stops). On a busy
+    machine the child would only take turns with this process or others, and add its start-up."""
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     try:
         with open(LOADAVG, "rb") as f:
@@ -83,8 +81,7 @@ def _own_running() -> int:
 
 
 class ForkPool(Generic[T, R]):
-    """``work(task)`` for each submitted task, in a forked child or here (see the module text); a context
-    manager (closing stops and reaps the child)."""
+    """``work(task)`` of each submitted task, in a forked child or here; closing kills and reaps the child."""
 
     def __init__(self, work: Callable[[T], R]) -> None:
         self._work = work
@@ -208,14 +205,13 @@ class ForkPool(Generic[T, R]):
         while self.pid is not None and (block or _ready(self._fds["results"], 0)):
             block = False
             try:
-                head = _read(self._fds["results"], _HEADER.size)
-                t, status, n = _HEADER.unpack(head) if head is not None else (-1, _HERE, 0)
-                payload = _read(self._fds["results"], n) if head is not None else None
+                msg = _read_message(self._fds["results"])
             except OSError:
-                payload = None
-            if payload is None:  # dead: what it had runs here
+                msg = None
+            if msg is None:  # dead: what it had runs here
                 self.close()
                 return
+            t, status, payload = msg
             if t not in self._tasks:  # discarded meanwhile
                 continue
             try:
@@ -243,7 +239,7 @@ def _serve(work: Callable[[Any], Any], task_r: int, queue_r: int, res_w: int) ->
             msg = _read_message(task_r)
             if msg is None:  # the parent closed the pipe: done
                 return
-            tasks[msg[0]] = msg[1]
+            tasks[msg[0]] = msg[2]
         try:
             rec = os.read(queue_r, _TICKET.size)
         except BlockingIOError:  # the parent took it first
@@ -255,10 +251,9 @@ def _serve(work: Callable[[Any], Any], task_r: int, queue_r: int, res_w: int) ->
             msg = _read_message(task_r)
             if msg is None:
                 return
-            tasks[msg[0]] = msg[1]
+            tasks[msg[0]] = msg[2]
         payload = tasks.pop(t)
-        for old in [k for k in tasks if k < t]:  # the queue is in ticket order: the parent took these
-            del tasks[old]
+        tasks = {k: v for k, v in tasks.items() if k > t}  # the queue is in ticket order: the parent took those
         try:
             status, value = _OK, work(pickle.loads(payload))
         except Exception as exc:
@@ -273,25 +268,23 @@ def _serve(work: Callable[[Any], Any], task_r: int, queue_r: int, res_w: int) ->
 def _ready(fd: int, timeout_s: float | None, other: int | None = None) -> bool:
     """True when ``fd`` can be read now (waiting up to ``timeout_s``, None: until it or ``other`` can)."""
     poll = select.poll()
-    poll.register(fd, select.POLLIN)
-    if other is not None:
-        poll.register(other, select.POLLIN)
+    for f in (fd,) if other is None else (fd, other):
+        poll.register(f, select.POLLIN)
     events = poll.poll(None if timeout_s is None else 1000 * timeout_s)
     return any(f == fd for f, _ in events)
 
 
-def _read_message(fd: int) -> tuple[int, bytes] | None:
+def _read_message(fd: int) -> tuple[int, int, bytes] | None:
+    """(ticket, status, payload) of the next message, or None at the end of the pipe."""
     head = _read(fd, _HEADER.size)
-    if head is None:
-        return None
-    t, _, n = _HEADER.unpack(head)
-    payload = _read(fd, n)
-    return None if payload is None else (t, payload)
+    t, status, n = _HEADER.unpack(head) if head is not None else (-1, _HERE, 0)
+    payload = _read(fd, n) if head is not None else None
+    return None if payload is None else (t, status, payload)
 
 
 def _write(fd: int, data: bytes) -> None:
     view = memoryview(data)
-    while view:
+    while view:  # a pipe takes what fits
         view = view[os.write(fd, view) :]
 
 
