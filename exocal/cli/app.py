@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import sys
 
-from exocal.cli.early_start import prefetch_for_argv, single_threaded_blas
+from exocal.cli.early_start import keep_freed_memory, prefetch_for_argv, single_threaded_blas
 
 # before numpy is imported (OpenBLAS reads its thread count as it loads)
 single_threaded_blas()
+keep_freed_memory()
 # before typer and the rest are imported: `exocal solve CAPTURE` starts decoding its frames on the idle core
 prefetch_for_argv(sys.argv[1:])
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -69,6 +70,38 @@ def single_threaded_blas(environ: dict[str, str] | os._Environ[str] = os.environ
         return False
     environ["OPENBLAS_NUM_THREADS"] = "1"
     return True
+
+
+#: glibc's mallopt parameters (malloc.h) and the values :func:`keep_freed_memory` sets
+M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3
+MMAP_THRESHOLD_BYTES = 32 * 2**20  # glibc's largest (64-bit): frames and their float maps stay on the heap
+TRIM_THRESHOLD_BYTES = 256 * 2**20
+#: environment variables with which a user tunes glibc's malloc (then nothing is changed)
+MALLOC_VARIABLES = ("GLIBC_TUNABLES", "MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_", "MALLOC_TOP_PAD_")
+
+
+def keep_freed_memory(environ: dict[str, str] | os._Environ[str] = os.environ) -> bool:
+    """Let glibc's malloc reuse freed large blocks instead of mapping fresh pages for each; True if set.
+
+    A frame, its grey copy and the edge fit's float maps are 2-8 MB each, above malloc's default
+    (dynamic) mmap threshold: each was mapped anew and its pages zeroed by the kernel at first touch, then
+    unmapped -- ~0.3 s of system time in a real `exocal solve` on 2 cores. With the threshold at glibc's
+    maximum and a high trim threshold they are served from the heap again. Peak memory stays what the
+    largest frames in flight need. Linux with glibc only; a user's own malloc settings are kept.
+    """
+    if not sys.platform.startswith("linux") or any(name in environ for name in MALLOC_VARIABLES):
+        return False
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None)
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):  # not glibc (musl has no mallopt)
+        return False
+    mallopt.argtypes, mallopt.restype = (ctypes.c_int, ctypes.c_int), ctypes.c_int
+    return bool(mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD_BYTES)) and bool(
+        mallopt(M_TRIM_THRESHOLD, TRIM_THRESHOLD_BYTES)
+    )
 
 
 def solve_capture_and_workers(args: Sequence[str]) -> tuple[Path, int] | None:

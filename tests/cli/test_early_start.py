@@ -127,3 +127,33 @@ def test_python_dash_m_exocal_is_the_exocal_command() -> None:
     env = {k: v for k, v in os.environ.items() if k not in early_start.BLAS_THREAD_VARIABLES}
     out = subprocess.run([sys.executable, "-m", "exocal", "--version"], env=env, capture_output=True, text=True)
     assert out.returncode == 0 and __version__ in out.stdout, out.stderr
+
+
+def test_keep_freed_memory_leaves_a_users_malloc_settings_alone(monkeypatch: pytest.MonkeyPatch) -> None:
+    for name in early_start.MALLOC_VARIABLES:
+        assert early_start.keep_freed_memory({name: "x"}) is False
+    monkeypatch.setattr(early_start.sys, "platform", "darwin")
+    assert early_start.keep_freed_memory({}) is False  # glibc's mallopt only
+
+
+def test_keep_freed_memory_sets_the_glibc_thresholds_in_the_entry_module() -> None:
+    """Run in a child (mallopt changes the process): glibc reports the thresholds it was given."""
+    import os
+    import subprocess
+    import sys
+
+    probe = (
+        "import exocal.cli.app, ctypes; libc = ctypes.CDLL(None);"
+        "libc.malloc.restype = ctypes.c_void_p; libc.free.argtypes = [ctypes.c_void_p];"
+        # glibc reports no thresholds, so check the behaviour: a freed 8 MB block is handed out again
+        "a = libc.malloc(8 << 20); libc.free(a); b = libc.malloc(8 << 20); print(a == b)"
+    )
+    env = {k: v for k, v in os.environ.items() if k not in early_start.MALLOC_VARIABLES}
+    libc_ok = sys.platform.startswith("linux") and os.confstr("CS_GNU_LIBC_VERSION") is not None
+    if not libc_ok:
+        pytest.skip("glibc only")
+    out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["True"]  # from the heap again: the mmap threshold is above 8 MB
+    env["GLIBC_TUNABLES"] = "glibc.malloc.check=0"  # a user's own malloc settings: nothing changed
+    out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False"]  # glibc's default: mapped anew (a fresh address) each time
