@@ -22,6 +22,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -30,7 +31,7 @@ from exocal.estimation.fork_pool import ForkPool
 from exocal.geometry.se3 import Array
 from exocal.handeye.chain import ChainData, RefineResult, Unknowns, refine
 from exocal.handeye.fk_errors import FKRefineResult, fk_excess_statistic, fk_F_dofs, refine_with_fk_errors
-from exocal.handeye.heldout import FOLDS, FoldTask, fold_work, folds, heldout, pooled
+from exocal.handeye.heldout import FOLDS, fold_work, folds, heldout, pooled
 from exocal.handeye.model_candidates import GIVEN, Candidate, CandidateScore, Selection, choose
 from exocal.handeye.observations import chain_data
 from exocal.vision import intrinsics
@@ -98,10 +99,29 @@ def select(
     """Fit and score the candidates by ``k``-fold held-out RMS; (selection, all-frames fit of the chosen one).
 
     ``parallel``: the fold fits run in a :class:`~exocal.estimation.fork_pool.ForkPool` (a forked second
-    process, where it can) while this one goes on with the next candidate's all-frames fit; the results are
-    the serial ones, bit for bit (False: every fold fit here, as it is reached)."""
-    with ForkPool(functools.partial(fold_work, data, motion_jacobians)) as pool:
+    process, where it can) while this one goes on with the next candidate's all-frames fit, and so does the
+    all-frames fit of the FK-error model on the best rigid candidate so far while the other scale choices are
+    tried (used only when that candidate stays the best; else dropped unasked, so without a child it never
+    runs); the results are the serial ones, bit for bit (False: every fit here, as it is reached)."""
+    work = functools.partial(_pool_work, data, motion_jacobians, fixed_scale, max_iterations)
+    with ForkPool(work) as pool:
         return _select(data, u0, base, fk_choices, motion_jacobians, k, fixed_scale, max_iterations, pool, parallel)
+
+
+#: A task of the pool: ("fold", candidate, its all-frames solution, held-out frame numbers) or ("fit",
+#: candidate, start, None): :func:`fit` of the candidate on all frames.
+Task = tuple[str, Candidate, Unknowns, np.ndarray | None]
+
+
+def _pool_work(
+    data: ChainData, motion_jacobians: Array | None, fixed_scale: float, max_iterations: int | None, task: Task
+) -> Any:
+    kind, c, u, test = task
+    if kind == "fit":
+        return fit(data, u, c, motion_jacobians if c.fk_errors else None, fixed_scale, max_iterations)
+    if test is None:
+        raise ValueError(f"a fold task of {c.label} without its held-out frames")
+    return fold_work(data, motion_jacobians, (c, u, test))
 
 
 def _select(
@@ -113,7 +133,7 @@ def _select(
     k: int,
     fixed_scale: float,
     max_iterations: int | None,
-    pool: ForkPool[FoldTask, tuple[Array, Array]],
+    pool: ForkPool[Task, Any],
     parallel: bool,
 ) -> tuple[Selection, Fit]:
     scores: list[CandidateScore] = []
@@ -121,17 +141,19 @@ def _select(
     pending: list[tuple[Candidate, Fit, list[int]]] = []  # fitted, fold fits in the pool (in the order tried)
     error: SolveError | None = None
 
-    def run(c: Candidate, start: Unknowns) -> None:
+    def run(c: Candidate, start: Unknowns, ahead: int | None = None) -> None:
+        """Fit ``c`` from ``start`` (``ahead``: the pool's ticket of that very fit) and queue its folds."""
         nonlocal error
         jac = motion_jacobians if c.fk_errors else None
         try:
-            f = fit(data, start, c, jac, fixed_scale, max_iterations)
+            f = fit(data, start, c, jac, fixed_scale, max_iterations) if ahead is None else pool.result(ahead)
         except (SolveError, np.linalg.LinAlgError) as exc:
             error = exc if isinstance(exc, SolveError) else SolveError(f"{c.label}: the solve failed ({exc})")
             return
         fits[c] = f
         if parallel:
-            pending.append((c, f, [pool.submit((c, f.refined.unknowns, test)) for test in folds(data.n_frames, k)]))
+            tickets = [pool.submit(("fold", c, f.refined.unknowns, test)) for test in folds(data.n_frames, k)]
+            pending.append((c, f, tickets))
         else:
             add_score(c, f, heldout(data, f.refined.unknowns, c, k, jac))
 
@@ -160,6 +182,7 @@ def _select(
     # greedy: each intrinsics choice at the first scale choice, the other scale choices for the best of
     # them, then the FK-error model on the best rigid one
     rigid: list[Candidate] = []
+    ahead: tuple[Candidate, int] | None = None  # an FK-error candidate's all-frames fit in the pool, ahead of its turn
     if False in fk_choices:
         first_scale = base[0].free_scale
         prev: Candidate | None = None
@@ -167,13 +190,22 @@ def _select(
             run(c, start_for(c, prev))
             prev = c if c in fits else prev
         top = best(base)
+        if parallel and top is not None and True in fk_choices:  # the likely FK-error fit: from top's fit, now
+            ahead_fc = Candidate(True, top.intrinsics, top.free_scale)
+            ahead = (ahead_fc, pool.submit(("fit", ahead_fc, start_for(ahead_fc, top), None)))
         for c in [b for b in base if top is not None and b.intrinsics == top.intrinsics and b != top]:
             run(c, start_for(c, top))
         rigid = [s.candidate for s in sorted(scored(), key=lambda s: s.heldout_rms_px)]
     if True in fk_choices:
         for c in rigid[:FK_SHORTLIST] if rigid else list(base):
             fc = Candidate(True, c.intrinsics, c.free_scale)
-            run(fc, start_for(fc, c))
+            if ahead is not None and ahead[0] == fc:  # fc == ahead_fc: c is top, the same start, that very fit
+                run(fc, start_for(fc, c), ahead[1])
+                ahead = None
+            else:
+                run(fc, start_for(fc, c))
+    if ahead is not None:  # another rigid candidate won meanwhile: that fit is not wanted
+        pool.discard([ahead[1]])
     if not fits:
         raise error or SolveError("every candidate model failed to solve")
     chosen = choose(scored())

@@ -72,20 +72,28 @@ def fk_scene():
     return s, obs, Th, q
 
 
-def solve(scene, monkeypatch, parallel: bool) -> tuple[SolveOutcome, list[int | None]]:
-    """solve_chain with the fold fits in the pool (forked: the pool's child pids) or serial (no pool)."""
+def solve(scene, monkeypatch, parallel: bool, tasks: list[str] | None = None) -> tuple[SolveOutcome, list[int | None]]:
+    """solve_chain with the fold fits in the pool (forked: the pool's child pids) or serial (no pool);
+    ``tasks``: gets the kind of every task submitted to the pool ("fold", "fit": an FK-error fit ahead)."""
     s, obs, Th, q = scene
     children: list[int | None] = []
     start = fork_pool.ForkPool._start
+    submit = fork_pool.ForkPool.submit
 
     def spy(self):
         start(self)
         children.append(self.pid)
 
+    def spy_submit(self, task):
+        if tasks is not None:
+            tasks.append(task[0])
+        return submit(self, task)
+
     with monkeypatch.context() as m:
         m.setattr(fork_pool, "free_cores", lambda: 1)  # a free core, no other thread: the pool forks
         m.setattr(fork_pool, "other_threads", lambda: 0)  # (earlier tests of the suite may leave idle ones)
         m.setattr(fork_pool.ForkPool, "_start", spy)
+        m.setattr(fork_pool.ForkPool, "submit", spy_submit)
         m.setattr(ms, "select", functools.partial(ms.select, parallel=parallel))
         out = solve_chain(obs, Th, synth.SIZE, SolveOptions(K_hint=s.K), joint_positions=q, robot=panda())
     return out, children
@@ -104,18 +112,77 @@ def assert_same(a: SolveOutcome, b: SolveOutcome) -> None:
     assert a.refined.cov_params.tobytes() == b.refined.cov_params.tobytes()
 
 
+def counting_fits(monkeypatch) -> list[Candidate]:
+    """The candidates of every all-frames fit made in this process (a forked child counts its own)."""
+    made: list[Candidate] = []
+    fit = ms.fit
+
+    def counted(data, u0, c, *args, **kwargs):
+        made.append(c)
+        return fit(data, u0, c, *args, **kwargs)
+
+    monkeypatch.setattr(ms, "fit", counted)
+    return made
+
+
+def rigid_top_then_fk(out: SolveOutcome) -> tuple[Candidate, Candidate]:
+    """(best rigid candidate of the first scale choice, the FK-error candidate tried)."""
+    assert out.selection is not None
+    scores = out.selection.scores
+    first = [
+        x for x in scores if not x.candidate.fk_errors and x.candidate.free_scale == scores[0].candidate.free_scale
+    ]
+    fk = [x.candidate for x in scores if x.candidate.fk_errors]
+    assert len(fk) == 1
+    return min(first, key=lambda x: x.heldout_rms_px).candidate, fk[0]
+
+
 def test_forked_fold_fits_give_the_serial_selection_bit_for_bit(fk_scene, monkeypatch):
+    made = counting_fits(monkeypatch)
     serial, none = solve(fk_scene, monkeypatch, parallel=False)
-    forked, children = solve(fk_scene, monkeypatch, parallel=True)
+    n_serial, made[:] = len(made), []
+    tasks: list[str] = []
+    forked, children = solve(fk_scene, monkeypatch, parallel=True, tasks=tasks)
     assert none == [] and len(children) == 1 and children[0] is not None  # one child, for the selection
     with pytest.raises(ChildProcessError):
         os.waitpid(children[0], os.WNOHANG)  # reaped
     assert serial.selection is not None and len(serial.selection.scores) == 5
-    assert any(x.candidate.fk_errors for x in serial.selection.scores)
+    top, fk = rigid_top_then_fk(serial)
+    assert fk == Candidate(True, top.intrinsics, top.free_scale)  # the best rigid one stayed the best: ahead used
+    assert tasks.count("fit") == 1 and tasks.count("fold") == 20  # the FK fit ahead, in the pool
+    assert n_serial == 5 and len(made) in (4, 5)  # that fit here only if this process took it from the queue
     assert_same(serial, forked)
-    monkeypatch.setattr(fork_pool, "ENABLED", False)  # switched off: the pool runs every fold fit here
+    monkeypatch.setattr(fork_pool, "ENABLED", False)  # switched off: the pool runs every fit here
+    made[:] = []
     here, not_forked = solve(fk_scene, monkeypatch, parallel=True)
-    assert not_forked == [None]
+    assert not_forked == [None] and len(made) == 5  # the fit ahead ran here once, when its turn came
+    assert_same(serial, here)
+
+
+def test_a_fit_ahead_for_a_rigid_candidate_that_loses_is_dropped(fk_scene, monkeypatch):
+    """The other scale choice wins: the FK-error fit started ahead from the first scale's best is not used."""
+    fold_score = heldout.fold_score
+
+    def other_scale_better(data, u_full, c, test, motion_jacobians=None):
+        rms_f, n_f = fold_score(data, u_full, c, test, motion_jacobians)
+        return (0.5 * rms_f if not c.fk_errors and not c.free_scale else rms_f), n_f
+
+    monkeypatch.setattr(heldout, "fold_score", other_scale_better)  # forked after this: the child has it too
+    made = counting_fits(monkeypatch)
+    serial, _ = solve(fk_scene, monkeypatch, parallel=False)
+    n_serial, made[:] = len(made), []
+    tasks: list[str] = []
+    forked, children = solve(fk_scene, monkeypatch, parallel=True, tasks=tasks)
+    assert children and children[0] is not None
+    top, fk = rigid_top_then_fk(serial)
+    assert top.free_scale and fk == Candidate(True, top.intrinsics, False)  # not the one started ahead
+    assert tasks.count("fit") == 1 and n_serial == 5
+    assert made.count(fk) == 1  # the FK fit that counts, here, from the winner
+    assert_same(serial, forked)
+    monkeypatch.setattr(fork_pool, "ENABLED", False)  # without a child the dropped fit never runs
+    made[:] = []
+    here, _ = solve(fk_scene, monkeypatch, parallel=True)
+    assert len(made) == 5 and made.count(Candidate(True, top.intrinsics, top.free_scale)) == 0
     assert_same(serial, here)
 
 
