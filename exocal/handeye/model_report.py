@@ -17,11 +17,13 @@ def _best(scores: Sequence[CandidateScore], given: bool) -> CandidateScore | Non
     return min(pick, key=lambda s: s.heldout_rms_px) if pick else None
 
 
-def summary(sel: Selection, n_used_final: int | None = None) -> str:
+def summary(
+    sel: Selection, final_frames: Sequence[int] | None = None, scored_frames: Sequence[int] | None = None
+) -> str:
     """One line: which model won and by how much ("refined the given K: held-out 2.1 px vs 8.4 px with it fixed").
 
-    ``n_used_final``: the frames the final fit uses; when the outlier check under the chosen model changed
-    them, the line says on how many frames the scores were made."""
+    ``final_frames`` / ``scored_frames``: the frames the final fit uses and those the scores were made on; when
+    the outlier check under the chosen model changed them, the line says so."""
     c = sel.chosen_score
     h = c.heldout_rms_px
     given, refined = _best(sel.scores, True), _best(sel.scores, False)
@@ -34,12 +36,12 @@ def summary(sel: Selection, n_used_final: int | None = None) -> str:
         others = [s for s in sel.scores if s.candidate != c.candidate and np.isfinite(s.heldout_rms_px)]
         nxt = min(others, key=lambda s: s.heldout_rms_px) if others else None
         head = f"held-out {h:.2f} px" + (f" vs {nxt.heldout_rms_px:.2f} px next best" if nxt else "")
-    n_scored = len(c.heldout_frame_rms_px)
-    scored = (
-        f"; scored on {n_scored} frames, the final fit uses {n_used_final}"
-        if n_used_final is not None and n_used_final != n_scored
-        else ""
-    )
+    scored = ""
+    if final_frames is not None and scored_frames is not None and set(final_frames) != set(scored_frames):
+        n_new = len(set(final_frames) - set(scored_frames))
+        scored = f"; scored on {len(scored_frames)} frames, the final fit uses {len(final_frames)}" + (
+            f" ({n_new} not scored)" if n_new and len(final_frames) == len(scored_frames) else ""
+        )
     return f"{head} ({c.candidate.label}; {sel.n_folds}-fold, {len(sel.scores)} models tried{scored})"
 
 

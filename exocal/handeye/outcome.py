@@ -81,6 +81,7 @@ class SolveOutcome(RefinedStats):
     fk_sigma_joint_rad: float | None = None  # with joint positions: the estimated joint-space sigma
     model: Candidate | None = None  # the model of the final fit
     selection: Selection | None = None  # held-out scores of the candidates (None: too few frames or one model)
+    selection_frames: list[int] | None = None  # the frames the selection scored on (before the final outlier check)
     outlier_rule: OutlierRule | None = None
     verify_thresholds: VerifyThresholds | None = None  # the default gate of verify for this calibration
     marker_scale: float | None = None  # measured marker size / spec, about each marker's centre (None: as spec)

@@ -87,6 +87,15 @@ def likely_cause(fixed_without_distortion: bool) -> str:
     return FIXED_NO_DISTORTION if fixed_without_distortion else WRONG_POSE
 
 
+def prefit_reason(rms_px: float, rule: OutlierRule, min_poses: int) -> str:
+    """The reason of a frame the pre-fit rejected and the chosen model would keep: its verdict stands because the
+    chosen model's check would have left fewer than ``min_poses`` frames (so the pre-fit's frames were kept)."""
+    return (
+        f"outlier of the pre-fit (chain residual now {rms_px:.2f} px, within {rule.threshold_px:.2f} px under the "
+        f"chosen model, whose check would leave fewer than {min_poses} frames: the pre-fit's frames were kept)"
+    )
+
+
 def outlier_rule(frame_rms_px: Array, median_factor: float | None = None) -> OutlierRule:
     """The robust threshold over (F,) per-frame chain RMS [px]."""
     median_factor = OUTLIER_MEDIAN_FACTOR if median_factor is None else median_factor

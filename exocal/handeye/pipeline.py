@@ -157,6 +157,7 @@ def solve_chain(
     selection, chosen, fitted, fk_F = model_selection.select_or_test(
         obs, B, used, u, base, fk_choices, jac_all, scale0, options.max_iterations
     )
+    scored = list(used)
     # the outlier verdict under the chosen model, over every usable frame; refit once if it changes
     rms_all = frames_rms(fitted.refined.unknowns, [obs[i] for i in candidates], [B[i] for i in candidates])
     rule = outliers.outlier_rule(rms_all) if options.reject_outliers else None
@@ -177,6 +178,8 @@ def solve_chain(
         frames[i].rms_px = float(r)
         if i in used:
             frames[i].used = True
+        elif rule is not None and verdict_rms[i] <= rule.threshold_px:  # the pre-fit's verdict, kept (below)
+            frames[i].reject_reason = outliers.prefit_reason(float(verdict_rms[i]), rule, MIN_POSES)
         elif rule is not None:  # the residual the verdict was made on, not the refit's prediction of the frame
             frames[i].reject_reason = rule.reason(float(verdict_rms[i]), outliers.likely_cause(no_distortion))
     for k, i in enumerate(used):
@@ -213,6 +216,7 @@ def solve_chain(
         fk_sigma_joint_rad=None if fk is None else fk.sigma_fk_joint_rad,
         model=chosen,
         selection=selection,
+        selection_frames=scored,
         outlier_rule=rule,
         fk_corrected_rms_px=None if fk is None else fk.corrected_rms_px,
     )

@@ -94,7 +94,7 @@ def model_selection_record(out: SolveOutcome) -> ModelSelection | None:
         return None
     return ModelSelection(
         n_folds=sel.n_folds,
-        summary=model_report.summary(sel, len(out.used)),
+        summary=model_report.summary(sel, out.used, out.selection_frames),
         candidates=[
             ModelScore(
                 robot="fk_errors" if s.candidate.fk_errors else "rigid",

@@ -20,13 +20,16 @@ def test_summary_says_which_model_won_and_by_how_much():
     line = model_report.summary(_selection(16))
     assert line.startswith("refined the given K: held-out 1.39 px vs 3.45 px with it fixed (")
     assert line.endswith("; 4-fold, 2 models tried)")
-    assert model_report.summary(_selection(16), 16) == line  # same frames: nothing more to say
+    frames = list(range(16))
+    assert model_report.summary(_selection(16), frames, frames[::-1]) == line  # same frames: nothing more to say
 
 
 def test_summary_names_the_frames_scored_when_the_final_fit_uses_others():
     """The outlier check under the chosen model can reject (or keep) frames the scores were made with."""
-    line = model_report.summary(_selection(12), 14)
+    line = model_report.summary(_selection(12), list(range(14)), list(range(12)))
     assert line.endswith("; 4-fold, 2 models tried; scored on 12 frames, the final fit uses 14)")
+    swapped = model_report.summary(_selection(12), [*range(11), 12], list(range(12)))  # one out, another in
+    assert swapped.endswith("; scored on 12 frames, the final fit uses 12 (1 not scored))")
 
 
 def test_given_K_warning_names_the_missing_distortion():

@@ -176,3 +176,11 @@ def test_reject_reason_keeps_the_plain_cause_when_the_intrinsics_hold_distortion
         reason = out.frames[5].reject_reason
         assert not out.frames[5].used and reason is not None and reason.startswith("outlier"), opts
         assert reason.endswith(outliers.WRONG_POSE + ")"), reason
+
+
+def test_prefit_reason_does_not_claim_a_residual_above_the_threshold():
+    """A frame the pre-fit rejected, kept out because the chosen model's check would leave too few frames, is
+    below that model's threshold: its reason says so instead of "x px > y px" with x < y."""
+    rule = outliers.OutlierRule(1.0, 0.2, 2.0)
+    text = outliers.prefit_reason(1.5, rule, 3)
+    assert "1.50 px, within 2.00 px" in text and "fewer than 3 frames" in text and ">" not in text
