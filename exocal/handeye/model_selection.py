@@ -14,7 +14,9 @@ with its frame's estimated deviation); the rigid-chain residual of the same fit 
 
 Search (greedy, each fit warm-started from the previous one): every intrinsics choice
 with the first scale choice; the other scale choices for the best of them; then the
-FK-error model on the best ``FK_SHORTLIST`` rigid candidates (those fits cost the most).
+FK-error model on the best ``FK_SHORTLIST`` rigid candidates (those fits cost the most). Its start,
+the best rigid fit, is known once the first scale choice is scored: with a forked child, that FK-error fit
+runs there while the other scale choices are tried, and is used if its rigid candidate stays the best.
 """
 
 from __future__ import annotations
