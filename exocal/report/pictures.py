@@ -10,6 +10,7 @@ import numpy as np
 
 from exocal.geometry import conventions
 from exocal.geometry.se3 import Array
+from exocal.report import png_write
 from exocal.report.verdict import Verdict, with_banner
 from exocal.schema import json_io as io
 
@@ -26,7 +27,11 @@ def write_png(path: Path, image_bgr: np.ndarray, verdict: Verdict) -> Verdict:
 
 
 def _imwrite(path: Path, image: np.ndarray) -> None:
-    if not cv2.imwrite(str(path), image):
+    """The picture as a PNG: exocal's encoder (exocal.report.png_write), OpenCV for what it does not take."""
+    data = png_write.encode_png(image)
+    if data is not None:
+        path.write_bytes(data)
+    elif not cv2.imwrite(str(path), image):
         raise OSError(f"cv2.imwrite failed for {path}")
 
 
