@@ -52,11 +52,13 @@ def filtered_rows(image: np.ndarray) -> np.ndarray:
     """
     height, width = image.shape[:2]
     channels = 1 if image.ndim == 2 else image.shape[2]
-    rows = (image if channels == 1 else image[:, :, ::-1]).reshape(height, width * channels)
     out = np.empty((height, 1 + width * channels), dtype=np.uint8)
     out[:, 0] = _SUB
-    out[:, 1 : 1 + channels] = rows[:, :channels]
-    np.subtract(rows[:, channels:], rows[:, :-channels], out=out[:, 1 + channels :])
+    pixels = out[:, 1:].view()
+    pixels.shape = image.shape  # a view of out, never a copy (setting .shape raises instead)
+    pixels[...] = image if channels == 1 else image[:, :, ::-1]
+    # numpy buffers overlapping operands, so this subtracts the unfiltered left neighbours
+    np.subtract(out[:, 1 + channels :], out[:, 1:-channels], out=out[:, 1 + channels :])
     return out
 
 
