@@ -155,8 +155,9 @@ def _write_pictures(
 ) -> dict[str, Verdict]:
     """aruco_reproject_check.png, calibrate_output.png, mujoco_overlay_check.png; their verdicts by file name.
 
-    Each PNG is encoded and written on a thread (OpenCV's encoder leaves Python free) while the next
-    picture is drawn; all are on disk when this returns (a failed write raises here).
+    Each PNG is encoded and written on a thread while the next picture is drawn (exocal.report.png_write:
+    its numpy row filter leaves Python free, ISA-L's deflate holds the GIL for ~20 ms of a 1600x1356
+    picture, a third of cv2.imwrite's time); all are on disk when this returns (a failed write raises here).
     """
     with ThreadPoolExecutor(2, thread_name_prefix="exocal-png") as writer:
         pending = _draw_pictures(cap, outcome, result, obs, out, writer, sim_scene)
