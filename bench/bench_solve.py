@@ -207,10 +207,16 @@ def print_scale() -> None:
     print(f"  camera error ratio (97 % / 100 %): {res[0.97] / max(res[1.0], 1e-9):.2f}")
 
 
+def forced_sim_models() -> list[tuple[str, SolveOptions]]:
+    """bench_realdata's forced single models that apply to the sim (its capture gives no K to fix)."""
+    from bench.bench_realdata import FORCED
+
+    return [(label, SolveOptions(**kw)) for label, kw in FORCED if "--fix-intrinsics" not in label]  # type: ignore[arg-type]
+
+
 def model_selection_vs_forced(imgs, Th, truth, board, joint_noise_rad: float = 0.0, seed: int = 0) -> None:  # type: ignore[no-untyped-def]
     """4-fold held-out RMS of the default (model chosen by held-out prediction) vs every single forced model,
     on one noise draw of the simulated capture (bench.realdata's scorer)."""
-    from bench.bench_realdata import FORCED
     from bench.realdata import Detections, cross_validate, exocal_fitter
     from exocal.geometry.kinematics import panda
 
@@ -228,11 +234,7 @@ def model_selection_vs_forced(imgs, Th, truth, board, joint_noise_rad: float = 0
         None,
         q_rec,
     )
-    rows = [("default", SolveOptions())] + [
-        (label, SolveOptions(**kw))  # type: ignore[arg-type]
-        for label, kw in FORCED
-        if "--fix-intrinsics" not in label  # the sim capture gives no K
-    ]
+    rows = [("default", SolveOptions()), *forced_sim_models()]
     print(f"\n## model selection vs forced models, {det.label}, {len(Th)} poses, 4-fold held-out RMS")
     scores = {}
     for label, opts in rows:

@@ -9,6 +9,7 @@ from bench import (
     bench_load,
     bench_pool,
     bench_realdata,
+    bench_rerender,
     bench_robots,
     bench_sigma_frames,
     bench_solve,
@@ -21,6 +22,7 @@ def main() -> None:
     sys.argv = [sys.argv[0], *argv]
     print("# exocal benchmarks")
     bench_solve.main()
+    bench_rerender.main([])  # 10 re-rendered pose sets (~3 min CPU; renders cached in /tmp)
     sys.argv = [sys.argv[0]]
     bench_pool.main()
     bench_robots.main()
