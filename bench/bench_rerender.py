@@ -74,7 +74,9 @@ class ModelScore:
 def score_set(
     obs: Sequence[Any], q_rad: np.ndarray, T_cam_in_world: np.ndarray, models: Sequence[tuple[str, SolveOptions]]
 ) -> dict[str, ModelScore]:
-    """Every model on one set's detections: held-out RMS and the all-frames fit's camera error."""
+    """Every model on one set's detections: held-out RMS and the all-frames fit's camera error.
+
+    ``q_rad`` (n_views, 7) [rad] are the RECORDED joints (the rendered ones plus any FK error drawn by the caller)."""
     from bench.realdata import Detections, Fit, cross_validate, mount_poses
     from exocal.geometry.kinematics import panda
 
@@ -158,15 +160,19 @@ def run(
     cache: Path | None,
     jitter_rad: float = JITTER_RAD,
     as_generator: bool = True,
+    joint_noise_rad: float = 0.0,
 ) -> dict[str, Any]:
     """The benchmark's summary; ``as_generator``: views the pose generator's checks refuse
-    (:func:`accept_as_generator`) are jittered again."""
+    (:func:`accept_as_generator`) are jittered again; ``joint_noise_rad``: the recorded joints differ from the
+    rendered ones by N(0, joint_noise_rad) (robot FK errors, as ``bench_solve``; drawn from a second generator
+    seeded ``(seed, 1)``, so the views and the sensor noise stay those of ``joint_noise_rad = 0``)."""
     from bench.bench_solve import _POSES_Q, _detect
     from exocal.geometry.kinematics import panda
 
     arm = panda()
     q0 = _POSES_Q if n_views is None else _POSES_Q[:n_views]
     rng = np.random.default_rng(seed)
+    fk_rng = np.random.default_rng((seed, 1))
     sets_q = pose_sets(rng, q0, n_sets, jitter_rad, arm.lower_rad, arm.upper_rad)
     redrawn = 0
     if as_generator:
@@ -183,7 +189,8 @@ def run(
             imgs = renders.render(q)
             obs = _detect(imgs, board, rng, SIGMA_DN, BLUR_PX)  # noise from the same generator, set after set
             c1 = time.process_time()
-            s = score_set(obs, q, renders.T_cam_in_world, models)
+            q_rec = q + fk_rng.normal(0.0, joint_noise_rad, q.shape) if joint_noise_rad else q
+            s = score_set(obs, q_rec, renders.T_cam_in_world, models)
             c2 = time.process_time()
             t_render, t_solve = t_render + c1 - c0, t_solve + c2 - c1
             worst = corner_errors_px(obs, q)
@@ -210,6 +217,7 @@ def main(argv: Sequence[str] | None = None) -> dict:
     ap.add_argument("--sets", type=int, default=10)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--jitter", type=float, default=JITTER_RAD, help="joint jitter 1-sigma [rad]")
+    ap.add_argument("--joint-noise", type=float, default=0.0, help="recorded joints' FK error 1-sigma [rad]")
     ap.add_argument("--cache", type=Path, default=CACHE)
     ap.add_argument("--no-cache", action="store_true")
     ap.add_argument(
@@ -219,10 +227,11 @@ def main(argv: Sequence[str] | None = None) -> dict:
     ap.add_argument("--json", type=Path, default=None, help="also write the summary and every set's scores here")
     args = ap.parse_args(argv)
     n_sets, n_views = (QUICK_SETS, QUICK_VIEWS) if args.quick else (args.sets, None)
-    print(f"\n## sim accuracy over {n_sets} re-rendered pose sets (joints jittered {args.jitter} rad, seed "
+    print(f"\n## sim accuracy over {n_sets} re-rendered pose sets (joints jittered {args.jitter} rad, joint noise "
+          f"{args.joint_noise} rad, seed "
           f"{args.seed}, {SIGMA_DN} DN + {BLUR_PX} px blur), default vs forced models")  # fmt: skip
     summary = run(n_sets, args.seed, n_views, None if args.no_cache else args.cache, args.jitter,
-                  not args.keep_all_views)  # fmt: skip
+                  not args.keep_all_views, args.joint_noise)  # fmt: skip
     print(format_table(summary))
     if args.json is not None:
         args.json.write_text(json.dumps(summary, indent=1))
