@@ -18,8 +18,8 @@ the mean camera error; how often the default chose each model; per set, the view
 more than ``OFF_TRUTH_PX`` from its true projection. Renders are cached as PNGs under
 ``--cache`` (default ``<tmp>/exocal_bench_rerender``), keyed by the joint positions and the scene.
 
-Run: ``MUJOCO_GL=egl python -m bench.bench_rerender [--sets 10] [--seed 0]``; ``--quick``: 2 sets of
-12 views (a smoke run for the tests).
+Run: ``MUJOCO_GL=egl python -m bench.bench_rerender [--sets 10] [--seed 0]``; ``--quick``: 1 set of
+8 views, the fewest the selection scores (a smoke run for the tests).
 """
 
 from __future__ import annotations
@@ -53,7 +53,7 @@ CACHE = Path(tempfile.gettempdir()) / "exocal_bench_rerender"
 JITTER_RAD = 0.03  # as bench_solve.honest_sigma
 SIGMA_DN, BLUR_PX = 2.0, 0.5  # as bench_solve's accuracy / selection benchmarks
 IMAGE_SIZE = (1920, 1080)
-QUICK_SETS, QUICK_VIEWS = 2, 12
+QUICK_SETS, QUICK_VIEWS = 1, 8  # 8: the fewest views the 4-fold selection scores
 
 
 def model_rows() -> list[tuple[str, SolveOptions]]:
