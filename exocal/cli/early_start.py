@@ -63,7 +63,7 @@ def single_threaded_blas(environ: dict[str, str] | os._Environ[str] = os.environ
 
     exocal's linear algebra is many small products (a few hundred rows by tens of unknowns), where
     OpenBLAS's extra threads only spin (``sched_yield``) between calls; on the 2-core machine they took
-    ~0.2 s of CPU from the detection threads of a real `exocal solve`, which then ran ~6 % longer
+    ~0.2 s of CPU from the detection threads of a real `exocal solve`, which then ran ~5 % longer
     (docs/benchmarks.md, stop 14). A count the user gives in any of :data:`BLAS_THREAD_VARIABLES` is kept.
     """
     if any(name in environ for name in BLAS_THREAD_VARIABLES):
@@ -85,9 +85,10 @@ def keep_freed_memory(environ: dict[str, str] | os._Environ[str] = os.environ) -
 
     A frame, its grey copy and the edge fit's float maps are 2-8 MB each, above malloc's default
     (dynamic) mmap threshold: each was mapped anew and its pages zeroed by the kernel at first touch, then
-    unmapped -- ~0.3 s of system time in a real `exocal solve` on 2 cores. With the threshold at glibc's
-    maximum and a high trim threshold they are served from the heap again. Peak memory stays what the
-    largest frames in flight need. Linux with glibc only; a user's own malloc settings are kept.
+    unmapped. With the threshold at glibc's maximum and a high trim threshold they are served from the
+    heap again: a real `exocal solve` on 2 cores went from 0.31 to 0.23 s of system time and 1.10 to
+    1.03 s wall (docs/benchmarks.md, stop 14); peak memory stayed flat (263 MB at 20, 100 and 500
+    frames). Linux with glibc only; a user's own malloc settings are kept.
     """
     if not sys.platform.startswith("linux") or any(name in environ for name in MALLOC_VARIABLES):
         return False
