@@ -135,7 +135,8 @@ def test_page_updates_in_headless_chromium_against_the_sim_camera() -> None:
         assert float(text("residual_px")) < 2.0
         assert float(text("marker_px")) > 5
         assert "image cells" in text("coverage") and text("intrinsics") == "known"
-        assert b.execute_script("return document.getElementById('coverage_map').naturalWidth") > 100  # type: ignore[attr-defined]
+        # the coverage map's src changes with each frame; between loads its naturalWidth reads 0: wait for one
+        wait.until(lambda _: b.execute_script("return document.getElementById('coverage_map').naturalWidth") > 100)  # type: ignore[attr-defined]
     finally:
         b.quit()  # type: ignore[attr-defined]
         proc.terminate()
