@@ -178,7 +178,8 @@ def solve_chain(
         frames[i].rms_px = float(r)
         if i in used:
             frames[i].used = True
-        elif rule is not None and verdict_rms[i] <= rule.threshold_px:  # the pre-fit's verdict, kept (below)
+        elif rule is not None and verdict_rms[i] <= rule.threshold_px:
+            # rejected by the pre-fit and kept out: the chosen model's check would leave < MIN_POSES frames
             frames[i].reject_reason = outliers.prefit_reason(float(verdict_rms[i]), rule, MIN_POSES)
         elif rule is not None:  # the residual the verdict was made on, not the refit's prediction of the frame
             frames[i].reject_reason = rule.reason(float(verdict_rms[i]), outliers.likely_cause(no_distortion))
