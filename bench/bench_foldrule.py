@@ -128,12 +128,17 @@ def fold_rule(name: str) -> Iterator[None]:
     orig_heldout, orig_folds, orig_select = ms.heldout, ho.folds, ms.select
 
     def heldout(
-        data: ChainData, u_full: Unknowns, c: ms.Candidate, k: int = ms.FOLDS, motion_jacobians: Array | None = None
+        data: ChainData,
+        u_full: Unknowns,
+        c: ms.Candidate,
+        k: int = ms.FOLDS,
+        motion_jacobians: Array | None = None,
+        fold_fits: list | None = None,
     ):  # type: ignore[no-untyped-def]
         folds = rule(data, k)
         ho.folds = lambda n_frames, k=k: folds  # type: ignore[assignment]
-        try:
-            pooled, frame_rms = orig_heldout(data, u_full, c, k, motion_jacobians)
+        try:  # the fold fits keep their held-out frames: a blend is scored on the rule's folds too
+            pooled, frame_rms = orig_heldout(data, u_full, c, k, motion_jacobians, fold_fits)
         finally:
             ho.folds = orig_folds
         if not weighted or not np.isfinite(pooled):

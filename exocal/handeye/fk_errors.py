@@ -15,6 +15,7 @@ cost grows linearly with the number of frames.
 from __future__ import annotations
 
 import dataclasses
+import statistics
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -65,6 +66,8 @@ class FKRefineResult(RefinedStats):
     #: (``refined.rms_px`` is the rigid-chain prediction with the same globals, no per-pose corrections)
     corrected_rms_px: float = float("nan")
     corrected_frame_rms_px: Array = dataclasses.field(default_factory=lambda: np.zeros(0))  # (F,) [px]
+    #: (F, 6) each frame's estimated deviation ``d_i`` [rot rad, pos m]: its motion is ``B_i exp6(d_i)``
+    deviations: Array = dataclasses.field(default_factory=lambda: np.zeros((0, 6)))
 
 
 def refine_with_fk_errors(
@@ -193,6 +196,7 @@ def refine_with_fk_errors(
         s_q if G_inv is not None else None,
         corrected_rms_px=float(np.sqrt(sq.mean())),
         corrected_frame_rms_px=np.sqrt(np.bincount(data.frame_index, sq, F) / np.maximum(n_f, 1)),
+        deviations=d,
     )
 
 
@@ -212,6 +216,19 @@ def motion_jacobians(robot: RobotModel, joints_rad: Sequence[Array], mode: str, 
 def fk_F_dofs(final: RefineResult, n_frames: int) -> tuple[int, int]:
     n_res = 2 * len(final.residuals_px)
     return max(6 * n_frames - 12, 1), max(n_res - 6 * n_frames - len(final.param_names) + 12, 1)
+
+
+def f_quantile(d1: float, d2: float, p: float) -> float:
+    """The ``p`` quantile of the F(d1, d2) distribution by Paulson's normal approximation of its cube root:
+    within 0.6 % of the exact one for d1 >= 6, d2 >= 30 at p = 0.999 (scipy.special would cost ~0.3 s to import;
+    the model selection has >= 8 frames, d1 = 6F - 12 >= 36)."""
+    z = statistics.NormalDist().inv_cdf(p)
+    a, b = 2.0 / (9.0 * d1), 2.0 / (9.0 * d2)
+    A, B = 1.0 - b, 1.0 - a
+    q = A * A - z * z * b
+    disc = max(A * A * B * B - q * (B * B - z * z * a), 0.0)
+    y = (A * B + np.sqrt(disc)) / q if q > 0 else np.inf
+    return float(y**3)
 
 
 def fk_excess_statistic(final: RefineResult, obs: Sequence[BoardObservation]) -> float:

@@ -58,36 +58,54 @@ def predict_rms(data: ChainData, u: Unknowns) -> tuple[float, Array, Array]:
 
 
 def heldout(
-    data: ChainData, u_full: Unknowns, c: Candidate, k: int = FOLDS, motion_jacobians: Array | None = None
+    data: ChainData,
+    u_full: Unknowns,
+    c: Candidate,
+    k: int = FOLDS,
+    motion_jacobians: Array | None = None,
+    fold_fits: list[FoldFit] | None = None,
 ) -> tuple[float, Array]:
     """(pooled held-out RMS [px], (F,) per-frame held-out RMS) of candidate ``c`` over ``k`` folds, each fold
-    fitted from the all-frames solution ``u_full``."""
+    fitted from the all-frames solution ``u_full`` (``fold_fits``: gets each fold's held-out frames and solution)."""
     scores = (fold_score(data, u_full, c, test, motion_jacobians) for test in folds(data.n_frames, k))
-    return pooled(data.n_frames, k, scores)
+    return pooled(data.n_frames, k, scores, fold_fits)
+
+
+#: A fold's score: ((T,) frame RMS [px], (T,) corner counts) of its held-out frames, and the fold fit's solution.
+FoldScore = tuple[Array, Array, Unknowns]
+#: A fold fit: ((T,) the frame numbers it held out, its solution).
+FoldFit = tuple[np.ndarray, Unknowns]
 
 
 def fold_score(
     data: ChainData, u_full: Unknowns, c: Candidate, test: np.ndarray, motion_jacobians: Array | None = None
-) -> tuple[Array, Array]:
-    """((T,) frame RMS [px], (T,) corner counts) of the held-out frames ``test`` predicted by the fold fit
-    on the other frames (started from the all-frames solution ``u_full``)."""
+) -> FoldScore:
+    """((T,) frame RMS [px], (T,) corner counts, the fold fit's solution) of the held-out frames ``test``
+    predicted by the fold fit on the other frames (started from the all-frames solution ``u_full``)."""
     train = np.setdiff1d(np.arange(data.n_frames), test)
     jac = None if motion_jacobians is None else motion_jacobians[train]
     u = fold_fit(data.subset(train), u_full, c, jac)
     _, rms_f, n_f = predict_rms(data.subset(test), u)
-    return rms_f, n_f
+    return rms_f, n_f, u
 
 
-def pooled(n_frames: int, k: int, fold_scores: Iterator[tuple[Array, Array]]) -> tuple[float, Array]:
-    """:func:`heldout` from the folds' :func:`fold_score` in fold order (inf at the first that fails)."""
+def pooled(
+    n_frames: int, k: int, fold_scores: Iterator[FoldScore], fold_fits: list[FoldFit] | None = None
+) -> tuple[float, Array]:
+    """:func:`heldout` from the folds' :func:`fold_score` in fold order (inf at the first that fails);
+    ``fold_fits`` gets each fold's held-out frames and solution (emptied when a fold fails)."""
     ss = 0.0
     count = 0
     frame_rms = np.full(n_frames, np.inf)
     for test in folds(n_frames, k):
         try:
-            rms_f, n_f = next(fold_scores)
+            rms_f, n_f, u = next(fold_scores)
         except (SolveError, np.linalg.LinAlgError):
+            if fold_fits is not None:
+                fold_fits.clear()
             return float("inf"), frame_rms
+        if fold_fits is not None:
+            fold_fits.append((test, u))
         frame_rms[test] = rms_f
         ss += float(np.sum(rms_f**2 * n_f))
         count += int(n_f.sum())
@@ -98,7 +116,7 @@ def pooled(n_frames: int, k: int, fold_scores: Iterator[tuple[Array, Array]]) ->
 FoldTask = tuple[Candidate, Unknowns, np.ndarray]
 
 
-def fold_work(data: ChainData, motion_jacobians: Array | None, task: FoldTask) -> tuple[Array, Array]:
+def fold_work(data: ChainData, motion_jacobians: Array | None, task: FoldTask) -> FoldScore:
     """:func:`fold_score` of a task (``motion_jacobians`` of all frames, used by FK-error candidates)."""
     c, u, test = task
     return fold_score(data, u, c, test, motion_jacobians if c.fk_errors else None)

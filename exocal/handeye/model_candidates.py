@@ -5,12 +5,17 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from exocal.errors import SolveError
 from exocal.geometry.se3 import Array
 from exocal.vision import intrinsics
+
+if TYPE_CHECKING:
+    from exocal.handeye.chain_model import Unknowns
+    from exocal.handeye.model_blend import Blend
 
 #: A simpler model is chosen when its held-out RMS is within this fraction of the best.
 TIE_TOLERANCE = 0.02
@@ -49,6 +54,8 @@ class CandidateScore:
     in_sample_rms_px: float  # the fitted model's own residual (FK-error model: with the per-pose deviations)
     heldout_frame_rms_px: Array  # (F,) each frame's RMS when it was held out (frames in fit order)
     in_sample_chain_rms_px: float | None = None  # rigid-chain prediction with the fitted globals (None: as above)
+    #: each fold fit: (the frame numbers it held out, its solution), in fold order (empty: a fold failed)
+    fold_fits: tuple[tuple[np.ndarray, Unknowns], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -56,6 +63,12 @@ class Selection:
     scores: list[CandidateScore]  # every candidate tried, in the order tried
     chosen: Candidate
     n_folds: int
+    blend: Blend | None = None  # the result blends ``chosen`` with its other robot model (model_blend)
+
+    @property
+    def heldout_rms_px(self) -> float:
+        """The result's held-out RMS [px]: the blend's, else the chosen model's."""
+        return self.blend.heldout_rms_px if self.blend is not None else self.chosen_score.heldout_rms_px
 
     def score_of(self, c: Candidate) -> CandidateScore | None:
         return next((s for s in self.scores if s.candidate == c), None)

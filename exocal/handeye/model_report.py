@@ -25,7 +25,7 @@ def summary(
     ``final_frames`` / ``scored_frames``: the frames the final fit uses and those the scores were made on; when
     the outlier check under the chosen model changed them, the line says so."""
     c = sel.chosen_score
-    h = c.heldout_rms_px
+    h = sel.heldout_rms_px
     given, refined = _best(sel.scores, True), _best(sel.scores, False)
     if given is not None and refined is not None:
         if c.candidate.intrinsics == GIVEN:
@@ -42,13 +42,22 @@ def summary(
         scored = f"; scored on {len(scored_frames)} frames, the final fit uses {len(final_frames)}" + (
             f" ({n_new} not scored)" if n_new and len(final_frames) == len(scored_frames) else ""
         )
-    return f"{head} ({c.candidate.label}; {sel.n_folds}-fold, {len(sel.scores)} models tried{scored})"
+    label = c.candidate.label
+    if sel.blend is not None:
+        b = sel.blend
+        single = min(s.heldout_rms_px for s in sel.scores if np.isfinite(s.heldout_rms_px))
+        label = (
+            f"rigid chain and per-pose FK errors blended at FK weight {b.fk_weight:.2f}, "
+            + label.split(", ", 1)[1]
+            + f"; best single model {single:.2f} px"
+        )
+    return f"{head} ({label}; {sel.n_folds}-fold, {len(sel.scores)} models tried{scored})"
 
 
 def given_K_warning(sel: Selection, has_dist: bool) -> str | None:
     """A warning when the given intrinsics predict held-out frames clearly worse than refined ones."""
-    given, c = _best(sel.scores, True), sel.chosen_score
-    if given is None or c.candidate.intrinsics == GIVEN or given.heldout_rms_px < GIVEN_K_LOSES * c.heldout_rms_px:
+    given, c, h = _best(sel.scores, True), sel.chosen_score, sel.heldout_rms_px
+    if given is None or c.candidate.intrinsics == GIVEN or given.heldout_rms_px < GIVEN_K_LOSES * h:
         return None
     cause = (
         "the K file gives no lens distortion (likely the cause: most lenses need k1, k2)"
@@ -56,6 +65,6 @@ def given_K_warning(sel: Selection, has_dist: bool) -> str | None:
         else "the K file may be from another resolution, focus or zoom setting"
     )
     return (
-        f"the given camera K predicts held-out frames at {given.heldout_rms_px:.2f} px vs {c.heldout_rms_px:.2f} px "
+        f"the given camera K predicts held-out frames at {given.heldout_rms_px:.2f} px vs {h:.2f} px "
         f"with K refined: {cause}; the solve refined it"
     )

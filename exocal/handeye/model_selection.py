@@ -8,7 +8,9 @@ all-frames solution, so a fold costs a few iterations), and scored by the RMS
 [px] of the rigid-chain prediction of the frames it did not see: what a user
 predicts at run time from the robot's FK. The chosen model is the simplest
 (fewest parameters) whose held-out RMS is within ``TIE_TOLERANCE`` of the best
-(:mod:`exocal.handeye.model_candidates`: the candidates, their scores and the choice).
+(:mod:`exocal.handeye.model_candidates`: the candidates, their scores and the choice). When a blend of the
+chosen model's rigid-chain and FK-error fits predicts the held-out frames better still, that blend is the
+result (:mod:`exocal.handeye.model_blend`: scored from the same fold fits, at no extra fit).
 A candidate's in-sample RMS is its own fitted model's residual (the FK-error model: every corner
 with its frame's estimated deviation); the rigid-chain residual of the same fit is kept beside it.
 
@@ -21,8 +23,9 @@ runs there while the other scale choices are tried, and is used if its rigid can
 
 from __future__ import annotations
 
+import dataclasses
 import functools
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,9 +34,16 @@ import numpy as np
 from exocal.errors import SolveError
 from exocal.estimation.fork_pool import ForkPool
 from exocal.geometry.se3 import Array
+from exocal.handeye import model_blend
 from exocal.handeye.chain import ChainData, RefineResult, Unknowns, refine
-from exocal.handeye.fk_errors import FKRefineResult, fk_excess_statistic, fk_F_dofs, refine_with_fk_errors
-from exocal.handeye.heldout import FOLDS, fold_work, folds, heldout, pooled
+from exocal.handeye.fk_errors import (
+    FKRefineResult,
+    f_quantile,
+    fk_excess_statistic,
+    fk_F_dofs,
+    refine_with_fk_errors,
+)
+from exocal.handeye.heldout import FOLDS, FoldFit, fold_work, folds, heldout, pooled
 from exocal.handeye.model_candidates import GIVEN, Candidate, CandidateScore, Selection, choose
 from exocal.handeye.observations import chain_data
 from exocal.vision import intrinsics
@@ -43,7 +53,8 @@ from exocal.vision.detect import BoardObservation
 MIN_FRAMES = 8
 #: The FK-error model is tried on this many of the best rigid candidates.
 FK_SHORTLIST = 1
-#: Significance level of the test for robot FK errors when there are too few frames for folds.
+#: Significance level of the test for robot FK errors: when there are too few frames for folds, and before a
+#: blend of the rigid and FK-error fits replaces the chosen model.
 FK_TEST_ALPHA = 1e-3
 
 
@@ -51,6 +62,35 @@ FK_TEST_ALPHA = 1e-3
 class Fit:
     refined: RefineResult
     fk: FKRefineResult | None
+    blend_of: tuple[Fit, Fit, float] | None = None  # a blend: (rigid fit, FK-error fit, FK weight)
+
+
+def blended(data: ChainData, rigid: Fit, fk: Fit, w: float) -> Fit:
+    """The blend of two all-frames fits at FK weight ``w`` (:mod:`exocal.handeye.model_blend`)."""
+    if fk.fk is None:
+        raise SolveError("internal: a blend needs the FK-error fit second")
+    refined, fk_result = model_blend.blend_fits(data, rigid.refined, fk.fk, w)
+    return Fit(refined, fk_result, (rigid, fk, w))
+
+
+def refit(
+    data: ChainData,
+    fitted: Fit,
+    c: Candidate,
+    motion_jacobians: Array | None = None,
+    fixed_scale: float = 1.0,
+    max_iterations: int | None = None,
+) -> Fit:
+    """:func:`fit` again on ``data`` (other frames) from ``fitted``'s solution; a blend refits both its fits."""
+    if fitted.blend_of is None:
+        return fit(
+            data, fitted.refined.unknowns, c, motion_jacobians if c.fk_errors else None, fixed_scale, max_iterations
+        )
+    r, f, w = fitted.blend_of
+    rc, fc = dataclasses.replace(c, fk_errors=False), dataclasses.replace(c, fk_errors=True)
+    r2 = fit(data, r.refined.unknowns, rc, None, fixed_scale, max_iterations)
+    f2 = fit(data, f.refined.unknowns, fc, motion_jacobians, fixed_scale, max_iterations)
+    return blended(data, r2, f2, w)
 
 
 def fit(
@@ -97,6 +137,7 @@ def select(
     fixed_scale: float = 1.0,
     max_iterations: int | None = None,
     parallel: bool = True,
+    fk_evident: Callable[[RefineResult], bool] | None = None,
 ) -> tuple[Selection, Fit]:
     """Fit and score the candidates by ``k``-fold held-out RMS; (selection, all-frames fit of the chosen one).
 
@@ -104,10 +145,19 @@ def select(
     process, where it can) while this one goes on with the next candidate's all-frames fit, and so does the
     all-frames fit of the FK-error model on the best rigid candidate so far while the other scale choices are
     tried (used only when that candidate stays the best; else dropped unasked, so without a child it never
-    runs); the results are the serial ones, bit for bit (False: every fit here, as it is reached)."""
+    runs); the results are the serial ones, bit for bit (False: every fit here, as it is reached).
+
+    ``fk_evident``: given the rigid fit of a winning blend, whether the data show robot FK errors at all (None:
+    assumed). Without them the rigid chain is right and a blend's gain is noise: no blend."""
     work = functools.partial(_pool_work, data, motion_jacobians, fixed_scale, max_iterations)
     with ForkPool(work) as pool:
-        return _select(data, u0, base, fk_choices, motion_jacobians, k, fixed_scale, max_iterations, pool, parallel)
+        sel, fitted, fits = _select(
+            data, u0, base, fk_choices, motion_jacobians, k, fixed_scale, max_iterations, pool, parallel
+        )
+    blend = model_blend.best_blend(data, sel.scores, sel.chosen)
+    if blend is None or (fk_evident is not None and not fk_evident(fits[blend.rigid].refined)):
+        return sel, fitted
+    return dataclasses.replace(sel, blend=blend), blended(data, fits[blend.rigid], fits[blend.fk], blend.fk_weight)
 
 
 #: A task of the pool: ("fold", candidate, its all-frames solution, held-out frame numbers) or ("fit",
@@ -137,7 +187,7 @@ def _select(
     max_iterations: int | None,
     pool: ForkPool[Task, Any],
     parallel: bool,
-) -> tuple[Selection, Fit]:
+) -> tuple[Selection, Fit, dict[Candidate, Fit]]:
     scores: list[CandidateScore] = []
     fits: dict[Candidate, Fit] = {}
     pending: list[tuple[Candidate, Fit, list[int]]] = []  # fitted, fold fits in the pool (in the order tried)
@@ -157,16 +207,18 @@ def _select(
             tickets = [pool.submit(("fold", c, f.refined.unknowns, test)) for test in folds(data.n_frames, k)]
             pending.append((c, f, tickets))
         else:
-            add_score(c, f, heldout(data, f.refined.unknowns, c, k, jac))
+            us: list[FoldFit] = []
+            add_score(c, f, heldout(data, f.refined.unknowns, c, k, jac, us), us)
 
-    def add_score(c: Candidate, f: Fit, held: tuple[float, Array]) -> None:
+    def add_score(c: Candidate, f: Fit, held: tuple[float, Array], us: list[FoldFit]) -> None:
         own = f.refined.rms_px if f.fk is None else f.fk.corrected_rms_px
-        scores.append(CandidateScore(c, held[0], own, held[1], f.refined.rms_px))
+        scores.append(CandidateScore(c, held[0], own, held[1], f.refined.rms_px, tuple(us)))
 
     def scored() -> list[CandidateScore]:
         """Every candidate's score so far (waiting for the pool's fold fits)."""
         for c, f, tickets in pending:
-            add_score(c, f, pooled(data.n_frames, k, (pool.result(t) for t in tickets)))
+            us: list[FoldFit] = []
+            add_score(c, f, pooled(data.n_frames, k, (pool.result(t) for t in tickets), us), us)
             pool.discard(tickets)  # those after a failed fold (the score is inf): not needed
         pending.clear()
         return scores
@@ -211,7 +263,7 @@ def _select(
     if not fits:
         raise error or SolveError("every candidate model failed to solve")
     chosen = choose(scored())
-    return Selection(scores, chosen, k), fits[chosen]
+    return Selection(scores, chosen, k), fits[chosen], fits
 
 
 def select_or_test(
@@ -229,8 +281,22 @@ def select_or_test(
     data = chain_data([obs[i] for i in used], [B[i] for i in used])
     jac = None if jac_all is None else np.stack([jac_all[i] for i in used])
     if len(used) >= MIN_FRAMES and (len(base) > 1 or len(fk_choices) > 1):
+        used_obs = [obs[i] for i in used]
+
+        def fk_evident(rigid: RefineResult) -> bool:
+            """The F test of the rigid chain against free per-frame board poses rejects: FK errors are there."""
+            F = fk_excess_statistic(rigid, used_obs)
+            return f_quantile(*fk_F_dofs(rigid, len(used)), 1.0 - FK_TEST_ALPHA) < F
+
         selection, fitted = select(
-            data, u, base, fk_choices, jac, fixed_scale=fixed_scale, max_iterations=max_iterations
+            data,
+            u,
+            base,
+            fk_choices,
+            jac,
+            fixed_scale=fixed_scale,
+            max_iterations=max_iterations,
+            fk_evident=fk_evident,
         )
         return selection, selection.chosen, fitted, fk_excess_statistic(fitted.refined, [obs[i] for i in used])
     # too few frames to compare models by folds: the first allowed model, FK errors by an F test

@@ -167,9 +167,7 @@ def solve_chain(
         used = new_used
         data = chain_data([obs[i] for i in used], [B[i] for i in used])
         jac = None if jac_all is None else np.stack([jac_all[i] for i in used])
-        fitted = model_selection.fit(
-            data, fitted.refined.unknowns, chosen, jac if chosen.fk_errors else None, scale0, options.max_iterations
-        )
+        fitted = model_selection.refit(data, fitted, chosen, jac, scale0, options.max_iterations)
         rms_all = frames_rms(fitted.refined.unknowns, [obs[i] for i in candidates], [B[i] for i in candidates])
     final, fk = fitted.refined, fitted.fk
     u = final.unknowns

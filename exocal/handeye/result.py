@@ -14,7 +14,16 @@ from exocal.handeye import model_report
 from exocal.handeye.closed_form import chain_motion
 from exocal.handeye.marker_scale import printed_points
 from exocal.handeye.pipeline import SolveOutcome
-from exocal.schema import BoardSpec, CalibrationResult, FrameResult, GroundTruth, ModelScore, ModelSelection, PoseSigma
+from exocal.schema import (
+    BoardSpec,
+    CalibrationResult,
+    FrameResult,
+    GroundTruth,
+    ModelBlend,
+    ModelScore,
+    ModelSelection,
+    PoseSigma,
+)
 
 
 def _m(T: Array) -> list[list[float]]:
@@ -107,6 +116,16 @@ def model_selection_record(out: SolveOutcome) -> ModelSelection | None:
             )
             for s in sel.scores
         ],
+        blend=None
+        if (b := sel.blend) is None
+        else ModelBlend(
+            intrinsics=b.rigid.intrinsics,
+            board_scale="free" if b.rigid.free_scale else "fixed",
+            fk_errors_weight=b.fk_weight,
+            heldout_rms_px=b.heldout_rms_px,
+            weights_tried=[t[0] for t in b.tried],
+            heldout_rms_px_tried=[t[1] for t in b.tried],
+        ),
     )
 
 

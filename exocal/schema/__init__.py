@@ -10,6 +10,7 @@ from exocal.schema.board import (
 from exocal.schema.calibration import (
     CalibrationResult,
     FrameResult,
+    ModelBlend,
     ModelScore,
     ModelSelection,
     PoseSigma,
@@ -77,6 +78,7 @@ __all__ = [
     "Matrix3",
     "Matrix4",
     "Mode",
+    "ModelBlend",
     "ModelScore",
     "ModelSelection",
     "PoolPnpResult",

@@ -52,10 +52,23 @@ class ModelScore(Strict):
     chosen: bool
 
 
+class ModelBlend(Strict):
+    """The result blends the rigid-chain and the per-pose FK-error fits of one intrinsics and print-scale choice:
+    each parameter goes ``fk_errors_weight`` of the way from the rigid fit's to the FK-error fit's."""
+
+    intrinsics: str  # of both fits, as in ModelScore
+    board_scale: Literal["free", "fixed"]
+    fk_errors_weight: float = Field(ge=0.0, le=1.0, description="weight of the FK-error fit (rigid: 1 - this)")
+    heldout_rms_px: float  # the blend's k-fold held-out reprojection RMS, same folds as the candidates
+    weights_tried: list[float]  # FK-error weights scored (0: the rigid fit alone, 1: the FK-error fit alone)
+    heldout_rms_px_tried: list[float]  # held-out RMS [px] of each weight tried
+
+
 class ModelSelection(Strict):
     n_folds: int  # frame i is held out in fold i mod n_folds (of the frames used)
     summary: str  # one line: which model won, by how much
     candidates: list[ModelScore]
+    blend: ModelBlend | None = None  # None: the result is the chosen candidate alone
 
 
 class VerifyThresholds(Strict):

@@ -52,7 +52,7 @@ def test_position_clusters_group_nearby_poses() -> None:
 def test_fold_rule_swaps_the_selection_back(monkeypatch: pytest.MonkeyPatch) -> None:
     seen = []
 
-    def fake_heldout(data, u_full, c, k=ms.FOLDS, motion_jacobians=None):  # type: ignore[no-untyped-def]
+    def fake_heldout(data, u_full, c, k=ms.FOLDS, motion_jacobians=None, fold_fits=None):  # type: ignore[no-untyped-def]
         seen.append([f.tolist() for f in ho.folds(data.n_frames, k)])  # the folds heldout() uses
         return 1.0, np.ones(data.n_frames)
 
@@ -77,7 +77,7 @@ def test_a_w_rule_weights_each_frame_by_its_distance_to_the_nearest_training_pos
     every frame the same error, where any weighting returns the same pooled score)."""
     frame_rms = np.arange(1.0, 9.0)
 
-    def fake_heldout(data, full, c, k=ms.FOLDS, motion_jacobians=None):  # type: ignore[no-untyped-def]
+    def fake_heldout(data, full, c, k=ms.FOLDS, motion_jacobians=None, fold_fits=None):  # type: ignore[no-untyped-def]
         return float(np.sqrt(np.mean(frame_rms**2))), frame_rms
 
     monkeypatch.setattr(ms, "heldout", fake_heldout)

@@ -159,3 +159,13 @@ def test_solve_outcome_and_calibration_json_state_both_residuals():
     cal_r = build_result(rigid, board, names, synth.SIZE, None)
     assert cal_r.rms_reprojection_px == cal_r.rms_chain_px
     assert all(f.rms_px == f.chain_rms_px for f in cal_r.frames)
+
+
+def test_f_quantile_matches_scipys_for_the_dofs_the_selection_meets():
+    from scipy import special
+
+    from exocal.handeye.fk_errors import f_quantile
+
+    for d1, d2 in ((36, 600), (84, 4000), (114, 2400), (588, 60000), (6, 30)):
+        exact = special.fdtri(d1, d2, 0.999)
+        assert f_quantile(d1, d2, 0.999) == pytest.approx(exact, rel=0.006), (d1, d2)

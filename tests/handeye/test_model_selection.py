@@ -107,6 +107,10 @@ def assert_same(a: SolveOutcome, b: SolveOutcome) -> None:
         assert x.heldout_rms_px.hex() == y.heldout_rms_px.hex()
         assert x.heldout_frame_rms_px.tobytes() == y.heldout_frame_rms_px.tobytes()
         assert x.in_sample_rms_px.hex() == y.in_sample_rms_px.hex()
+    ba, bb = a.selection.blend, b.selection.blend
+    assert (ba is None) == (bb is None)
+    if ba is not None and bb is not None:
+        assert ba.fk_weight == bb.fk_weight and ba.tried == bb.tried
     for name in ("T_cam_in_mount", "T_board_in_mount", "K", "dist"):
         assert getattr(a, name).tobytes() == getattr(b, name).tobytes(), name
     assert a.refined.cov_params.tobytes() == b.refined.cov_params.tobytes()
@@ -164,8 +168,8 @@ def test_a_fit_ahead_for_a_rigid_candidate_that_loses_is_dropped(fk_scene, monke
     fold_score = heldout.fold_score
 
     def other_scale_better(data, u_full, c, test, motion_jacobians=None):
-        rms_f, n_f = fold_score(data, u_full, c, test, motion_jacobians)
-        return (0.5 * rms_f if not c.fk_errors and not c.free_scale else rms_f), n_f
+        rms_f, n_f, u = fold_score(data, u_full, c, test, motion_jacobians)
+        return (0.5 * rms_f if not c.fk_errors and not c.free_scale else rms_f), n_f, u
 
     monkeypatch.setattr(heldout, "fold_score", other_scale_better)  # forked after this: the child has it too
     made = counting_fits(monkeypatch)

@@ -64,7 +64,8 @@ def register(app: typer.Typer) -> None:
         fk_errors: bool | None = typer.Option(
             None,
             "--fk-errors/--rigid-robot",
-            help="Model per-pose robot FK errors / trust the FK exactly (default: chosen by held-out prediction).",
+            help="Model per-pose robot FK errors / trust the FK exactly (default: chosen by held-out prediction, "
+            "or a blend of the two fits when it predicts better).",
         ),
         force: bool = typer.Option(
             False, "--force", help="Write an unusable solve (or one with shifted image pairing) anyway."
