@@ -214,18 +214,29 @@ def forced_sim_models() -> list[tuple[str, SolveOptions]]:
     return [(label, SolveOptions(**kw)) for label, kw in FORCED if "--fix-intrinsics" not in label]  # type: ignore[arg-type]
 
 
-def model_selection_vs_forced(imgs, Th, truth, board, joint_noise_rad: float = 0.0, seed: int = 0) -> None:  # type: ignore[no-untyped-def]
+def model_selection_vs_forced(  # type: ignore[no-untyped-def]
+    imgs, Th, truth, board, joint_noise_rad: float = 0.0, seed: int = 0, joint_offset_rad: float = 0.0
+) -> float:
     """4-fold held-out RMS of the default (model chosen by held-out prediction) vs every single forced model,
-    on one noise draw of the simulated capture (bench.realdata's scorer)."""
+    on one noise draw of the simulated capture (bench.realdata's scorer); returns default / best forced.
+
+    ``joint_offset_rad``: smooth robot FK errors, as encoder offsets make them: each joint's recorded angle off by
+    one N(0, offset) draw, the same at every pose (on top of the per-pose ``joint_noise_rad``)."""
     from bench.realdata import Detections, cross_validate, exocal_fitter
     from exocal.geometry.kinematics import panda
 
     rng = np.random.default_rng(seed)
     obs = _detect(imgs, board, rng)
-    q_rec = [q + rng.normal(0, joint_noise_rad, 7) for q in _POSES_Q] if joint_noise_rad else list(_POSES_Q)
+    offsets = rng.normal(0, joint_offset_rad, 7) if joint_offset_rad else np.zeros(7)
+    q_rec = (
+        [q + offsets + rng.normal(0, joint_noise_rad, 7) for q in _POSES_Q]
+        if joint_noise_rad
+        else [q + offsets for q in _POSES_Q]
+    )
     arm = panda()
+    offset_label = f", joint offsets {joint_offset_rad} rad, seed {seed}" if joint_offset_rad else ""
     det = Detections(
-        f"sim (joint noise {joint_noise_rad} rad)",
+        f"sim (joint noise {joint_noise_rad} rad{offset_label})",
         "eye_to_hand",
         obs,
         [arm.T_hand_in_world(q) for q in q_rec],
@@ -247,18 +258,33 @@ def model_selection_vs_forced(imgs, Th, truth, board, joint_noise_rad: float = 0
     pos, rot = se3.pose_error(out.T_cam_in_mount, truth[0])
     print(
         f"  default / best forced ({best[1]}): {scores['default'] / best[0]:.3f}; the default's model on all "
-        f"frames: {out.model.label if out.model else '-'}, camera error {pos:.4f} mm / {rot:.5f} deg"
+        f"frames: {out.model.label if out.model else '-'}"
+        + (
+            f" blended at FK weight {out.selection.blend.fk_weight:.2f}"
+            if out.selection and out.selection.blend
+            else ""
+        )
+        + f", camera error {pos:.4f} mm / {rot:.5f} deg"
     )
+    return scores["default"] / best[0]
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--trials", type=int, default=30)
-    ap.add_argument("--only", default=None, help="run one part: accuracy | selection")
+    ap.add_argument("--only", default=None, help="run one part: accuracy | selection | offsets")
     args = ap.parse_args()
     if args.only == "accuracy":
         imgs, Th, truth, board = _clean_renders()
         accuracy_vs_opencv(imgs, Th, truth, board)
+        return
+    if args.only == "offsets":  # smooth FK errors (not in the full run: ~8 min)
+        imgs, Th, truth, board = _clean_renders()
+        ratios = [
+            model_selection_vs_forced(imgs, Th, truth, board, 3e-5, seed=100 + k, joint_offset_rad=5e-4)
+            for k in range(4)
+        ]
+        print(f"\ndefault / best forced over the {len(ratios)} offset draws: " + ", ".join(f"{r:.3f}" for r in ratios))
         return
     if args.only == "selection":
         imgs, Th, truth, board = _clean_renders()
