@@ -17,9 +17,9 @@ Each trial is one ``solve_chain`` (the model chosen as in ``exocal solve``). Col
 ``CR2`` the frame-clustered covariance alone; ``previous floor`` the rule before the estimated floor
 (0.75 x the corner residual RMS as a marker-size bias, only where K is free); ``marker pattern only`` the
 estimated floor with the marker-size pattern alone; ``shipped`` the solve's own covariance (CR2 + the
-floor of :func:`exocal.handeye.chain.static_floor`). The final model of each solve is recorded by
-wrapping ``chain.static_floor`` (this script only). ``--jsonl`` appends one row per trial;
-``--analyse FILE...`` prints the table from such rows without solving.
+floor of :func:`exocal.handeye.chain.static_floor`, or of :func:`exocal.handeye.fk_floor.fk_static_floor`
+for an FK-error fit). The final model of each solve is recorded by wrapping both (this script only).
+``--jsonl`` appends one row per trial; ``--analyse FILE...`` prints the table from such rows without solving.
 
 Run: ``MUJOCO_GL=egl python -m bench.bench_sigma_frames [--frames 320] [--sizes 20 100 320] [--seeds 0 1 2]``.
 """
@@ -128,11 +128,13 @@ def detect_cache(cache: Path, n: int, variant: str, seed: int = 0) -> list[Board
 
 
 class FloorRecorder:
-    """Wraps ``chain.static_floor`` (in chain and fk_errors) to keep each call's model, point and normal matrix."""
+    """Wraps ``chain.static_floor`` and ``fk_errors.fk_static_floor`` to keep each call's model, point and normal
+    matrix (an FK-error fit's: the chain with its deviations applied, and that chain's own ``(J^T J)^-1``)."""
 
     def __init__(self) -> None:
         self.calls: list[tuple[chain.ChainModel, np.ndarray, np.ndarray, np.ndarray]] = []
         self._orig = chain.static_floor
+        self._orig_fk = fk_errors.fk_static_floor
 
     def __enter__(self) -> FloorRecorder:
         def recording(model, x, JtJ_inv, static_corner_px=None):  # type: ignore[no-untyped-def]
@@ -140,11 +142,20 @@ class FloorRecorder:
             self.calls.append((model, np.array(x), JtJ_inv, out))
             return out
 
-        chain.static_floor = fk_errors.static_floor = recording  # type: ignore[assignment]
+        def recording_fk(pb, x, D, info):  # type: ignore[no-untyped-def]
+            out = self._orig_fk(pb, x, D, info)
+            model = pb.model(D)
+            J = model.jacobian(x)
+            self.calls.append((model, np.array(x), np.linalg.inv(J.T @ J), out))
+            return out
+
+        chain.static_floor = recording  # type: ignore[assignment]
+        fk_errors.fk_static_floor = recording_fk  # type: ignore[assignment]
         return self
 
     def __exit__(self, *exc: object) -> None:
-        chain.static_floor = fk_errors.static_floor = self._orig  # type: ignore[assignment]
+        chain.static_floor = self._orig  # type: ignore[assignment]
+        fk_errors.fk_static_floor = self._orig_fk  # type: ignore[assignment]
 
     def final(self, T_cam_in_mount: np.ndarray) -> tuple[chain.ChainModel, np.ndarray, np.ndarray, np.ndarray]:
         """The last recorded call at the solve's final solution."""

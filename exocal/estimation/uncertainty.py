@@ -145,6 +145,18 @@ def unmodelled_pattern_covariance(
     A = np.asarray(patterns, dtype=np.float64).reshape(len(r), -1)
     fit_inv = JtJ_inv if JtJ_inv_fit is None else JtJ_inv_fit
     MA = A - J @ (fit_inv @ (J.T @ A))  # the patterns' part the model cannot absorb
+    return sized_pattern_covariance(A, MA, JtJ_inv @ (J.T @ A), r, clusters)
+
+
+def sized_pattern_covariance(
+    A: Array, MA: Array, G: Array, r: Array, clusters: np.ndarray
+) -> tuple[Array, Array, Array]:
+    """:func:`unmodelled_pattern_covariance` from its pieces: ``A`` (M, k) the patterns, ``MA`` (M, k) their part
+    the fitted model cannot absorb (what shows in the residuals ``r`` (M,)), ``G`` (P, k) the solution's shift
+    per unit of each pattern. For models whose absorption is not ``J (J^T J)^-1 J^T`` (e.g. with per-frame
+    nuisance parameters eliminated by a Schur complement). Returns (covariance, sizes, their 1-sigma)."""
+    A = np.asarray(A, dtype=np.float64).reshape(len(r), -1)
+    MA = np.asarray(MA, dtype=np.float64).reshape(len(r), -1)
     # a pattern the model absorbs (almost) entirely leaves no trace to size it by: it gets no size
     seen = np.linalg.norm(MA, axis=0) > MIN_VISIBLE_PATTERN * np.maximum(np.linalg.norm(A, axis=0), 1e-300)
     A, MA = A * seen, MA * seen
@@ -155,6 +167,6 @@ def unmodelled_pattern_covariance(
     S = np.zeros((int(inv.max()) + 1 if len(inv) else 0, A.shape[1]))
     np.add.at(S, inv, MA * r_fit[:, None])
     V = N_inv @ (S.T @ S) @ N_inv
-    G = JtJ_inv @ (J.T @ A)
+    G = np.asarray(G, dtype=np.float64) * seen
     cov = G @ (np.outer(theta, theta) + V) @ G.T
     return np.asarray(cov, dtype=np.float64), theta, np.sqrt(np.clip(np.diag(V), 0.0, None))

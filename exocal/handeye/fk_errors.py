@@ -36,9 +36,9 @@ from exocal.handeye.chain import (
     Unknowns,
     iteration_cap_warning,
     make_result,
-    static_floor,
 )
 from exocal.handeye.fk_deviation import DeviationModel, SchurSystem
+from exocal.handeye.fk_floor import fk_static_floor
 from exocal.vision.detect import BoardObservation
 from exocal.vision.pnp import solve_pnp
 
@@ -167,10 +167,9 @@ def refine_with_fk_errors(
         S_inv = np.asarray(np.linalg.inv(S), dtype=np.float64)
     except np.linalg.LinAlgError as exc:
         raise SolveError("the joint solve is singular: the poses do not constrain every unknown") from exc
-    # plus the static corner floor (chain.static_floor): the patterns' sizes from the rigid rows (whose
-    # residuals then also carry the FK deviations, as noise clustered by frame), propagated with the
-    # FK-aware normal matrix
-    floor = static_floor(rigid, x, S_inv)
+    # plus the static corner floor, sized and propagated in this model (fk_floor: the deviations absorb most
+    # of the patterns; from the rigid rows it was ~10x too large under FK errors)
+    floor = fk_static_floor(pb, x, D, info)
     cov = np.asarray(s_px**2 * S_inv + floor, dtype=np.float64)
     n_obs = max(len(data.object_points_m), 1)
     # converged: the first EM round, the one that iterates to convergence, met its test within max_iterations
