@@ -10,8 +10,8 @@ frame's estimated deviation applied: the rigid-chain residuals at the same globa
 themselves, which project onto the patterns); (2) the globals move by the pattern's pull minus what the
 deviations take up, ``S^-1 (Jg^T - sum_i W_i U_i^-1 Jd_i^T) A`` with the Schur complement ``S``. Sizing from
 the rigid rows and propagating ``S^-1 Jg^T A`` (the earlier floor) reported a camera position 1-sigma of
-3.56 mm for a 0.40 mm RMS error on the 1080p MuJoCo Panda with 2e-4 rad joint noise (30 trials); this floor
-0.43 mm (docs/benchmarks.md, "FK-noise camera sigma").
+3.56 mm for a 0.40 mm RMS error on the 1080p MuJoCo Panda with 2e-4 rad joint noise (30 trials); with this
+floor it is 0.43 mm (docs/benchmarks.md, "FK-noise camera sigma").
 """
 
 from __future__ import annotations
