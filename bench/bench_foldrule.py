@@ -148,10 +148,14 @@ def fold_rule(name: str) -> Iterator[None]:
 
     ms.heldout = heldout  # type: ignore[assignment]
     ms.select = functools.partial(orig_select, parallel=False)  # type: ignore[assignment]
+    orig_blend = ms.model_blend.best_blend
+    if weighted:  # a blend's score is pooled unweighted: it cannot be set against the rule's weighted scores
+        ms.model_blend.best_blend = lambda *a, **k: None  # type: ignore[assignment]
     try:
         yield
     finally:
         ms.heldout, ms.select = orig_heldout, orig_select
+        ms.model_blend.best_blend = orig_blend  # type: ignore[method-assign]
 
 
 def _forced_scores(det, options) -> list[float]:  # type: ignore[no-untyped-def]

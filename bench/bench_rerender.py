@@ -99,7 +99,7 @@ def score_set(
         m = cross_validate(det, fit, label)
         out = full["out"]
         pos, rot = se3.pose_error(out.T_cam_in_mount, T_cam_in_world)
-        scores[label] = ModelScore(pos, rot, m.heldout_rms_px, out.model.label if out.model else label)
+        scores[label] = ModelScore(pos, rot, m.heldout_rms_px, out.model_label if out.model else label)
     return scores
 
 

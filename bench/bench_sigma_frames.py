@@ -189,7 +189,7 @@ def trial_row(out: Any, rec: FloorRecorder, c_true: np.ndarray) -> dict[str, Any
     e = (fin.T_cam_in_mount[:3, 3] - c_true) * 1000
     covs = {"cr2": cr2, "previous": cr2 + previous, "marker_only": cr2 + marker_only, "shipped": out.refined.cov_params}
     row: dict[str, Any] = {
-        "model": out.model.label,
+        "model": out.model_label,
         "marker_scale": out.marker_scale,
         "err_mm": e.tolist(),
         "ray": fin.T_cam_in_mount[:3, 2].tolist(),

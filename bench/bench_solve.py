@@ -258,13 +258,7 @@ def model_selection_vs_forced(  # type: ignore[no-untyped-def]
     pos, rot = se3.pose_error(out.T_cam_in_mount, truth[0])
     print(
         f"  default / best forced ({best[1]}): {scores['default'] / best[0]:.3f}; the default's model on all "
-        f"frames: {out.model.label if out.model else '-'}"
-        + (
-            f" blended at FK weight {out.selection.blend.fk_weight:.2f}"
-            if out.selection and out.selection.blend
-            else ""
-        )
-        + f", camera error {pos:.4f} mm / {rot:.5f} deg"
+        f"frames: {out.model_label}, camera error {pos:.4f} mm / {rot:.5f} deg"
     )
     return scores["default"] / best[0]
 

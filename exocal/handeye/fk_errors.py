@@ -219,8 +219,8 @@ def fk_F_dofs(final: RefineResult, n_frames: int) -> tuple[int, int]:
 
 def f_quantile(d1: float, d2: float, p: float) -> float:
     """The ``p`` quantile of the F(d1, d2) distribution by Paulson's normal approximation of its cube root:
-    within 0.6 % of the exact one for d1 >= 6, d2 >= 30 at p = 0.999 (scipy.special would cost ~0.3 s to import;
-    the model selection has >= 8 frames, d1 = 6F - 12 >= 36)."""
+    within 0.7 % of the exact one for d1 >= 36, d2 >= 30 at p = 0.999, the dofs the model selection meets (>= 8
+    frames: d1 = 6F - 12 >= 36); scipy.special would cost ~0.3 s to import."""
     z = statistics.NormalDist().inv_cdf(p)
     a, b = 2.0 / (9.0 * d1), 2.0 / (9.0 * d2)
     A, B = 1.0 - b, 1.0 - a

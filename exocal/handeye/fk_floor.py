@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from exocal.errors import SolveError
 from exocal.estimation.uncertainty import sized_pattern_covariance
 from exocal.geometry.se3 import Array
 from exocal.handeye.chain import ChainModel, marker_growth, marker_squares
@@ -44,9 +45,12 @@ def fk_static_floor(pb: DeviationModel, x: Array, D: Array, info: Array) -> Arra
     Jg3 = Jg.reshape(N, 2, -1)
     U = pb.sums(np.einsum("nki,nkj->nij", Jd, Jd)) + info  # (F, 6, 6)
     W = pb.sums(np.einsum("nkp,nkj->npj", Jg3, Jd))  # (F, P, 6)
-    Ui = np.linalg.inv(U)
-    WUi = np.einsum("fpj,fjk->fpk", W, Ui)
-    S_inv = np.linalg.inv(Jg.T @ Jg - np.einsum("fpk,fqk->pq", WUi, W))
+    try:
+        Ui = np.linalg.inv(U)
+        WUi = np.einsum("fpj,fjk->fpk", W, Ui)
+        S_inv = np.linalg.inv(Jg.T @ Jg - np.einsum("fpk,fqk->pq", WUi, W))
+    except np.linalg.LinAlgError as exc:
+        raise SolveError("the FK-error solve is singular: the poses do not constrain every unknown") from exc
     bd = pb.sums(np.einsum("nki,nkc->nic", Jd, A.reshape(N, 2, k)))  # (F, 6, k)
     G = S_inv @ (Jg.T @ A - np.einsum("fpj,fjc->pc", WUi, bd))  # (P, k) globals per unit of each pattern
     dd = np.einsum("fjk,fkc->fjc", Ui, bd - np.einsum("fpj,pc->fjc", W, G))  # (F, 6, k) deviations

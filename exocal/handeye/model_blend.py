@@ -14,8 +14,12 @@ by ``w`` (rotation along the geodesic, translation on the line), the intrinsics 
 and each frame's FK deviation is the FK fit's times ``w``. The covariance is the two fits' weighted average:
 the blend's error is the weighted sum of the two fits' (correlated) errors, whose covariance that average bounds
 from above. As for a single model, it is the sampling uncertainty of the result: the two models' disagreement is
-not added (with it, the ABB capture's camera rotation sigma went 0.13 -> 0.41 deg and verify's 3D limit
-6.3 -> 9.4 mm, while the blend's held-out 3D error fell).
+not added (on the ABB capture it would add little: camera rotation sigma 0.35 -> 0.41 deg, verify's 3D limit
+9.29 -> 9.4 mm).
+
+A blend is only made where the data show robot FK errors (the F test of
+:func:`exocal.handeye.fk_errors.fk_excess_statistic`, see :func:`exocal.handeye.model_selection.select`): with an
+accurate robot the rigid chain is right and a blend would win on noise.
 """
 
 from __future__ import annotations
@@ -50,6 +54,13 @@ class Blend:
     heldout_rms_px: float
     heldout_frame_rms_px: Array  # (F,) each frame's RMS when it was held out
     tried: tuple[tuple[float, float], ...]  # (FK weight, held-out RMS [px]) in weight order
+
+
+def label(b: Blend) -> str:
+    """The blend in words, like :attr:`Candidate.label`."""
+    return (
+        f"rigid chain and per-pose FK errors blended at FK weight {b.fk_weight:.2f}, " + b.rigid.label.split(", ", 1)[1]
+    )
 
 
 def blend_unknowns(u_rigid: Unknowns, u_fk: Unknowns, w: float) -> Unknowns:

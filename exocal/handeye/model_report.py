@@ -6,6 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from exocal.handeye import model_blend
 from exocal.handeye.model_candidates import GIVEN, CandidateScore, Selection
 
 #: The given K "loses clearly" when its best held-out RMS is this many times the chosen model's.
@@ -44,13 +45,8 @@ def summary(
         )
     label = c.candidate.label
     if sel.blend is not None:
-        b = sel.blend
         single = min(s.heldout_rms_px for s in sel.scores if np.isfinite(s.heldout_rms_px))
-        label = (
-            f"rigid chain and per-pose FK errors blended at FK weight {b.fk_weight:.2f}, "
-            + label.split(", ", 1)[1]
-            + f"; best single model {single:.2f} px"
-        )
+        label = model_blend.label(sel.blend) + f"; best single model {single:.2f} px"
     return f"{head} ({label}; {sel.n_folds}-fold, {len(sel.scores)} models tried{scored})"
 
 

@@ -26,7 +26,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -35,18 +34,12 @@ from exocal.errors import SolveError
 from exocal.estimation.fork_pool import ForkPool
 from exocal.geometry.se3 import Array
 from exocal.handeye import model_blend
-from exocal.handeye.chain import ChainData, RefineResult, Unknowns, refine
-from exocal.handeye.fk_errors import (
-    FKRefineResult,
-    f_quantile,
-    fk_excess_statistic,
-    fk_F_dofs,
-    refine_with_fk_errors,
-)
+from exocal.handeye.chain import ChainData, RefineResult, Unknowns
+from exocal.handeye.fk_errors import f_quantile, fk_excess_statistic, fk_F_dofs
 from exocal.handeye.heldout import FOLDS, FoldFit, fold_work, folds, heldout, pooled
 from exocal.handeye.model_candidates import GIVEN, Candidate, CandidateScore, Selection, choose
+from exocal.handeye.model_fit import Fit, blended, fit
 from exocal.handeye.observations import chain_data
-from exocal.vision import intrinsics
 from exocal.vision.detect import BoardObservation
 
 #: Fewer usable frames than this: no selection (the fold fits would be too weak to compare models).
@@ -56,75 +49,6 @@ FK_SHORTLIST = 1
 #: Significance level of the test for robot FK errors: when there are too few frames for folds, and before a
 #: blend of the rigid and FK-error fits replaces the chosen model.
 FK_TEST_ALPHA = 1e-3
-
-
-@dataclass(frozen=True)
-class Fit:
-    refined: RefineResult
-    fk: FKRefineResult | None
-    blend_of: tuple[Fit, Fit, float] | None = None  # a blend: (rigid fit, FK-error fit, FK weight)
-
-
-def blended(data: ChainData, rigid: Fit, fk: Fit, w: float) -> Fit:
-    """The blend of two all-frames fits at FK weight ``w`` (:mod:`exocal.handeye.model_blend`)."""
-    if fk.fk is None:
-        raise SolveError("internal: a blend needs the FK-error fit second")
-    refined, fk_result = model_blend.blend_fits(data, rigid.refined, fk.fk, w)
-    return Fit(refined, fk_result, (rigid, fk, w))
-
-
-def refit(
-    data: ChainData,
-    fitted: Fit,
-    c: Candidate,
-    motion_jacobians: Array | None = None,
-    fixed_scale: float = 1.0,
-    max_iterations: int | None = None,
-) -> Fit:
-    """:func:`fit` again on ``data`` (other frames) from ``fitted``'s solution; a blend refits both its fits."""
-    if fitted.blend_of is None:
-        return fit(
-            data, fitted.refined.unknowns, c, motion_jacobians if c.fk_errors else None, fixed_scale, max_iterations
-        )
-    r, f, w = fitted.blend_of
-    rc, fc = dataclasses.replace(c, fk_errors=False), dataclasses.replace(c, fk_errors=True)
-    r2 = fit(data, r.refined.unknowns, rc, None, fixed_scale, max_iterations)
-    f2 = fit(data, f.refined.unknowns, fc, motion_jacobians, fixed_scale, max_iterations)
-    return blended(data, r2, f2, w)
-
-
-def fit(
-    data: ChainData,
-    u0: Unknowns,
-    c: Candidate,
-    motion_jacobians: Array | None = None,
-    fixed_scale: float = 1.0,
-    max_iterations: int | None = None,
-) -> Fit:
-    """Fit one candidate from ``u0`` (linear loss); a fixed-scale candidate uses ``fixed_scale``."""
-    u0 = _with_intrinsics_model(u0, c)
-    if not c.free_scale:
-        u0 = Unknowns(u0.T_cam_in_mount, u0.T_board_in_mount, u0.intrinsics, fixed_scale)
-    cap = {} if max_iterations is None else {"max_iterations": max_iterations}
-    rigid = refine(data, u0, c.free_intrinsics, c.free_scale, loss="linear", **cap)
-    if not c.fk_errors:
-        return Fit(rigid, None)
-    fk = refine_with_fk_errors(
-        data, rigid.unknowns, c.free_intrinsics, c.free_scale, motion_jacobians=motion_jacobians, **cap
-    )
-    return Fit(fk.refined, fk)
-
-
-def _with_intrinsics_model(u: Unknowns, c: Candidate) -> Unknowns:
-    """Zero the distortion coefficients the candidate's model keeps out."""
-    if c.intrinsics == GIVEN:
-        return u
-    intr = u.intrinsics.copy()
-    free = set(intrinsics.DIST_MODELS[c.intrinsics])
-    for k in range(5):
-        if k not in free:
-            intr[4 + k] = 0.0
-    return Unknowns(u.T_cam_in_mount, u.T_board_in_mount, intr, u.board_scale)
 
 
 def select(

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from exocal.estimation.uncertainty import Sigma
 from exocal.geometry.se3 import Array
 from exocal.handeye import closed_form as handeye
+from exocal.handeye import model_blend
 from exocal.handeye.chain import RefinedStats, RefineResult
 from exocal.handeye.model_candidates import Candidate, Selection
 from exocal.handeye.outliers import OutlierRule
@@ -93,6 +94,18 @@ class SolveOutcome(RefinedStats):
     def mounts(self) -> tuple[str, str]:
         """(frame the camera is fixed to, frame the board is fixed to): ("world", "hand") or ("hand", "world")."""
         return ("world", "hand") if self.mode == "eye_to_hand" else ("hand", "world")
+
+    @property
+    def fk_weight(self) -> float | None:
+        """The FK-error fit's weight in a blended result (None: the chosen model alone)."""
+        return None if self.selection is None or self.selection.blend is None else self.selection.blend.fk_weight
+
+    @property
+    def model_label(self) -> str:
+        """The result's model in words: the chosen candidate's, or the blend's (model_blend)."""
+        if self.selection is not None and self.selection.blend is not None:
+            return model_blend.label(self.selection.blend)
+        return self.model.label if self.model is not None else "-"
 
     @property
     def rms_px(self) -> float:

@@ -23,6 +23,7 @@ from exocal.handeye import (
     marker_scale,
     mistakes,
     model_candidates,
+    model_fit,
     model_report,
     model_selection,
     outliers,
@@ -167,7 +168,7 @@ def solve_chain(
         used = new_used
         data = chain_data([obs[i] for i in used], [B[i] for i in used])
         jac = None if jac_all is None else np.stack([jac_all[i] for i in used])
-        fitted = model_selection.refit(data, fitted, chosen, jac, scale0, options.max_iterations)
+        fitted = model_fit.refit(data, fitted, chosen, jac, scale0, options.max_iterations)
         rms_all = frames_rms(fitted.refined.unknowns, [obs[i] for i in candidates], [B[i] for i in candidates])
     final, fk = fitted.refined, fitted.fk
     u = final.unknowns
@@ -256,6 +257,7 @@ def _warnings(out: SolveOutcome, obs: dict, B: dict, T_used: list[Array]) -> lis
             f"the robot's forward kinematics disagree with the images by ~{fk_pos:.2f} mm / "
             f"{fk_rot:.3f} deg per pose (1 sigma per axis): check the robot model, the flange/hand "
             "offset and that each image is taken after the arm settled; the solve models these errors"
+            + (f" (blended with the rigid chain at FK weight {out.fk_weight:.2f})" if out.fk_weight is not None else "")
         )
     if out.n_markers_dropped:
         what = "chessboard corners that disagree" if spec.kind == "charuco" else "markers whose corners disagree"

@@ -166,6 +166,6 @@ def test_f_quantile_matches_scipys_for_the_dofs_the_selection_meets():
 
     from exocal.handeye.fk_errors import f_quantile
 
-    for d1, d2 in ((36, 600), (84, 4000), (114, 2400), (588, 60000), (6, 30)):
+    for d1, d2 in ((36, 30), (36, 600), (84, 4000), (114, 2400), (588, 60000), (600, 30)):
         exact = special.fdtri(d1, d2, 0.999)
-        assert f_quantile(d1, d2, 0.999) == pytest.approx(exact, rel=0.006), (d1, d2)
+        assert f_quantile(d1, d2, 0.999) == pytest.approx(exact, rel=0.007), (d1, d2)

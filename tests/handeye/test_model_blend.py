@@ -12,7 +12,7 @@ import synth
 from exocal.geometry import se3
 from exocal.geometry.projection import intrinsics_vector
 from exocal.handeye import closed_form as handeye
-from exocal.handeye import heldout, model_blend
+from exocal.handeye import heldout, model_blend, model_fit
 from exocal.handeye import model_selection as ms
 from exocal.handeye.chain import Unknowns
 from exocal.handeye.model_candidates import Candidate, CandidateScore
@@ -125,7 +125,7 @@ def test_refit_of_a_blend_refits_both_fits_and_keeps_the_weight(scored):
     fit = ms.blended(data, fr, ff, 0.25)
     sub = data.subset(np.arange(1, data.n_frames))
     c = Candidate(True, "k1k2", True)
-    again = ms.refit(sub, fit, c)
+    again = model_fit.refit(sub, fit, c)
     assert again.blend_of is not None and again.blend_of[2] == 0.25
     r2 = ms.fit(sub, fr.refined.unknowns, Candidate(False, "k1k2", True))
     f2 = ms.fit(sub, ff.refined.unknowns, c)

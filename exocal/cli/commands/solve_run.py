@@ -243,7 +243,9 @@ def _print(
     if chain is None or abs(chain - result.rms_reprojection_px) < 5e-4:
         t.add_row("RMS reprojection", f"{result.rms_reprojection_px:.3f} px")
     else:  # the FK-error model: its own residual, and the rigid chain's prediction with the same solution
-        t.add_row("RMS reprojection (with per-pose FK errors)", f"{result.rms_reprojection_px:.3f} px")
+        blend = result.model_selection.blend if result.model_selection is not None else None
+        what = "per-pose FK errors" if blend is None else f"FK errors at weight {blend.fk_errors_weight:.2f}"
+        t.add_row(f"RMS reprojection (with {what})", f"{result.rms_reprojection_px:.3f} px")
         t.add_row("RMS through the rigid chain (robot FK as measured)", f"{chain:.3f} px")
     for name, s in result.uncertainty.items():
         t.add_row(f"{name} 1-sigma", f"{s.pos_mm:.3f} mm / {s.rot_deg:.4f} deg")
