@@ -176,6 +176,10 @@ def test_a_solve_records_its_blend_in_calibration_json(blend_scene):
     out = solve_chain(obs, Th, synth.SIZE, SolveOptions(K_hint=s.K, fix_intrinsics=False, dist_model="k1k2"))
     assert out.selection is not None and out.selection.blend is not None
     b = out.selection.blend
+    assert out.fk_weight == b.fk_weight and out.model_label == model_blend.label(b)
+    assert out.model_label.startswith(
+        f"rigid chain and per-pose FK errors blended at FK weight {b.fk_weight:.2f}, K refined"
+    )
     cal = calibration.build_result(out, s.board, [f"{i}.png" for i in range(len(obs))], synth.SIZE, None)
     rec = cal.model_selection.blend
     assert rec is not None and rec.fk_errors_weight == b.fk_weight and rec.heldout_rms_px == b.heldout_rms_px
