@@ -187,3 +187,24 @@ def test_a_solve_records_its_blend_in_calibration_json(blend_scene):
     assert "blended at FK weight" in cal.model_selection.summary
     assert cal.rms_reprojection_px <= cal.rms_chain_px  # the blend's own residual: deviations times the weight
     assert cal.robot_fk_sigma_mm is not None
+
+
+def test_an_eye_in_hand_solve_blends_and_writes_its_poses():
+    """The blend is mode-agnostic (it blends the chain's two mount poses): an eye-in-hand capture with robot FK
+    errors (0.5 mm / 0.03 deg per pose; seed 0 blends) gives T_cam_hand / T_world_board and the blend record."""
+    from exocal.handeye import result as calibration
+    from exocal.handeye.pipeline import SolveOptions, solve_chain
+
+    rng = np.random.default_rng(0)
+    s = synth.make_scene(rng, 16, mode="eye_in_hand")
+    obs = synth.observations(s, rng, 0.1)
+    Th = [
+        T @ se3.make_T(se3.rotvec_to_R(rng.normal(0, synth.FK_ROT_RAD, 3)), rng.normal(0, synth.FK_POS_M, 3))
+        for T in s.T_hand_in_world
+    ]
+    out = solve_chain(obs, Th, synth.SIZE, SolveOptions(mode="eye_in_hand"))
+    assert out.selection is not None and out.selection.blend is not None
+    cal = calibration.build_result(out, s.board, [f"{i}.png" for i in range(16)], synth.SIZE, None)
+    assert cal.T_cam_hand is not None and cal.T_world_board is not None and cal.model_selection is not None
+    assert cal.model_selection.blend is not None and cal.model_selection.blend.fk_errors_weight == out.fk_weight
+    assert se3.pose_error(out.T_cam_in_mount, s.T_cam_in_mount)[0] < 3 * out.sigma_cam_in_mount.pos_mm
