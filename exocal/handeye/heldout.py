@@ -9,7 +9,7 @@ FK. The folds are independent of each other: :func:`fold_work` runs one as a tas
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 
 import numpy as np
 
@@ -94,18 +94,27 @@ def pooled(
 ) -> tuple[float, Array]:
     """:func:`heldout` from the folds' :func:`fold_score` in fold order (inf at the first that fails);
     ``fold_fits`` gets each fold's held-out frames and solution (emptied when a fold fails)."""
-    ss = 0.0
-    count = 0
-    frame_rms = np.full(n_frames, np.inf)
+    scored: list[tuple[np.ndarray, Array, Array]] = []
     for test in folds(n_frames, k):
         try:
             rms_f, n_f, u = next(fold_scores)
         except (SolveError, np.linalg.LinAlgError):
             if fold_fits is not None:
                 fold_fits.clear()
-            return float("inf"), frame_rms
+            return float("inf"), pool(n_frames, scored)[1]
         if fold_fits is not None:
             fold_fits.append((test, u))
+        scored.append((test, rms_f, n_f))
+    return pool(n_frames, scored)
+
+
+def pool(n_frames: int, scored: Iterable[tuple[np.ndarray, Array, Array]]) -> tuple[float, Array]:
+    """(pooled RMS [px] over every held-out corner, (F,) per-frame RMS, inf where not held out) from each fold's
+    (held-out frame numbers, (T,) their RMS [px], (T,) their corner counts)."""
+    ss = 0.0
+    count = 0
+    frame_rms = np.full(n_frames, np.inf)
+    for test, rms_f, n_f in scored:
         frame_rms[test] = rms_f
         ss += float(np.sum(rms_f**2 * n_f))
         count += int(n_f.sum())

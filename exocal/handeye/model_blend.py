@@ -34,7 +34,7 @@ from exocal.geometry import se3
 from exocal.geometry.se3 import Array
 from exocal.handeye.chain import ChainData, ChainModel, RefineResult, Unknowns
 from exocal.handeye.fk_errors import FKRefineResult
-from exocal.handeye.heldout import predict_rms
+from exocal.handeye.heldout import pool, predict_rms
 from exocal.handeye.model_candidates import Candidate, CandidateScore
 
 #: FK-error weights tried between the two pure models (0: the rigid fit, 1: the FK-error fit).
@@ -81,14 +81,11 @@ def _blend_pose(T_a: Array, T_b: Array, w: float) -> Array:
 def blend_score(data: ChainData, rigid: CandidateScore, fk: CandidateScore, w: float) -> tuple[float, Array]:
     """(pooled held-out RMS [px], (F,) per-frame held-out RMS) of the blend at FK weight ``w``: each fold's two
     fits blended, predicting the frames that fold left out (the candidates' own folds and fold fits)."""
-    ss, count = 0.0, 0
-    frame_rms = np.full(data.n_frames, np.inf)
+    scored = []
     for (test, u_r), (_, u_f) in zip(rigid.fold_fits, fk.fold_fits, strict=True):
         _, rms_f, n_f = predict_rms(data.subset(test), blend_unknowns(u_r, u_f, w))
-        frame_rms[test] = rms_f
-        ss += float(np.sum(rms_f**2 * n_f))
-        count += int(n_f.sum())
-    return float(np.sqrt(ss / max(count, 1))), frame_rms
+        scored.append((test, rms_f, n_f))
+    return pool(data.n_frames, scored)
 
 
 def score_blends(data: ChainData, rigid: CandidateScore, fk: CandidateScore) -> Blend | None:
@@ -124,13 +121,13 @@ def blend_fits(
     """(rigid-chain result, FK-error result) of the blend of two all-frames fits (same free parameters)."""
     u = blend_unknowns(rigid.unknowns, fk.refined.unknowns, w)
     m = ChainModel(data, u, (), False)
-    r = m.residuals(m.x0())
-    sq = np.sum(r.reshape(-1, 2) ** 2, axis=1)
-    n_f = np.maximum(np.bincount(data.frame_index, minlength=data.n_frames), 1)
     a, b = rigid, fk.refined
     static = None
     if a.cov_params_static is not None and b.cov_params_static is not None:
         static = _mix(a.cov_params_static, b.cov_params_static, w)
+    r = m.residuals(m.x0())
+    sq = np.sum(r.reshape(-1, 2) ** 2, axis=1)
+    n_f = np.maximum(np.bincount(data.frame_index, minlength=data.n_frames), 1)
     refined = RefineResult(
         unknowns=u,
         residuals_px=r.reshape(-1, 2),
@@ -151,17 +148,15 @@ def blend_fits(
         cov_params_static=static,
     )
     # the fitted model itself: each frame's FK deviation at w times the FK-error fit's
-    B = data.B @ se3.exp6(w * fk.deviations)
-    mc = ChainModel(ChainData(data.object_points_m, data.image_points_px, data.frame_index, B), u, (), False)
-    sq_c = np.sum(mc.residuals(mc.x0()).reshape(-1, 2) ** 2, axis=1)
+    rms_c, frame_rms_c, _ = predict_rms(dataclasses.replace(data, B=data.B @ se3.exp6(w * fk.deviations)), u)
     blended_fk = dataclasses.replace(
         fk,
         refined=refined,
         deviations=w * fk.deviations,
         deviation_pos_mm=w * fk.deviation_pos_mm,
         deviation_rot_deg=w * fk.deviation_rot_deg,
-        corrected_rms_px=float(np.sqrt(sq_c.mean())),
-        corrected_frame_rms_px=np.sqrt(np.bincount(data.frame_index, sq_c, data.n_frames) / n_f),
+        corrected_rms_px=rms_c,
+        corrected_frame_rms_px=frame_rms_c,
     )
     return refined, blended_fk
 
