@@ -13,6 +13,11 @@ from exocal.handeye.model_candidates import GIVEN, CandidateScore, Selection
 GIVEN_K_LOSES = 1.25
 
 
+def px(v: float) -> str:
+    """A held-out RMS for the summary: 2 decimals, 3 significant digits below 0.1 px (a simulator's 0.0332 px)."""
+    return f"{v:.2f} px" if v >= 0.1 else f"{v:.3g} px"
+
+
 def _best(scores: Sequence[CandidateScore], given: bool) -> CandidateScore | None:
     pick = [s for s in scores if (s.candidate.intrinsics == GIVEN) == given and np.isfinite(s.heldout_rms_px)]
     return min(pick, key=lambda s: s.heldout_rms_px) if pick else None
@@ -30,13 +35,13 @@ def summary(
     given, refined = _best(sel.scores, True), _best(sel.scores, False)
     if given is not None and refined is not None:
         if c.candidate.intrinsics == GIVEN:
-            head = f"kept the given K: held-out {h:.2f} px vs {refined.heldout_rms_px:.2f} px refined"
+            head = f"kept the given K: held-out {px(h)} vs {px(refined.heldout_rms_px)} refined"
         else:
-            head = f"refined the given K: held-out {h:.2f} px vs {given.heldout_rms_px:.2f} px with it fixed"
+            head = f"refined the given K: held-out {px(h)} vs {px(given.heldout_rms_px)} with it fixed"
     else:
         others = [s for s in sel.scores if s.candidate != c.candidate and np.isfinite(s.heldout_rms_px)]
         nxt = min(others, key=lambda s: s.heldout_rms_px) if others else None
-        head = f"held-out {h:.2f} px" + (f" vs {nxt.heldout_rms_px:.2f} px next best" if nxt else "")
+        head = f"held-out {px(h)}" + (f" vs {px(nxt.heldout_rms_px)} next best" if nxt else "")
     scored = ""
     if final_frames is not None and scored_frames is not None and set(final_frames) != set(scored_frames):
         n_new = len(set(final_frames) - set(scored_frames))
@@ -46,7 +51,7 @@ def summary(
     label = c.candidate.label
     if sel.blend is not None:
         single = min(s.heldout_rms_px for s in sel.scores if np.isfinite(s.heldout_rms_px))
-        label = model_blend.label(sel.blend) + f"; best single model {single:.2f} px"
+        label = model_blend.label(sel.blend) + f"; best single model {px(single)}"
     return f"{head} ({label}; {sel.n_folds}-fold, {len(sel.scores)} models tried{scored})"
 
 
@@ -61,6 +66,6 @@ def given_K_warning(sel: Selection, has_dist: bool) -> str | None:
         else "the K file may be from another resolution, focus or zoom setting"
     )
     return (
-        f"the given camera K predicts held-out frames at {given.heldout_rms_px:.2f} px vs {h:.2f} px "
+        f"the given camera K predicts held-out frames at {px(given.heldout_rms_px)} vs {px(h)} "
         f"with K refined: {cause}; the solve refined it"
     )

@@ -36,3 +36,15 @@ def test_given_K_warning_names_the_missing_distortion():
     msg = model_report.given_K_warning(_selection(16), has_dist=False)
     assert msg is not None and "3.45 px vs 1.39 px" in msg and "no lens distortion" in msg
     assert "another resolution" in (model_report.given_K_warning(_selection(16), has_dist=True) or "")
+
+
+def test_summary_keeps_three_digits_of_a_simulators_sub_tenth_pixel_scores():
+    """A simulator's models all predict at ~0.03 px: two decimals would say "0.03 px vs 0.03 px"."""
+    a, b = Candidate(False, "k1k2", False), Candidate(False, "full", False)
+    sel = Selection(
+        [CandidateScore(a, 0.03321, 0.03, np.full(8, 0.0332)), CandidateScore(b, 0.0341, 0.03, np.full(8, 0.0341))],
+        a,
+        4,
+    )
+    assert model_report.summary(sel).startswith("held-out 0.0332 px vs 0.0341 px next best (")
+    assert model_report.px(1.394) == "1.39 px" and model_report.px(0.1) == "0.10 px"
