@@ -256,7 +256,7 @@ def sim(rules: list[str]) -> None:
         obs = bs._detect(imgs, board, rng)
         q = [qi + rng.normal(0, jn, 7) for qi in bs._POSES_Q] if jn else list(bs._POSES_Q)
         det = Detections(
-            f"sim {jn}", "eye_to_hand", obs, [arm.T_hand_in_world(qi) for qi in q], (1920, 1080), None, None, q
+            f"sim {jn}", "eye_to_hand", obs, [arm.T_hand_in_world(qi) for qi in q], (1920, 1080), None, None, q, arm
         )
         dets[jn] = det
         best[jn] = min(_forced_scores(det, [SolveOptions(**kw) for lb, kw in FORCED if "--fix-intrinsics" not in lb]))  # type: ignore[arg-type]

@@ -244,6 +244,7 @@ def model_selection_vs_forced(  # type: ignore[no-untyped-def]
         None,
         None,
         q_rec,
+        arm,  # as `exocal solve` does for a capture of a known robot
     )
     rows = [("default", SolveOptions()), *forced_sim_models()]
     print(f"\n## model selection vs forced models, {det.label}, {len(Th)} poses, 4-fold held-out RMS")

@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from exocal.geometry import se3
+from exocal.geometry.kinematics import RobotModel
 from exocal.geometry.se3 import Array
 from exocal.handeye import closed_form as handeye
 from exocal.handeye.marker_scale import printed_points
@@ -81,6 +82,9 @@ class Detections:
     K_given: Array | None  # (3, 3) from capture.json, or None
     dist_given: Array | None  # (5,) or None (zeros then)
     joint_positions: list[Array | None] = field(default_factory=list)
+    #: the robot's kinematic model (None: not known), passed to the solve as `exocal solve` does for a capture of
+    #: a known robot: with the joints it shapes the FK-error model's prior in joint space
+    robot: RobotModel | None = None
 
     @property
     def n(self) -> int:
@@ -230,7 +234,7 @@ def exocal_fitter(options: SolveOptions | None = None) -> Fitter:
             dist_hint=det.dist_given if base.dist_hint is None else base.dist_hint,
             use_frames=train,
         )
-        out = solve_chain(det.obs, det.T_hand_in_world, det.image_size, opts, det.joint_positions or None)
+        out = solve_chain(det.obs, det.T_hand_in_world, det.image_size, opts, det.joint_positions or None, det.robot)
         return Fit(*mount_poses(out), out.K, out.dist, out.board_scale, list(out.used), out.rms_px, out.marker_scale)
 
     return fit
