@@ -9,6 +9,13 @@ neighbouring edge lines. With a symmetric blur the mid-level crossing of a
 straight edge is the true edge. Profiles are kept shorter than the marker's
 border cell and the gap to the next marker, so neighbours never enter them.
 
+The detector's corners can be 2-3 px off at oblique views: OpenCV caps ``cornerSubPix``'s window at ~0.3
+of a bit cell (``relativeCornerRefinmentWinSize``; 1-2 px here), so some corners stay where the contour
+put them. A first-stage pass whose corners move
+more than EDGE_MAX_SHIFT_PX from its start found the edges near its profiles' ends (biased: the quarter
+means mix in the next cell), so it is redone once from its own corners; the marker is kept only when
+that pass stays within EDGE_MAX_SHIFT_PX of the first (the lines are an edge, not something else).
+
 A second stage starts from those corners and locates each edge by the
 centroid of the positive intensity gradient across it (a +-2 px band), refits
 the lines and intersects them again; it is more precise, but needs the good
@@ -40,6 +47,10 @@ MAX_HALF_PX = 3.0
 #: Profile half-length as a fraction of the smaller of the border cell and the gap to a neighbour.
 HALF_FRACTION = 0.8
 MIN_HALF_PX = 1.0
+#: First stage: the largest corner move [px] of one pass; a pass that moves more is redone from its own
+#: corners once, and that pass must move less (measured on the re-rendered Panda sets: the first pass
+#: moves < 1.71 px for 99 % of markers, up to 2.83 px; the redo of those > 2 px < 0.87 px).
+EDGE_MAX_SHIFT_PX = 2.0
 #: Second stage: half-width [px] of the band searched across each edge, samples along it,
 #: and the largest move [px] from the first stage's corners that is accepted.
 GRADIENT_HALF_PX = 2.0
@@ -63,12 +74,27 @@ def _fit_line(points: Array) -> tuple[Array, float]:
 
 
 def refine_marker(gray: np.ndarray, corners_px: Array, half_px: float = MAX_HALF_PX) -> Array | None:
-    """(4, 2) [px] corners (ArUco order) from edge-line intersections, or None when an edge is unclear.
+    """(4, 2) [px] corners (ArUco order) from edge-line intersections, or None when an edge is unclear
+    or the fit does not settle (a pass moving more than EDGE_MAX_SHIFT_PX is redone once; the redo must not).
 
     One marker at a time (the reference of :func:`refine_edge_lines`, which does all markers at once).
     """
     img = _float_image(gray)
     c = np.asarray(corners_px, dtype=np.float64).reshape(4, 2)
+    out = _marker_lines(img, c, half_px)
+    if out is not None and _max_move(out, c) > EDGE_MAX_SHIFT_PX:
+        again = _marker_lines(img, out, half_px)
+        out = None if again is None or _max_move(again, out) > EDGE_MAX_SHIFT_PX else again
+    return out
+
+
+def _max_move(a: Array, b: Array) -> Array:
+    """The largest corner distance [px] between (..., 4, 2) quads: (...)."""
+    return np.max(np.linalg.norm(a - b, axis=-1), axis=-1)
+
+
+def _marker_lines(img: np.ndarray, c: Array, half_px: float) -> Array | None:
+    """One pass of :func:`refine_marker` from (4, 2) [px] corners: the edge-line intersections, None if unclear."""
     centre = c.mean(axis=0)
     s = np.arange(-half_px, half_px + 1e-9, PROFILE_STEP_PX)
     t = np.linspace(CORNER_SKIP, 1.0 - CORNER_SKIP, N_PROFILES)
@@ -94,8 +120,6 @@ def refine_marker(gray: np.ndarray, corners_px: Array, half_px: float = MAX_HALF
             out[i] = np.linalg.solve(np.array([n0, n1]), np.array([c0, c1]))
         except np.linalg.LinAlgError:
             return None
-    if np.max(np.linalg.norm(out - c, axis=1)) > 2.0:
-        return None  # far from the detector's corners: something else was fitted
     return out
 
 
@@ -211,20 +235,28 @@ def refine_edge_lines(
 
     ``cells``: marker side in bits including the border (6x6 dictionary: 8);
     ``gap_fraction``: separation / marker length of the board (None if unknown).
-    Markers whose edges are unclear keep their input corners. All markers are done at once (one
-    remap; each marker's profiles as long as its own half-length, the rows padded to the longest);
-    the result equals :func:`refine_marker` per marker.
+    Markers whose edges are unclear, or whose fit does not settle (a pass moving a corner more than
+    EDGE_MAX_SHIFT_PX is redone once from its own corners; the redo must move less), keep their input
+    corners. All markers are done at once (one remap per pass; each marker's profiles as long as its
+    own half-length, the rows padded to the longest); the result equals :func:`refine_marker` per marker.
     """
     c = np.asarray(corners_px, dtype=np.float64).reshape(-1, 4, 2)
     if len(c) == 0:
         return c.copy(), np.zeros(0, dtype=bool)
     side = np.mean(np.linalg.norm(c - c[:, _NEXT], axis=2), axis=1)  # (M,) [px]
-    return _edge_lines(gray, c, profile_half_all(side, cells, gap_fraction))
+    half = profile_half_all(side, cells, gap_fraction)
+    lines, ok = _edge_lines(gray, c, half)
+    far = ok & (_max_move(lines, c) > EDGE_MAX_SHIFT_PX)
+    if far.any():
+        again, ok_again = _edge_lines(gray, lines[far], half[far])
+        ok[far] = ok_again & (_max_move(again, lines[far]) <= EDGE_MAX_SHIFT_PX)
+        lines[far] = again
+    return np.where(ok[:, None, None], lines, c), ok
 
 
 def _edge_lines(img: np.ndarray, c: Array, half_px: Array) -> tuple[Array, np.ndarray]:
-    """:func:`refine_marker` on (M, 4, 2) [px] quads with (M,) profile half-lengths [px] at once:
-    (corners (M, 4, 2), ok (M,))."""
+    """One pass of :func:`refine_marker` on (M, 4, 2) [px] quads with (M,) profile half-lengths [px] at once:
+    (corners (M, 4, 2), ok (M,)); unclear markers keep ``c``. The move from ``c`` is the caller's check."""
     m = len(c)
     s, n_s = profile_offsets(half_px)  # (M, S), (M,)
     t = _EDGE_T  # (P,)
@@ -259,5 +291,4 @@ def _edge_lines(img: np.ndarray, c: Array, half_px: Array) -> tuple[Array, np.nd
     ok &= ~np.any(singular, axis=1)
     A[singular] = np.eye(2)
     corners = np.linalg.solve(A, B[..., None])[..., 0]
-    ok &= np.max(np.linalg.norm(corners - c, axis=2), axis=1) <= 2.0  # far from the detector: something else
     return np.where(ok[:, None, None], corners, c), ok

@@ -15,6 +15,12 @@ SENSOR_NOISE_DN = 2.0
 EDGE_MEDIAN_TOL_PX = 0.1  # edge fits: measured ~0.02 px on ~90 px markers
 SUBPIX_RATIO = 3.0  # cornerSubPix is pulled into the marker: measured ~0.1-0.2 px here
 CELLS = 8  # DICT_6X6 marker side in bits incl. the border
+#: A detector start this far off [px] (OpenCV's contour corners at oblique views: 1-2.9 px measured on the
+#: re-rendered Panda sets) must still be refined; every refined corner within FAR_START_TOL_PX of the truth.
+FAR_START_PX = 2.5
+FAR_START_TOL_PX = 0.1  # measured 0.03-0.05 px (the detector path, 4 noise seeds) on the oblique view
+#: The oblique view: even-larger-4x4 at 0.91 m, tilted 49 deg, ~42 px markers, 0.5 px lens blur.
+OBLIQUE_RPY_XYZ = (3.512, 0.7692, -0.4942, -0.0238, -0.0079, 0.9094)
 
 
 @pytest.fixture(scope="module")
@@ -78,6 +84,46 @@ def test_unclear_edge_keeps_input_corners(view: tuple) -> None:
     assert corners.refine_marker(gray, c_in[0]) is None
 
 
+def _scattered(rng: np.random.Generator, n: int, length_px: float) -> np.ndarray:
+    """(n, 2) offsets of ``length_px`` [px] in random directions."""
+    a = rng.uniform(0.0, 2.0 * np.pi, n)
+    return length_px * np.column_stack([np.cos(a), np.sin(a)])
+
+
+def test_start_far_off_is_refined_not_kept(view: tuple) -> None:
+    """A marker whose start corners are FAR_START_PX off in scattered directions (the first edge-line pass
+    moves > EDGE_MAX_SHIFT_PX, so it is redone from its own corners) is refined to the truth, not refused."""
+    img, T, spec = view
+    gray = detect.to_gray(img)
+    ids = np.asarray(spec.ids)
+    truth = pnp.project(boards.geometry(spec).object_points(ids), T, synth.K_TRUE, np.zeros(5)).reshape(-1, 4, 2)
+    rng = np.random.default_rng(3)
+    start = truth + _scattered(rng, truth.size // 2, 0.3).reshape(truth.shape)  # detector-like start
+    start[5] = truth[5] + _scattered(rng, 4, FAR_START_PX)
+    lines, ok1 = corners.refine_edge_lines(gray, start, CELLS, 0.1)
+    assert ok1.all()
+    assert np.max(np.linalg.norm(lines[5] - start[5], axis=1)) > corners.EDGE_MAX_SHIFT_PX  # the redo's case
+    out, ok = corners.refine_corners(gray, start, CELLS, 0.1)
+    assert ok.all()
+    err = np.linalg.norm(out - truth, axis=2)
+    assert err.max() < FAR_START_TOL_PX, err.max(axis=1)
+
+
+@pytest.mark.parametrize("seed", [0, 2])
+def test_oblique_view_has_no_marker_off_the_truth(seed: int) -> None:
+    """detect_board on a 49 deg view whose OpenCV corners are ~2 px off for some markers (before the first
+    stage's redo those markers kept them: 1.7-2.2 px off): every corner within FAR_START_TOL_PX."""
+    spec = boards.load_board("even-larger-4x4")
+    T = se3.make_T(se3.rpy_to_R(OBLIQUE_RPY_XYZ[:3]), OBLIQUE_RPY_XYZ[3:])
+    img = synth.board_image_in_camera(spec, T, synth.K_TRUE, lens_blur_px=0.5)
+    noisy = np.clip(img + np.random.default_rng(seed).normal(0, SENSOR_NOISE_DN, img.shape), 0, 255).astype(np.uint8)
+    obs, _ = detect.detect_board(noisy, spec)
+    sub, _ = detect.detect_board(noisy, spec, corner_refine="subpix")
+    assert len(obs.ids) == len(sub.ids) == len(spec.ids)
+    assert _errors(sub, T).max() > corners.EDGE_MAX_SHIFT_PX - 0.5  # the detector's start is far off somewhere
+    assert _errors(obs, T).max() < FAR_START_TOL_PX
+
+
 def test_profile_half_length_limits() -> None:
     # a fraction of the smaller of border cell and gap, clipped to [MIN_HALF_PX, MAX_HALF_PX]
     f = corners.HALF_FRACTION
@@ -97,9 +143,11 @@ def test_all_markers_at_once_equal_one_at_a_time(view: tuple) -> None:
     rng = np.random.default_rng(4)
     start = det.corners_px + rng.normal(0, 0.3, det.corners_px.shape)  # detector-like start, off by ~0.3 px
     start[0, 1] += 6.0  # one marker pushed off its edges: refused by both
+    start[3] += _scattered(rng, 4, FAR_START_PX)  # far off: both redo the first pass from its own corners
     start = np.concatenate([start, start[1:2] * 0.5 + 400.0])  # a smaller copy of a marker, on the grey background
     out, ok = corners.refine_edge_lines(gray, start, CELLS, 0.25)
     assert not ok[0] and ok[1:-1].all()
+    assert np.max(np.linalg.norm(out[3] - start[3], axis=1)) > corners.EDGE_MAX_SHIFT_PX
     for m in range(len(start)):
         side = float(np.mean(np.linalg.norm(start[m] - np.roll(start[m], -1, axis=0), axis=1)))
         ref = corners.refine_marker(gray, start[m], corners.profile_half_px(side, CELLS, 0.25))
@@ -155,7 +203,6 @@ def _reference_edge_lines(img: np.ndarray, c: np.ndarray, half_px: np.ndarray) -
     ok &= ~np.any(singular, axis=1)
     A[singular] = np.eye(2)
     out = np.linalg.solve(A, B[..., None])[..., 0]
-    ok &= np.max(np.linalg.norm(out - c, axis=2), axis=1) <= 2.0
     return np.where(ok[:, None, None], out, c), ok
 
 
