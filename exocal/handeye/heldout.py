@@ -128,4 +128,4 @@ FoldTask = tuple[Candidate, Unknowns, np.ndarray]
 def fold_work(data: ChainData, motion_jacobians: Array | None, task: FoldTask) -> FoldScore:
     """:func:`fold_score` of a task (``motion_jacobians`` of all frames, used by FK-error candidates)."""
     c, u, test = task
-    return fold_score(data, u, c, test, motion_jacobians if c.fk_errors else None)
+    return fold_score(data, u, c, test, motion_jacobians if c.uses_joints else None)

@@ -58,9 +58,8 @@ class Blend:
 
 def label(b: Blend) -> str:
     """The blend in words, like :attr:`Candidate.label`."""
-    return (
-        f"rigid chain and per-pose FK errors blended at FK weight {b.fk_weight:.2f}, " + b.rigid.label.split(", ", 1)[1]
-    )
+    fk = "per-pose FK errors" + (" in joint space" if b.fk.joint_prior else "")
+    return f"rigid chain and {fk} blended at FK weight {b.fk_weight:.2f}, " + b.rigid.label.split(", ", 1)[1]
 
 
 def blend_unknowns(u_rigid: Unknowns, u_fk: Unknowns, w: float) -> Unknowns:
@@ -105,8 +104,15 @@ def best_blend(data: ChainData, scores: Sequence[CandidateScore], chosen: Candid
     """The blend of ``chosen`` and its other robot model (same intrinsics and print scale) when it predicts the
     held-out frames better than ``chosen`` alone (None: no such partner was scored, or no weight does)."""
     by = {s.candidate: s for s in scores if np.isfinite(s.heldout_rms_px)}
-    r = by.get(dataclasses.replace(chosen, fk_errors=False))
-    f = by.get(dataclasses.replace(chosen, fk_errors=True))
+    r = by.get(dataclasses.replace(chosen, fk_errors=False, joint_prior=False))
+    f = by.get(chosen) if chosen.fk_errors else None
+    if f is None:  # the better-predicting FK-error model of the same intrinsics and scale (either prior)
+        same = [
+            s
+            for k, s in by.items()
+            if k.fk_errors and (k.intrinsics, k.free_scale) == (chosen.intrinsics, chosen.free_scale)
+        ]
+        f = min(same, key=lambda s: s.heldout_rms_px) if same else None
     if r is None or f is None:
         return None
     b = score_blends(data, r, f)

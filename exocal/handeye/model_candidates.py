@@ -3,6 +3,7 @@ held-out scores, and the choice among them: the simplest within ``TIE_TOLERANCE`
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -28,6 +29,14 @@ class Candidate:
     fk_errors: bool
     intrinsics: str  # GIVEN, or the distortion model of refined intrinsics (intrinsics.DIST_MODELS)
     free_scale: bool
+    #: FK-error model only: the deviations' prior in joint space (``sigma_q^2 J_i J_i^T``: needs the recorded
+    #: joints and the robot's model) instead of per hand-pose axis (``fk_errors.refine_with_fk_errors``)
+    joint_prior: bool = False
+
+    @property
+    def uses_joints(self) -> bool:
+        """Its fits take the frames' motion Jacobians in the joints."""
+        return self.fk_errors and self.joint_prior
 
     @property
     def free_intrinsics(self) -> tuple[int, ...]:
@@ -41,7 +50,11 @@ class Candidate:
 
     @property
     def label(self) -> str:
-        robot = "per-pose FK errors" if self.fk_errors else "rigid chain"
+        robot = (
+            ("per-pose FK errors" + (" in joint space" if self.joint_prior else ""))
+            if self.fk_errors
+            else "rigid chain"
+        )
         intr = "given K fixed" if self.intrinsics == GIVEN else f"K refined ({self.intrinsics} distortion)"
         scale = "scale free" if self.free_scale else "scale fixed"
         return f"{robot}, {intr}, {scale}"
@@ -98,6 +111,15 @@ def candidates(
     fks = [False, True] if fk_errors is None else [fk_errors]
     base = [Candidate(False, i, s) for i in intr for s in scales]
     return base, fks
+
+
+def fk_variants(c: Candidate, with_joints: bool) -> list[Candidate]:
+    """The FK-error candidates of rigid candidate ``c`` (same intrinsics and scale choice): with the joints known
+    the joint-space prior first, then the per-hand-pose-axis one. Which predicts better depends on the robot's
+    errors (measured, docs/benchmarks.md stop 16: i.i.d. joint noise favours the joint-space prior, constant joint
+    offsets the per-axis one), so both are scored."""
+    pose = Candidate(True, c.intrinsics, c.free_scale)
+    return [dataclasses.replace(pose, joint_prior=True), pose] if with_joints else [pose]
 
 
 def choose(scores: Sequence[CandidateScore]) -> Candidate:

@@ -24,6 +24,7 @@ class Fit:
     refined: RefineResult
     fk: FKRefineResult | None
     blend_of: tuple[Fit, Fit, float] | None = None  # a blend: (rigid fit, FK-error fit, FK weight)
+    candidate: Candidate | None = None  # the model fitted (a blend: None; its two fits name theirs)
 
 
 def blended(data: ChainData, rigid: Fit, fk: Fit, w: float) -> Fit:
@@ -42,15 +43,17 @@ def refit(
     fixed_scale: float = 1.0,
     max_iterations: int | None = None,
 ) -> Fit:
-    """:func:`fit` again on ``data`` (other frames) from ``fitted``'s solution; a blend refits both its fits."""
+    """:func:`fit` again on ``data`` (other frames) from ``fitted``'s solution; a blend refits both its fits (each
+    as the model it was: ``c`` is the chosen candidate, the blend's two fits carry theirs)."""
     if fitted.blend_of is None:
         return fit(
-            data, fitted.refined.unknowns, c, motion_jacobians if c.fk_errors else None, fixed_scale, max_iterations
+            data, fitted.refined.unknowns, c, motion_jacobians if c.uses_joints else None, fixed_scale, max_iterations
         )
     r, f, w = fitted.blend_of
-    rc, fc = dataclasses.replace(c, fk_errors=False), dataclasses.replace(c, fk_errors=True)
+    rc = r.candidate or dataclasses.replace(c, fk_errors=False, joint_prior=False)
+    fc = f.candidate or dataclasses.replace(c, fk_errors=True)
     r2 = fit(data, r.refined.unknowns, rc, None, fixed_scale, max_iterations)
-    f2 = fit(data, f.refined.unknowns, fc, motion_jacobians, fixed_scale, max_iterations)
+    f2 = fit(data, f.refined.unknowns, fc, motion_jacobians if fc.uses_joints else None, fixed_scale, max_iterations)
     return blended(data, r2, f2, w)
 
 
@@ -69,11 +72,11 @@ def fit(
     cap = {} if max_iterations is None else {"max_iterations": max_iterations}
     rigid = refine(data, u0, c.free_intrinsics, c.free_scale, loss="linear", **cap)
     if not c.fk_errors:
-        return Fit(rigid, None)
+        return Fit(rigid, None, candidate=c)
     fk = refine_with_fk_errors(
         data, rigid.unknowns, c.free_intrinsics, c.free_scale, motion_jacobians=motion_jacobians, **cap
     )
-    return Fit(fk.refined, fk)
+    return Fit(fk.refined, fk, candidate=c)
 
 
 def _with_intrinsics_model(u: Unknowns, c: Candidate) -> Unknowns:

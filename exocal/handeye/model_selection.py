@@ -16,7 +16,8 @@ with its frame's estimated deviation); the rigid-chain residual of the same fit 
 
 Search (greedy, each fit warm-started from the previous one): every intrinsics choice
 with the first scale choice; the other scale choices for the best of them; then the
-FK-error model on the best ``FK_SHORTLIST`` rigid candidates (those fits cost the most). Its start,
+FK-error model on the best ``FK_SHORTLIST`` rigid candidates (those fits cost the most; with the recorded joints
+and the robot's model, with each of its two priors: :func:`exocal.handeye.model_candidates.fk_variants`). Its start,
 the best rigid fit, is known once the first scale choice is scored: with a forked child, that FK-error fit
 runs there while the other scale choices are tried, and is used if its rigid candidate stays the best.
 """
@@ -37,7 +38,7 @@ from exocal.handeye import model_blend
 from exocal.handeye.chain import ChainData, RefineResult, Unknowns
 from exocal.handeye.fk_errors import f_quantile, fk_excess_statistic, fk_F_dofs
 from exocal.handeye.heldout import FOLDS, FoldFit, fold_work, folds, heldout, pooled
-from exocal.handeye.model_candidates import GIVEN, Candidate, CandidateScore, Selection, choose
+from exocal.handeye.model_candidates import GIVEN, Candidate, CandidateScore, Selection, choose, fk_variants
 from exocal.handeye.model_fit import Fit, blended, fit
 from exocal.handeye.observations import chain_data
 from exocal.vision.detect import BoardObservation
@@ -94,7 +95,7 @@ def _pool_work(
 ) -> Any:
     kind, c, u, test = task
     if kind == "fit":
-        return fit(data, u, c, motion_jacobians if c.fk_errors else None, fixed_scale, max_iterations)
+        return fit(data, u, c, motion_jacobians if c.uses_joints else None, fixed_scale, max_iterations)
     if test is None:
         raise ValueError(f"a fold task of {c.label} without its held-out frames")
     return fold_work(data, motion_jacobians, (c, u, test))
@@ -120,7 +121,7 @@ def _select(
     def run(c: Candidate, start: Unknowns, ahead: int | None = None) -> None:
         """Fit ``c`` from ``start`` (``ahead``: the pool's ticket of that very fit) and queue its folds."""
         nonlocal error
-        jac = motion_jacobians if c.fk_errors else None
+        jac = motion_jacobians if c.uses_joints else None
         try:
             f = fit(data, start, c, jac, fixed_scale, max_iterations) if ahead is None else pool.result(ahead)
         except (SolveError, np.linalg.LinAlgError) as exc:
@@ -169,19 +170,19 @@ def _select(
             prev = c if c in fits else prev
         top = best(base)
         if parallel and top is not None and True in fk_choices:  # the likely FK-error fit: from top's fit, now
-            ahead_fc = Candidate(True, top.intrinsics, top.free_scale)
+            ahead_fc = fk_variants(top, motion_jacobians is not None)[0]
             ahead = (ahead_fc, pool.submit(("fit", ahead_fc, start_for(ahead_fc, top), None)))
         for c in [b for b in base if top is not None and b.intrinsics == top.intrinsics and b != top]:
             run(c, start_for(c, top))
         rigid = [s.candidate for s in sorted(scored(), key=lambda s: s.heldout_rms_px)]
     if True in fk_choices:
         for c in rigid[:FK_SHORTLIST] if rigid else list(base):
-            fc = Candidate(True, c.intrinsics, c.free_scale)
-            if ahead is not None and ahead[0] == fc:  # fc == ahead_fc: c is top, the same start, that very fit
-                run(fc, start_for(fc, c), ahead[1])
-                ahead = None
-            else:
-                run(fc, start_for(fc, c))
+            for fc in fk_variants(c, motion_jacobians is not None):
+                if ahead is not None and ahead[0] == fc:  # fc == ahead_fc: c is top, the same start, that very fit
+                    run(fc, start_for(fc, c), ahead[1])
+                    ahead = None
+                else:
+                    run(fc, start_for(fc, c))
     if ahead is not None:  # another rigid candidate won meanwhile: that fit is not wanted
         pool.discard([ahead[1]])
     if not fits:
@@ -226,8 +227,8 @@ def select_or_test(
     # too few frames to compare models by folds: the first allowed model, FK errors by an F test
     c = next((b for b in base if b.intrinsics != GIVEN or len(base) == 1), base[0])
     if len(fk_choices) == 1 and fk_choices[0]:
-        c = Candidate(True, c.intrinsics, c.free_scale)
-    fitted = fit(data, u, c, jac if c.fk_errors else None, fixed_scale, max_iterations)
+        c = fk_variants(c, jac is not None)[0]
+    fitted = fit(data, u, c, jac if c.uses_joints else None, fixed_scale, max_iterations)
     fk_F = fk_excess_statistic(fitted.refined, [obs[i] for i in used])
     from scipy import special  # here only: scipy.special costs ~0.3 s of start-up, the k-fold path needs none
 
@@ -236,6 +237,6 @@ def select_or_test(
         and len(fk_choices) > 1
         and fk_F > special.fdtri(*fk_F_dofs(fitted.refined, len(used)), 1.0 - FK_TEST_ALPHA)
     ):
-        c = Candidate(True, c.intrinsics, c.free_scale)
-        fitted = fit(data, fitted.refined.unknowns, c, jac, fixed_scale, max_iterations)
+        c = fk_variants(c, jac is not None)[0]
+        fitted = fit(data, fitted.refined.unknowns, c, jac if c.uses_joints else None, fixed_scale, max_iterations)
     return None, c, fitted, fk_F

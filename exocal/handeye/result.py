@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Literal
 
 import numpy as np
 
@@ -13,6 +14,7 @@ from exocal.geometry.se3 import Array
 from exocal.handeye import model_report
 from exocal.handeye.closed_form import chain_motion
 from exocal.handeye.marker_scale import printed_points
+from exocal.handeye.model_candidates import Candidate
 from exocal.handeye.pipeline import SolveOutcome
 from exocal.schema import (
     BoardSpec,
@@ -96,6 +98,10 @@ def build_result(
     )
 
 
+def _fk_prior(c: Candidate) -> Literal["hand_pose", "joints"] | None:
+    return None if not c.fk_errors else "joints" if c.joint_prior else "hand_pose"
+
+
 def model_selection_record(out: SolveOutcome) -> ModelSelection | None:
     """calibration.json's record of the candidate models and their held-out scores."""
     sel = out.selection
@@ -107,6 +113,7 @@ def model_selection_record(out: SolveOutcome) -> ModelSelection | None:
         candidates=[
             ModelScore(
                 robot="fk_errors" if s.candidate.fk_errors else "rigid",
+                fk_prior=_fk_prior(s.candidate),
                 intrinsics=s.candidate.intrinsics,
                 board_scale="free" if s.candidate.free_scale else "fixed",
                 heldout_rms_px=float(s.heldout_rms_px) if np.isfinite(s.heldout_rms_px) else None,
@@ -121,6 +128,7 @@ def model_selection_record(out: SolveOutcome) -> ModelSelection | None:
         else ModelBlend(
             intrinsics=b.rigid.intrinsics,
             board_scale="free" if b.rigid.free_scale else "fixed",
+            fk_prior=_fk_prior(b.fk) or "hand_pose",
             fk_errors_weight=b.fk_weight,
             heldout_rms_px=b.heldout_rms_px,
             weights_tried=[t[0] for t in b.tried],

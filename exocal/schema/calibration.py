@@ -44,6 +44,11 @@ class ModelScore(Strict):
     """One candidate solve model and how well it predicted frames left out of its fit."""
 
     robot: Literal["rigid", "fk_errors"]  # rigid chain, or per-pose robot FK errors
+    fk_prior: Literal["hand_pose", "joints"] | None = Field(
+        default=None,
+        description="fk_errors only: the prior of the per-pose deviations, per hand-pose axis or in the joints "
+        "(sigma_q^2 J J^T; tried beside the first when the capture records joints of a known robot)",
+    )
     intrinsics: str  # "given" (the capture's K fixed) or the distortion model of refined intrinsics
     board_scale: Literal["free", "fixed"]
     heldout_rms_px: float | None  # k-fold held-out reprojection RMS (None: a fold failed to solve)
@@ -58,6 +63,7 @@ class ModelBlend(Strict):
 
     intrinsics: str  # of both fits, as in ModelScore
     board_scale: Literal["free", "fixed"]
+    fk_prior: Literal["hand_pose", "joints"] = "hand_pose"  # the FK-error fit's, as in ModelScore
     fk_errors_weight: float = Field(ge=0.0, le=1.0, description="weight of the FK-error fit (rigid: 1 - this)")
     heldout_rms_px: float  # the blend's k-fold held-out reprojection RMS, same folds as the candidates
     weights_tried: list[float]  # FK-error weights scored (0: the rigid fit alone, 1: the FK-error fit alone)

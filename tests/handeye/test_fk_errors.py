@@ -80,7 +80,8 @@ def test_motion_jacobians_match_small_joint_steps():
 
 @pytest.mark.slow
 def test_joint_space_prior_recovers_the_joint_noise_level():
-    """Robot poses from joints (Panda FK), recorded joints off by 2e-4 rad: the joint sigma is estimated."""
+    """Robot poses from joints (Panda FK), recorded joints off by 2e-4 rad: the joint sigma is estimated by the
+    FK-error model forced with its joint-space prior (every choice forced); the default scores both priors."""
     import json
 
     from exocal import boards
@@ -107,10 +108,23 @@ def test_joint_space_prior_recovers_the_joint_noise_level():
         q_rec.append(q + rng.normal(0, 2e-4, 7))
     assert len(obs) >= 10
     Th = [arm.T_hand_in_world(q) for q in q_rec]
-    out = solve_chain(obs, Th, synth.SIZE, SolveOptions(), joint_positions=q_rec, robot=arm)
+    forced = SolveOptions(model_fk_errors=True, dist_model="k1k2", assume_exact_board=True)
+    out = solve_chain(obs, Th, synth.SIZE, forced, joint_positions=q_rec, robot=arm)
     assert out.fk_sigma_joint_rad is not None and 1e-4 < out.fk_sigma_joint_rad < 3e-4
     rigid = solve_chain(obs, Th, synth.SIZE, SolveOptions(model_fk_errors=False))
     assert se3.pose_error(out.T_cam_in_mount, T_A)[0] < se3.pose_error(rigid.T_cam_in_mount, T_A)[0]
+    default = solve_chain(obs, Th, synth.SIZE, SolveOptions(), joint_positions=q_rec, robot=arm)
+    assert default.selection is not None
+    fk = [s for s in default.selection.scores if s.candidate.fk_errors]
+    assert sorted(s.candidate.joint_prior for s in fk) == [False, True]  # both priors, one intrinsics choice
+    assert len({(s.candidate.intrinsics, s.candidate.free_scale) for s in fk}) == 1
+    assert se3.pose_error(default.T_cam_in_mount, T_A)[0] < se3.pose_error(rigid.T_cam_in_mount, T_A)[0]
+    from exocal.handeye import result as calibration
+
+    rec = calibration.build_result(default, spec, [f"{i}.png" for i in range(len(obs))], synth.SIZE, None)
+    assert rec.model_selection is not None
+    priors = {(c.robot, c.fk_prior) for c in rec.model_selection.candidates}
+    assert priors == {("rigid", None), ("fk_errors", "joints"), ("fk_errors", "hand_pose")}
 
 
 def test_fk_solve_stopped_at_its_iteration_cap_says_so():

@@ -208,3 +208,30 @@ def test_an_eye_in_hand_solve_blends_and_writes_its_poses():
     assert cal.T_cam_hand is not None and cal.T_world_board is not None and cal.model_selection is not None
     assert cal.model_selection.blend is not None and cal.model_selection.blend.fk_errors_weight == out.fk_weight
     assert se3.pose_error(out.T_cam_in_mount, s.T_cam_in_mount)[0] < 3 * out.sigma_cam_in_mount.pos_mm
+
+
+def test_the_blend_partner_is_the_better_predicting_fk_prior(monkeypatch):
+    """With the joints known both FK priors are scored: a rigid choice blends with the better-predicting one of its
+    intrinsics and scale choice; an FK-error choice with its own rigid chain."""
+    from exocal.handeye.model_candidates import Candidate, CandidateScore
+
+    r, f_joint, f_pose = (
+        Candidate(False, "k1k2", False),
+        Candidate(True, "k1k2", False, True),
+        Candidate(True, "k1k2", False),
+    )
+    other = Candidate(True, "full", False)  # another intrinsics choice: never the partner
+    seen: list[tuple[Candidate, Candidate]] = []
+    monkeypatch.setattr(model_blend, "score_blends", lambda data, a, b: seen.append((a.candidate, b.candidate)))
+
+    def scores(joint_px: float, pose_px: float) -> list[CandidateScore]:
+        held = {r: 1.0, f_joint: joint_px, f_pose: pose_px, other: 0.1}
+        return [CandidateScore(c, v, v, np.full(4, v)) for c, v in held.items()]
+
+    assert model_blend.best_blend(None, scores(0.9, 0.8), r) is None  # type: ignore[arg-type]
+    assert model_blend.best_blend(None, scores(0.8, 0.9), r) is None  # type: ignore[arg-type]
+    assert model_blend.best_blend(None, scores(0.8, 0.9), f_pose) is None  # type: ignore[arg-type]
+    assert seen == [(r, f_pose), (r, f_joint), (r, f_pose)]
+    assert "in joint space blended" in model_blend.label(
+        model_blend.Blend(r, f_joint, 0.5, 0.7, np.full(4, 0.7), ((0.0, 1.0), (0.5, 0.7), (1.0, 0.8)))
+    )

@@ -12,7 +12,7 @@ from exocal.estimation import fork_pool
 from exocal.geometry.kinematics import panda
 from exocal.handeye import heldout, model_report
 from exocal.handeye import model_selection as ms
-from exocal.handeye.model_candidates import GIVEN, Candidate
+from exocal.handeye.model_candidates import GIVEN, Candidate, fk_variants
 from exocal.handeye.pipeline import SolveOptions, SolveOutcome, solve_chain
 
 NOISE_PX = 0.15
@@ -129,16 +129,16 @@ def counting_fits(monkeypatch) -> list[Candidate]:
     return made
 
 
-def rigid_top_then_fk(out: SolveOutcome) -> tuple[Candidate, Candidate]:
-    """(best rigid candidate of the first scale choice, the FK-error candidate tried)."""
+def rigid_top_then_fk(out: SolveOutcome) -> tuple[Candidate, list[Candidate]]:
+    """(best rigid candidate of the first scale choice, the FK-error candidates tried: its two priors)."""
     assert out.selection is not None
     scores = out.selection.scores
     first = [
         x for x in scores if not x.candidate.fk_errors and x.candidate.free_scale == scores[0].candidate.free_scale
     ]
     fk = [x.candidate for x in scores if x.candidate.fk_errors]
-    assert len(fk) == 1
-    return min(first, key=lambda x: x.heldout_rms_px).candidate, fk[0]
+    assert len(fk) == 2
+    return min(first, key=lambda x: x.heldout_rms_px).candidate, fk
 
 
 def test_forked_fold_fits_give_the_serial_selection_bit_for_bit(fk_scene, monkeypatch):
@@ -150,16 +150,16 @@ def test_forked_fold_fits_give_the_serial_selection_bit_for_bit(fk_scene, monkey
     assert none == [] and len(children) == 1 and children[0] is not None  # one child, for the selection
     with pytest.raises(ChildProcessError):
         os.waitpid(children[0], os.WNOHANG)  # reaped
-    assert serial.selection is not None and len(serial.selection.scores) == 5
+    assert serial.selection is not None and len(serial.selection.scores) == 6
     top, fk = rigid_top_then_fk(serial)
-    assert fk == Candidate(True, top.intrinsics, top.free_scale)  # the best rigid one stayed the best: ahead used
-    assert tasks.count("fit") == 1 and tasks.count("fold") == 20  # the FK fit ahead, in the pool
-    assert n_serial == 5 and len(made) in (4, 5)  # that fit here only if this process took it from the queue
+    assert fk == fk_variants(top, True)  # the best rigid one stayed the best: ahead used (the joint-space prior)
+    assert tasks.count("fit") == 1 and tasks.count("fold") == 24  # the FK fit ahead, in the pool
+    assert n_serial == 6 and len(made) in (5, 6)  # that fit here only if this process took it from the queue
     assert_same(serial, forked)
     monkeypatch.setattr(fork_pool, "ENABLED", False)  # switched off: the pool runs every fit here
     made[:] = []
     here, not_forked = solve(fk_scene, monkeypatch, parallel=True)
-    assert not_forked == [None] and len(made) == 5  # the fit ahead ran here once, when its turn came
+    assert not_forked == [None] and len(made) == 6  # the fit ahead ran here once, when its turn came
     assert_same(serial, here)
 
 
@@ -179,14 +179,14 @@ def test_a_fit_ahead_for_a_rigid_candidate_that_loses_is_dropped(fk_scene, monke
     forked, children = solve(fk_scene, monkeypatch, parallel=True, tasks=tasks)
     assert children and children[0] is not None
     top, fk = rigid_top_then_fk(serial)
-    assert top.free_scale and fk == Candidate(True, top.intrinsics, False)  # not the one started ahead
-    assert tasks.count("fit") == 1 and n_serial == 5
-    assert made.count(fk) == 1  # the FK fit that counts, here, from the winner
+    assert top.free_scale and fk == fk_variants(Candidate(False, top.intrinsics, False), True)  # not started ahead
+    assert tasks.count("fit") == 1 and n_serial == 6
+    assert made.count(fk[0]) == 1 and made.count(fk[1]) == 1  # the FK fits that count, here, from the winner
     assert_same(serial, forked)
     monkeypatch.setattr(fork_pool, "ENABLED", False)  # without a child the dropped fit never runs
     made[:] = []
     here, _ = solve(fk_scene, monkeypatch, parallel=True)
-    assert len(made) == 5 and made.count(Candidate(True, top.intrinsics, top.free_scale)) == 0
+    assert len(made) == 6 and made.count(fk_variants(top, True)[0]) == 0
     assert_same(serial, here)
 
 
