@@ -180,7 +180,8 @@ def recorded_choices(into: list[str]) -> Iterator[None]:
         fk = [s.heldout_rms_px for s in sel.scores if s.candidate.fk_errors]
         rigid = [s.heldout_rms_px for s in sel.scores if not s.candidate.fk_errors]
         c = sel.chosen
-        name = f"{'FK' if c.fk_errors else 'rigid'} {c.intrinsics}{'' if c.free_scale else ' fixed-scale'}"
+        robot = ("FK joints" if c.joint_prior else "FK") if c.fk_errors else "rigid"
+        name = f"{robot} {c.intrinsics}{'' if c.free_scale else ' fixed-scale'}"
         into.append(f"{name} ({min(fk) / min(rigid):.2f})" if fk and rigid else name)
         return sel, fitted
 

@@ -208,10 +208,21 @@ def print_scale() -> None:
 
 
 def forced_sim_models() -> list[tuple[str, SolveOptions]]:
-    """bench_realdata's forced single models that apply to the sim (its capture gives no K to fix)."""
+    """bench_realdata's forced single models that apply to the sim (its capture gives no K to fix); the sim records
+    joints, so each FK-error model is forced with each of its two priors (`--fk-prior`), as the default scores both."""
     from bench.bench_realdata import FORCED
 
-    return [(label, SolveOptions(**kw)) for label, kw in FORCED if "--fix-intrinsics" not in label]  # type: ignore[arg-type]
+    out = []
+    for label, kw in FORCED:
+        if "--fix-intrinsics" in label:
+            continue
+        if not kw["model_fk_errors"]:
+            out.append((label, SolveOptions(**kw)))  # type: ignore[arg-type]
+            continue
+        for prior in ("joints", "hand_pose"):
+            named = label.replace("--fk-errors", f"--fk-errors --fk-prior {prior.replace('_', '-')}")
+            out.append((named, SolveOptions(**kw, fk_prior=prior)))  # type: ignore[arg-type]
+    return out
 
 
 def model_selection_vs_forced(  # type: ignore[no-untyped-def]

@@ -277,4 +277,12 @@ def load_detections(capture_dir: Path | str, detector: str = "exocal") -> Detect
         K_given=None if cam.K is None else np.asarray(cam.K, dtype=np.float64),
         dist_given=None if cam.dist is None else np.asarray(cam.dist, dtype=np.float64),
         joint_positions=[None if f.joint_positions is None else np.asarray(f.joint_positions) for f in frames],
+        robot=_built_in_robot(cap.manifest.robot.model if cap.manifest.robot is not None else None),
     )
+
+
+def _built_in_robot(name: str | None) -> RobotModel | None:
+    """The built-in model capture.json's robot.model names, as `exocal solve` takes it (None: not one)."""
+    from exocal.geometry import kinematics
+
+    return kinematics.get_robot_model(name) if name in kinematics.ROBOT_MODELS else None

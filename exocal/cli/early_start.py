@@ -32,6 +32,7 @@ SOLVE_VALUE_OPTIONS = frozenset(
         "--noise-px",
         "--sensor-noise",
         "--dist-model",
+        "--fk-prior",
         "--board-scale",
         "--use-frames",
         "--holdout",

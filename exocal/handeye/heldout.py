@@ -18,7 +18,7 @@ from exocal.estimation.lm import levenberg_marquardt
 from exocal.geometry.se3 import Array
 from exocal.handeye.chain import ChainData, ChainModel, Unknowns
 from exocal.handeye.fk_errors import refine_with_fk_errors
-from exocal.handeye.model_candidates import Candidate
+from exocal.handeye.model_candidates import Candidate, joint_jacobians
 
 #: Number of folds of the held-out score.
 FOLDS = 4
@@ -37,9 +37,8 @@ def fold_fit(data: ChainData, u0: Unknowns, c: Candidate, motion_jacobians: Arra
     u = m.unknowns(sol.x)
     if not c.fk_errors:
         return u
-    fk = refine_with_fk_errors(
-        data, u, c.free_intrinsics, c.free_scale, em_rounds=FOLD_EM_ROUNDS, motion_jacobians=motion_jacobians
-    )
+    jac = joint_jacobians(c, motion_jacobians)
+    fk = refine_with_fk_errors(data, u, c.free_intrinsics, c.free_scale, em_rounds=FOLD_EM_ROUNDS, motion_jacobians=jac)
     return fk.refined.unknowns
 
 

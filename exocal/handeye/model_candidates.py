@@ -3,7 +3,6 @@ held-out scores, and the choice among them: the simplest within ``TIE_TOLERANCE`
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -32,6 +31,10 @@ class Candidate:
     #: FK-error model only: the deviations' prior in joint space (``sigma_q^2 J_i J_i^T``: needs the recorded
     #: joints and the robot's model) instead of per hand-pose axis (``fk_errors.refine_with_fk_errors``)
     joint_prior: bool = False
+
+    def __post_init__(self) -> None:
+        if self.joint_prior and not self.fk_errors:
+            raise ValueError("internal: a joint-space prior belongs to the FK-error model only")
 
     @property
     def uses_joints(self) -> bool:
@@ -113,13 +116,40 @@ def candidates(
     return base, fks
 
 
-def fk_variants(c: Candidate, with_joints: bool) -> list[Candidate]:
-    """The FK-error candidates of rigid candidate ``c`` (same intrinsics and scale choice): with the joints known
-    the joint-space prior first, then the per-hand-pose-axis one. Which predicts better depends on the robot's
+#: The FK-error model's deviation priors (``Candidate.joint_prior``) by name, as SolveOptions.fk_prior takes them.
+FK_PRIORS = {"joints": True, "hand_pose": False}
+
+
+def fk_priors(fk_prior: str | None, with_joints: bool) -> tuple[bool, ...]:
+    """The ``joint_prior`` values to try: the forced one, else with the joints known both (the joint-space prior
+    first, then the per-hand-pose-axis one), else the per-axis one. Which predicts better depends on the robot's
     errors (measured, docs/benchmarks.md stop 16: i.i.d. joint noise favours the joint-space prior, constant joint
     offsets the per-axis one), so both are scored."""
-    pose = Candidate(True, c.intrinsics, c.free_scale)
-    return [dataclasses.replace(pose, joint_prior=True), pose] if with_joints else [pose]
+    if fk_prior is not None:
+        if fk_prior not in FK_PRIORS:
+            raise SolveError(f"unknown FK prior {fk_prior!r}: expected one of {', '.join(FK_PRIORS)}")
+        if FK_PRIORS[fk_prior] and not with_joints:
+            raise SolveError(
+                "the FK prior 'joints' needs every used frame's joint_positions and a known robot model "
+                "(capture.json robot.model or a robot description); use 'hand_pose'"
+            )
+        return (FK_PRIORS[fk_prior],)
+    return (True, False) if with_joints else (False,)
+
+
+def fk_variants(c: Candidate, priors: Sequence[bool]) -> list[Candidate]:
+    """The FK-error candidates of rigid candidate ``c`` (same intrinsics and scale choice), one per prior."""
+    return [Candidate(True, c.intrinsics, c.free_scale, p) for p in priors]
+
+
+def joint_jacobians(c: Candidate, motion_jacobians: Array | None) -> Array | None:
+    """The motion Jacobians (F, 6, n_joints) a candidate's FK-error fit takes: with the joint-space prior they are
+    required, else (rigid chain, per-axis prior) none, so callers may pass them for every candidate."""
+    if not c.uses_joints:
+        return None
+    if motion_jacobians is None:
+        raise SolveError(f"internal: {c.label} needs the frames' motion Jacobians in the joints")
+    return motion_jacobians
 
 
 def choose(scores: Sequence[CandidateScore]) -> Candidate:

@@ -15,7 +15,7 @@ from exocal.geometry.se3 import Array
 from exocal.handeye import model_blend
 from exocal.handeye.chain import ChainData, RefineResult, Unknowns, refine
 from exocal.handeye.fk_errors import FKRefineResult, refine_with_fk_errors
-from exocal.handeye.model_candidates import GIVEN, Candidate
+from exocal.handeye.model_candidates import GIVEN, Candidate, joint_jacobians
 from exocal.vision import intrinsics
 
 
@@ -65,7 +65,10 @@ def fit(
     fixed_scale: float = 1.0,
     max_iterations: int | None = None,
 ) -> Fit:
-    """Fit one candidate from ``u0`` (linear loss); a fixed-scale candidate uses ``fixed_scale``."""
+    """Fit one candidate from ``u0`` (linear loss); a fixed-scale candidate uses ``fixed_scale``.
+
+    ``motion_jacobians`` (F, 6, n_joints) are used by a candidate with the joint-space FK prior only (required
+    there), so the caller may pass them for every candidate."""
     u0 = _with_intrinsics_model(u0, c)
     if not c.free_scale:
         u0 = Unknowns(u0.T_cam_in_mount, u0.T_board_in_mount, u0.intrinsics, fixed_scale)
@@ -74,7 +77,12 @@ def fit(
     if not c.fk_errors:
         return Fit(rigid, None, candidate=c)
     fk = refine_with_fk_errors(
-        data, rigid.unknowns, c.free_intrinsics, c.free_scale, motion_jacobians=motion_jacobians, **cap
+        data,
+        rigid.unknowns,
+        c.free_intrinsics,
+        c.free_scale,
+        motion_jacobians=joint_jacobians(c, motion_jacobians),
+        **cap,
     )
     return Fit(fk.refined, fk, candidate=c)
 

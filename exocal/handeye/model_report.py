@@ -13,9 +13,14 @@ from exocal.handeye.model_candidates import GIVEN, CandidateScore, Selection
 GIVEN_K_LOSES = 1.25
 
 
-def px(v: float) -> str:
-    """A held-out RMS for the summary: 2 decimals, 3 significant digits below 0.1 px (a simulator's 0.0332 px)."""
-    return f"{v:.2f} px" if v >= 0.1 else f"{v:.3g} px"
+def px(v: float, other: float | None = None) -> str:
+    """A held-out RMS for the summary: 2 decimals, 3 significant digits below 0.1 px (a simulator's 0.0332 px);
+    with ``other`` (the value it is compared with), as many more digits (up to 5) as tell the two apart."""
+    for digits in range(3, 6):
+        text = f"{v:.{digits - 1}f}" if v >= 0.1 else f"{v:#.{digits}g}"
+        if other is None or text != (f"{other:.{digits - 1}f}" if other >= 0.1 else f"{other:#.{digits}g}"):
+            break
+    return f"{text} px"
 
 
 def _best(scores: Sequence[CandidateScore], given: bool) -> CandidateScore | None:
@@ -35,13 +40,19 @@ def summary(
     given, refined = _best(sel.scores, True), _best(sel.scores, False)
     if given is not None and refined is not None:
         if c.candidate.intrinsics == GIVEN:
-            head = f"kept the given K: held-out {px(h)} vs {px(refined.heldout_rms_px)} refined"
+            head = (
+                f"kept the given K: held-out {px(h, refined.heldout_rms_px)} vs {px(refined.heldout_rms_px, h)} refined"
+            )
         else:
-            head = f"refined the given K: held-out {px(h)} vs {px(given.heldout_rms_px)} with it fixed"
+            g = given.heldout_rms_px
+            head = f"refined the given K: held-out {px(h, g)} vs {px(g, h)} with it fixed"
     else:
         others = [s for s in sel.scores if s.candidate != c.candidate and np.isfinite(s.heldout_rms_px)]
         nxt = min(others, key=lambda s: s.heldout_rms_px) if others else None
-        head = f"held-out {px(h)}" + (f" vs {px(nxt.heldout_rms_px)} next best" if nxt else "")
+        head = f"held-out {px(h)}"
+        if nxt is not None:  # the chosen one may score a little worse: the simpler model within the tie tolerance
+            what = "next best" if nxt.heldout_rms_px >= h else "for the best, within the tie tolerance"
+            head = f"held-out {px(h, nxt.heldout_rms_px)} vs {px(nxt.heldout_rms_px, h)} {what}"
     scored = ""
     if final_frames is not None and scored_frames is not None and set(final_frames) != set(scored_frames):
         n_new = len(set(final_frames) - set(scored_frames))

@@ -63,6 +63,7 @@ def select(
     max_iterations: int | None = None,
     parallel: bool = True,
     fk_evident: Callable[[RefineResult], bool] | None = None,
+    fk_priors: Sequence[bool] | None = None,
 ) -> tuple[Selection, Fit]:
     """Fit and score the candidates by ``k``-fold held-out RMS; (selection, all-frames fit of the chosen one).
 
@@ -73,11 +74,17 @@ def select(
     runs); the results are the serial ones, bit for bit (False: every fit here, as it is reached).
 
     ``fk_evident``: given the rigid fit of a winning blend, whether the data show robot FK errors at all (None:
-    assumed). Without them the rigid chain is right and a blend's gain is noise: no blend."""
+    assumed). Without them the rigid chain is right and a blend's gain is noise: no blend.
+
+    ``fk_priors``: the FK-error model's priors to try (``Candidate.joint_prior`` values; None: both when
+    ``motion_jacobians`` are given, else the per-axis one; :func:`exocal.handeye.model_candidates.fk_priors`)."""
     work = functools.partial(_pool_work, data, motion_jacobians, fixed_scale, max_iterations)
     with ForkPool(work) as pool:
+        priors = (
+            tuple(fk_priors) if fk_priors is not None else ((True, False) if motion_jacobians is not None else (False,))
+        )
         sel, fitted, fits = _select(
-            data, u0, base, fk_choices, motion_jacobians, k, fixed_scale, max_iterations, pool, parallel
+            data, u0, base, fk_choices, motion_jacobians, k, fixed_scale, max_iterations, pool, parallel, priors
         )
     blend = model_blend.best_blend(data, sel.scores, sel.chosen)
     if blend is None or (fk_evident is not None and not fk_evident(fits[blend.rigid].refined)):
@@ -112,6 +119,7 @@ def _select(
     max_iterations: int | None,
     pool: ForkPool[Task, Any],
     parallel: bool,
+    priors: tuple[bool, ...],
 ) -> tuple[Selection, Fit, dict[Candidate, Fit]]:
     scores: list[CandidateScore] = []
     fits: dict[Candidate, Fit] = {}
@@ -170,14 +178,14 @@ def _select(
             prev = c if c in fits else prev
         top = best(base)
         if parallel and top is not None and True in fk_choices:  # the likely FK-error fit: from top's fit, now
-            ahead_fc = fk_variants(top, motion_jacobians is not None)[0]
+            ahead_fc = fk_variants(top, priors)[0]
             ahead = (ahead_fc, pool.submit(("fit", ahead_fc, start_for(ahead_fc, top), None)))
         for c in [b for b in base if top is not None and b.intrinsics == top.intrinsics and b != top]:
             run(c, start_for(c, top))
         rigid = [s.candidate for s in sorted(scored(), key=lambda s: s.heldout_rms_px)]
     if True in fk_choices:
         for c in rigid[:FK_SHORTLIST] if rigid else list(base):
-            for fc in fk_variants(c, motion_jacobians is not None):
+            for fc in fk_variants(c, priors):
                 if ahead is not None and ahead[0] == fc:  # fc == ahead_fc: c is top, the same start, that very fit
                     run(fc, start_for(fc, c), ahead[1])
                     ahead = None
@@ -201,8 +209,10 @@ def select_or_test(
     jac_all: dict[int, Array] | None,
     fixed_scale: float,
     max_iterations: int | None = None,
+    fk_priors: Sequence[bool] | None = None,
 ) -> tuple[Selection | None, Candidate, Fit, float | None]:
-    """(selection or None, chosen model, its fit, F statistic of the FK test or None)."""
+    """(selection or None, chosen model, its fit, F statistic of the FK test or None); ``fk_priors`` as in
+    :func:`select` (the small-capture path uses the first)."""
     data = chain_data([obs[i] for i in used], [B[i] for i in used])
     jac = None if jac_all is None else np.stack([jac_all[i] for i in used])
     if len(used) >= MIN_FRAMES and (len(base) > 1 or len(fk_choices) > 1):
@@ -222,12 +232,14 @@ def select_or_test(
             fixed_scale=fixed_scale,
             max_iterations=max_iterations,
             fk_evident=fk_evident,
+            fk_priors=fk_priors,
         )
         return selection, selection.chosen, fitted, fk_excess_statistic(fitted.refined, [obs[i] for i in used])
     # too few frames to compare models by folds: the first allowed model, FK errors by an F test
+    priors = tuple(fk_priors) if fk_priors is not None else ((True, False) if jac is not None else (False,))
     c = next((b for b in base if b.intrinsics != GIVEN or len(base) == 1), base[0])
     if len(fk_choices) == 1 and fk_choices[0]:
-        c = fk_variants(c, jac is not None)[0]
+        c = fk_variants(c, priors)[0]
     fitted = fit(data, u, c, jac if c.uses_joints else None, fixed_scale, max_iterations)
     fk_F = fk_excess_statistic(fitted.refined, [obs[i] for i in used])
     from scipy import special  # here only: scipy.special costs ~0.3 s of start-up, the k-fold path needs none
@@ -237,6 +249,6 @@ def select_or_test(
         and len(fk_choices) > 1
         and fk_F > special.fdtri(*fk_F_dofs(fitted.refined, len(used)), 1.0 - FK_TEST_ALPHA)
     ):
-        c = fk_variants(c, jac is not None)[0]
+        c = fk_variants(c, priors)[0]
         fitted = fit(data, fitted.refined.unknowns, c, jac if c.uses_joints else None, fixed_scale, max_iterations)
     return None, c, fitted, fk_F

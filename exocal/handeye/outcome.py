@@ -29,6 +29,9 @@ class SolveOptions:
     fix_intrinsics: bool | None = None  # True: keep K_hint; False: refine it
     dist_model: str | None = None  # distortion model of refined intrinsics (intrinsics.DIST_MODELS)
     model_fk_errors: bool | None = None  # per-pose robot FK deviations (True) or the rigid chain (False)
+    #: the FK-error model's deviation prior: "joints" (needs the joints and the robot model) or "hand_pose"
+    #: (None: both scored when the joints are known, else hand_pose)
+    fk_prior: str | None = None
     estimate_board_scale: bool = False  # True: the print scale is free (else chosen, unless fixed below)
     board_scale: float | None = None  # fixed measured scale
     assume_exact_board: bool = False  # fixed at 1

@@ -149,6 +149,12 @@ def solve_chain(
                 strict=True,
             )
         }
+    if options.fk_prior is not None and options.model_fk_errors is False:
+        raise SolveError(
+            f"`fk_prior` {options.fk_prior!r} is the FK-error model's prior; `model_fk_errors` False (--rigid-robot) "
+            "forces the rigid chain: give one of them"
+        )
+    priors = model_candidates.fk_priors(options.fk_prior, jac_all is not None)
     base, fk_choices = model_candidates.candidates(
         options.K_hint is not None, options.fix_intrinsics, options.dist_model, options.model_fk_errors, scale_choice
     )
@@ -156,7 +162,7 @@ def solve_chain(
     # keeps them, the refined ones refine them as before
     u = Unknowns(u.T_cam_in_mount, u.T_board_in_mount, intrinsics_vector(K, dist), u.board_scale)
     selection, chosen, fitted, fk_F = model_selection.select_or_test(
-        obs, B, used, u, base, fk_choices, jac_all, scale0, options.max_iterations
+        obs, B, used, u, base, fk_choices, jac_all, scale0, options.max_iterations, priors
     )
     scored = list(used)
     # the outlier verdict under the chosen model, over every usable frame; refit once if it changes

@@ -128,7 +128,7 @@ def model_selection_record(out: SolveOutcome) -> ModelSelection | None:
         else ModelBlend(
             intrinsics=b.rigid.intrinsics,
             board_scale="free" if b.rigid.free_scale else "fixed",
-            fk_prior=_fk_prior(b.fk) or "hand_pose",
+            fk_prior=_fk_prior(b.fk),
             fk_errors_weight=b.fk_weight,
             heldout_rms_px=b.heldout_rms_px,
             weights_tried=[t[0] for t in b.tried],

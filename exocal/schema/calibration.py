@@ -46,8 +46,9 @@ class ModelScore(Strict):
     robot: Literal["rigid", "fk_errors"]  # rigid chain, or per-pose robot FK errors
     fk_prior: Literal["hand_pose", "joints"] | None = Field(
         default=None,
-        description="fk_errors only: the prior of the per-pose deviations, per hand-pose axis or in the joints "
-        "(sigma_q^2 J J^T; tried beside the first when the capture records joints of a known robot)",
+        description="fk_errors only (null for rigid; also null in files written before exocal recorded it): the "
+        "prior of the per-pose deviations, per hand-pose axis or in the joints (sigma_q^2 J J^T); with the "
+        "recorded joints of a known robot both are scored, the joint-space one first, else hand_pose only",
     )
     intrinsics: str  # "given" (the capture's K fixed) or the distortion model of refined intrinsics
     board_scale: Literal["free", "fixed"]
@@ -56,6 +57,12 @@ class ModelScore(Strict):
     in_sample_chain_rms_px: float | None = None  # the rigid-chain prediction of the same fit (robot FK as measured)
     chosen: bool
 
+    @model_validator(mode="after")
+    def _prior_of_the_fk_model_only(self) -> ModelScore:
+        if self.robot == "rigid" and self.fk_prior is not None:
+            raise ValueError(f"fk_prior {self.fk_prior!r} given for a rigid-chain candidate: expected null")
+        return self
+
 
 class ModelBlend(Strict):
     """The result blends the rigid-chain and the per-pose FK-error fits of one intrinsics and print-scale choice:
@@ -63,7 +70,7 @@ class ModelBlend(Strict):
 
     intrinsics: str  # of both fits, as in ModelScore
     board_scale: Literal["free", "fixed"]
-    fk_prior: Literal["hand_pose", "joints"] = "hand_pose"  # the FK-error fit's, as in ModelScore
+    fk_prior: Literal["hand_pose", "joints"] | None = None  # the FK-error fit's, as in ModelScore (null: not recorded)
     fk_errors_weight: float = Field(ge=0.0, le=1.0, description="weight of the FK-error fit (rigid: 1 - this)")
     heldout_rms_px: float  # the blend's k-fold held-out reprojection RMS, same folds as the candidates
     weights_tried: list[float]  # FK-error weights scored (0: the rigid fit alone, 1: the FK-error fit alone)
@@ -126,7 +133,7 @@ class CalibrationResult(Strict):
     intrinsics_sigma_px: dict[str, float] | None = None
     robot_fk_sigma_mm: float | None = None  # estimated FK error per pose, 1 sigma per axis (None: rigid model)
     robot_fk_sigma_deg: float | None = None
-    robot_fk_sigma_joint_rad: float | None = None  # FK errors seen as joint errors, 1 sigma (needs joints)
+    robot_fk_sigma_joint_rad: float | None = None  # FK errors seen as joint errors, 1 sigma (the joint-space prior)
     model_selection: ModelSelection | None = None  # None: one model was forced, or too few frames to compare
     outlier_threshold_px: float | None = None  # frames with a chain RMS above it were rejected
     verify_thresholds: VerifyThresholds | None = None

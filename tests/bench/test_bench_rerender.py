@@ -68,7 +68,9 @@ def test_the_models_are_the_default_and_bench_solves_forced_sim_models() -> None
     rows = br.model_rows()
     assert rows[0][0] == "default"
     labels = [label for label, _ in rows[1:]]
-    assert len(labels) == 8 and all(label.startswith("forced ") for label in labels)
+    assert len(labels) == 12 and all(label.startswith("forced ") for label in labels)
+    assert sum("--fk-prior joints" in label for label in labels) == 4  # each FK-error model with each prior
+    assert sum("--fk-prior hand-pose" in label for label in labels) == 4
     assert not any("--fix-intrinsics" in label for label in labels)  # the sim gives no K
 
 

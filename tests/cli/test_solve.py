@@ -533,3 +533,16 @@ def test_workers_option_checked_and_one_process_gives_the_same_solve(
     b = load_model(CalibrationResult, tmp_path / "one" / "calibration.json")
     np.testing.assert_array_equal(np.asarray(a.T_cam_world), np.asarray(b.T_cam_world))
     assert a.rms_reprojection_px == b.rms_reprojection_px
+
+
+def test_bad_fk_prior(capture: Path, tmp_path: Path) -> None:
+    """--fk-prior: a known name, not with --rigid-robot, and 'joints' only where the capture records joints."""
+    out = tmp_path / "out"
+    for extra, expect in (
+        (["--fk-prior", "elastic"], ("--fk-prior", "expected joints or hand-pose")),
+        (["--fk-prior", "hand-pose", "--rigid-robot"], ("--fk-prior", "--rigid-robot")),
+        (["--fk-prior", "joints"], ("FK prior 'joints' needs", "joint_positions", "use 'hand_pose'")),
+    ):
+        res = runner.invoke(app, ["solve", str(capture), "--out", str(out), *extra])
+        _one_line_error(res, *expect)
+        assert not out.exists()

@@ -184,6 +184,9 @@ def test_a_solve_records_its_blend_in_calibration_json(blend_scene):
     rec = cal.model_selection.blend
     assert rec is not None and rec.fk_errors_weight == b.fk_weight and rec.heldout_rms_px == b.heldout_rms_px
     assert rec.weights_tried == [t[0] for t in b.tried] and rec.intrinsics == "k1k2"
+    assert rec.fk_prior == "hand_pose"  # no joints: the per-axis prior
+    fk_rows = [c for c in cal.model_selection.candidates if c.robot == "fk_errors"]
+    assert fk_rows and all(c.fk_prior == "hand_pose" for c in fk_rows)
     assert "blended at FK weight" in cal.model_selection.summary
     assert cal.rms_reprojection_px <= cal.rms_chain_px  # the blend's own residual: deviations times the weight
     assert cal.robot_fk_sigma_mm is not None

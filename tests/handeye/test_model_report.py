@@ -48,3 +48,16 @@ def test_summary_keeps_three_digits_of_a_simulators_sub_tenth_pixel_scores():
     )
     assert model_report.summary(sel).startswith("held-out 0.0332 px vs 0.0341 px next best (")
     assert model_report.px(1.394) == "1.39 px" and model_report.px(0.1) == "0.10 px"
+    assert model_report.px(0.034) == "0.0340 px"  # trailing zeros kept
+
+
+def test_summary_tells_near_ties_apart_and_says_when_the_simpler_model_scored_worse():
+    """The sim's two best models score 0.033228 and 0.033212 px: the simpler one (scale fixed) is chosen."""
+    fixed, free = Candidate(False, "k1k2", False), Candidate(False, "k1k2", True)
+    scores = [
+        CandidateScore(free, 0.033212, 0.03, np.full(8, 0.0332)),
+        CandidateScore(fixed, 0.033228, 0.03, np.full(8, 0.0332)),
+    ]
+    line = model_report.summary(Selection(scores, fixed, 4))
+    assert line.startswith("held-out 0.03323 px vs 0.03321 px for the best, within the tie tolerance (")
+    assert model_report.px(2.001, 2.004) == "2.001 px" and model_report.px(2.0, 3.0) == "2.00 px"

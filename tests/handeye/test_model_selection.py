@@ -152,7 +152,9 @@ def test_forked_fold_fits_give_the_serial_selection_bit_for_bit(fk_scene, monkey
         os.waitpid(children[0], os.WNOHANG)  # reaped
     assert serial.selection is not None and len(serial.selection.scores) == 6
     top, fk = rigid_top_then_fk(serial)
-    assert fk == fk_variants(top, True)  # the best rigid one stayed the best: ahead used (the joint-space prior)
+    assert fk == fk_variants(
+        top, (True, False)
+    )  # the best rigid one stayed the best: ahead used (the joint-space prior)
     assert tasks.count("fit") == 1 and tasks.count("fold") == 24  # the FK fit ahead, in the pool
     assert n_serial == 6 and len(made) in (5, 6)  # that fit here only if this process took it from the queue
     assert_same(serial, forked)
@@ -179,14 +181,16 @@ def test_a_fit_ahead_for_a_rigid_candidate_that_loses_is_dropped(fk_scene, monke
     forked, children = solve(fk_scene, monkeypatch, parallel=True, tasks=tasks)
     assert children and children[0] is not None
     top, fk = rigid_top_then_fk(serial)
-    assert top.free_scale and fk == fk_variants(Candidate(False, top.intrinsics, False), True)  # not started ahead
+    assert top.free_scale and fk == fk_variants(
+        Candidate(False, top.intrinsics, False), (True, False)
+    )  # not started ahead
     assert tasks.count("fit") == 1 and n_serial == 6
     assert made.count(fk[0]) == 1 and made.count(fk[1]) == 1  # the FK fits that count, here, from the winner
     assert_same(serial, forked)
     monkeypatch.setattr(fork_pool, "ENABLED", False)  # without a child the dropped fit never runs
     made[:] = []
     here, _ = solve(fk_scene, monkeypatch, parallel=True)
-    assert len(made) == 6 and made.count(fk_variants(top, True)[0]) == 0
+    assert len(made) == 6 and made.count(fk_variants(top, (True, False))[0]) == 0
     assert_same(serial, here)
 
 

@@ -340,3 +340,13 @@ def test_every_field_of_the_solve_and_verify_outputs_is_described_in_formats_md(
     models = (CalibrationResult, FrameResult, ModelSelection, ModelScore, VerifyThresholds, VerifyResult, VerifyFrame)
     missing = {m.__name__: [f for f in m.model_fields if f"`{f}`" not in doc] for m in models}
     assert not any(missing.values()), missing
+
+
+def test_a_model_score_names_an_fk_prior_for_the_fk_error_model_only():
+    from exocal.schema.calibration import ModelScore
+
+    row = {"intrinsics": "k1k2", "board_scale": "fixed", "heldout_rms_px": 0.4, "in_sample_rms_px": 0.3, "chosen": True}
+    assert ModelScore(robot="fk_errors", fk_prior="joints", **row).fk_prior == "joints"
+    assert ModelScore(robot="fk_errors", **row).fk_prior is None  # a file from before it was recorded
+    with pytest.raises(ValidationError, match="rigid-chain candidate"):
+        ModelScore(robot="rigid", fk_prior="joints", **row)

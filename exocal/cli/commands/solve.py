@@ -67,6 +67,12 @@ def register(app: typer.Typer) -> None:
             help="Model per-pose robot FK errors / trust the FK exactly (default: chosen by held-out prediction, "
             "or a blend of the two fits when it predicts better).",
         ),
+        fk_prior: str | None = typer.Option(
+            None,
+            "--fk-prior",
+            help="The FK-error model's prior: joints (needs recorded joints of a known robot) | hand-pose (default: "
+            "both scored by held-out prediction when the joints are known, else hand-pose).",
+        ),
         force: bool = typer.Option(
             False, "--force", help="Write an unusable solve (or one with shifted image pairing) anyway."
         ),
@@ -105,6 +111,10 @@ def register(app: typer.Typer) -> None:
 
         if dist_model is not None:
             dist_model_flags(dist_model)  # refuse an unknown --dist-model up front (also when intrinsics are fixed)
+        if fk_prior is not None and fk_prior not in ("joints", "hand-pose"):
+            raise ExocalError(f"--fk-prior: expected joints or hand-pose, got {fk_prior!r}")
+        if fk_prior is not None and fk_errors is False:
+            raise ExocalError("--fk-prior is the FK-error model's prior: it cannot go with --rigid-robot")
         frames = parse_frames(use_frames)
         with contextlib.ExitStack() as stack:
             sim_scene = None
@@ -131,6 +141,7 @@ def register(app: typer.Typer) -> None:
                 min_corners=min_corners,
                 use_frames=frames,
                 model_fk_errors=fk_errors,
+                fk_prior=None if fk_prior is None else fk_prior.replace("-", "_"),
                 estimate_board_scale=estimate_board_scale,
                 force=force,
             )
