@@ -17,7 +17,8 @@ with its frame's estimated deviation); the rigid-chain residual of the same fit 
 Search (greedy, each fit warm-started from the previous one): every intrinsics choice
 with the first scale choice; the other scale choices for the best of them; then the
 FK-error model on the best ``FK_SHORTLIST`` rigid candidates (those fits cost the most; with the recorded joints
-and the robot's model, with each of its two priors: :func:`exocal.handeye.model_candidates.fk_variants`). Its start,
+and the robot's model, with each of its two priors where the F test shows FK errors, else the joint-space one:
+:func:`exocal.handeye.model_candidates.fk_priors`). Its start,
 the best rigid fit, is known once the first scale choice is scored: with a forked child, that FK-error fit
 runs there while the other scale choices are tried, and is used if its rigid candidate stays the best.
 """
@@ -84,7 +85,18 @@ def select(
             tuple(fk_priors) if fk_priors is not None else ((True, False) if motion_jacobians is not None else (False,))
         )
         sel, fitted, fits = _select(
-            data, u0, base, fk_choices, motion_jacobians, k, fixed_scale, max_iterations, pool, parallel, priors
+            data,
+            u0,
+            base,
+            fk_choices,
+            motion_jacobians,
+            k,
+            fixed_scale,
+            max_iterations,
+            pool,
+            parallel,
+            priors,
+            fk_evident,
         )
     blend = model_blend.best_blend(data, sel.scores, sel.chosen)
     if blend is None or (fk_evident is not None and not fk_evident(fits[blend.rigid].refined)):
@@ -120,6 +132,7 @@ def _select(
     pool: ForkPool[Task, Any],
     parallel: bool,
     priors: tuple[bool, ...],
+    fk_evident: Callable[[RefineResult], bool] | None = None,
 ) -> tuple[Selection, Fit, dict[Candidate, Fit]]:
     scores: list[CandidateScore] = []
     fits: dict[Candidate, Fit] = {}
@@ -185,7 +198,10 @@ def _select(
         rigid = [s.candidate for s in sorted(scored(), key=lambda s: s.heldout_rms_px)]
     if True in fk_choices:
         for c in rigid[:FK_SHORTLIST] if rigid else list(base):
-            for fc in fk_variants(c, priors):
+            tried = priors
+            if len(priors) > 1 and fk_evident is not None and c in fits and not fk_evident(fits[c].refined):
+                tried = priors[:1]  # no FK errors in evidence: a second prior would only fit noise (and cost 5 fits)
+            for fc in fk_variants(c, tried):
                 if ahead is not None and ahead[0] == fc:  # fc == ahead_fc: c is top, the same start, that very fit
                     run(fc, start_for(fc, c), ahead[1])
                     ahead = None

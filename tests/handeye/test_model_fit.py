@@ -67,3 +67,21 @@ def test_a_forced_prior_is_the_only_one_scored_and_joints_need_joints():
         fk_priors("joints", False)
     with pytest.raises(Err, match="expected one of joints, hand_pose"):
         fk_priors("elastic", True)
+
+
+@pytest.mark.parametrize("fk_errors", [False, True])
+def test_the_second_prior_is_scored_only_where_the_robot_shows_fk_errors(fk_errors):
+    """An accurate robot: the per-axis FK candidate would fit noise, so only the joint-space one is scored."""
+    from exocal.handeye.pipeline import SolveOptions, solve_chain
+
+    if fk_errors:
+        s, obs, Th = synth.fk_noisy_scene(5, 16)
+    else:
+        rng = np.random.default_rng(31)
+        s = synth.make_scene(rng, 16)
+        obs, Th = synth.observations(s, rng, 0.15), s.T_hand_in_world
+    q = list(np.random.default_rng(6).uniform(-1.0, 1.0, (16, 7)))
+    out = solve_chain(obs, Th, synth.SIZE, SolveOptions(K_hint=s.K), joint_positions=q, robot=panda())
+    assert out.selection is not None
+    priors = sorted(x.candidate.joint_prior for x in out.selection.scores if x.candidate.fk_errors)
+    assert priors == ([False, True] if fk_errors else [True])
