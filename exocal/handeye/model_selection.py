@@ -40,6 +40,7 @@ from exocal.handeye.chain import ChainData, RefineResult, Unknowns
 from exocal.handeye.fk_errors import f_quantile, fk_excess_statistic, fk_F_dofs
 from exocal.handeye.heldout import FOLDS, FoldFit, fold_work, folds, heldout, pooled
 from exocal.handeye.model_candidates import GIVEN, Candidate, CandidateScore, Selection, choose, fk_variants
+from exocal.handeye.model_candidates import fk_priors as default_fk_priors
 from exocal.handeye.model_fit import Fit, blended, fit
 from exocal.handeye.observations import chain_data
 from exocal.vision.detect import BoardObservation
@@ -81,9 +82,7 @@ def select(
     ``motion_jacobians`` are given, else the per-axis one; :func:`exocal.handeye.model_candidates.fk_priors`)."""
     work = functools.partial(_pool_work, data, motion_jacobians, fixed_scale, max_iterations)
     with ForkPool(work) as pool:
-        priors = (
-            tuple(fk_priors) if fk_priors is not None else ((True, False) if motion_jacobians is not None else (False,))
-        )
+        priors = tuple(fk_priors) if fk_priors is not None else default_fk_priors(None, motion_jacobians is not None)
         sel, fitted, fits = _select(
             data,
             u0,
@@ -252,7 +251,7 @@ def select_or_test(
         )
         return selection, selection.chosen, fitted, fk_excess_statistic(fitted.refined, [obs[i] for i in used])
     # too few frames to compare models by folds: the first allowed model, FK errors by an F test
-    priors = tuple(fk_priors) if fk_priors is not None else ((True, False) if jac is not None else (False,))
+    priors = tuple(fk_priors) if fk_priors is not None else default_fk_priors(None, jac is not None)
     c = next((b for b in base if b.intrinsics != GIVEN or len(base) == 1), base[0])
     if len(fk_choices) == 1 and fk_choices[0]:
         c = fk_variants(c, priors)[0]
