@@ -125,6 +125,6 @@ FoldTask = tuple[Candidate, Unknowns, np.ndarray]
 
 
 def fold_work(data: ChainData, motion_jacobians: Array | None, task: FoldTask) -> FoldScore:
-    """:func:`fold_score` of a task (``motion_jacobians`` of all frames, used by FK-error candidates)."""
+    """:func:`fold_score` of a task (``motion_jacobians`` of all frames, used by a joint-space FK prior only)."""
     c, u, test = task
-    return fold_score(data, u, c, test, motion_jacobians if c.uses_joints else None)
+    return fold_score(data, u, c, test, motion_jacobians)

@@ -46,14 +46,12 @@ def refit(
     """:func:`fit` again on ``data`` (other frames) from ``fitted``'s solution; a blend refits both its fits (each
     as the model it was: ``c`` is the chosen candidate, the blend's two fits carry theirs)."""
     if fitted.blend_of is None:
-        return fit(
-            data, fitted.refined.unknowns, c, motion_jacobians if c.uses_joints else None, fixed_scale, max_iterations
-        )
+        return fit(data, fitted.refined.unknowns, c, motion_jacobians, fixed_scale, max_iterations)
     r, f, w = fitted.blend_of
     rc = r.candidate or dataclasses.replace(c, fk_errors=False, joint_prior=False)
     fc = f.candidate or dataclasses.replace(c, fk_errors=True)
     r2 = fit(data, r.refined.unknowns, rc, None, fixed_scale, max_iterations)
-    f2 = fit(data, f.refined.unknowns, fc, motion_jacobians if fc.uses_joints else None, fixed_scale, max_iterations)
+    f2 = fit(data, f.refined.unknowns, fc, motion_jacobians, fixed_scale, max_iterations)
     return blended(data, r2, f2, w)
 
 

@@ -39,7 +39,14 @@ from exocal.handeye import model_blend
 from exocal.handeye.chain import ChainData, RefineResult, Unknowns
 from exocal.handeye.fk_errors import f_quantile, fk_excess_statistic, fk_F_dofs
 from exocal.handeye.heldout import FOLDS, FoldFit, fold_work, folds, heldout, pooled
-from exocal.handeye.model_candidates import GIVEN, Candidate, CandidateScore, Selection, choose, fk_variants
+from exocal.handeye.model_candidates import (
+    GIVEN,
+    Candidate,
+    CandidateScore,
+    Selection,
+    choose,
+    fk_variants,
+)
 from exocal.handeye.model_candidates import fk_priors as default_fk_priors
 from exocal.handeye.model_fit import Fit, blended, fit
 from exocal.handeye.observations import chain_data
@@ -113,7 +120,7 @@ def _pool_work(
 ) -> Any:
     kind, c, u, test = task
     if kind == "fit":
-        return fit(data, u, c, motion_jacobians if c.uses_joints else None, fixed_scale, max_iterations)
+        return fit(data, u, c, motion_jacobians, fixed_scale, max_iterations)
     if test is None:
         raise ValueError(f"a fold task of {c.label} without its held-out frames")
     return fold_work(data, motion_jacobians, (c, u, test))
@@ -141,7 +148,7 @@ def _select(
     def run(c: Candidate, start: Unknowns, ahead: int | None = None) -> None:
         """Fit ``c`` from ``start`` (``ahead``: the pool's ticket of that very fit) and queue its folds."""
         nonlocal error
-        jac = motion_jacobians if c.uses_joints else None
+        jac = motion_jacobians  # fit / heldout give them to a joint-space prior only
         try:
             f = fit(data, start, c, jac, fixed_scale, max_iterations) if ahead is None else pool.result(ahead)
         except (SolveError, np.linalg.LinAlgError) as exc:
@@ -255,7 +262,7 @@ def select_or_test(
     c = next((b for b in base if b.intrinsics != GIVEN or len(base) == 1), base[0])
     if len(fk_choices) == 1 and fk_choices[0]:
         c = fk_variants(c, priors)[0]
-    fitted = fit(data, u, c, jac if c.uses_joints else None, fixed_scale, max_iterations)
+    fitted = fit(data, u, c, jac, fixed_scale, max_iterations)
     fk_F = fk_excess_statistic(fitted.refined, [obs[i] for i in used])
     from scipy import special  # here only: scipy.special costs ~0.3 s of start-up, the k-fold path needs none
 
@@ -265,5 +272,5 @@ def select_or_test(
         and fk_F > special.fdtri(*fk_F_dofs(fitted.refined, len(used)), 1.0 - FK_TEST_ALPHA)
     ):
         c = fk_variants(c, priors)[0]
-        fitted = fit(data, fitted.refined.unknowns, c, jac if c.uses_joints else None, fixed_scale, max_iterations)
+        fitted = fit(data, fitted.refined.unknowns, c, jac, fixed_scale, max_iterations)
     return None, c, fitted, fk_F
