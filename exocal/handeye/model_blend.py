@@ -101,24 +101,30 @@ def score_blends(data: ChainData, rigid: CandidateScore, fk: CandidateScore) -> 
 
 
 def best_blend(data: ChainData, scores: Sequence[CandidateScore], chosen: Candidate) -> Blend | None:
-    """The blend of ``chosen`` and its other robot model (same intrinsics and print scale) when it predicts the
-    held-out frames better than ``chosen`` alone (None: no such partner was scored, or no weight does)."""
+    """The best-predicting blend of a rigid-chain candidate and an FK-error one of the same intrinsics and print
+    scale, when it predicts the held-out frames better than ``chosen`` alone (None: no such pair was scored, or
+    no blend does). ``chosen``'s own pair is one of them; the others matter where the tie rule chose a simpler
+    model than the one the FK-error model was fitted on (e.g. scale fixed, its FK-error fit scale free)."""
     by = {s.candidate: s for s in scores if np.isfinite(s.heldout_rms_px)}
-    r = by.get(dataclasses.replace(chosen, fk_errors=False, joint_prior=False))
-    f = by.get(chosen) if chosen.fk_errors else None
-    if f is None:  # the better-predicting FK-error model of the same intrinsics and scale (either prior)
-        same = [
-            s
-            for k, s in by.items()
-            if k.fk_errors and (k.intrinsics, k.free_scale) == (chosen.intrinsics, chosen.free_scale)
-        ]
-        f = min(same, key=lambda s: s.heldout_rms_px) if same else None
-    if r is None or f is None:
+    if chosen not in by:
         return None
-    b = score_blends(data, r, f)
-    if b is None or b.fk_weight in (0.0, 1.0) or b.heldout_rms_px >= (1.0 - MARGIN) * by[chosen].heldout_rms_px:
-        return None
-    return b
+    found: list[Blend] = []
+    for f in (s for k, s in by.items() if k.fk_errors):
+        r = by.get(dataclasses.replace(f.candidate, fk_errors=False, joint_prior=False))
+        b = None if r is None else score_blends(data, r, f)
+        if b is not None and b.fk_weight not in (0.0, 1.0):
+            found.append(b)
+    better = [b for b in found if b.heldout_rms_px < (1.0 - MARGIN) * by[chosen].heldout_rms_px]
+    return min(better, key=lambda b: b.heldout_rms_px) if better else None
+
+
+def end_of(b: Blend, scores: Sequence[CandidateScore], chosen: Candidate) -> Candidate:
+    """The candidate the blend stands for: ``chosen`` when it is one of the blend's two, else the one of them
+    that predicts better (the blend's intrinsics and print scale, which ``chosen`` then does not have)."""
+    if chosen in (b.rigid, b.fk):
+        return chosen
+    held = {s.candidate: s.heldout_rms_px for s in scores}
+    return min((b.rigid, b.fk), key=lambda c: held.get(c, np.inf))
 
 
 def blend_fits(

@@ -8,9 +8,10 @@ all-frames solution, so a fold costs a few iterations), and scored by the RMS
 [px] of the rigid-chain prediction of the frames it did not see: what a user
 predicts at run time from the robot's FK. The chosen model is the simplest
 (fewest parameters) whose held-out RMS is within ``TIE_TOLERANCE`` of the best
-(:mod:`exocal.handeye.model_candidates`: the candidates, their scores and the choice). When a blend of the
-chosen model's rigid-chain and FK-error fits predicts the held-out frames better still, that blend is the
-result (:mod:`exocal.handeye.model_blend`: scored from the same fold fits, at no extra fit).
+(:mod:`exocal.handeye.model_candidates`: the candidates, their scores and the choice). When a blend of a
+rigid-chain and an FK-error fit of the same intrinsics and print scale predicts the held-out frames better
+still, that blend is the result and the chosen model is the better of its two
+(:mod:`exocal.handeye.model_blend`: scored from the same fold fits, at no extra fit).
 A candidate's in-sample RMS is its own fitted model's residual (the FK-error model: every corner
 with its frame's estimated deviation); the rigid-chain residual of the same fit is kept beside it.
 
@@ -107,7 +108,10 @@ def select(
     blend = model_blend.best_blend(data, sel.scores, sel.chosen)
     if blend is None or (fk_evident is not None and not fk_evident(fits[blend.rigid].refined)):
         return sel, fitted
-    return dataclasses.replace(sel, blend=blend), blended(data, fits[blend.rigid], fits[blend.fk], blend.fk_weight)
+    chosen = model_blend.end_of(blend, sel.scores, sel.chosen)
+    return dataclasses.replace(sel, chosen=chosen, blend=blend), blended(
+        data, fits[blend.rigid], fits[blend.fk], blend.fk_weight
+    )
 
 
 #: A task of the pool: ("fold", candidate, its all-frames solution, held-out frame numbers) or ("fit",

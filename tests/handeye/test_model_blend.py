@@ -213,9 +213,9 @@ def test_an_eye_in_hand_solve_blends_and_writes_its_poses():
     assert se3.pose_error(out.T_cam_in_mount, s.T_cam_in_mount)[0] < 3 * out.sigma_cam_in_mount.pos_mm
 
 
-def test_the_blend_partner_is_the_better_predicting_fk_prior(monkeypatch):
-    """With the joints known both FK priors are scored: a rigid choice blends with the better-predicting one of its
-    intrinsics and scale choice; an FK-error choice with its own rigid chain."""
+def test_every_fk_error_fit_is_blended_with_its_own_rigid_chain_and_the_best_blend_wins(monkeypatch):
+    """Each scored FK-error candidate (either prior) is blended with the rigid chain of its intrinsics and scale
+    choice, where that was scored; the best-predicting blend is returned when it beats the chosen model."""
     from exocal.handeye.model_candidates import Candidate, CandidateScore
 
     r, f_joint, f_pose = (
@@ -223,18 +223,51 @@ def test_the_blend_partner_is_the_better_predicting_fk_prior(monkeypatch):
         Candidate(True, "k1k2", False, True),
         Candidate(True, "k1k2", False),
     )
-    other = Candidate(True, "full", False)  # another intrinsics choice: never the partner
+    lone = Candidate(True, "full", False)  # its rigid chain was not scored: never blended
     seen: list[tuple[Candidate, Candidate]] = []
-    monkeypatch.setattr(model_blend, "score_blends", lambda data, a, b: seen.append((a.candidate, b.candidate)))
+    blend_px = {f_joint: 0.75, f_pose: 0.7}
 
-    def scores(joint_px: float, pose_px: float) -> list[CandidateScore]:
-        held = {r: 1.0, f_joint: joint_px, f_pose: pose_px, other: 0.1}
-        return [CandidateScore(c, v, v, np.full(4, v)) for c, v in held.items()]
+    def fake(data, a, b):  # type: ignore[no-untyped-def]
+        seen.append((a.candidate, b.candidate))
+        v = blend_px[b.candidate]
+        return model_blend.Blend(a.candidate, b.candidate, 0.5, v, np.full(4, v), ((0.0, 1.0), (0.5, v), (1.0, 0.9)))
 
-    assert model_blend.best_blend(None, scores(0.9, 0.8), r) is None  # type: ignore[arg-type]
-    assert model_blend.best_blend(None, scores(0.8, 0.9), r) is None  # type: ignore[arg-type]
-    assert model_blend.best_blend(None, scores(0.8, 0.9), f_pose) is None  # type: ignore[arg-type]
-    assert seen == [(r, f_pose), (r, f_joint), (r, f_pose)]
+    monkeypatch.setattr(model_blend, "score_blends", fake)
+    held = {r: 1.0, f_joint: 0.9, f_pose: 0.8, lone: 0.65}
+    scores = [CandidateScore(c, v, v, np.full(4, v)) for c, v in held.items()]
+    b = model_blend.best_blend(None, scores, r)  # type: ignore[arg-type]
+    assert sorted(seen, key=str) == sorted([(r, f_joint), (r, f_pose)], key=str)
+    assert b is not None and (b.rigid, b.fk, b.heldout_rms_px) == (r, f_pose, 0.7)
+    assert model_blend.best_blend(None, scores, lone) is None  # type: ignore[arg-type]  # no blend beats 0.65
+
+
+def test_a_blend_of_another_scale_choice_replaces_the_simpler_chosen_model(monkeypatch):
+    """The tie rule may choose the rigid chain at scale fixed while the FK-error model was fitted at scale free:
+    the blend of the scale-free pair is still tried, and the chosen model becomes its better end."""
+    from exocal.handeye.model_candidates import Candidate, CandidateScore
+
+    r_fixed, r_free, f_free = (
+        Candidate(False, "full", False),
+        Candidate(False, "full", True),
+        Candidate(True, "full", True),
+    )
+    monkeypatch.setattr(
+        model_blend,
+        "score_blends",
+        lambda data, a, b: model_blend.Blend(a.candidate, b.candidate, 0.5, 0.3, np.full(4, 0.3), ((0.5, 0.3),)),
+    )
+    held = {r_free: 0.3818, r_fixed: 0.3859, f_free: 0.3896}
+    scores = [CandidateScore(c, v, v, np.full(4, v)) for c, v in held.items()]
+    b = model_blend.best_blend(None, scores, r_fixed)  # type: ignore[arg-type]
+    assert b is not None and (b.rigid, b.fk) == (r_free, f_free)
+    assert model_blend.end_of(b, scores, r_fixed) == r_free
+    assert model_blend.end_of(b, scores, f_free) == f_free
+
+
+def test_the_blend_label_names_the_joint_space_prior():
+    from exocal.handeye.model_candidates import Candidate
+
+    r, f_joint = Candidate(False, "k1k2", False), Candidate(True, "k1k2", False, True)
     assert "in joint space blended" in model_blend.label(
         model_blend.Blend(r, f_joint, 0.5, 0.7, np.full(4, 0.7), ((0.0, 1.0), (0.5, 0.7), (1.0, 0.8)))
     )
