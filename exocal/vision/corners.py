@@ -17,7 +17,7 @@ means mix in the next cell), so it is redone once from its own corners; the mark
 that pass stays within EDGE_MAX_SHIFT_PX of the first (the lines are an edge, not something else).
 
 A second stage starts from those corners and locates each edge by the
-centroid of the positive intensity gradient across it (a +-2 px band), refits
+centroid of the positive intensity gradient across it (a +-1.5 px band), refits
 the lines and intersects them again; it is more precise, but needs the good
 start of the first stage (from cornerSubPix corners it sometimes rejects a
 marker).
@@ -52,11 +52,15 @@ MIN_HALF_PX = 1.0
 #: moves < 1.71 px for 99 % of markers, up to 2.83 px; the redo of those > 2 px < 0.87 px).
 EDGE_MAX_SHIFT_PX = 2.0
 #: Second stage: half-width [px] of the band searched across each edge, samples along it,
-#: and the largest move [px] from the first stage's corners that is accepted.
-GRADIENT_HALF_PX = 2.0
+#: and the largest move [px] from the first stage's corners that is accepted. The band reaches less far
+#: towards a neighbouring marker (whose blurred edge, a negative gradient, pulls a wider band's centroid into
+#: the marker); the third pass settles the smaller steps a narrower band takes. ``bench.bench_corner_bias``,
+#: corner RMS [px] clean / 2 DN + 0.5 px blur / 1.0 px / 1.5 px blur: +-2 px, 2 passes 0.0212 / 0.0332 /
+#: 0.1318 / 0.3386; +-1.5 px, 3 passes 0.0203 / 0.0239 / 0.1003 / 0.3225 (docs/benchmarks.md).
+GRADIENT_HALF_PX = 1.5
 GRADIENT_SAMPLES = 24
 GRADIENT_MAX_SHIFT_PX = 1.5
-GRADIENT_ITERATIONS = 2
+GRADIENT_ITERATIONS = 3
 _EDGE_T = np.linspace(CORNER_SKIP, 1.0 - CORNER_SKIP, N_PROFILES)  # profile positions along an edge
 _GRADIENT_S = np.linspace(-GRADIENT_HALF_PX, GRADIENT_HALF_PX, 17)  # offsets across an edge [px]
 _GRADIENT_S_MID = (_GRADIENT_S[:-1] + _GRADIENT_S[1:]) / 2.0
