@@ -23,8 +23,12 @@ BLACK_DN = 20.0
 NOISE_DN = 12.0
 N_FRAMES = 10
 #: Mean-image pooling must beat the union of the frames' corners by at least this factor here
-#: (measured 0.177 vs 0.293 mm at seed 0: the corner union keeps the noise-induced corner bias).
-MIN_GAIN = 1.3
+#: (measured 0.161 vs 0.200 mm at seed 0 with the +-1.5 px gradient band, 0.199 vs 0.279 mm with the
+#: +-2 px one: the corner union keeps the noise-induced corner bias, which the narrower band shrank).
+MIN_GAIN = 1.2
+#: Photometric pooling's camera error under a 0.6 px lens blur, at most this fraction of the mean image's
+#: (measured 0.119 vs 0.350 mm with the +-1.5 px gradient band, 0.119 vs 0.549 mm with the +-2 px one).
+PHOTOMETRIC_GAIN = 0.4
 
 
 def clean_image(T_board_in_cam: np.ndarray = T_BOARD_IN_CAM, lens_blur_px: float = 0.0) -> np.ndarray:
@@ -119,7 +123,7 @@ def test_photometric_pooling_removes_the_blur_bias_of_edge_corners(blurred_frame
     assert photo.method == "photometric" and photo.photometric is not None and photo.noise_model == "pixels"
     assert photo.photometric.blur_px == pytest.approx(0.6, abs=0.1)
     assert photo.static_corner_px == pool.STATIC_CORNER_PX["photometric"]
-    assert cam_err_mm(photo.T_board_in_cam) < 0.3 * cam_err_mm(mean.T_board_in_cam)
+    assert cam_err_mm(photo.T_board_in_cam) < PHOTOMETRIC_GAIN * cam_err_mm(mean.T_board_in_cam)
 
 
 @pytest.mark.slow
