@@ -40,10 +40,12 @@ demo: sysdeps $(BIN)/.installed
 	@echo "== next: $(BIN)/exocal --help, docs/workflow.md; export the pose for ROS with"
 	@echo "   $(BIN)/exocal export runs/demo/calibration.json --to static-tf --out runs/demo/camera_tf.sh"
 
-# every test (CI runs this); `make test-fast` leaves out the ones marked slow (rendering, end-to-end,
-# real data): under a minute on an idle 2-core machine, for the edit-run loop.
+# every test (CI runs this), on two pytest-xdist workers, each test file in one worker (its module fixtures
+# made once): 137-150 s on an idle 2-core machine vs 224 s serial (docs/benchmarks.md); `make test-fast`
+# leaves out the ones marked slow (rendering, end-to-end, real data): under a minute, for the edit-run loop.
+TEST_WORKERS ?= 2
 test: sysdeps $(BIN)/.installed
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 test-fast: $(BIN)/.installed
 	$(BIN)/python -m pytest -q -m "not slow"

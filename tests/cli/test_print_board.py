@@ -200,11 +200,14 @@ def test_read_only_out_by_permissions(tmp_path: Path) -> None:
     assert _files(folder) == {"hand.pdf": b"%PDF-old"}
 
 
-def test_list_shows_every_preset_with_use_and_size() -> None:
+def test_list_shows_every_preset_with_use_and_size(monkeypatch: pytest.MonkeyPatch) -> None:
     from exocal import boards
     from exocal.boards.catalog import PRESET_USES, preset_rows
+    from exocal.cli import ui
 
     assert set(PRESET_USES) == set(boards.preset_names())  # no preset without a described use
+    # a wide terminal: the console (made at import) read its width then, whatever ran before in this process
+    monkeypatch.setattr(ui.console, "_width", 220)
     result = runner.invoke(app, ["print-board", "--list"], env={"COLUMNS": "220"})
     assert result.exit_code == 0, result.output
     for row in preset_rows():
