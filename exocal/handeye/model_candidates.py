@@ -15,6 +15,7 @@ from exocal.vision import intrinsics
 
 if TYPE_CHECKING:
     from exocal.handeye.chain_model import Unknowns
+    from exocal.handeye.fk_smooth import OffsetTest
     from exocal.handeye.model_blend import Blend
 
 #: A simpler model is chosen when its held-out RMS is within this fraction of the best.
@@ -80,6 +81,10 @@ class Selection:
     chosen: Candidate
     n_folds: int
     blend: Blend | None = None  # the result blends ``chosen`` with its other robot model (model_blend)
+    #: with the joints known: is a common joint offset in the FK-error fit's deviations (exocal.handeye.fk_smooth)
+    fk_offset_test: OffsetTest | None = None
+    #: FK errors evident but random per pose: the choice was among the FK-error candidates only, no blend
+    rigid_left_out: bool = False
 
     @property
     def heldout_rms_px(self) -> float:

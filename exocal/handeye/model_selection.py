@@ -39,6 +39,7 @@ from exocal.geometry.se3 import Array
 from exocal.handeye import model_blend
 from exocal.handeye.chain import ChainData, RefineResult, Unknowns
 from exocal.handeye.fk_errors import f_quantile, fk_excess_statistic, fk_F_dofs
+from exocal.handeye.fk_smooth import OffsetTest, offset_test
 from exocal.handeye.heldout import FOLDS, FoldFit, fold_work, folds, heldout, pooled
 from exocal.handeye.model_candidates import (
     GIVEN,
@@ -105,6 +106,13 @@ def select(
             priors,
             fk_evident,
         )
+    test = _offset_test(sel, fits, motion_jacobians)
+    sel = dataclasses.replace(sel, fk_offset_test=test)
+    fk_scores = [s for s in sel.scores if s.candidate.fk_errors and np.isfinite(s.heldout_rms_px)]
+    if fk_scores and test is not None and not test.smooth and _fk_evident(sel, fits, fk_evident):
+        # FK errors there but random per pose: what the rigid chain's globals would soak up is noise
+        chosen = choose(fk_scores)
+        return dataclasses.replace(sel, chosen=chosen, rigid_left_out=True), fits[chosen]
     blend = model_blend.best_blend(data, sel.scores, sel.chosen)
     if blend is None or (fk_evident is not None and not fk_evident(fits[blend.rigid].refined)):
         return sel, fitted
@@ -112,6 +120,27 @@ def select(
     return dataclasses.replace(sel, chosen=chosen, blend=blend), blended(
         data, fits[blend.rigid], fits[blend.fk], blend.fk_weight
     )
+
+
+def _offset_test(sel: Selection, fits: dict[Candidate, Fit], motion_jacobians: Array | None) -> OffsetTest | None:
+    """The common-joint-offset test (:mod:`exocal.handeye.fk_smooth`) of the best-predicting FK-error fit with the
+    joint-space prior (None: no such fit, e.g. without the joints, or no test possible)."""
+    if motion_jacobians is None:
+        return None
+    joint = [s for s in sel.scores if s.candidate.uses_joints and s.candidate in fits]
+    if not joint:
+        return None
+    best = min(joint, key=lambda s: s.heldout_rms_px)
+    fk = fits[best.candidate].fk
+    return None if fk is None else offset_test(fk.deviations, motion_jacobians)
+
+
+def _fk_evident(sel: Selection, fits: dict[Candidate, Fit], fk_evident: Callable[[RefineResult], bool] | None) -> bool:
+    """Whether the data show robot FK errors (the F test on the best rigid fit; None: assumed, as in select)."""
+    rigid = [s for s in sel.scores if not s.candidate.fk_errors and s.candidate in fits]
+    if fk_evident is None or not rigid:
+        return True
+    return fk_evident(fits[min(rigid, key=lambda s: s.heldout_rms_px).candidate].refined)
 
 
 #: A task of the pool: ("fold", candidate, its all-frames solution, held-out frame numbers) or ("fit",

@@ -1,0 +1,79 @@
+"""Are the robot's FK errors smooth in the joints (a common joint offset) or random per pose?
+
+The two robot models of the selection (:mod:`exocal.handeye.model_selection`) differ in what they do with
+robot FK errors. The rigid chain's globals soak up the part that is smooth over the captured poses, which
+predicts nearby poses: the reason a blend of the two fits can beat either on a real arm. Errors that are
+random per pose (joint reading noise, backlash) have no such part: the rigid chain's globals then take up
+noise, and although held-out pixels cannot always tell (the held-out frames carry their own FK noise, and
+a model may win its folds by a few percent on that noise), its camera pose is worse. Measured on the
+simulated Panda with i.i.d. joint noise of 2e-4 rad (docs/benchmarks.md, stop 17): blends of the rigid
+and FK-error fits won their folds by 3.1 % and 3.7 % and put the camera 0.41-0.85 mm off, where the
+FK-error model alone was 0.15 mm off.
+
+The test, with the recorded joints and the robot model: the FK-error fit's per-pose deviations ``d_i``
+(its joint-space prior, ``d_i ~ N(0, sigma_q^2 J_i J_i^T)`` under random joint errors) are regressed on a
+common joint offset, ``d_i = J_i dq``, by generalised least squares in the prior's metric. Under random
+errors the offset explains a chi-square share of ``rank`` dofs, so ``F = (explained / rank) / (rest /
+(6 F - rank))`` follows F(rank, 6 F - rank) roughly (the deviations are shrunk estimates and the globals
+absorb a part of them: both numerator and denominator alike). Measured there: F <= 1.15 in 5 draws of
+i.i.d. joint noise, 3.4-22.3 in 4 draws of constant joint offsets of 5e-4 rad (plus 3e-5 rad noise).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from exocal.geometry.se3 import Array
+from exocal.handeye.fk_errors import f_quantile
+
+#: Significance level of the test: below it the FK errors count as smooth (the rigid chain and blends stay in
+#: the choice). A lenient level, as missing a smooth error costs more than calling random errors smooth (which
+#: is the selection as without the test). Measured in the model selection's inner fits (15 frames, F(7, 83):
+#: 0.99 / 0.95 quantiles 2.86 / 2.12) of the 4 offsets draws: 1.89-20.6; at 0.01, 3 of those 16 fits called
+#: random, offsets bench 1.058, 1.039, 0.977, 1.030; at 0.05, 1 of 16 and 1.058, 1.028, 1.022, 1.030, as without it.
+ALPHA = 0.05
+#: Relative regulariser of ``J_i J_i^T`` [as in fk_errors.JOINT_PRIOR_EPS] and rank tolerance of the offsets.
+PRIOR_EPS = 1e-12
+RANK_TOL = 1e-8
+
+
+@dataclass(frozen=True)
+class OffsetTest:
+    """The common-joint-offset regression of the FK-error fit's deviations."""
+
+    statistic: float  # F statistic (see the module doc)
+    dof: tuple[int, int]  # (rank of the offsets, 6 F - rank)
+    explained: float  # share of the deviations' prior-metric sum of squares the common offset explains
+    offset_rad: Array  # (n_joints,) the fitted common offset [rad] (in the directions the poses resolve)
+
+    @property
+    def smooth(self) -> bool:
+        """A common joint offset explains more of the deviations than random joint errors would (at ALPHA)."""
+        return bool(self.statistic > f_quantile(*self.dof, 1.0 - ALPHA))
+
+
+def offset_test(deviations: Array, motion_jacobians: Array) -> OffsetTest | None:
+    """:class:`OffsetTest` of ``deviations`` (F, 6) [rot rad, pos m] with ``motion_jacobians`` (F, 6, n_joints)
+    (None: too few frames or no resolvable offset)."""
+    d = np.asarray(deviations, dtype=np.float64)
+    J = np.asarray(motion_jacobians, dtype=np.float64)
+    n_frames = len(d)
+    G = np.einsum("fik,fjk->fij", J, J) + PRIOR_EPS * np.eye(6)[None]
+    W = np.linalg.inv(G)  # (F, 6, 6) the prior's metric
+    A = np.einsum("fki,fkl,flj->ij", J, W, J)  # sum J^T W J
+    if not np.all(np.isfinite(A)) or not np.any(A):
+        return None
+    rank = int(np.linalg.matrix_rank(A, tol=RANK_TOL * float(np.abs(A).max())))
+    dof2 = 6 * n_frames - rank
+    if rank == 0 or dof2 <= 0:
+        return None
+    dq = np.linalg.pinv(A, rcond=RANK_TOL) @ np.einsum("fki,fkl,fl->i", J, W, d)
+    r = d - np.einsum("fij,j->fi", J, dq)
+    ss0 = float(np.einsum("fi,fij,fj->", d, W, d))
+    ss1 = float(np.einsum("fi,fij,fj->", r, W, r))
+    if ss0 <= 0.0 or ss1 <= 0.0:
+        return None
+    stat = ((ss0 - ss1) / rank) / (ss1 / dof2)
+    return OffsetTest(float(stat), (rank, dof2), 1.0 - ss1 / ss0, np.asarray(dq, dtype=np.float64))
