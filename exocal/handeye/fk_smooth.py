@@ -13,9 +13,10 @@ FK-error model alone was 0.15 mm off.
 The test, with the recorded joints and the robot model: the FK-error fit's per-pose deviations ``d_i``
 (its joint-space prior, ``d_i ~ N(0, sigma_q^2 J_i J_i^T)`` under random joint errors) are regressed on a
 common joint offset, ``d_i = J_i dq``, by generalised least squares in the prior's metric. Under random
-errors the offset explains a chi-square share of ``rank`` dofs, so ``F = (explained / rank) / (rest /
-(6 F - rank))`` follows F(rank, 6 F - rank) roughly (the deviations are shrunk estimates and the globals
-absorb a part of them: both numerator and denominator alike). Measured there: F <= 1.15 in 5 draws of
+errors the offset explains a chi-square share of ``rank`` dofs, so ``F = (explained / rank) / (rest / d2)``
+with ``d2 = sum_i rank(J_i) - rank`` (6 per pose with 6 or more joints) follows F(rank, d2) roughly (the
+deviations are shrunk estimates and the globals absorb a part of them: both numerator and denominator
+alike). Measured there: F <= 1.15 in 5 draws of
 i.i.d. joint noise, 3.4-22.3 in 4 draws of constant joint offsets of 5e-4 rad (plus 3e-5 rad noise).
 """
 
@@ -34,8 +35,7 @@ from exocal.handeye.fk_errors import f_quantile
 #: 0.99 / 0.95 quantiles 2.86 / 2.12) of the 4 offsets draws: 1.89-20.6; at 0.01, 3 of those 16 fits called
 #: random, offsets bench 1.058, 1.039, 0.977, 1.030; at 0.05, 1 of 16 and 1.058, 1.028, 1.022, 1.030, as without it.
 ALPHA = 0.05
-#: Relative regulariser of ``J_i J_i^T`` [as in fk_errors.JOINT_PRIOR_EPS] and rank tolerance of the offsets.
-PRIOR_EPS = 1e-12
+#: Relative rank tolerance of each pose's ``J_i J_i^T`` and of the offsets' normal matrix.
 RANK_TOL = 1e-8
 
 
@@ -59,14 +59,15 @@ def offset_test(deviations: Array, motion_jacobians: Array) -> OffsetTest | None
     (None: too few frames or no resolvable offset)."""
     d = np.asarray(deviations, dtype=np.float64)
     J = np.asarray(motion_jacobians, dtype=np.float64)
-    n_frames = len(d)
-    G = np.einsum("fik,fjk->fij", J, J) + PRIOR_EPS * np.eye(6)[None]
-    W = np.linalg.inv(G)  # (F, 6, 6) the prior's metric
+    G = np.einsum("fik,fjk->fij", J, J)
+    # the prior's metric on the deviations each pose's joints can make (rank min(6, n_joints)): a robot with
+    # fewer than 6 joints has no deviation out of that range (the fit's prior pins it), and no dof there
+    W = np.linalg.pinv(G, rcond=RANK_TOL, hermitian=True)  # (F, 6, 6)
     A = np.einsum("fki,fkl,flj->ij", J, W, J)  # sum J^T W J
     if not np.all(np.isfinite(A)) or not np.any(A):
         return None
     rank = int(np.linalg.matrix_rank(A, tol=RANK_TOL * float(np.abs(A).max())))
-    dof2 = 6 * n_frames - rank
+    dof2 = int(sum(np.linalg.matrix_rank(Ji, tol=RANK_TOL * max(float(np.abs(Ji).max()), 1e-300)) for Ji in J)) - rank
     if rank == 0 or dof2 <= 0:
         return None
     dq = np.linalg.pinv(A, rcond=RANK_TOL) @ np.einsum("fki,fkl,fl->i", J, W, d)

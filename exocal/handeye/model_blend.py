@@ -102,20 +102,25 @@ def score_blends(data: ChainData, rigid: CandidateScore, fk: CandidateScore) -> 
 
 def best_blend(data: ChainData, scores: Sequence[CandidateScore], chosen: Candidate) -> Blend | None:
     """The best-predicting blend of a rigid-chain candidate and an FK-error one of the same intrinsics and print
-    scale, when it predicts the held-out frames better than ``chosen`` alone (None: no such pair was scored, or
-    no blend does). ``chosen``'s own pair is one of them; the others matter where the tie rule chose a simpler
-    model than the one the FK-error model was fitted on (e.g. scale fixed, its FK-error fit scale free)."""
+    scale, when it predicts the held-out frames better than ``chosen`` alone and than every scored model of those
+    pairs on its own (None: no such pair was scored, or a pure model predicts best). ``chosen``'s own pair is one
+    of them; the others matter where the tie rule chose a simpler model than the one the FK-error model was
+    fitted on (e.g. scale fixed, its FK-error fit scale free)."""
     by = {s.candidate: s for s in scores if np.isfinite(s.heldout_rms_px)}
     if chosen not in by:
         return None
-    found: list[Blend] = []
+    found: list[Blend] = []  # each pair's best weight, the pure ends (0, 1) included
     for f in (s for k, s in by.items() if k.fk_errors):
         r = by.get(dataclasses.replace(f.candidate, fk_errors=False, joint_prior=False))
         b = None if r is None else score_blends(data, r, f)
-        if b is not None and b.fk_weight not in (0.0, 1.0):
+        if b is not None:
             found.append(b)
-    better = [b for b in found if b.heldout_rms_px < (1.0 - MARGIN) * by[chosen].heldout_rms_px]
-    return min(better, key=lambda b: b.heldout_rms_px) if better else None
+    if not found:
+        return None
+    b = min(found, key=lambda b: b.heldout_rms_px)
+    if b.fk_weight in (0.0, 1.0) or b.heldout_rms_px >= (1.0 - MARGIN) * by[chosen].heldout_rms_px:
+        return None
+    return b
 
 
 def end_of(b: Blend, scores: Sequence[CandidateScore], chosen: Candidate) -> Candidate:

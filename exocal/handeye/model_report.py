@@ -37,7 +37,9 @@ def summary(
     the outlier check under the chosen model changed them, the line says so."""
     c = sel.chosen_score
     h = sel.heldout_rms_px
-    given, refined = _best(sel.scores, True), _best(sel.scores, False)
+    # the rigid chain left out (FK errors random per pose): the choice, and so the comparison, is among the others
+    pool = [s for s in sel.scores if s.candidate.fk_errors] if sel.rigid_left_out else sel.scores
+    given, refined = _best(pool, True), _best(pool, False)
     if given is not None and refined is not None:
         if c.candidate.intrinsics == GIVEN:
             head = (
@@ -47,7 +49,7 @@ def summary(
             g = given.heldout_rms_px
             head = f"refined the given K: held-out {px(h, g)} vs {px(g, h)} with it fixed"
     else:
-        others = [s for s in sel.scores if s.candidate != c.candidate and np.isfinite(s.heldout_rms_px)]
+        others = [s for s in pool if s.candidate != c.candidate and np.isfinite(s.heldout_rms_px)]
         nxt = min(others, key=lambda s: s.heldout_rms_px) if others else None
         head = f"held-out {px(h)}"
         if nxt is not None:  # the chosen one may score a little worse: the simpler model within the tie tolerance

@@ -109,7 +109,8 @@ def select(
     test = _offset_test(sel, fits, motion_jacobians)
     sel = dataclasses.replace(sel, fk_offset_test=test)
     fk_scores = [s for s in sel.scores if s.candidate.fk_errors and np.isfinite(s.heldout_rms_px)]
-    if fk_scores and test is not None and not test.smooth and _fk_evident(sel, fits, fk_evident):
+    rigid_scored = any(not s.candidate.fk_errors for s in sel.scores)
+    if fk_scores and rigid_scored and test is not None and not test.smooth and _fk_evident(sel, fits, fk_evident):
         # FK errors there but random per pose: what the rigid chain's globals would soak up is noise
         chosen = choose(fk_scores)
         return dataclasses.replace(sel, chosen=chosen, rigid_left_out=True), fits[chosen]

@@ -39,6 +39,20 @@ def test_random_joint_errors_are_called_smooth_at_about_the_tests_level() -> Non
     assert 0.4 * fk_smooth.ALPHA < smooth / 400 < 1.6 * fk_smooth.ALPHA
 
 
+@pytest.mark.parametrize("n_joints", [5, 6])
+def test_fewer_joints_count_the_deviations_their_joints_can_make(n_joints: int) -> None:
+    """A 5-joint arm's J_i J_i^T has rank 5: the dofs are 5 per pose, and random errors are still called smooth
+    at about the test's level (measured over 1000 draws: 6.3 % for 5 joints, 4.8 % for 6)."""
+    rng = np.random.default_rng(5)
+    smooth = 0
+    for _ in range(400):
+        J = jacobians(rng)[:, :, :n_joints]
+        t = fk_smooth.offset_test(np.einsum("fij,fj->fi", J, rng.normal(0, 1e-4, (N_FRAMES, n_joints))), J)
+        assert t is not None and t.dof == (n_joints, min(n_joints, 6) * N_FRAMES - n_joints)
+        smooth += t.smooth
+    assert 0.4 * fk_smooth.ALPHA < smooth / 400 < 1.6 * fk_smooth.ALPHA
+
+
 def test_a_common_offset_is_found_and_recovered() -> None:
     rng = np.random.default_rng(1)
     J = jacobians(rng)
@@ -87,7 +101,15 @@ def test_random_fk_errors_leave_the_rigid_chain_and_blends_out(q_true: np.ndarra
     assert sel is not None and sel.fk_offset_test is not None and not sel.fk_offset_test.smooth
     assert sel.rigid_left_out and sel.blend is None and sel.chosen.fk_errors
     assert any(not s.candidate.fk_errors for s in sel.scores)  # the rigid chain was scored, then left out
-    assert "random per pose" in model_report.summary(sel, out.used, out.selection_frames)
+    line = model_report.summary(sel, out.used, out.selection_frames)
+    assert "random per pose" in line
+    fk_best = min(s.heldout_rms_px for s in sel.scores if s.candidate.fk_errors)
+    assert sel.chosen_score.heldout_rms_px <= fk_best * 1.02  # compared with the FK-error models only
+    assert ("next best" in line) == (sel.chosen_score.heldout_rms_px == fk_best)
+    # --fk-errors forced: no rigid chain scored, so none is "left out"
+    forced = solve_chain(obs, Th, size, SolveOptions(model_fk_errors=True), joint_positions=q_rec, robot=panda())
+    assert forced.selection is not None and not forced.selection.rigid_left_out
+    assert all(s.candidate.fk_errors for s in forced.selection.scores)
 
 
 @pytest.mark.slow

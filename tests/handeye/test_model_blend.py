@@ -241,6 +241,31 @@ def test_every_fk_error_fit_is_blended_with_its_own_rigid_chain_and_the_best_ble
     assert model_blend.best_blend(None, scores, lone) is None  # type: ignore[arg-type]  # no blend beats 0.65
 
 
+def test_no_blend_when_a_pure_model_of_some_pair_predicts_best(monkeypatch):
+    """Rigid 0.81 chosen by the tie rule, per-axis FK 0.80 alone best (its pair's best weight is 1), rigid +
+    joint-space FK blended 0.805: that blend beats the chosen model but not the per-axis FK model: no blend."""
+    from exocal.handeye.model_candidates import Candidate, CandidateScore
+
+    r, f_joint, f_pose = (
+        Candidate(False, "k1k2", False),
+        Candidate(True, "k1k2", False, True),
+        Candidate(True, "k1k2", False),
+    )
+    held = {r: 0.81, f_joint: 0.9, f_pose: 0.8}
+    ends = {f_joint: (0.5, 0.805), f_pose: (1.0, 0.8)}
+
+    def fake(data, a, b):  # type: ignore[no-untyped-def]
+        w, v = ends[b.candidate]
+        return model_blend.Blend(a.candidate, b.candidate, w, v, np.full(4, v), ((0.0, 0.81), (w, v)))
+
+    monkeypatch.setattr(model_blend, "score_blends", fake)
+    scores = [CandidateScore(c, v, v, np.full(4, v)) for c, v in held.items()]
+    assert model_blend.best_blend(None, scores, r) is None  # type: ignore[arg-type]
+    ends[f_pose] = (1.0, 0.81)  # now the joint-space blend predicts best of all: it is the result
+    b = model_blend.best_blend(None, scores, r)  # type: ignore[arg-type]
+    assert b is not None and (b.fk, b.fk_weight) == (f_joint, 0.5)
+
+
 def test_a_blend_of_another_scale_choice_replaces_the_simpler_chosen_model(monkeypatch):
     """The tie rule may choose the rigid chain at scale fixed while the FK-error model was fitted at scale free:
     the blend of the scale-free pair is still tried, and the chosen model becomes its better end."""
