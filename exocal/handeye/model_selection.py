@@ -11,7 +11,10 @@ predicts at run time from the robot's FK. The chosen model is the simplest
 (:mod:`exocal.handeye.model_candidates`: the candidates, their scores and the choice). When a blend of a
 rigid-chain and an FK-error fit of the same intrinsics and print scale predicts the held-out frames better
 still, that blend is the result and the chosen model is the better of its two
-(:mod:`exocal.handeye.model_blend`: scored from the same fold fits, at no extra fit).
+(:mod:`exocal.handeye.model_blend`: scored from the same fold fits, at no extra fit). With the recorded
+joints of a known robot, FK errors that are in evidence but that no common joint offset explains (random per
+pose, :mod:`exocal.handeye.fk_smooth`) leave the rigid chain and blends out: the choice is then among the
+FK-error candidates.
 A candidate's in-sample RMS is its own fitted model's residual (the FK-error model: every corner
 with its frame's estimated deviation); the rigid-chain residual of the same fit is kept beside it.
 
