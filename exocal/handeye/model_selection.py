@@ -276,11 +276,14 @@ def select_or_test(
     jac = None if jac_all is None else np.stack([jac_all[i] for i in used])
     if len(used) >= MIN_FRAMES and (len(base) > 1 or len(fk_choices) > 1):
         used_obs = [obs[i] for i in used]
+        verdicts: dict[int, tuple[RefineResult, bool]] = {}  # by fit: select asks of one fit up to three times
 
         def fk_evident(rigid: RefineResult) -> bool:
             """The F test of the rigid chain against free per-frame board poses rejects: FK errors are there."""
-            F = fk_excess_statistic(rigid, used_obs)
-            return f_quantile(*fk_F_dofs(rigid, len(used)), 1.0 - FK_TEST_ALPHA) < F
+            if id(rigid) not in verdicts:  # the fit is kept with its verdict, so its id is not reused meanwhile
+                F = fk_excess_statistic(rigid, used_obs)
+                verdicts[id(rigid)] = (rigid, f_quantile(*fk_F_dofs(rigid, len(used)), 1.0 - FK_TEST_ALPHA) < F)
+            return verdicts[id(rigid)][1]
 
         selection, fitted = select(
             data,
