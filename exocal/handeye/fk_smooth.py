@@ -16,8 +16,8 @@ common joint offset, ``d_i = J_i dq``, by generalised least squares in the prior
 errors the offset explains a chi-square share of ``rank`` dofs, so ``F = (explained / rank) / (rest / d2)``
 with ``d2 = sum_i rank(J_i) - rank`` (6 per pose with 6 or more joints) follows F(rank, d2) roughly (the
 deviations are shrunk estimates and the globals absorb a part of them: both numerator and denominator
-alike). Measured there: F <= 1.15 in 5 draws of
-i.i.d. joint noise, 3.4-22.3 in 4 draws of constant joint offsets of 5e-4 rad (plus 3e-5 rad noise).
+alike). Measured there: F <= 1.15 in 5 draws of i.i.d. joint noise, 3.4-22.3 in 4 draws of constant joint
+offsets of 5e-4 rad (plus 3e-5 rad noise).
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ class OffsetTest:
     """The common-joint-offset regression of the FK-error fit's deviations."""
 
     statistic: float  # F statistic (see the module doc)
-    dof: tuple[int, int]  # (rank of the offsets, 6 F - rank)
+    dof: tuple[int, int]  # (rank of the offsets, sum_i rank(J_i) - rank)
     explained: float  # share of the deviations' prior-metric sum of squares the common offset explains
     offset_rad: Array  # (n_joints,) the fitted common offset [rad] (in the directions the poses resolve)
 

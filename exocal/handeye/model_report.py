@@ -65,12 +65,13 @@ def summary(
     if sel.blend is not None:
         single = min(s.heldout_rms_px for s in sel.scores if np.isfinite(s.heldout_rms_px))
         label = model_blend.label(sel.blend) + f"; best single model {px(single)}"
+    why = ""
     if sel.rigid_left_out and (t := sel.fk_offset_test) is not None:
-        scored += (
+        why = (
             f"; robot FK errors random per pose (a common joint offset explains {t.explained:.0%} of them, F "
             f"{t.statistic:.2f}): the rigid chain and blends left out"
         )
-    return f"{head} ({label}; {sel.n_folds}-fold, {len(sel.scores)} models tried{scored})"
+    return f"{head} ({label}; {sel.n_folds}-fold, {len(sel.scores)} models tried{scored}{why})"
 
 
 def given_K_warning(sel: Selection, has_dist: bool) -> str | None:

@@ -167,7 +167,7 @@ def refine_gradient(gray: np.ndarray, corners_px: Array) -> tuple[Array, np.ndar
     for _ in range(GRADIENT_ITERATIONS):
         quads, ok_i = _fit_edges(img, np.where(ok[:, None, None], quads, orig))
         ok &= ok_i
-    ok &= np.max(np.linalg.norm(quads - orig, axis=2), axis=1) <= GRADIENT_MAX_SHIFT_PX
+    ok &= _max_move(quads, orig) <= GRADIENT_MAX_SHIFT_PX
     return np.where(ok[:, None, None], quads, orig), ok
 
 
