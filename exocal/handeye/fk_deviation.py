@@ -74,14 +74,18 @@ class SchurSystem:
     U: Array  # (F, 6, 6) per-frame deviation blocks (prior included)
     W: Array  # (F, P, 6) globals x deviations
     bd: Array  # (F, 6)
-    schur: Array = dataclasses.field(default_factory=lambda: np.zeros((0, 0)))  # (P, P) of the last step
+
+    def undamped_schur(self) -> Array:
+        """(P, P) the globals' normal matrix with the deviations eliminated, undamped: the covariance's."""
+        WUi = np.einsum("fpj,fjk->fpk", self.W, np.linalg.inv(self.U))
+        return np.asarray(self.Hgg - np.einsum("fpk,fqk->pq", WUi, self.W), dtype=np.float64)
 
     def step(self, lam: float) -> tuple[Array, Array]:
         """Marquardt-damped step (globals (P,), deviations (F, 6)), the deviations eliminated per frame."""
         Ui = np.linalg.inv(self.U + lam * marquardt_diagonal(self.U))
         WUi = np.einsum("fpj,fjk->fpk", self.W, Ui)
-        self.schur = self.Hgg - np.einsum("fpk,fqk->pq", WUi, self.W)
+        schur = self.Hgg - np.einsum("fpk,fqk->pq", WUi, self.W)
         rhs = self.bg - np.einsum("fpk,fk->p", WUi, self.bd)
-        dg = -np.linalg.solve(self.schur + lam * marquardt_diagonal(self.Hgg), rhs)
+        dg = -np.linalg.solve(schur + lam * marquardt_diagonal(self.Hgg), rhs)
         dd = -np.einsum("fij,fj->fi", Ui, self.bd + np.einsum("fpj,p->fj", self.W, dg))
         return dg, dd

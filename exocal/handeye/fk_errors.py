@@ -79,13 +79,17 @@ def refine_with_fk_errors(
     max_iterations: int = 30,
     later_iterations: int = 2,
     motion_jacobians: Array | None = None,
+    converge_last: bool = True,
 ) -> FKRefineResult:
     """Solve globals and per-frame FK deviations; the deviation sigmas by EM. See the module doc.
 
     The first EM round iterates to convergence; later rounds (generalised EM) take
-    ``later_iterations`` damped Gauss-Newton steps each, which keeps 500 frames fast.
-    ``converged`` is False (with a warning in ``refined.warnings``) when the first round
-    reaches ``max_iterations`` before its convergence test.
+    ``later_iterations`` damped Gauss-Newton steps each, which keeps 500 frames fast, and the
+    last one (``converge_last``) iterates to convergence again under the settled variance
+    components: where the FK errors dominate the corner noise, 2 steps per round left the
+    camera rotation 2-4x its 1-sigma off (docs/benchmarks.md, stop 18). ``converged`` is False
+    (with a warning in ``refined.warnings``) when the first round, or with ``converge_last``
+    the last, reaches ``max_iterations`` before its convergence test.
 
     ``motion_jacobians`` (F, 6, n_joints): d(deviation)/d(joints) of each frame's robot
     motion. When given, the prior is joint-space, ``d_i ~ N(0, sigma_q^2 J_i J_i^T)``
@@ -102,8 +106,7 @@ def refine_with_fk_errors(
     n_eval = 1
     iterations = 0
     initial_cost = cost = 0.0
-    first_round_converged = False
-    S = np.eye(len(x))
+    first_round_converged = last_round_converged = False
     U = np.tile(np.eye(6), (F, 1, 1))
     G_inv = None
     s_q = START_SIGMA_JOINT_RAD
@@ -111,15 +114,12 @@ def refine_with_fk_errors(
         G = np.einsum("fik,fjk->fij", motion_jacobians, motion_jacobians) + JOINT_PRIOR_EPS * np.eye(6)[None]
         G_inv = np.linalg.inv(G)
     for round_ in range(em_rounds):
-        if G_inv is None:
-            info = np.tile(np.diag([s_px**2 / s_rot**2] * 3 + [s_px**2 / s_pos**2] * 3), (F, 1, 1))
-        else:
-            info = G_inv * (s_px**2 / s_q**2)
+        info = _prior_info(F, s_px, s_rot, s_pos, s_q, G_inv)
         damping = Damping(lam=1e-3, lam_min=1e-12, max_tries=12)
         cost, r, dcur = pb.cost(x, D, info)
         if round_ == 0:
             initial_cost = cost
-        cap = max_iterations if round_ == 0 else later_iterations
+        cap = max_iterations if round_ == 0 or (round_ == em_rounds - 1 and converge_last) else later_iterations
         round_converged = False
         for _ in range(cap):
             iterations += 1
@@ -136,7 +136,6 @@ def refine_with_fk_errors(
             found = damped_search(damping, cost, attempt)
             n_eval += found.n_evaluations
             U = ne.U
-            S = ne.schur if ne.schur.size else S  # the Schur complement of the last step tried (damping included)
             if found.candidate is None:  # no damped step lowers the cost: a minimum
                 round_converged = True
                 break
@@ -146,6 +145,7 @@ def refine_with_fk_errors(
                 round_converged = True
                 break
         first_round_converged = first_round_converged if round_ else round_converged
+        last_round_converged = round_converged
         # EM update of the variance components (deviation estimates plus their posterior variance)
         d = se3.log6(D)
         cov_d = s_px**2 * np.linalg.inv(U)  # (F, 6, 6), undamped at the last linearisation
@@ -163,6 +163,10 @@ def refine_with_fk_errors(
             MIN_SIGMA_POS_M,
         )
     rigid = ChainModel(data, init, free_intrinsics, free_scale)
+    # the covariance's normal matrix at the solution under the final variance components, undamped (the last
+    # step tried may be heavily damped: at a minimum every attempt is rejected with a rising damping)
+    info = _prior_info(F, s_px, s_rot, s_pos, s_q, G_inv)
+    S = pb.normal_equations(x, D, r, se3.log6(D), info).undamped_schur()  # r: the pixel residuals at x, D
     try:
         S_inv = np.asarray(np.linalg.inv(S), dtype=np.float64)
     except np.linalg.LinAlgError as exc:
@@ -172,9 +176,9 @@ def refine_with_fk_errors(
     floor = fk_static_floor(pb, x, D, info)
     cov = np.asarray(s_px**2 * S_inv + floor, dtype=np.float64)
     n_obs = max(len(data.object_points_m), 1)
-    # converged: the first EM round, the one that iterates to convergence, met its test within max_iterations
-    # (the later generalised-EM rounds take later_iterations steps each by design, not against a cap)
-    converged = first_round_converged
+    # converged: the rounds that iterate to convergence (the first; the last with converge_last) met their test
+    # within max_iterations (the others take later_iterations steps each by design, not against a cap)
+    converged = first_round_converged and (last_round_converged or not converge_last or em_rounds == 1)
     stats = SolverStats(converged, iterations, 0.5 * initial_cost / n_obs, 0.5 * cost / n_obs, n_eval)
     warnings = () if converged else (iteration_cap_warning("the FK-error solve", max_iterations, stats),)
     refined = make_result(
@@ -197,6 +201,13 @@ def refine_with_fk_errors(
         corrected_frame_rms_px=np.sqrt(np.bincount(data.frame_index, sq, F) / np.maximum(n_f, 1)),
         deviations=d,
     )
+
+
+def _prior_info(F: int, s_px: float, s_rot: float, s_pos: float, s_q: float, G_inv: Array | None) -> Array:
+    """(F, 6, 6) the deviation prior's information in px^2 per unit^2: per-axis, or joint-space (``G_inv``)."""
+    if G_inv is None:
+        return np.tile(np.diag([s_px**2 / s_rot**2] * 3 + [s_px**2 / s_pos**2] * 3), (F, 1, 1))
+    return np.asarray(G_inv * (s_px**2 / s_q**2), dtype=np.float64)
 
 
 def motion_jacobians(robot: RobotModel, joints_rad: Sequence[Array], mode: str, eps_rad: float = 1e-6) -> Array:

@@ -26,6 +26,11 @@ FOLDS = 4
 FOLD_MAX_ITERATIONS = 30
 FOLD_REL_TOL = 1e-6
 FOLD_EM_ROUNDS = 4
+#: A fold fit's last EM round takes 2 steps like the others (the all-frames fit converges its last round:
+#: :func:`exocal.handeye.fk_errors.refine_with_fk_errors`). Converging it in the folds too changed no choice on the
+#: real capture or in `bench_solve --only selection`, and took the offsets draws 1.065, 1.026, 1.012, 1.036 ->
+#: 1.065, 1.026, 1.052, 1.057 (docs/benchmarks.md, stop 18).
+FOLD_CONVERGE_LAST = False
 
 
 def fold_fit(data: ChainData, u0: Unknowns, c: Candidate, motion_jacobians: Array | None = None) -> Unknowns:
@@ -38,7 +43,15 @@ def fold_fit(data: ChainData, u0: Unknowns, c: Candidate, motion_jacobians: Arra
     if not c.fk_errors:
         return u
     jac = joint_jacobians(c, motion_jacobians)
-    fk = refine_with_fk_errors(data, u, c.free_intrinsics, c.free_scale, em_rounds=FOLD_EM_ROUNDS, motion_jacobians=jac)
+    fk = refine_with_fk_errors(
+        data,
+        u,
+        c.free_intrinsics,
+        c.free_scale,
+        em_rounds=FOLD_EM_ROUNDS,
+        motion_jacobians=jac,
+        converge_last=FOLD_CONVERGE_LAST,
+    )
     return fk.refined.unknowns
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import Any
 
 from exocal.errors import SolveError
 from exocal.geometry.se3 import Array
@@ -70,7 +71,7 @@ def fit(
     u0 = _with_intrinsics_model(u0, c)
     if not c.free_scale:
         u0 = Unknowns(u0.T_cam_in_mount, u0.T_board_in_mount, u0.intrinsics, fixed_scale)
-    cap = {} if max_iterations is None else {"max_iterations": max_iterations}
+    cap: dict[str, Any] = {} if max_iterations is None else {"max_iterations": max_iterations}
     rigid = refine(data, u0, c.free_intrinsics, c.free_scale, loss="linear", **cap)
     if not c.fk_errors:
         return Fit(rigid, None, candidate=c)

@@ -1,18 +1,26 @@
 """handeye.fk_errors: joint solve with per-pose robot FK deviations (synthetic scenes, known truth)."""
 
+import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 import synth
 
+from exocal import boards
 from exocal.geometry import se3
+from exocal.geometry.kinematics import RobotModel, panda
 from exocal.geometry.projection import intrinsics_vector
-from exocal.handeye.chain import Unknowns
+from exocal.geometry.se3 import Array
+from exocal.handeye.chain import ChainData, ChainModel, Unknowns
 from exocal.handeye.closed_form import chain_motion
-from exocal.handeye.fk_errors import refine_with_fk_errors
+from exocal.handeye.fk_deviation import DeviationModel, SchurSystem
+from exocal.handeye.fk_errors import JOINT_PRIOR_EPS, FKRefineResult, motion_jacobians, refine_with_fk_errors
 from exocal.handeye.observations import chain_data
 from exocal.handeye.pipeline import SolveOptions, solve_chain
+from exocal.schema.board import BoardSpec
+from exocal.vision import pnp
+from exocal.vision.detect import BoardObservation
 
 
 @pytest.mark.slow
@@ -78,17 +86,12 @@ def test_motion_jacobians_match_small_joint_steps():
         np.testing.assert_allclose(se3.log6((se3.invert(B) @ B2)[None])[0], J[0] @ dq, atol=1e-9)
 
 
-@pytest.mark.slow
-def test_joint_space_prior_recovers_the_joint_noise_level():
-    """Robot poses from joints (Panda FK), recorded joints off by 2e-4 rad: the joint sigma is estimated by the
-    FK-error model forced with its joint-space prior (every choice forced); the default scores both priors."""
-    import json
-
-    from exocal import boards
-    from exocal.geometry.kinematics import panda
-    from exocal.vision import pnp
-    from exocal.vision.detect import BoardObservation
-
+def _panda_capture(
+    rng: np.random.Generator, px_noise: float, joint_noise_rad: float
+) -> tuple[list[BoardObservation], list[np.ndarray], np.ndarray, RobotModel, BoardSpec]:
+    """Robot poses from joints (Panda FK, examples/panda_calib_poses.json), the board's corners projected with
+    ``px_noise`` [px] and the joints recorded off by ``joint_noise_rad``: (observations, recorded joints (7,)
+    [rad], T_cam_in_world, the arm, the board)."""
     arm = panda()
     poses = np.array(
         json.loads((Path(__file__).parents[2] / "examples" / "panda_calib_poses.json").read_text())["poses"]
@@ -97,15 +100,22 @@ def test_joint_space_prior_recovers_the_joint_noise_level():
     T_C = se3.make_T(se3.rpy_to_R([1.6, 0.0, 1.6]), [0.071, 0.012, 0.083])
     spec = boards.load_board("even-larger-4x4")
     X = boards.geometry(spec).all_corners
-    rng = np.random.default_rng(0)
     obs, q_rec = [], []
     for q in poses:
         T = se3.invert(T_A) @ arm.T_hand_in_world(q) @ T_C
         uv = pnp.project(X, T, synth.K_TRUE, np.zeros(5))
         if T[2, 2] > -0.2 or (uv < 0).any() or (uv[:, 0] > 1920).any() or (uv[:, 1] > 1080).any():
             continue
-        obs.append(BoardObservation(spec, np.array(spec.ids), X, uv + rng.normal(0, 0.05, uv.shape)))
-        q_rec.append(q + rng.normal(0, 2e-4, 7))
+        obs.append(BoardObservation(spec, np.array(spec.ids), X, uv + rng.normal(0, px_noise, uv.shape)))
+        q_rec.append(q + rng.normal(0, joint_noise_rad, 7))
+    return obs, q_rec, T_A, arm, spec
+
+
+@pytest.mark.slow
+def test_joint_space_prior_recovers_the_joint_noise_level():
+    """Robot poses from joints (Panda FK), recorded joints off by 2e-4 rad: the joint sigma is estimated by the
+    FK-error model forced with its joint-space prior (every choice forced); the default scores both priors."""
+    obs, q_rec, T_A, arm, spec = _panda_capture(np.random.default_rng(0), 0.05, 2e-4)
     assert len(obs) >= 10
     Th = [arm.T_hand_in_world(q) for q in q_rec]
     forced = SolveOptions(model_fk_errors=True, dist_model="k1k2", assume_exact_board=True)
@@ -125,6 +135,83 @@ def test_joint_space_prior_recovers_the_joint_noise_level():
     assert rec.model_selection is not None
     priors = {(c.robot, c.fk_prior) for c in rec.model_selection.candidates}
     assert priors == {("rigid", None), ("fk_errors", "joints"), ("fk_errors", "hand_pose")}
+
+
+@pytest.fixture(scope="module")
+def fk_dominated() -> tuple[ChainData, Array, FKRefineResult, Unknowns]:
+    """The FK-error fit (joint-space prior, K refined with k1k2, scale fixed) of a capture whose FK errors
+    dominate: 2e-4 rad of joint noise, 0.01 px of corner noise (data, (F, 6, 7) motion Jacobians, fit, and the
+    start it was fitted from: its parameters are increments about that)."""
+    obs, q_rec, _, arm, _ = _panda_capture(np.random.default_rng(1), 0.01, 2e-4)
+    Th = [arm.T_hand_in_world(q) for q in q_rec]
+    rigid = solve_chain(obs, Th, synth.SIZE, SolveOptions(model_fk_errors=False, dist_model="k1k2",
+                                                          assume_exact_board=True))  # fmt: skip
+    data = chain_data(obs, [chain_motion(T, "eye_to_hand") for T in Th])
+    J = motion_jacobians(arm, q_rec, "eye_to_hand")
+    u0 = rigid.refined.unknowns
+    return data, J, refine_with_fk_errors(data, u0, K1K2, False, motion_jacobians=J), u0
+
+
+#: The refined intrinsics of the k1k2 model: fx, fy, cx, cy, k1, k2.
+K1K2 = (0, 1, 2, 3, 4, 5)
+
+
+def _normal_equations(data: ChainData, J: Array, fk: FKRefineResult, u0: Unknowns) -> SchurSystem:
+    """The normal equations at the fit's solution under its final variance components, in the fit's own
+    parameters (increments about its start ``u0``)."""
+    u = fk.refined.unknowns
+    pb = DeviationModel(data, u0, K1K2, False)
+    x = ChainModel(data, u0, K1K2, False).x0()
+    for k, (T0, T) in enumerate([(u0.T_cam_in_mount, u.T_cam_in_mount), (u0.T_board_in_mount, u.T_board_in_mount)]):
+        x[6 * k : 6 * k + 3] = se3.R_to_rotvec(T0[:3, :3].T @ T[:3, :3])
+        x[6 * k + 3 : 6 * k + 6] = T0[:3, :3].T @ (T[:3, 3] - T0[:3, 3])
+    x[12:18] = u.intrinsics[list(K1K2)]
+    D = se3.exp6(fk.deviations)
+    assert fk.sigma_fk_joint_rad is not None
+    G = np.einsum("fik,fjk->fij", J, J) + JOINT_PRIOR_EPS * np.eye(6)[None]
+    info = np.linalg.inv(G) * (fk.refined.sigma2_px2 / fk.sigma_fk_joint_rad**2)
+    _, r, d = pb.cost(x, D, info)
+    return pb.normal_equations(x, D, r, d, info)
+
+
+def test_fk_solve_converges_where_fk_errors_dominate(
+    fk_dominated: tuple[ChainData, Array, FKRefineResult, Unknowns],
+) -> None:
+    """The generalised-EM rounds after the first take 2 steps each; the last one iterates to convergence. Without
+    it the solution stopped short where the FK errors dominate the corner noise (measured, docs/benchmarks.md
+    stop 18: camera rotation errors 2-4x their reported 1-sigma). At the solution a full Gauss-Newton step moves
+    no global by more than STEP_SIGMAS of its 1-sigma."""
+    data, J, fk, u0 = fk_dominated
+    ne = _normal_equations(data, J, fk, u0)
+    dg, _ = ne.step(0.0)
+    sigma = np.sqrt(np.diag(fk.refined.cov_params))
+    assert np.max(np.abs(dg) / sigma) < STEP_SIGMAS, np.abs(dg) / sigma
+
+
+#: At a converged solution the remaining Gauss-Newton step, in 1-sigmas of each global (without a converged
+#: last round it was 0.69 here).
+STEP_SIGMAS = 0.02
+
+
+def test_fk_covariance_is_the_marginal_of_the_joint_problem(
+    fk_dominated: tuple[ChainData, Array, FKRefineResult, Unknowns],
+) -> None:
+    """The globals' covariance (less the static floor) is s_px^2 times the globals block of the inverse of the whole
+    normal matrix (globals and every frame's deviation, prior included): the Schur complement, undamped (it was
+    the last damped step's, up to 35x off in some entries here)."""
+    data, J, fk, u0 = fk_dominated
+    ne = _normal_equations(data, J, fk, u0)
+    P, F = ne.Hgg.shape[0], data.n_frames
+    H = np.zeros((P + 6 * F, P + 6 * F))
+    H[:P, :P] = ne.Hgg
+    for f in range(F):
+        H[P + 6 * f : P + 6 * f + 6, P + 6 * f : P + 6 * f + 6] = ne.U[f]
+        H[:P, P + 6 * f : P + 6 * f + 6] = ne.W[f]
+        H[P + 6 * f : P + 6 * f + 6, :P] = ne.W[f].T
+    marginal = fk.refined.sigma2_px2 * np.linalg.inv(H)[:P, :P]
+    static = fk.refined.cov_params_static
+    assert static is not None
+    np.testing.assert_allclose(fk.refined.cov_params - static, marginal, rtol=1e-6, atol=0.0)
 
 
 def test_fk_solve_stopped_at_its_iteration_cap_says_so():
