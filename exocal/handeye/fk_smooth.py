@@ -22,12 +22,17 @@ offsets of 5e-4 rad (plus 3e-5 rad noise).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from exocal.geometry.se3 import Array
 from exocal.handeye.fk_errors import f_quantile
+
+if TYPE_CHECKING:
+    from exocal.handeye.model_candidates import CandidateScore
 
 #: Significance level of the test: below it the FK errors count as smooth (the rigid chain and blends stay in
 #: the choice). A lenient level, as missing a smooth error costs more than calling random errors smooth (which
@@ -35,6 +40,12 @@ from exocal.handeye.fk_errors import f_quantile
 #: 0.99 / 0.95 quantiles 2.86 / 2.12) of the 4 offsets draws: 1.89-20.6; at 0.01, 3 of those 16 fits called
 #: random, offsets bench 1.058, 1.039, 0.977, 1.030; at 0.05, 1 of 16 and 1.058, 1.028, 1.022, 1.030, as without it.
 ALPHA = 0.05
+#: The rule on random FK errors (the selection's choice among the FK-error candidates only) applies only where the
+#: best FK-error candidate's held-out RMS is within this fraction above the best rigid one's: the rule overrides a
+#: held-out gain of a few percent, not a clear one. Measured (docs/benchmarks.md, stop 18): 0.66-1.10x in the 30
+#: joint-noise honest-sigma trials; 1.84x in an exact-FK trial whose F test fired on detection glitches (5 markers
+#: dropped), where the rule put the camera 0.099 mm off and the rigid chain is 0.008 mm off.
+RANDOM_FK_TOLERANCE = 0.25
 #: Relative rank tolerance of each pose's ``J_i J_i^T`` and of the offsets' normal matrix.
 RANK_TOL = 1e-8
 
@@ -78,3 +89,11 @@ def offset_test(deviations: Array, motion_jacobians: Array) -> OffsetTest | None
         return None
     stat = ((ss0 - ss1) / rank) / (ss1 / dof2)
     return OffsetTest(float(stat), (rank, dof2), 1.0 - ss1 / ss0, np.asarray(dq, dtype=np.float64))
+
+
+def fk_near_rigid(scores: Sequence[CandidateScore]) -> bool:
+    """The best FK-error candidate's held-out RMS is within RANDOM_FK_TOLERANCE above the best rigid one's (both
+    scored, finite): where the rule on random FK errors may apply."""
+    fk = [s.heldout_rms_px for s in scores if s.candidate.fk_errors and np.isfinite(s.heldout_rms_px)]
+    rigid = [s.heldout_rms_px for s in scores if not s.candidate.fk_errors and np.isfinite(s.heldout_rms_px)]
+    return bool(fk and rigid and min(fk) <= (1.0 + RANDOM_FK_TOLERANCE) * min(rigid))

@@ -42,7 +42,7 @@ from exocal.geometry.se3 import Array
 from exocal.handeye import model_blend
 from exocal.handeye.chain import ChainData, RefineResult, Unknowns
 from exocal.handeye.fk_errors import f_quantile, fk_excess_statistic, fk_F_dofs
-from exocal.handeye.fk_smooth import OffsetTest, offset_test
+from exocal.handeye.fk_smooth import OffsetTest, fk_near_rigid, offset_test
 from exocal.handeye.heldout import FOLDS, FoldFit, fold_work, folds, heldout, pooled
 from exocal.handeye.model_candidates import (
     GIVEN,
@@ -113,7 +113,14 @@ def select(
     sel = dataclasses.replace(sel, fk_offset_test=test)
     fk_scores = [s for s in sel.scores if s.candidate.fk_errors and np.isfinite(s.heldout_rms_px)]
     rigid_scored = any(not s.candidate.fk_errors for s in sel.scores)
-    if fk_scores and rigid_scored and test is not None and not test.smooth and _fk_evident(sel, fits, fk_evident):
+    if (
+        fk_scores
+        and rigid_scored
+        and test is not None
+        and not test.smooth
+        and fk_near_rigid(sel.scores)
+        and _fk_evident(sel, fits, fk_evident)
+    ):
         # FK errors there but random per pose: what the rigid chain's globals would soak up is noise
         chosen = choose(fk_scores)
         return dataclasses.replace(sel, chosen=chosen, rigid_left_out=True), fits[chosen]

@@ -12,6 +12,7 @@ from exocal.estimation import fork_pool
 from exocal.geometry.kinematics import panda
 from exocal.handeye import heldout, model_report
 from exocal.handeye import model_selection as ms
+from exocal.handeye.fk_smooth import RANDOM_FK_TOLERANCE, fk_near_rigid
 from exocal.handeye.model_candidates import GIVEN, Candidate, fk_variants
 from exocal.handeye.pipeline import SolveOptions, SolveOutcome, solve_chain
 
@@ -215,3 +216,33 @@ def test_a_failing_fold_fit_scores_its_candidate_inf_in_the_child_as_in_serial(f
     assert np.isfinite(per[0::4]).all() and not np.isfinite(per[1::4]).any()
     assert serial.model is not None and not serial.model.fk_errors
     assert_same(serial, forked)
+
+
+def _scored(heldout_px: dict[Candidate, float]) -> ms.Selection:
+    from exocal.handeye.model_candidates import CandidateScore
+
+    scores = [CandidateScore(c, v, v, np.full(4, v)) for c, v in heldout_px.items()]
+    return ms.Selection(scores, scores[0].candidate, 4)
+
+
+@pytest.mark.parametrize(
+    ("fk_over_rigid", "expected"),
+    [(1.08, True), (0.99 * (1.0 + RANDOM_FK_TOLERANCE), True), (1.01 * (1.0 + RANDOM_FK_TOLERANCE), False),
+     (1.84, False)],
+)  # fmt: skip
+def test_random_fk_rule_needs_the_fk_models_near_the_rigid_ones(fk_over_rigid: float, expected: bool) -> None:
+    """The random-FK rule may leave the rigid chain out only where an FK-error model predicts within
+    RANDOM_FK_TOLERANCE of it: on an exact-FK sim trial whose F test fired on detection glitches, the FK-error
+    models predicted 1.84x worse and the rule put the camera 0.099 mm off (rigid chain: 0.008 mm)."""
+    rigid = Candidate(False, "k1k2", False)
+    fk = Candidate(True, "k1k2", False, True)
+    sel = _scored({rigid: 0.0328, fk: 0.0328 * fk_over_rigid, Candidate(False, "full", False): 0.0331})
+    assert fk_near_rigid(sel.scores) is expected
+
+
+def test_random_fk_rule_needs_both_robot_models_scored() -> None:
+    assert not fk_near_rigid(_scored({Candidate(True, "k1k2", False): 0.03}).scores)
+    assert not fk_near_rigid(_scored({Candidate(False, "k1k2", False): 0.03}).scores)
+    assert not fk_near_rigid(
+        _scored({Candidate(False, "k1k2", False): 0.03, Candidate(True, "k1k2", False): np.inf}).scores
+    )
