@@ -18,6 +18,10 @@ with ``d2 = sum_i rank(J_i) - rank`` (6 per pose with 6 or more joints) follows 
 deviations are shrunk estimates and the globals absorb a part of them: both numerator and denominator
 alike). Measured there: F <= 1.15 in 5 draws of i.i.d. joint noise, 3.4-22.3 in 4 draws of constant joint
 offsets of 5e-4 rad (plus 3e-5 rad noise).
+
+The rule acts only where the FK-error models predict nearly as well as the rigid chain (:func:`fk_near_rigid`):
+the F test that calls FK errors evident also fires on detection glitches, and then the rigid chain predicts the
+held-out frames clearly better.
 """
 
 from __future__ import annotations
