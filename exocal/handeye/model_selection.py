@@ -14,7 +14,8 @@ still, that blend is the result and the chosen model is the better of its two
 (:mod:`exocal.handeye.model_blend`: scored from the same fold fits, at no extra fit). With the recorded
 joints of a known robot, FK errors that are in evidence but that no common joint offset explains (random per
 pose, :mod:`exocal.handeye.fk_smooth`) leave the rigid chain and blends out: the choice is then among the
-FK-error candidates.
+FK-error candidates, unless the best of them predicts more than ``fk_smooth.RANDOM_FK_TOLERANCE`` worse than the
+best rigid one.
 A candidate's in-sample RMS is its own fitted model's residual (the FK-error model: every corner
 with its frame's estimated deviation); the rigid-chain residual of the same fit is kept beside it.
 

@@ -13,7 +13,7 @@ from exocal.geometry.kinematics import panda
 from exocal.handeye import heldout, model_report
 from exocal.handeye import model_selection as ms
 from exocal.handeye.fk_smooth import RANDOM_FK_TOLERANCE, fk_near_rigid
-from exocal.handeye.model_candidates import GIVEN, Candidate, fk_variants
+from exocal.handeye.model_candidates import GIVEN, Candidate, CandidateScore, fk_variants
 from exocal.handeye.pipeline import SolveOptions, SolveOutcome, solve_chain
 
 NOISE_PX = 0.15
@@ -187,6 +187,12 @@ def test_a_fit_ahead_for_a_rigid_candidate_that_loses_is_dropped(fk_scene, monke
     )  # not started ahead
     assert tasks.count("fit") == 1 and n_serial == 6
     assert made.count(fk[0]) == 1 and made.count(fk[1]) == 1  # the FK fits that count, here, from the winner
+    # the halved rigid scores put the FK-error models ~2x behind: the random-FK rule (its offset test does not
+    # call these errors smooth) must not leave the rigid chain out (fk_smooth.fk_near_rigid)
+    sel = serial.selection
+    assert sel is not None and sel.fk_offset_test is not None and not sel.fk_offset_test.smooth
+    assert not sel.rigid_left_out and not sel.chosen.fk_errors
+    assert "random per pose" not in model_report.summary(sel)
     assert_same(serial, forked)
     monkeypatch.setattr(fork_pool, "ENABLED", False)  # without a child the dropped fit never runs
     made[:] = []
@@ -218,11 +224,8 @@ def test_a_failing_fold_fit_scores_its_candidate_inf_in_the_child_as_in_serial(f
     assert_same(serial, forked)
 
 
-def _scored(heldout_px: dict[Candidate, float]) -> ms.Selection:
-    from exocal.handeye.model_candidates import CandidateScore
-
-    scores = [CandidateScore(c, v, v, np.full(4, v)) for c, v in heldout_px.items()]
-    return ms.Selection(scores, scores[0].candidate, 4)
+def _scored(heldout_px: dict[Candidate, float]) -> list[CandidateScore]:
+    return [CandidateScore(c, v, v, np.full(4, v)) for c, v in heldout_px.items()]
 
 
 @pytest.mark.parametrize(
@@ -237,12 +240,11 @@ def test_random_fk_rule_needs_the_fk_models_near_the_rigid_ones(fk_over_rigid: f
     rigid = Candidate(False, "k1k2", False)
     fk = Candidate(True, "k1k2", False, True)
     sel = _scored({rigid: 0.0328, fk: 0.0328 * fk_over_rigid, Candidate(False, "full", False): 0.0331})
-    assert fk_near_rigid(sel.scores) is expected
+    assert fk_near_rigid(sel) is expected
 
 
 def test_random_fk_rule_needs_both_robot_models_scored() -> None:
-    assert not fk_near_rigid(_scored({Candidate(True, "k1k2", False): 0.03}).scores)
-    assert not fk_near_rigid(_scored({Candidate(False, "k1k2", False): 0.03}).scores)
-    assert not fk_near_rigid(
-        _scored({Candidate(False, "k1k2", False): 0.03, Candidate(True, "k1k2", False): np.inf}).scores
-    )
+    assert not fk_near_rigid(_scored({Candidate(True, "k1k2", False): 0.03}))
+    assert not fk_near_rigid(_scored({Candidate(False, "k1k2", False): 0.03}))
+    assert not fk_near_rigid(_scored({Candidate(False, "k1k2", False): 0.03, Candidate(True, "k1k2", False): np.inf}))
+    assert not fk_near_rigid(_scored({Candidate(False, "k1k2", False): np.inf, Candidate(True, "k1k2", False): 0.03}))
