@@ -178,7 +178,7 @@ def refine_with_fk_errors(
     n_obs = max(len(data.object_points_m), 1)
     # converged: the rounds that iterate to convergence (the first; the last with converge_last) met their test
     # within max_iterations (the others take later_iterations steps each by design, not against a cap)
-    converged = first_round_converged and (last_round_converged or not converge_last or em_rounds == 1)
+    converged = first_round_converged and (last_round_converged or not converge_last)
     stats = SolverStats(converged, iterations, 0.5 * initial_cost / n_obs, 0.5 * cost / n_obs, n_eval)
     warnings = () if converged else (iteration_cap_warning("the FK-error solve", max_iterations, stats),)
     refined = make_result(

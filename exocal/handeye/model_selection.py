@@ -112,18 +112,10 @@ def select(
         )
     test = _offset_test(sel, fits, motion_jacobians)
     sel = dataclasses.replace(sel, fk_offset_test=test)
-    fk_scores = [s for s in sel.scores if s.candidate.fk_errors and np.isfinite(s.heldout_rms_px)]
-    rigid_scored = any(not s.candidate.fk_errors for s in sel.scores)
-    if (
-        fk_scores
-        and rigid_scored
-        and test is not None
-        and not test.smooth
-        and fk_near_rigid(sel.scores)
-        and _fk_evident(sel, fits, fk_evident)
-    ):
+    # fk_near_rigid: both robot models scored (finite), the FK-error ones within RANDOM_FK_TOLERANCE of the rigid
+    if test is not None and not test.smooth and fk_near_rigid(sel.scores) and _fk_evident(sel, fits, fk_evident):
         # FK errors there but random per pose: what the rigid chain's globals would soak up is noise
-        chosen = choose(fk_scores)
+        chosen = choose([s for s in sel.scores if s.candidate.fk_errors and np.isfinite(s.heldout_rms_px)])
         return dataclasses.replace(sel, chosen=chosen, rigid_left_out=True), fits[chosen]
     blend = model_blend.best_blend(data, sel.scores, sel.chosen)
     if blend is None or (fk_evident is not None and not fk_evident(fits[blend.rigid].refined)):
