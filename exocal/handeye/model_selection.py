@@ -93,6 +93,7 @@ def select(
 
     ``fk_priors``: the FK-error model's priors to try (``Candidate.joint_prior`` values; None: both when
     ``motion_jacobians`` are given, else the per-axis one; :func:`exocal.handeye.model_candidates.fk_priors`)."""
+    evident = _assumed if fk_evident is None else fk_evident
     work = functools.partial(_pool_work, data, motion_jacobians, fixed_scale, max_iterations)
     with ForkPool(work) as pool:
         priors = tuple(fk_priors) if fk_priors is not None else default_fk_priors(None, motion_jacobians is not None)
@@ -108,17 +109,17 @@ def select(
             pool,
             parallel,
             priors,
-            fk_evident,
+            evident,
         )
     test = _offset_test(sel, fits, motion_jacobians)
     sel = dataclasses.replace(sel, fk_offset_test=test)
     # fk_near_rigid: both robot models scored (finite), the FK-error ones within RANDOM_FK_TOLERANCE of the rigid
-    if test is not None and not test.smooth and fk_near_rigid(sel.scores) and _fk_evident(sel, fits, fk_evident):
+    if test is not None and not test.smooth and fk_near_rigid(sel.scores) and _fk_evident(sel, fits, evident):
         # FK errors there but random per pose: what the rigid chain's globals would soak up is noise
         chosen = choose([s for s in sel.scores if s.candidate.fk_errors and np.isfinite(s.heldout_rms_px)])
         return dataclasses.replace(sel, chosen=chosen, rigid_left_out=True), fits[chosen]
     blend = model_blend.best_blend(data, sel.scores, sel.chosen)
-    if blend is None or (fk_evident is not None and not fk_evident(fits[blend.rigid].refined)):
+    if blend is None or not evident(fits[blend.rigid].refined):
         return sel, fitted
     chosen = model_blend.end_of(blend, sel.scores, sel.chosen)
     return dataclasses.replace(sel, chosen=chosen, blend=blend), blended(
@@ -139,10 +140,15 @@ def _offset_test(sel: Selection, fits: dict[Candidate, Fit], motion_jacobians: A
     return None if fk is None else offset_test(fk.deviations, motion_jacobians)
 
 
-def _fk_evident(sel: Selection, fits: dict[Candidate, Fit], fk_evident: Callable[[RefineResult], bool] | None) -> bool:
-    """Whether the data show robot FK errors (the F test on the best rigid fit; None: assumed, as in select)."""
+def _assumed(_rigid: RefineResult) -> bool:
+    """``select``'s ``fk_evident`` when none is given: robot FK errors are assumed."""
+    return True
+
+
+def _fk_evident(sel: Selection, fits: dict[Candidate, Fit], fk_evident: Callable[[RefineResult], bool]) -> bool:
+    """Whether the data show robot FK errors (the F test on the best rigid fit; assumed without a rigid fit)."""
     rigid = [s for s in sel.scores if not s.candidate.fk_errors and s.candidate in fits]
-    if fk_evident is None or not rigid:
+    if not rigid:
         return True
     return fk_evident(fits[min(rigid, key=lambda s: s.heldout_rms_px).candidate].refined)
 
@@ -175,7 +181,7 @@ def _select(
     pool: ForkPool[Task, Any],
     parallel: bool,
     priors: tuple[bool, ...],
-    fk_evident: Callable[[RefineResult], bool] | None = None,
+    fk_evident: Callable[[RefineResult], bool] = _assumed,
 ) -> tuple[Selection, Fit, dict[Candidate, Fit]]:
     scores: list[CandidateScore] = []
     fits: dict[Candidate, Fit] = {}
@@ -242,7 +248,7 @@ def _select(
     if True in fk_choices:
         for c in rigid[:FK_SHORTLIST] if rigid else list(base):
             tried = priors
-            if len(priors) > 1 and fk_evident is not None and c in fits and not fk_evident(fits[c].refined):
+            if len(priors) > 1 and c in fits and not fk_evident(fits[c].refined):
                 tried = priors[:1]  # no FK errors in evidence: a second prior would only fit noise (and cost 5 fits)
             for fc in fk_variants(c, tried):
                 if ahead is not None and ahead[0] == fc:  # fc == ahead_fc: c is top, the same start, that very fit
