@@ -85,8 +85,9 @@ def refine_with_fk_errors(
 
     The first EM round iterates to convergence; later rounds (generalised EM) take
     ``later_iterations`` damped Gauss-Newton steps each, which keeps 500 frames fast, and the
-    last one (``converge_last``) iterates to convergence again under the settled variance
-    components: where the FK errors dominate the corner noise, 2 steps per round left the
+    last one (``converge_last``) iterates to convergence again under the variance components
+    of the rounds before it (0.2 % from the one after it on a Panda test capture, whose update
+    the covariance takes): where the FK errors dominate the corner noise, 2 steps per round left the
     camera rotation 2-4x its 1-sigma off (docs/benchmarks.md, stop 18). ``converged`` is False
     (with a warning in ``refined.warnings``) when the first round, or with ``converge_last``
     the last, reaches ``max_iterations`` before its convergence test.
@@ -96,6 +97,8 @@ def refine_with_fk_errors(
     with one estimated joint sigma [rad] (errors of the joint readings and of the model
     seen as joint offsets); else per-axis ``diag(sigma_rot^2, sigma_pos^2)``.
     """
+    if em_rounds < 1:
+        raise ValueError(f"internal: the FK-error solve needs em_rounds >= 1, got {em_rounds}")
     pb = DeviationModel(data, init, free_intrinsics, free_scale)
     F = data.n_frames
     x = ChainModel(data, init, free_intrinsics, free_scale).x0()

@@ -226,6 +226,28 @@ def test_fk_solve_stopped_at_its_iteration_cap_says_so():
     assert full.final_cost_per_obs < full.initial_cost_per_obs
 
 
+def test_fk_solve_whose_last_round_reaches_its_cap_says_so(
+    fk_dominated: tuple[ChainData, Array, FKRefineResult, Unknowns],
+) -> None:
+    """``converged`` needs the last round's convergence too (``converge_last``): at a cap of 6 iterations this
+    capture's first round converges (so without ``converge_last`` the solve counts as converged) and its last
+    round does not."""
+    data, J, _, u0 = fk_dominated
+    capped = refine_with_fk_errors(data, u0, K1K2, False, motion_jacobians=J, max_iterations=6)
+    assert not capped.converged and any("`max_iterations` = 6" in w for w in capped.refined.warnings)
+    two_steps = refine_with_fk_errors(data, u0, K1K2, False, motion_jacobians=J, max_iterations=6, converge_last=False)
+    assert two_steps.converged and two_steps.refined.warnings == ()
+    assert capped.iterations > two_steps.iterations  # the last round ran to its cap of 6, not 2 steps
+
+
+def test_fk_solve_needs_an_em_round() -> None:
+    s, obs, Th = synth.fk_noisy_scene(0, 12)
+    data = chain_data(obs, [chain_motion(T, "eye_to_hand") for T in Th])
+    init = Unknowns(s.T_cam_in_mount, s.T_board_in_mount, intrinsics_vector(s.K, np.zeros(5)), 1.0)
+    with pytest.raises(ValueError, match="em_rounds >= 1, got 0"):
+        refine_with_fk_errors(data, init, em_rounds=0)
+
+
 def test_fk_model_reports_its_own_residual_and_the_rigid_chains():
     """The FK-error model's in-sample residual applies each frame's deviation; the chain figure does not."""
     s, obs, Th = synth.fk_noisy_scene(3, 12)
