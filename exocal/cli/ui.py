@@ -114,6 +114,7 @@ def progress(items: Iterable[T], description: str, total: int | None = None) -> 
         TimeElapsedColumn(),
         console=err_console,
         transient=True,
+        disable=not err_console.is_terminal,  # a transient bar leaves a blank line in a log or a pipe
     ) as bar:
         task = bar.add_task(description, total=total)
         for item in items:

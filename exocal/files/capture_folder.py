@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import hashlib
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,6 +41,18 @@ class Capture:
 
     def image_names(self) -> list[str]:
         return [f.image for f in self.manifest.frames]
+
+
+def image_digests(paths: Sequence[Path]) -> list[str | None]:
+    """SHA-256 (hex) of each image file, None where it cannot be read: which frames two captures share."""
+    out: list[str | None] = []
+    for p in paths:
+        try:
+            with open(p, "rb") as f:
+                out.append(hashlib.file_digest(f, "sha256").hexdigest())
+        except OSError:
+            out.append(None)
+    return out
 
 
 def load_capture(folder: Path | str, robot: RobotModel | None = None) -> Capture:

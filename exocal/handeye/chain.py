@@ -114,6 +114,8 @@ class RefinedStats:
 #: Largest condition number of the column-normalised normal matrix (measured: <= 1e7 on healthy captures
 #: with free intrinsics and scale, ~1e16 when all rotations share one axis).
 MAX_CONDITION = 1e12
+#: A singular solve with fewer poses than this is blamed on their number, not on how the robot moved.
+FEW_POSES = 6
 
 #: Iteration cap of the joint solve (healthy captures converge in ~5-20).
 MAX_ITERATIONS = 100
@@ -150,9 +152,11 @@ def refine(
     r = centred.residuals(x)
     J = centred.jacobian(x)
     s2 = residual_sigma2(r, centred.n_params)
-    singular = (
-        "the joint solve is singular: the poses do not constrain every unknown "
-        "(degenerate robot motion, e.g. every rotation about one axis); add poses rotating about other axes"
+    singular = f"the joint solve is singular: its {data.n_frames} poses do not constrain every unknown " + (
+        f"(too few to tell the camera's pose, the board's{' and the intrinsics' if free_intrinsics else ''} "
+        f"apart); add poses: {FEW_POSES} or more, rotating about different axes"
+        if data.n_frames < FEW_POSES
+        else "(degenerate robot motion, e.g. every rotation about one axis); add poses rotating about other axes"
     )
     JtJ = J.T @ J
     d = np.sqrt(np.diag(JtJ))

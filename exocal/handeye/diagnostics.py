@@ -86,7 +86,7 @@ def board_scale_warning(
     off = abs(scale - 1.0)
     if off > 3.0 * sigma and off > 0.003:
         return (
-            f"the board looks printed at {scale * 100:.1f} % (+/- {sigma * 100:.1f} %): measure {feature} with "
+            f"the board looks printed at {scale * 100:.2f} % (+/- {sigma * 100:.2f} %): measure {feature} with "
             f"calipers; expected {marker_length_m * 1000:.2f} mm (solved with the estimated scale)"
         )
     return None

@@ -10,10 +10,17 @@ from exocal.errors import ExocalError
 
 #: The joint solve needs at least this many frames.
 MIN_FIT_FRAMES = 3
+#: A frame's reject reason when the fit was not given it: held out to verify the result, or left out by the user.
+HELD_OUT = "held out for verification"
+EXCLUDED = "excluded by `use_frames`"
+#: The reasons above: frames not used although nothing was wrong with them.
+NOT_REJECTED = (HELD_OUT, EXCLUDED)
 
 
 def holdout_indices(n: int, holdout: float) -> list[int]:
     """Evenly spread frames of ``n`` to keep out of the fit: ``holdout`` frames, or a fraction of ``n`` when < 1."""
+    if holdout >= 1 and holdout != int(holdout):
+        raise ExocalError(f"`holdout` {holdout}: expected a whole number of frames, or a fraction below 1")
     k = round(holdout * n) if 0 < holdout < 1 else int(holdout)
     if k < 0 or k > n - MIN_FIT_FRAMES:
         raise ExocalError(

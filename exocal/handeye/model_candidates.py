@@ -136,7 +136,7 @@ def fk_priors(fk_prior: str | None, with_joints: bool) -> tuple[bool, ...]:
         if FK_PRIORS[fk_prior] and not with_joints:
             raise SolveError(
                 "the FK prior 'joints' needs every used frame's joint_positions and a known robot model "
-                "(capture.json robot.model or a robot description); use 'hand_pose'"
+                "(capture.json robot.model or a robot description); use the hand-pose prior"
             )
         return (FK_PRIORS[fk_prior],)
     return (True, False) if with_joints else (False,)

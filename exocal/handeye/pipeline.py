@@ -30,6 +30,7 @@ from exocal.handeye import (
 )
 from exocal.handeye.chain import Unknowns
 from exocal.handeye.fk_errors import motion_jacobians
+from exocal.handeye.frames import EXCLUDED
 from exocal.handeye.observations import (
     chain_data,
     frames_rms,
@@ -78,7 +79,7 @@ def solve_chain(
     candidates: list[int] = []
     for f, o in zip(frames, observations, strict=True):
         if f.index not in allowed:
-            f.reject_reason = "excluded by `use_frames`"
+            f.reject_reason = EXCLUDED
         elif o is None or o.n_corners == 0:
             f.reject_reason = "board not detected"
         elif o.n_corners < options.min_corners:

@@ -39,7 +39,9 @@ def build_result(
     image_size: tuple[int, int],
     captured_at: str | None,
     truth: GroundTruth | None = None,
+    image_sha256: Sequence[str | None] | None = None,
 ) -> CalibrationResult:
+    """calibration.json's model of a solve; ``image_sha256``: each frame's image file digest (None: not known)."""
     e2h = out.mode == "eye_to_hand"
     # docs/formats.md names: eye_to_hand T_cam_world / T_hand_board, eye_in_hand T_cam_hand / T_world_board
     cam_field, board_field = ("T_cam_world", "T_hand_board") if e2h else ("T_cam_hand", "T_world_board")
@@ -63,6 +65,7 @@ def build_result(
             n_corners=f.n_corners,
             reject_reason=f.reject_reason,
             n_markers_added=f.n_markers_added,
+            image_sha256=None if image_sha256 is None else image_sha256[f.index],
         )
         for f in out.frames
     ]

@@ -17,7 +17,7 @@ from exocal.geometry import se3
 from exocal.geometry.se3 import Array
 from exocal.handeye import result as calibration
 from exocal.handeye.gate import GROWS_CLAUSE
-from exocal.schema import CalibrationResult, VerifyFrame, VerifyResult
+from exocal.schema import BoardSpec, CalibrationResult, VerifyFrame, VerifyResult
 from exocal.vision import pnp
 from exocal.vision.detect import BoardObservation
 
@@ -59,24 +59,63 @@ class FrameCheck:
 def check_compatible(
     cal: CalibrationResult,
     image_size: Sequence[int],
-    board_name: str | None,
-    board_ids: Sequence[int],
+    board: BoardSpec,
     mode: str,
     where: str,
 ) -> None:
-    """Refuse a capture that cannot be checked with this calibration."""
+    """Refuse a capture that cannot be checked with this calibration: another camera mode, board or robot mode."""
     if tuple(image_size) != tuple(cal.image_size):
         raise ExocalError(
             f"{where}: camera.image_size {list(image_size)} differs from the calibration's image_size "
             f"{list(cal.image_size)}: held-out frames must come from the same camera mode"
         )
-    if list(board_ids) != list(cal.board.ids):
+    ids = board.ids
+    if list(ids) != list(cal.board.ids):
         raise ExocalError(
-            f"{where}: board '{board_name}' (ids {board_ids[0]}..{board_ids[-1]}) is not the calibrated board "
+            f"{where}: board '{board.name}' (ids {ids[0]}..{ids[-1]}) is not the calibrated board "
             f"'{cal.board.name}' (ids {cal.board.ids[0]}..{cal.board.ids[-1]})"
+        )
+    differ = board_differences(board, cal.board)
+    if differ:
+        raise ExocalError(
+            f"{where}: board '{board.name}' differs from the calibrated board '{cal.board.name}' in "
+            + ", ".join(f"{k} ({a} here, {b} calibrated)" for k, a, b in differ)
+            + ": held-out frames must show the board the calibration was solved with"
         )
     if mode != cal.mode:
         raise ExocalError(f"{where}: mode '{mode}' but the calibration is '{cal.mode}'")
+
+
+def check_held_out(
+    cal: CalibrationResult, names: Sequence[str], image_sha256: Sequence[str | None], where: str
+) -> None:
+    """Refuse held-out frames whose image is one the calibration was fitted on (the same file digest as a used
+    frame's, where calibration.json records them): they cannot test it."""
+    fitted = {f.image_sha256: f.image for f in cal.frames if f.used and f.image_sha256}
+    seen = [(n, fitted[d]) for n, d in zip(names, image_sha256, strict=True) if d is not None and d in fitted]
+    if seen:
+        shown = ", ".join(n if n == m else f"{n} (= {m})" for n, m in seen[:3]) + (", ..." if len(seen) > 3 else "")
+        raise ExocalError(
+            f"{where}: {len(seen)} of its {len(names)} frames are images the calibration was fitted on ({shown}): "
+            "verify needs frames the solve did not see (capture new ones, or `exocal solve --holdout N`)"
+        )
+
+
+def board_differences(a: BoardSpec, b: BoardSpec) -> list[tuple[str, object, object]]:
+    """(field, value in ``a``, value in ``b``) of each geometry field the two boards differ in (names aside)."""
+    out = []
+    for k in type(a).model_fields:
+        if k in ("name", "format"):
+            continue
+        va, vb = getattr(a, k), getattr(b, k)
+        same = (
+            va == vb
+            if not (isinstance(va, float) and isinstance(vb, float))
+            else abs(va - vb) <= 1e-9 * max(abs(va), abs(vb), 1e-12)
+        )
+        if not same:
+            out.append((k, va, vb))
+    return out
 
 
 def check_frame(

@@ -38,6 +38,11 @@ class FrameResult(Strict):
     n_corners: int = 0
     reject_reason: str | None = None
     n_markers_added: int = Field(default=0, description="markers recovered by refineDetectedMarkers (board-checked)")
+    image_sha256: str | None = Field(
+        default=None,
+        description="SHA-256 (hex) of the image file: verify refuses held-out frames the solve was fitted on "
+        "(null: not recorded)",
+    )
 
 
 class ModelScore(Strict):

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+from datetime import datetime
 from typing import Literal
 
 from pydantic import (
     Field,
     FiniteFloat,
+    field_validator,
 )
 
 from exocal.schema.board import BoardSpec
@@ -52,7 +54,17 @@ class FrameRecord(Lenient):
     image: str
     T_hand_in_world: Matrix4 | None = None
     joint_positions: list[FiniteFloat] | None = None
-    stamp: str | None = None
+    stamp: str | None = None  # ISO-8601 (SPEC 4), kept as written
+
+    @field_validator("stamp")
+    @classmethod
+    def _iso_8601(cls, v: str | None) -> str | None:
+        if v is not None:
+            try:
+                datetime.fromisoformat(v)
+            except ValueError:
+                raise ValueError(f"expected an ISO-8601 time like 2026-12-12T10:00:00Z, got {v!r}") from None
+        return v
 
 
 class CaptureManifest(Lenient):

@@ -98,3 +98,19 @@ def test_tidy_param_is_idempotent() -> None:
     tidy_param(p)
     tidy_param(p)
     assert p.help == "Wait \\[s]." and p.metavar == ""
+
+
+@pytest.mark.parametrize("name", COMMANDS)
+def test_every_flag_reads_whole_at_80_columns(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A narrow terminal wraps the help column; it never cuts a flag name (typer's table cut
+    `--assume-exact-board` to `--assume-exact-bo…`) nor a word of the help."""
+    from typer import rich_utils
+
+    monkeypatch.setattr(rich_utils, "MAX_WIDTH", 80)  # typer reads TERMINAL_WIDTH once, at its first help
+    r = runner.invoke(app, [name, "--help"], env={"COLUMNS": "80", "TERMINAL_WIDTH": "80"})
+    assert r.exit_code == 0, r.output
+    assert "…" not in r.output
+    assert max(len(line) for line in r.output.splitlines()) <= 80
+    shown = set(re.findall(r"--[a-z0-9][a-z0-9-]*", r.output))
+    flags = {o for p in load_command(name).params for o in (*p.opts, *p.secondary_opts) if o.startswith("--")}
+    assert flags <= shown, f"{name}: flags not shown whole: {sorted(flags - shown)}"

@@ -93,6 +93,48 @@ def _copy(capture: Path, tmp_path: Path) -> Path:
     return dst
 
 
+def test_a_second_solve_into_the_same_out_leaves_none_of_the_firsts_files(capture: Path, tmp_path: Path) -> None:
+    """A solve without --holdout into a previous --holdout solve's folder removes its holdout/ (and says so), so
+    the folder holds one solve's outputs; the calibration records each frame's image digest."""
+    out = tmp_path / "out"
+    assert runner.invoke(app, ["solve", str(capture), "--out", str(out), "--holdout", "2"]).exit_code == 0
+    assert (out / "holdout" / "verify.json").is_file()
+    (out / "mujoco_overlay_check.png").write_bytes(b"stale")  # a picture this solve does not draw (no robot)
+    res = runner.invoke(app, ["solve", str(capture), "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    assert not (out / "holdout").exists() and not (out / "mujoco_overlay_check.png").exists()
+    assert "removed" in res.output and "holdout" in res.output and "a previous solve's" in res.output
+    assert sorted(p.name for p in out.iterdir()) == ["aruco_reproject_check.png", "calibrate_output.png",
+                                                     "calibration.json"]  # fmt: skip
+    cal = load_model(CalibrationResult, out / "calibration.json")
+    import hashlib
+
+    first = hashlib.sha256((capture / cal.frames[0].image).read_bytes()).hexdigest()
+    assert cal.frames[0].image_sha256 == first and len({f.image_sha256 for f in cal.frames}) == N_FRAMES
+
+
+def test_out_in_the_capture_folder_is_refused(capture: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    _no_solve(monkeypatch)
+    cap = _copy(capture, tmp_path)
+    before = _snapshot(cap)
+    res = runner.invoke(app, ["solve", str(cap), "--out", str(cap)])
+    _one_line_error(res, f"--out {cap} is the capture folder", "expected a folder of its own")
+    assert _snapshot(cap) == before
+
+
+def test_a_stamp_that_is_not_iso_8601_is_refused(capture: Path, tmp_path: Path) -> None:
+    import json
+
+    cap = _copy(capture, tmp_path)
+    manifest = json.loads((cap / "capture.json").read_text())
+    manifest["frames"][1]["stamp"] = "yesterday"
+    (cap / "capture.json").write_text(json.dumps(manifest))
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["solve", str(cap), "--out", str(out)])
+    _one_line_error(res, "capture.json", "frames.1.stamp", "expected an ISO-8601 time", "'yesterday'")
+    assert not out.exists()
+
+
 def test_missing_folder(tmp_path: Path) -> None:
     out = tmp_path / "out"
     res = runner.invoke(app, ["solve", str(tmp_path / "nope"), "--out", str(out)])
@@ -166,6 +208,9 @@ def test_bad_holdout_and_dist_model(capture: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
     res = runner.invoke(app, ["solve", str(capture), "--out", str(out), "--holdout", "11"])
     _one_line_error(res, "--holdout 11", "expected 0..9 frames")
+    assert not out.exists()
+    res = runner.invoke(app, ["solve", str(capture), "--out", str(out), "--holdout", "1.5"])
+    _one_line_error(res, "--holdout 1.5", "expected a whole number of frames, or a fraction below 1")
     assert not out.exists()
     for extra in ([], ["--refine-intrinsics"]):  # refused even when K is given (intrinsics fixed)
         res = runner.invoke(app, ["solve", str(capture), "--out", str(out), *extra, "--dist-model", "fisheye"])
@@ -332,12 +377,22 @@ def test_solve_sim_with_a_charuco_hand_board_and_verify(tmp_path: Path) -> None:
     assert abs(cal.board_scale - 1.0) < 0.002  # the print-scale estimate works on ChArUco corners
     v = load_model(VerifyResult, out / "holdout" / "verify.json")
     assert v.passed and v.n_frames == 2
-    # exocal verify of the ChArUco capture (all its frames) through the solved chain
+    # exocal verify of the whole capture: refused, 5 of its frames are the fit's (the same image files)
     r = runner.invoke(
         app, ["verify", str(out / "calibration.json"), str(out / "sim_capture"), "--out", str(tmp_path / "v")]
     )
+    assert r.exit_code == 1 and "5 of its 7 frames are images the calibration was fitted on" in r.output
+    assert len(r.output.strip().splitlines()) == 1 and not (tmp_path / "v").exists()
+    # ... and of a capture of the two held-out frames only (the ChArUco board through the verify command)
+    held = tmp_path / "held"
+    shutil.copytree(out / "sim_capture", held)
+    manifest = json.loads((held / "capture.json").read_text())
+    keep = [f.image for f in cal.frames if f.reject_reason == "held out for verification"]
+    manifest["frames"] = [f for f in manifest["frames"] if f["image"] in keep]
+    (held / "capture.json").write_text(json.dumps(manifest))
+    r = runner.invoke(app, ["verify", str(out / "calibration.json"), str(held), "--out", str(tmp_path / "v")])
     assert r.exit_code == 0, r.output
-    assert load_model(VerifyResult, tmp_path / "v" / "verify.json").n_frames == 7
+    assert load_model(VerifyResult, tmp_path / "v" / "verify.json").n_frames == 2
 
 
 # --- bad --out and bad poses: one line, nothing written, a previous good output untouched (issue 16) ---
@@ -541,7 +596,7 @@ def test_bad_fk_prior(capture: Path, tmp_path: Path) -> None:
     for extra, expect in (
         (["--fk-prior", "elastic"], ("--fk-prior", "expected joints or hand-pose")),
         (["--fk-prior", "hand-pose", "--rigid-robot"], ("--fk-prior", "--rigid-robot")),
-        (["--fk-prior", "joints"], ("FK prior 'joints' needs", "joint_positions", "use 'hand_pose'")),
+        (["--fk-prior", "joints"], ("FK prior 'joints' needs", "joint_positions", "use the hand-pose prior")),
     ):
         res = runner.invoke(app, ["solve", str(capture), "--out", str(out), *extra])
         _one_line_error(res, *expect)

@@ -54,3 +54,21 @@ def test_core_parameters_become_the_commands_flags():
 
 def test_outside_a_command_messages_keep_parameter_names():
     assert cli_text("`robot_xml` x.xml: not found") == "`robot_xml` x.xml: not found"
+
+
+def test_a_progress_bar_leaves_nothing_in_a_log() -> None:
+    """Off a terminal (a pipe, a log, CliRunner) the transient bar is off: an error after it is the first line
+    (the bar printed a blank line before it)."""
+    from exocal.cli.ui import progress
+
+    app = typer.Typer()
+
+    @app.command()
+    @error_boundary
+    def run() -> None:
+        for _ in progress(range(3), "detecting", total=3):
+            pass
+        raise ExocalError("stopped")
+
+    r = CliRunner().invoke(app, [])
+    assert r.exit_code == 1 and r.output == "error: stopped\n"

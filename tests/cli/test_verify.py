@@ -46,11 +46,13 @@ def _moved(cal_path: Path, tmp_path: Path) -> Path:
 def test_correct_calibration_passes(files: tuple[Path, Path], tmp_path: Path) -> None:
     cal, held = files
     out = tmp_path / "out"
-    res = runner.invoke(app, ["verify", str(cal), str(held), "--out", str(out)])
+    res = runner.invoke(app, ["verify", str(cal), str(held), "--out", str(out)], env={"COLUMNS": "80"})
     assert res.exit_code == 0, res.output
     v = load_model(VerifyResult, out / "verify.json")
     assert v.passed and v.n_frames == len(HELD) and v.n_failed == 0
     assert [f.image for f in v.frames] == [f"frames/{i:03d}.png" for i in HELD]
+    table = [ln for ln in res.output.splitlines() if ln.startswith("│")]  # each frame's name whole at 80 columns
+    assert [ln.split("│")[1].strip() for ln in table] == [f.image for f in v.frames] and "…" not in res.output
     assert v.max_frame_err_mm is not None and v.max_frame_err_mm < 1.0
     assert v.rms_px is not None and v.rms_px < 0.5
     assert "exocal verify: PASS" in res.output and "failed frames" not in res.output
@@ -99,11 +101,21 @@ def _bad_capture(held: Path, tmp_path: Path, **update: object) -> Path:
     return dst
 
 
+def _resized_board() -> dict:
+    """The calibrated board's spec under another name, its markers 20 mm: another board to verify."""
+    from exocal import boards
+
+    spec = boards.load_board("even-larger-4x4").model_dump()
+    return {**spec, "name": "mine", "marker_length_m": 0.02}
+
+
 @pytest.mark.parametrize(
     ("update", "expect"),
     [({"image_size": [1280, 720]}, "camera.image_size [1280, 720] differs from the calibration's image_size"),
      ({"board": "hand-4x2"}, "board 'hand-4x2' (ids 242..249) is not the calibrated board 'even-larger-4x4'"),
-     ({"mode": "eye_in_hand"}, "mode 'eye_in_hand' but the calibration is 'eye_to_hand'")],
+     ({"mode": "eye_in_hand"}, "mode 'eye_in_hand' but the calibration is 'eye_to_hand'"),
+     ({"board": _resized_board()}, "board 'mine' differs from the calibrated board 'even-larger-4x4' in "
+                                   "marker_length_m (0.02 here, ")],
 )  # fmt: skip
 def test_mismatched_capture(files: tuple[Path, Path], tmp_path: Path, update: dict, expect: str) -> None:
     cal, held = files

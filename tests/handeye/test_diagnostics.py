@@ -69,7 +69,7 @@ def test_consecutive_runs() -> None:
 def test_board_scale_warning_text() -> None:
     msg = diagnostics.board_scale_warning(0.97, 0.0005, MARKER_M)
     assert msg is not None
-    assert "printed at 97.0 %" in msg
+    assert "printed at 97.00 %" in msg
     assert f"expected {MARKER_M * 1000:.2f} mm" in msg and "32.63 mm" in msg
     assert "calipers" in msg
 

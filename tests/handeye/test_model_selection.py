@@ -2,6 +2,7 @@
 
 import functools
 import os
+import re
 
 import numpy as np
 import pytest
@@ -62,7 +63,9 @@ def test_print_scale_warning_only_when_significant_under_the_chosen_model(scale)
     if scale == 1.0:
         assert not printed
     else:
-        assert out.model is not None and out.model.free_scale and printed and "97.0 %" in printed[0]
+        assert out.model is not None and out.model.free_scale and printed
+        shown = re.search(r"printed at (\d+\.\d\d) % \(\+/- (\d\.\d\d) %\)", printed[0])
+        assert shown is not None and abs(float(shown[1]) - 97.0) < 0.1, printed[0]
 
 
 @pytest.fixture(scope="module")

@@ -115,6 +115,16 @@ def test_rotations_about_one_axis_refused() -> None:
         _solve(sc)
 
 
+def test_a_singular_solve_of_few_poses_blames_their_number() -> None:
+    """With fewer than chain.FEW_POSES poses a singular solve asks for more poses, not for other rotations."""
+    from exocal.handeye.chain import FEW_POSES
+
+    rng = np.random.default_rng(1)
+    sc = synth.scene_from_board_poses(_views_about_one_axis(rng, 0.0, n=FEW_POSES - 1))
+    with pytest.raises(SolveError, match=rf"singular: its {FEW_POSES - 1} poses .*too few.*add poses: {FEW_POSES}"):
+        _solve(sc)
+
+
 @pytest.mark.slow
 def test_nearly_parallel_axes_warned() -> None:
     rng = np.random.default_rng(2)
@@ -152,7 +162,7 @@ def test_board_printed_at_97_percent(scale_scenes: tuple[synth.Scene, synth.Scen
     assert abs(out.board_scale - 0.97) < SCALE_TOL
     assert out.board_scale_sigma is not None and out.board_scale_sigma < SCALE_TOL
     w = [m for m in out.warnings if "printed at" in m]
-    assert len(w) == 1 and "printed at 97.0 %" in w[0] and f"{good.board.marker_length_m * 1000:.2f} mm" in w[0]
+    assert len(w) == 1 and "printed at 97.00 %" in w[0] and f"{good.board.marker_length_m * 1000:.2f} mm" in w[0]
     assert not any("printed at" in m for m in ref.warnings)
     err_ref, err = (
         se3.pose_error(ref.T_cam_in_mount, good.T_cam_in_mount)[0],

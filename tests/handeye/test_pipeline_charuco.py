@@ -42,7 +42,7 @@ def test_charuco_printed_at_97_percent_says_measure_a_square(scene: synth.Scene)
     out = _solve(dataclasses.replace(scene, scale=0.97))
     assert abs(out.board_scale - 0.97) < SCALE_TOL
     w = [m for m in out.warnings if "printed at" in m]
-    assert len(w) == 1 and "printed at 97.0 %" in w[0] and "measure a black square" in w[0] and "25.00 mm" in w[0]
+    assert len(w) == 1 and "printed at 97.00 %" in w[0] and "measure a black square" in w[0] and "25.00 mm" in w[0]
 
 
 def test_a_glitched_corner_is_dropped_and_short_frames_rejected_with_the_count(scene: synth.Scene) -> None:

@@ -136,21 +136,29 @@ def test_frame_without_board(setup: tuple) -> None:
 
 def test_mismatched_capture_is_refused(setup: tuple) -> None:
     _, cal, _ = setup
-    ids = cal.board.ids
-    verify.check_compatible(cal, synth.SIZE, cal.board.name, ids, "eye_to_hand", "cap/capture.json")  # compatible
+    verify.check_compatible(cal, synth.SIZE, cal.board, "eye_to_hand", "cap/capture.json")  # compatible
     with pytest.raises(ExocalError) as exc:
-        verify.check_compatible(cal, (1280, 720), cal.board.name, ids, "eye_to_hand", "cap/capture.json")
+        verify.check_compatible(cal, (1280, 720), cal.board, "eye_to_hand", "cap/capture.json")
     assert (
         "cap/capture.json: camera.image_size [1280, 720] differs from the calibration's image_size [1920, 1080]"
         in str(exc.value)
     )
     other = boards.load_board("hand-4x2")
     with pytest.raises(ExocalError) as exc:
-        verify.check_compatible(cal, synth.SIZE, other.name, other.ids, "eye_to_hand", "cap/capture.json")
+        verify.check_compatible(cal, synth.SIZE, other, "eye_to_hand", "cap/capture.json")
     msg = str(exc.value)
     assert "board 'hand-4x2' (ids 242..249) is not the calibrated board 'even-larger-4x4' (ids 226..241)" in msg
+    resized = cal.board.model_copy(update={"marker_length_m": 0.02, "name": "custom"})
+    with pytest.raises(ExocalError) as exc:
+        verify.check_compatible(cal, synth.SIZE, resized, "eye_to_hand", "cap/capture.json")
+    msg = str(exc.value)
+    assert "cap/capture.json: board 'custom' differs from the calibrated board 'even-larger-4x4'" in msg
+    assert "in marker_length_m" in msg
+    assert f"(0.02 here, {cal.board.marker_length_m} calibrated)" in msg
+    renamed = cal.board.model_copy(update={"name": "my-copy"})  # the same geometry under another name: fine
+    verify.check_compatible(cal, synth.SIZE, renamed, "eye_to_hand", "cap/capture.json")
     with pytest.raises(ExocalError, match="mode 'eye_in_hand' but the calibration is 'eye_to_hand'"):
-        verify.check_compatible(cal, synth.SIZE, cal.board.name, ids, "eye_in_hand", "cap/capture.json")
+        verify.check_compatible(cal, synth.SIZE, cal.board, "eye_in_hand", "cap/capture.json")
 
 
 def _eye_in_hand_cal(T_cam_in_hand: np.ndarray) -> CalibrationResult:
@@ -297,3 +305,23 @@ def test_each_frame_records_the_3d_limit_it_was_held_to(setup: tuple) -> None:
     given = verify.verify_frames(near, names, held, Ts, max_err_mm=9.0).result
     assert [f.max_err_mm for f in given.frames] == [9.0] * len(held)  # a given limit does not grow
     assert verify.check_frame(cal, "x.png", None, Ts[0], MAX_RMS, MAX_MM).frame.max_err_mm is None
+
+
+def test_held_out_frames_the_fit_saw_are_refused(setup: tuple) -> None:
+    """check_held_out: a held-out image with a used frame's digest is refused, under any name; a frame the solve
+    rejected, or a calibration that records no digests, is no objection."""
+    _, cal, _ = setup
+    digests = [f"{i:064x}" for i in range(len(cal.frames))]
+    frames = [f.model_copy(update={"image_sha256": d}) for f, d in zip(cal.frames, digests, strict=True)]
+    frames[1] = frames[1].model_copy(update={"used": False, "reject_reason": "outlier"})
+    cal = cal.model_copy(update={"frames": frames})
+    new = f"{999:064x}"
+    verify.check_held_out(cal, ["a.png", "b.png"], [new, None], "held/capture.json")  # nothing shared
+    verify.check_held_out(cal, ["b.png"], [digests[1]], "held/capture.json")  # the solve did not use it
+    with pytest.raises(ExocalError) as exc:
+        verify.check_held_out(cal, ["x.png", "frames/002.png"], [digests[0], digests[2]], "held/capture.json")
+    msg = str(exc.value)
+    assert msg.startswith("held/capture.json: 2 of its 2 frames are images the calibration was fitted on")
+    assert "x.png (= frames/000.png), frames/002.png" in msg and "solve did not see" in msg
+    old = cal.model_copy(update={"frames": [f.model_copy(update={"image_sha256": None}) for f in frames]})
+    verify.check_held_out(old, ["frames/000.png"], [digests[0]], "held/capture.json")  # written before digests

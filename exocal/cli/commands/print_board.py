@@ -15,8 +15,12 @@ def register(app: typer.Typer) -> None:
     @app.command("print-board")
     @error_boundary
     def print_board(
-        board: str | None = typer.Argument(None, help="Preset name (see --list) or a BoardSpec JSON path."),
-        out: Path | None = typer.Option(None, "--out", help="Output PDF; the .png and .json are written beside it."),
+        board: str | None = typer.Argument(
+            None, help="Preset name (see --list) or a BoardSpec JSON path (required unless --list)."
+        ),
+        out: Path | None = typer.Option(
+            None, "--out", help="Output PDF (required unless --list); the .png and .json are written beside it."
+        ),
         page: str = typer.Option("a4", "--page", help="Page size: a4, letter or a3."),
         dpi: int = typer.Option(600, "--dpi", help="Raster resolution in dots per inch (150..2400)."),
         list_: bool = typer.Option(False, "--list", help="List the preset boards: their use and size."),

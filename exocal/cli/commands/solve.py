@@ -99,6 +99,11 @@ def register(app: typer.Typer) -> None:
         from exocal.schema.json_io import check_output_folder
 
         check_output_folder(out, f"--out {out}")  # before any work: a solve must not end in an unwritable folder
+        if capture is not None and out.resolve() == capture.resolve():
+            raise ExocalError(
+                f"--out {out} is the capture folder: expected a folder of its own for calibration.json and the "
+                f"pictures (e.g. --out {capture.parent / (capture.name + '_solve')})"
+            )
         from exocal.cli.options import check_number
 
         check_number("--holdout", holdout, strict=False, unit="frames (or a fraction < 1)")

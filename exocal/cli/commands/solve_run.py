@@ -17,10 +17,10 @@ from exocal.cli.commands.solve_start import StartedSolve, start_solve
 from exocal.cli.commands.verify_run import verify_frames
 from exocal.cli.ui import cli_text, console, warn
 from exocal.errors import SolveError
-from exocal.files.capture_folder import Capture, read_image
+from exocal.files.capture_folder import Capture, image_digests, read_image
 from exocal.geometry import kinematics
 from exocal.handeye import result as calibration
-from exocal.handeye.frames import fit_frames, holdout_indices
+from exocal.handeye.frames import EXCLUDED, HELD_OUT, NOT_REJECTED, fit_frames, holdout_indices
 from exocal.handeye.pipeline import MIN_POSES, SolveOptions, SolveOutcome, solve_chain
 from exocal.report import pictures as report
 from exocal.report.summary import summary_image
@@ -79,6 +79,10 @@ def solve_started(
             f"at least {MIN_POSES} robot poses with the board in view"
         )
     held = holdout_indices(n, holdout)
+    # the image digests calibration.json records (verify refuses frames the fit saw): read while the solve runs
+    hashing = ThreadPoolExecutor(1, thread_name_prefix="exocal-sha256")
+    digests = hashing.submit(image_digests, list(cap.image_paths))
+    hashing.shutdown(wait=False)
     options = dataclasses.replace(
         options,
         mode=cap.manifest.mode,
@@ -97,7 +101,7 @@ def solve_started(
         described if described is not None else robot_model(cap),  # type: ignore[arg-type]
     )
     for i in held:
-        outcome.frames[i].reject_reason = "held out for verification"
+        outcome.frames[i].reject_reason = HELD_OUT
     stamps = [f.stamp for f in cap.manifest.frames if f.stamp]
     result = calibration.build_result(
         outcome,
@@ -106,6 +110,7 @@ def solve_started(
         (int(cam.image_size[0]), int(cam.image_size[1])),
         stamps[0] if stamps else None,
         cap.ground_truth,
+        digests.result(),
     )
     verify_code = 0
     out.mkdir(parents=True, exist_ok=True)
@@ -116,9 +121,31 @@ def solve_started(
     written = [out / "calibration.json", *(out / name for name in verdicts)]
     if held:
         written += sorted(p for p in (out / "holdout").iterdir() if p.is_file())
+    removed = _remove_stale(out, written)
     notes = {out / name: v.text for name, v in verdicts.items()}
     _print(result, outcome, written, notes, forced_rigid=options.model_fk_errors is False)
+    for p in removed:
+        console.print(f"removed {p} (a previous solve's, not written by this one)", highlight=False, soft_wrap=True)
     return max(verify_code, _sim_gate(result) if sim_gate else 0)
+
+
+#: The files a solve may write in its --out folder and in its holdout/ subfolder (`--holdout`).
+SOLVE_FILES = ("calibration.json", "aruco_reproject_check.png", "calibrate_output.png", "mujoco_overlay_check.png")
+HOLDOUT_FILES = ("verify.json", "aruco_reproject_check.png", "mujoco_overlay_check.png")
+
+
+def _remove_stale(out: Path, written: list[Path]) -> list[Path]:
+    """Remove what an earlier solve into ``out`` left that this one did not write (a picture it skipped, a
+    holdout/ folder without `--holdout`), so the folder holds one solve's outputs; the paths removed."""
+    keep = set(written)
+    stale = [out / n for n in SOLVE_FILES] + [out / "holdout" / n for n in HOLDOUT_FILES]
+    removed = [p for p in stale if p not in keep and p.is_file()]
+    for p in removed:
+        p.unlink()
+    holdout = out / "holdout"
+    if holdout.is_dir() and not any(holdout.iterdir()):
+        holdout.rmdir()
+    return removed
 
 
 def _sim_gate(result: CalibrationResult) -> int:
@@ -139,7 +166,7 @@ def picture_verdict(result: CalibrationResult) -> Verdict:
     return solve_verdict(  # the pictures show corners through the rigid chain: graded by that RMS
         result.rms_reprojection_px if result.rms_chain_px is None else result.rms_chain_px,
         result.n_poses_used,
-        sum(not f.used and f.reject_reason != "held out for verification" for f in result.frames),
+        sum(not f.used and f.reject_reason not in NOT_REJECTED for f in result.frames),
         result.warnings,
         (result.T_cam_world_pos_err_mm, result.T_cam_world_rot_err_deg),
     )
@@ -237,8 +264,11 @@ def _print(
     t = Table(title="exocal solve", show_header=True)
     t.add_column("quantity")
     t.add_column("value", justify="right")
-    n_rej = sum(not f.used for f in result.frames)
-    t.add_row("poses used / rejected", f"{result.n_poses_used} / {n_rej}")
+    n_rej = sum(not f.used and f.reject_reason not in NOT_REJECTED for f in result.frames)
+    n_held = sum(f.reject_reason == HELD_OUT for f in result.frames)
+    n_left = sum(f.reject_reason == EXCLUDED for f in result.frames)
+    aside = ", ".join(t for n, t in ((n_held, f"{n_held} held out"), (n_left, f"{n_left} not in --use-frames")) if n)
+    t.add_row("poses used / rejected", f"{result.n_poses_used} / {n_rej}" + (f" ({aside})" if aside else ""))
     chain = result.rms_chain_px
     if chain is None or abs(chain - result.rms_reprojection_px) < 5e-4:
         t.add_row("RMS reprojection", f"{result.rms_reprojection_px:.3f} px")

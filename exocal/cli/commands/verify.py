@@ -34,8 +34,8 @@ def register(app: typer.Typer) -> None:
         from exocal.cli.commands.capture_detect import detect_capture
         from exocal.cli.commands.robot_options import manifest_robot
         from exocal.cli.commands.verify_run import verify_frames
-        from exocal.files.capture_folder import load_capture
-        from exocal.handeye.verify import check_compatible
+        from exocal.files.capture_folder import image_digests, load_capture
+        from exocal.handeye.verify import check_compatible, check_held_out
         from exocal.schema import CalibrationResult
         from exocal.schema.json_io import check_output_folder, load_model
 
@@ -57,7 +57,8 @@ def register(app: typer.Typer) -> None:
             cal = base_board_calibration(cal, station, arm)
         cap = load_capture(held_out, robot=manifest_robot(held_out))
         m = cap.manifest
-        check_compatible(cal, m.camera.image_size, cap.board.name, cap.board.ids, m.mode, str(cap.manifest_path))
+        check_compatible(cal, m.camera.image_size, cap.board, m.mode, str(cap.manifest_path))
+        check_held_out(cal, cap.image_names(), image_digests(cap.image_paths), str(cap.manifest_path))
         obs = detect_capture(cap)
         code = verify_frames(
             cal, cap, range(len(cap.image_paths)), out, obs, max_rms_px, max_err_mm, calibration_name=str(calibration)

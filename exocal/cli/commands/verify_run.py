@@ -111,8 +111,8 @@ def _pictures(
 
 def _print(result: VerifyResult, out: Path) -> None:
     t = Table(title=f"exocal verify: {'PASS' if result.passed else 'FAIL'}")
-    for col in ("frame", "RMS px", "3D err mm", "along-ray mm", "across-ray mm", "rot deg", "result"):
-        t.add_column(col, justify="right" if col != "frame" else "left")
+    for col in ("frame", "RMS px", "3D err mm", "along ray mm", "across ray mm", "rot deg", "result"):
+        t.add_column(col, justify="right" if col != "frame" else "left", no_wrap=col == "frame")  # names whole
     for f in result.frames:
         t.add_row(
             f.image,
