@@ -166,7 +166,7 @@ def _draw_ruler(draw: ImageDraw.ImageDraw, x0: int, y_base: int, dpi: int) -> No
 def render_page(spec: BoardSpec, page: str = "a4", dpi: int = 600) -> PrintedBoard:
     """Lay out ``spec`` on one ``page`` at ``dpi`` (raises BoardError when it does not fit)."""
     if not MIN_DPI <= dpi <= MAX_DPI:
-        raise BoardError(f"dpi {dpi} is outside {MIN_DPI}..{MAX_DPI} dots per inch")
+        raise BoardError(f"`dpi` {dpi} is outside {MIN_DPI}..{MAX_DPI} dots per inch")
     boards.check_board(spec)
     check_fits(spec, page)
     page_w, page_h = page_size_px(page, dpi)

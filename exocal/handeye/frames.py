@@ -36,5 +36,6 @@ def fit_frames(n: int, use_frames: Sequence[int] | None, held_out: Sequence[int]
     allowed = set(use_frames) if use_frames is not None else set(range(n))
     bad = sorted(i for i in allowed if not 0 <= i < n)
     if bad:
-        raise ExocalError(f"`use_frames`: frames {bad} do not exist (capture has frames 0..{n - 1})")
+        shown = ", ".join(map(str, bad[:8])) + (f", ... ({len(bad)} in all)" if len(bad) > 8 else "")
+        raise ExocalError(f"`use_frames`: frames {shown} do not exist (capture has frames 0..{n - 1})")
     return sorted(allowed - set(held_out))

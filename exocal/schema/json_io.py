@@ -6,6 +6,7 @@ import contextlib
 import json
 import os
 import tempfile
+import typing
 from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
@@ -43,10 +44,31 @@ def load_json(path: Path | str) -> object:
 def load_model(model: type[M], path: Path | str) -> M:
     """Load and validate ``path`` as ``model``; errors name the file and the field."""
     data = load_json(path)
+    declared, expected = _format_of(data), _expected_format(model)
+    if declared is not None and expected is not None and declared != expected and declared.startswith("exocal."):
+        raise InputFileError(path, f"is an {declared} file; expected {expected} (a {model.__name__})")
     try:
         return model.model_validate(data)
     except ValidationError as exc:
         raise InputFileError(path, f"not a valid {model.__name__}: {validation_message(exc)}") from exc
+
+
+def _format_of(data: object) -> str | None:
+    """The exocal format a loaded file declares (its ``format`` or ``schema_version``), None if none."""
+    if not isinstance(data, dict):
+        return None
+    value = data.get("format", data.get("schema_version"))
+    return value if isinstance(value, str) else None
+
+
+def _expected_format(model: type[BaseModel]) -> str | None:
+    """The one format value ``model`` accepts (its ``format`` / ``schema_version`` Literal), None if it has none."""
+    for name in ("format", "schema_version"):
+        field = model.model_fields.get(name)
+        args = typing.get_args(field.annotation) if field is not None else ()
+        if len(args) == 1 and isinstance(args[0], str):
+            return args[0]
+    return None
 
 
 def atomic_write_bytes(path: Path | str, data: bytes) -> None:

@@ -25,7 +25,7 @@ DIST_MODELS: dict[str, tuple[int, ...]] = {
 def dist_model_flags(model: str) -> int:
     """``cv2.calibrateCamera`` flags fixing the coefficients not in ``model``."""
     if model not in DIST_MODELS:
-        raise SolveError(f"unknown distortion model '{model}': expected one of {', '.join(DIST_MODELS)}")
+        raise SolveError(f"`dist_model`: unknown distortion model '{model}': expected one of {', '.join(DIST_MODELS)}")
     free = DIST_MODELS[model]
     flags = 0
     if 0 not in free:

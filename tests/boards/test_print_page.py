@@ -160,7 +160,7 @@ def test_bad_page_and_dpi_refused() -> None:
     spec = boards.load_board("hand-4x2")
     with pytest.raises(BoardError, match="a4, letter, a3"):
         printing.render_page(spec, "a5", DPI)
-    with pytest.raises(BoardError, match="dpi 10"):
+    with pytest.raises(BoardError, match="`dpi` 10 is outside"):
         printing.render_page(spec, "a4", 10)
 
 

@@ -219,3 +219,9 @@ def test_no_board_without_list_is_one_line() -> None:
     result = runner.invoke(app, ["print-board"])
     assert result.exit_code == 1
     assert "needs BOARD and --out" in result.output and "--list" in result.output
+
+
+def test_a_dpi_out_of_range_names_the_flag(tmp_path: Path) -> None:
+    r = runner.invoke(app, ["print-board", "hand-4x2", "--out", str(tmp_path / "b.pdf"), "--dpi", "100"])
+    assert r.exit_code == 1 and r.output.strip() == "error: --dpi 100 is outside 150..2400 dots per inch"
+    assert not any(tmp_path.iterdir())

@@ -195,7 +195,8 @@ def test_capture_xor_sim(capture: Path, tmp_path: Path, args: list[str]) -> None
 @pytest.mark.parametrize(
     ("spec", "expect"),
     [("0-3,x", "--use-frames '0-3,x': expected frame numbers and ranges like '0-9,12'"),
-     ("0-5,40", "--use-frames: frames [40] do not exist (capture has frames 0..11)")],
+     ("0-5,40", "--use-frames: frames 40 do not exist (capture has frames 0..11)"),
+     ("0-99", "--use-frames: frames 12, 13, 14, 15, 16, 17, 18, 19, ... (88 in all) do not exist")],
 )  # fmt: skip
 def test_bad_use_frames(capture: Path, tmp_path: Path, spec: str, expect: str) -> None:
     out = tmp_path / "out"
@@ -214,7 +215,7 @@ def test_bad_holdout_and_dist_model(capture: Path, tmp_path: Path) -> None:
     assert not out.exists()
     for extra in ([], ["--refine-intrinsics"]):  # refused even when K is given (intrinsics fixed)
         res = runner.invoke(app, ["solve", str(capture), "--out", str(out), *extra, "--dist-model", "fisheye"])
-        _one_line_error(res, "unknown distortion model 'fisheye'", "k1k2p1p2")
+        _one_line_error(res, "--dist-model: unknown distortion model 'fisheye'", "k1k2p1p2")
         assert not out.exists()
 
 

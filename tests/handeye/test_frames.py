@@ -30,5 +30,5 @@ def test_holdout_that_leaves_too_few_frames_names_the_parameter() -> None:
 def test_fit_frames_drop_held_out_and_refuse_missing_frames() -> None:
     assert fit_frames(6, None, [2]) == [0, 1, 3, 4, 5]
     assert fit_frames(6, [5, 0, 2, 2], [2]) == [0, 5]
-    with pytest.raises(ExocalError, match=r"`use_frames`: frames \[7, 9\] do not exist \(capture has frames 0..5\)"):
+    with pytest.raises(ExocalError, match=r"`use_frames`: frames 7, 9 do not exist \(capture has frames 0..5\)"):
         fit_frames(6, [0, 9, 7], [])

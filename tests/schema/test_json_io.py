@@ -43,6 +43,24 @@ def test_validation_error_names_file_and_dotted_field(tmp_path: Path) -> None:
     assert exc.value.path == p and isinstance(exc.value, ExocalError)
 
 
+def test_a_file_of_another_exocal_format_is_named_as_such(tmp_path: Path) -> None:
+    """A capture.json given where a calibration.json belongs: the message says which file it is, not 75 missing
+    fields; a format the model also declares but in another version is caught the same way."""
+    from exocal.schema import CalibrationResult
+
+    p = tmp_path / "capture.json"
+    p.write_text(json.dumps(CAPTURE))
+    with pytest.raises(InputFileError) as exc:
+        xio.load_model(CalibrationResult, p)
+    assert str(exc.value) == f"{p}: is an exocal.capture/1 file; expected exocal.calibration/1 (a CalibrationResult)"
+    p.write_text(json.dumps({**CAPTURE, "format": "exocal.capture/2"}))
+    with pytest.raises(InputFileError, match=r"is an exocal\.capture/2 file; expected exocal\.capture/1"):
+        xio.load_model(CaptureManifest, p)
+    p.write_text(json.dumps({**CAPTURE, "format": "something/1"}))  # not an exocal format: the field's own error
+    with pytest.raises(InputFileError, match="not a valid CaptureManifest: field 'format'"):
+        xio.load_model(CaptureManifest, p)
+
+
 def test_more_errors_counted_on_one_line(tmp_path: Path) -> None:
     p = tmp_path / "board.json"
     p.write_text(json.dumps({"dictionary": "DICT_6X6_250", "markers_x": "x", "markers_y": 0, "ids": []}))

@@ -116,7 +116,7 @@ def test_load_pose_list_errors(tmp_path):
     with pytest.raises(InputFileError, match="do not match robot 'panda'"):
         load_pose_list(p)
     p.write_text(json.dumps(dict(good, format="exocal.poses/9")))
-    with pytest.raises(InputFileError, match="field 'format'"):
+    with pytest.raises(InputFileError, match=r"is an exocal\.poses/9 file; expected exocal\.poses/1"):
         load_pose_list(p)
 
 
