@@ -47,11 +47,15 @@ def image_digests(paths: Sequence[Path]) -> list[str | None]:
     """SHA-256 (hex) of each image file, None where it cannot be read: which frames two captures share."""
     out: list[str | None] = []
     for p in paths:
+        h = hashlib.sha256()
         try:
-            with open(p, "rb") as f:
-                out.append(hashlib.file_digest(f, "sha256").hexdigest())
+            with open(p, "rb") as f:  # in blocks: hashlib.file_digest is Python >= 3.11 only
+                while block := f.read(1 << 20):
+                    h.update(block)
         except OSError:
             out.append(None)
+            continue
+        out.append(h.hexdigest())
     return out
 
 

@@ -59,11 +59,14 @@ class FrameRecord(Lenient):
     @field_validator("stamp")
     @classmethod
     def _iso_8601(cls, v: str | None) -> str | None:
-        if v is not None:
-            try:
-                datetime.fromisoformat(v)
-            except ValueError:
-                raise ValueError(f"expected an ISO-8601 time like 2026-12-12T10:00:00Z, got {v!r}") from None
+        if v is None or not v.strip():  # an empty stamp is no stamp
+            return None
+        t = v.strip()
+        t = t[:-1] + "+00:00" if t[-1] in "Zz" else t  # Python 3.10's fromisoformat takes no Z
+        try:
+            datetime.fromisoformat(t.replace("t", "T", 1) if len(t) > 10 and t[10] == "t" else t)
+        except ValueError:
+            raise ValueError(f"expected an ISO-8601 time like 2026-12-12T10:00:00Z, got {v!r}") from None
         return v
 
 

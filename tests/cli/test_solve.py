@@ -106,6 +106,13 @@ def test_a_second_solve_into_the_same_out_leaves_none_of_the_firsts_files(captur
     assert "removed" in res.output and "holdout" in res.output and "a previous solve's" in res.output
     assert sorted(p.name for p in out.iterdir()) == ["aruco_reproject_check.png", "calibrate_output.png",
                                                      "calibration.json"]  # fmt: skip
+    # with --holdout again: a holdout/ picture the new verify does not draw goes too
+    assert runner.invoke(app, ["solve", str(capture), "--out", str(out), "--holdout", "2"]).exit_code == 0
+    (out / "holdout" / "mujoco_overlay_check.png").write_bytes(b"stale")
+    res = runner.invoke(app, ["solve", str(capture), "--out", str(out), "--holdout", "2"])
+    assert res.exit_code == 0 and not (out / "holdout" / "mujoco_overlay_check.png").exists(), res.output
+    assert (out / "holdout" / "verify.json").is_file()
+    assert f"removed {out / 'holdout' / 'mujoco_overlay_check.png'}" in res.output  # not listed as written
     cal = load_model(CalibrationResult, out / "calibration.json")
     import hashlib
 

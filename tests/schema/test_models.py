@@ -350,3 +350,23 @@ def test_a_model_score_names_an_fk_prior_for_the_fk_error_model_only():
     assert ModelScore(robot="fk_errors", **row).fk_prior is None  # a file from before it was recorded
     with pytest.raises(ValidationError, match="rigid-chain candidate"):
         ModelScore(robot="rigid", fk_prior="joints", **row)
+
+
+@pytest.mark.parametrize(
+    ("stamp", "kept"),
+    [("2026-12-12T10:00:00Z", "2026-12-12T10:00:00Z"), ("2026-12-12t10:00:00.123456z", "2026-12-12t10:00:00.123456z"),
+     ("2026-12-12T10:00:00+02:00", "2026-12-12T10:00:00+02:00"), ("", None), ("  ", None), (None, None)],
+)  # fmt: skip
+def test_a_frame_stamp_is_iso_8601_or_none(stamp: str | None, kept: str | None) -> None:
+    """Kept as written (SPEC 4); a trailing Z is read on Python 3.10 too; an empty stamp is no stamp."""
+    from exocal.schema.capture import FrameRecord
+
+    assert FrameRecord(image="frames/000.png", stamp=stamp).stamp == kept
+
+
+@pytest.mark.parametrize("stamp", ["yesterday", "2026-13-01T00:00:00Z", "Z", "1702720000.5"])
+def test_a_frame_stamp_that_is_not_iso_8601_is_refused(stamp: str) -> None:
+    from exocal.schema.capture import FrameRecord
+
+    with pytest.raises(ValidationError, match="expected an ISO-8601 time like 2026-12-12T10:00:00Z"):
+        FrameRecord(image="frames/000.png", stamp=stamp)

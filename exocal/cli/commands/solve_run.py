@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
+import threading
+from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, Generic, TypeVar
 
 import numpy as np
 from rich.markup import escape
@@ -79,10 +81,9 @@ def solve_started(
             f"at least {MIN_POSES} robot poses with the board in view"
         )
     held = holdout_indices(n, holdout)
-    # the image digests calibration.json records (verify refuses frames the fit saw): read while the solve runs
-    hashing = ThreadPoolExecutor(1, thread_name_prefix="exocal-sha256")
-    digests = hashing.submit(image_digests, list(cap.image_paths))
-    hashing.shutdown(wait=False)
+    # the image digests calibration.json records (verify refuses frames the fit saw): read while the solve runs,
+    # on a daemon thread (a solve that fails does not wait for it to finish)
+    digests = _Background(image_digests, list(cap.image_paths))
     options = dataclasses.replace(
         options,
         mode=cap.manifest.mode,
@@ -114,19 +115,43 @@ def solve_started(
     )
     verify_code = 0
     out.mkdir(parents=True, exist_ok=True)
+    held_written: list[Path] = []
     if held:
-        verify_code = verify_frames(result, cap, held, out / "holdout", obs)
+        verify_code = verify_frames(result, cap, held, out / "holdout", obs, written=held_written)
     verdicts = _write_pictures(cap, outcome, result, obs, out, sim_scene)
     save_model(result, out / "calibration.json")
-    written = [out / "calibration.json", *(out / name for name in verdicts)]
-    if held:
-        written += sorted(p for p in (out / "holdout").iterdir() if p.is_file())
+    written = [out / "calibration.json", *(out / name for name in verdicts), *held_written]
     removed = _remove_stale(out, written)
     notes = {out / name: v.text for name, v in verdicts.items()}
     _print(result, outcome, written, notes, forced_rigid=options.model_fk_errors is False)
     for p in removed:
         console.print(f"removed {p} (a previous solve's, not written by this one)", highlight=False, soft_wrap=True)
     return max(verify_code, _sim_gate(result) if sim_gate else 0)
+
+
+R = TypeVar("R")
+
+
+class _Background(Generic[R]):
+    """``fn(*args)`` on a daemon thread; :meth:`result` waits for it (and raises what it raised)."""
+
+    def __init__(self, fn: Callable[..., R], *args: Any) -> None:
+        self._out: list[R] = []
+        self._err: list[BaseException] = []
+        self._thread = threading.Thread(target=self._run, args=(fn, *args), daemon=True, name="exocal-sha256")
+        self._thread.start()
+
+    def _run(self, fn: Callable[..., R], *args: Any) -> None:
+        try:
+            self._out.append(fn(*args))
+        except BaseException as exc:  # handed to the caller of result()
+            self._err.append(exc)
+
+    def result(self) -> R:
+        self._thread.join()
+        if self._err:
+            raise self._err[0]
+        return self._out[0]
 
 
 #: The files a solve may write in its --out folder and in its holdout/ subfolder (`--holdout`).

@@ -58,7 +58,8 @@ def register(app: typer.Typer) -> None:
         cap = load_capture(held_out, robot=manifest_robot(held_out))
         m = cap.manifest
         check_compatible(cal, m.camera.image_size, cap.board, m.mode, str(cap.manifest_path))
-        check_held_out(cal, cap.image_names(), image_digests(cap.image_paths), str(cap.manifest_path))
+        if station is None:  # a wrist verify checks another board (the base board), possibly in the fit's images
+            check_held_out(cal, cap.image_names(), image_digests(cap.image_paths), str(cap.manifest_path))
         obs = detect_capture(cap)
         code = verify_frames(
             cal, cap, range(len(cap.image_paths)), out, obs, max_rms_px, max_err_mm, calibration_name=str(calibration)

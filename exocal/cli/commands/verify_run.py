@@ -27,8 +27,10 @@ def verify_frames(
     max_rms_px: float | None = None,
     max_err_mm: float | None = None,
     calibration_name: str = "calibration.json",
+    written: list[Path] | None = None,
 ) -> int:
-    """Check frames ``indices`` of ``cap``; writes verify.json + pictures in ``out``; 0 = pass, 1 = fail.
+    """Check frames ``indices`` of ``cap``; writes verify.json + pictures in ``out`` (``written``: gets their
+    paths); 0 = pass, 1 = fail.
 
     Thresholds left None come from the calibration (its verify_thresholds), else verify's defaults."""
     names = cap.image_names()
@@ -46,6 +48,8 @@ def verify_frames(
     out.mkdir(parents=True, exist_ok=True)
     verdicts = _pictures(cal, cap, list(indices), checked.checks, out, picture_verdict(result))
     save_model(result, out / "verify.json")
+    if written is not None:
+        written += [out / "verify.json", *(out / name for name in verdicts)]
     _print(result, out)
     for name, v in verdicts.items():
         console.print(f"wrote {out / name}: {v.text}", highlight=False, soft_wrap=True)
