@@ -15,3 +15,9 @@ def check_number(flag: str, value: float | None, *, minimum: float = 0.0, strict
     if not ok:
         bound = f"> {minimum:g}" if strict else f">= {minimum:g}"
         raise ExocalError(f"{flag}: expected a finite number {bound}{f' {unit}' if unit else ''}, got {value}")
+
+
+def check_port(flag: str, port: int) -> None:
+    """A TCP port number, 1..65535."""
+    if not 1 <= port <= 65535:
+        raise ExocalError(f"{flag}: expected a TCP port number 1..65535, got {port}")

@@ -60,12 +60,42 @@ def unreachable(url: str, timeout_s: float, reason: str) -> str:
     )
 
 
+#: A websocket opening handshake (RFC 6455 4.1): its answer tells rosbridge from another server on the port.
+_HANDSHAKE = (
+    "GET / HTTP/1.1\r\nHost: {where}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+    "Sec-WebSocket-Key: ZXhvY2FsIHByb2JlIGtleQ==\r\nSec-WebSocket-Version: 13\r\n\r\n"
+)
+
+
+def _answer(sock: socket.socket, where: str) -> str | None:
+    """The status line a websocket upgrade request gets ('HTTP/1.1 101 ...' from rosbridge); None when the peer
+    says nothing in time or hangs up without a word (left to roslibpy's own timeout)."""
+    try:
+        sock.sendall(_HANDSHAKE.format(where=where).encode())
+        data = b""
+        while b"\r\n" not in data and len(data) < 512:
+            block = sock.recv(512)
+            if not block:
+                break
+            data += block
+    except OSError:
+        return None
+    line = data.split(b"\r\n", 1)[0].decode("latin-1").strip()
+    return line or None
+
+
 def probe(host: str, port: int, timeout_s: float) -> None:
-    """Fail at once on a refused or unresolvable address (roslibpy would retry for the whole timeout)."""
+    """Fail at once on a refused or unresolvable address (roslibpy would retry for the whole timeout), and on
+    a server there that answers a websocket upgrade with anything but 101 (another service on the port)."""
     url, where = f"ws://{host}:{port}", f"{host}:{port}"
     try:
-        with socket.create_connection((host, port), timeout=timeout_s):
-            pass
+        with socket.create_connection((host, port), timeout=timeout_s) as sock:
+            status = _answer(sock, where)
+        if status is not None and not (status.startswith("HTTP/") and status.split()[1:2] == ["101"]):
+            raise RobotLinkError(
+                f"could not connect to rosbridge at {url}: the server there is not a websocket server "
+                f"(it answered {status[:80]!r} to the upgrade); is rosbridge_server on another port? (see `port`)"
+            )
     except ConnectionRefusedError:
         raise RobotLinkError(
             f"could not connect to rosbridge at {url}: connection refused by {where} "

@@ -7,6 +7,7 @@ from typing import Any, Literal
 from pydantic import (
     Field,
     SerializerFunctionWrapHandler,
+    StrictBool,
     model_serializer,
     model_validator,
 )
@@ -50,7 +51,7 @@ class BoardSpec(Strict):
     square_length_m: float | None = Field(default=None, gt=0, description="charuco: chessboard square edge")
     marker_length_m: float = Field(gt=0)
     marker_separation_m: float | None = Field(default=None, ge=0, description="grid: gap between markers")
-    legacy_pattern: bool = Field(default=False, description="charuco: OpenCV's pre-4.6 layout of even-row boards")
+    legacy_pattern: StrictBool = Field(default=False, description="charuco: OpenCV's pre-4.6 layout of even-row boards")
     ids: list[int] = Field(
         default_factory=_default_ids,
         description="marker ids; grid: row-major, top-left first (required); charuco: default 0..N-1",

@@ -19,13 +19,29 @@ M = TypeVar("M", bound=BaseModel)
 
 
 def validation_message(err: ValidationError) -> str:
-    """One line: the first failing field (dotted path) and what was expected."""
-    first = err.errors()[0]
+    """One line: the first failing field (dotted path) and what was expected.
+
+    Two common slips read plainly: a misspelt field (a required one missing beside an unknown one at the same
+    level: "'rpy_deg' is not a field here (expected 'rpy_rad')") and a list of the wrong length for a fixed-size
+    one ("expected 3 items, got 2")."""
+    errors = err.errors()
+    first = errors[0]
     msg = str(first["msg"]).removeprefix("Value error, ")
     more = f" (+{err.error_count() - 1} more)" if err.error_count() > 1 else ""
     if not first["loc"]:  # a whole-model check: its message names the field itself
         return f"{msg}{more}"
     loc = ".".join(str(p) for p in first["loc"])
+    if first["type"] == "missing":
+        parent = first["loc"][:-1]
+        unknown = [e for e in errors if e["type"] == "extra_forbidden" and e["loc"][:-1] == parent]
+        if unknown:
+            name = ".".join(str(p) for p in unknown[0]["loc"])
+            return f"field '{name}' is not a field here (expected '{first['loc'][-1]}'){more}"
+        if isinstance(first["loc"][-1], int) and isinstance(first["input"], list):
+            short = [e for e in errors if e["type"] == "missing" and e["loc"][:-1] == parent]
+            where = ".".join(str(p) for p in parent)
+            n = len(first["input"]) + len(short)
+            return f"field '{where}': expected {n} items, got {len(first['input'])}"
     return f"field '{loc}': {msg}{more}"
 
 

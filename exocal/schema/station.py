@@ -7,6 +7,7 @@ from typing import Literal
 from pydantic import (
     Field,
     FiniteFloat,
+    StrictBool,
 )
 
 from exocal.schema.board import BoardSpec
@@ -24,7 +25,7 @@ class ArmConfig(Strict):
     side: Literal["left", "right"]
     board: str | BoardSpec
     board_in_base: PoseXyzRpy
-    mirror_x: bool = False
+    mirror_x: StrictBool = False  # "yes", 1, "true" refused: each would silently mirror the mount
 
 
 class StationConfig(Strict):

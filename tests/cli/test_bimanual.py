@@ -82,7 +82,15 @@ def test_missing_board_fails_unless_allow_partial(tmp_path: Path) -> None:
     assert any("arm 'arm2'" in w for w in res["warnings"])
     rr = json.loads((out / "calibration_results.json").read_text())
     assert set(rr["cameras"]) == {"scene__arm1"} and rr["bimanual_transform"] is None
+    # the file's frame is the one its only camera is given in (the world, arm2's base, was not seen)
+    assert rr["coordinate_frame"] == rr["cameras"]["scene__arm1"]["extrinsics"]["reference_frame"] == "arm1_arm_base"
     assert not (out / "overlay_arm2.png").exists()
+    # an earlier run's files that this one does not write are removed (a pool-pnp result, arm2's overlay)
+    (out / "pool_pnp.json").write_text("{}")
+    (out / "overlay_arm2.png").write_bytes(b"stale")
+    r = run("bimanual", only_right, "--station", STATION, "--intrinsics", intr, "--out", out, "--allow-partial")
+    assert r.exit_code == 0 and "removed" in r.output and "an earlier run's" in r.output, r.output
+    assert sorted(p.name for p in out.iterdir()) == ["bimanual.json", "calibration_results.json", "overlay_arm1.png"]
 
 
 @pytest.mark.slow

@@ -103,7 +103,7 @@ def test_a_second_solve_into_the_same_out_leaves_none_of_the_firsts_files(captur
     res = runner.invoke(app, ["solve", str(capture), "--out", str(out)])
     assert res.exit_code == 0, res.output
     assert not (out / "holdout").exists() and not (out / "mujoco_overlay_check.png").exists()
-    assert "removed" in res.output and "holdout" in res.output and "a previous solve's" in res.output
+    assert "removed" in res.output and "holdout" in res.output and "an earlier run's" in res.output
     assert sorted(p.name for p in out.iterdir()) == ["aruco_reproject_check.png", "calibrate_output.png",
                                                      "calibration.json"]  # fmt: skip
     # with --holdout again: a holdout/ picture the new verify does not draw goes too

@@ -127,3 +127,27 @@ def test_a_given_failure_message_replaces_the_default(silent_port: int) -> None:
     with pytest.raises(RobotLinkError, match=r"^TF: .+"):
         conn.open(0.3, lambda why: f"TF: {why}")
     assert conn.ros is None
+
+
+def test_another_server_on_the_port_is_named_at_once() -> None:
+    """An HTTP server where rosbridge should be: the websocket upgrade gets its 200/404, so the probe fails at once
+    quoting it (roslibpy waited out the whole timeout, then blamed a missing rosbridge)."""
+    import http.server
+    import threading
+    import time
+
+    server = http.server.HTTPServer(("127.0.0.1", 0), http.server.BaseHTTPRequestHandler)  # answers 501 to GET
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    try:
+        port = server.server_address[1]
+        conn = RosConnection("127.0.0.1", port, "asyncio")
+        t0 = time.monotonic()
+        with pytest.raises(RobotLinkError) as exc:
+            conn.open(5.0, check_port=True)
+        assert time.monotonic() - t0 < 2.0  # not the 5 s timeout
+        msg = str(exc.value)
+        assert f"ws://127.0.0.1:{port}: the server there is not a websocket server" in msg
+        assert '(it answered "HTTP/1.0 501 Unsupported method' in msg and conn.ros is None
+    finally:
+        server.shutdown()
+        server.server_close()

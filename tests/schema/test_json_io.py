@@ -171,3 +171,25 @@ def test_check_output_folder_uses_the_probe(tmp_path: Path) -> None:
     with pytest.raises(OutputPathError, match=r"cannot write in .* \(Permission denied\); expected a writable folder"):
         xio.check_output_folder(tmp_path / "a" / "b", "--out X", probe=refuse)
     assert seen == [tmp_path]  # the nearest existing folder is the one probed
+
+
+def test_a_misspelt_field_and_a_short_list_read_plainly(tmp_path: Path) -> None:
+    from exocal.schema import StationConfig
+
+    arm = {"name": "arm1", "side": "right", "board": "coarse-3x3-arm1",
+           "board_in_base": {"xyz_m": [0.1, 0.0, 0.0], "rpy_rad": [0, 0, 0]}}  # fmt: skip
+    p = tmp_path / "station.json"
+    for pose, expect in (
+        ({"xyz_m": [0.1, 0.0, 0.0], "rpy_deg": [0, 0, 0]},
+         "field 'arms.0.board_in_base.rpy_deg' is not a field here (expected 'rpy_rad')"),
+        ({"xyz_m": [0.1, 0.0], "rpy_rad": [0, 0, 0]}, "field 'arms.0.board_in_base.xyz_m': expected 3 items, got 2"),
+    ):  # fmt: skip
+        p.write_text(
+            json.dumps({"format": "exocal.station/1", "world": "arm1", "arms": [{**arm, "board_in_base": pose}]})
+        )
+        with pytest.raises(InputFileError) as exc:
+            xio.load_model(StationConfig, p)
+        assert expect in str(exc.value)
+    p.write_text(json.dumps({"format": "exocal.station/1", "world": "arm1", "arms": [{**arm, "mirror_x": "yes"}]}))
+    with pytest.raises(InputFileError, match=r"field 'arms\.0\.mirror_x': Input should be a valid boolean"):
+        xio.load_model(StationConfig, p)  # "yes" would have mirrored the mount without a word

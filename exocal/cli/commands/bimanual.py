@@ -33,6 +33,7 @@ from exocal.schema import BimanualResult, PoolPnpResult
 
 
 def write_bimanual(out: Path, inputs: Inputs, tracker: Tracker, pose: BimanualPose) -> BimanualResult:
+    from exocal.cli.commands.stale_outputs import pool_outputs, remove_stale, say_removed
     from exocal.files import raiden
     from exocal.schema.json_io import atomic_write_with, save_model
 
@@ -62,15 +63,22 @@ def write_bimanual(out: Path, inputs: Inputs, tracker: Tracker, pose: BimanualPo
         quality[f"{n}_pooled_rms_px"] = m.pooled_rms_px
         quality[f"{n}_sigma_pos_mm"] = m.uncertainty.pos_mm
         quality[f"{n}_n_frames_used"] = m.n_frames_used
-    rr = raiden.results(cams, raiden.base_frame_name(left.name), quality, T_rl)
+    # the file's frame: the world (the left base); a partial run that did not see the left arm has only the other
+    # arm's base to give its camera in (its entry's reference_frame)
+    frame = left.name if left.name in models or not models else next(iter(models))
+    rr = raiden.results(cams, raiden.base_frame_name(frame), quality, T_rl)
     out.mkdir(parents=True, exist_ok=True)
     save_model(model, out / "bimanual.json")
     save_model(rr, out / "calibration_results.json")
+    written = [out / "bimanual.json", out / "calibration_results.json"]
     for a in inputs.arms:
         if a.name in results:
             write, verdict = overlay_writer(tracker, inputs, a, results[a.name])
             atomic_write_with(out / f"overlay_{a.name}.png", write)
+            written.append(out / f"overlay_{a.name}.png")
             console.print(f"wrote {out / f'overlay_{a.name}.png'}: {verdict.text}", highlight=False, soft_wrap=True)
+    # e.g. a pool-pnp run's pool_pnp.json, or the overlay of an arm this (partial) run did not see
+    say_removed(remove_stale(pool_outputs(out, inputs.station.arms), written))
     return model
 
 

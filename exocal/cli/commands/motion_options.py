@@ -107,6 +107,10 @@ class MotionOptions:
             raise ExocalError(str(exc)) from None
         if not self.stale_s > 0:
             raise ExocalError(f"--stale-s: expected a positive number of seconds, got {self.stale_s}")
+        from exocal.cli.options import check_number, check_port
+
+        check_port("--port", self.port)
+        check_number("--timeout", self.timeout, unit="s")
         return LinkConfig(
             joint_names=names,
             host=self.host,

@@ -181,6 +181,7 @@ def intrinsics_source(inputs: Inputs) -> str:
 def write_pool_outputs(
     out: Path, inputs: Inputs, tracker: Tracker, arm: StationArm, res: ArmPoolResult
 ) -> PoolPnpResult:
+    from exocal.cli.commands.stale_outputs import pool_outputs, remove_stale, say_removed
     from exocal.files import raiden
     from exocal.schema.json_io import atomic_write_with, save_model
 
@@ -200,6 +201,8 @@ def write_pool_outputs(
     write, verdict = overlay_writer(tracker, inputs, arm, res)
     atomic_write_with(out / f"overlay_{arm.name}.png", write)
     console.print(f"wrote {out / f'overlay_{arm.name}.png'}: {verdict.text}", highlight=False, soft_wrap=True)
+    written = [out / n for n in ("pool_pnp.json", "calibration_results.json", f"overlay_{arm.name}.png")]
+    say_removed(remove_stale(pool_outputs(out, inputs.station.arms), written))  # e.g. a bimanual run's files
     return model
 
 

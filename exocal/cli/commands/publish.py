@@ -45,6 +45,10 @@ def register(app: typer.Typer) -> None:
             )
         if hold is not None and not hold >= 0:
             raise ExocalError(f"--hold: expected a number of seconds >= 0, got {hold}")
+        from exocal.cli.options import check_number, check_port
+
+        check_port("--port", port)
+        check_number("--timeout", timeout, unit="s")
         res = result_frames.load_result(result)
         transforms = result_frames.result_transforms(res, parent, child, child_convention)  # type: ignore[arg-type]
         for t in transforms:

@@ -3,19 +3,19 @@
 from __future__ import annotations
 
 import dataclasses
-import threading
-from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Generic, TypeVar
+from typing import TYPE_CHECKING
 
 import numpy as np
 from rich.markup import escape
 from rich.table import Table
 
 from exocal import boards
+from exocal.cli.background import Background
 from exocal.cli.commands.overlay import write_overlay
 from exocal.cli.commands.solve_start import StartedSolve, start_solve
+from exocal.cli.commands.stale_outputs import remove_stale, say_removed
 from exocal.cli.commands.verify_run import verify_frames
 from exocal.cli.ui import cli_text, console, warn
 from exocal.errors import SolveError
@@ -83,7 +83,7 @@ def solve_started(
     held = holdout_indices(n, holdout)
     # the image digests calibration.json records (verify refuses frames the fit saw): read while the solve runs,
     # on a daemon thread (a solve that fails does not wait for it to finish)
-    digests = _Background(image_digests, list(cap.image_paths))
+    digests = Background(image_digests, list(cap.image_paths))
     options = dataclasses.replace(
         options,
         mode=cap.manifest.mode,
@@ -121,56 +121,17 @@ def solve_started(
     verdicts = _write_pictures(cap, outcome, result, obs, out, sim_scene)
     save_model(result, out / "calibration.json")
     written = [out / "calibration.json", *(out / name for name in verdicts), *held_written]
-    removed = _remove_stale(out, written)
+    # the folder holds this solve's outputs only (not a picture it skipped, nor holdout/ without --holdout)
+    removed = remove_stale([out / n for n in SOLVE_FILES] + [out / "holdout" / n for n in HOLDOUT_FILES], written)
     notes = {out / name: v.text for name, v in verdicts.items()}
     _print(result, outcome, written, notes, forced_rigid=options.model_fk_errors is False)
-    for p in removed:
-        console.print(f"removed {p} (a previous solve's, not written by this one)", highlight=False, soft_wrap=True)
+    say_removed(removed)
     return max(verify_code, _sim_gate(result) if sim_gate else 0)
-
-
-R = TypeVar("R")
-
-
-class _Background(Generic[R]):
-    """``fn(*args)`` on a daemon thread; :meth:`result` waits for it (and raises what it raised)."""
-
-    def __init__(self, fn: Callable[..., R], *args: Any) -> None:
-        self._out: list[R] = []
-        self._err: list[BaseException] = []
-        self._thread = threading.Thread(target=self._run, args=(fn, *args), daemon=True, name="exocal-sha256")
-        self._thread.start()
-
-    def _run(self, fn: Callable[..., R], *args: Any) -> None:
-        try:
-            self._out.append(fn(*args))
-        except BaseException as exc:  # handed to the caller of result()
-            self._err.append(exc)
-
-    def result(self) -> R:
-        self._thread.join()
-        if self._err:
-            raise self._err[0]
-        return self._out[0]
 
 
 #: The files a solve may write in its --out folder and in its holdout/ subfolder (`--holdout`).
 SOLVE_FILES = ("calibration.json", "aruco_reproject_check.png", "calibrate_output.png", "mujoco_overlay_check.png")
 HOLDOUT_FILES = ("verify.json", "aruco_reproject_check.png", "mujoco_overlay_check.png")
-
-
-def _remove_stale(out: Path, written: list[Path]) -> list[Path]:
-    """Remove what an earlier solve into ``out`` left that this one did not write (a picture it skipped, a
-    holdout/ folder without `--holdout`), so the folder holds one solve's outputs; the paths removed."""
-    keep = set(written)
-    stale = [out / n for n in SOLVE_FILES] + [out / "holdout" / n for n in HOLDOUT_FILES]
-    removed = [p for p in stale if p not in keep and p.is_file()]
-    for p in removed:
-        p.unlink()
-    holdout = out / "holdout"
-    if holdout.is_dir() and not any(holdout.iterdir()):
-        holdout.rmdir()
-    return removed
 
 
 def _sim_gate(result: CalibrationResult) -> int:
