@@ -20,6 +20,9 @@ from exocal.geometry.se3 import Array
 from exocal.schema import ArmConfig, BoardSpec, StationConfig
 from exocal.schema.json_io import load_json, validation_message
 
+#: A base board farther from its arm's base than this [m] is a unit slip (millimetres for metres), not a mount.
+MAX_BOARD_DISTANCE_M = 5.0
+
 
 class StationError(ExocalError):
     """A station config that is valid JSON but cannot be used (unknown arm, sides, ids)."""
@@ -90,6 +93,12 @@ def station_from_config(cfg: StationConfig, source: str = "<station>") -> Statio
             raise StationError(f"{source}: arms[{i}] ('{a.name}') board: {exc}") from exc
         if spec.name is None:
             spec = spec.model_copy(update={"name": f"{a.name}-board"})
+        far = float(np.linalg.norm(a.board_in_base.xyz_m))
+        if far > MAX_BOARD_DISTANCE_M:
+            raise StationError(
+                f"{source}: arms[{i}] ('{a.name}') board_in_base.xyz_m {list(a.board_in_base.xyz_m)} puts the board "
+                f"{far:.1f} m from the base: expected metres, at most {MAX_BOARD_DISTANCE_M:g} m (millimetres given?)"
+            )
         arms[a.name] = StationArm(a.name, a.side, spec, T_board_in_base(a), a.mirror_x)
     if cfg.world not in arms:
         raise StationError(

@@ -77,6 +77,17 @@ def test_world_must_name_an_arm_and_names_unique() -> None:
         station_from_config(StationConfig.model_validate(cfg))
 
 
+def test_a_board_in_millimetres_is_refused() -> None:
+    """board_in_base.xyz_m written in mm ([175.23, -19.6, -4.1]) put the arm 175 m away without a word."""
+    cfg = _cfg()
+    cfg["arms"][0]["board_in_base"]["xyz_m"] = [175.23, -19.6, -4.1]
+    with pytest.raises(StationError) as exc:
+        station_from_config(StationConfig.model_validate(cfg), "st.json")
+    msg = str(exc.value)
+    assert msg.startswith("st.json: arms[0] ('arm1') board_in_base.xyz_m [175.23, -19.6, -4.1] puts the board 176.4 m")
+    assert "expected metres, at most 5 m (millimetres given?)" in msg
+
+
 def test_bimanual_needs_one_left_and_one_right() -> None:
     cfg = _cfg()
     cfg["arms"][0]["side"] = "left"
