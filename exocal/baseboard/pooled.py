@@ -31,9 +31,9 @@ from exocal.baseboard.photometric import PhotometricFit, fit_board_pose
 from exocal.baseboard.station import T_cam_in_base
 from exocal.errors import SolveError
 from exocal.estimation.uncertainty import Sigma, sigma_from_cov
-from exocal.geometry import conventions
 from exocal.geometry.se3 import Array
 from exocal.schema import BoardSpec
+from exocal.vision.axes import draw_frame_axes
 from exocal.vision.detect import BoardObservation
 from exocal.vision.pnp import PnPResult, pnp_covariance, project, rvec_tvec_cov_to_tangent, solve_pnp
 
@@ -272,10 +272,9 @@ def draw_overlay(
     out = image_bgr.copy() if image_bgr.ndim == 3 else cv2.cvtColor(image_bgr, cv2.COLOR_GRAY2BGR)
     Km = np.asarray(K, dtype=np.float64)
     d = np.asarray(dist, dtype=np.float64)
-    rvec, tvec = conventions.T_to_rvec_tvec(T_board_in_cam)
     for u, v in np.asarray(image_points_px).reshape(-1, 2):
         cv2.circle(out, (round(u), round(v)), 4, (0, 255, 0), 1, cv2.LINE_AA)
     for u, v in project(object_points_m, T_board_in_cam, Km, d):
         cv2.drawMarker(out, (round(u), round(v)), (0, 0, 255), cv2.MARKER_CROSS, 7, 1, cv2.LINE_AA)
-    cv2.drawFrameAxes(out, Km, d, rvec, tvec, axis_length_m, 2)
+    draw_frame_axes(out, Km, d, T_board_in_cam, axis_length_m, 2)
     return out

@@ -5,10 +5,10 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from exocal.geometry import conventions
 from exocal.geometry.se3 import Array
 from exocal.preview.coverage import TILT_EDGES_DEG, Coverage
 from exocal.preview.stats import FrameStats
+from exocal.vision.axes import draw_frame_axes
 
 GREEN = (60, 220, 60)
 RED = (40, 40, 255)
@@ -50,9 +50,7 @@ def annotate_frame(
         cv2.polylines(img, [np.round(quad).astype(np.int32)], True, GREEN, th, cv2.LINE_AA)
         cv2.circle(img, (round(quad[0, 0]), round(quad[0, 1])), 2 * th, RED, -1, cv2.LINE_AA)
     if stats.T_board_in_cam is not None:
-        rvec, tvec = conventions.T_to_rvec_tvec(stats.T_board_in_cam)
-        cv2.drawFrameAxes(img, np.asarray(K, dtype=np.float64), np.asarray(dist, dtype=np.float64), rvec, tvec,
-                          axis_length_m, 2 * th)  # fmt: skip
+        draw_frame_axes(img, K, dist, stats.T_board_in_cam, axis_length_m, 2 * th)
     for i, line in enumerate(stats_lines(stats)):
         _text(img, line, (int(12 * scale), int((34 + 36 * i) * scale)), 0.9 * scale, WHITE if stats.found else RED)
     return img

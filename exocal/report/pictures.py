@@ -13,6 +13,7 @@ from exocal.geometry.se3 import Array
 from exocal.report import png_write
 from exocal.report.verdict import Verdict, with_banner
 from exocal.schema import json_io as io
+from exocal.vision.axes import draw_frame_axes
 
 GREEN = (60, 220, 60)
 RED = (40, 40, 255)
@@ -77,8 +78,7 @@ def reprojection_image(
     for p in pred:
         cv2.drawMarker(img, (round(p[0]), round(p[1])), RED, cv2.MARKER_CROSS, 2 * r, 1, cv2.LINE_AA)
     if T_board_in_cam is not None and K is not None:
-        rvec, tvec = conventions.T_to_rvec_tvec(T_board_in_cam)
-        cv2.drawFrameAxes(img, K, np.zeros(5) if dist is None else dist, rvec, tvec, axis_length_m, 2)
+        draw_frame_axes(img, K, dist, T_board_in_cam, axis_length_m, 2)
     err = np.linalg.norm(obs - pred, axis=1) if len(obs) == len(pred) and len(obs) else np.zeros(0)
     _zoom_inset(img, np.vstack([obs, pred]) if len(obs) else pred)
     _label(img, title)
@@ -165,7 +165,7 @@ def board_view(
         Km = np.asarray(K, dtype=np.float64)
         d = np.zeros(5) if dist is None else np.asarray(dist, dtype=np.float64)
         rvec, tvec = conventions.T_to_rvec_tvec(T_base_in_cam)
-        cv2.drawFrameAxes(img, Km, d, rvec, tvec, axis_length_m, max(3, img.shape[1] // 400))
+        draw_frame_axes(img, Km, d, T_base_in_cam, axis_length_m, max(3, img.shape[1] // 400))
         o, _ = cv2.projectPoints(np.zeros((1, 1, 3)), rvec, tvec, Km, d)
         u, v = (round(float(c)) for c in o.reshape(2))
         if 0 <= u < img.shape[1] and 0 <= v < img.shape[0]:

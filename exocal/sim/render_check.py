@@ -9,10 +9,11 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from exocal.errors import SolveError
-from exocal.geometry import conventions, se3
+from exocal.geometry import se3
 from exocal.geometry.se3 import Array
 from exocal.sim.scene import RobotScene
 from exocal.vision import detect, pnp
+from exocal.vision.axes import draw_frame_axes
 
 
 @dataclass(frozen=True)
@@ -74,6 +75,5 @@ def annotate(image_bgr: np.ndarray, check: RenderCheck, K: ArrayLike, axis_m: fl
             (255, 0, 255),
         )
     if check.T_board_in_cam is not None:
-        rvec, tvec = conventions.T_to_rvec_tvec(check.T_board_in_cam)
-        cv2.drawFrameAxes(out, np.asarray(K, dtype=np.float64), np.zeros(5), rvec, tvec, axis_m, 3)
+        draw_frame_axes(out, K, None, check.T_board_in_cam, axis_m, 3)
     return out
