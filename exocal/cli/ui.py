@@ -18,8 +18,10 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from exocal.errors import ExocalError
 
-console = Console()
-err_console = Console(stderr=True)
+# soft wrap: a line of prose stays one line in a log or a pipe (rich wraps at 80 columns off a terminal, which broke
+# grep on progress lines); a terminal wraps it on screen, and tables still fit the width
+console = Console(soft_wrap=True)
+err_console = Console(stderr=True, soft_wrap=True)
 
 F = TypeVar("F", bound=Callable[..., Any])
 T = TypeVar("T")

@@ -24,16 +24,23 @@ from exocal.vision.detect import BoardObservation
 #: Step of the numerical derivative, and the Gauss-Newton iterations.
 STEP = 1e-3
 ITERATIONS = 3
-#: Warn (and solve with the ratio) when it is off by more than this and by more than MIN_SIGMAS sigma.
+#: Solve with the ratio when it is off by more than this and by more than MIN_SIGMAS sigma. Warn of a misprint only
+#: when it is also off by more than an edge bias of the corner detector of EDGE_BIAS_PX on each side of a marker
+#: explains at the markers' size in the images (:func:`limit`): blur moves detected marker edges by up to ~0.08 px
+#: (docs/benchmarks.md), which at 22 px markers (a half-resolution simulated capture) read as markers 0.5 % small on a
+#: perfect board. Solving with that ratio still helps there (it takes up the bias: camera 0.032 mm with it, 0.059 mm
+#: without), so it is applied; only the advice to fix the board file is withheld.
 MIN_OFF = 0.005
 MIN_SIGMAS = 5.0
+EDGE_BIAS_PX = 0.1
 
 
 @dataclass(frozen=True)
 class MarkerScale:
     ratio: float  # printed marker size / spec marker size, at the printed pitch
     sigma: float
-    significant: bool
+    significant: bool  # the solve uses the ratio
+    misprint: bool = False  # and it is larger than the detector's edge bias explains: warn of the print
 
 
 def rescale_markers(object_points_m: Array, ratio: float) -> Array:
@@ -84,7 +91,20 @@ def estimate(obs: Sequence[BoardObservation], K: Array, dist: Array) -> MarkerSc
     s2 = float(res @ res) / dof
     sigma = float(np.sqrt(s2 / max(float(J @ J), 1e-30)))
     off = abs(r - 1.0)
-    return MarkerScale(r, sigma, off > MIN_OFF and off > MIN_SIGMAS * sigma)
+    significant = off > MIN_OFF and off > MIN_SIGMAS * sigma
+    return MarkerScale(r, sigma, significant, significant and off > limit(marker_size_px(obs)))
+
+
+def marker_size_px(obs: Sequence[BoardObservation]) -> float:
+    """The median edge length [px] of the observed markers (4 corners each)."""
+    quads = np.concatenate([np.asarray(o.image_points_px, dtype=np.float64).reshape(-1, 4, 2) for o in obs])
+    return float(np.median(np.linalg.norm(quads - np.roll(quads, 1, axis=1), axis=2).mean(axis=1)))
+
+
+def limit(marker_px: float) -> float:
+    """The smallest ratio offset called a misprint at markers ``marker_px`` [px] across: MIN_OFF, or what an edge
+    bias of EDGE_BIAS_PX on both sides of a marker makes of its size, whichever is larger."""
+    return max(MIN_OFF, 2.0 * EDGE_BIAS_PX / max(marker_px, 1e-9))
 
 
 def warning(ms: MarkerScale, marker_length_m: float, separation_m: float, board_scale: float) -> str:

@@ -231,6 +231,7 @@ def solve_chain(
     out.verify_thresholds = gate.gate_of_solve(final, chosen, used_obs, used_B, [frames[i].rms_px or 0.0 for i in used])
     if m_scale is not None and m_scale.significant:
         out.marker_scale, out.marker_scale_sigma = m_scale.ratio, m_scale.sigma
+    if m_scale is not None and m_scale.misprint:  # beyond what the detector's edge bias explains
         b = used_obs[0].board
         warnings.append(marker_scale.warning(m_scale, b.marker_length_m, b.marker_separation_m or 0.0, out.board_scale))
     out.warnings.extend(warnings)

@@ -59,6 +59,14 @@ def grade(value: float | None, warn_above: float, fail_above: float) -> Level:
     return "WARN" if value > warn_above else "PASS"
 
 
+def clip(text: str, n: int) -> str:
+    """``text`` cut to at most ``n`` characters at a word boundary, "..." marking the cut (the banner's line)."""
+    if len(text) <= n:
+        return text
+    cut = text[: n - 3].rsplit(" ", 1)[0].rstrip(" ,;:(")
+    return f"{cut}..."
+
+
 def solve_verdict(
     rms_px: float,
     n_used: int,
@@ -74,7 +82,7 @@ def solve_verdict(
         lines[-1] += f", {n_rejected} rejected"
     if warnings:
         levels.append("WARN")
-        lines.append(f"{len(warnings)} warning{'s' if len(warnings) > 1 else ''}: {warnings[0][:70]}")
+        lines.append(f"{len(warnings)} warning{'s' if len(warnings) > 1 else ''}: {clip(warnings[0], 70)}")
     pos, rot = sim_err
     if pos is not None and rot is not None:
         bad = pos > SIM_GATE_MM or rot > SIM_GATE_DEG

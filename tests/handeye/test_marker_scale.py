@@ -70,3 +70,28 @@ def test_printed_points_rescale_grid_markers_then_apply_the_print_scale() -> Non
     np.testing.assert_array_equal(printed_points(X, "charuco", 0.98, 1.01), 1.01 * X)  # saddles: no marker size
     np.testing.assert_array_equal(printed_points(X, "grid", None, 1.0), X)
     np.testing.assert_array_equal(printed_points(X[:3], "grid", 0.98, 1.0), X[:3])  # not whole markers
+
+
+def test_the_offset_taken_for_a_print_error_grows_as_markers_shrink_in_the_image() -> None:
+    """A detector edge bias of EDGE_BIAS_PX a side is 2 * 0.1 / 22 = 0.9 % of a 22 px marker: a perfect board in a
+    half-resolution simulated capture read 0.5 % small and was reported misprinted."""
+    assert marker_scale.limit(22.0) == pytest.approx(2 * marker_scale.EDGE_BIAS_PX / 22.0)
+    assert marker_scale.limit(22.0) > 0.0052  # the false report's 32.46 / 32.63 mm
+    assert marker_scale.limit(80.0) == marker_scale.MIN_OFF  # large markers: the print tolerance
+    assert marker_scale.limit(40.0) == marker_scale.MIN_OFF
+
+
+@pytest.mark.slow
+def test_a_small_offset_on_small_markers_is_not_called_a_misprint() -> None:
+    """0.7 % small markers: called a misprint at these ~39 px markers, not when the same views make them ~20 px
+    (a detector edge bias can do that there); both solves use the measured ratio."""
+    _, obs = _shrunk(0.993)
+    s, _ = _shrunk(1.0)
+    big = marker_scale.estimate(obs, s.K, s.dist)
+    assert big is not None and big.significant and abs(big.ratio - 0.993) < RATIO_TOL
+    assert marker_scale.marker_size_px(obs) == pytest.approx(39.4, abs=0.5)
+    half = [BoardObservation(o.board, o.ids, o.object_points_m, o.image_points_px / 2) for o in obs]
+    K_half = np.diag([0.5, 0.5, 1.0]) @ s.K
+    small = marker_scale.estimate(half, K_half, s.dist)
+    assert small is not None and abs(small.ratio - big.ratio) < 1e-3
+    assert big.misprint and small.significant and not small.misprint  # solved with, but not blamed on the print

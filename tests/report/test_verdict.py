@@ -37,6 +37,13 @@ def test_solve_verdict() -> None:
     assert sim_bad.level == "FAIL" and "gate 1 mm" in sim_bad.text
 
 
+def test_a_long_warning_is_cut_at_a_word_in_the_banner() -> None:
+    long = "the markers measure 32.46 mm (+/- 0.01 mm) on a 35.91 mm pitch, the board file says 32.63 mm"
+    line = vd.solve_verdict(0.05, 20, 0, [long]).lines[-1]
+    assert line == "1 warning: the markers measure 32.46 mm (+/- 0.01 mm) on a 35.91 mm pitch..."  # not "... the bo"
+    assert vd.clip("short", 70) == "short" and len(vd.clip(long, 40)) <= 40
+
+
 def test_verify_verdict() -> None:
     assert vd.verify_verdict(True, 5, 0, 0.3, 0.5, 2.0, 3.0).level == "PASS"
     near = vd.verify_verdict(True, 5, 0, 1.9, 0.5, 2.0, 3.0)
