@@ -226,7 +226,14 @@ def forced_sim_models() -> list[tuple[str, SolveOptions]]:
 
 
 def model_selection_vs_forced(  # type: ignore[no-untyped-def]
-    imgs, Th, truth, board, joint_noise_rad: float = 0.0, seed: int = 0, joint_offset_rad: float = 0.0
+    imgs,
+    Th,
+    truth,
+    board,
+    joint_noise_rad: float = 0.0,
+    seed: int = 0,
+    joint_offset_rad: float = 0.0,
+    scores_out: dict[str, float] | None = None,
 ) -> float:
     """4-fold held-out RMS of the default (model chosen by held-out prediction) vs every single forced model,
     on one noise draw of the simulated capture (bench.realdata's scorer); returns default / best forced.
@@ -265,6 +272,8 @@ def model_selection_vs_forced(  # type: ignore[no-untyped-def]
         m = cross_validate(det, exocal_fitter(opts), label)
         scores[label] = m.heldout_rms_px
         print(f"  {label:<80s} {m.heldout_rms_px:.4f} px ({(time.perf_counter() - t0) / 5:.2f} s per solve)")
+    if scores_out is not None:
+        scores_out.update(scores)
     best = min((v, k) for k, v in scores.items() if k != "default")
     out = solve_chain(obs, det.T_hand_in_world, (1920, 1080), SolveOptions(), joint_positions=q_rec, robot=arm)
     pos, rot = se3.pose_error(out.T_cam_in_mount, truth[0])
@@ -279,6 +288,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--trials", type=int, default=30)
     ap.add_argument("--only", default=None, help="run one part: accuracy | selection | offsets")
+    ap.add_argument("--draws", type=int, default=4, help="offsets: the number of draws (seeds 100, 101, ...)")
     args = ap.parse_args()
     if args.only == "accuracy":
         imgs, Th, truth, board = _clean_renders()
@@ -286,11 +296,20 @@ def main() -> None:
         return
     if args.only == "offsets":  # smooth FK errors (not in the full run: ~8 min)
         imgs, Th, truth, board = _clean_renders()
+        draws: list[dict[str, float]] = [{} for _ in range(args.draws)]
         ratios = [
-            model_selection_vs_forced(imgs, Th, truth, board, 3e-5, seed=100 + k, joint_offset_rad=5e-4)
-            for k in range(4)
+            model_selection_vs_forced(imgs, Th, truth, board, 3e-5, seed=100 + k, joint_offset_rad=5e-4, scores_out=d)
+            for k, d in enumerate(draws)
         ]
         print(f"\ndefault / best forced over the {len(ratios)} offset draws: " + ", ".join(f"{r:.3f}" for r in ratios))
+        # the benchmark as a whole: each model's held-out RMS over every draw (draws weighted alike) against the one
+        # forced model that does best over all of them (a per-draw ratio compares with a different model each draw)
+        pooled = {k: float(np.sqrt(np.mean([d[k] ** 2 for d in draws]))) for k in draws[0]}
+        best = min((v, k) for k, v in pooled.items() if k != "default")
+        print(
+            f"over all {len(draws)} draws: default {pooled['default']:.4f} px, best single forced model {best[0]:.4f} "
+            f"px ({best[1]}): default / best {pooled['default'] / best[0]:.3f}"
+        )
         return
     if args.only == "selection":
         imgs, Th, truth, board = _clean_renders()
