@@ -115,17 +115,17 @@ def solve_started(
     )
     verify_code = 0
     out.mkdir(parents=True, exist_ok=True)
-    held_written: list[Path] = []
-    if held:
-        verify_code = verify_frames(result, cap, held, out / "holdout", obs, written=held_written)
     verdicts = _write_pictures(cap, outcome, result, obs, out, sim_scene)
     save_model(result, out / "calibration.json")
-    written = [out / "calibration.json", *(out / name for name in verdicts), *held_written]
-    # the folder holds this solve's outputs only (not a picture it skipped, nor holdout/ without --holdout)
-    removed = remove_stale([out / n for n in SOLVE_FILES] + [out / "holdout" / n for n in HOLDOUT_FILES], written)
+    written = [out / "calibration.json", *(out / name for name in verdicts)]
     notes = {out / name: v.text for name, v in verdicts.items()}
     _print(result, outcome, written, notes, forced_rigid=options.model_fk_errors is False)
-    say_removed(removed)
+    held_written: list[Path] = []
+    if held:  # after the solve's own table: the verify of its held-out frames, with its table and files
+        verify_code = verify_frames(result, cap, held, out / "holdout", obs, written=held_written)
+    # the folder holds this solve's outputs only (not a picture it skipped, nor holdout/ without --holdout)
+    stale = [out / n for n in SOLVE_FILES] + [out / "holdout" / n for n in HOLDOUT_FILES]
+    say_removed(remove_stale(stale, written + held_written))
     return max(verify_code, _sim_gate(result) if sim_gate else 0)
 
 
