@@ -11,8 +11,7 @@ Both are ``inv(A) @ B_i @ C`` with ``A`` the camera's pose in its fixed frame,
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import cv2
@@ -21,6 +20,7 @@ import numpy as np
 from exocal.errors import SolveError
 from exocal.geometry import se3
 from exocal.geometry.se3 import Array
+from exocal.vision.opencv_log import opencv_log_below
 
 HAND_EYE_METHODS = {
     "TSAI": cv2.CALIB_HAND_EYE_TSAI,
@@ -60,19 +60,6 @@ def board_from_camera(A: Array, B: Sequence[Array], T_board_in_cam: Sequence[Arr
     return se3.mean_pose(np.stack(Cs))
 
 
-@contextmanager
-def _opencv_log_silenced() -> Iterator[None]:
-    """OpenCV's own log (C++, straight to stderr) off: a closed form that fails is handled here (the solve tries
-    the others, or raises SolveError), so its log line would only be noise in the command's output."""
-    logging = cv2.utils.logging
-    level = logging.getLogLevel()
-    logging.setLogLevel(logging.LOG_LEVEL_SILENT)
-    try:
-        yield
-    finally:
-        logging.setLogLevel(level)
-
-
 def closed_form(method: str, B: Sequence[Array], T_board_in_cam: Sequence[Array]) -> ChainEstimate:
     """One of OpenCV's closed-form solvers for ``T_board_in_cam_i = inv(A) B_i C``.
 
@@ -85,7 +72,9 @@ def closed_form(method: str, B: Sequence[Array], T_board_in_cam: Sequence[Array]
         # feed "gripper2base" := inv(B_i)  (so that A plays cam2gripper)
         Rg, tg = _split([se3.invert(Bi) for Bi in B])
         Rt, tt = _split(list(T_board_in_cam))
-        with _opencv_log_silenced():  # a failed method logs "[ERROR] ... Hand-eye calibration failed!" to stderr
+        # a failed method logs "[ERROR] ... Hand-eye calibration failed!" to stderr: handled here (the solve tries the
+        # others, or raises SolveError), so that line would only be noise in the command's output
+        with opencv_log_below("silent"):
             R, t = cv2.calibrateHandEye(Rg, tg, Rt, tt, method=HAND_EYE_METHODS[method])
         if not (np.all(np.isfinite(R)) and np.all(np.isfinite(t))):
             raise SolveError(f"closed-form hand-eye {method} found no solution (degenerate robot motion)")

@@ -7,28 +7,12 @@ the axes are drawn where they can be, and the warning is kept out of the termina
 
 from __future__ import annotations
 
-import contextlib
-from collections.abc import Iterator
-
 import cv2
 import numpy as np
 from numpy.typing import ArrayLike
 
 from exocal.geometry import conventions
-
-
-@contextlib.contextmanager
-def _quiet_opencv() -> Iterator[None]:
-    logging = getattr(getattr(cv2, "utils", None), "logging", None)
-    if logging is None:
-        yield
-        return
-    level = logging.getLogLevel()
-    logging.setLogLevel(logging.LOG_LEVEL_ERROR)
-    try:
-        yield
-    finally:
-        logging.setLogLevel(level)
+from exocal.vision.opencv_log import opencv_log_below
 
 
 def draw_frame_axes(
@@ -42,5 +26,5 @@ def draw_frame_axes(
     """Draw the object's x (red), y (green), z (blue) axes, ``axis_length_m`` [m] long, on ``image_bgr`` in place."""
     rvec, tvec = conventions.T_to_rvec_tvec(T_object_in_cam)
     d = np.zeros(5) if dist is None else np.asarray(dist, dtype=np.float64)
-    with _quiet_opencv():
+    with opencv_log_below("error"):
         cv2.drawFrameAxes(image_bgr, np.asarray(K, dtype=np.float64), d, rvec, tvec, axis_length_m, thickness_px)
