@@ -290,6 +290,8 @@ def main() -> None:
     ap.add_argument("--only", default=None, help="run one part: accuracy | selection | offsets")
     ap.add_argument("--draws", type=int, default=4, help="offsets: the number of draws (seeds 100, 101, ...)")
     args = ap.parse_args()
+    if args.draws < 1:
+        ap.error(f"--draws: expected at least 1 draw, got {args.draws}")
     if args.only == "accuracy":
         imgs, Th, truth, board = _clean_renders()
         accuracy_vs_opencv(imgs, Th, truth, board)

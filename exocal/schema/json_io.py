@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import difflib
 import json
 import os
 import tempfile
@@ -33,15 +34,18 @@ def validation_message(err: ValidationError) -> str:
     loc = ".".join(str(p) for p in first["loc"])
     if first["type"] == "missing":
         parent = first["loc"][:-1]
-        unknown = [e for e in errors if e["type"] == "extra_forbidden" and e["loc"][:-1] == parent]
-        if unknown:
-            name = ".".join(str(p) for p in unknown[0]["loc"])
+        unknown = {str(e["loc"][-1]): e for e in errors if e["type"] == "extra_forbidden" and e["loc"][:-1] == parent}
+        alike = difflib.get_close_matches(str(first["loc"][-1]), list(unknown), n=1, cutoff=0.6)
+        if alike:  # a misspelt name (rpy_deg for rpy_rad), not any unknown field beside a missing one
+            name = ".".join(str(p) for p in unknown[alike[0]]["loc"])
             return f"field '{name}' is not a field here (expected '{first['loc'][-1]}'){more}"
         if isinstance(first["loc"][-1], int) and isinstance(first["input"], list):
             short = [e for e in errors if e["type"] == "missing" and e["loc"][:-1] == parent]
             where = ".".join(str(p) for p in parent)
             n = len(first["input"]) + len(short)
-            return f"field '{where}': expected {n} items, got {len(first['input'])}"
+            rest = err.error_count() - len(short)
+            tail = f" (+{rest} more)" if rest else ""
+            return f"field '{where}': expected {n} items, got {len(first['input'])}{tail}"
     return f"field '{loc}': {msg}{more}"
 
 

@@ -193,3 +193,25 @@ def test_a_misspelt_field_and_a_short_list_read_plainly(tmp_path: Path) -> None:
     p.write_text(json.dumps({"format": "exocal.station/1", "world": "arm1", "arms": [{**arm, "mirror_x": "yes"}]}))
     with pytest.raises(InputFileError, match=r"field 'arms\.0\.mirror_x': Input should be a valid boolean"):
         xio.load_model(StationConfig, p)  # "yes" would have mirrored the mount without a word
+
+
+def test_an_unknown_field_is_paired_only_with_a_missing_one_it_resembles() -> None:
+    """The hint names the misspelling (xyz_mm for xyz_m), never any unknown field beside any missing one; a short list
+    still counts the other errors."""
+    from pydantic import ValidationError
+
+    from exocal.schema import ArmConfig
+    from exocal.schema.station import PoseXyzRpy
+
+    def msg(model: type, data: dict) -> str:
+        with pytest.raises(ValidationError) as exc:
+            model.model_validate(data)
+        return xio.validation_message(exc.value)
+
+    assert msg(PoseXyzRpy, {"xyz_mm": [0, 0, 0], "rpy_deg": [0, 0, 0]}).startswith(
+        "field 'xyz_mm' is not a field here (expected 'xyz_m')"
+    )
+    pose = {"xyz_m": [0, 0, 0], "rpy_rad": [0, 0, 0]}
+    unrelated = msg(ArmConfig, {"name": "a", "board": "b", "board_in_base": pose, "comment": "hi"})
+    assert unrelated.startswith("field 'side': Field required")  # 'comment' is not a misspelt 'side'
+    assert msg(PoseXyzRpy, {"xyz_m": [0, 0], "rpy_rad": [0, 0]}) == "field 'xyz_m': expected 3 items, got 2 (+1 more)"

@@ -29,3 +29,17 @@ def test_an_origin_outside_the_image_draws_without_a_console_warning(capfd: pyte
     draw_frame_axes(np.zeros((100, 100, 3), np.uint8), K, None, T_off, 0.2, 2)
     assert capfd.readouterr().err == ""
     assert cvlog.getLogLevel() == level  # OpenCV's own level restored after the call
+
+
+def test_holding_the_log_down_never_turns_it_up() -> None:
+    """Inside a silent block (or with OPENCV_LOG_LEVEL=SILENT) the axes' block keeps OpenCV silent."""
+    import cv2.utils.logging as cvlog
+
+    from exocal.vision.opencv_log import opencv_log_below
+
+    before = cvlog.getLogLevel()
+    with opencv_log_below("silent"):
+        with opencv_log_below("error"):
+            assert cvlog.getLogLevel() == cvlog.LOG_LEVEL_SILENT
+        assert cvlog.getLogLevel() == cvlog.LOG_LEVEL_SILENT
+    assert cvlog.getLogLevel() == before
