@@ -61,5 +61,10 @@ def register(app: typer.Typer) -> None:
         res = result_frames.load_result(result)
         transforms = result_frames.result_transforms(res, parent, child, child_convention)  # type: ignore[arg-type]
         text = ros_export.render(transforms, to, str(result), child_convention)
+        replaced = out.is_file()
         atomic_write_text(out, text)
         print_transforms(transforms, [out])
+        if replaced:
+            from exocal.cli.ui import console
+
+            console.print(f"(replaced the earlier {out})", highlight=False)
