@@ -7,7 +7,7 @@ give flags an empty metavar, so help strings are written as plain text.
 
 On a narrow terminal typer's options table shrinks every column alike and cuts long flag names
 (``--assume-exact-bo…`` at 80 columns); the tidy commands keep the name columns whole and let
-the help column wrap instead (:class:`_WholeNames`).
+the help column wrap instead (:func:`_whole_names`).
 """
 
 from __future__ import annotations
@@ -16,8 +16,6 @@ from typing import Any
 
 import typer
 from rich.markup import escape
-from rich.table import Table
-from rich.text import Text
 from typer.core import TyperCommand, TyperGroup
 
 
@@ -33,18 +31,24 @@ def tidy_param(param: Any) -> None:
     param._exocal_tidy = True
 
 
-class _WholeNames(Table):
-    """typer's options table with every column but the last (the help) kept unwrapped: rich then narrows only
-    the help column to fit the terminal, and a flag name is never cut (nor a word of the help: it folds)."""
+def _whole_names(table: type[Any]) -> type[Any]:
+    """typer's options table (``table``: rich's Table) with every column but the last (the help) kept unwrapped:
+    rich then narrows only the help column to fit the terminal, and a flag name is never cut (nor a word of the
+    help: it folds). Built when help is asked for: rich's table modules stay out of the CLI's start-up."""
+    from rich.text import Text
 
-    def add_row(self, *renderables: Any, **kwargs: Any) -> None:
-        super().add_row(*renderables, **kwargs)
-        for c in self.columns[:-1]:
-            c.no_wrap = True
-        # a word wider than the help column breaks rather than being cut (typer groups the help's parts in Columns)
-        for part in getattr(renderables[-1], "renderables", [renderables[-1]]) if renderables else []:
-            if isinstance(part, Text):
-                part.overflow = "fold"
+    class WholeNames(table):  # type: ignore[misc, valid-type]
+        def add_row(self, *renderables: Any, **kwargs: Any) -> None:
+            super().add_row(*renderables, **kwargs)
+            for c in self.columns[:-1]:
+                c.no_wrap = True
+            # a word wider than the help column breaks rather than being cut (typer groups the help's parts in
+            # Columns)
+            for part in getattr(renderables[-1], "renderables", [renderables[-1]]) if renderables else []:
+                if isinstance(part, Text):
+                    part.overflow = "fold"
+
+    return WholeNames
 
 
 class TidyCommand(TyperCommand):
@@ -55,11 +59,12 @@ class TidyCommand(TyperCommand):
         return params
 
     def format_help(self, ctx: Any, formatter: Any) -> None:
+        from rich.table import Table
         from typer import rich_utils  # here: ~0.1 s of imports, which only help needs
 
         if getattr(rich_utils, "Table", None) is not Table:  # another typer layout: leave it alone
             return super().format_help(ctx, formatter)
-        rich_utils.Table = _WholeNames  # type: ignore[misc]
+        rich_utils.Table = _whole_names(Table)  # type: ignore[misc]
         try:
             return super().format_help(ctx, formatter)
         finally:

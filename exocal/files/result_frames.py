@@ -32,7 +32,7 @@ from exocal.files.raiden import base_frame_name
 from exocal.geometry import conventions, se3
 from exocal.geometry.se3 import Array
 from exocal.schema import BimanualResult, CalibrationResult, PoolPnpResult
-from exocal.schema.json_io import load_json, validation_message
+from exocal.schema.json_io import declared_format, load_json, validation_message
 
 Convention = Literal["optical", "link"]
 CONVENTIONS: tuple[str, ...] = ("optical", "link")
@@ -61,9 +61,7 @@ class FrameTransform:
 def load_result(path: Path | str) -> AnyResult:
     """calibration.json, pool_pnp.json or bimanual.json, told apart by their format field."""
     data = load_json(path)
-    tag = None
-    if isinstance(data, dict):
-        tag = data.get("schema_version", data.get("format"))
+    tag = declared_format(data)
     model = RESULT_FORMATS.get(str(tag))
     if model is None:
         raise InputFileError(

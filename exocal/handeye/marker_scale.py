@@ -20,6 +20,7 @@ import numpy as np
 from exocal.geometry.se3 import Array
 from exocal.vision import pnp
 from exocal.vision.detect import BoardObservation
+from exocal.vision.observation import median_marker_px
 
 #: Step of the numerical derivative, and the Gauss-Newton iterations.
 STEP = 1e-3
@@ -97,8 +98,7 @@ def estimate(obs: Sequence[BoardObservation], K: Array, dist: Array) -> MarkerSc
 
 def marker_size_px(obs: Sequence[BoardObservation]) -> float:
     """The median edge length [px] of the observed markers (4 corners each)."""
-    quads = np.concatenate([np.asarray(o.image_points_px, dtype=np.float64).reshape(-1, 4, 2) for o in obs])
-    return float(np.median(np.linalg.norm(quads - np.roll(quads, 1, axis=1), axis=2).mean(axis=1)))
+    return median_marker_px(np.concatenate([o.image_points_px for o in obs])) or 0.0
 
 
 def limit(marker_px: float) -> float:

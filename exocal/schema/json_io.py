@@ -64,7 +64,7 @@ def load_json(path: Path | str) -> object:
 def load_model(model: type[M], path: Path | str) -> M:
     """Load and validate ``path`` as ``model``; errors name the file and the field."""
     data = load_json(path)
-    declared, expected = _format_of(data), _expected_format(model)
+    declared, expected = declared_format(data), _expected_format(model)
     if declared is not None and expected is not None and declared != expected and declared.startswith("exocal."):
         raise InputFileError(path, f"is an {declared} file; expected {expected} (a {model.__name__})")
     try:
@@ -73,7 +73,7 @@ def load_model(model: type[M], path: Path | str) -> M:
         raise InputFileError(path, f"not a valid {model.__name__}: {validation_message(exc)}") from exc
 
 
-def _format_of(data: object) -> str | None:
+def declared_format(data: object) -> str | None:
     """The exocal format a loaded file declares (its ``format`` or ``schema_version``), None if none."""
     if not isinstance(data, dict):
         return None

@@ -86,7 +86,7 @@ def test_existing_output_is_replaced_whole(tmp_path: Path) -> None:
     text = out.read_text()
     assert text.count("static_transform_publisher") == 2 and "old" not in text
     assert "arm1_arm_base in arm2_arm_base" in r.output
-    assert f"(replaced the earlier {out})" in r.output  # said, not silent
+    assert f"{out}: replaced the earlier file" in r.output  # said, not silent
     fresh = tmp_path / "new.sh"
     r = runner.invoke(app, ["export", str(src), "--to", "static-tf", "--out", str(fresh)])
     assert r.exit_code == 0 and "replaced" not in r.output

@@ -63,8 +63,4 @@ def register(app: typer.Typer) -> None:
         text = ros_export.render(transforms, to, str(result), child_convention)
         replaced = out.is_file()
         atomic_write_text(out, text)
-        print_transforms(transforms, [out])
-        if replaced:
-            from exocal.cli.ui import console
-
-            console.print(f"(replaced the earlier {out})", highlight=False)
+        print_transforms(transforms, [out], {out: "replaced the earlier file"} if replaced else None)

@@ -81,8 +81,9 @@ def solve_started(
             f"at least {MIN_POSES} robot poses with the board in view"
         )
     held = holdout_indices(n, holdout)
-    # the image digests calibration.json records (verify refuses frames the fit saw): read while the solve runs,
-    # on a daemon thread (a solve that fails does not wait for it to finish)
+    # the image digests calibration.json records (verify refuses frames the fit saw): read on a daemon thread while
+    # the frames are detected (a solve that fails does not wait for it), done before the solve, whose model selection
+    # forks only while no other thread runs (exocal.estimation.fork_pool)
     digests = Background(image_digests, list(cap.image_paths))
     options = dataclasses.replace(
         options,
@@ -92,6 +93,7 @@ def solve_started(
         use_frames=fit_frames(n, options.use_frames, held),
     )
     obs = with_corner_noise(started.observations(), noise_px, np.random.default_rng(seed + 7919))
+    image_sha256 = digests.result()
     joints = [None if f.joint_positions is None else np.asarray(f.joint_positions) for f in cap.manifest.frames]
     outcome = solve_chain(
         obs,
@@ -111,7 +113,7 @@ def solve_started(
         (int(cam.image_size[0]), int(cam.image_size[1])),
         stamps[0] if stamps else None,
         cap.ground_truth,
-        digests.result(),
+        image_sha256,
     )
     verify_code = 0
     out.mkdir(parents=True, exist_ok=True)

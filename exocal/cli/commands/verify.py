@@ -58,7 +58,9 @@ def register(app: typer.Typer) -> None:
         cap = load_capture(held_out, robot=manifest_robot(held_out))
         m = cap.manifest
         check_compatible(cal, m.camera.image_size, cap.board, m.mode, str(cap.manifest_path))
-        if station is None:  # a wrist verify checks another board (the base board), possibly in the fit's images
+        # a wrist verify checks another board (the base board), possibly in the fit's images; a calibration written
+        # before image digests has none to compare with
+        if station is None and any(f.used and f.image_sha256 for f in cal.frames):
             check_held_out(cal, cap.image_names(), image_digests(cap.image_paths), str(cap.manifest_path))
         obs = detect_capture(cap)
         code = verify_frames(
@@ -68,12 +70,9 @@ def register(app: typer.Typer) -> None:
 
 
 def _format_of(path: Path) -> str | None:
-    from exocal.schema.json_io import load_json
+    from exocal.schema.json_io import declared_format, load_json
 
-    data = load_json(path)
-    if isinstance(data, dict):
-        return data.get("format") or data.get("schema_version")
-    return None
+    return declared_format(load_json(path))
 
 
 def _verify_base_boards(
