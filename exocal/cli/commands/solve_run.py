@@ -149,12 +149,17 @@ def _sim_gate(result: CalibrationResult) -> int:
     return 0
 
 
+def _n_rejected(result: CalibrationResult) -> int:
+    """Frames the solve rejected (held-out frames and those left out by --use-frames are not rejections)."""
+    return sum(not f.used and f.reject_reason not in NOT_REJECTED for f in result.frames)
+
+
 def picture_verdict(result: CalibrationResult) -> Verdict:
     """The verdict every picture of this solve carries."""
     return solve_verdict(  # the pictures show corners through the rigid chain: graded by that RMS
         result.rms_reprojection_px if result.rms_chain_px is None else result.rms_chain_px,
         result.n_poses_used,
-        sum(not f.used and f.reject_reason not in NOT_REJECTED for f in result.frames),
+        _n_rejected(result),
         result.warnings,
         (result.T_cam_world_pos_err_mm, result.T_cam_world_rot_err_deg),
     )
@@ -252,7 +257,7 @@ def _print(
     t = Table(title="exocal solve", show_header=True)
     t.add_column("quantity")
     t.add_column("value", justify="right")
-    n_rej = sum(not f.used and f.reject_reason not in NOT_REJECTED for f in result.frames)
+    n_rej = _n_rejected(result)
     n_held = sum(f.reject_reason == HELD_OUT for f in result.frames)
     n_left = sum(f.reject_reason == EXCLUDED for f in result.frames)
     aside = ", ".join(t for n, t in ((n_held, f"{n_held} held out"), (n_left, f"{n_left} not in --use-frames")) if n)

@@ -6,6 +6,8 @@ from __future__ import annotations
 from collections.abc import Iterable
 from pathlib import Path
 
+from rich.markup import escape
+
 from exocal.cli.ui import console
 
 
@@ -24,7 +26,7 @@ def remove_stale(candidates: Iterable[Path], written: Iterable[Path]) -> list[Pa
 
 def say_removed(paths: Iterable[Path]) -> None:
     for p in paths:
-        console.print(f"removed {p} (an earlier run's, not written by this one)", highlight=False, soft_wrap=True)
+        console.print(escape(f"removed {p} (an earlier run's, not written by this one)"), highlight=False)
 
 
 def pool_outputs(out: Path, arm_names: Iterable[str]) -> list[Path]:
