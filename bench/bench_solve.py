@@ -304,14 +304,9 @@ def main() -> None:
             for k, d in enumerate(draws)
         ]
         print(f"\ndefault / best forced over the {len(ratios)} offset draws: " + ", ".join(f"{r:.3f}" for r in ratios))
-        # the benchmark as a whole: each model's held-out RMS over every draw (draws weighted alike) against the one
-        # forced model that does best over all of them (a per-draw ratio compares with a different model each draw)
-        pooled = {k: float(np.sqrt(np.mean([d[k] ** 2 for d in draws]))) for k in draws[0]}
-        best = min((v, k) for k, v in pooled.items() if k != "default")
-        print(
-            f"over all {len(draws)} draws: default {pooled['default']:.4f} px, best single forced model {best[0]:.4f} "
-            f"px ({best[1]}): default / best {pooled['default'] / best[0]:.3f}"
-        )
+        from bench.offsets_summary import summary
+
+        print("\n".join(summary(draws, np.random.default_rng(0))))
         return
     if args.only == "selection":
         imgs, Th, truth, board = _clean_renders()

@@ -7,6 +7,7 @@ printed mirror-image along x: the x of ``board_in_base.xyz_m`` is negated (nothi
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,6 +23,10 @@ from exocal.schema.json_io import load_json, validation_message
 
 #: A base board farther from its arm's base than this [m] is a unit slip (millimetres for metres), not a mount.
 MAX_BOARD_DISTANCE_M = 5.0
+#: An angle of board_in_base beyond a full turn is degrees given for radians.
+MAX_ANGLE_RAD = 2.0 * np.pi + 1e-9
+#: An arm name: it becomes the ROS frame ``<name>_arm_base`` of the exports.
+ARM_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_-]*$")
 
 
 class StationError(ExocalError):
@@ -81,18 +86,32 @@ def T_board_in_base(arm: ArmConfig) -> Array:
     return se3.make_T(se3.rpy_to_R(arm.board_in_base.rpy_rad), xyz)
 
 
-def station_from_config(cfg: StationConfig, source: str = "<station>") -> Station:
-    """Resolve boards, check names, world and id overlap (refused with both board names and ids)."""
+def station_from_config(cfg: StationConfig, source: str = "<station>", folder: Path | None = None) -> Station:
+    """Resolve boards, check names, world and id overlap (refused with both board names and ids).
+
+    ``folder``: the station file's folder, where a relative board path is looked for first (then in the
+    working folder, where earlier versions looked)."""
     arms: dict[str, StationArm] = {}
     for i, a in enumerate(cfg.arms):
+        if not ARM_NAME.match(a.name):
+            raise StationError(
+                f"{source}: arms[{i}].name '{a.name}': expected letters, digits, '_' and '-', starting with a letter "
+                f"or '_' (it names the ROS frame '{a.name}_arm_base' of exports)"
+            )
         if a.name in arms:
             raise StationError(f"{source}: arms[{i}].name '{a.name}' is used twice; arm names must be unique")
         try:
-            spec = boards.load_board(a.board)
-        except BoardError as exc:
+            spec = boards.load_board(_board_path(a.board, folder))
+        except (BoardError, InputFileError) as exc:
             raise StationError(f"{source}: arms[{i}] ('{a.name}') board: {exc}") from exc
         if spec.name is None:
             spec = spec.model_copy(update={"name": f"{a.name}-board"})
+        turn = max(abs(v) for v in a.board_in_base.rpy_rad)
+        if turn > MAX_ANGLE_RAD:
+            raise StationError(
+                f"{source}: arms[{i}] ('{a.name}') board_in_base.rpy_rad {list(a.board_in_base.rpy_rad)}: expected "
+                f"radians, each within +/- {MAX_ANGLE_RAD:.4f} (2 pi; degrees given?)"
+            )
         far = float(np.linalg.norm(a.board_in_base.xyz_m))
         if far > MAX_BOARD_DISTANCE_M:
             raise StationError(
@@ -111,13 +130,21 @@ def station_from_config(cfg: StationConfig, source: str = "<station>") -> Statio
     return Station(cfg.world, arms, source)
 
 
+def _board_path(board: str | BoardSpec, folder: Path | None) -> str | Path | BoardSpec:
+    """A relative board file path as seen from the station's ``folder`` when it is there; else as given."""
+    if isinstance(board, BoardSpec) or folder is None or Path(board).is_absolute():
+        return board
+    near = folder / board
+    return near if board.endswith(".json") and near.is_file() else board
+
+
 def load_station(path: Path | str) -> Station:
     data = load_json(path)
     try:
         cfg = StationConfig.model_validate(data)
     except ValidationError as exc:
         raise InputFileError(path, f"not a valid StationConfig: {validation_message(exc)}") from exc
-    return station_from_config(cfg, str(path))
+    return station_from_config(cfg, str(path), Path(path).parent)
 
 
 def T_cam_in_base(T_board_in_base: Array, T_board_in_cam: Array) -> Array:

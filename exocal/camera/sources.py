@@ -21,8 +21,8 @@ from pydantic import ValidationError
 
 from exocal.errors import CameraError, InputFileError
 from exocal.files.capture_folder import IMAGE_SUFFIXES, IMREAD_FLAGS
-from exocal.schema import CameraIntrinsics, CaptureManifest
-from exocal.schema.json_io import load_json, validation_message
+from exocal.schema import CalibrationResult, CameraIntrinsics, CaptureManifest
+from exocal.schema.json_io import declared_format, load_json, validation_message
 
 #: A key reader returns the key pressed since the last call, or None (called once per frame).
 KeyReader = Callable[[], "str | None"]
@@ -149,8 +149,15 @@ def open_source(source: str) -> FrameSource:
 
 
 def load_intrinsics(path: Path | str) -> CameraIntrinsics:
-    """An intrinsics file (``{"K", "dist", "image_size"}``) or a capture manifest with ``camera.K`` set."""
+    """An intrinsics file (``{"K", "dist", "image_size"}``), a capture manifest with ``camera.K`` set, or a
+    ``calibration.json`` of ``exocal solve`` (the intrinsics it solved with)."""
     data = load_json(path)
+    if declared_format(data) == "exocal.calibration/1":
+        try:
+            cal = CalibrationResult.model_validate(data)
+        except ValidationError as exc:
+            raise InputFileError(path, f"not a valid CalibrationResult: {validation_message(exc)}") from exc
+        return CameraIntrinsics(K=cal.K, dist=cal.dist, image_size=cal.image_size)
     if isinstance(data, dict) and data.get("format") == "exocal.capture/1":
         try:
             man = CaptureManifest.model_validate(data)

@@ -7,14 +7,15 @@ The model selection's fold fits are small GIL-bound numpy work: threads only tak
 of 8-byte records) that both processes take from: the child whenever it is free, the caller while it
 waits in :meth:`~ForkPool.result` for a task the child has. The child sends back the pickled result (or
 exception) of ``work(task)``. So the caller goes on (e.g. with the next candidate's fit) while the child
-works, and neither waits while tasks are queued.
+works. While it writes a task, the caller also takes the child's results, so neither waits for the other
+however large the tasks and results.
 
 A result is what ``work(task)`` returns here: float64 arrays pickle bit for bit, and the child runs the
 same code on the same inputs. Whatever goes wrong -- no ``os.fork``, other threads alive (a fork copies
 only the calling thread; a lock another one holds would stay locked in the child), no free core, a failed
 fork or pipe, a task or result that does not pickle, a child that dies -- the task runs here instead.
 ``work`` must use numpy only, not libraries whose state a fork breaks (OpenCV's thread pool); tasks and
-results should be small (a few kB: they cross a pipe). Standard library only.
+results should be small (they cross a pipe: a fit's result is tens of kB). Standard library only.
 """
 
 from __future__ import annotations
@@ -109,11 +110,29 @@ class ForkPool(Generic[T, R]):
             self._here.add(t)
             return t
         try:  # the task first, then its ticket on the queue that both processes take from
-            _write(self._fds["tasks"], _HEADER.pack(t, _OK, len(payload)) + payload)
-            _write(self._fds["queue"], _TICKET.pack(t))
+            self._send("tasks", _HEADER.pack(t, _OK, len(payload)) + payload)
+            self._send("queue", _TICKET.pack(t))
         except OSError:  # the child is gone: its tasks (and this one) run here
             self.close()
         return t
+
+    def _send(self, name: str, data: bytes) -> None:
+        """Write ``data`` to the child's pipe ``name``, taking its results meanwhile: a child blocked on a
+        full results pipe reads no tasks, so waiting for room without reading would wait for ever."""
+        view = memoryview(data)
+        while view:
+            if self.pid is None:
+                raise OSError("the forked child is gone")
+            fd, results = self._fds[name], self._fds["results"]
+            poll = select.poll()
+            poll.register(fd, select.POLLOUT)
+            poll.register(results, select.POLLIN)
+            events = dict(poll.poll(None))
+            if events.get(results, 0):  # a result (or the child's end): make room for its next one
+                self._receive(block=False)
+                continue
+            with contextlib.suppress(BlockingIOError):  # the pipe is non-blocking: it takes what fits
+                view = view[os.write(fd, view) :]
 
     def result(self, ticket: int) -> R:
         """``work(task)`` of the ticket's task: its value, or the exception it raised is raised here. While
@@ -173,6 +192,8 @@ class ForkPool(Generic[T, R]):
                 fds += os.pipe()
             task_r, task_w, queue_r, queue_w, res_r, res_w = fds
             os.set_blocking(queue_r, False)  # shared by both processes: each polls, then tries to take
+            for fd in (task_w, queue_w):  # the parent's writes: see _send
+                os.set_blocking(fd, False)
             pid = os.fork()
         except OSError:  # no descriptors or no process to spare: everything runs here
             for fd in fds:

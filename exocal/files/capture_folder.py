@@ -34,6 +34,7 @@ class Capture:
     image_paths: list[Path]
     T_hand_in_world: list[Array]  # per frame (4, 4)
     ground_truth: GroundTruth | None
+    size_source: str = "capture.json camera.image_size"  # what says the frames' size (named when one differs)
 
     @property
     def manifest_path(self) -> Path:
@@ -111,17 +112,21 @@ def _robot_for(manifest: CaptureManifest, mpath: Path) -> RobotModel:
         raise InputFileError(mpath, f"field 'robot.model': {exc}") from exc
 
 
-def read_image(path: Path, expected_size: tuple[int, int]) -> np.ndarray:
-    """BGR image; refuses unreadable files and a size other than ``camera.image_size``."""
+#: What says the frames' size, by default (:attr:`Capture.size_source`).
+CAPTURE_SIZE = "capture.json camera.image_size"
+
+
+def read_image(path: Path, expected_size: tuple[int, int], size_source: str = CAPTURE_SIZE) -> np.ndarray:
+    """BGR image; refuses unreadable files and a size other than ``expected_size`` (``size_source`` says it)."""
     img = _read_png(path)
     if img is not None:
         img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR if img.ndim == 2 else cv2.COLOR_RGB2BGR)
     else:
         img = cv2.imread(str(path), IMREAD_FLAGS)
-    return _checked(path, img, expected_size)
+    return _checked(path, img, expected_size, size_source)
 
 
-def read_gray(path: Path, expected_size: tuple[int, int]) -> np.ndarray:
+def read_gray(path: Path, expected_size: tuple[int, int], size_source: str = CAPTURE_SIZE) -> np.ndarray:
     """(H, W) grey image, the pixels ``to_gray(read_image(path))`` gives (detection reads only these).
 
     A simple PNG (:mod:`exocal.files.png_fast`) skips the colour image: its grey comes from the RGB
@@ -131,9 +136,9 @@ def read_gray(path: Path, expected_size: tuple[int, int]) -> np.ndarray:
     inflated = frame_prefetch.take(path)
     img = png_fast.pixels(inflated) if inflated is not None else _read_png(path)
     if img is None:
-        return cv2.cvtColor(read_image(path, expected_size), cv2.COLOR_BGR2GRAY)
+        return cv2.cvtColor(read_image(path, expected_size, size_source), cv2.COLOR_BGR2GRAY)
     gray = img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)
-    return _checked(path, gray, expected_size)
+    return _checked(path, gray, expected_size, size_source)
 
 
 def _read_png(path: Path) -> np.ndarray | None:
@@ -145,14 +150,12 @@ def _read_png(path: Path) -> np.ndarray | None:
         return None
 
 
-def _checked(path: Path, img: np.ndarray | None, expected_size: tuple[int, int]) -> np.ndarray:
+def _checked(path: Path, img: np.ndarray | None, expected_size: tuple[int, int], size_source: str) -> np.ndarray:
     if img is None:
         raise InputFileError(path, "cannot read image (missing, truncated or not an image)")
     h, w = img.shape[:2]
     if (w, h) != tuple(expected_size):
-        raise InputFileError(
-            path, f"image is {w}x{h} but capture.json camera.image_size says {expected_size[0]}x{expected_size[1]}"
-        )
+        raise InputFileError(path, f"image is {w}x{h} but {size_source} says {expected_size[0]}x{expected_size[1]}")
     return img
 
 
@@ -160,7 +163,7 @@ def iter_images(cap: Capture) -> Iterator[np.ndarray]:
     """The capture's BGR frames in order, read one at a time (each checked like :func:`read_image`)."""
     size = (int(cap.manifest.camera.image_size[0]), int(cap.manifest.camera.image_size[1]))
     for path in cap.image_paths:
-        yield read_image(path, size)
+        yield read_image(path, size, cap.size_source)
 
 
 def image_folder_capture(folder: Path, cal: CalibrationResult) -> Capture:
@@ -181,4 +184,4 @@ def image_folder_capture(folder: Path, cal: CalibrationResult) -> Capture:
             "frames": [{"image": str(p.relative_to(folder)), "T_hand_in_world": eye.tolist()} for p in paths],
         }
     )
-    return Capture(folder, manifest, cal.board, paths, [eye] * len(paths), None)
+    return Capture(folder, manifest, cal.board, paths, [eye] * len(paths), None, "the verified result's image_size")

@@ -14,8 +14,8 @@ Which transforms each result gives (parent -> child, defaults):
   and ``<left>_arm_base`` -> ``<right>_arm_base`` (``T_right_base_in_left_base``): a TF tree, so
   the camera has one parent. With one arm only (a partial result) the camera in that arm's base.
 
-``parent`` replaces the root frame's name (world, hand or the left/only base), ``child`` the camera
-frame's name.
+``parent`` replaces the root frame's name (world, hand, the arm's or the left base; refused for a partial
+bimanual result without the left arm, whose root is the right base), ``child`` the camera frame's name.
 """
 
 from __future__ import annotations
@@ -117,8 +117,14 @@ def _bimanual(
         first = result.arms[left]
         root = parent or base_frame_name(left)
     elif others:  # partial: only the right arm was seen
+        if parent is not None:  # a script's --parent names the left base: the right one would hide under it
+            raise ExocalError(
+                f"--parent {parent}: the bimanual result is partial (only arm {others[0]} was seen, not the left "
+                f"arm {left}), so its root is {base_frame_name(others[0])}, not the left base that --parent renames; "
+                f"export it without --parent, or run pool-pnp --arm {others[0]} for a single-arm result"
+            )
         first = result.arms[others[0]]
-        root = parent or base_frame_name(others[0])
+        root = base_frame_name(others[0])
     else:
         raise ExocalError("the bimanual result holds no arm: nothing to export")
     cam = child or camera_frame(first.camera, convention)

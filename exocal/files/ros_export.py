@@ -26,7 +26,7 @@ from exocal.files.result_frames import FrameTransform, xyz_quat_rpy
 from exocal.schema import TransformExport, TransformRecord
 
 FORMATS: tuple[str, ...] = ("static-tf", "ros2-launch", "urdf", "easy-handeye", "json")
-_FRAME = re.compile(r"^[A-Za-z_/][A-Za-z0-9_/]*$")
+_FRAME = re.compile(r"^[A-Za-z_/][A-Za-z0-9_/-]*$")
 
 
 def num(v: float) -> str:
@@ -37,7 +37,8 @@ def num(v: float) -> str:
 def check_frame_name(name: str) -> str:
     if not _FRAME.match(name):
         raise ExocalError(
-            f"frame name '{name}': expected letters, digits, '_' and '/' (a ROS frame id), not starting with a digit"
+            f"frame name '{name}': expected letters, digits, '_', '-' and '/' (a ROS frame id), "
+            "not starting with a digit or '-'"
         )
     return name
 

@@ -80,10 +80,10 @@ def gate_of_solve(
     K, dist = K_dist_from_vector(u.intrinsics)
     errs, dists = [], []
     for o, b in zip(obs, B, strict=True):
-        T_pred = se3.invert(u.T_cam_in_mount) @ b @ u.T_board_in_mount
-        T_meas = pnp.solve_pnp(u.board_scale * o.object_points_m, o.image_points_px, K, dist).T_board_in_cam
-        errs.append(se3.pose_error(T_pred, T_meas)[0])
-        dists.append(float(np.linalg.norm(T_meas[:3, 3])))
+        T_board_in_cam_pred = se3.invert(u.T_cam_in_mount) @ b @ u.T_board_in_mount
+        T_board_in_cam_pnp = pnp.solve_pnp(u.board_scale * o.object_points_m, o.image_points_px, K, dist).T_board_in_cam
+        errs.append(se3.pose_error(T_board_in_cam_pred, T_board_in_cam_pnp)[0])
+        dists.append(float(np.linalg.norm(T_board_in_cam_pnp[:3, 3])))
     m = ChainModel(chain_data(obs, B), u, model.free_intrinsics, model.free_scale)
     J = m.jacobian(m.x0())
     cov = final.cov_params

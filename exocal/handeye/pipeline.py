@@ -268,10 +268,14 @@ def _warnings(out: SolveOutcome, obs: dict, B: dict, T_used: list[Array]) -> lis
             + (f" (blended with the rigid chain at FK weight {out.fk_weight:.2f})" if out.fk_weight is not None else "")
         )
     if out.n_markers_dropped:
-        what = "chessboard corners that disagree" if spec.kind == "charuco" else "markers whose corners disagree"
+        one = out.n_markers_dropped == 1
+        if spec.kind == "charuco":
+            what = "chessboard corner that disagrees" if one else "chessboard corners that disagree"
+        else:
+            what = "marker whose corners disagree" if one else "markers whose corners disagree"
         w.append(
             f"dropped {out.n_markers_dropped} {what} with their own frame's PnP "
-            "(a detection glitch: glare, blur or occlusion at a marker edge)"
+            "(a detection glitch: glare, blur or occlusion at a marker edge, or a small marker seen steeply)"
         )
     if spec.kind == "charuco" and spec.square_length_m is not None:
         check_m, feature = spec.square_length_m, "a black square"

@@ -62,8 +62,11 @@ def check_compatible(
     board: BoardSpec,
     mode: str,
     where: str,
+    expected_board: str = "the calibrated board",
 ) -> None:
-    """Refuse a capture that cannot be checked with this calibration: another camera mode, board or robot mode."""
+    """Refuse a capture that cannot be checked with this calibration: another camera mode, board or robot mode.
+
+    ``expected_board``: what the messages call ``cal.board`` (a wrist verify: the station arm's base board)."""
     if tuple(image_size) != tuple(cal.image_size):
         raise ExocalError(
             f"{where}: camera.image_size {list(image_size)} differs from the calibration's image_size "
@@ -72,13 +75,13 @@ def check_compatible(
     ids = board.ids
     if list(ids) != list(cal.board.ids):
         raise ExocalError(
-            f"{where}: board '{board.name}' (ids {ids[0]}..{ids[-1]}) is not the calibrated board "
+            f"{where}: board '{board.name}' (ids {ids[0]}..{ids[-1]}) is not {expected_board} "
             f"'{cal.board.name}' (ids {cal.board.ids[0]}..{cal.board.ids[-1]})"
         )
     differ = board_differences(board, cal.board)
     if differ:
         raise ExocalError(
-            f"{where}: board '{board.name}' differs from the calibrated board '{cal.board.name}' in "
+            f"{where}: board '{board.name}' differs from {expected_board} '{cal.board.name}' in "
             + ", ".join(f"{k} ({a} here, {b} calibrated)" for k, a, b in differ)
             + ": held-out frames must show the board the calibration was solved with"
         )
@@ -145,21 +148,21 @@ def check_frame(
     pred = calibration.predict_pixels(cal, T_hand_in_world, obs.object_points_m)
     d = obs.image_points_px - pred
     rms = float(np.sqrt(np.mean(np.sum(d**2, axis=1))))
-    T_pred = calibration.T_board_in_cam(cal, T_hand_in_world)
+    T_board_in_cam_pred = calibration.T_board_in_cam(cal, T_hand_in_world)
     K, dist = np.asarray(cal.K), np.asarray(cal.dist)
     X = calibration.board_points(cal, obs.object_points_m)
-    T_meas = pnp.solve_pnp(X, obs.image_points_px, K, dist).T_board_in_cam
-    delta = T_pred[:3, 3] - T_meas[:3, 3]
-    ray = T_meas[:3, 3] / np.linalg.norm(T_meas[:3, 3])
+    T_board_in_cam_pnp = pnp.solve_pnp(X, obs.image_points_px, K, dist).T_board_in_cam
+    delta = T_board_in_cam_pred[:3, 3] - T_board_in_cam_pnp[:3, 3]
+    ray = T_board_in_cam_pnp[:3, 3] / np.linalg.norm(T_board_in_cam_pnp[:3, 3])
     along = float(delta @ ray)
     across = float(np.linalg.norm(delta - along * ray))
-    err_mm, rot_deg = se3.pose_error(T_pred, T_meas)
+    err_mm, rot_deg = se3.pose_error(T_board_in_cam_pred, T_board_in_cam_pnp)
     reasons = []
     if rms > max_rms_px:
         reasons.append(f"RMS {rms:.2f} px > {max_rms_px:.2f} px")
     limit_mm = max_err_mm
     if reference_distance_m:
-        limit_mm *= max(1.0, float(np.linalg.norm(T_meas[:3, 3])) / reference_distance_m)
+        limit_mm *= max(1.0, float(np.linalg.norm(T_board_in_cam_pnp[:3, 3])) / reference_distance_m)
     if err_mm > limit_mm:
         reasons.append(f"3D error {err_mm:.2f} mm > {limit_mm:.2f} mm")
     vf = VerifyFrame(

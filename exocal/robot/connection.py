@@ -88,6 +88,10 @@ def probe(host: str, port: int, timeout_s: float) -> None:
     """Fail at once on a refused or unresolvable address (roslibpy would retry for the whole timeout), and on
     a server there that answers a websocket upgrade with anything but 101 (another service on the port)."""
     url, where = f"ws://{host}:{port}", f"{host}:{port}"
+    if not 1 <= port <= 65535:
+        raise RobotLinkError(f"could not connect to rosbridge at {url}: expected a TCP port 1..65535, got {port}")
+    if not timeout_s > 0:
+        raise RobotLinkError(f"could not connect to rosbridge at {url}: expected a timeout > 0 s, got {timeout_s}")
     try:
         with socket.create_connection((host, port), timeout=timeout_s) as sock:
             status = _answer(sock, where)

@@ -18,6 +18,8 @@ _GRID_FIELDS = ("markers_x", "markers_y", "marker_separation_m")
 
 
 _CHARUCO_FIELDS = ("squares_x", "squares_y", "square_length_m", "legacy_pattern")
+#: A board length over this [m] is millimetres given for metres (the presets: 0.015-0.04 m markers).
+MAX_LENGTH_M = 1.0
 
 
 def _default_ids(data: dict[str, Any]) -> list[int]:
@@ -72,6 +74,10 @@ class BoardSpec(Strict):
         foreign = [f for f in other if f in given]
         if foreign:
             raise ValueError(f"{', '.join(foreign)} belong to the other board kind, not to a {self.kind} board")
+        for f in ("marker_length_m", "square_length_m", "marker_separation_m"):
+            v = getattr(self, f)
+            if v is not None and v > MAX_LENGTH_M:
+                raise ValueError(f"{f} {v:g}: expected metres, at most {MAX_LENGTH_M:g} m (millimetres given?)")
         if self.square_length_m is not None and self.marker_length_m >= self.square_length_m:
             raise ValueError(
                 f"marker_length_m ({self.marker_length_m}) must be smaller than "

@@ -38,7 +38,9 @@ def validation_message(err: ValidationError) -> str:
         alike = difflib.get_close_matches(str(first["loc"][-1]), list(unknown), n=1, cutoff=0.6)
         if alike:  # a misspelt name (rpy_deg for rpy_rad), not any unknown field beside a missing one
             name = ".".join(str(p) for p in unknown[alike[0]]["loc"])
-            return f"field '{name}' is not a field here (expected '{first['loc'][-1]}'){more}"
+            rest = err.error_count() - 2  # the missing field and the misspelt one are one slip
+            tail = f" (+{rest} more)" if rest else ""
+            return f"field '{name}' is not a field here (expected '{first['loc'][-1]}'){tail}"
         if isinstance(first["loc"][-1], int) and isinstance(first["input"], list):
             short = [e for e in errors if e["type"] == "missing" and e["loc"][:-1] == parent]
             where = ".".join(str(p) for p in parent)

@@ -54,7 +54,7 @@ class PoolPnpResult(Strict):
     T_cam_in_base_rot_err_deg: float | None = None
     warnings: list[str] = Field(default_factory=list)
     # additive (pool-pnp): inputs and diagnostics
-    board: str | None = None
+    board: str | BoardSpec | None = None  # the base board as measured (older files: its name only)
     T_board_in_base: Matrix4 | None = None
     mirror_x: bool | None = None
     T_board_in_cam: Matrix4 | None = None

@@ -145,12 +145,14 @@ def _render_frames(
         pending: deque[Future[None]] = deque()
         written = 0
         for i, q in enumerate(q_all):
-            T_hand = scene.T_hand_in_world(q)
+            T_hand_in_world = scene.T_hand_in_world(q)
             rel = f"frames/{i:0{width}d}.png"
             pending.append(writer.submit(_write_frame, out / rel, scene.render(q), draws, blur_sigma_px))
             stamp = (t0 + timedelta(seconds=i)).isoformat().replace("+00:00", "Z")
             frames.append(
-                FrameRecord(image=rel, T_hand_in_world=T_hand.tolist(), joint_positions=q.tolist(), stamp=stamp)
+                FrameRecord(
+                    image=rel, T_hand_in_world=T_hand_in_world.tolist(), joint_positions=q.tolist(), stamp=stamp
+                )
             )
             while pending and (len(pending) >= _FRAMES_IN_FLIGHT or i == len(q_all) - 1):
                 pending.popleft().result()  # the writer's error, if any (on exit the rest are waited for)

@@ -51,9 +51,9 @@ def skeleton(arm: kinematics.DHArm, q: Array) -> list[tuple[Array, Array]]:
     """Link segments (start, end) [m] in the world: base column, links between joint origins, wrist to hand."""
     Ts = arm.link_poses(q)
     pts = [np.zeros(3)] + [T[:3, 3] for T in Ts]
-    T_hand = Ts[-1] @ arm.T_hand_in_last
+    T_hand_in_world = Ts[-1] @ arm.T_hand_in_last
     segs = [(pts[i], pts[i + 1]) for i in range(len(pts) - 1)]
-    segs.append((Ts[-1][:3, 3], T_hand[:3, 3]))
+    segs.append((Ts[-1][:3, 3], T_hand_in_world[:3, 3]))
     return [(a, b) for a, b in segs if np.linalg.norm(b - a) > 1e-6]
 
 
@@ -68,8 +68,8 @@ def pose_features(
     arm: kinematics.DHArm, q: Array, cam: SimCamera, T_board_in_hand: Array, spec: BoardSpec
 ) -> dict[str, object] | None:
     """Board-in-camera geometry of joints ``q`` when all checks pass, else None."""
-    T_hand = arm.T_hand_in_world(q)
-    T_board_in_world = T_hand @ T_board_in_hand
+    T_hand_in_world = arm.T_hand_in_world(q)
+    T_board_in_world = T_hand_in_world @ T_board_in_hand
     T_board_in_cam = se3.invert(cam.T_cam_in_world) @ T_board_in_world
     if T_board_in_cam[2, 3] <= 0.3:
         return None
@@ -123,11 +123,11 @@ def generate_calib_poses(
 
     arm = kinematics.panda()
     spec = board if board is not None else boards.load_board(DEFAULT_BOARD)
-    T_bh = DEFAULT_T_BOARD_IN_HAND if T_board_in_hand is None else np.asarray(T_board_in_hand)
+    T_board_in_hand_used = DEFAULT_T_BOARD_IN_HAND if T_board_in_hand is None else np.asarray(T_board_in_hand)
     cands: list[tuple[Array, dict[str, object]]] = []
     for _ in range(n_candidates):
         q = rng.uniform(SAMPLE_LOW, SAMPLE_HIGH)
-        f = pose_features(arm, q, camera, T_bh, spec)
+        f = pose_features(arm, q, camera, T_board_in_hand_used, spec)
         if f is not None:
             cands.append((np.round(q, 4), f))
     if len(cands) < n:

@@ -88,6 +88,40 @@ def test_a_board_in_millimetres_is_refused() -> None:
     assert "expected metres, at most 5 m (millimetres given?)" in msg
 
 
+def test_board_angles_in_degrees_are_refused() -> None:
+    """rpy_rad [0, 0, 90] (degrees) turned the board 90 rad (96 deg off a quarter turn) without a word."""
+    cfg = _cfg()
+    cfg["arms"][1]["board_in_base"]["rpy_rad"] = [0.0, 0.0, 90.0]
+    with pytest.raises(StationError) as exc:
+        station_from_config(StationConfig.model_validate(cfg), "st.json")
+    assert str(exc.value).startswith(
+        "st.json: arms[1] ('arm2') board_in_base.rpy_rad [0.0, 0.0, 90.0]: expected radians"
+    )
+    assert "(2 pi; degrees given?)" in str(exc.value)
+    cfg["arms"][1]["board_in_base"]["rpy_rad"] = [0.0, 0.0, -3.14159]  # half a turn: fine
+    assert station_from_config(StationConfig.model_validate(cfg)).arms["arm2"].name == "arm2"
+
+
+@pytest.mark.parametrize("name", ["ur5e right", "2arm", "arm/1", ""])
+def test_an_arm_name_that_cannot_name_a_ros_frame_is_refused(name: str) -> None:
+    cfg = _cfg()
+    cfg["arms"][0]["name"] = name
+    with pytest.raises(StationError, match=rf"arms\[0\].name '{name}': expected letters, digits, '_' and '-'"):
+        station_from_config(StationConfig.model_validate(cfg), "st.json")
+
+
+def test_an_arm_name_with_a_hyphen_is_exported() -> None:
+    from exocal.files import ros_export
+    from exocal.files.result_frames import FrameTransform
+
+    cfg = _cfg()
+    cfg["arms"][0]["name"] = "ur5e-right"
+    cfg["world"] = "arm2"
+    st = station_from_config(StationConfig.model_validate(cfg))
+    text = ros_export.render([FrameTransform("arm2_arm_base", "ur5e-right_arm_base", np.eye(4))], "urdf", "b.json")
+    assert "ur5e-right" in st.arms and 'child link="ur5e-right_arm_base"' in text
+
+
 def test_bimanual_needs_one_left_and_one_right() -> None:
     cfg = _cfg()
     cfg["arms"][0]["side"] = "left"

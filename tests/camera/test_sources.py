@@ -90,6 +90,23 @@ def test_load_intrinsics_from_file_or_capture_manifest(tmp_path: Path) -> None:
         load_intrinsics(tmp_path / "bad.json")
 
 
+def test_load_intrinsics_from_a_calibration_of_solve(tmp_path: Path) -> None:
+    """The K and distortion a solve refined (calibration.json) serve pool-pnp as they are."""
+    import result_samples
+
+    from exocal.schema.json_io import save_model
+
+    cal = result_samples.calibration(np.random.default_rng(0))
+    save_model(cal, tmp_path / "calibration.json")
+    intr = load_intrinsics(tmp_path / "calibration.json")
+    assert intr.K == cal.K and intr.dist == cal.dist and intr.image_size == cal.image_size
+    data = json.loads((tmp_path / "calibration.json").read_text())
+    del data["K"]
+    (tmp_path / "broken.json").write_text(json.dumps(data))
+    with pytest.raises(InputFileError, match=r"not a valid CalibrationResult.*'K'"):
+        load_intrinsics(tmp_path / "broken.json")
+
+
 def test_stream_keys_one_char_per_frame_and_eof_quits() -> None:
     read = stream_keys(io.StringIO("c. Y"))
     assert [read() for _ in range(6)] == ["c", ".", None, "y", "q", "q"]

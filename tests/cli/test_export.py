@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -90,6 +91,7 @@ def test_existing_output_is_replaced_whole(tmp_path: Path) -> None:
     fresh = tmp_path / "new.sh"
     r = runner.invoke(app, ["export", str(src), "--to", "static-tf", "--out", str(fresh)])
     assert r.exit_code == 0 and "replaced" not in r.output
+    assert os.access(fresh, os.X_OK) and fresh.read_text().startswith("#!")  # a script it says it is
 
 
 def test_out_under_a_file_is_refused_before_loading(tmp_path: Path) -> None:

@@ -6,10 +6,12 @@ from exocal.cli.options import check_number
 from exocal.errors import ExocalError
 
 
-def test_accepts_valid_and_absent_values() -> None:
-    check_number("--x", None)
-    check_number("--x", 0.5)
-    check_number("--x", 0.0, strict=False)
+@pytest.mark.parametrize(("value", "strict"), [(None, True), (0.5, True), (0.0, False)])
+def test_accepts_valid_and_absent_values(value: float | None, strict: bool) -> None:
+    try:
+        check_number("--x", value, strict=strict)
+    except ExocalError as exc:
+        pytest.fail(f"{value} (strict={strict}) refused: {exc}")
 
 
 @pytest.mark.parametrize(

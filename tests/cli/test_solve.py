@@ -6,7 +6,6 @@ import os
 import shutil
 import subprocess
 import sys
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -14,42 +13,15 @@ import cv2
 import numpy as np
 import pytest
 import synth
-from typer.testing import CliRunner
+from solve_cli import N_FRAMES, copy_capture, no_solve, one_line_error, runner, snapshot
 
 from exocal.cli.app import app
 from exocal.schema import CalibrationResult, VerifyResult
 from exocal.schema.json_io import load_model
 
-N_FRAMES = 12
 # K in capture.json (fixed intrinsics): the solver's 1-sigma is ~0.08 mm / 0.004 deg on this scene
 POS_TOL_MM, ROT_TOL_DEG = 0.5, 0.05
 SIM_POS_TOL_MM, SIM_ROT_TOL_DEG = 1.0, 0.1  # the targets of the simulated Panda capture
-
-runner = CliRunner()
-
-
-@pytest.fixture(scope="module")
-def capture(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    folder = tmp_path_factory.mktemp("cli_solve") / "capture"
-    synth.write_capture(folder, synth.make_scene(np.random.default_rng(0), N_FRAMES), with_K=True)
-    return folder
-
-
-@pytest.fixture(scope="module")
-def solved(capture: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, object]:
-    out = tmp_path_factory.mktemp("cli_solve_out") / "out"
-    res = runner.invoke(app, ["solve", str(capture), "--out", str(out)])
-    return out, res
-
-
-def _one_line_error(res: object, *parts: str) -> str:
-    assert res.exit_code == 1, res.output  # type: ignore[attr-defined]
-    lines = [ln for ln in res.output.strip().splitlines() if ln.strip()]  # type: ignore[attr-defined]
-    err = [ln for ln in lines if ln.startswith("error:")]
-    assert len(err) == 1, res.output  # type: ignore[attr-defined]
-    for p in parts:
-        assert p in err[0], err[0]
-    return err[0]
 
 
 @pytest.mark.slow
@@ -87,12 +59,6 @@ def test_holdout_writes_verify(capture: Path, tmp_path: Path) -> None:
     assert v.max_frame_err_mm is not None and v.max_frame_err_mm < 1.0
 
 
-def _copy(capture: Path, tmp_path: Path) -> Path:
-    dst = tmp_path / "capture"
-    shutil.copytree(capture, dst)
-    return dst
-
-
 def test_a_second_solve_into_the_same_out_leaves_none_of_the_firsts_files(capture: Path, tmp_path: Path) -> None:
     """A solve without --holdout into a previous --holdout solve's folder removes its holdout/ (and says so), so
     the folder holds one solve's outputs; the calibration records each frame's image digest."""
@@ -121,72 +87,72 @@ def test_a_second_solve_into_the_same_out_leaves_none_of_the_firsts_files(captur
 
 
 def test_out_in_the_capture_folder_is_refused(capture: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    _no_solve(monkeypatch)
-    cap = _copy(capture, tmp_path)
-    before = _snapshot(cap)
+    no_solve(monkeypatch)
+    cap = copy_capture(capture, tmp_path)
+    before = snapshot(cap)
     res = runner.invoke(app, ["solve", str(cap), "--out", str(cap)])
-    _one_line_error(res, f"--out {cap} is the capture folder", "expected a folder of its own")
-    assert _snapshot(cap) == before
+    one_line_error(res, f"--out {cap} is the capture folder", "expected a folder of its own")
+    assert snapshot(cap) == before
 
 
 def test_a_stamp_that_is_not_iso_8601_is_refused(capture: Path, tmp_path: Path) -> None:
     import json
 
-    cap = _copy(capture, tmp_path)
+    cap = copy_capture(capture, tmp_path)
     manifest = json.loads((cap / "capture.json").read_text())
     manifest["frames"][1]["stamp"] = "yesterday"
     (cap / "capture.json").write_text(json.dumps(manifest))
     out = tmp_path / "out"
     res = runner.invoke(app, ["solve", str(cap), "--out", str(out)])
-    _one_line_error(res, "capture.json", "frames.1.stamp", "expected an ISO-8601 time", "'yesterday'")
+    one_line_error(res, "capture.json", "frames.1.stamp", "expected an ISO-8601 time", "'yesterday'")
     assert not out.exists()
 
 
 def test_missing_folder(tmp_path: Path) -> None:
     out = tmp_path / "out"
     res = runner.invoke(app, ["solve", str(tmp_path / "nope"), "--out", str(out)])
-    _one_line_error(res, str(tmp_path / "nope"), "capture folder not found")
+    one_line_error(res, str(tmp_path / "nope"), "capture folder not found")
     assert not out.exists()
 
 
 def test_invalid_manifest(capture: Path, tmp_path: Path) -> None:
-    cap = _copy(capture, tmp_path)
+    cap = copy_capture(capture, tmp_path)
     synth.edit_manifest(cap, lambda m: m["camera"].update(image_size=[1920]))
     out = tmp_path / "out"
     res = runner.invoke(app, ["solve", str(cap), "--out", str(out)])
-    _one_line_error(res, "capture.json", "field 'camera.image_size")
+    one_line_error(res, "capture.json", "field 'camera.image_size")
     assert not out.exists()
 
 
 def test_fewer_than_three_frames_with_the_board(capture: Path, tmp_path: Path) -> None:
-    cap = _copy(capture, tmp_path)
+    cap = copy_capture(capture, tmp_path)
     blank = np.full((synth.SIZE[1], synth.SIZE[0], 3), 110, np.uint8)
     for i in range(2, N_FRAMES):
         cv2.imwrite(str(cap / "frames" / f"{i:03d}.png"), blank)
     out = tmp_path / "out"
     res = runner.invoke(app, ["solve", str(cap), "--out", str(out)])
-    _one_line_error(res, "too few usable poses: 2 of 12 frames", "need >= 3")
+    one_line_error(res, "too few usable poses: 2 of 12 frames", "need >= 3")
     assert not out.exists()
 
 
 def test_no_frame_shows_the_board(capture: Path, tmp_path: Path) -> None:
-    cap = _copy(capture, tmp_path)
+    cap = copy_capture(capture, tmp_path)
     blank = np.full((synth.SIZE[1], synth.SIZE[0], 3), 110, np.uint8)
     for i in range(N_FRAMES):
         cv2.imwrite(str(cap / "frames" / f"{i:03d}.png"), blank)
     out = tmp_path / "out"
     res = runner.invoke(app, ["solve", str(cap), "--out", str(out)])
-    _one_line_error(res, f"in all {N_FRAMES} frames", "no marker of board 'even-larger-4x4'")
+    one_line_error(res, f"in all {N_FRAMES} frames", "no marker of board 'even-larger-4x4'")
     assert not out.exists()
 
 
 def test_image_of_wrong_size(capture: Path, tmp_path: Path) -> None:
-    cap = _copy(capture, tmp_path)
+    cap = copy_capture(capture, tmp_path)
     small = cv2.resize(cv2.imread(str(cap / "frames" / "003.png")), (1280, 720))
     cv2.imwrite(str(cap / "frames" / "003.png"), small)
     out = tmp_path / "out"
     res = runner.invoke(app, ["solve", str(cap), "--out", str(out)])
-    _one_line_error(res, "003.png", "image is 1280x720 but capture.json camera.image_size says 1920x1080")
+    one_line_error(res, "003.png", "image is 1280x720 but capture.json camera.image_size says 1920x1080")
     assert not out.exists()
 
 
@@ -195,7 +161,7 @@ def test_capture_xor_sim(capture: Path, tmp_path: Path, args: list[str]) -> None
     out = tmp_path / "out"
     argv = ["solve", *(str(capture) if a == "CAPTURE" else a for a in args), "--out", str(out)]
     res = runner.invoke(app, argv)
-    _one_line_error(res, "give either a CAPTURE_DIR or --sim (not both, not neither)")
+    one_line_error(res, "give either a CAPTURE_DIR or --sim (not both, not neither)")
     assert not out.exists()
 
 
@@ -208,21 +174,21 @@ def test_capture_xor_sim(capture: Path, tmp_path: Path, args: list[str]) -> None
 def test_bad_use_frames(capture: Path, tmp_path: Path, spec: str, expect: str) -> None:
     out = tmp_path / "out"
     res = runner.invoke(app, ["solve", str(capture), "--out", str(out), "--use-frames", spec])
-    _one_line_error(res, expect)
+    one_line_error(res, expect)
     assert not out.exists()
 
 
 def test_bad_holdout_and_dist_model(capture: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
     res = runner.invoke(app, ["solve", str(capture), "--out", str(out), "--holdout", "11"])
-    _one_line_error(res, "--holdout 11", "expected 0..9 frames")
+    one_line_error(res, "--holdout 11", "expected 0..9 frames")
     assert not out.exists()
     res = runner.invoke(app, ["solve", str(capture), "--out", str(out), "--holdout", "1.5"])
-    _one_line_error(res, "--holdout 1.5", "expected a whole number of frames, or a fraction below 1")
+    one_line_error(res, "--holdout 1.5", "expected a whole number of frames, or a fraction below 1")
     assert not out.exists()
     for extra in ([], ["--refine-intrinsics"]):  # refused even when K is given (intrinsics fixed)
         res = runner.invoke(app, ["solve", str(capture), "--out", str(out), *extra, "--dist-model", "fisheye"])
-        _one_line_error(res, "--dist-model: unknown distortion model 'fisheye'", "k1k2p1p2")
+        one_line_error(res, "--dist-model: unknown distortion model 'fisheye'", "k1k2p1p2")
         assert not out.exists()
 
 
@@ -267,7 +233,7 @@ def test_solve_reports_the_chosen_model_and_the_gate(solved: tuple[Path, object]
 
 def _shifted_capture(capture: Path, tmp_path: Path) -> Path:
     """Every image paired with the previous frame's robot pose (image i shows pose i + 1)."""
-    folder = _copy(capture, tmp_path)
+    folder = copy_capture(capture, tmp_path)
 
     def shift(m: dict) -> None:
         poses = [f["T_hand_in_world"] for f in m["frames"]]
@@ -283,7 +249,7 @@ def test_shifted_pairing_exits_1_and_force_writes_it(capture: Path, tmp_path: Pa
     folder = _shifted_capture(capture, tmp_path)
     out = tmp_path / "out"
     res = runner.invoke(app, ["solve", str(folder), "--out", str(out)])
-    _one_line_error(res, "images look paired with the robot pose 1 later", "(--force solves the pairing as recorded)")
+    one_line_error(res, "images look paired with the robot pose 1 later", "(--force solves the pairing as recorded)")
     assert not (out / "calibration.json").exists()
     res = runner.invoke(app, ["solve", str(folder), "--out", str(out), "--force"])
     assert (out / "calibration.json").is_file(), res.output
@@ -304,7 +270,7 @@ def test_every_model_forced_says_the_rigid_chain_was_asked_for(capture: Path, tm
 
 @pytest.mark.slow
 def test_unusable_solve_exits_1_naming_force_and_force_writes_it(capture: Path, tmp_path: Path) -> None:
-    folder = _copy(capture, tmp_path)
+    folder = copy_capture(capture, tmp_path)
     order = [5, 9, 0, 7, 2, 11, 4, 1, 10, 3, 8, 6]  # robot poses shuffled: no whole-capture shift explains them
 
     def shuffle(m: dict) -> None:
@@ -315,7 +281,7 @@ def test_unusable_solve_exits_1_naming_force_and_force_writes_it(capture: Path, 
     synth.edit_manifest(folder, shuffle)
     out = tmp_path / "out"
     res = runner.invoke(app, ["solve", str(folder), "--out", str(out)])
-    _one_line_error(res, "the solve is unusable", "nothing written (--force writes it anyway)")
+    one_line_error(res, "the solve is unusable", "nothing written (--force writes it anyway)")
     assert not out.exists() or not any(out.iterdir())
     res = runner.invoke(app, ["solve", str(folder), "--out", str(out), "--force"])
     assert res.exit_code == 0, res.output
@@ -401,211 +367,3 @@ def test_solve_sim_with_a_charuco_hand_board_and_verify(tmp_path: Path) -> None:
     r = runner.invoke(app, ["verify", str(out / "calibration.json"), str(held), "--out", str(tmp_path / "v")])
     assert r.exit_code == 0, r.output
     assert load_model(VerifyResult, tmp_path / "v" / "verify.json").n_frames == 2
-
-
-# --- bad --out and bad poses: one line, nothing written, a previous good output untouched (issue 16) ---
-
-
-def _snapshot(folder: Path) -> dict[str, bytes]:
-    """Every file under ``folder`` (relative path -> bytes); {} when it does not exist."""
-    if not folder.is_dir():
-        return {}
-    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
-
-
-@pytest.fixture
-def previous_out(solved: tuple[Path, object], tmp_path: Path) -> Path:
-    """An --out folder holding a previous good solve."""
-    out = tmp_path / "prev_out"
-    shutil.copytree(solved[0], out)
-    return out
-
-
-def _no_solve(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Fail loudly if the command gets as far as loading or solving the capture."""
-    import exocal.cli.commands.solve_run as solve_run
-    import exocal.cli.commands.solve_sim as solve_sim
-    import exocal.cli.commands.solve_start as solve_start
-
-    def boom(*_a: object, **_k: object) -> int:
-        raise AssertionError("the solve ran although --out was unusable")
-
-    monkeypatch.setattr(solve_start, "start_solve", boom)  # the command's first step of the solve
-    monkeypatch.setattr(solve_run, "run_solve", boom)
-    monkeypatch.setattr(solve_sim, "simulate_capture", boom)
-
-
-def _clean_exit(res: object) -> None:
-    assert "Traceback" not in res.output  # type: ignore[attr-defined]
-    assert isinstance(res.exception, SystemExit)  # type: ignore[attr-defined]
-
-
-def test_out_under_a_regular_file_fails_before_solving(
-    capture: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    _no_solve(monkeypatch)
-    blocker = tmp_path / "notes.txt"
-    blocker.write_text("keep me")
-    for out in (blocker / "out", blocker):
-        res = runner.invoke(app, ["solve", str(capture), "--out", str(out)])
-        _one_line_error(res, f"--out {out}", str(blocker))
-        _clean_exit(res)
-    assert blocker.read_text() == "keep me"
-
-
-def test_out_under_proc_is_unwritable_even_for_root(capture: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    _no_solve(monkeypatch)
-    out = Path("/proc/exocal-test-out")  # nobody, root included, can create files in /proc
-    res = runner.invoke(app, ["solve", str(capture), "--out", str(out)])
-    _one_line_error(res, f"--out {out}", "cannot write in /proc", "expected a writable folder")
-    _clean_exit(res)
-    assert not out.exists()
-
-
-def test_read_only_out_fails_fast_and_keeps_the_previous_output(
-    capture: Path, previous_out: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    """Injected check (root ignores permission bits): the probe of --out is refused by the OS."""
-    import exocal.schema.json_io as json_io
-
-    _no_solve(monkeypatch)
-    before = _snapshot(previous_out)
-
-    def refuse(folder: Path) -> None:
-        raise PermissionError(13, "Permission denied", str(folder))
-
-    monkeypatch.setattr(json_io, "_probe_writable", refuse)
-    res = runner.invoke(app, ["solve", str(capture), "--out", str(previous_out)])
-    _one_line_error(res, f"--out {previous_out}", "cannot write in", "Permission denied")
-    _clean_exit(res)
-    assert _snapshot(previous_out) == before
-
-
-@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0, reason="root ignores permission bits (chmod)")
-def test_read_only_out_by_permissions(capture: Path, previous_out: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    _no_solve(monkeypatch)
-    before = _snapshot(previous_out)
-    previous_out.chmod(0o555)
-    try:
-        res = runner.invoke(app, ["solve", str(capture), "--out", str(previous_out)])
-    finally:
-        previous_out.chmod(0o755)
-    _one_line_error(res, f"--out {previous_out}", "cannot write in")
-    _clean_exit(res)
-    assert _snapshot(previous_out) == before
-
-
-@pytest.mark.slow
-def test_a_picture_write_failure_is_one_line_and_leaves_no_temp_file(
-    capture: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    """A write failing after the check (disk full, ...) is a clean error; no half-written picture stays."""
-    import exocal.report.pictures as pictures
-
-    def full(path: Path, _image: np.ndarray) -> None:
-        path.write_bytes(b"half")
-        raise OSError(28, "No space left on device")
-
-    monkeypatch.setattr(pictures, "_imwrite", full)
-    out = tmp_path / "out"
-    res = runner.invoke(app, ["solve", str(capture), "--out", str(out)])
-    _one_line_error(res, "aruco_reproject_check.png: cannot write", "No space left on device")
-    _clean_exit(res)
-    assert not (out / "calibration.json").exists()
-    assert [p.name for p in out.rglob("*") if ".tmp" in p.name] == []
-
-
-def _joint_capture(capture: Path, tmp_path: Path, edit: Callable[[dict], object]) -> Path:
-    cap = _copy(capture, tmp_path)
-    synth.edit_manifest(cap, edit)
-    return cap
-
-
-def _nan_joints(m: dict) -> None:
-    m["robot"] = {"model": "panda"}
-    m["frames"][3]["T_hand_in_world"] = None
-    m["frames"][3]["joint_positions"] = [0.0, -0.5, 0.0, float("nan"), 0.0, 1.6, 0.8]
-
-
-def _absurd_pose(m: dict) -> None:
-    m["frames"][3]["T_hand_in_world"][0][3] = 1e300
-
-
-@pytest.mark.parametrize(
-    ("edit", "expect"),
-    [(_nan_joints, ("capture.json", "field 'frames.3.joint_positions.3'", "finite number")),
-     (_absurd_pose, ("capture.json", "field 'frames.3.T_hand_in_world'", "at most 1000 m", "1e+300"))],
-)  # fmt: skip
-def test_bad_pose_names_the_frame(
-    capture: Path, previous_out: Path, tmp_path: Path, edit: Callable[[dict], object], expect: tuple[str, ...]
-) -> None:
-    cap = _joint_capture(capture, tmp_path, edit)
-    before = _snapshot(previous_out)
-    res = runner.invoke(app, ["solve", str(cap), "--out", str(previous_out)])
-    _one_line_error(res, *expect)
-    _clean_exit(res)
-    assert _snapshot(previous_out) == before
-
-
-@pytest.mark.parametrize("n", [1, 2])
-def test_one_or_two_frames_say_how_many_the_fit_needs(
-    capture: Path, previous_out: Path, tmp_path: Path, n: int
-) -> None:
-    cap = _joint_capture(capture, tmp_path, lambda m: m.update(frames=m["frames"][:n]))
-    before = _snapshot(previous_out)
-    res = runner.invoke(app, ["solve", str(cap), "--out", str(previous_out)])
-    line = _one_line_error(res, "capture.json", f"has {n} frame", "needs at least 3")
-    assert "--holdout" not in line
-    _clean_exit(res)
-    assert _snapshot(previous_out) == before
-
-
-@pytest.mark.parametrize(
-    ("args", "expect"),
-    [(["--holdout", "nan"], "--holdout: expected a finite number >= 0"),
-     (["--board-scale", "0"], "--board-scale: expected a finite number > 0"),
-     (["--noise-px", "-1"], "--noise-px: expected a finite number >= 0"),
-     (["--min-corners", "-5"], "--min-corners: expected at least 4 corners"),
-     (["--use-frames", "5-2"], "the range '5-2' is empty")],
-)  # fmt: skip
-def test_nonsense_numbers_are_refused_before_solving(
-    capture: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, args: list[str], expect: str
-) -> None:
-    if args[0] != "--use-frames":  # --use-frames is parsed before the solve, the others before loading
-        _no_solve(monkeypatch)
-    out = tmp_path / "out"
-    res = runner.invoke(app, ["solve", str(capture), "--out", str(out), *args])
-    _one_line_error(res, expect)
-    _clean_exit(res)
-    assert not out.exists()
-
-
-@pytest.mark.slow
-def test_workers_option_checked_and_one_process_gives_the_same_solve(
-    solved: tuple[Path, object], capture: Path, tmp_path: Path
-) -> None:
-    """--workers 1 (no pool) solves exactly as the default pool of detection workers; -1 is refused."""
-    _one_line_error(
-        runner.invoke(app, ["solve", str(capture), "--out", str(tmp_path / "x"), "--workers", "-1"]), "--workers"
-    )
-    out, res = solved
-    assert res.exit_code == 0, res.output  # type: ignore[attr-defined]
-    res1 = runner.invoke(app, ["solve", str(capture), "--out", str(tmp_path / "one"), "--workers", "1"])
-    assert res1.exit_code == 0, res1.output
-    a = load_model(CalibrationResult, out / "calibration.json")
-    b = load_model(CalibrationResult, tmp_path / "one" / "calibration.json")
-    np.testing.assert_array_equal(np.asarray(a.T_cam_world), np.asarray(b.T_cam_world))
-    assert a.rms_reprojection_px == b.rms_reprojection_px
-
-
-def test_bad_fk_prior(capture: Path, tmp_path: Path) -> None:
-    """--fk-prior: a known name, not with --rigid-robot, and 'joints' only where the capture records joints."""
-    out = tmp_path / "out"
-    for extra, expect in (
-        (["--fk-prior", "elastic"], ("--fk-prior", "expected joints or hand-pose")),
-        (["--fk-prior", "hand-pose", "--rigid-robot"], ("--fk-prior", "--rigid-robot")),
-        (["--fk-prior", "joints"], ("FK prior 'joints' needs", "joint_positions", "use the hand-pose prior")),
-    ):
-        res = runner.invoke(app, ["solve", str(capture), "--out", str(out), *extra])
-        _one_line_error(res, *expect)
-        assert not out.exists()

@@ -184,6 +184,13 @@ def test_wrist_verify_with_station(wrist_files: tuple[Path, Path], tmp_path: Pat
     # the same capture without the station is the wrong board for this calibration
     res = runner.invoke(app, ["verify", str(cal), str(cap), "--out", str(tmp_path / "o2")])
     assert res.exit_code == 1 and "is not the calibrated board 'even-larger-4x4'" in res.output
+    # a station whose arm has another base board than the frames show: named as the base board, not "calibrated"
+    other = json.loads(station.read_text())
+    other["arms"][0]["board"] = "coarse-3x3-arm2"
+    (tmp_path / "other.json").write_text(json.dumps(other))
+    res = runner.invoke(app, ["verify", str(cal), str(cap), "--out", str(tmp_path / "o3"), "--station",
+                              str(tmp_path / "other.json"), "--arm", "arm1"])  # fmt: skip
+    assert res.exit_code == 1 and "is not arm arm1's base board (--station) 'coarse-3x3-arm2'" in res.output
     # a camera-in-hand result 5 mm off fails against the base board
     data = json.loads(cal.read_text())
     data["T_cam_hand"][1][3] += SHIFT_M

@@ -229,3 +229,32 @@ def test_free_cores_are_the_cores_no_other_process_wants(tmp_path, monkeypatch) 
     assert REAL_FREE_CORES() == cores - 1  # only ours
     monkeypatch.setattr(fork_pool, "LOADAVG", str(tmp_path / "missing"))
     assert REAL_FREE_CORES() == cores - 1  # unknown: all but this one
+
+
+def big_work(task: np.ndarray) -> tuple[np.ndarray, int]:
+    """A result far larger than a pipe holds (400 kB), with the process that made it."""
+    return np.full(50_000, float(task[0])), os.getpid()
+
+
+def test_large_tasks_and_results_flow_while_the_child_waits_to_send() -> None:
+    """Tasks (40 kB each) are written while the child's results (400 kB each) fill their pipe: the caller
+    takes results as it writes, else both would wait on each other for ever (the alarm turns that into a
+    failure)."""
+    import signal
+
+    def hung(*_: object) -> None:
+        raise TimeoutError("ForkPool.submit waited on the child while the child waited on it")
+
+    old = signal.signal(signal.SIGALRM, hung)
+    signal.setitimer(signal.ITIMER_REAL, 10.0)
+    try:
+        with ForkPool(big_work) as pool:
+            tickets = [pool.submit(np.full(5_000, float(i))) for i in range(40)]
+            got = [pool.result(t) for t in tickets]
+            pid = pool.pid
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0.0)
+        signal.signal(signal.SIGALRM, old)
+    assert pid is not None and pid in {p for _, p in got}  # the child made some of them
+    for i, (x, _) in enumerate(got):
+        assert x.shape == (50_000,) and np.all(x == float(i))

@@ -156,6 +156,13 @@ def test_partial_bimanual_exports_the_camera_in_the_seen_base() -> None:
     (t,) = result_frames.result_transforms(only_right)
     assert (t.parent, t.child) == ("arm1_arm_base", "scene_optical_frame")
     np.testing.assert_array_equal(t.T_child_in_parent, np.asarray(res.arms["arm1"].T_cam_in_base))
+    with pytest.raises(
+        ExocalError, match=r"--parent left_base_link: the bimanual result is partial .* pool-pnp --arm arm1"
+    ):
+        result_frames.result_transforms(only_right, parent="left_base_link")  # the right base is not the left one
+    only_left = res.model_copy(update={"arms": {"arm2": res.arms["arm2"]}, "T_right_base_in_left_base": None})
+    (t,) = result_frames.result_transforms(only_left, parent="left_base_link")  # the root is the left base
+    assert (t.parent, t.child) == ("left_base_link", "scene_optical_frame")
 
 
 def test_quaternion_has_nonnegative_w_and_rpy_matches_ros() -> None:

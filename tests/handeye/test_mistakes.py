@@ -71,5 +71,11 @@ def test_the_shortcuts_give_the_full_searchs_verdict() -> None:
 
 
 def test_too_few_frames_to_split_are_not_checked() -> None:
-    B, T, cand = _pnp_poses(5, 4, 3)
-    check_camera_moved(cand, B, T)  # 5 < 2 x 3 poses: no split has two groups that can be solved
+    B, T, cand = _pnp_poses(5, 4, 3)  # the camera moved after pose 3
+    try:
+        check_camera_moved(cand, B, T)  # 5 < 2 x 3 poses: no split has two groups that can be solved
+    except CameraMovedError as exc:
+        pytest.fail(f"a split of 5 poses was judged: {exc}")
+    B, T, cand = _pnp_poses(12, 4, 6)  # the same move, with poses enough on both sides: found
+    with pytest.raises(CameraMovedError):
+        check_camera_moved(cand, B, T)

@@ -82,5 +82,5 @@ def test_a_glitched_marker_is_dropped_not_the_whole_frame():
     out = solve_chain(obs, s.T_hand_in_world, synth.SIZE, SolveOptions())
     assert out.n_markers_dropped == 1
     assert out.frames[4].used and out.frames[4].n_corners == o.n_corners - 4
-    assert any("dropped 1 markers" in w for w in out.warnings)
+    assert any("dropped 1 marker whose corners disagree" in w for w in out.warnings)
     assert se3.pose_error(out.T_cam_in_mount, s.T_cam_in_mount)[0] < 3.0 * out.sigma_cam_in_mount.pos_mm

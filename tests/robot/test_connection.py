@@ -90,6 +90,19 @@ def test_refused_probe_names_host_and_port() -> None:
     assert conn.ros is None
 
 
+@pytest.mark.parametrize(
+    ("port", "timeout_s", "expected"),
+    [(0, 2.0, "port 1..65535, got 0"), (70000, 2.0, "port 1..65535, got 70000"), (9090, 0.0, "timeout > 0 s, got 0.0")],
+)
+def test_probe_refuses_a_port_or_timeout_out_of_range_before_connecting(
+    port: int, timeout_s: float, expected: str
+) -> None:
+    from exocal.robot.connection import probe
+
+    with pytest.raises(RobotLinkError, match=expected):
+        probe("127.0.0.1", port, timeout_s)
+
+
 @pytest.fixture
 def silent_port():
     """A local port that accepts TCP connections and never answers the websocket handshake."""

@@ -208,8 +208,12 @@ def test_an_unknown_field_is_paired_only_with_a_missing_one_it_resembles() -> No
             model.model_validate(data)
         return xio.validation_message(exc.value)
 
-    assert msg(PoseXyzRpy, {"xyz_mm": [0, 0, 0], "rpy_deg": [0, 0, 0]}).startswith(
-        "field 'xyz_mm' is not a field here (expected 'xyz_m')"
+    assert (  # the other slip of the two counted, not the misspelling itself
+        msg(PoseXyzRpy, {"xyz_mm": [0, 0, 0], "rpy_deg": [0, 0, 0]})
+        == "field 'xyz_mm' is not a field here (expected 'xyz_m') (+2 more)"
+    )
+    assert msg(PoseXyzRpy, {"xyz_m": [0, 0, 0], "rpy_deg": [0, 0, 0]}) == (
+        "field 'rpy_deg' is not a field here (expected 'rpy_rad')"
     )
     pose = {"xyz_m": [0, 0, 0], "rpy_rad": [0, 0, 0]}
     unrelated = msg(ArmConfig, {"name": "a", "board": "b", "board_in_base": pose, "comment": "hi"})

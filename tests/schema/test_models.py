@@ -284,6 +284,11 @@ def test_board_and_station_constraints() -> None:
         _with(schema.BoardSpec, BOARD, markers_x=0)
     with pytest.raises(ValidationError, match="marker_length_m"):
         _with(schema.BoardSpec, BOARD, marker_length_m=-0.01)
+    for field, mm in (("marker_length_m", 29.23), ("marker_separation_m", 2.9)):  # a board file in millimetres
+        with pytest.raises(
+            ValidationError, match=rf"{field} {mm:g}: expected metres, at most 1 m \(millimetres given\?\)"
+        ):
+            _with(schema.BoardSpec, BOARD, **{field: mm})
     with pytest.raises(ValidationError, match="side"):
         bad = copy.deepcopy(SPEC_STATION)
         bad["arms"][0]["side"] = "middle"

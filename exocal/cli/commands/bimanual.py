@@ -76,7 +76,9 @@ def write_bimanual(out: Path, inputs: Inputs, tracker: Tracker, pose: BimanualPo
             write, verdict = overlay_writer(tracker, inputs, a, results[a.name])
             atomic_write_with(out / f"overlay_{a.name}.png", write)
             written.append(out / f"overlay_{a.name}.png")
-            console.print(f"wrote {out / f'overlay_{a.name}.png'}: {verdict.text}", highlight=False, soft_wrap=True)
+            console.print(
+                f"wrote {out / f'overlay_{a.name}.png'}: {verdict.text}", highlight=False, soft_wrap=True, markup=False
+            )
     # e.g. a pool-pnp run's pool_pnp.json, or the overlay of an arm this (partial) run did not see
     say_removed(remove_stale(pool_outputs(out, inputs.station.arms), written))
     return model

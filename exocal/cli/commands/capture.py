@@ -9,6 +9,7 @@ from typing import Annotated, Any
 
 import numpy as np
 import typer
+from rich.markup import escape
 
 from exocal import boards
 from exocal.cli import ui
@@ -25,7 +26,7 @@ def _on_frame(note: Any) -> None:
     from exocal.capture.run import describe_note
 
     info, warning = describe_note(note)
-    ui.console.print(f"captured {info}", highlight=False)
+    ui.console.print(f"captured {info}", highlight=False, markup=False)
     if warning:
         ui.warn(warning)
 
@@ -165,7 +166,9 @@ def register(app: typer.Typer) -> None:
                 n = capture_run.import_folder(fcam, session, on_frame=_on_frame)
             finally:
                 fcam.close()
-            ui.console.print(f"[bold]imported[/] {n} frames into {out} ({len(session.manifest.frames)} in total)")
+            ui.console.print(
+                f"[bold]imported[/] {n} frames into {escape(str(out))} ({len(session.manifest.frames)} in total)"
+            )
             return
 
         sim_cam = camera.strip().split(":")[0] == "sim"

@@ -24,7 +24,9 @@ def start_capture_detection(cap: Capture, corner_refine: str = "edge", workers: 
     """:func:`detect_capture` begun in the background (the pool's workers detect while the caller goes on);
     finish it with :func:`collect_capture_detection`, inside ``with`` so the pool always shuts down."""
     size = (int(cap.manifest.camera.image_size[0]), int(cap.manifest.camera.image_size[1]))
-    load = functools.partial(read_gray, expected_size=size)  # detection needs grey pixels only
+    load = functools.partial(
+        read_gray, expected_size=size, size_source=cap.size_source
+    )  # detection needs grey pixels only
     return start_detection(cap.image_paths, load, cap.board, corner_refine, where=str(cap.folder), workers=workers)
 
 

@@ -72,7 +72,7 @@ def open_tf(config: Any, frames: tuple[str, str], stale_s: float, timeout_s: flo
     try:
         src.connect(config.timeout_s)
         pose = src.wait_for_pose(config.timeout_s)
-        ui.console.print(f"hand poses from TF: {' -> '.join(pose.chain)}", highlight=False)
+        ui.console.print(f"hand poses from TF: {' -> '.join(pose.chain)}", highlight=False, markup=False)
         yield src.T_hand_in_world
     finally:
         src.close()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 from typing import Annotated
 
@@ -63,4 +64,7 @@ def register(app: typer.Typer) -> None:
         text = ros_export.render(transforms, to, str(result), child_convention)
         replaced = out.is_file()
         atomic_write_text(out, text)
+        if to == "static-tf":  # a shell script: runnable by whoever may read it (where the disk allows)
+            with contextlib.suppress(OSError):
+                out.chmod(out.stat().st_mode | (out.stat().st_mode & 0o444) >> 2)
         print_transforms(transforms, [out], {out: "replaced the earlier file"} if replaced else None)

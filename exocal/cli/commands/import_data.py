@@ -104,5 +104,6 @@ def register(app: typer.Typer) -> None:
             f"mode {m.mode}, board {board_name}, {m.camera.image_size[0]}x{m.camera.image_size[1]}, "
             f"K {k}, dist {dist}",
             highlight=False,
+            markup=False,
             soft_wrap=True,
         )

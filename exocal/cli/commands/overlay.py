@@ -40,24 +40,26 @@ def write_overlay(
     if fr.joint_positions is None or model != "panda":
         warn(f"{path.name} skipped: the frame has no joint_positions or the robot is not the built-in panda")
         return None
+    from exocal.sim import render_failures
+
     try:
         size = tuple(cap.manifest.camera.image_size)
         q = np.asarray(fr.joint_positions)
         T_cam_in_mount, T_board_in_mount = calibration.poses_in_mounts(cal)
         K = np.asarray(cal.K)
-        T_cam = T_cam_in_mount if cal.mode == "eye_to_hand" else cap.T_hand_in_world[k] @ T_cam_in_mount
+        T_cam_in_world = T_cam_in_mount if cal.mode == "eye_to_hand" else cap.T_hand_in_world[k] @ T_cam_in_mount
         if scene is not None and reusable(scene, cap, cal):
-            render, mask = _draw_in(scene, q, T_cam, K, size, T_board_in_mount)
+            render, mask = _draw_in(scene, q, T_cam_in_world, K, size, T_board_in_mount)
         else:
             with _new_scene(cap, cal, T_cam_in_mount, T_board_in_mount) as own:
-                render, mask = _draw_in(own, q, T_cam, K, size, T_board_in_mount)
+                render, mask = _draw_in(own, q, T_cam_in_world, K, size, T_board_in_mount)
         title = f"{cap.image_paths[k].name}: render at the calibrated camera (yellow: robot outline)"
         pic = report.overlay_image(img, render, mask, title)
         pic = report.side_by_side(pic, img, ("render over the frame", "captured frame alone"))
         return report.write_png(path, pic, verdict)
     except ExocalError as exc:
         warn(f"{path.name} skipped: {exc}")
-    except Exception as exc:  # the picture is optional: no EGL, no display, ...
+    except render_failures() as exc:  # the picture is optional: no EGL, no display, ...
         warn(f"{path.name} skipped: rendering failed ({type(exc).__name__}: {exc})")
     return None
 
@@ -91,7 +93,7 @@ def _new_scene(
 def _draw_in(
     scene: RobotScene,
     q: np.ndarray,
-    T_cam: np.ndarray,
+    T_cam_in_world: np.ndarray,
     K: np.ndarray,
     size: tuple[int, ...],
     T_board_in_mount: np.ndarray,
@@ -100,6 +102,6 @@ def _draw_in(
     before = scene.T_board_in_hand if scene.mode == "eye_to_hand" else scene.T_board_in_world
     scene.place_board(T_board_in_mount)
     try:
-        return scene.render_view(q, T_cam, K, size), scene.segmentation(q, T_cam, K, size)
+        return scene.render_view(q, T_cam_in_world, K, size), scene.segmentation(q, T_cam_in_world, K, size)
     finally:
         scene.place_board(before)

@@ -24,7 +24,10 @@ Source = Annotated[
     str | None,
     typer.Argument(help="Folder of images, video file, live camera (opencv:0, realsense[:serial], sim)."),
 ]
-Intrinsics = Annotated[Path | None, typer.Option("--intrinsics", help="CameraIntrinsics JSON or capture.json.")]
+Intrinsics = Annotated[
+    Path | None,
+    typer.Option("--intrinsics", help="CameraIntrinsics JSON, capture.json or a calibration.json of solve."),
+]
 Out = Annotated[Path, typer.Option("--out", help="Output folder.")]
 History = Annotated[int, typer.Option("--history", min=1, help="Frames kept in the history.")]
 CameraName = Annotated[str, typer.Option("--camera-name", help="Camera name in calibration_results.json.")]

@@ -84,7 +84,7 @@ def result_model(inputs: Inputs, tracker: Tracker, arm: StationArm, res: ArmPool
         T_cam_in_base_pos_err_mm=pos_err,
         T_cam_in_base_rot_err_deg=rot_err,
         warnings=pooler.warnings(res, intr.image_size[1]),
-        board=arm.board.name,
+        board=arm.board,  # whole: verify checks with this geometry, a board file's as much as a preset's
         T_board_in_base=arm.T_board_in_base.tolist(),
         mirror_x=arm.mirror_x,
         T_board_in_cam=res.pooled.T_board_in_cam.tolist(),
@@ -200,7 +200,9 @@ def write_pool_outputs(
     save_model(rr, out / "calibration_results.json")
     write, verdict = overlay_writer(tracker, inputs, arm, res)
     atomic_write_with(out / f"overlay_{arm.name}.png", write)
-    console.print(f"wrote {out / f'overlay_{arm.name}.png'}: {verdict.text}", highlight=False, soft_wrap=True)
+    console.print(
+        f"wrote {out / f'overlay_{arm.name}.png'}: {verdict.text}", highlight=False, soft_wrap=True, markup=False
+    )
     written = [out / n for n in ("pool_pnp.json", "calibration_results.json", f"overlay_{arm.name}.png")]
     say_removed(remove_stale(pool_outputs(out, inputs.station.arms), written))  # e.g. a bimanual run's files
     return model

@@ -59,7 +59,7 @@ def check_pose_list(
     t.add_row("verdict", "[green]good enough[/]" if ok else "[red]not good enough[/]")
     console.print(t)
     for i, why in sorted(p.hidden.items()):
-        console.print(f"  pose {i}: {why}", highlight=False)
+        console.print(f"  pose {i}: {why}", highlight=False, markup=False)
     for m in msgs:
         warn(m)
     return ok

@@ -54,7 +54,7 @@ def register(app: typer.Typer) -> None:
         if plan.json is not None:
             atomic_write_text(plan.json, plan.json_text)
         spec_note = f", {plan.json}" if plan.json is not None else f" (spec {plan.pdf.with_suffix('.json')} unchanged)"
-        console.print(f"wrote {plan.pdf}, {plan.png}{spec_note}", highlight=False, soft_wrap=True)
+        console.print(f"wrote {plan.pdf}, {plan.png}{spec_note}", highlight=False, soft_wrap=True, markup=False)
         what, edge_mm = "marker edge", printed.marker_edge_mm
         if spec.kind == "charuco":
             what, edge_mm = "a black square", float(spec.square_length_m or 0.0) * 1000.0

@@ -128,9 +128,12 @@ def register(app: typer.Typer) -> None:
             corners = (
                 f" and [bold]{len(result.chessboard_ids)}/{len(boards.geometry(spec).points)}[/] chessboard corners"
             )
+        from rich.markup import escape
+
+        name = escape(str(spec.name or board))
         console.print(
-            f"{label}: found [bold]{result.n_markers}/{n_all}[/] markers{corners} of {spec.name or board}, "
-            f"median marker edge {size}; wrote {out} ({verdict.level})",
+            f"{label}: found [bold]{result.n_markers}/{n_all}[/] markers{corners} of {name}, "
+            f"median marker edge {size}; wrote {escape(str(out))} ({verdict.level})",
             highlight=False,
         )
         if result.pose_err is not None:

@@ -203,13 +203,13 @@ def _draw_pictures(
     img = read_image(cap.image_paths[k], size)  # type: ignore[arg-type]
     if o is not None:
         pred = calibration.predict_pixels(result, cap.T_hand_in_world[k], o.object_points_m)
-        T_bc = calibration.T_board_in_cam(result, cap.T_hand_in_world[k])
+        T_board_in_cam = calibration.T_board_in_cam(result, cap.T_hand_in_world[k])
         pic = report.reprojection_image(
             img,
             o.image_points_px,
             pred,
             f"{cap.image_paths[k].name}: corners through the solved chain",
-            T_bc,
+            T_board_in_cam,
             outcome.K,
             outcome.dist,
             axis_length_m=0.5 * boards.extent_m(cap.board)[0],

@@ -50,6 +50,13 @@ def register(app: typer.Typer) -> None:
             raise ExocalError("--station and --arm go together (wrist verify of the base board)")
         fmt = _format_of(calibration)
         if fmt in ("exocal.pool_pnp/1", "exocal.bimanual/1"):
+            if station is not None:
+                from exocal.errors import ExocalError
+
+                raise ExocalError(
+                    f"--station / --arm: a wrist verify checks an eye_in_hand calibration.json, not the {fmt} "
+                    f"result {calibration}; verify that as it is (its own base board), without them"
+                )
             code = _verify_base_boards(calibration, fmt, held_out, out, max_rms_px, max_err_mm)
             raise typer.Exit(code)
         cal = load_model(CalibrationResult, calibration)
@@ -57,7 +64,8 @@ def register(app: typer.Typer) -> None:
             cal = base_board_calibration(cal, station, arm)
         cap = load_capture(held_out, robot=manifest_robot(held_out))
         m = cap.manifest
-        check_compatible(cal, m.camera.image_size, cap.board, m.mode, str(cap.manifest_path))
+        seen = "the calibrated board" if arm is None else f"arm {arm}'s base board (--station)"
+        check_compatible(cal, m.camera.image_size, cap.board, m.mode, str(cap.manifest_path), seen)
         # a wrist verify checks another board (the base board), possibly in the fit's images; a calibration written
         # before image digests has none to compare with
         if station is None and any(f.used and f.image_sha256 for f in cal.frames):

@@ -52,7 +52,7 @@ def verify_frames(
         written += [out / "verify.json", *(out / name for name in verdicts)]
     _print(result, out)
     for name, v in verdicts.items():
-        console.print(f"wrote {out / name}: {v.text}", highlight=False, soft_wrap=True)
+        console.print(f"wrote {out / name}: {v.text}", highlight=False, soft_wrap=True, markup=False)
     return 0 if result.passed else 1
 
 
@@ -89,7 +89,7 @@ def _pictures(
     size = tuple(cap.manifest.camera.image_size)
     pics = []
     for label, (_, i, c) in (("worst", scored[-1]), ("typical", scored[len(scored) // 2])):
-        img = read_image(cap.image_paths[i], size)  # type: ignore[arg-type]
+        img = read_image(cap.image_paths[i], size, cap.size_source)  # type: ignore[arg-type]
         assert c.observed_px is not None and c.predicted_px is not None
         pics.append(
             report.reprojection_image(
@@ -106,7 +106,9 @@ def _pictures(
         )
     }
     i = scored[-1][1]
-    img = read_image(cap.image_paths[i], size)  # type: ignore[arg-type]
+    if cap.manifest.frames[i].joint_positions is None:  # a base board's static scene: no robot to draw
+        return written
+    img = read_image(cap.image_paths[i], size, cap.size_source)  # type: ignore[arg-type]
     v = write_overlay(cap, cal, i, img, out / "mujoco_overlay_check.png", verdict)
     if v is not None:
         written["mujoco_overlay_check.png"] = v
@@ -132,6 +134,7 @@ def _print(result: VerifyResult, out: Path) -> None:
         console.print(
             "failed frames: " + "; ".join(f"{f.image} ({f.reason or 'failed'})" for f in failed),
             highlight=False,
+            markup=False,
             soft_wrap=True,
         )
     summary = "-" if result.rms_px is None else f"{result.rms_px:.3f} px"
@@ -140,4 +143,5 @@ def _print(result: VerifyResult, out: Path) -> None:
         f"thresholds {result.max_rms_px:.2f} px / {result.max_err_mm:.2f} mm ({result.threshold_basis}); "
         f"wrote {out / 'verify.json'}",
         highlight=False,
+        markup=False,
     )
