@@ -284,10 +284,34 @@ def model_selection_vs_forced(  # type: ignore[no-untyped-def]
     return scores["default"] / best[0]
 
 
+def fresh(n_draws: int, joint_offset_rad: float = 5e-4, joint_noise_rad: float = 3e-5) -> None:
+    """The offsets draws (the same seeds, detections and joints) scored on fresh poses, each model fitted on all
+    20 frames: default / best forced per draw and over the draws (bench.offsets_summary)."""
+    from bench.offsets_fresh import M_POSES, detection_sigma_px, fresh_draw
+    from bench.offsets_summary import summary
+
+    imgs, _, truth, board = _clean_renders()
+    sigma = detection_sigma_px(_detect(imgs, board, np.random.default_rng(0)), list(_POSES_Q), truth)
+    print(f"\n## offsets draws on {M_POSES} fresh poses each (detection noise {sigma:.4f} px per coordinate)")
+    rows = [("default", SolveOptions()), *forced_sim_models()]
+    draws = []
+    for k in range(n_draws):
+        rng = np.random.default_rng(100 + k)  # as model_selection_vs_forced draws them
+        obs = _detect(imgs, board, rng)
+        offsets = rng.normal(0, joint_offset_rad, 7)
+        q_rec = [q + offsets + rng.normal(0, joint_noise_rad, 7) for q in _POSES_Q]
+        d = fresh_draw(obs, q_rec, offsets, _POSES_Q, truth, board.kind, rows, sigma, seed=100 + k)
+        best = min((v, m) for m, v in d.items() if m != "default")
+        print(f"  seed {100 + k}: default {d['default']:.4f} px, best forced {best[0]:.4f} px ({best[1]}): "
+              f"{d['default'] / best[0]:.3f}")  # fmt: skip
+        draws.append(d)
+    print("\n".join(summary(draws, np.random.default_rng(0))))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--trials", type=int, default=30)
-    ap.add_argument("--only", default=None, help="run one part: accuracy | selection | offsets")
+    ap.add_argument("--only", default=None, help="run one part: accuracy | selection | offsets | fresh")
     ap.add_argument("--draws", type=int, default=4, help="offsets: the number of draws (seeds 100, 101, ...)")
     args = ap.parse_args()
     if args.draws < 1:
@@ -307,6 +331,9 @@ def main() -> None:
         from bench.offsets_summary import summary
 
         print("\n".join(summary(draws, np.random.default_rng(0))))
+        return
+    if args.only == "fresh":  # the offsets draws scored on 200 fresh poses each (bench/offsets_fresh.py)
+        fresh(args.draws)
         return
     if args.only == "selection":
         imgs, Th, truth, board = _clean_renders()

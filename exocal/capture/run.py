@@ -15,9 +15,10 @@ from numpy.typing import ArrayLike
 from exocal.camera.base import Camera
 from exocal.camera.folder_camera import FolderCamera
 from exocal.capture.session import CaptureSession, FrameNote
+from exocal.errors import ExocalError
 from exocal.geometry.se3 import Array
 from exocal.robot.base import fresh_state
-from exocal.robot.driver import DriveOutcome, PoseDriver, Prompt, SettleReport
+from exocal.robot.driver import INPUT_ENDED, DriveOutcome, PoseDriver, Prompt, SettleReport
 
 #: A hand pose source other than FK: (the frame's wall-clock time [Unix s], label) -> T_hand_in_world (4, 4) [m].
 HandPose = Callable[[float, str], Array]
@@ -80,8 +81,8 @@ def capture_manual(
         index = session.next_free_index()
         try:
             key = prompt(f"[frame {index:03d}] move the arm, then Enter = capture, q = finish").strip().lower()
-        except EOFError:
-            key = "q"
+        except EOFError:  # stdin ended (not a terminal, or a script's keys ran out): not a quit asked for
+            raise ExocalError(INPUT_ENDED) from None
         if key == "q":
             return n
         if key:

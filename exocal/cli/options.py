@@ -17,6 +17,15 @@ def check_number(flag: str, value: float | None, *, minimum: float = 0.0, strict
         raise ExocalError(f"{flag}: expected a finite number {bound}{f' {unit}' if unit else ''}, got {value}")
 
 
+def check_host(flag: str, host: str) -> None:
+    """A host name or IP address, not a URL (``ws://robot:9090`` names the scheme and port too)."""
+    if "://" in host or "/" in host or not host.strip():
+        raise ExocalError(
+            f"{flag} {host!r}: expected a host name or IP address such as robot-pc or 192.168.1.10, not a URL "
+            "(the port goes in --port)"
+        )
+
+
 def check_port(flag: str, port: int) -> None:
     """A TCP port number, 1..65535."""
     if not 1 <= port <= 65535:

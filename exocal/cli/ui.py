@@ -38,6 +38,8 @@ PARAMETER_ALIASES = {
     "settle_timeout_s": "settle_timeout",
     "out_dir": "out",
     "out_pdf": "out",
+    "robot_xml": "urdf",  # a robot description (URDF or MJCF): --urdf / --robot-xml
+    "hand_body": "hand_link",
 }
 _PARAMETER = re.compile(r"`([A-Za-z_][A-Za-z0-9_]*)`")
 

@@ -99,12 +99,12 @@ def result_transforms(
         if T_cam is None:
             field = "T_cam_world" if result.mode == "eye_to_hand" else "T_cam_hand"
             raise ExocalError(f"the {result.mode} calibration has no {field}: nothing to export")
-        cam = child or camera_frame("camera", convention)
-        return [FrameTransform(parent or root, cam, _camera_pose(np.asarray(T_cam), convention))]
+        cam = child if child is not None else camera_frame("camera", convention)
+        return [FrameTransform(root if parent is None else parent, cam, _camera_pose(np.asarray(T_cam), convention))]
     if isinstance(result, PoolPnpResult):
-        cam = child or camera_frame(result.camera, convention)
+        cam = child if child is not None else camera_frame(result.camera, convention)
         T = _camera_pose(np.asarray(result.T_cam_in_base), convention)
-        return [FrameTransform(parent or base_frame_name(result.arm), cam, T)]
+        return [FrameTransform(base_frame_name(result.arm) if parent is None else parent, cam, T)]
     return _bimanual(result, parent, child, convention)
 
 
@@ -115,7 +115,7 @@ def _bimanual(
     others = [name for name in result.arms if name != left]
     if left in result.arms:
         first = result.arms[left]
-        root = parent or base_frame_name(left)
+        root = base_frame_name(left) if parent is None else parent
     elif others:  # partial: only the right arm was seen
         if parent is not None:  # a script's --parent names the left base: the right one would hide under it
             raise ExocalError(
@@ -127,7 +127,7 @@ def _bimanual(
         root = base_frame_name(others[0])
     else:
         raise ExocalError("the bimanual result holds no arm: nothing to export")
-    cam = child or camera_frame(first.camera, convention)
+    cam = child if child is not None else camera_frame(first.camera, convention)
     out = [FrameTransform(root, cam, _camera_pose(np.asarray(first.T_cam_in_base), convention))]
     if result.T_right_base_in_left_base is not None and others:
         right = base_frame_name(others[0])

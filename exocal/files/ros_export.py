@@ -26,7 +26,7 @@ from exocal.files.result_frames import FrameTransform, xyz_quat_rpy
 from exocal.schema import TransformExport, TransformRecord
 
 FORMATS: tuple[str, ...] = ("static-tf", "ros2-launch", "urdf", "easy-handeye", "json")
-_FRAME = re.compile(r"^[A-Za-z_/][A-Za-z0-9_/-]*$")
+_FRAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_/-]*$")
 
 
 def num(v: float) -> str:
@@ -38,9 +38,18 @@ def check_frame_name(name: str) -> str:
     if not _FRAME.match(name):
         raise ExocalError(
             f"frame name '{name}': expected letters, digits, '_', '-' and '/' (a ROS frame id), "
-            "not starting with a digit or '-'"
+            "starting with a letter or '_' (tf2 refuses a leading '/')"
         )
     return name
+
+
+def check_frames(transforms: Sequence[FrameTransform]) -> None:
+    """Every transform's frame names are ROS frame ids, and no frame is its own parent (tf2 refuses both)."""
+    for t in transforms:
+        check_frame_name(t.parent)
+        check_frame_name(t.child)
+        if t.parent == t.child:
+            raise ExocalError(f"frame '{t.child}' would be its own parent: expected --parent and --child to differ")
 
 
 def _args(t: FrameTransform) -> list[str]:
@@ -148,9 +157,7 @@ def render(transforms: Sequence[FrameTransform], fmt: str, source: str, conventi
     """The text of ``fmt`` (one of :data:`FORMATS`) for ``transforms``."""
     if not transforms:
         raise ExocalError("nothing to export: no transform")
-    for t in transforms:
-        check_frame_name(t.parent)
-        check_frame_name(t.child)
+    check_frames(transforms)
     writers: dict[str, Callable[[Sequence[FrameTransform], str], str]] = {
         "static-tf": static_tf,
         "ros2-launch": ros2_launch,

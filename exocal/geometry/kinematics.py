@@ -9,6 +9,7 @@ real share one source of truth. Pure numpy.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -165,3 +166,28 @@ def check_joint_limits(model: RobotModel, q_rad: ArrayLike, where: str = "joint 
                 f"{where}: {model.joint_names[i]} = {qi:.4f} rad is outside its limits [{lo:.4f}, {hi:.4f}] rad"
             )
     return q
+
+
+def _suffixes(names: Sequence[str]) -> list[str]:
+    """The names without the prefix they all share up to its last '_' (``panda_joint1`` -> ``joint1``)."""
+    common = names[0] if len(names) > 1 else ""
+    for n in names[1:]:
+        while not n.startswith(common):
+            common = common[:-1]
+    cut = common.rfind("_") + 1
+    return [n[cut:] for n in names]
+
+
+def joint_order(listed: Sequence[str], model: RobotModel, where: str) -> list[int]:
+    """Where each of the model's joints is in a list naming ``listed`` joints: ``q_model = q_listed[order]``.
+
+    The names match as they are, or without the robot prefix they share (a Panda list's ``panda_joint1..7`` names
+    an FR3's ``fr3_joint1..7``), in any order; a list naming other joints is refused, naming both sets."""
+    want = list(model.joint_names)
+    for ours, theirs in ((want, list(listed)), (_suffixes(want), _suffixes(list(listed)))):
+        if len(set(theirs)) == len(theirs) and sorted(theirs) == sorted(ours):
+            return [theirs.index(n) for n in ours]
+    raise ExocalError(
+        f"{where}: joint_names {list(listed)} do not name the joints of {model.name}: expected "
+        f"{', '.join(want)} (in any order)"
+    )

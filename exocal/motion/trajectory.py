@@ -28,6 +28,14 @@ DEFAULT_MAX_VELOCITY_RAD_S = 0.3
 DEFAULT_MIN_DURATION_S = 1.0
 DEFAULT_RATE_HZ = 100.0
 MIN_RATE_HZ = 50.0
+#: The fastest joint speed a calibration move of a real arm may ask for [rad/s] (:func:`check_real_speed`): below the
+#: slowest joints' datasheet limits of the arms exocal drives (Panda joints 1-4: 2.175 rad/s; FR3: 2.62);
+#: calibration poses need a fraction of it. A simulated arm takes any speed.
+MAX_VELOCITY_RAD_S = 2.0
+#: The highest command rate [Hz]: JSON over rosbridge keeps pace up to about here (measured on the in-process
+#: simulated bridge, 2-core machine: a 2.5 s move took 2.9 s at 100 Hz, 3.1 s at 250 Hz, 3.7 s at 500 Hz; a
+#: rate of 10^6 Hz never finished its first move).
+MAX_RATE_HZ = 250.0
 
 
 @dataclass(frozen=True)
@@ -58,8 +66,20 @@ def check_settings(max_velocity_rad_s: float, min_duration_s: float, rate_hz: fl
         raise ExocalError(f"`max_velocity_rad_s`: expected a positive speed in rad/s, got {max_velocity_rad_s}")
     if not (math.isfinite(min_duration_s) and min_duration_s >= 0):
         raise ExocalError(f"`min_duration_s`: expected a duration >= 0 s, got {min_duration_s}")
-    if not (math.isfinite(rate_hz) and rate_hz >= MIN_RATE_HZ):
-        raise ExocalError(f"`rate_hz`: expected a command rate >= {MIN_RATE_HZ:g} Hz, got {rate_hz}")
+    if not (math.isfinite(rate_hz) and MIN_RATE_HZ <= rate_hz <= MAX_RATE_HZ):
+        raise ExocalError(
+            f"`rate_hz`: expected a command rate of {MIN_RATE_HZ:g}-{MAX_RATE_HZ:g} Hz (rosbridge carries no more), "
+            f"got {rate_hz}"
+        )
+
+
+def check_real_speed(max_velocity_rad_s: float) -> None:
+    """Refuse a speed limit above :data:`MAX_VELOCITY_RAD_S` for a real arm."""
+    if max_velocity_rad_s > MAX_VELOCITY_RAD_S:
+        raise ExocalError(
+            f"`max_velocity_rad_s`: expected at most {MAX_VELOCITY_RAD_S:g} rad/s for a real arm (its joints' limits "
+            f"are 2.2-2.6 rad/s), got {max_velocity_rad_s}"
+        )
 
 
 def segment_duration_s(q0_rad: ArrayLike, q1_rad: ArrayLike, max_velocity_rad_s: float, min_duration_s: float) -> float:

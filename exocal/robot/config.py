@@ -74,8 +74,10 @@ def map_joint_state(names: Sequence[str] | None, positions: Sequence[float], joi
         index = {name: i for i, name in enumerate(names)}
         missing = [j for j in joint_names if j not in index]
         if missing:
+            shown = ", ".join(list(names)[:9]) + (", ..." if len(names) > 9 else "")
             raise ValueError(
-                f"JointState names {list(names)[:9]} lack {missing} (expected {list(joint_names)}; see `joint_names`)"
+                f"JointState names ({shown}) lack {', '.join(missing)} of the expected {', '.join(joint_names)}; "
+                "see `joint_names`"
             )
         return np.array([pos[index[j]] for j in joint_names], dtype=np.float64)
     if len(pos) != n:

@@ -31,6 +31,11 @@ from exocal.motion import trajectory
 from exocal.robot.base import JointState, RobotLink, fresh_state
 
 Prompt = Callable[[str], str]
+#: The input ended at a prompt: the keys are read from stdin, which is not a terminal or ran out of keys.
+INPUT_ENDED = (
+    "the input ended at a prompt (stdin is not a terminal, or its keys ran out before q): run it in a terminal "
+    "for the Enter / b / q keys, or pass `auto` to run every pose without asking"
+)
 
 
 @dataclass(frozen=True)
@@ -252,8 +257,8 @@ class PoseDriver:
                 assert prompt is not None
                 try:
                     key = prompt(self._prompt_text(cur, poses)).strip().lower()
-                except EOFError:
-                    key = "q"
+                except EOFError:  # stdin ended (not a terminal, or a script's keys ran out): not a quit asked for
+                    raise ExocalError(INPUT_ENDED) from None
             if key in ("", "n"):
                 if cur + 1 >= len(poses):
                     break

@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 
 from exocal import boards
-from exocal.errors import InputFileError
+from exocal.errors import ExocalError, InputFileError
 from exocal.geometry import kinematics
 from exocal.schema import BoardSpec, CameraInfo, CaptureManifest, FrameRecord, GroundTruth, PoseList, RobotInfo
 from exocal.schema import json_io as io
@@ -41,9 +41,13 @@ def load_pose_list(path: Path | str, robot: kinematics.RobotModel | None = None)
     poses = io.load_model(PoseList, path)
     # DHArm is a frozen dataclass (read-only fields): structurally a RobotModel for reading
     model = robot if robot is not None else cast(kinematics.RobotModel, kinematics.get_robot_model(poses.robot))
-    if robot is None and list(poses.joint_names) != list(model.joint_names):
-        raise InputFileError(
-            path, f"joint_names {poses.joint_names} do not match robot '{poses.robot}': {list(model.joint_names)}"
+    if robot is None or len(poses.joint_names) == len(model.joint_names):  # the values in the model's order, by name
+        try:
+            order = kinematics.joint_order(poses.joint_names, model, "joint_names")
+        except ExocalError as exc:
+            raise InputFileError(path, str(exc)) from None
+        poses = poses.model_copy(
+            update={"poses": [[q[k] for k in order] if len(q) == len(order) else q for q in poses.poses]}
         )
     if not poses.poses:
         raise InputFileError(path, "field 'poses': expected at least one joint configuration, got none")

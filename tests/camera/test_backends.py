@@ -1,6 +1,7 @@
 """Camera backends: spec parsing, opencv (file + buffered device), realsense without SDK, folder import."""
 
 import json
+import time
 
 import cv2
 import numpy as np
@@ -61,40 +62,69 @@ def test_opencv_missing_source():
         open_camera("opencv:/nonexistent/clip.avi")
 
 
-class BufferedDevice:
-    """A stand-in for a USB camera driver that buffers frames: frame k shows the value k."""
+class QueuedStream:
+    """A stand-in for a stream (or a driver) that queues every frame until it is read: frame k is sent at
+    ``t0 + k * period`` and shows k; a read returns the oldest frame not read yet, waiting if none was sent."""
 
-    def __init__(self, _target):
-        self.k = 0
+    def __init__(self, *_args, period_s: float = 0.02):
+        self.t0, self.period_s, self.k, self.released = time.monotonic(), period_s, 0, False
 
     def isOpened(self):
         return True
 
-    def grab(self):
-        self.k += 1
-        return True
+    def sent_at(self, k: int) -> float:
+        return self.t0 + k * self.period_s
 
     def read(self):
         self.k += 1
-        return True, np.full((8, 8, 3), self.k, np.uint8)
+        time.sleep(max(0.0, self.sent_at(self.k) - time.monotonic()))
+        return True, np.full((8, 8, 3), self.k % 256, np.uint8)
 
     def release(self):
-        pass
+        self.released = True
 
 
-def test_opencv_device_flushes_buffered_frames(monkeypatch):
-    devices: list[BufferedDevice] = []
+def test_opencv_live_source_gives_a_frame_sent_after_the_call_not_a_queued_one(monkeypatch):
+    """Seconds of queued frames (the arm moved meanwhile) are never handed out: the frame returned was sent after
+    the call, FLUSH_FRAMES frames on."""
+    devices: list[QueuedStream] = []
 
     def open_device(*args):
-        devices.append(BufferedDevice(*args))
+        devices.append(QueuedStream(*args))
         return devices[-1]
 
     monkeypatch.setattr(cv2, "VideoCapture", open_device)
-    cam = ocam.OpenCVCamera("0")
-    before = devices[0].k
-    frame = cam.grab()
-    # the returned frame comes after FLUSH_FRAMES discarded ones: never one buffered before the call
-    assert int(frame[0, 0, 0]) == before + ocam.FLUSH_FRAMES + 1
+    cam = ocam.OpenCVCamera("http://127.0.0.1:1/x.mjpg")
+    try:
+        for _ in range(3):
+            time.sleep(0.2)  # the arm moves: 10 frames sent meanwhile
+            called = time.monotonic()
+            frame = cam.grab()
+            k = next(k for k in range(devices[0].k, -1, -1) if k % 256 == int(frame[0, 0, 0]))
+            assert devices[0].sent_at(k) >= called  # sent after the call
+    finally:
+        cam.close()
+    assert devices[0].released and not cam._reader.is_alive()  # type: ignore[union-attr]
+
+
+class SilentStream(QueuedStream):
+    """Delivers its first frame, then nothing."""
+
+    def read(self):
+        if self.k:
+            time.sleep(0.01)
+            return False, None
+        return super().read()
+
+
+def test_opencv_stream_that_stops_is_one_error_within_the_timeout(monkeypatch):
+    monkeypatch.setattr(cv2, "VideoCapture", SilentStream)
+    cam = ocam.OpenCVCamera("http://127.0.0.1:1/x.mjpg", timeout_s=0.3)
+    t0 = time.monotonic()
+    with pytest.raises(CameraError, match=r"no frame for 0.3 s \(device stopped delivering\)"):
+        cam.grab()
+    assert time.monotonic() - t0 < 2.0
+    cam.close()
 
 
 def make_folder(tmp_path, joints_json, n_images=3):

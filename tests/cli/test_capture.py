@@ -101,6 +101,7 @@ def test_interrupted_capture_resumes_without_loss_or_duplicates(tmp_path, monkey
     monkeypatch.setattr(sim_camera.SceneCamera, "grab", failing_grab)
     r = capture(out, poses, *REHEARSAL)
     assert r.exit_code == 1 and "unplugged" in r.output
+    assert f"kept: 2 frames in {out / 'capture.json'}; the same command with --resume" in " ".join(r.output.split())
     m = io.load_model(CaptureManifest, out / "capture.json")
     assert [f.image for f in m.frames] == ["frames/000.png", "frames/001.png"]
     kept = {name: (out / "frames" / name).read_bytes() for name in ("000.png", "001.png")}
@@ -161,6 +162,22 @@ def test_bad_pose_writes_nothing(tmp_path):
     assert r.exit_code == 1
     assert "pose 0: panda_joint6 = 5.0000 rad is outside" in r.output
     assert not out.exists()
+
+
+def test_out_under_a_file_is_refused_before_the_arm_moves(tmp_path, monkeypatch):
+    from exocal.cli.commands import drive_poses
+
+    def no_link(*_a, **_k):
+        raise AssertionError("the robot link was opened although --out was unusable")
+
+    monkeypatch.setattr(drive_poses, "open_link", no_link)
+    blocker = tmp_path / "afile"
+    blocker.write_text("x")
+    out = blocker / "cap"
+    r = runner.invoke(app, ["capture", "--out", str(out), "--poses", str(write_poses(tmp_path, 2)), "--camera", "sim",
+                            "--sim", "--auto"])  # fmt: skip
+    assert r.exit_code == 1 and f"--out {out}: cannot create the folder {out}: {blocker} is a file" in r.output
+    assert blocker.read_text() == "x"
 
 
 SIM_CAM_POS_TOL_MM = 1.0  # solve on a clean half-resolution sim capture: measured ~0.09 mm

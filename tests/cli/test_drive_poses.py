@@ -78,6 +78,14 @@ def test_interactive_back_and_quit(tmp_path, monkeypatch):
     assert np.allclose(rec[-1].positions_rad, POSES[0], atol=1e-12)  # last command: back at pose 0, then silence
 
 
+def test_no_keys_on_stdin_is_an_error_naming_auto_not_a_quiet_quit(tmp_path, monkeypatch):
+    record_bridges(monkeypatch)
+    r = runner.invoke(app, ["drive-poses", str(write_poses(tmp_path)), "--sim", *FAST], input="")  # as </dev/null
+    msg = " ".join(r.output.split())
+    assert r.exit_code == 1 and "error: the input ended at a prompt (stdin is not a terminal" in msg
+    assert "or pass --auto to run every pose without asking" in msg and "reached" not in msg
+
+
 @pytest.mark.slow
 def test_disconnect_mid_segment_exits_non_zero_naming_the_pose(tmp_path, monkeypatch):
     bridges = record_bridges(monkeypatch, drop_after_s=0.6)
@@ -108,6 +116,24 @@ def test_wrong_joint_count_is_refused(tmp_path, monkeypatch):
     assert r.exit_code == 1
     assert "pose 0: expected 7 joints" in r.output
     assert bridges == []
+
+
+def test_the_pose_list_is_driven_by_its_joint_names(tmp_path):
+    """A list whose joint_names run in another order goes to the joints they name; one naming other joints is
+    refused before anything connects."""
+    from exocal.cli.commands.drive_poses import load_poses
+
+    order = [2, 1, 0, 3, 4, 5, 6]
+    names = [MODEL.joint_names[k] for k in order]
+    p = tmp_path / "permuted.json"
+    p.write_text(json.dumps({"format": "exocal.poses/1", "robot": "panda", "joint_names": names,
+                             "poses": [[q[k] for k in order] for q in POSES]}))  # fmt: skip
+    _, poses = load_poses(p, None)
+    np.testing.assert_array_equal(poses, POSES)
+    p.write_text(json.dumps({"format": "exocal.poses/1", "robot": "panda", "joint_names": [f"j{k}" for k in range(7)],
+                             "poses": POSES}))  # fmt: skip
+    r = runner.invoke(app, ["drive-poses", str(p), "--auto", "--port", "1"])
+    assert r.exit_code == 1 and "do not name the joints of panda: expected panda_joint1" in r.output.replace("\n", " ")
 
 
 def test_no_bridge_is_a_clear_error(tmp_path):
@@ -157,15 +183,28 @@ def test_pose_progress_eta_is_the_mean_time_per_pose_times_the_poses_left():
     prog = PoseProgress(5, clock=lambda: now[0])  # rich markup in the line: [bold]...[/]
     rep = SimpleNamespace(index=7, error_rad=0.001, worst_joint="panda_joint1", segment_s=1.0, settle_s=0.1)
     now[0] = 130.0  # two poses in 30 s: 15 s each, 3 left -> 45 s
-    prog.line(rep)
+    prog.line(SimpleNamespace(**{**vars(rep), "index": 6}))
     assert "pose 2/5[/], ETA 0m45s" in prog.line(rep)
+    now[0] = 145.0  # back to pose 7 (b): still 2 poses reached, 3 moves in 45 s, 3 left -> 45 s
+    assert "pose 2/5[/], ETA 0m45s" in prog.line(rep)
+    done = PoseProgress(2, clock=lambda: now[0])
+    done.line(rep)
+    assert "pose 1/2[/], ETA" in done.line(rep)  # the same pose twice is not "all done"
+
+
+def test_a_real_arm_is_never_asked_for_more_than_2_rad_s(tmp_path):
+    r = runner.invoke(app, ["drive-poses", str(write_poses(tmp_path)), "--auto", "--max-velocity", "50", "--port", "1"])
+    msg = " ".join(r.output.split())
+    assert r.exit_code == 1 and "--max-velocity: expected at most 2 rad/s for a real arm" in msg and "got 50.0" in msg
 
 
 @pytest.mark.parametrize(
     ("args", "message"),
     [
         (["--max-velocity", "0"], "--max-velocity: expected a positive speed in rad/s, got 0.0"),
-        (["--rate", "10"], "--rate: expected a command rate >= 50 Hz, got 10.0"),
+        (["--robot", "ur5"], "expected one of panda, fr3 (or any MJCF: --robot-xml with its --hand-link)"),
+        (["--rate", "10"], "--rate: expected a command rate of 50-250 Hz (rosbridge carries no more), got 10.0"),
+        (["--rate", "1000000"], "--rate: expected a command rate of 50-250 Hz"),
         (["--settle-timeout", "0"], "--settle-timeout: expected a positive number, got 0.0"),
         (["--joint-names", "a,b"], "--joint-names: expected 'panda', 'fr3' or a comma list of 7 distinct names"),
     ],

@@ -24,3 +24,14 @@ def test_accepts_valid_and_absent_values(value: float | None, strict: bool) -> N
 def test_refuses_non_finite_and_out_of_range(value: float, strict: bool, expect: str) -> None:
     with pytest.raises(ExocalError, match=expect.replace("(", r"\(")):
         check_number("--x", value, strict=strict, unit="mm")
+
+
+@pytest.mark.parametrize("host", ["ws://127.0.0.1:9090", "robot/ws", " "])
+def test_a_host_given_as_a_url_is_refused_naming_the_port_flag(host: str) -> None:
+    from exocal.cli.options import check_host
+
+    with pytest.raises(
+        ExocalError, match=r"--host .*: expected a host name or IP address .* not a URL \(the port goes in --port\)"
+    ):
+        check_host("--host", host)
+    check_host("--host", "192.168.1.10")  # a plain address passes

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import re
 import shlex
 import xml.etree.ElementTree as ET
 
@@ -171,6 +172,20 @@ def test_quaternion_has_nonnegative_w_and_rpy_matches_ros() -> None:
         xyz, q, rpy = result_frames.xyz_quat_rpy(T)
         assert q[3] >= 0
         np.testing.assert_allclose(T_from_xyz_rpy(xyz, rpy), T, atol=TOL)
+
+
+@pytest.mark.parametrize(
+    ("parent", "child", "expected"),
+    [
+        ("/panda_link0", None, "frame name '/panda_link0'"),  # tf2: frame ids cannot start with '/'
+        ("", None, "frame name ''"),  # an unset shell variable: refused, not the default root
+        ("cam", "cam", "frame 'cam' would be its own parent"),
+    ],
+)
+def test_frames_tf2_refuses_are_refused(parent: str, child: str | None, expected: str) -> None:
+    ts = result_frames.result_transforms(results(6)["pool_pnp"], parent=parent, child=child)
+    with pytest.raises(ExocalError, match=re.escape(expected)):
+        ros_export.render(ts, "static-tf", "r.json")
 
 
 def test_bad_frame_name_and_format_are_refused() -> None:

@@ -38,7 +38,7 @@ def test_measured_state_by_order_and_count_checked():
     assert np.allclose(map_joint_state([], q.tolist(), NAMES), q)
     with pytest.raises(ValueError, match="has 9 positions, expected 7"):
         map_joint_state(None, [0.0] * 9, NAMES)
-    with pytest.raises(ValueError, match=r"lack \['panda_joint7'\]"):
+    with pytest.raises(ValueError, match=r"lack panda_joint7 of the expected panda_joint1, .*, panda_joint7; see"):
         map_joint_state(list(NAMES[:6]), [0.0] * 6, NAMES)
     with pytest.raises(ValueError, match="7 names but 6 positions"):
         map_joint_state(list(NAMES), [0.0] * 6, NAMES)

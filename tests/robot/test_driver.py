@@ -72,9 +72,12 @@ def test_back_and_quit_keys():
     assert n == out.n_commands  # nothing was sent after quitting
 
 
-def test_back_at_first_pose_and_eof_quit():
+def test_back_at_first_pose_and_the_end_of_input_is_an_error_not_a_quit():
+    """Keys that run out (stdin not a terminal, a script without q) end the run with an error naming `auto`."""
     _, drv = make()
     keys = iter(["", "b"])
+    told: list[str] = []
+    drv.notify = told.append
 
     def prompt(_text):
         try:
@@ -82,9 +85,11 @@ def test_back_at_first_pose_and_eof_quit():
         except StopIteration:
             raise EOFError from None
 
-    out = drv.run(list(enumerate(POSES)), auto=False, prompt=prompt)
-    assert out.status == "quit"
-    assert [r.index for r in out.reports] == [0]
+    with pytest.raises(ExocalError, match=r"the input ended at a prompt .* or pass `auto`"):
+        drv.run(list(enumerate(POSES)), auto=False, prompt=prompt)
+    assert "no earlier pose to go back to" in told  # the b at the first pose was answered, then the input ended
+    out = drv.run(list(enumerate(POSES)), auto=False, prompt=lambda _t: "q")
+    assert out.status == "quit" and out.reports == []
 
 
 def test_enter_after_last_pose_finishes():

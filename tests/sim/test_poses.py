@@ -113,10 +113,31 @@ def test_load_pose_list_errors(tmp_path):
     with pytest.raises(ExocalError, match=r"panda_joint4 = 0.5000 rad is outside its limits"):
         load_pose_list(p)
     p.write_text(json.dumps(dict(good, joint_names=["a"] * 7)))
-    with pytest.raises(InputFileError, match="do not match robot 'panda'"):
+    with pytest.raises(
+        InputFileError, match=r"do not name the joints of panda: expected panda_joint1, .* \(in any order\)"
+    ):
         load_pose_list(p)
     p.write_text(json.dumps(dict(good, format="exocal.poses/9")))
     with pytest.raises(InputFileError, match=r"is an exocal\.poses/9 file; expected exocal\.poses/1"):
+        load_pose_list(p)
+
+
+def test_a_pose_list_is_read_by_its_joint_names(tmp_path):
+    """Values go to the joints their names say: a list in another order (or an FR3 list for the Panda) is reordered,
+    never driven as it stands."""
+    good = json.loads(Path(EXAMPLE).read_text())
+    want = np.asarray(load_pose_list(EXAMPLE).poses)
+    order = [2, 1, 0, 3, 6, 5, 4]
+    permuted = dict(
+        good, joint_names=[good["joint_names"][k] for k in order], poses=[[q[k] for k in order] for q in good["poses"]]
+    )
+    p = tmp_path / "permuted.json"
+    p.write_text(json.dumps(permuted))
+    np.testing.assert_array_equal(np.asarray(load_pose_list(p).poses), want)
+    p.write_text(json.dumps(dict(permuted, joint_names=[n.replace("panda_", "fr3_") for n in permuted["joint_names"]])))
+    np.testing.assert_array_equal(np.asarray(load_pose_list(p).poses), want)
+    p.write_text(json.dumps(dict(good, joint_names=[*good["joint_names"][:6], good["joint_names"][0]])))
+    with pytest.raises(InputFileError, match="do not name the joints of panda"):  # joint1 twice, joint7 missing
         load_pose_list(p)
 
 

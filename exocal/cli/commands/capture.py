@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
 from typing import Annotated, Any
@@ -56,6 +57,27 @@ def _with_preview(stack: contextlib.ExitStack, cam: Any, spec: Any, port: int) -
     server = stack.enter_context(PreviewServer(state, port))
     ui.console.print(f"[bold]preview[/] of the captured frames at {server.url}", highlight=False)
     return PublishingCamera(cam, PreviewProcessor(spec, K, dist), state, known)
+
+
+@contextlib.contextmanager
+def _says_what_was_kept(out: Path) -> Iterator[None]:
+    """On an error or Ctrl-C mid-capture: how many frames the capture folder keeps, and how to go on."""
+    try:
+        yield
+    except (ExocalError, KeyboardInterrupt):
+        from exocal.capture.session import MANIFEST
+        from exocal.schema import CaptureManifest
+        from exocal.schema.json_io import load_model
+
+        if (out / MANIFEST).is_file():
+            with contextlib.suppress(ExocalError):
+                n = len(load_model(CaptureManifest, out / MANIFEST).frames)
+                ui.console.print(
+                    f"kept: {n} frames in {out / MANIFEST}; the same command with --resume captures the rest",
+                    highlight=False,
+                    markup=False,
+                )
+        raise
 
 
 def register(app: typer.Typer) -> None:
@@ -137,7 +159,14 @@ def register(app: typer.Typer) -> None:
             model, q_poses = dp.load_poses(poses, motion.robot, motion.urdf, motion.base_link, motion.hand_link)
         else:
             model = motion.robot_model()
+        from exocal.schema.json_io import check_output_folder
+
+        check_output_folder(out, f"--out {out}")  # writable, before the arm moves
         existing = check_output(out, resume)
+        if existing is not None:
+            from exocal.capture.resume import resumable
+
+            existing = resumable(existing, out, q_poses, str(poses), model.joint_names, ui.warn)
         settings = motion.drive_settings()
         config = motion.link_config(model)
 
@@ -173,6 +202,7 @@ def register(app: typer.Typer) -> None:
 
         sim_cam = camera.strip().split(":")[0] == "sim"
         with contextlib.ExitStack() as stack:
+            stack.enter_context(_says_what_was_kept(out))  # closed last: after the arm, camera and link
             early = None if sim_cam else open_camera(camera)  # a real camera must work before the arm moves
             if early is not None:
                 stack.callback(early.close)

@@ -95,7 +95,9 @@ def load_poses(
         raise ExocalError(
             f"{path}: joint_names lists {len(pl.joint_names)} joints, {model.name} has {len(model.joint_names)}"
         )
-    return model, check_poses(model, pl.poses, str(path))
+    order = kinematics.joint_order(pl.joint_names, model, str(path))  # the values in the model's order, by name
+    poses = [[q[k] for k in order] if len(q) == len(order) else q for q in pl.poses]
+    return model, check_poses(model, poses, str(path))
 
 
 def console_prompt(text: str) -> str:
@@ -110,18 +112,25 @@ def format_duration(seconds: float) -> str:
 
 
 class PoseProgress:
-    """``pose k/N`` and an ETA (mean time per pose so far times the poses left) for each settled pose."""
+    """``pose k/N`` (the distinct poses reached: going back to one does not count it twice) and an ETA (mean time
+    per move so far times the poses left) for each settled pose."""
 
     def __init__(self, total: int, time_scale: float = 1.0, clock: Callable[[], float] = time.monotonic) -> None:
         self.total, self.time_scale, self.clock = total, time_scale, clock
         self.t0 = clock()
-        self.done = 0
+        self.moves = 0
+        self.reached: set[int] = set()
+
+    @property
+    def done(self) -> int:
+        return len(self.reached)
 
     def line(self, r: Any) -> str:
-        self.done += 1
+        self.moves += 1
+        self.reached.add(r.index)
         elapsed = self.clock() - self.t0
         left = max(0, self.total - self.done)
-        eta = elapsed / self.done * left
+        eta = elapsed / self.moves * left
         real = ""
         if self.time_scale != 1.0 and left:
             real = f" (~{format_duration(eta * self.time_scale)} at real speed)"

@@ -38,9 +38,12 @@ class MotionOptions:
         trajectory.DEFAULT_MIN_DURATION_S
     )
     max_velocity: Annotated[
-        float, _motion("--max-velocity", "Joint speed limit [rad/s]; moves last longer to respect it.")
+        float,
+        _motion(
+            "--max-velocity", "Joint speed limit [rad/s] (a real arm: at most 2); moves last longer to respect it."
+        ),
     ] = trajectory.DEFAULT_MAX_VELOCITY_RAD_S
-    rate: Annotated[float, _motion("--rate", "Command rate [Hz] (>= 50).")] = trajectory.DEFAULT_RATE_HZ
+    rate: Annotated[float, _motion("--rate", "Command rate [Hz] (50-250).")] = trajectory.DEFAULT_RATE_HZ
     state_timeout: Annotated[float, _robot("--state-timeout", "Wait this long for the first joint state [s].")] = 5.0
     settle_tol: Annotated[float, _motion("--settle-tol", "A pose is reached within this joint error [rad].")] = 0.01
     settle_timeout: Annotated[float, _motion("--settle-timeout", "Give up settling after this long [s].")] = 10.0
@@ -89,6 +92,8 @@ class MotionOptions:
             still_tol_rad=min(0.002, self.settle_tol / 2),
         )
         s.check()
+        if not self.sim:
+            trajectory.check_real_speed(self.max_velocity)
         if self.time_scale != 1.0:
             if not self.sim:
                 raise ExocalError(f"--time-scale {self.time_scale:g} applies to the simulated robot only: add --sim")
@@ -107,8 +112,9 @@ class MotionOptions:
             raise ExocalError(str(exc)) from None
         if not self.stale_s > 0:
             raise ExocalError(f"--stale-s: expected a positive number of seconds, got {self.stale_s}")
-        from exocal.cli.options import check_number, check_port
+        from exocal.cli.options import check_host, check_number, check_port
 
+        check_host("--host", self.host)
         check_port("--port", self.port)
         check_number("--timeout", self.timeout, unit="s")
         return LinkConfig(

@@ -45,15 +45,14 @@ def register(app: typer.Typer) -> None:
             )
         if hold is not None and not hold >= 0:
             raise ExocalError(f"--hold: expected a number of seconds >= 0, got {hold}")
-        from exocal.cli.options import check_number, check_port
+        from exocal.cli.options import check_host, check_number, check_port
 
+        check_host("--host", host)
         check_port("--port", port)
         check_number("--timeout", timeout, unit="s")
         res = result_frames.load_result(result)
         transforms = result_frames.result_transforms(res, parent, child, child_convention)  # type: ignore[arg-type]
-        for t in transforms:
-            ros_export.check_frame_name(t.parent)
-            ros_export.check_frame_name(t.child)
+        ros_export.check_frames(transforms)
         pub = StaticTfPublisher(host, port)
         pub.connect(timeout)
         try:
