@@ -17,8 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from exocal.errors import CameraError, InputFileError
+from exocal.errors import CameraError, ExocalError, InputFileError
 from exocal.files.capture_folder import IMAGE_SUFFIXES, IMREAD_FLAGS
+from exocal.geometry import kinematics
+from exocal.geometry.kinematics import RobotModel
 from exocal.geometry.se3 import Array
 from exocal.schema import CameraIntrinsics, PoseList
 from exocal.schema import json_io as io
@@ -26,14 +28,15 @@ from exocal.schema import json_io as io
 JOINTS_FILE = "joints.json"
 
 
-def load_joints_file(path: Path) -> tuple[list[Array], str | None]:
-    """(per-image (n,) [rad] vectors, robot name or None) from a list-of-lists or a PoseList JSON."""
+def load_joints_file(path: Path) -> tuple[list[Array], str | None, list[str] | None]:
+    """(per-image (n,) [rad] vectors, robot name or None, joint names or None) from a list-of-lists or a PoseList
+    JSON (whose vectors are in the order of its joint names)."""
     data = io.load_json(path)
-    robot = None
+    robot, names = None, None
     if isinstance(data, dict):
         poses = io.load_model(PoseList, path)
         rows: object = poses.poses
-        robot = poses.robot
+        robot, names = poses.robot, list(poses.joint_names)
     else:
         rows = data
     if not isinstance(rows, list) or not all(
@@ -43,7 +46,7 @@ def load_joints_file(path: Path) -> tuple[list[Array], str | None]:
             path,
             "expected a JSON list of joint vectors [rad] (one list of numbers per image) or an exocal.poses/1 file",
         )
-    return [np.asarray(r, dtype=np.float64) for r in rows], robot
+    return [np.asarray(r, dtype=np.float64) for r in rows], robot, names
 
 
 class FolderCamera:
@@ -66,7 +69,8 @@ class FolderCamera:
                 f"camera '{self.name}': missing {joints_path} (one measured joint vector per image, "
                 "a JSON list of lists or an exocal.poses/1 file)"
             )
-        self.joints, self.robot = load_joints_file(joints_path)
+        self.joints_path = joints_path
+        self.joints, self.robot, self.joint_names = load_joints_file(joints_path)
         if len(self.joints) != len(self.images):
             raise InputFileError(
                 joints_path, f"has {len(self.joints)} joint vectors but the folder has {len(self.images)} images"
@@ -76,6 +80,17 @@ class FolderCamera:
         self._next = 0
         self.last_joints_rad: Array | None = None
         self.last_image: Path | None = None
+
+    def in_model_order(self, model: RobotModel) -> None:
+        """Put each joint vector in ``model``'s joint order, by the pose list's joint names (a plain list of lists
+        is taken in the model's order as it is)."""
+        if self.joint_names is None:
+            return
+        try:
+            order = kinematics.joint_order(self.joint_names, model)
+        except ExocalError as exc:
+            raise InputFileError(self.joints_path, str(exc)) from None
+        self.joints = [q[order] if len(q) == len(order) else q for q in self.joints]
 
     def __len__(self) -> int:
         return len(self.images)

@@ -34,12 +34,12 @@ class OpenCVCamera:
         target: int | str = int(source) if source.strip().isdigit() else source
         self._is_file = isinstance(target, str) and "://" not in target
         with opencv_log_below():  # a missing device or stream: exocal's one line, not OpenCV's warnings too
-            if self._is_file:
-                self._cap = cv2.VideoCapture(target)
-            else:  # a stream that stalls fails within the timeout, not after ffmpeg's own 30 s
-                ms = int(1000 * timeout_s)
-                params = [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, ms, cv2.CAP_PROP_READ_TIMEOUT_MSEC, ms]
+            if isinstance(target, str) and "://" in target:  # a stream that stalls fails within the timeout, not
+                ms = int(1000 * timeout_s)  # after ffmpeg's own 30 s (a device's backend, V4L2, takes no such
+                params = [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, ms, cv2.CAP_PROP_READ_TIMEOUT_MSEC, ms]  # parameters)
                 self._cap = cv2.VideoCapture(target, cv2.CAP_ANY, params)
+            else:
+                self._cap = cv2.VideoCapture(target)
             if not self._cap.isOpened():
                 raise CameraError(
                     f"camera '{self.name}': cv2.VideoCapture could not open {target!r} "
@@ -53,6 +53,8 @@ class OpenCVCamera:
         self._arrived = threading.Condition()
         self._stop = threading.Event()
         self._reader: threading.Thread | None = None
+        self._reading = not self._is_file  # the reader thread runs (it releases the capture if close() cannot)
+        self._abandoned = False
         if not self._is_file:
             self._reader = threading.Thread(target=self._read_live, name=f"exocal {self.name}", daemon=True)
             self._reader.start()
@@ -78,10 +80,18 @@ class OpenCVCamera:
     def _read_live(self) -> None:
         """The reader thread: every frame as it arrives, kept as the latest; a source silent for the timeout
         ends it with an error for :meth:`grab` to raise."""
+        try:
+            self._read_until_stopped()
+        finally:
+            with self._arrived:
+                self._reading = False
+                if self._abandoned:  # close() gave up waiting for this read: the capture is released here
+                    self._cap.release()
+
+    def _read_until_stopped(self) -> None:
         silent_since: float | None = None
         while not self._stop.is_set():
-            with opencv_log_below():
-                ok, frame = self._cap.read()
+            ok, frame = self._cap.read()  # (OpenCV's log level is the process's: not held down from this thread)
             now = time.monotonic()
             with self._arrived:
                 if ok and frame is not None:
@@ -119,9 +129,16 @@ class OpenCVCamera:
         return frame
 
     def close(self) -> None:
-        self._stop.set()
+        """Stop the reader and release the capture; a reader still inside a read (a V4L2 device waits up to 10 s)
+        releases it itself when that read returns, never this thread under it."""
+        with self._arrived:
+            self._stop.set()
         if self._reader is not None:
-            self._reader.join(self.timeout_s + 1.0)  # a read returns within the timeout
+            self._reader.join(self.timeout_s + 1.0)
+            with self._arrived:
+                if self._reading:
+                    self._abandoned = True
+                    return
         self._cap.release()
 
 

@@ -13,8 +13,9 @@ from exocal.errors import InputFileError
 from exocal.geometry.se3 import Array
 from exocal.schema import CaptureManifest
 
-#: A recorded frame belongs to pose i of the list when its measured joints are this close to it [rad] (a settled
-#: arm is within the settle tolerance, thousandths of a radian; another list's pose is tenths away).
+#: A recorded frame belongs to pose i of the list when its measured joints are this close to it [rad], or twice the
+#: capture's settle tolerance if more (a settled arm is within that, thousandths of a radian by default; another
+#: list's pose is tenths away).
 RESUME_TOL_RAD = 0.05
 
 
@@ -25,10 +26,12 @@ def resumable(
     poses_where: str,
     joint_names: Sequence[str],
     warn: Callable[[str], None],
+    settle_tol_rad: float = 0.0,
 ) -> CaptureManifest:
     """The manifest without the frames whose image is gone (their poses are captured again, said by ``warn``);
     refuses frames taken at other joints than their pose of ``poses_rad`` (m, n) [rad] (None: a manual capture)."""
     where = out_dir / MANIFEST
+    tol = max(RESUME_TOL_RAD, 2.0 * settle_tol_rad)
     kept = []
     for f in m.frames:
         if (out_dir / f.image).is_file():
@@ -45,10 +48,10 @@ def resumable(
                 raise InputFileError(where, f"{f.image} is pose {i}, but {poses_where} has {len(poses_rad)}: {again}")
             off = np.abs(np.asarray(f.joint_positions) - poses_rad[i])
             j = int(np.argmax(off))
-            if off[j] > RESUME_TOL_RAD:
+            if off[j] > tol:
                 raise InputFileError(
                     where,
                     f"{f.image} was taken {off[j]:.3f} rad ({joint_names[j]}) away from pose {i} of {poses_where} "
-                    f"(more than {RESUME_TOL_RAD} rad): it comes from another pose list; {again}",
+                    f"(more than {tol:g} rad): it comes from another pose list; {again}",
                 )
     return m.model_copy(update={"frames": kept})

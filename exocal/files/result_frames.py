@@ -62,6 +62,10 @@ def load_result(path: Path | str) -> AnyResult:
     """calibration.json, pool_pnp.json or bimanual.json, told apart by their format field."""
     data = load_json(path)
     tag = declared_format(data)
+    if tag is None and isinstance(data, dict):  # the format field is optional in the schemas: the one that fits
+        fits = [m for m in RESULT_FORMATS.values() if _validates(m, data)]
+        if len(fits) == 1:
+            return fits[0].model_validate(data)  # type: ignore[return-value]
     model = RESULT_FORMATS.get(str(tag))
     if model is None:
         raise InputFileError(
@@ -73,6 +77,14 @@ def load_result(path: Path | str) -> AnyResult:
         return model.model_validate(data)  # type: ignore[return-value]
     except ValidationError as exc:
         raise InputFileError(path, f"not a valid {model.__name__}: {validation_message(exc)}") from exc
+
+
+def _validates(model: type[BaseModel], data: dict[str, object]) -> bool:
+    try:
+        model.model_validate(data)
+    except ValidationError:
+        return False
+    return True
 
 
 def camera_frame(camera: str, convention: Convention) -> str:

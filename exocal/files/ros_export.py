@@ -45,11 +45,15 @@ def check_frame_name(name: str) -> str:
 
 def check_frames(transforms: Sequence[FrameTransform]) -> None:
     """Every transform's frame names are ROS frame ids, and no frame is its own parent (tf2 refuses both)."""
+    children: set[str] = set()
     for t in transforms:
         check_frame_name(t.parent)
         check_frame_name(t.child)
         if t.parent == t.child:
             raise ExocalError(f"frame '{t.child}' would be its own parent: expected --parent and --child to differ")
+        if t.child in children:
+            raise ExocalError(f"frame '{t.child}' would have two parents: expected a --child that no other frame has")
+        children.add(t.child)
 
 
 def _args(t: FrameTransform) -> list[str]:

@@ -178,16 +178,18 @@ def _suffixes(names: Sequence[str]) -> list[str]:
     return [n[cut:] for n in names]
 
 
-def joint_order(listed: Sequence[str], model: RobotModel, where: str) -> list[int]:
+def joint_order(listed: Sequence[str], model: RobotModel, where: str = "") -> list[int]:
     """Where each of the model's joints is in a list naming ``listed`` joints: ``q_model = q_listed[order]``.
 
     The names match as they are, or without the robot prefix they share (a Panda list's ``panda_joint1..7`` names
     an FR3's ``fr3_joint1..7``), in any order; a list naming other joints is refused, naming both sets."""
     want = list(model.joint_names)
     for ours, theirs in ((want, list(listed)), (_suffixes(want), _suffixes(list(listed)))):
+        if ours is not want and not all(any(c.isalpha() for c in n) for n in [*ours, *theirs]):
+            continue  # a bare number left (elbow_1 / wrist_1): the stripped part named the joints, not a robot
         if len(set(theirs)) == len(theirs) and sorted(theirs) == sorted(ours):
             return [theirs.index(n) for n in ours]
     raise ExocalError(
-        f"{where}: joint_names {list(listed)} do not name the joints of {model.name}: expected "
+        f"{f'{where}: ' if where else ''}joint_names {list(listed)} do not name the joints of {model.name}: expected "
         f"{', '.join(want)} (in any order)"
     )

@@ -43,7 +43,7 @@ def load_pose_list(path: Path | str, robot: kinematics.RobotModel | None = None)
     model = robot if robot is not None else cast(kinematics.RobotModel, kinematics.get_robot_model(poses.robot))
     if robot is None or len(poses.joint_names) == len(model.joint_names):  # the values in the model's order, by name
         try:
-            order = kinematics.joint_order(poses.joint_names, model, "joint_names")
+            order = kinematics.joint_order(poses.joint_names, model)
         except ExocalError as exc:
             raise InputFileError(path, str(exc)) from None
         poses = poses.model_copy(

@@ -107,6 +107,79 @@ def test_opencv_live_source_gives_a_frame_sent_after_the_call_not_a_queued_one(m
     assert devices[0].released and not cam._reader.is_alive()  # type: ignore[union-attr]
 
 
+def test_opencv_grab_waits_for_flush_frames_new_frames(monkeypatch):
+    devices: list[QueuedStream] = []
+
+    def open_device(*args):
+        devices.append(QueuedStream(*args))
+        return devices[-1]
+
+    monkeypatch.setattr(cv2, "VideoCapture", open_device)
+    cam = ocam.OpenCVCamera("http://127.0.0.1:1/x.mjpg", flush_frames=8)
+    try:
+        time.sleep(0.1)
+        before = cam._count
+        frame = cam.grab()
+        assert cam._count - before >= 8 and int(frame[0, 0, 0]) == (cam._count + 1) % 256  # the 8th new one on
+    finally:
+        cam.close()
+
+
+def test_opencv_open_passes_stream_timeouts_to_urls_only(monkeypatch):
+    """V4L2 (a device by index) takes no open parameters: given any, OpenCV fails the open."""
+    calls: list[tuple] = []
+
+    def open_device(*args):
+        calls.append(args)
+        return QueuedStream(*args)
+
+    monkeypatch.setattr(cv2, "VideoCapture", open_device)
+    for source in ("0", "http://127.0.0.1:1/x.mjpg"):
+        ocam.OpenCVCamera(source).close()
+    ms = 5000
+    assert calls == [
+        (0,),
+        (
+            "http://127.0.0.1:1/x.mjpg",
+            cv2.CAP_ANY,
+            [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, ms, cv2.CAP_PROP_READ_TIMEOUT_MSEC, ms],
+        ),
+    ]
+
+
+class BlockingStream(QueuedStream):
+    """A device whose reads after the first block for 2 s (V4L2 waits up to 10 s for a frame that does not come)."""
+
+    reading = False
+
+    def read(self):
+        if self.k:
+            self.reading = True
+            time.sleep(2.0)
+            self.reading = False
+        return super().read()
+
+    def release(self):
+        assert not self.reading, "released under a read"
+        super().release()
+
+
+def test_opencv_close_never_releases_under_a_blocked_read(monkeypatch):
+    devices: list[BlockingStream] = []
+
+    def open_device(*args):
+        devices.append(BlockingStream(*args))
+        return devices[-1]
+
+    monkeypatch.setattr(cv2, "VideoCapture", open_device)
+    cam = ocam.OpenCVCamera("http://127.0.0.1:1/x.mjpg", timeout_s=0.1)
+    time.sleep(0.2)  # the reader is inside a 2 s read now
+    cam.close()  # gives up after 1.1 s, leaving the release to the reader
+    assert not devices[0].released and cam._reader is not None
+    cam._reader.join(3.0)
+    assert devices[0].released and not cam._reader.is_alive()
+
+
 class SilentStream(QueuedStream):
     """Delivers its first frame, then nothing."""
 
@@ -152,6 +225,25 @@ def test_folder_pose_list_format(tmp_path):
     body = {"format": "exocal.poses/1", "robot": "fr3", "joint_names": [f"fr3_joint{i}" for i in range(1, 8)]}
     cam = open_camera(f"folder:{make_folder(tmp_path, {**body, 'poses': [Q, Q]}, n_images=2)}")
     assert cam.robot == "fr3" and len(cam) == 2
+
+
+def test_folder_pose_list_is_put_in_the_models_joint_order(tmp_path):
+    """A joints.json pose list with joints 1 and 3 swapped (names and values alike) records the true joints."""
+    from exocal.geometry import kinematics
+
+    order = [2, 1, 0, 3, 4, 5, 6]
+    names = [f"panda_joint{k + 1}" for k in order]
+    body = {"format": "exocal.poses/1", "robot": "panda", "joint_names": names, "poses": [[Q[k] for k in order]] * 2}
+    cam = open_camera(f"folder:{make_folder(tmp_path, body, n_images=2)}")
+    cam.in_model_order(kinematics.panda())
+    cam.grab()
+    np.testing.assert_array_equal(cam.last_joints_rad, Q)
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    body["joint_names"] = [f"j{k}" for k in range(7)]
+    cam = open_camera(f"folder:{make_folder(bad, body, n_images=2)}")
+    with pytest.raises(InputFileError, match=r"joints.json: joint_names .* do not name the joints of panda"):
+        cam.in_model_order(kinematics.panda())
 
 
 @pytest.mark.parametrize(

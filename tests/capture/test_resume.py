@@ -65,5 +65,7 @@ def test_another_pose_list_is_refused_naming_the_frame_and_joint(tmp_path: Path)
     msg = str(exc.value)
     assert "frames/001.png was taken 0.499 rad (panda_joint3) away from pose 1 of holdout.json" in msg
     assert "resume with the pose list it was captured with" in msg
+    loose = resumable(_capture(tmp_path / "c"), tmp_path / "c", other, "holdout.json", MODEL.joint_names, print, 0.3)
+    assert len(loose.frames) == 2  # a capture settled to 0.3 rad: its frames may be that far off
     with pytest.raises(InputFileError, match=r"frames/001.png is pose 1, but short.json has 1"):
         resumable(_capture(tmp_path / "b"), tmp_path / "b", POSES[:1], "short.json", MODEL.joint_names, print)

@@ -246,3 +246,45 @@ def test_capture_serves_the_preview_of_each_captured_frame(tmp_path, monkeypatch
     check_folder(out, poses)
     assert len(published) >= 2 and published[-1]["stats"]["n_markers"] > 0
     assert published[-1]["intrinsics"] == "known"
+
+
+def _resumable_capture(tmp_path, poses_path):
+    """A capture folder with pose 0 of ``poses_path`` recorded (as an interrupted run leaves it)."""
+    out = tmp_path / "cap"
+    (out / "frames").mkdir(parents=True)
+    q = json.loads(Path(poses_path).read_text())["poses"][0]
+    cv2.imwrite(str(out / "frames" / "000.png"), np.zeros((540, 960, 3), np.uint8))
+    m = {"format": "exocal.capture/1", "mode": "eye_to_hand", "board": "even-larger-4x4",
+         "camera": {"name": "sim", "image_size": [960, 540]},
+         "frames": [{"image": "frames/000.png", "T_hand_in_world": MODEL.T_hand_in_world(q).tolist(),
+                     "joint_positions": q}]}  # fmt: skip
+    (out / "capture.json").write_text(json.dumps(m))
+    return out
+
+
+def test_resume_with_another_pose_list_is_refused_before_anything_opens(tmp_path, monkeypatch):
+    from exocal.cli.commands import drive_poses
+
+    monkeypatch.setattr(drive_poses, "open_link", lambda *a, **k: pytest.fail("the link was opened"))
+    out = _resumable_capture(tmp_path, write_poses(tmp_path, 3))
+    other = tmp_path / "other.json"
+    body = json.loads((tmp_path / "poses.json").read_text())
+    other.write_text(json.dumps({**body, "poses": [[q[0] + 0.2, *q[1:]] for q in body["poses"]]}))
+    before = (out / "capture.json").read_bytes()
+    r = capture(out, other, "--resume")
+    msg = " ".join(r.output.split())
+    assert r.exit_code == 1 and "frames/000.png was taken 0.200 rad (panda_joint1) away from pose 0 of" in msg
+    assert (out / "capture.json").read_bytes() == before
+
+
+def test_a_capture_stopped_by_ctrl_c_says_what_it_kept(tmp_path, monkeypatch):
+    from exocal.cli.commands import drive_poses
+
+    def interrupted(*_a, **_k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(drive_poses, "open_link", interrupted)
+    out = _resumable_capture(tmp_path, write_poses(tmp_path, 3))
+    r = capture(out, tmp_path / "poses.json", "--resume")
+    assert r.exit_code != 0
+    assert f"kept: 1 frame in {out / 'capture.json'}; the same command with --resume" in " ".join(r.output.split())

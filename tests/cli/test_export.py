@@ -99,3 +99,14 @@ def test_out_under_a_file_is_refused_before_loading(tmp_path: Path) -> None:
     blocker.write_text("x")
     r = runner.invoke(app, ["export", str(tmp_path / "missing.json"), "--to", "json", "--out", str(blocker / "t.json")])
     assert r.exit_code == 1 and f"--out {blocker / 't.json'}" in r.output and "exists and is not a folder" in r.output
+
+
+def test_a_result_without_its_format_field_is_read_as_the_one_format_it_fits(tmp_path: Path) -> None:
+    """`format` is optional in the schemas (it has a default): a file written without it still exports."""
+    data = json.loads(result_samples.pool(np.random.default_rng(2)).model_dump_json())
+    del data["format"]
+    src = tmp_path / "pool_pnp.json"
+    src.write_text(json.dumps(data))
+    r = runner.invoke(app, ["export", str(src), "--to", "json", "--out", str(tmp_path / "t.json")])
+    assert r.exit_code == 0, r.output
+    assert json.loads((tmp_path / "t.json").read_text())["transforms"][0]["parent"] == "arm2_arm_base"

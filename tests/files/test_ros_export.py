@@ -180,10 +180,11 @@ def test_quaternion_has_nonnegative_w_and_rpy_matches_ros() -> None:
         ("/panda_link0", None, "frame name '/panda_link0'"),  # tf2: frame ids cannot start with '/'
         ("", None, "frame name ''"),  # an unset shell variable: refused, not the default root
         ("cam", "cam", "frame 'cam' would be its own parent"),
+        (None, "arm1_arm_base", "frame 'arm1_arm_base' would have two parents"),  # the bimanual's right base
     ],
 )
-def test_frames_tf2_refuses_are_refused(parent: str, child: str | None, expected: str) -> None:
-    ts = result_frames.result_transforms(results(6)["pool_pnp"], parent=parent, child=child)
+def test_frames_tf2_refuses_are_refused(parent: str | None, child: str | None, expected: str) -> None:
+    ts = result_frames.result_transforms(results(6)["bimanual"], parent=parent, child=child)
     with pytest.raises(ExocalError, match=re.escape(expected)):
         ros_export.render(ts, "static-tf", "r.json")
 

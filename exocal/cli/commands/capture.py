@@ -73,7 +73,8 @@ def _says_what_was_kept(out: Path) -> Iterator[None]:
             with contextlib.suppress(ExocalError):
                 n = len(load_model(CaptureManifest, out / MANIFEST).frames)
                 ui.console.print(
-                    f"kept: {n} frames in {out / MANIFEST}; the same command with --resume captures the rest",
+                    f"kept: {n} frame{'' if n == 1 else 's'} in {out / MANIFEST}; the same command with --resume "
+                    "captures the rest",
                     highlight=False,
                     markup=False,
                 )
@@ -166,7 +167,7 @@ def register(app: typer.Typer) -> None:
         if existing is not None:
             from exocal.capture.resume import resumable
 
-            existing = resumable(existing, out, q_poses, str(poses), model.joint_names, ui.warn)
+            existing = resumable(existing, out, q_poses, str(poses), model.joint_names, ui.warn, motion.settle_tol)
         settings = motion.drive_settings()
         config = motion.link_config(model)
 
@@ -191,6 +192,7 @@ def register(app: typer.Typer) -> None:
             fcam = open_camera(camera)
             assert isinstance(fcam, FolderCamera)
             try:
+                fcam.in_model_order(model)  # a pose list's vectors go to the joints its names say
                 session = make_session(fcam)
                 n = capture_run.import_folder(fcam, session, on_frame=_on_frame)
             finally:
@@ -263,6 +265,6 @@ def register(app: typer.Typer) -> None:
                 n, status = len(outcome.reports), outcome.status
         ui.console.print(
             f"[bold]{status}[/]: captured {n} frames this run, "
-            f"{len(session.manifest.frames)} in {out / 'capture.json'}",
+            f"{len(session.manifest.frames)} in {escape(str(out / 'capture.json'))}",
             highlight=False,
         )
