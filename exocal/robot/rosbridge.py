@@ -21,6 +21,10 @@ from exocal.robot.base import JointState
 from exocal.robot.config import JOINT_STATE_TYPE, LinkConfig, joint_state_command, map_joint_state
 from exocal.robot.connection import RosClient, RosConnection
 
+#: This many measured-state messages refused (names or counts that do not fit) before a first good one end the wait
+#: for the first state at once: a robot publishing another arm's joints would only repeat itself until the timeout.
+REFUSED_STATES = 5
+
 
 class RosbridgeLink(RosClient):
     """Measured joints from ``config.state_topic``; commands to ``config.command_topic``."""
@@ -33,6 +37,7 @@ class RosbridgeLink(RosClient):
         self._command_topic: Any = None
         self._state: JointState | None = None
         self._state_error: str | None = None
+        self._n_refused = 0  # state messages refused before the first one taken
         self._n_state_msgs = 0
         self._got_state = threading.Event()
         self._lock = threading.Lock()
@@ -50,6 +55,9 @@ class RosbridgeLink(RosClient):
             q = map_joint_state(msg.get("name"), msg.get("position") or [], self.config.joint_names)
         except (ValueError, TypeError) as exc:
             self._state_error = str(exc)
+            self._n_refused += 1
+            if self._n_refused >= REFUSED_STATES and self._state is None:
+                self._got_state.set()  # a robot that says it: no use waiting out the timeout
             return
         with self._lock:
             self._state = JointState(q, now)
@@ -64,7 +72,11 @@ class RosbridgeLink(RosClient):
                 f"within {timeout_s:.1f} s{why} (see `state_topic`, `namespace`, `state_timeout_s`)"
             )
         st = self.latest_state()
-        assert st is not None  # set before the event
+        if st is None:  # woken by refused messages
+            raise RobotLinkError(
+                f"the measured joint state on {self.config.state_topic_full} from {self.url} does not fit: "
+                f"{self._n_refused} messages refused, the last: {self._state_error}"
+            )
         return st
 
     def latest_state(self) -> JointState | None:

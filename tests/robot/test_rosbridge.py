@@ -31,8 +31,10 @@ def test_wrong_joint_names_are_reported(sim):
     link = RosbridgeLink(cfg)
     link.connect(5.0)
     try:
-        with pytest.raises(RobotLinkError, match=r"last message refused: .*lack"):
-            link.wait_for_state(0.3)
+        t0 = time.monotonic()
+        with pytest.raises(RobotLinkError, match=r"does not fit: \d+ messages refused, the last: .*lack fr3_joint1"):
+            link.wait_for_state(20.0)
+        assert time.monotonic() - t0 < 10.0  # said as the refused messages come, not after the 20 s timeout
     finally:
         link.close()
 
