@@ -14,6 +14,7 @@ from bench import (
     bench_sigma_frames,
     bench_solve,
     bench_speed,
+    realdata_gate,
 )
 
 
@@ -30,6 +31,7 @@ def main() -> None:
     bench_charuco.main()
     sys.argv = [sys.argv[0]]
     bench_realdata.main()
+    realdata_gate.main()
     sys.argv = [sys.argv[0]]
     bench_speed.main()
     sys.argv = [sys.argv[0]]
