@@ -84,16 +84,22 @@ class QueuedStream:
         self.released = True
 
 
-def test_opencv_live_source_gives_a_frame_sent_after_the_call_not_a_queued_one(monkeypatch):
-    """Seconds of queued frames (the arm moved meanwhile) are never handed out: the frame returned was sent after
-    the call, FLUSH_FRAMES frames on."""
-    devices: list[QueuedStream] = []
+def fake_devices(monkeypatch, device_class) -> list:
+    """cv2.VideoCapture replaced by ``device_class``; the devices opened, in order."""
+    devices: list = []
 
     def open_device(*args):
-        devices.append(QueuedStream(*args))
+        devices.append(device_class(*args))
         return devices[-1]
 
     monkeypatch.setattr(cv2, "VideoCapture", open_device)
+    return devices
+
+
+def test_opencv_live_source_gives_a_frame_sent_after_the_call_not_a_queued_one(monkeypatch):
+    """Seconds of queued frames (the arm moved meanwhile) are never handed out: the frame returned was sent after
+    the call, FLUSH_FRAMES frames on."""
+    devices = fake_devices(monkeypatch, QueuedStream)
     cam = ocam.OpenCVCamera("http://127.0.0.1:1/x.mjpg")
     try:
         for _ in range(3):
@@ -108,13 +114,7 @@ def test_opencv_live_source_gives_a_frame_sent_after_the_call_not_a_queued_one(m
 
 
 def test_opencv_grab_waits_for_flush_frames_new_frames(monkeypatch):
-    devices: list[QueuedStream] = []
-
-    def open_device(*args):
-        devices.append(QueuedStream(*args))
-        return devices[-1]
-
-    monkeypatch.setattr(cv2, "VideoCapture", open_device)
+    fake_devices(monkeypatch, QueuedStream)
     cam = ocam.OpenCVCamera("http://127.0.0.1:1/x.mjpg", flush_frames=8)
     try:
         time.sleep(0.1)
@@ -165,13 +165,7 @@ class BlockingStream(QueuedStream):
 
 
 def test_opencv_close_never_releases_under_a_blocked_read(monkeypatch):
-    devices: list[BlockingStream] = []
-
-    def open_device(*args):
-        devices.append(BlockingStream(*args))
-        return devices[-1]
-
-    monkeypatch.setattr(cv2, "VideoCapture", open_device)
+    devices = fake_devices(monkeypatch, BlockingStream)
     cam = ocam.OpenCVCamera("http://127.0.0.1:1/x.mjpg", timeout_s=0.1)
     time.sleep(0.2)  # the reader is inside a 2 s read now
     cam.close()  # gives up after 1.1 s, leaving the release to the reader
