@@ -24,13 +24,29 @@ def pose_lines(t: FrameTransform) -> list[str]:
     ]
 
 
+def intrinsics_line(K: Sequence[Sequence[float]], dist: Sequence[float], source: str) -> str:
+    """The intrinsics a camera pose holds with (a solve refines them): what the camera driver must use."""
+    k = np.asarray(K, dtype=np.float64)
+    d = " ".join(f"{v:+.4g}" for v in dist) if any(dist) else "none"
+    return (
+        f"with the intrinsics of {source}: fx {k[0, 0]:.2f} fy {k[1, 1]:.2f} cx {k[0, 2]:.2f} cy {k[1, 2]:.2f} px, "
+        f"dist {d} (the pose holds with these: give the camera driver them, e.g. its camera_info)"
+    )
+
+
 def print_transforms(
-    transforms: Sequence[FrameTransform], written: Sequence[Path], notes: Mapping[Path, str] | None = None
+    transforms: Sequence[FrameTransform],
+    written: Sequence[Path],
+    notes: Mapping[Path, str] | None = None,
+    intrinsics: str | None = None,
 ) -> None:
-    """The poses, then every file written (with its note after ': ', e.g. a picture's verdict)."""
+    """The poses (then ``intrinsics``, :func:`intrinsics_line`), then every file written (with its note after ': ',
+    e.g. a picture's verdict)."""
     for t in transforms:
         for line in pose_lines(t):
             console.print(escape(line), highlight=False, soft_wrap=True)
+    if intrinsics:
+        console.print(escape(intrinsics), highlight=False, soft_wrap=True)
     if written:
         console.print("wrote:", highlight=False)
         for p in written:

@@ -78,7 +78,10 @@ def load_capture(folder: Path | str, robot: RobotModel | None = None) -> Capture
     for i, fr in enumerate(manifest.frames):
         p = folder / fr.image
         if not p.is_file():
-            raise InputFileError(mpath, f"field 'frames.{i}.image': image file {p} not found")
+            raise InputFileError(
+                mpath,
+                f"field 'frames.{i}.image': image file {p} not found (restore it, or take frame {i} out of frames)",
+            )
         paths.append(p)
         if fr.T_hand_in_world is not None:
             Ts.append(np.asarray(fr.T_hand_in_world, dtype=np.float64))
@@ -90,9 +93,40 @@ def load_capture(folder: Path | str, robot: RobotModel | None = None) -> Capture
             Ts.append(model.T_hand_in_world(kinematics.check_joint_count(model, fr.joint_positions)))
         except Exception as exc:
             raise InputFileError(mpath, f"field 'frames.{i}.joint_positions': {exc}") from exc
+    check_reach(Ts, mpath)
     gt_path = folder / "ground_truth.json"
     gt = load_model(GroundTruth, gt_path) if gt_path.is_file() else None
     return Capture(folder, manifest, board, paths, Ts, gt)
+
+
+#: A hand this far from the arm's base [m] is a pose in millimetres (an arm reaches about a metre).
+MAX_REACH_M = 5.0
+
+
+def _m(v: float) -> str:
+    return f"{v:.0f}" if v >= 100 else f"{v:.3g}"
+
+
+def check_reach(T_hand_in_world: Sequence[Array], where: Path) -> None:
+    """Refuse robot poses (F, 4, 4) [m] whose hand is beyond MAX_REACH_M: all of them (the capture's poses in
+    millimetres) or a few (those frames' poses), naming them."""
+    reach = [float(np.linalg.norm(np.asarray(T)[:3, 3])) for T in T_hand_in_world]
+    far = [i for i, r in enumerate(reach) if r > MAX_REACH_M]
+    if not far:
+        return
+    units = (
+        "expected metres, an arm reaches about 1 m (millimetres given? "
+        "`exocal import poses-folder --position-units mm` converts them)"
+    )
+    if len(far) > len(reach) // 2:
+        raise InputFileError(
+            where, f"the robot poses put the hand {_m(min(reach))}-{_m(max(reach))} m from the base: {units}"
+        )
+    shown = ", ".join(f"frames.{i} ({_m(reach[i])} m)" for i in far[:5]) + (" ..." if len(far) > 5 else "")
+    near = float(np.median([r for r in reach if r <= MAX_REACH_M]))
+    raise InputFileError(
+        where, f"T_hand_in_world of {shown} is beyond {MAX_REACH_M:g} m (the others: {near:.2f} m): {units}"
+    )
 
 
 def _robot_for(manifest: CaptureManifest, mpath: Path) -> RobotModel:

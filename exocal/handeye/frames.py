@@ -31,6 +31,21 @@ def holdout_indices(n: int, holdout: float) -> list[int]:
     return sorted({round(x) for x in np.linspace(0, n - 1, k + 2)[1:-1]})
 
 
+def duplicate_frames(image_sha256: Sequence[str | None]) -> dict[int, int]:
+    """{frame: the first earlier frame with the same image} by the images' SHA-256 (None: unread, never a duplicate):
+    a frame listed twice would count twice in the fit and leak across its folds."""
+    first: dict[str, int] = {}
+    dup: dict[int, int] = {}
+    for i, digest in enumerate(image_sha256):
+        if digest is None:
+            continue
+        if digest in first:
+            dup[i] = first[digest]
+        else:
+            first[digest] = i
+    return dup
+
+
 def fit_frames(n: int, use_frames: Sequence[int] | None, held_out: Sequence[int]) -> list[int]:
     """The frames the fit may use: ``use_frames`` (default all ``n``) without the ``held_out`` ones."""
     allowed = set(use_frames) if use_frames is not None else set(range(n))

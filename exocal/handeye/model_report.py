@@ -6,6 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from exocal.geometry.se3 import Array
 from exocal.handeye import model_blend
 from exocal.handeye.model_candidates import GIVEN, CandidateScore, Selection
 
@@ -74,16 +75,33 @@ def summary(
     return f"{head} ({label}; {sel.n_folds}-fold, {len(sel.scores)} models tried{scored}{why})"
 
 
-def given_K_warning(sel: Selection, has_dist: bool) -> str | None:
-    """A warning when the given intrinsics predict held-out frames clearly worse than refined ones."""
+#: A refined focal length this far from the given one [relative] is named as the cause of a given K that loses.
+FOCAL_OFF = 0.03
+
+
+def given_K_warning(
+    sel: Selection, has_dist: bool, K_given: Array | None = None, K_solved: Array | None = None
+) -> str | None:
+    """A warning when the given intrinsics predict held-out frames clearly worse than refined ones; the cause
+    named is the focal length when the refined one (``K_solved`` (3, 3) [px]) is FOCAL_OFF from ``K_given``."""
     given, c, h = _best(sel.scores, True), sel.chosen_score, sel.heldout_rms_px
     if given is None or c.candidate.intrinsics == GIVEN or given.heldout_rms_px < GIVEN_K_LOSES * h:
         return None
-    cause = (
-        "the K file gives no lens distortion (likely the cause: most lenses need k1, k2)"
-        if not has_dist
-        else "the K file may be from another resolution, focus or zoom setting"
-    )
+    off = None
+    if K_given is not None and K_solved is not None:
+        f0, f1 = np.asarray(K_given)[[0, 1], [0, 1]], np.asarray(K_solved)[[0, 1], [0, 1]]
+        rel = f1 / f0 - 1.0
+        worst = float(rel[np.argmax(np.abs(rel))])
+        off = (float(f0[0]), float(f1[0]), worst) if abs(worst) > FOCAL_OFF else None
+    if off is not None:
+        cause = (
+            f"the refined focal length is {off[1]:.0f} px against the given {off[0]:.0f} px ({off[2]:+.1%}): the "
+            "given K looks like another camera, resolution or zoom setting"
+        )
+    elif not has_dist:
+        cause = "the given K has no lens distortion (likely the cause: most lenses need k1, k2)"
+    else:
+        cause = "the given K may be from another resolution, focus or zoom setting"
     return (
         f"the given camera K predicts held-out frames at {px(given.heldout_rms_px)} vs {px(h)} "
         f"with K refined: {cause}; the solve refined it"

@@ -131,6 +131,29 @@ def unusable_reason(
     return None
 
 
+#: A usable solve whose RMS is over this many times the median per-frame PnP RMS (and over POOR_FIT_MIN_PX) is
+#: warned about: the model does not explain the images (real captures: 1.5-2x with FK errors of ~1 mm; a K with
+#: fx 10 % off and fixed: 16x). Its own verify gate (from its residuals) is then as wide, so a gate cannot say it.
+POOR_FIT_FACTOR = 5.0
+POOR_FIT_MIN_PX = 1.0
+
+
+def poor_fit_warning(rms_px: float, pnp_rms_px: Sequence[float], intrinsics_fixed: bool) -> str | None:
+    """A warning for a solve that fits its frames far worse than each frame alone fits its board, or None."""
+    floor, _ = _rms_limit_px(pnp_rms_px)
+    if not (rms_px > POOR_FIT_FACTOR * floor and rms_px > POOR_FIT_MIN_PX):
+        return None
+    cause = (
+        "the given K was kept fixed, and a wrong K fits like this: let the solve refine it"
+        if intrinsics_fixed
+        else "check the robot poses' pairing and units, the board spec and the robot model"
+    )
+    return (
+        f"poor fit: RMS {rms_px:.2f} px, {rms_px / max(floor, 1e-9):.0f}x what each frame alone allows (median PnP "
+        f"RMS {floor:.2f} px): {cause}; its verify gate, from these residuals, is as wide"
+    )
+
+
 #: A pre-fit (rigid chain, fx..k2 and the scale free) this many times above the unusable limit ends the
 #: solve before the model selection: the other candidates (per-pose FK errors, full distortion) move the
 #: chain RMS by tens of percent, not by this factor.

@@ -238,10 +238,12 @@ def solve_chain(
     out.warnings.extend(_warnings(out, obs, B, [np.asarray(T_hand_in_world[i]) for i in used]))
     if selection is not None:
         has_dist = options.dist_hint is not None and bool(np.any(np.asarray(options.dist_hint) != 0))
-        k_msg = model_report.given_K_warning(selection, has_dist)
+        k_msg = model_report.given_K_warning(selection, has_dist, options.K_hint, out.K)
         out.warnings.extend([k_msg] if k_msg else [])
+    poor = outliers.poor_fit_warning(out.chain_rms_px, pnp_rms, chosen.intrinsics == model_candidates.GIVEN)
     s_cam = out.sigma_cam_in_mount
     reason = outliers.unusable_reason(out.chain_rms_px, pnp_rms, s_cam.pos_mm, s_cam.rot_deg)
+    out.warnings.extend([poor] if poor and not reason else [])
     if reason:
         if not options.force:
             raise outliers.UnusableSolveError(reason + "; nothing written (`force` writes it anyway)")
@@ -274,7 +276,7 @@ def _warnings(out: SolveOutcome, obs: dict, B: dict, T_used: list[Array]) -> lis
         else:
             what = "marker whose corners disagree" if one else "markers whose corners disagree"
         w.append(
-            f"dropped {out.n_markers_dropped} {what} with their own frame's PnP "
+            f"dropped {out.n_markers_dropped} {what} with {'its' if one else 'their'} own frame's PnP "
             "(a detection glitch: glare, blur or occlusion at a marker edge, or a small marker seen steeply)"
         )
     if spec.kind == "charuco" and spec.square_length_m is not None:

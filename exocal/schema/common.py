@@ -28,8 +28,10 @@ def _check_matrix4(m: list[list[float]]) -> list[list[float]]:
         raise ValueError("expected a rigid transform: orthonormal rotation, det +1, last row [0, 0, 0, 1]")
     t_m = float(np.abs(T[:3, 3]).max())  # max-abs, not the norm: a norm of 1e300 overflows
     if not t_m <= MAX_TRANSLATION_M:
+        got = f"{t_m:.0f}" if t_m < 1e6 else f"{t_m:.3g}"
         raise ValueError(
-            f"expected translations of at most {MAX_TRANSLATION_M:g} m (poses are in metres), got {t_m:.3g} m"
+            f"expected translations of at most {MAX_TRANSLATION_M:g} m (poses are in metres; millimetres given?), "
+            f"got {got} m"
         )
     return m
 

@@ -35,6 +35,9 @@ def test_export_urdf_with_frames_and_link_convention(tmp_path: Path) -> None:
     assert j.find("child").get("link") == "scene_link"  # type: ignore[union-attr]
     assert "scene_link in panda_link0" in r.output and "xyz [m]" in r.output and "quat xyzw" in r.output
     assert "rpy [deg]" in r.output and str(out) in r.output
+    K = np.asarray(res.K)
+    said = " ".join(r.output.split())  # the intrinsics the pose holds with, for the camera driver
+    assert f"with the intrinsics of {src}: fx {K[0, 0]:.2f} fy {K[1, 1]:.2f} cx {K[0, 2]:.2f}" in said
     assert [p.name for p in out.parent.iterdir()] == ["camera.urdf"]  # no temp file left
 
 
@@ -48,6 +51,7 @@ def test_export_json_of_pool_pnp_prints_the_numbers(tmp_path: Path) -> None:
     assert (t["parent"], t["child"]) == ("arm2_arm_base", "scene_optical_frame")
     xyz = np.asarray(res.T_cam_in_base)[:3, 3]
     assert " ".join(f"{v:+.5f}" for v in xyz) in r.output
+    assert "with the intrinsics of" not in r.output  # pool-pnp solves with the given intrinsics: nothing to say
 
 
 @pytest.mark.parametrize(

@@ -43,6 +43,29 @@ def test_solve_writes_calibration_and_pictures(solved: tuple[Path, object], capt
     assert "wrote" in res.output and "calibration.json" in res.output  # type: ignore[attr-defined]
     text = " ".join(res.output.split())  # type: ignore[attr-defined]
     assert "calibrate_output.png: PASS: RMS" in text and "fail > 2 px" in text
+    K = cal.K  # the intrinsics the pose holds with, for the camera driver
+    assert f"with the intrinsics of calibration.json: fx {K[0][0]:.2f} fy {K[1][1]:.2f}" in text
+
+
+@pytest.mark.slow
+def test_a_frame_listed_twice_counts_once(capture: Path, tmp_path: Path) -> None:
+    """The same image under a second frame (a copy) is left out of the fit, said, and named in calibration.json."""
+    import json
+    import shutil
+
+    cap = copy_capture(capture, tmp_path)
+    shutil.copy2(cap / "frames" / "005.png", cap / "frames" / "099.png")
+    m = json.loads((cap / "capture.json").read_text())
+    m["frames"].append({**m["frames"][5], "image": "frames/099.png"})
+    (cap / "capture.json").write_text(json.dumps(m))
+    res = runner.invoke(app, ["solve", str(cap), "--out", str(tmp_path / "out")])
+    assert res.exit_code == 0, res.output
+    assert "frames/099.png is the same image as frames/005.png (SHA-256): left out of the fit" in " ".join(
+        res.output.split()
+    )
+    cal = load_model(CalibrationResult, tmp_path / "out" / "calibration.json")
+    last = cal.frames[-1]
+    assert cal.n_poses_used == N_FRAMES and not last.used and last.reject_reason == "the same image as frames/005.png"
 
 
 @pytest.mark.slow

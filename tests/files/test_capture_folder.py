@@ -171,3 +171,23 @@ def test_read_image_wrong_size_and_unreadable(cap: Path) -> None:
     (cap / "frames" / "001.png").write_bytes(b"not a png")
     with pytest.raises(InputFileError, match="cannot read image"):
         read_image(cap / "frames" / "001.png", synth.SIZE)
+
+
+def test_robot_poses_in_millimetres_are_refused_naming_the_frames() -> None:
+    from exocal.files.capture_folder import check_reach
+
+    T = np.eye(4)
+    metres = [T.copy() for _ in range(6)]
+    for k, Tk in enumerate(metres):
+        Tk[:3, 3] = [0.5 + 0.05 * k, 0.1, 0.4]
+    check_reach(metres, Path("capture.json"))  # an arm's reach: fine
+    mm = [Tk.copy() for Tk in metres]
+    for Tk in mm:
+        Tk[:3, 3] *= 1000.0
+    with pytest.raises(InputFileError, match=r"the robot poses put the hand \d+-\d+ m from the base: expected metres"):
+        check_reach(mm, Path("capture.json"))
+    one = [*metres[:3], mm[3], *metres[4:]]
+    with pytest.raises(
+        InputFileError, match=r"T_hand_in_world of frames\.3 \(\d+ m\) is beyond 5 m \(the others: 0\.\d+ m\)"
+    ):
+        check_reach(one, Path("capture.json"))

@@ -32,3 +32,10 @@ def test_fit_frames_drop_held_out_and_refuse_missing_frames() -> None:
     assert fit_frames(6, [5, 0, 2, 2], [2]) == [0, 5]
     with pytest.raises(ExocalError, match=r"`use_frames`: frames 7, 9 do not exist \(capture has frames 0..5\)"):
         fit_frames(6, [0, 9, 7], [])
+
+
+def test_a_frame_whose_image_an_earlier_frame_has_is_a_duplicate():
+    from exocal.handeye.frames import duplicate_frames
+
+    assert duplicate_frames(["a", "b", "a", None, None, "b", "c", "a"]) == {2: 0, 5: 1, 7: 0}
+    assert duplicate_frames([None, None]) == {}  # unread images are never called duplicates

@@ -38,6 +38,18 @@ def test_given_K_warning_names_the_missing_distortion():
     assert "another resolution" in (model_report.given_K_warning(_selection(16), has_dist=True) or "")
 
 
+def test_given_K_warning_names_a_focal_length_off_before_the_distortion():
+    K = np.array([[1487.0, 0, 790], [0, 1487.0, 600], [0, 0, 1]])
+    K_solved = K.copy()
+    K_solved[0, 0], K_solved[1, 1] = 1354.0, 1355.0  # the given K's fx is 10 % long
+    msg = model_report.given_K_warning(_selection(16), False, K, K_solved)
+    assert msg is not None and "the refined focal length is 1354 px against the given 1487 px (-8.9%)" in msg
+    assert "no lens distortion" not in msg
+    near = K.copy()
+    near[0, 0] *= 1.01  # 1 %: not the cause; the missing distortion is named
+    assert "no lens distortion" in (model_report.given_K_warning(_selection(16), False, K, near) or "")
+
+
 def test_summary_keeps_three_digits_of_a_simulators_sub_tenth_pixel_scores():
     """A simulator's models all predict at ~0.03 px: two decimals would say "0.03 px vs 0.03 px"."""
     a, b = Candidate(False, "k1k2", False), Candidate(False, "full", False)

@@ -184,3 +184,36 @@ def test_prefit_reason_does_not_claim_a_residual_above_the_threshold():
     rule = outliers.OutlierRule(1.0, 0.2, 2.0)
     text = outliers.prefit_reason(1.5, rule, 3)
     assert "1.50 px, within 2.00 px" in text and "fewer than 3 frames" in text and ">" not in text
+
+
+def test_poor_fit_is_warned_above_5x_what_the_frames_allow():
+    assert outliers.poor_fit_warning(0.9, [0.1] * 5, False) is None  # under 1 px: never
+    assert outliers.poor_fit_warning(2.0, [0.5] * 5, False) is None  # 4x
+    w = outliers.poor_fit_warning(10.85, [1.77, 1.7, 1.9], True)
+    assert w is not None and w.startswith(
+        "poor fit: RMS 10.85 px, 6x what each frame alone allows (median PnP RMS 1.77"
+    )
+    assert "the given K was kept fixed" in w and "verify gate" in w
+    other = outliers.poor_fit_warning(6.0, [1.0] * 3, False)
+    assert other is not None and "pairing and units" in other and "K was kept" not in other
+
+
+@pytest.mark.slow
+def test_a_wrong_fixed_k_is_a_poor_fit_warning_not_a_quiet_solve():
+    """fx 10 % off and kept fixed (--fix-intrinsics): the solve is usable but says the fit is poor and why."""
+    rng = np.random.default_rng(3)
+    s = synth.make_scene(rng, 12)
+    obs = synth.observations(s, rng, 0.1)
+    K_wrong = np.asarray(s.K, dtype=np.float64).copy()
+    K_wrong[0, 0] *= 1.10
+    out = solve_chain(
+        obs, s.T_hand_in_world, synth.SIZE, SolveOptions(K_hint=K_wrong, fix_intrinsics=True, model_fk_errors=False)
+    )
+    assert any(w.startswith("poor fit") and "the given K was kept fixed" in w for w in out.warnings), out.warnings
+    good = solve_chain(
+        obs,
+        s.T_hand_in_world,
+        synth.SIZE,
+        SolveOptions(K_hint=np.asarray(s.K), fix_intrinsics=True, model_fk_errors=False),
+    )
+    assert not any(w.startswith("poor fit") for w in good.warnings)

@@ -67,4 +67,8 @@ def register(app: typer.Typer) -> None:
         if to == "static-tf":  # a shell script: runnable by whoever may read it (where the disk allows)
             with contextlib.suppress(OSError):
                 out.chmod(out.stat().st_mode | (out.stat().st_mode & 0o444) >> 2)
-        print_transforms(transforms, [out], {out: "replaced the earlier file"} if replaced else None)
+        from exocal.cli.pose_text import intrinsics_line
+        from exocal.schema import CalibrationResult
+
+        k_line = intrinsics_line(res.K, res.dist, str(result)) if isinstance(res, CalibrationResult) else None
+        print_transforms(transforms, [out], {out: "replaced the earlier file"} if replaced else None, k_line)

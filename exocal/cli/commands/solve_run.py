@@ -22,7 +22,7 @@ from exocal.errors import SolveError
 from exocal.files.capture_folder import Capture, image_digests, read_image
 from exocal.geometry import kinematics
 from exocal.handeye import result as calibration
-from exocal.handeye.frames import EXCLUDED, HELD_OUT, NOT_REJECTED, fit_frames, holdout_indices
+from exocal.handeye.frames import EXCLUDED, HELD_OUT, NOT_REJECTED, duplicate_frames, fit_frames, holdout_indices
 from exocal.handeye.pipeline import MIN_POSES, SolveOptions, SolveOutcome, solve_chain
 from exocal.report import pictures as report
 from exocal.report.summary import summary_image
@@ -94,6 +94,12 @@ def solve_started(
     )
     obs = with_corner_noise(started.observations(), noise_px, np.random.default_rng(seed + 7919))
     image_sha256 = digests.result()
+    names = cap.image_names()
+    dups = duplicate_frames(image_sha256)
+    if dups:  # the same image twice: once in the fit
+        options = dataclasses.replace(options, use_frames=[i for i in options.use_frames or [] if i not in dups])
+        for i, j in dups.items():
+            warn(f"{names[i]} is the same image as {names[j]} (SHA-256): left out of the fit")
     joints = [None if f.joint_positions is None else np.asarray(f.joint_positions) for f in cap.manifest.frames]
     outcome = solve_chain(
         obs,
@@ -105,6 +111,9 @@ def solve_started(
     )
     for i in held:
         outcome.frames[i].reject_reason = HELD_OUT
+    for i, j in dups.items():
+        if i not in held:
+            outcome.frames[i].reject_reason = f"the same image as {names[j]}"
     stamps = [f.stamp for f in cap.manifest.frames if f.stamp]
     result = calibration.build_result(
         outcome,
@@ -304,7 +313,9 @@ def _print(
             console.print(f"  frame {escape(f.image)}: {escape(cli_text(f.reject_reason or ''))}", highlight=False)
     for w in result.warnings:
         warn(w)
-    from exocal.cli.pose_text import print_transforms
+    from exocal.cli.pose_text import intrinsics_line, print_transforms
     from exocal.files.result_frames import result_transforms
 
-    print_transforms(result_transforms(result), written, notes)
+    print_transforms(
+        result_transforms(result), written, notes, intrinsics_line(result.K, result.dist, "calibration.json")
+    )

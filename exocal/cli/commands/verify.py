@@ -60,6 +60,11 @@ def register(app: typer.Typer) -> None:
             code = _verify_base_boards(calibration, fmt, held_out, out, max_rms_px, max_err_mm)
             raise typer.Exit(code)
         cal = load_model(CalibrationResult, calibration)
+        if max_rms_px is None or max_err_mm is None:  # its own gate: as wide as its fit
+            from exocal.cli.ui import warn
+
+            for w in (w for w in cal.warnings if w.startswith("poor fit")):
+                warn(f"{calibration}: {w}; --max-rms-px / --max-err-mm set a gate of your own")
         if station is not None and arm is not None:
             cal = base_board_calibration(cal, station, arm)
         cap = load_capture(held_out, robot=manifest_robot(held_out))
