@@ -57,3 +57,7 @@ class RobotLinkError(ExocalError):
 
 class CameraError(ExocalError):
     """A camera backend could not be opened or returned no frame."""
+
+
+class SourceEndedError(CameraError):
+    """A finite source (a video file, a folder of images) has given every frame it has."""

@@ -33,7 +33,17 @@ HEADER_MM = 30.0  # text block at the top
 QUIET_MM = 6.0  # white gap between the marker area and the text / ruler
 FOOTER_MM = 16.0  # check ruler with its labels at the bottom
 RULER_MM = 100  # length of the check ruler [mm]
-TOLERANCE_MM = 0.5  # caliper tolerance printed on the page (the lab procedure: +/- 0.5 mm)
+TOLERANCE_MM = 0.5  # caliper tolerance printed on the page (the lab procedure: +/- 0.5 mm) ...
+#: ... or this share of the length measured if less: 0.5 mm on a 14.6 mm marker would pass a 97 % ("fit to page")
+#: print, and a base board's print scale goes straight into the camera distance (pool-pnp fits no scale).
+TOLERANCE_SHARE = 0.005
+
+
+def tolerance_mm(length_mm: float) -> float:
+    """The caliper tolerance [mm] of a printed length [mm]: the lab's 0.5 mm, or 0.5 % of it if less."""
+    return min(TOLERANCE_MM, TOLERANCE_SHARE * length_mm)
+
+
 MIN_DPI, MAX_DPI = 150, 2400
 
 
@@ -127,7 +137,7 @@ def header_lines(spec: BoardSpec, page: str, dpi: int) -> list[str]:
             f"square {square_mm:.2f} mm   marker edge {edge_mm:.2f} mm   "
             f"chessboard {w_m * 1000:.1f} x {h_m * 1000:.1f} mm   {page} page, {dpi} dpi",
             "print at 100 % / actual size (no 'fit to page', no scaling),",
-            f"measure a black square with calipers: must be {square_mm:.2f} mm +/- {TOLERANCE_MM:g} mm",
+            f"measure a black square with calipers: must be {square_mm:.2f} mm +/- {tolerance_mm(square_mm):.2f} mm",
         ]
     return [
         f"exocal board: {spec.name or '(custom board)'}",
@@ -136,7 +146,7 @@ def header_lines(spec: BoardSpec, page: str, dpi: int) -> list[str]:
         f"marker edge {edge_mm:.2f} mm   separation {boards.gap_m(spec) * 1000:.2f} mm   "
         f"marker area {w_m * 1000:.1f} x {h_m * 1000:.1f} mm   {page} page, {dpi} dpi",
         "print at 100 % / actual size (no 'fit to page', no scaling),",
-        f"measure with calipers: must be {edge_mm:.2f} mm +/- {TOLERANCE_MM:g} mm",
+        f"measure with calipers: must be {edge_mm:.2f} mm +/- {tolerance_mm(edge_mm):.2f} mm",
     ]
 
 
@@ -156,11 +166,28 @@ def _draw_ruler(draw: ImageDraw.ImageDraw, x0: int, y_base: int, dpi: int) -> No
             draw.text((x, y_base + line_px + round(mm_to_px(0.8, dpi))), str(k), fill=0, font=font, anchor="mt")
     draw.text(
         (x_end + round(mm_to_px(3, dpi)), y_base),
-        f"mm: 0 to {RULER_MM} must measure {RULER_MM} mm +/- {TOLERANCE_MM:g} mm",
+        f"mm: 0 to {RULER_MM} must measure {RULER_MM} mm +/- {tolerance_mm(RULER_MM):g} mm",
         fill=0,
         font=font,
         anchor="ls",
     )
+
+
+#: A printed marker needs this many pixels per bit (its bits plus the black border on each side) to print cleanly.
+MIN_PX_PER_BIT = 3
+
+
+def check_marker_pixels(spec: BoardSpec, px_per_m: float, dpi: int) -> None:
+    """Refuse a marker too small for ``dpi``: OpenCV draws it from whole pixels per bit."""
+    bits = int(boards.get_dictionary(spec.dictionary).markerSize) + 2
+    need = MIN_PX_PER_BIT * bits
+    have = spec.marker_length_m * px_per_m
+    if have < need:
+        raise BoardError(
+            f"marker edge {spec.marker_length_m * 1000:.2f} mm is {have:.0f} px at {dpi} dpi: expected at least "
+            f"{need} px ({bits} bits x {MIN_PX_PER_BIT}); raise `dpi` to {int(np.ceil(need / have * dpi))} or "
+            "more, or print larger markers"
+        )
 
 
 def render_page(spec: BoardSpec, page: str = "a4", dpi: int = 600) -> PrintedBoard:
@@ -171,6 +198,7 @@ def render_page(spec: BoardSpec, page: str = "a4", dpi: int = 600) -> PrintedBoa
     check_fits(spec, page)
     page_w, page_h = page_size_px(page, dpi)
     px_per_m = dpi / 0.0254
+    check_marker_pixels(spec, px_per_m, dpi)
     board = boards.board_image(spec, px_per_m)  # (h, w) uint8, 0 = black
     edges = measure_marker_edges_px(board, spec, px_per_m)
     max_err_mm = float(np.max(np.abs(edges / px_per_m - spec.marker_length_m)) * 1000.0)
@@ -264,6 +292,11 @@ def plan_outputs(spec: BoardSpec, out_pdf: Path | str, source: Path | None = Non
     if pdf.is_dir():
         raise BoardError(f"`out_pdf` {pdf}: is a folder; expected a .pdf file name")
     json_path = pdf.with_suffix(".json")
+    for p in (pdf.with_suffix(".png"), json_path):  # the three files are written one after the other: none begun
+        if p.is_dir():
+            raise BoardError(
+                f"`out_pdf` {pdf}: {p} beside it is a folder; expected room for the board's {p.suffix} file"
+            )
     text = boards.spec_json(spec)
     if json_path.is_file():
         if json_path.read_text() == text or (source is not None and _same_file(json_path, source)):

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from exocal.errors import CameraError, ExocalError, InputFileError
+from exocal.errors import CameraError, ExocalError, InputFileError, SourceEndedError
 from exocal.files.capture_folder import IMAGE_SUFFIXES, IMREAD_FLAGS
 from exocal.geometry import kinematics
 from exocal.geometry.kinematics import RobotModel
@@ -52,7 +52,8 @@ def load_joints_file(path: Path) -> tuple[list[Array], str | None, list[str] | N
 class FolderCamera:
     """Yields the folder's images in order; :attr:`last_joints_rad` is the measured joints of the last one."""
 
-    def __init__(self, folder: str | Path) -> None:
+    def __init__(self, folder: str | Path, joints: bool = True) -> None:
+        """``joints``: the folder must hold joints.json (an import records them; a preview only looks)."""
         import cv2
 
         self._cv2 = cv2
@@ -64,14 +65,18 @@ class FolderCamera:
         if not self.images:
             raise CameraError(f"camera '{self.name}': no images ({', '.join(IMAGE_SUFFIXES)}) in {self.folder}")
         joints_path = self.folder / JOINTS_FILE
-        if not joints_path.is_file():
+        if not joints and not joints_path.is_file():
+            self.joints: list[Array] = []
+            self.joints_path, self.robot, self.joint_names = joints_path, None, None
+        elif not joints_path.is_file():
             raise CameraError(
                 f"camera '{self.name}': missing {joints_path} (one measured joint vector per image, "
                 "a JSON list of lists or an exocal.poses/1 file)"
             )
-        self.joints_path = joints_path
-        self.joints, self.robot, self.joint_names = load_joints_file(joints_path)
-        if len(self.joints) != len(self.images):
+        else:
+            self.joints_path = joints_path
+            self.joints, self.robot, self.joint_names = load_joints_file(joints_path)
+        if self.joints and len(self.joints) != len(self.images):
             raise InputFileError(
                 joints_path, f"has {len(self.joints)} joint vectors but the folder has {len(self.images)} images"
             )
@@ -114,13 +119,13 @@ class FolderCamera:
 
     def grab(self) -> np.ndarray:
         if self._next >= len(self.images):
-            raise CameraError(f"camera '{self.name}': all {len(self.images)} images were used")
+            raise SourceEndedError(f"camera '{self.name}': all {len(self.images)} images were used")
         img = self._load(self._next)
         if (img.shape[1], img.shape[0]) != self._size:
             raise InputFileError(
                 self.images[self._next], f"is {img.shape[1]}x{img.shape[0]}, the first image is {self._size}"
             )
-        self.last_joints_rad = self.joints[self._next]
+        self.last_joints_rad = self.joints[self._next] if self.joints else None
         self.last_image = self.images[self._next]
         self._next += 1
         return img

@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from exocal.errors import CameraError
+from exocal.errors import CameraError, SourceEndedError
 from exocal.schema import CameraIntrinsics
 from exocal.vision.opencv_log import opencv_log_below
 
@@ -73,7 +73,9 @@ class OpenCVCamera:
             ok, frame = self._cap.read()
             if ok and frame is not None:
                 return _bgr(frame)
-            if self._is_file or time.monotonic() - t0 > self.timeout_s:
+            if self._is_file:
+                raise SourceEndedError(f"camera '{self.name}': no frame (end of file)")
+            if time.monotonic() - t0 > self.timeout_s:
                 raise CameraError(f"camera '{self.name}': no frame (end of file or device stopped delivering)")
             time.sleep(0.01)
 

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from exocal.cli.preview_server import PreviewState
+from exocal.errors import SourceEndedError
 from exocal.preview.live import PreviewFrame, PreviewProcessor
 
 
@@ -31,13 +32,18 @@ def run_loop(
     clock: Callable[[], float] = time.monotonic,
     on_frame: Callable[[PreviewFrame], None] | None = None,
 ) -> LoopResult:
-    """Grab and publish frames until ``max_frames`` / ``max_seconds`` (None: until interrupted)."""
+    """Grab and publish frames until ``max_frames`` / ``max_seconds`` (None: until interrupted) or the end of a
+    finite source (a video file, a folder: each frame once)."""
     t0 = clock()
     last = None
     n = 0
     while (max_frames is None or n < max_frames) and (max_seconds is None or clock() - t0 < max_seconds):
         t_frame = clock()
-        last = publish_frame(grab(), processor, state, intrinsics_known)
+        try:
+            image = grab()
+        except SourceEndedError:
+            break
+        last = publish_frame(image, processor, state, intrinsics_known)
         n += 1
         if on_frame is not None:
             on_frame(last)
@@ -75,17 +81,3 @@ class PublishingCamera:
 
     def close(self) -> None:
         self._camera.close()
-
-
-class CyclingFolder:
-    """A folder camera replayed in a loop (a preview has no end of input)."""
-
-    def __init__(self, camera: Any) -> None:
-        self.camera = camera
-        self.i = 0
-
-    def grab(self) -> np.ndarray:
-        self.camera.seek(self.i % len(self.camera))
-        self.i += 1
-        image: np.ndarray = self.camera.grab()
-        return image

@@ -9,6 +9,7 @@ so it works in any browser, over an SSH tunnel (``ssh -L 8765:localhost:8765 lab
 from __future__ import annotations
 
 import json
+import socket
 import threading
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
@@ -136,6 +137,12 @@ def _handler(state: PreviewState) -> type[BaseHTTPRequestHandler]:
             self.wfile.write(body)
 
         def do_GET(self) -> None:
+            try:
+                self._get()
+            except (BrokenPipeError, ConnectionResetError):  # the page closed mid-download: nothing to tell
+                self.close_connection = True
+
+        def _get(self) -> None:
             path = self.path.split("?", 1)[0]
             frame, cov, stats, _ = state.snapshot()
             if path in ("/", "/index.html"):
@@ -177,9 +184,15 @@ class PreviewServer:
         try:
             self.httpd = ThreadingHTTPServer((host, port), _handler(state))
         except OSError as exc:
-            raise ExocalError(
-                f"preview: cannot listen on {host}:{port} ({exc.strerror or exc}): pick another port (0 = any free one)"
-            ) from None
+            import errno
+
+            address = exc.errno == errno.EADDRNOTAVAIL or isinstance(exc, socket.gaierror)
+            fix = (
+                "bind an address of this machine (127.0.0.1, or one `ip addr` lists)"
+                if address
+                else ("pick another port (0 = any free one)")
+            )
+            raise ExocalError(f"preview: cannot listen on {host}:{port} ({exc.strerror or exc}): {fix}") from None
         self.httpd.daemon_threads = True
         self.host, self.port = host, int(self.httpd.server_address[1])
         self._thread = threading.Thread(target=self.httpd.serve_forever, name="exocal-preview", daemon=True)

@@ -52,7 +52,7 @@ class BoardSpec(Strict):
     squares_y: int | None = Field(default=None, ge=2, description="charuco: chessboard square rows")
     square_length_m: float | None = Field(default=None, gt=0, description="charuco: chessboard square edge")
     marker_length_m: float = Field(gt=0)
-    marker_separation_m: float | None = Field(default=None, ge=0, description="grid: gap between markers")
+    marker_separation_m: float | None = Field(default=None, gt=0, description="grid: gap between markers")
     legacy_pattern: StrictBool = Field(default=False, description="charuco: OpenCV's pre-4.6 layout of even-row boards")
     ids: list[int] = Field(
         default_factory=_default_ids,

@@ -142,7 +142,8 @@ def test_header_carries_name_dictionary_ids_edge_and_instruction() -> None:
     text = "\n".join(printing.header_lines(spec, "a4", DPI))
     assert "coarse-3x3-arm1" in text and "DICT_6X6_250" in text and "217..225" in text
     assert "print at 100 % / actual size" in text
-    assert f"must be {spec.marker_length_m * 1000:.2f} mm +/- 0.5 mm" in text
+    edge_mm = spec.marker_length_m * 1000
+    assert f"must be {edge_mm:.2f} mm +/- {0.005 * edge_mm:.2f} mm" in text  # 0.5 %: a 97 % print fails it
     odd = spec.model_copy(update={"ids": [1, 5, 9, 2, 6, 10, 3, 7, 11]})
     assert "1, 5, 9, 2, 6, 10, 3, 7, 11" in "\n".join(printing.header_lines(odd, "a4", DPI))
 
@@ -219,3 +220,29 @@ def test_pdf_reproducible_with_fixed_date(printed_pages: dict[str, printing.Prin
     a, b = printing.pdf_bytes(printed, created=when), printing.pdf_bytes(printed, created=when)
     assert a == b and b"/CreationDate (D:20261212000000Z)" in a
     assert "exocal board coarse-3x3-arm2".encode("utf-16-be") in a  # PDF title (UTF-16) names the preset
+
+
+def test_a_marker_too_small_for_the_dpi_is_refused_naming_the_dpi_it_needs():
+    from exocal.errors import BoardError
+
+    tiny = boards.load_board("even-larger-4x4").model_copy(
+        update={"marker_length_m": 0.001, "marker_separation_m": 0.0001}
+    )
+    with pytest.raises(
+        BoardError, match=r"marker edge 1.00 mm is 6 px at 150 dpi: expected at least 24 px .* raise `dpi` to 610"
+    ):
+        printing.render_page(tiny, "a4", 150)
+
+
+def test_the_png_or_json_beside_the_pdf_being_a_folder_is_refused_before_any_file(tmp_path):
+    from exocal.errors import BoardError
+
+    (tmp_path / "a.png").mkdir()
+    with pytest.raises(BoardError, match=r"a.png beside it is a folder"):
+        printing.plan_outputs(boards.load_board("even-larger-4x4"), tmp_path / "a.pdf")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png"]
+
+
+def test_the_caliper_tolerance_is_half_a_percent_and_at_most_half_a_millimetre():
+    assert printing.tolerance_mm(14.62) == pytest.approx(0.0731)  # a 97 % print (14.18 mm) fails it
+    assert printing.tolerance_mm(100.0) == 0.5 and printing.tolerance_mm(250.0) == 0.5

@@ -37,8 +37,10 @@ def board_folder(path: Path, n: int = 4) -> Path:
 
 
 @pytest.mark.slow
-def test_preview_folder_runs_bounded_and_reports_coverage(tmp_path: Path) -> None:
+def test_preview_folder_shows_each_image_once_and_reports_coverage(tmp_path: Path) -> None:
+    """A folder is previewed to its end (each image once, no joints.json needed), like a video file."""
     folder = board_folder(tmp_path / "imgs")
+    (folder / "joints.json").unlink()
     intr = write_intrinsics(tmp_path / "intr.json")
     r = runner.invoke(
         app, ["preview", f"folder:{folder}", "--board", BOARD, "--port", "0", "--frames", "6", "--fps", "100",
@@ -46,7 +48,7 @@ def test_preview_folder_runs_bounded_and_reports_coverage(tmp_path: Path) -> Non
     )  # fmt: skip
     assert r.exit_code == 0, r.output
     assert "http://127.0.0.1:" in r.output
-    m = re.search(r"done: 6 frames .* coverage (\d+)/48 image cells, (\d+) tilt bins", r.output)
+    m = re.search(r"done: 4 frames .* coverage (\d+)/48 image cells, (\d+) tilt bins", r.output)
     assert m and int(m.group(1)) > 4 and int(m.group(2)) >= 3, r.output
 
 
@@ -145,3 +147,16 @@ def test_page_updates_in_headless_chromium_against_the_sim_camera() -> None:
         except subprocess.TimeoutExpired:
             proc.kill()
         time.sleep(0)
+
+
+def test_preview_of_a_video_file_ends_with_its_summary_not_an_error(tmp_path: Path) -> None:
+    folder = board_folder(tmp_path / "imgs", 3)
+    video = tmp_path / "v.avi"
+    first = cv2.imread(str(folder / "f00.png"))
+    w = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 5, (first.shape[1], first.shape[0]))
+    for p in sorted(folder.glob("*.png")):
+        w.write(cv2.imread(str(p)))
+    w.release()
+    r = runner.invoke(app, ["preview", f"opencv:{video}", "--board", BOARD, "--port", "0", "--fps", "100"])
+    assert r.exit_code == 0, r.output
+    assert re.search(r"done: 3 frames", r.output) and "error" not in r.output, r.output

@@ -61,6 +61,33 @@ def test_endpoints_serve_page_frame_coverage_and_stats() -> None:
         assert e.value.code == 404
 
 
+def test_a_page_closed_mid_download_prints_nothing(capfd) -> None:
+    """A tab closed while a frame is sent (the socket reset) is no error of exocal's: no traceback on the terminal."""
+    import socket
+    import struct
+    import time
+
+    state = PreviewState("fake", "coarse-3x3-arm1")
+    state.frame_jpg = b"x" * 16_000_000  # more than the socket buffers hold: the write meets the reset
+    with PreviewServer(state, port=0) as srv:
+        for _ in range(3):
+            s = socket.create_connection((srv.host, srv.port))
+            s.sendall(b"GET /frame.jpg HTTP/1.1\r\nHost: x\r\n\r\n")
+            s.recv(1024)
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))  # close with a reset
+            s.close()
+        time.sleep(0.5)
+        assert get(srv.url + "stats.json")[1]  # still serving
+    err = capfd.readouterr().err
+    assert "Traceback" not in err and "Exception occurred" not in err, err
+
+
+@pytest.mark.parametrize("host", ["10.255.255.1", "nohost.invalid"])
+def test_an_address_not_of_this_machine_asks_for_another_address_not_port(host: str) -> None:
+    with pytest.raises(ExocalError, match=r"cannot listen on .*: bind an address of this machine"):
+        PreviewServer(PreviewState("fake", "b"), port=0, host=host)
+
+
 def test_port_in_use_is_a_one_line_error() -> None:
     state = PreviewState("fake", "b")
     with PreviewServer(state, port=0) as srv, pytest.raises(ExocalError, match=r"cannot listen on 127\.0\.0\.1"):

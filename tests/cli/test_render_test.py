@@ -66,3 +66,26 @@ def test_render_test_warns_about_small_markers(tmp_path):
     text = " ".join(res.output.split())
     assert "warning: markers are only" in text and "fail below ~20 px" in text
     assert out.is_file()
+
+
+@pytest.mark.slow
+def test_a_robot_description_without_its_joints_is_asked_for_them(tmp_path) -> None:
+    from exocal.sim.yam import default_robot_xml
+
+    r = CliRunner().invoke(app, ["render-test", "--robot-xml", str(default_robot_xml()), "--hand-body", "link_6",
+                                 "--out", str(tmp_path / "r.png")])  # fmt: skip
+    msg = " ".join(r.output.split())
+    assert r.exit_code == 1 and "give its joints (--joints q1,...) or a pose list for it (--poses)" in msg
+    assert (
+        "the default pose list is the Panda's" in msg
+        and "expected 6 joints" in msg
+        and not (tmp_path / "r.png").exists()
+    )
+
+
+@pytest.mark.slow
+def test_a_render_whose_board_is_not_found_exits_1(tmp_path) -> None:
+    """A FAIL verdict is a failed check a script can gate on (the picture is still written to look at)."""
+    out = tmp_path / "r.png"
+    r = CliRunner().invoke(app, ["render-test", "--joints", "2.8,-0.5,0,-2.2,0,1.9,0.8", "--out", str(out)])
+    assert r.exit_code == 1 and "found 0/16 markers" in r.output and "(FAIL)" in r.output and out.is_file()

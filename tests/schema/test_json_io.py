@@ -98,7 +98,7 @@ def test_atomic_write_bytes_and_save_model(tmp_path: Path) -> None:
     assert out.read_bytes() == b"two"
     assert _leftovers(out.parent) == []
     board = BoardSpec(
-        dictionary="DICT_4X4_50", markers_x=1, markers_y=1, marker_length_m=0.1, marker_separation_m=0, ids=[3]
+        dictionary="DICT_4X4_50", markers_x=1, markers_y=1, marker_length_m=0.1, marker_separation_m=0.01, ids=[3]
     )
     xio.save_model(board, tmp_path / "b.json")
     assert xio.load_model(BoardSpec, tmp_path / "b.json") == board

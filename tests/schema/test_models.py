@@ -284,6 +284,10 @@ def test_board_and_station_constraints() -> None:
         _with(schema.BoardSpec, BOARD, markers_x=0)
     with pytest.raises(ValidationError, match="marker_length_m"):
         _with(schema.BoardSpec, BOARD, marker_length_m=-0.01)
+    with pytest.raises(
+        ValidationError, match=r"(?s)marker_separation_m.*greater than 0"
+    ):  # OpenCV's GridBoard needs a gap
+        _with(schema.BoardSpec, BOARD, marker_separation_m=0.0)
     for field, mm in (("marker_length_m", 29.23), ("marker_separation_m", 2.9)):  # a board file in millimetres
         with pytest.raises(
             ValidationError, match=rf"{field} {mm:g}: expected metres, at most 1 m \(millimetres given\?\)"

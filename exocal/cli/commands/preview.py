@@ -60,7 +60,7 @@ def register(app: typer.Typer) -> None:
 
         from exocal import boards
         from exocal.camera.factory import check_camera_spec, open_camera
-        from exocal.cli.preview_loop import CyclingFolder, run_loop
+        from exocal.cli.preview_loop import run_loop
         from exocal.cli.preview_server import PreviewServer, PreviewState
         from exocal.errors import ExocalError
         from exocal.preview.live import PreviewProcessor
@@ -89,10 +89,14 @@ def register(app: typer.Typer) -> None:
                     return q
 
                 cam: Any = open_camera(source, sim_joints=joints, board=spec)
+            elif kind == "folder":  # each image once; a preview looks at frames, not at their joints
+                from exocal.camera.folder_camera import FolderCamera
+
+                cam = FolderCamera(source.strip().partition(":")[2], joints=False)
             else:
                 cam = open_camera(source)
             stack.callback(cam.close)
-            grab = CyclingFolder(cam).grab if kind == "folder" else cam.grab
+            grab = cam.grab
             K, dist, known = intrinsics_for(cam, intrinsics)
             if not known:
                 ui.warn("no intrinsics (pass --intrinsics): distance and residual use a guessed focal length")

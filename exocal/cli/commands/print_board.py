@@ -58,9 +58,11 @@ def register(app: typer.Typer) -> None:
         what, edge_mm = "marker edge", printed.marker_edge_mm
         if spec.kind == "charuco":
             what, edge_mm = "a black square", float(spec.square_length_m or 0.0) * 1000.0
+        tol = printing.tolerance_mm(edge_mm)
         console.print(
             f"print at 100 % / actual size; {what} must measure {edge_mm:.2f} mm "
-            f"+/- {printing.TOLERANCE_MM:g} mm (raster error {printed.max_edge_error_mm:.3f} mm at {dpi} dpi)",
+            f"+/- {tol:.2f} mm ({100 * tol / edge_mm:.1f} %; raster error {printed.max_edge_error_mm:.3f} mm at "
+            f"{dpi} dpi)",
             highlight=False,
             soft_wrap=True,
         )

@@ -86,7 +86,15 @@ def register(app: typer.Typer) -> None:
                 q = kinematics.check_joint_limits(scene, q_given, where="--joints")
                 label = "--joints"
             else:
-                plist = load_pose_list(poses, robot=scene)
+                try:
+                    plist = load_pose_list(poses, robot=scene)
+                except ExocalError as exc:
+                    if robot_xml is None or check_list:
+                        raise
+                    raise ExocalError(  # the default list is the Panda's: it may not fit this robot
+                        f"--robot-xml {robot_xml}: give its joints (--joints q1,...) or a pose list for it (--poses); "
+                        f"the default pose list is the Panda's ({exc})"
+                    ) from None
                 idx = 0 if pose_index is None else pose_index
                 if not 0 <= idx < len(plist.poses):
                     raise ExocalError(
@@ -153,3 +161,5 @@ def register(app: typer.Typer) -> None:
             )
         elif result.n_markers < n_all:
             warn(f"{n_all - result.n_markers} markers of the board were not detected (occluded or out of view?)")
+        if verdict.level == "FAIL":  # a check a script can gate on, as verify
+            raise typer.Exit(1)
