@@ -55,9 +55,15 @@ def main() -> None:
             held = held_out_capture(cap, test, root / f"held_{j}")
             v = subprocess.run([*EXOCAL, "verify", str(out / "calibration.json"), str(held), "--out",
                                 str(root / f"verify_{j}")], capture_output=True, text=True)  # fmt: skip
-            res = json.loads((root / f"verify_{j}" / "verify.json").read_text())
+            written = root / f"verify_{j}" / "verify.json"
+            if not written.is_file():  # verify refused the run: its one line says why
+                print(f"  fold {j}: verify exited {v.returncode}: {v.stderr.strip().splitlines()[-1:]}")
+                continue
+            res = json.loads(written.read_text())
             frames = ", ".join(
-                f"{fr['image'].split('/')[-1]} {fr['rms_px']:.2f} px / {fr['err_mm']:.2f} mm" for fr in res["frames"]
+                f"{fr['image'].split('/')[-1]} {fr['rms_px']:.2f} px / {fr['err_mm']:.2f} mm"
+                + (f" (limit {fr['max_err_mm']:.2f} mm)" if fr.get("max_err_mm") else "")
+                for fr in res["frames"]
             )
             passed += v.returncode == 0
             print(

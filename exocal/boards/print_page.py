@@ -183,10 +183,15 @@ def check_marker_pixels(spec: BoardSpec, px_per_m: float, dpi: int) -> None:
     need = MIN_PX_PER_BIT * bits
     have = spec.marker_length_m * px_per_m
     if have < need:
+        dpi_needed = int(np.ceil(need / have * dpi))
+        fix = (
+            f"raise `dpi` to {dpi_needed} or more, or print larger markers"
+            if dpi_needed <= MAX_DPI
+            else (f"print larger markers (it would need {dpi_needed} dpi, more than {MAX_DPI})")
+        )
         raise BoardError(
             f"marker edge {spec.marker_length_m * 1000:.2f} mm is {have:.0f} px at {dpi} dpi: expected at least "
-            f"{need} px ({bits} bits x {MIN_PX_PER_BIT}); raise `dpi` to {int(np.ceil(need / have * dpi))} or "
-            "more, or print larger markers"
+            f"{need} px ({bits} bits x {MIN_PX_PER_BIT}); {fix}"
         )
 
 

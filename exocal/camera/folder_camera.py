@@ -65,7 +65,7 @@ class FolderCamera:
         if not self.images:
             raise CameraError(f"camera '{self.name}': no images ({', '.join(IMAGE_SUFFIXES)}) in {self.folder}")
         joints_path = self.folder / JOINTS_FILE
-        if not joints and not joints_path.is_file():
+        if not joints:  # not even a joints.json there: a preview shows images
             self.joints: list[Array] = []
             self.joints_path, self.robot, self.joint_names = joints_path, None, None
         elif not joints_path.is_file():

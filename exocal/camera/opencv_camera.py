@@ -8,6 +8,7 @@ read on demand would hand out its oldest queued frame, seconds old. A video file
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 
@@ -32,7 +33,8 @@ class OpenCVCamera:
         self.flush_frames = flush_frames
         self.timeout_s = timeout_s
         target: int | str = int(source) if source.strip().isdigit() else source
-        self._is_file = isinstance(target, str) and "://" not in target
+        # a video file is read in order; a device path (/dev/video0) is a live source like an index
+        self._is_file = isinstance(target, str) and "://" not in target and os.path.isfile(target)
         with opencv_log_below():  # a missing device or stream: exocal's one line, not OpenCV's warnings too
             if isinstance(target, str) and "://" in target:  # a stream that stalls fails within the timeout, not
                 ms = int(1000 * timeout_s)  # after ffmpeg's own 30 s (a device's backend, V4L2, takes no such

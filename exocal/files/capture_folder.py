@@ -99,8 +99,9 @@ def load_capture(folder: Path | str, robot: RobotModel | None = None) -> Capture
     return Capture(folder, manifest, board, paths, Ts, gt)
 
 
-#: A hand this far from the arm's base [m] is a pose in millimetres (an arm reaches about a metre).
-MAX_REACH_M = 5.0
+#: A hand this far from the arm's base [m] is a pose in millimetres (an arm reaches about a metre, one on a linear
+#: track some metres; in millimetres the hand is hundreds of "metres" away).
+MAX_REACH_M = 50.0
 
 
 def _m(v: float) -> str:
@@ -115,7 +116,7 @@ def check_reach(T_hand_in_world: Sequence[Array], where: Path) -> None:
     if not far:
         return
     units = (
-        "expected metres, an arm reaches about 1 m (millimetres given? "
+        "expected metres, an arm reaches a metre or a few (millimetres given? "
         "`exocal import poses-folder --position-units mm` converts them)"
     )
     if len(far) > len(reach) // 2:

@@ -54,3 +54,19 @@ def fit_frames(n: int, use_frames: Sequence[int] | None, held_out: Sequence[int]
         shown = ", ".join(map(str, bad[:8])) + (f", ... ({len(bad)} in all)" if len(bad) > 8 else "")
         raise ExocalError(f"`use_frames`: frames {shown} do not exist (capture has frames 0..{n - 1})")
     return sorted(allowed - set(held_out))
+
+
+def without_duplicates(
+    image_sha256: Sequence[str | None], fit: Sequence[int], held: Sequence[int]
+) -> tuple[list[int], dict[int, tuple[int, str]]]:
+    """(the held-out frames left, {frame left out: (the frame with its image, "fit" / "held-out frames")}): a copy of
+    a fitted or held-out image leaves the fit, and a held-out copy of a fitted image is not verified on."""
+    fitted, hold = set(fit), set(held)
+    dropped: dict[int, tuple[int, str]] = {}
+    for i, j in duplicate_frames(image_sha256).items():
+        if i in fitted and (j in fitted or j in hold):
+            dropped[i] = (j, "fit")
+        elif i in hold and (j in fitted or j in hold):
+            dropped[i] = (j, "held-out frames")
+            hold.discard(i)
+    return sorted(hold), dropped

@@ -91,12 +91,12 @@ def given_K_warning(
     if K_given is not None and K_solved is not None:
         f0, f1 = np.asarray(K_given)[[0, 1], [0, 1]], np.asarray(K_solved)[[0, 1], [0, 1]]
         rel = f1 / f0 - 1.0
-        worst = float(rel[np.argmax(np.abs(rel))])
-        off = (float(f0[0]), float(f1[0]), worst) if abs(worst) > FOCAL_OFF else None
+        k = int(np.argmax(np.abs(rel)))
+        off = (("fx", "fy")[k], float(f0[k]), float(f1[k]), float(rel[k])) if abs(rel[k]) > FOCAL_OFF else None
     if off is not None:
         cause = (
-            f"the refined focal length is {off[1]:.0f} px against the given {off[0]:.0f} px ({off[2]:+.1%}): the "
-            "given K looks like another camera, resolution or zoom setting"
+            f"the refined focal length {off[0]} is {off[2]:.0f} px against the given {off[1]:.0f} px ({off[3]:+.1%}): "
+            "the given K looks like another camera, resolution or zoom setting"
         )
     elif not has_dist:
         cause = "the given K has no lens distortion (likely the cause: most lenses need k1, k2)"

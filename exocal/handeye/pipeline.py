@@ -240,7 +240,7 @@ def solve_chain(
         has_dist = options.dist_hint is not None and bool(np.any(np.asarray(options.dist_hint) != 0))
         k_msg = model_report.given_K_warning(selection, has_dist, options.K_hint, out.K)
         out.warnings.extend([k_msg] if k_msg else [])
-    poor = outliers.poor_fit_warning(out.chain_rms_px, pnp_rms, chosen.intrinsics == model_candidates.GIVEN)
+    poor = outliers.poor_fit_warning(out.chain_rms_px, pnp_rms, options.fix_intrinsics is True)
     s_cam = out.sigma_cam_in_mount
     reason = outliers.unusable_reason(out.chain_rms_px, pnp_rms, s_cam.pos_mm, s_cam.rot_deg)
     out.warnings.extend([poor] if poor and not reason else [])

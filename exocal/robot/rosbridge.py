@@ -21,9 +21,12 @@ from exocal.robot.base import JointState
 from exocal.robot.config import JOINT_STATE_TYPE, LinkConfig, joint_state_command, map_joint_state
 from exocal.robot.connection import RosClient, RosConnection
 
-#: This many measured-state messages refused (names or counts that do not fit) before a first good one end the wait
-#: for the first state at once: a robot publishing another arm's joints would only repeat itself until the timeout.
+#: This many measured-state messages refused (names or counts that do not fit), over REFUSED_SPAN_S at least, with
+#: no good one, end the wait for the first state early: a robot publishing another arm's joints would only repeat
+#: itself until the timeout. (A span, not a count alone: a gripper's driver may publish on the topic a moment before
+#: the arm's does.)
 REFUSED_STATES = 5
+REFUSED_SPAN_S = 2.0
 
 
 class RosbridgeLink(RosClient):
@@ -38,6 +41,7 @@ class RosbridgeLink(RosClient):
         self._state: JointState | None = None
         self._state_error: str | None = None
         self._n_refused = 0  # state messages refused before the first one taken
+        self._first_refused_s: float | None = None  # when the first of them came [monotonic s]
         self._n_state_msgs = 0
         self._got_state = threading.Event()
         self._lock = threading.Lock()
@@ -56,8 +60,8 @@ class RosbridgeLink(RosClient):
         except (ValueError, TypeError) as exc:
             self._state_error = str(exc)
             self._n_refused += 1
-            if self._n_refused >= REFUSED_STATES and self._state is None:
-                self._got_state.set()  # a robot that says it: no use waiting out the timeout
+            if self._first_refused_s is None:
+                self._first_refused_s = now
             return
         with self._lock:
             self._state = JointState(q, now)
@@ -65,18 +69,25 @@ class RosbridgeLink(RosClient):
         self._got_state.set()
 
     def wait_for_state(self, timeout_s: float) -> JointState:
-        if not self._got_state.wait(timeout_s):
+        t_end = time.monotonic() + timeout_s
+        while not self._got_state.wait(max(0.0, min(0.1, t_end - time.monotonic()))):
+            now = time.monotonic()
+            first = self._first_refused_s
+            if self._n_refused >= REFUSED_STATES and first is not None and now - first >= REFUSED_SPAN_S:
+                raise RobotLinkError(
+                    f"the measured joint state on {self.config.state_topic_full} from {self.url} does not fit: "
+                    f"{self._n_refused} messages refused in {now - first:.1f} s, the last: {self._state_error}"
+                )
+            if now >= t_end:
+                break
+        if not self._got_state.is_set():
             why = f"; last message refused: {self._state_error}" if self._state_error else ""
             raise RobotLinkError(
                 f"no measured joint state on {self.config.state_topic_full} ({JOINT_STATE_TYPE}) from {self.url} "
                 f"within {timeout_s:.1f} s{why} (see `state_topic`, `namespace`, `state_timeout_s`)"
             )
         st = self.latest_state()
-        if st is None:  # woken by refused messages
-            raise RobotLinkError(
-                f"the measured joint state on {self.config.state_topic_full} from {self.url} does not fit: "
-                f"{self._n_refused} messages refused, the last: {self._state_error}"
-            )
+        assert st is not None  # set before the event
         return st
 
     def latest_state(self) -> JointState | None:

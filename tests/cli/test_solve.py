@@ -66,6 +66,14 @@ def test_a_frame_listed_twice_counts_once(capture: Path, tmp_path: Path) -> None
     cal = load_model(CalibrationResult, tmp_path / "out" / "calibration.json")
     last = cal.frames[-1]
     assert cal.n_poses_used == N_FRAMES and not last.used and last.reject_reason == "the same image as frames/005.png"
+    # held out (frame 6 of 12 with --holdout 1) a copy of a fitted image is not verified on: verify would refuse it
+    shutil.copy2(cap / "frames" / "000.png", cap / "frames" / "006.png")
+    m["frames"] = m["frames"][:N_FRAMES]
+    (cap / "capture.json").write_text(json.dumps(m))
+    res = runner.invoke(app, ["solve", str(cap), "--out", str(tmp_path / "ho"), "--holdout", "1"])
+    said = " ".join(res.output.split())
+    assert "frames/006.png is the same image as frames/000.png (SHA-256): left out of the held-out frames" in said
+    assert not (tmp_path / "ho" / "holdout" / "verify.json").exists()
 
 
 @pytest.mark.slow

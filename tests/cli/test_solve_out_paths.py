@@ -124,10 +124,22 @@ def _absurd_pose(m: dict) -> None:
     m["frames"][3]["T_hand_in_world"][0][3] = 1e300
 
 
+def _mm_poses(m: dict) -> None:  # every translation in millimetres (the synthetic hand is ~0.5 m out)
+    for f in m["frames"]:
+        f["T_hand_in_world"] = [[*row[:3], row[3] * 1000.0] for row in f["T_hand_in_world"][:3]] + [[0, 0, 0, 1]]
+
+
+def _one_mm_pose(m: dict) -> None:
+    row = m["frames"][4]["T_hand_in_world"]
+    m["frames"][4]["T_hand_in_world"] = [[*r[:3], r[3] * 1000.0] for r in row[:3]] + [[0, 0, 0, 1]]
+
+
 @pytest.mark.parametrize(
     ("edit", "expect"),
     [(_nan_joints, ("capture.json", "field 'frames.3.joint_positions.3'", "finite number")),
-     (_absurd_pose, ("capture.json", "field 'frames.3.T_hand_in_world'", "at most 1000 m", "1e+300"))],
+     (_absurd_pose, ("capture.json", "field 'frames.3.T_hand_in_world'", "at most 1000 m", "1e+300")),
+     (_mm_poses, ("capture.json", "the robot poses put the hand", "millimetres given?", "--position-units mm")),
+     (_one_mm_pose, ("capture.json", "T_hand_in_world of frames.4 (", "is beyond 50 m"))],
 )  # fmt: skip
 def test_bad_pose_names_the_frame(
     capture: Path, previous_out: Path, tmp_path: Path, edit: Callable[[dict], object], expect: tuple[str, ...]

@@ -59,6 +59,20 @@ def test_correct_calibration_passes(files: tuple[Path, Path], tmp_path: Path) ->
     assert (out / "aruco_reproject_check.png").is_file()
 
 
+def test_a_poor_fits_own_gate_is_said_to_be_as_wide(files: tuple[Path, Path], tmp_path: Path) -> None:
+    cal, held = files
+    data = json.loads(cal.read_text())
+    data["warnings"] = [*data["warnings"], "poor fit: RMS 10.85 px, 6x what each frame alone allows (test)"]
+    poor = tmp_path / "poor.json"
+    poor.write_text(json.dumps(data))
+    res = runner.invoke(app, ["verify", str(poor), str(held), "--out", str(tmp_path / "v")])
+    said = " ".join(res.output.split())
+    assert f"warning: {poor}: poor fit: RMS 10.85 px" in said and "--max-rms-px / --max-err-mm set a gate" in said
+    res = runner.invoke(app, ["verify", str(poor), str(held), "--out", str(tmp_path / "v2"), "--max-rms-px", "2",
+                              "--max-err-mm", "3"])  # fmt: skip
+    assert "poor fit" not in res.output  # a gate of the user's own: nothing to warn about
+
+
 def test_moved_camera_fails_and_names_the_frames(files: tuple[Path, Path], tmp_path: Path) -> None:
     cal, held = files
     out = tmp_path / "out"

@@ -188,6 +188,6 @@ def test_robot_poses_in_millimetres_are_refused_naming_the_frames() -> None:
         check_reach(mm, Path("capture.json"))
     one = [*metres[:3], mm[3], *metres[4:]]
     with pytest.raises(
-        InputFileError, match=r"T_hand_in_world of frames\.3 \(\d+ m\) is beyond 5 m \(the others: 0\.\d+ m\)"
+        InputFileError, match=r"T_hand_in_world of frames\.3 \(\d+ m\) is beyond 50 m \(the others: 0\.\d+ m\)"
     ):
         check_reach(one, Path("capture.json"))

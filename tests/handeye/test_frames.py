@@ -39,3 +39,14 @@ def test_a_frame_whose_image_an_earlier_frame_has_is_a_duplicate():
 
     assert duplicate_frames(["a", "b", "a", None, None, "b", "c", "a"]) == {2: 0, 5: 1, 7: 0}
     assert duplicate_frames([None, None]) == {}  # unread images are never called duplicates
+
+
+def test_a_copy_is_fitted_once_and_never_verified_on_when_its_image_was_fitted():
+    from exocal.handeye.frames import without_duplicates
+
+    sha = ["a", "b", "c", "a", "b", "d", "d"]
+    held, dropped = without_duplicates(sha, fit=[0, 1, 2, 4, 5], held=[3, 6])
+    assert held == []  # 3 and 6 are copies of fitted frames: verifying on them would verify on the fit
+    assert dropped == {3: (0, "held-out frames"), 4: (1, "fit"), 6: (5, "held-out frames")}
+    assert without_duplicates(["a", "a"], fit=[0], held=[]) == ([], {})  # the copy excluded by the user: left so
+    assert without_duplicates(["a", "a"], fit=[1], held=[]) == ([], {})  # the original excluded: the copy is fitted

@@ -43,7 +43,12 @@ def test_given_K_warning_names_a_focal_length_off_before_the_distortion():
     K_solved = K.copy()
     K_solved[0, 0], K_solved[1, 1] = 1354.0, 1355.0  # the given K's fx is 10 % long
     msg = model_report.given_K_warning(_selection(16), False, K, K_solved)
-    assert msg is not None and "the refined focal length is 1354 px against the given 1487 px (-8.9%)" in msg
+    assert msg is not None and "the refined focal length fx is 1354 px against the given 1487 px (-8.9%)" in msg
+    fy_only = K.copy()
+    fy_only[1, 1] = 1060.0 / 1000.0 * 1487.0  # fy 6 % longer, fx as given: fy is named
+    assert "focal length fy is 1576 px against the given 1487 px (+6.0%)" in (
+        model_report.given_K_warning(_selection(16), False, K, fy_only) or ""
+    )
     assert "no lens distortion" not in msg
     near = K.copy()
     near[0, 0] *= 1.01  # 1 %: not the cause; the missing distortion is named

@@ -45,6 +45,19 @@ def test_a_given_K_without_distortion_is_refined_and_the_cause_named(distorted):
     assert out.rms_px < 2 * NOISE_PX * np.sqrt(2)
 
 
+@pytest.mark.slow
+def test_a_given_K_with_a_focal_length_off_is_refined_and_the_focal_length_named():
+    rng = np.random.default_rng(21)
+    s = synth.make_scene(rng, 16)
+    obs = synth.observations(s, rng, NOISE_PX)
+    K_long = np.asarray(s.K, dtype=np.float64).copy()
+    K_long[0, 0] *= 1.08  # the K file's fx 8 % long
+    out = solve_chain(obs, s.T_hand_in_world, synth.SIZE, SolveOptions(K_hint=K_long))
+    assert out.model is not None and out.model.intrinsics != GIVEN
+    msg = next((w for w in out.warnings if w.startswith("the given camera K predicts")), "")
+    assert "the refined focal length fx is" in msg and "(-7." in msg and "no lens distortion" not in msg, out.warnings
+
+
 def test_explicit_options_force_one_model_without_selection(distorted):
     s, obs = distorted
     opts = SolveOptions(K_hint=s.K, fix_intrinsics=True, model_fk_errors=False, assume_exact_board=True)

@@ -32,7 +32,9 @@ def test_wrong_joint_names_are_reported(sim):
     link.connect(5.0)
     try:
         t0 = time.monotonic()
-        with pytest.raises(RobotLinkError, match=r"does not fit: \d+ messages refused, the last: .*lack fr3_joint1"):
+        with pytest.raises(
+            RobotLinkError, match=r"does not fit: \d+ messages refused in \d+\.\d s, the last: .*lack fr3_joint1"
+        ):
             link.wait_for_state(20.0)
         assert time.monotonic() - t0 < 10.0  # said as the refused messages come, not after the 20 s timeout
     finally:
@@ -194,3 +196,21 @@ def test_a_stalled_network_thread_does_not_bunch_the_commands(sim):
     assert len(rec) == drv.n_commands and len(rec) >= LOAD_MOVE_RAD * 1.875 / LOAD_VMAX * 100
     speed = max_window_speed([c.recv_s for c in rec], [c.positions_rad for c in rec], LOAD_WINDOW_S)
     assert speed <= LOAD_VMAX * (LOAD_WINDOW_S + RECV_SLACK_S) / LOAD_WINDOW_S, speed
+
+
+def test_a_few_refused_states_before_good_ones_are_waited_through():
+    """Another driver's message first (a gripper's joints on /joint_states), then the arm's: the wait takes it."""
+    import threading
+
+    names = [f"panda_joint{i}" for i in range(1, 8)]
+    link = RosbridgeLink(LinkConfig(joint_names=tuple(names), host="127.0.0.1", port=1))
+    for _ in range(10):
+        link._on_state({"name": ["panda_finger_joint1"], "position": [0.04]})
+
+    def arm_starts():
+        time.sleep(0.5)
+        link._on_state({"name": names, "position": [0.1] * 7})
+
+    threading.Thread(target=arm_starts, daemon=True).start()
+    st = link.wait_for_state(5.0)
+    assert st.positions_rad.tolist() == [0.1] * 7

@@ -22,7 +22,7 @@ from exocal.errors import SolveError
 from exocal.files.capture_folder import Capture, image_digests, read_image
 from exocal.geometry import kinematics
 from exocal.handeye import result as calibration
-from exocal.handeye.frames import EXCLUDED, HELD_OUT, NOT_REJECTED, duplicate_frames, fit_frames, holdout_indices
+from exocal.handeye.frames import EXCLUDED, HELD_OUT, NOT_REJECTED, fit_frames, holdout_indices, without_duplicates
 from exocal.handeye.pipeline import MIN_POSES, SolveOptions, SolveOutcome, solve_chain
 from exocal.report import pictures as report
 from exocal.report.summary import summary_image
@@ -95,11 +95,11 @@ def solve_started(
     obs = with_corner_noise(started.observations(), noise_px, np.random.default_rng(seed + 7919))
     image_sha256 = digests.result()
     names = cap.image_names()
-    dups = duplicate_frames(image_sha256)
-    if dups:  # the same image twice: once in the fit
-        options = dataclasses.replace(options, use_frames=[i for i in options.use_frames or [] if i not in dups])
-        for i, j in dups.items():
-            warn(f"{names[i]} is the same image as {names[j]} (SHA-256): left out of the fit")
+    held, dropped = without_duplicates(image_sha256, options.use_frames or [], held)
+    if dropped:  # the same image twice: fitted once, and never verified on when it was fitted
+        options = dataclasses.replace(options, use_frames=[i for i in options.use_frames or [] if i not in dropped])
+        for i, (j, what) in dropped.items():
+            warn(f"{names[i]} is the same image as {names[j]} (SHA-256): left out of the {what}")
     joints = [None if f.joint_positions is None else np.asarray(f.joint_positions) for f in cap.manifest.frames]
     outcome = solve_chain(
         obs,
@@ -111,9 +111,8 @@ def solve_started(
     )
     for i in held:
         outcome.frames[i].reject_reason = HELD_OUT
-    for i, j in dups.items():
-        if i not in held:
-            outcome.frames[i].reject_reason = f"the same image as {names[j]}"
+    for i, (j, _) in dropped.items():
+        outcome.frames[i].reject_reason = f"the same image as {names[j]}"
     stamps = [f.stamp for f in cap.manifest.frames if f.stamp]
     result = calibration.build_result(
         outcome,
