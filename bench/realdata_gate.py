@@ -50,14 +50,14 @@ def main() -> None:
             cmd = [*EXOCAL, "solve", str(cap), "--use-frames", use, "--out", str(out)]
             s = subprocess.run(cmd, capture_output=True, text=True)
             if s.returncode != 0:
-                print(f"  fold {j}: solve exited {s.returncode}: {s.stdout.strip().splitlines()[-1:]}")
+                print(f"  fold {j}: solve exited {s.returncode}: {' '.join(s.stderr.strip().splitlines()[-1:])}")
                 continue
             held = held_out_capture(cap, test, root / f"held_{j}")
             v = subprocess.run([*EXOCAL, "verify", str(out / "calibration.json"), str(held), "--out",
                                 str(root / f"verify_{j}")], capture_output=True, text=True)  # fmt: skip
             written = root / f"verify_{j}" / "verify.json"
             if not written.is_file():  # verify refused the run: its one line says why
-                print(f"  fold {j}: verify exited {v.returncode}: {v.stderr.strip().splitlines()[-1:]}")
+                print(f"  fold {j}: verify exited {v.returncode}: {' '.join(v.stderr.strip().splitlines()[-1:])}")
                 continue
             res = json.loads(written.read_text())
             frames = ", ".join(

@@ -9,6 +9,7 @@ read on demand would hand out its oldest queued frame, seconds old. A video file
 from __future__ import annotations
 
 import os
+import stat
 import threading
 import time
 
@@ -33,8 +34,8 @@ class OpenCVCamera:
         self.flush_frames = flush_frames
         self.timeout_s = timeout_s
         target: int | str = int(source) if source.strip().isdigit() else source
-        # a video file is read in order; a device path (/dev/video0) is a live source like an index
-        self._is_file = isinstance(target, str) and "://" not in target and os.path.isfile(target)
+        # a video file (or an image sequence, img_%03d.png) is read in order; a device (/dev/video0) is live
+        self._is_file = isinstance(target, str) and "://" not in target and not _is_device(target)
         with opencv_log_below():  # a missing device or stream: exocal's one line, not OpenCV's warnings too
             if isinstance(target, str) and "://" in target:  # a stream that stalls fails within the timeout, not
                 ms = int(1000 * timeout_s)  # after ffmpeg's own 30 s (a device's backend, V4L2, takes no such
@@ -144,6 +145,14 @@ class OpenCVCamera:
                     self._abandoned = True
                     return
         self._cap.release()
+
+
+def _is_device(path: str) -> bool:
+    """A character device (a V4L2 camera node)."""
+    try:
+        return stat.S_ISCHR(os.stat(path).st_mode)
+    except OSError:
+        return path.startswith("/dev/")
 
 
 def _bgr(frame: np.ndarray) -> np.ndarray:

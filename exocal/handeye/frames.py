@@ -13,8 +13,15 @@ MIN_FIT_FRAMES = 3
 #: A frame's reject reason when the fit was not given it: held out to verify the result, or left out by the user.
 HELD_OUT = "held out for verification"
 EXCLUDED = "excluded by `use_frames`"
+#: A frame whose image another frame of the fit (or of the held-out ones) has: "the same image as <that frame>".
+SAME_IMAGE = "the same image as"
 #: The reasons above: frames not used although nothing was wrong with them.
 NOT_REJECTED = (HELD_OUT, EXCLUDED)
+
+
+def not_rejected(reason: str | None) -> bool:
+    """Whether a frame left unused for ``reason`` was left so although nothing was wrong with it."""
+    return reason in NOT_REJECTED or (reason or "").startswith(SAME_IMAGE)
 
 
 def holdout_indices(n: int, holdout: float) -> list[int]:
@@ -62,11 +69,16 @@ def without_duplicates(
     """(the held-out frames left, {frame left out: (the frame with its image, "fit" / "held-out frames")}): a copy of
     a fitted or held-out image leaves the fit, and a held-out copy of a fitted image is not verified on."""
     fitted, hold = set(fit), set(held)
+    first: dict[str, int] = {}  # digest -> the first fitted or held-out frame with that image
     dropped: dict[int, tuple[int, str]] = {}
-    for i, j in duplicate_frames(image_sha256).items():
-        if i in fitted and (j in fitted or j in hold):
-            dropped[i] = (j, "fit")
-        elif i in hold and (j in fitted or j in hold):
-            dropped[i] = (j, "held-out frames")
+    for i, digest in enumerate(image_sha256):
+        if digest is None or not (i in fitted or i in hold):  # unread, or excluded by the user: no role
+            continue
+        if digest not in first:
+            first[digest] = i
+        elif i in fitted:
+            dropped[i] = (first[digest], "fit")
+        else:
+            dropped[i] = (first[digest], "held-out frames")
             hold.discard(i)
     return sorted(hold), dropped

@@ -41,7 +41,8 @@ class RosbridgeLink(RosClient):
         self._state: JointState | None = None
         self._state_error: str | None = None
         self._n_refused = 0  # state messages refused before the first one taken
-        self._first_refused_s: float | None = None  # when the first of them came [monotonic s]
+        self._first_refused_s: float | None = None  # when the first and the last of them came [monotonic s]
+        self._last_refused_s = 0.0
         self._n_state_msgs = 0
         self._got_state = threading.Event()
         self._lock = threading.Lock()
@@ -62,6 +63,7 @@ class RosbridgeLink(RosClient):
             self._n_refused += 1
             if self._first_refused_s is None:
                 self._first_refused_s = now
+            self._last_refused_s = now
             return
         with self._lock:
             self._state = JointState(q, now)
@@ -72,11 +74,11 @@ class RosbridgeLink(RosClient):
         t_end = time.monotonic() + timeout_s
         while not self._got_state.wait(max(0.0, min(0.1, t_end - time.monotonic()))):
             now = time.monotonic()
-            first = self._first_refused_s
-            if self._n_refused >= REFUSED_STATES and first is not None and now - first >= REFUSED_SPAN_S:
-                raise RobotLinkError(
+            first, last = self._first_refused_s, self._last_refused_s
+            if self._n_refused >= REFUSED_STATES and first is not None and last - first >= REFUSED_SPAN_S:
+                raise RobotLinkError(  # refused for 2 s on end: a burst before the arm's driver starts is waited out
                     f"the measured joint state on {self.config.state_topic_full} from {self.url} does not fit: "
-                    f"{self._n_refused} messages refused in {now - first:.1f} s, the last: {self._state_error}"
+                    f"{self._n_refused} messages refused over {last - first:.1f} s, the last: {self._state_error}"
                 )
             if now >= t_end:
                 break

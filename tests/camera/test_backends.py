@@ -258,3 +258,9 @@ def test_folder_without_joints_file(tmp_path):
     (d / "joints.json").unlink()
     with pytest.raises(CameraError, match=r"missing .*joints\.json"):
         open_camera(f"folder:{d}")
+
+
+def test_only_urls_and_devices_are_live_sources():
+    assert ocam._is_device("/dev/null")  # a character device, as /dev/video0
+    assert not ocam._is_device(__file__) and not ocam._is_device("seq/img_%03d.png")
+    assert ocam._is_device("/dev/video9")  # not plugged in: still named a device, opened as one

@@ -73,6 +73,8 @@ def test_a_frame_listed_twice_counts_once(capture: Path, tmp_path: Path) -> None
     res = runner.invoke(app, ["solve", str(cap), "--out", str(tmp_path / "ho"), "--holdout", "1"])
     said = " ".join(res.output.split())
     assert "frames/006.png is the same image as frames/000.png (SHA-256): left out of the held-out frames" in said
+    assert "every held-out frame is a copy of another frame: nothing is left to verify on" in said
+    assert f"{N_FRAMES - 1} / 0 (1 copies)" in said  # a copy is no rejection
     assert not (tmp_path / "ho" / "holdout" / "verify.json").exists()
 
 

@@ -50,3 +50,7 @@ def test_a_copy_is_fitted_once_and_never_verified_on_when_its_image_was_fitted()
     assert dropped == {3: (0, "held-out frames"), 4: (1, "fit"), 6: (5, "held-out frames")}
     assert without_duplicates(["a", "a"], fit=[0], held=[]) == ([], {})  # the copy excluded by the user: left so
     assert without_duplicates(["a", "a"], fit=[1], held=[]) == ([], {})  # the original excluded: the copy is fitted
+    # the first frame with the image excluded: its copies are still fitted once and never verified on
+    assert without_duplicates(["a", "a", "a", "b"], fit=[1, 2, 3], held=[]) == ([], {2: (1, "fit")})
+    assert without_duplicates(["a", "a", "a", "b"], fit=[1, 3], held=[2]) == ([], {2: (1, "held-out frames")})
+    assert without_duplicates([None, None, "a"], fit=[0, 1, 2], held=[]) == ([], {})  # unread: no copies

@@ -33,7 +33,7 @@ def test_wrong_joint_names_are_reported(sim):
     try:
         t0 = time.monotonic()
         with pytest.raises(
-            RobotLinkError, match=r"does not fit: \d+ messages refused in \d+\.\d s, the last: .*lack fr3_joint1"
+            RobotLinkError, match=r"does not fit: \d+ messages refused over \d+\.\d s, the last: .*lack fr3_joint1"
         ):
             link.wait_for_state(20.0)
         assert time.monotonic() - t0 < 10.0  # said as the refused messages come, not after the 20 s timeout
@@ -208,7 +208,7 @@ def test_a_few_refused_states_before_good_ones_are_waited_through():
         link._on_state({"name": ["panda_finger_joint1"], "position": [0.04]})
 
     def arm_starts():
-        time.sleep(0.5)
+        time.sleep(2.5)  # longer than REFUSED_SPAN_S after the burst: a burst is no span of refusals
         link._on_state({"name": names, "position": [0.1] * 7})
 
     threading.Thread(target=arm_starts, daemon=True).start()

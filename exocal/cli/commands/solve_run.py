@@ -22,7 +22,15 @@ from exocal.errors import SolveError
 from exocal.files.capture_folder import Capture, image_digests, read_image
 from exocal.geometry import kinematics
 from exocal.handeye import result as calibration
-from exocal.handeye.frames import EXCLUDED, HELD_OUT, NOT_REJECTED, fit_frames, holdout_indices, without_duplicates
+from exocal.handeye.frames import (
+    EXCLUDED,
+    HELD_OUT,
+    SAME_IMAGE,
+    fit_frames,
+    holdout_indices,
+    not_rejected,
+    without_duplicates,
+)
 from exocal.handeye.pipeline import MIN_POSES, SolveOptions, SolveOutcome, solve_chain
 from exocal.report import pictures as report
 from exocal.report.summary import summary_image
@@ -100,6 +108,8 @@ def solve_started(
         options = dataclasses.replace(options, use_frames=[i for i in options.use_frames or [] if i not in dropped])
         for i, (j, what) in dropped.items():
             warn(f"{names[i]} is the same image as {names[j]} (SHA-256): left out of the {what}")
+        if holdout and not held:
+            warn("every held-out frame is a copy of another frame: nothing is left to verify on (--holdout)")
     joints = [None if f.joint_positions is None else np.asarray(f.joint_positions) for f in cap.manifest.frames]
     outcome = solve_chain(
         obs,
@@ -112,7 +122,7 @@ def solve_started(
     for i in held:
         outcome.frames[i].reject_reason = HELD_OUT
     for i, (j, _) in dropped.items():
-        outcome.frames[i].reject_reason = f"the same image as {names[j]}"
+        outcome.frames[i].reject_reason = f"{SAME_IMAGE} {names[j]}"
     stamps = [f.stamp for f in cap.manifest.frames if f.stamp]
     result = calibration.build_result(
         outcome,
@@ -158,8 +168,8 @@ def _sim_gate(result: CalibrationResult) -> int:
 
 
 def _n_rejected(result: CalibrationResult) -> int:
-    """Frames the solve rejected (held-out frames and those left out by --use-frames are not rejections)."""
-    return sum(not f.used and f.reject_reason not in NOT_REJECTED for f in result.frames)
+    """Frames the solve rejected (held-out frames, those left out by --use-frames and copies are not rejections)."""
+    return sum(not f.used and not not_rejected(f.reject_reason) for f in result.frames)
 
 
 def picture_verdict(result: CalibrationResult) -> Verdict:
@@ -268,7 +278,9 @@ def _print(
     n_rej = _n_rejected(result)
     n_held = sum(f.reject_reason == HELD_OUT for f in result.frames)
     n_left = sum(f.reject_reason == EXCLUDED for f in result.frames)
-    aside = ", ".join(t for n, t in ((n_held, f"{n_held} held out"), (n_left, f"{n_left} not in --use-frames")) if n)
+    n_same = sum((f.reject_reason or "").startswith(SAME_IMAGE) for f in result.frames)
+    asides = ((n_held, f"{n_held} held out"), (n_left, f"{n_left} not in --use-frames"), (n_same, f"{n_same} copies"))
+    aside = ", ".join(t for n, t in asides if n)
     t.add_row("poses used / rejected", f"{result.n_poses_used} / {n_rej}" + (f" ({aside})" if aside else ""))
     chain = result.rms_chain_px
     if chain is None or abs(chain - result.rms_reprojection_px) < 5e-4:
