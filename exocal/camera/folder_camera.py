@@ -92,10 +92,10 @@ class FolderCamera:
         if self.joint_names is None:
             return
         try:
-            order = kinematics.joint_order(self.joint_names, model)
+            ordered = kinematics.in_model_order([q.tolist() for q in self.joints], self.joint_names, model)
         except ExocalError as exc:
             raise InputFileError(self.joints_path, str(exc)) from None
-        self.joints = [q[order] if len(q) == len(order) else q for q in self.joints]
+        self.joints = [np.asarray(q, dtype=np.float64) for q in ordered]
 
     def __len__(self) -> int:
         return len(self.images)

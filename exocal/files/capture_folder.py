@@ -24,6 +24,8 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 #: How exocal reads frames: colour, and NOT turned by a JPEG's EXIF orientation tag (cv2.imread's default
 #: turns it), so pixels are the ones the camera delivered and corners match the recorded robot pose.
 IMREAD_FLAGS = cv2.IMREAD_COLOR | cv2.IMREAD_IGNORE_ORIENTATION
+#: What says the frames' size, by default (:attr:`Capture.size_source`).
+CAPTURE_SIZE = "capture.json camera.image_size"
 
 
 @dataclass(frozen=True)
@@ -34,7 +36,7 @@ class Capture:
     image_paths: list[Path]
     T_hand_in_world: list[Array]  # per frame (4, 4)
     ground_truth: GroundTruth | None
-    size_source: str = "capture.json camera.image_size"  # what says the frames' size (named when one differs)
+    size_source: str = CAPTURE_SIZE  # what says the frames' size (named when one differs)
 
     @property
     def manifest_path(self) -> Path:
@@ -145,10 +147,6 @@ def _robot_for(manifest: CaptureManifest, mpath: Path) -> RobotModel:
         return kinematics.get_robot_model(manifest.robot.model)
     except Exception as exc:
         raise InputFileError(mpath, f"field 'robot.model': {exc}") from exc
-
-
-#: What says the frames' size, by default (:attr:`Capture.size_source`).
-CAPTURE_SIZE = "capture.json camera.image_size"
 
 
 def read_image(path: Path, expected_size: tuple[int, int], size_source: str = CAPTURE_SIZE) -> np.ndarray:

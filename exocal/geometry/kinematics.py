@@ -193,3 +193,12 @@ def joint_order(listed: Sequence[str], model: RobotModel, where: str = "") -> li
         f"{f'{where}: ' if where else ''}joint_names {list(listed)} do not name the joints of {model.name}: expected "
         f"{', '.join(want)} (in any order)"
     )
+
+
+def in_model_order(
+    poses: Sequence[Sequence[float]], listed: Sequence[str], model: RobotModel, where: str = ""
+) -> list[list[float]]:
+    """Each of ``poses`` (m, n) [rad], listed in the order of the joint names ``listed``, in ``model``'s joint order
+    (:func:`joint_order`); a vector of another length is left as it is, for the joint-count check to name."""
+    order = joint_order(listed, model, where)
+    return [[q[k] for k in order] if len(q) == len(order) else list(q) for q in poses]

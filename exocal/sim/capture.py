@@ -43,12 +43,10 @@ def load_pose_list(path: Path | str, robot: kinematics.RobotModel | None = None)
     model = robot if robot is not None else cast(kinematics.RobotModel, kinematics.get_robot_model(poses.robot))
     if robot is None or len(poses.joint_names) == len(model.joint_names):  # the values in the model's order, by name
         try:
-            order = kinematics.joint_order(poses.joint_names, model)
+            ordered = kinematics.in_model_order(poses.poses, poses.joint_names, model)
         except ExocalError as exc:
             raise InputFileError(path, str(exc)) from None
-        poses = poses.model_copy(
-            update={"poses": [[q[k] for k in order] if len(q) == len(order) else q for q in poses.poses]}
-        )
+        poses = poses.model_copy(update={"poses": ordered})
     if not poses.poses:
         raise InputFileError(path, "field 'poses': expected at least one joint configuration, got none")
     for i, q in enumerate(poses.poses):

@@ -95,8 +95,7 @@ def load_poses(
         raise ExocalError(
             f"{path}: joint_names lists {len(pl.joint_names)} joints, {model.name} has {len(model.joint_names)}"
         )
-    order = kinematics.joint_order(pl.joint_names, model, str(path))  # the values in the model's order, by name
-    poses = [[q[k] for k in order] if len(q) == len(order) else q for q in pl.poses]
+    poses = kinematics.in_model_order(pl.poses, pl.joint_names, model, str(path))  # the values go by name
     return model, check_poses(model, poses, str(path))
 
 
