@@ -105,10 +105,13 @@ class OpenCVCamera:
                     continue
                 silent_since = now if silent_since is None else silent_since
                 if now - silent_since > self.timeout_s:
-                    self._error = f"camera '{self.name}': no frame for {self.timeout_s:g} s (device stopped delivering)"
+                    self._error = self._silent()
                     self._arrived.notify_all()
                     return
             time.sleep(0.01)
+
+    def _silent(self) -> str:
+        return f"camera '{self.name}': no frame for {self.timeout_s:g} s (device stopped delivering)"
 
     def grab(self) -> np.ndarray:
         if self._pending is not None:  # a video file: frames are never stale, use them in order
@@ -125,9 +128,7 @@ class OpenCVCamera:
                     seen = self._count
                     self._arrived.wait(self.timeout_s)
                     if self._count == seen and self._error is None:
-                        raise CameraError(
-                            f"camera '{self.name}': no frame for {self.timeout_s:g} s (device stopped delivering)"
-                        )
+                        raise CameraError(self._silent())
                 frame = self._latest
         if (frame.shape[1], frame.shape[0]) != self._size:
             raise CameraError(f"camera '{self.name}': frame size changed from {self._size} to {frame.shape[1::-1]}")

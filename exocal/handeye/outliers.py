@@ -136,6 +136,8 @@ def unusable_reason(
 #: fx 10 % off and fixed: 16x). Its own verify gate (from its residuals) is then as wide, so a gate cannot say it.
 POOR_FIT_FACTOR = 5.0
 POOR_FIT_MIN_PX = 1.0
+#: How the warning begins (verify finds it among a calibration's warnings by it).
+POOR_FIT = "poor fit"
 
 
 def poor_fit_warning(rms_px: float, pnp_rms_px: Sequence[float], intrinsics_fixed: bool) -> str | None:
@@ -149,7 +151,7 @@ def poor_fit_warning(rms_px: float, pnp_rms_px: Sequence[float], intrinsics_fixe
         else "check the robot poses' pairing and units, the board spec and the robot model"
     )
     return (
-        f"poor fit: RMS {rms_px:.2f} px, {rms_px / max(floor, 1e-9):.0f}x what each frame alone allows (median PnP "
+        f"{POOR_FIT}: RMS {rms_px:.2f} px, {rms_px / max(floor, 1e-9):.0f}x what each frame alone allows (median PnP "
         f"RMS {floor:.2f} px): {cause}; its verify gate, from these residuals, is as wide"
     )
 

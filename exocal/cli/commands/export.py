@@ -66,7 +66,8 @@ def register(app: typer.Typer) -> None:
         atomic_write_text(out, text)
         if to == "static-tf":  # a shell script: runnable by whoever may read it (where the disk allows)
             with contextlib.suppress(OSError):
-                out.chmod(out.stat().st_mode | (out.stat().st_mode & 0o444) >> 2)
+                mode = out.stat().st_mode
+                out.chmod(mode | (mode & 0o444) >> 2)
         from exocal.cli.pose_text import intrinsics_line
         from exocal.schema import CalibrationResult
 

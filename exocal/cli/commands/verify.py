@@ -62,8 +62,9 @@ def register(app: typer.Typer) -> None:
         cal = load_model(CalibrationResult, calibration)
         if max_rms_px is None or max_err_mm is None:  # its own gate: as wide as its fit
             from exocal.cli.ui import warn
+            from exocal.handeye.outliers import POOR_FIT
 
-            for w in (w for w in cal.warnings if w.startswith("poor fit")):
+            for w in (w for w in cal.warnings if w.startswith(POOR_FIT)):
                 warn(f"{calibration}: {w}; --max-rms-px / --max-err-mm set a gate of your own")
         if station is not None and arm is not None:
             cal = base_board_calibration(cal, station, arm)
